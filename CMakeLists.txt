@@ -1,0 +1,44 @@
+cmake_minimum_required(VERSION 3.25)
+project(cairn VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo)
+endif()
+# -g1 keeps backtraces usable at a fraction of full debug info's compile cost.
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${CCACHE_PROGRAM})
+endif()
+
+option(CAIRN_BUILD_TESTS "Build tests" ON)
+option(CAIRN_BUILD_BENCH "Build benchmarks" ON)
+
+find_package(Eigen3 3.3 REQUIRED CONFIG)
+find_package(draco REQUIRED CONFIG)
+find_package(SQLite3 REQUIRED)
+find_package(embree 3 REQUIRED CONFIG)
+find_package(CLI11 REQUIRED CONFIG)
+find_package(nlohmann_json REQUIRED CONFIG)
+find_package(PNG REQUIRED)
+find_package(Threads REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(core)
+#add_subdirectory(tools)
+
+if(CAIRN_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  #add_subdirectory(tests)
+endif()
+if(CAIRN_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  #add_subdirectory(bench)
+endif()

@@ -1,0 +1,32 @@
+# Each heavy dependency lives in its own small library so that only its few
+# translation units pay for its headers.
+
+# Geometry, domain types and file readers: Eigen only.
+add_library(cairn_base STATIC
+  common/crc32.cpp
+  geometry/point_cloud.cpp
+  geometry/pose.cpp
+  geometry/voxel.cpp
+  map/types.cpp
+  map/submap_builder.cpp
+  io/kitti.cpp
+  io/pcd.cpp
+  io/ply.cpp
+  io/trajectory.cpp
+  io/text.cpp
+)
+target_include_directories(cairn_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cairn_base PUBLIC Eigen3::Eigen)
+
+# Draco codec.
+add_library(cairn_codec STATIC codec/draco_codec.cpp)
+target_link_libraries(cairn_codec PUBLIC cairn_base PRIVATE draco::draco)
+
+# Embedded map store (SQLite). Knows blobs, not algorithms.
+add_library(cairn_store STATIC store/sqlite_store.cpp)
+target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
+
+# LiDAR world simulator (Embree). A tool library: never linked into the server.
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)  # TEMP until sim lands
+  add_subdirectory(sim)
+endif()

@@ -1,0 +1,84 @@
+#include "io/kitti.h"
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+
+#include "io/text.h"
+
+namespace cairn {
+
+std::string KittiScanName(size_t index) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%06zu.bin", index);
+  return buf;
+}
+
+Result<PointCloud> ReadKittiBin(const std::string& path, const KittiReadConfig& config) {
+  auto bytes = ReadFileBytes(path, static_cast<uint64_t>(config.max_points) * 16);
+  if (!bytes) return MakeError(bytes.error());
+  const std::string& b = *bytes;
+  if (b.size() % 16 != 0)
+    return MakeError(path + ": size " + std::to_string(b.size()) +
+                     " is not a multiple of 16 bytes (float32 x y z intensity); truncated at byte " +
+                     std::to_string(b.size() - b.size() % 16) + "?");
+  const size_t n = b.size() / 16;
+  PointCloud cloud;
+  cloud.reserve(n);
+  for (size_t i = 0; i < n; ++i) {
+    float v[4];
+    std::memcpy(v, b.data() + i * 16, 16);
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || !std::isfinite(v[3]))
+      return MakeError(path + ": point " + std::to_string(i) + " at byte offset " + std::to_string(i * 16) +
+                       " has a NaN or Inf value");
+    cloud.push_back({v[0], v[1], v[2]}, v[3]);
+  }
+  return cloud;
+}
+
+Status WriteKittiBin(const std::string& path, const PointCloud& cloud) {
+  if (!cloud.consistent()) return MakeError(path + ": cloud columns have different lengths");
+  std::string b(cloud.size() * 16, '\0');
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const float v[4] = {cloud.xyz[i].x(), cloud.xyz[i].y(), cloud.xyz[i].z(), cloud.intensity[i]};
+    std::memcpy(b.data() + i * 16, v, 16);
+  }
+  return WriteFileBytes(path, b);
+}
+
+Result<std::vector<Pose>> ReadKittiPoses(const std::string& path) {
+  auto text = ReadFileBytes(path, 1ull << 30);
+  if (!text) return MakeError(text.error());
+  std::vector<Pose> poses;
+  LineReader lines(*text);
+  std::string_view line;
+  while (lines.Next(&line)) {
+    const auto fields = SplitFields(line, false);
+    if (fields.empty()) continue;
+    if (fields.size() != 12)
+      return LineError(path, lines.line_number(),
+                       "expected 12 numbers (3x4 row-major pose), found " + std::to_string(fields.size()));
+    std::array<double, 12> row{};
+    for (size_t i = 0; i < 12; ++i)
+      if (!ParseFiniteDouble(fields[i], &row[i]))
+        return LineError(path, lines.line_number(),
+                         "field " + std::to_string(i + 1) + " '" + std::string(fields[i]) +
+                             "' is not a finite number");
+    auto pose = PoseFromKittiRow(row);
+    if (!pose) return LineError(path, lines.line_number(), pose.error());
+    poses.push_back(*pose);
+  }
+  return poses;
+}
+
+Status WriteKittiPoses(const std::string& path, const std::vector<Pose>& poses) {
+  std::string out;
+  out.reserve(poses.size() * 200);
+  for (const auto& p : poses) {
+    out += FormatKittiRow(p);
+    out += '\n';
+  }
+  return WriteFileBytes(path, out);
+}
+
+}  // namespace cairn

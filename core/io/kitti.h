@@ -1,0 +1,27 @@
+#pragma once
+// KITTI odometry layout: velodyne/NNNNNN.bin (float32 x y z intensity),
+// poses.txt (3x4 row-major per line), calib.txt.
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+#include "geometry/point_cloud.h"
+#include "geometry/pose.h"
+
+namespace cairn {
+
+struct KittiReadConfig {
+  size_t max_points = 4'000'000;  // a scan larger than this is rejected as absurd
+};
+
+Result<PointCloud> ReadKittiBin(const std::string& path, const KittiReadConfig& config = {});
+Status WriteKittiBin(const std::string& path, const PointCloud& cloud);
+
+// One pose per non-empty line; errors name the file and line.
+Result<std::vector<Pose>> ReadKittiPoses(const std::string& path);
+Status WriteKittiPoses(const std::string& path, const std::vector<Pose>& poses);
+
+// Scan file name for index i: "000042.bin".
+std::string KittiScanName(size_t index);
+
+}  // namespace cairn

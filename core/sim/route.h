@@ -1,0 +1,58 @@
+#pragma once
+// Routes for the simulator: real trajectories (Boreas Applanix CSV) moved to
+// a shared map origin, generated street-grid drives, and selection of scan
+// poses by travelled distance / time windows.
+#include <Eigen/Core>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+#include "geometry/pose.h"
+#include "io/trajectory.h"
+
+namespace cairn::sim {
+
+// First pose's position of a Boreas CSV: the map origin that every session
+// of one experiment subtracts, so that all of them share one map frame.
+Result<Eigen::Vector3d> OriginFromBoreasCsv(const std::string& path);
+
+// Boreas CSV poses with `origin` subtracted from the translations.
+Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path,
+                                                 const Eigen::Vector3d& origin);
+
+struct GeneratedRouteConfig {
+  uint64_t seed = 1;
+  double length_m = 1500.0;   // total driven distance
+  double block_m = 110.0;     // street grid spacing
+  double turn_radius_m = 10.0;
+  double speed_mps = 10.0;
+  double rate_hz = 10.0;      // pose rate, as a real INS log
+  double grade = 0.03;        // peak road grade of the gentle hills
+};
+
+// A drive on a street grid: straight segments, rounded turns at
+// intersections (chosen from the seed), slow hills. The sensor stays
+// upright; yaw follows the travel direction.
+std::vector<StampedPose> GenerateRoute(const GeneratedRouteConfig& config);
+
+struct ScanSelectConfig {
+  double every_m = 1.0;         // one scan per this much travel (0: use every_s)
+  double every_s = 0.0;         // one scan per this much time (used when every_m == 0)
+  double start_m = 0.0;         // skip this much travel first
+  double max_distance_m = 0.0;  // stop after this much travel past start (0: to the end)
+  size_t max_scans = 0;         // 0: unlimited
+};
+
+// Indices into `route` of the scan poses.
+Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
+                                        const ScanSelectConfig& config);
+
+// Cumulative travelled distance (xy+z) at every pose.
+std::vector<double> TravelledDistance(const std::vector<StampedPose>& route);
+
+// Positions resampled every `step_m` of travel (stationary stretches
+// collapse), the polyline the world is built around.
+std::vector<Eigen::Vector3d> ResampleByDistance(const std::vector<StampedPose>& route, double step_m);
+
+}  // namespace cairn::sim

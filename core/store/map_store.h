@@ -1,0 +1,89 @@
+#pragma once
+// The map store keeps sessions, submap records and their blobs. It knows no
+// algorithms: geometry, descriptors and local features are opaque bytes
+// tagged by kind. Backends: SQLite (embedded, default); PostgreSQL later.
+//
+// Ingest semantics:
+//  - a session is created open, receives submaps, and becomes visible to
+//    queries only when committed (atomically);
+//  - submap ids are client-given: re-sending an identical submap is a no-op,
+//    a different one under the same id is an error;
+//  - an open session can be resumed (CreateSession again with the same
+//    fields) or aborted (deletes it and everything in it);
+//  - a call that returned Ok is durable.
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+#include "map/types.h"
+
+namespace cairn {
+
+struct SubmapRecord {
+  Submap meta;
+  std::string geometry;                              // Draco blob (codec/draco_codec.h)
+  std::map<std::string, std::string> descriptors;    // kind -> blob, e.g. "scan_context"
+  std::map<std::string, std::string> local_features; // kind -> blob, e.g. "fpfh"
+};
+
+enum class PutOutcome { kStored, kAlreadyPresent };
+
+struct SubmapFilter {
+  std::optional<std::string> session_id;
+  std::optional<Aabb> intersects;  // map-frame box; only x and y are tested
+  bool include_uncommitted = false; // ingest tools see open sessions; queries never do
+};
+
+struct StoreSummary {
+  size_t sessions_committed = 0;
+  size_t sessions_open = 0;
+  size_t submaps = 0;           // in committed sessions
+  uint64_t points = 0;          // in committed sessions
+  uint64_t geometry_bytes = 0;  // in committed sessions
+  uint64_t descriptor_bytes = 0;
+  uint64_t local_feature_bytes = 0;
+  uint64_t file_bytes = 0;
+  std::vector<std::string> descriptor_kinds;
+};
+
+class MapStore {
+ public:
+  virtual ~MapStore() = default;
+
+  // Creates an open session, or resumes it when an open session with the
+  // same id, name and sensor exists. Errors when the id is committed or
+  // taken with different fields.
+  virtual Result<Session> CreateSession(const Session& session) = 0;
+  virtual Result<Session> GetSession(const std::string& id) = 0;
+  virtual Result<std::vector<Session>> ListSessions() = 0;
+  virtual Status CommitSession(const std::string& id) = 0;
+  virtual Status AbortSession(const std::string& id) = 0;   // open sessions only
+  virtual Status DeleteSession(const std::string& id) = 0;  // any state
+
+  // Stores a batch in one transaction: all or nothing. Every record's
+  // session must exist and be open.
+  virtual Result<std::vector<PutOutcome>> PutSubmaps(const std::vector<SubmapRecord>& batch) = 0;
+  // Adds or replaces a descriptor blob of an existing submap (descriptors
+  // are derived data and may be recomputed by a newer algorithm).
+  virtual Status PutDescriptor(const std::string& submap_id, const std::string& kind, const std::string& blob) = 0;
+
+  virtual Result<SubmapRecord> GetSubmap(const std::string& id, bool include_uncommitted = false) = 0;
+  virtual Result<std::vector<Submap>> ListSubmaps(const SubmapFilter& filter = {}) = 0;
+  virtual Result<StoreSummary> Summary() = 0;
+  // Backend self-check ("ok" when healthy), e.g. SQLite's integrity_check.
+  virtual Result<std::string> IntegrityCheck() = 0;
+};
+
+struct SqliteStoreConfig {
+  std::string path;                 // database file; created if missing
+  bool durable = true;              // synchronous=FULL: an acknowledged write survives power loss
+  int busy_timeout_ms = 5000;       // wait this long for another process's lock
+};
+
+// Opens (and creates or migrates) an embedded store.
+Result<std::unique_ptr<MapStore>> OpenSqliteStore(const SqliteStoreConfig& config);
+
+}  // namespace cairn

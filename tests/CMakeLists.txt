@@ -1,0 +1,23 @@
+include(GoogleTest)
+
+# cairn_add_test(name source libs...)
+function(cairn_add_test name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endfunction()
+
+cairn_add_test(test_geometry test_geometry.cpp cairn_base)
+cairn_add_test(test_io test_io.cpp cairn_base)
+cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
+cairn_add_test(test_codec test_codec.cpp cairn_codec)
+cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
+cairn_add_test(test_sim test_sim.cpp cairn_sim)
+
+# The crash test runs a real child process that ingests and is SIGKILLed.
+add_executable(crash_ingest_child crash_ingest_child.cpp)
+target_link_libraries(crash_ingest_child PRIVATE cairn_store cairn_codec)
+cairn_add_test(test_store_crash test_store_crash.cpp cairn_store cairn_codec)
+target_compile_definitions(test_store_crash PRIVATE CAIRN_CRASH_CHILD="$<TARGET_FILE:crash_ingest_child>")
+add_dependencies(test_store_crash crash_ingest_child)
