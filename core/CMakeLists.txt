@@ -7,6 +7,7 @@ add_library(cairn_base STATIC
   geometry/point_cloud.cpp
   geometry/pose.cpp
   geometry/voxel.cpp
+  geometry/cloud_distance.cpp
   map/types.cpp
   map/submap_builder.cpp
   io/kitti.cpp

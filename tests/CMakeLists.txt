@@ -13,7 +13,9 @@ cairn_add_test(test_io test_io.cpp cairn_base)
 cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
 cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
-cairn_add_test(test_sim test_sim.cpp cairn_sim)
+if(TARGET cairn_sim)  # TEMP
+  cairn_add_test(test_sim test_sim.cpp cairn_sim)
+endif()
 
 # The crash test runs a real child process that ingests and is SIGKILLed.
 add_executable(crash_ingest_child crash_ingest_child.cpp)

@@ -70,6 +70,23 @@ bool ParseUint64(std::string_view s, uint64_t* out) {
   return ec == std::errc() && ptr == s.data() + s.size();
 }
 
+bool ParseSecondsToNs(std::string_view s, int64_t* out) {
+  const size_t dot = s.find('.');
+  uint64_t whole = 0;
+  if (!ParseUint64(s.substr(0, dot), &whole) || whole > 9'000'000'000ull) return false;
+  int64_t frac = 0;
+  if (dot != std::string_view::npos) {
+    const std::string_view f = s.substr(dot + 1);
+    if (f.empty() || f.size() > 9) return false;
+    uint64_t digits = 0;
+    if (!ParseUint64(f, &digits)) return false;
+    frac = static_cast<int64_t>(digits);
+    for (size_t i = f.size(); i < 9; ++i) frac *= 10;
+  }
+  *out = static_cast<int64_t>(whole) * 1'000'000'000LL + frac;
+  return true;
+}
+
 bool LineReader::Next(std::string_view* line) {
   if (pos_ >= text_.size()) return false;
   size_t end = text_.find('\n', pos_);

@@ -22,6 +22,9 @@ std::vector<std::string_view> SplitFields(std::string_view line, bool commas);
 // Parses a finite double; false on NaN/Inf, empty or trailing characters.
 bool ParseFiniteDouble(std::string_view s, double* out);
 bool ParseUint64(std::string_view s, uint64_t* out);
+// Decimal seconds ("1311878194.3333") to integer nanoseconds without the
+// rounding a double would add at this magnitude.
+bool ParseSecondsToNs(std::string_view s, int64_t* out);
 
 // Iterates lines, tracking the 1-based line number for error messages.
 class LineReader {

@@ -37,10 +37,12 @@ Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path) {
     if (std::abs(q.norm() - 1.0) > 1e-2)
       return LineError(path, lines.line_number(),
                        "quaternion norm is " + std::to_string(q.norm()) + ", expected a unit quaternion");
-    if (!out.empty() && v[0] * 1e9 < static_cast<double>(out.back().time_ns))
+    int64_t time_ns = 0;
+    if (!ParseSecondsToNs(f[0], &time_ns))
+      return LineError(path, lines.line_number(), "timestamp '" + std::string(f[0]) + "' is not decimal seconds");
+    if (!out.empty() && time_ns < out.back().time_ns)
       return LineError(path, lines.line_number(), "timestamps go backwards");
-    out.push_back({static_cast<int64_t>(std::llround(v[0] * 1e9)),
-                   PoseFromQuaternion(q, Eigen::Vector3d(v[1], v[2], v[3]))});
+    out.push_back({time_ns, PoseFromQuaternion(q, Eigen::Vector3d(v[1], v[2], v[3]))});
   }
   return out;
 }

@@ -7,7 +7,11 @@
 namespace cairn {
 
 std::vector<BuiltSubmap> SubmapBuilder::Add(const PointCloud& scan, const Pose& pose, int64_t time_ns) {
-  if (!scans_.empty()) travel_m_ += (pose.translation() - scans_.back().pose.translation()).norm();
+  // Travel is tracked apart from the buffer: the buffer may be empty right
+  // after a submap is emitted.
+  if (have_last_) travel_m_ += (pose.translation() - last_position_).norm();
+  last_position_ = pose.translation();
+  have_last_ = true;
   // Filter in the sensor frame first: range gate, then a voxel pass so the
   // look-ahead buffer stays small.
   PointCloud kept;
@@ -35,7 +39,9 @@ std::vector<BuiltSubmap> SubmapBuilder::Emit(bool final) {
     if (!final && travel_m_ < scans_[ref].travel_m + half) break;  // still needs look-ahead
     out.push_back(Build(ref));
     out.back().sequence = sequence_++;
-    next_reference_m_ = scans_[ref].travel_m + config_.spacing_m;
+    // Targets sit at multiples of the spacing, so origins do not drift with
+    // the scan rate and the same drive gives the same origins whatever the window.
+    while (next_reference_m_ <= scans_[ref].travel_m) next_reference_m_ += config_.spacing_m;
     while (!scans_.empty() && scans_.front().travel_m < next_reference_m_ - half) scans_.pop_front();
   }
   return out;

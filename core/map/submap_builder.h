@@ -51,6 +51,8 @@ class SubmapBuilder {
   SubmapBuilderConfig config_;
   std::deque<Scan> scans_;
   double travel_m_ = 0.0;
+  Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
+  bool have_last_ = false;
   double next_reference_m_ = 0.0;
   uint64_t sequence_ = 0;
 };

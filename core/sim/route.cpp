@@ -1,0 +1,136 @@
+#include "sim/route.h"
+
+#include <cmath>
+
+#include "sim/random.h"
+
+namespace cairn::sim {
+
+Result<Eigen::Vector3d> OriginFromBoreasCsv(const std::string& path) {
+  auto poses = ReadBoreasCsv(path);
+  if (!poses) return MakeError(poses.error());
+  if (poses->empty()) return MakeError(path + ": no poses, cannot take a map origin from it");
+  return Eigen::Vector3d(poses->front().pose.translation());
+}
+
+Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path,
+                                                 const Eigen::Vector3d& origin) {
+  auto poses = ReadBoreasCsv(path);
+  if (!poses) return MakeError(poses.error());
+  if (poses->size() < 2) return MakeError(path + ": a route needs at least 2 poses");
+  for (auto& p : *poses) p.pose.translation() -= origin;
+  return std::move(*poses);
+}
+
+std::vector<StampedPose> GenerateRoute(const GeneratedRouteConfig& c) {
+  // Dense centreline first (0.25 m), then poses at constant speed.
+  const double step = 0.25;
+  const double r = std::min(c.turn_radius_m, 0.45 * c.block_m);
+  std::vector<Eigen::Vector2d> line{Eigen::Vector2d::Zero()};
+  Eigen::Vector2d p = Eigen::Vector2d::Zero();
+  double heading = 0.0;
+  double length = 0.0;
+  auto straight = [&](double len) {
+    const int n = std::max(1, static_cast<int>(std::round(len / step)));
+    const Eigen::Vector2d d(std::cos(heading), std::sin(heading));
+    for (int i = 0; i < n; ++i) line.push_back(p += d * (len / n));
+    length += len;
+  };
+  auto arc = [&](double turn) {  // turn = +-pi/2
+    const double len = std::abs(turn) * r;
+    const int n = std::max(2, static_cast<int>(std::round(len / step)));
+    const Eigen::Vector2d left(-std::sin(heading), std::cos(heading));
+    const Eigen::Vector2d centre = p + left * (turn > 0 ? r : -r);
+    const double a0 = std::atan2(p.y() - centre.y(), p.x() - centre.x());
+    for (int i = 1; i <= n; ++i) {
+      const double a = a0 + turn * i / n;
+      line.push_back(centre + r * Eigen::Vector2d(std::cos(a), std::sin(a)));
+    }
+    p = line.back();
+    heading += turn;
+    length += len;
+  };
+  straight(0.5 * c.block_m - r);
+  for (uint64_t k = 0; length < c.length_m; ++k) {
+    const double u = Unit(Hash(c.seed, 0x7257ull, k));
+    if (u < 0.5) {
+      straight(2 * r);
+    } else {
+      arc(u < 0.75 ? M_PI / 2 : -M_PI / 2);
+    }
+    straight(c.block_m - 2 * r);
+  }
+
+  // Cumulative distance along the dense line, then constant-speed samples.
+  std::vector<double> s(line.size(), 0.0);
+  for (size_t i = 1; i < line.size(); ++i) s[i] = s[i - 1] + (line[i] - line[i - 1]).norm();
+  const double wavelength = 600.0;
+  const double amp = c.grade * wavelength / (2 * M_PI);
+  const double ds = c.speed_mps / c.rate_hz;
+  std::vector<StampedPose> out;
+  size_t j = 0;
+  for (int k = 0; k * ds <= std::min(s.back(), c.length_m); ++k) {
+    const double sk = k * ds;
+    while (j + 2 < s.size() && s[j + 1] < sk) ++j;
+    const double f = (sk - s[j]) / std::max(1e-9, s[j + 1] - s[j]);
+    const Eigen::Vector2d xy = line[j] + f * (line[j + 1] - line[j]);
+    const Eigen::Vector2d t = (line[j + 1] - line[j]).normalized();
+    StampedPose sp;
+    sp.time_ns = static_cast<int64_t>(std::llround(k / c.rate_hz * 1e9));
+    sp.pose = Pose::Identity();
+    sp.pose.linear() = Eigen::AngleAxisd(std::atan2(t.y(), t.x()), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    sp.pose.translation() = Eigen::Vector3d(xy.x(), xy.y(), amp * std::sin(2 * M_PI * sk / wavelength));
+    out.push_back(sp);
+  }
+  return out;
+}
+
+std::vector<double> TravelledDistance(const std::vector<StampedPose>& route) {
+  std::vector<double> d(route.size(), 0.0);
+  for (size_t i = 1; i < route.size(); ++i)
+    d[i] = d[i - 1] + (route[i].pose.translation() - route[i - 1].pose.translation()).norm();
+  return d;
+}
+
+Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
+                                        const ScanSelectConfig& c) {
+  if (route.empty()) return MakeError("route is empty");
+  if (c.every_m < 0 || c.every_s < 0 || c.start_m < 0 || c.max_distance_m < 0)
+    return MakeError("scan selection: every-m, every-s, start-m and max-distance-m must be >= 0");
+  if (c.every_m == 0 && c.every_s == 0)
+    return MakeError("scan selection: set every-m or every-s to a positive value");
+  const std::vector<double> d = TravelledDistance(route);
+  if (c.start_m > d.back())
+    return MakeError("scan selection: start-m " + std::to_string(c.start_m) +
+                     " is past the end of the route (" + std::to_string(d.back()) + " m)");
+  std::vector<size_t> out;
+  size_t first = 0;
+  while (d[first] < c.start_m) ++first;
+  for (size_t i = first; i < route.size(); ++i) {
+    if (c.max_distance_m > 0 && d[i] - d[first] > c.max_distance_m) break;
+    if (!out.empty()) {
+      const size_t last = out.back();
+      const bool due = c.every_m > 0
+                           ? d[i] - d[last] >= c.every_m
+                           : (route[i].time_ns - route[last].time_ns) * 1e-9 >= c.every_s;
+      if (!due) continue;
+    }
+    out.push_back(i);
+    if (c.max_scans > 0 && out.size() >= c.max_scans) break;
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3d> ResampleByDistance(const std::vector<StampedPose>& route, double step_m) {
+  std::vector<Eigen::Vector3d> out;
+  if (route.empty()) return out;
+  out.push_back(route.front().pose.translation());
+  for (size_t i = 1; i < route.size(); ++i) {
+    const Eigen::Vector3d p = route[i].pose.translation();
+    if ((p - out.back()).norm() >= step_m || i + 1 == route.size()) out.push_back(p);
+  }
+  if (out.size() >= 2 && (out.back() - out[out.size() - 2]).norm() < 1e-6) out.pop_back();
+  return out;
+}
+
+}  // namespace cairn::sim

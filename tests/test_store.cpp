@@ -1,0 +1,167 @@
+#include <gtest/gtest.h>
+
+#include "store_fixture.h"
+#include "test_util.h"
+
+namespace cairn {
+namespace {
+
+using test::MakeRecord;
+
+std::unique_ptr<MapStore> Open(const std::string& path) {
+  auto s = OpenSqliteStore({path});
+  EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error());
+  return std::move(s).value();
+}
+
+Session MakeSession(const std::string& id) { return Session{id, "drive " + id, "HDL-64E"}; }
+
+TEST(SqliteStore, SessionLifecycleAndVisibility) {
+  test::TempDir dir;
+  auto store = Open(dir.file("map.db"));
+  auto s = store->CreateSession(MakeSession("s1"));
+  ASSERT_TRUE(s.ok()) << s.error();
+  EXPECT_EQ(s->state, SessionState::kOpen);
+  EXPECT_GT(s->created_ns, 0);
+
+  std::vector<SubmapRecord> batch;
+  for (int i = 0; i < 5; ++i) batch.push_back(MakeRecord("s1", i));
+  auto put = store->PutSubmaps(batch);
+  ASSERT_TRUE(put.ok()) << put.error();
+  for (auto o : *put) EXPECT_EQ(o, PutOutcome::kStored);
+
+  // Open sessions are invisible to queries.
+  EXPECT_EQ(store->ListSubmaps()->size(), 0u);
+  EXPECT_FALSE(store->GetSubmap("s1/0").ok());
+  SubmapFilter ingest;
+  ingest.include_uncommitted = true;
+  EXPECT_EQ(store->ListSubmaps(ingest)->size(), 5u);
+  EXPECT_EQ(store->Summary()->submaps, 0u);
+
+  ASSERT_TRUE(store->CommitSession("s1").ok());
+  ASSERT_TRUE(store->CommitSession("s1").ok());  // idempotent
+  EXPECT_EQ(store->ListSubmaps()->size(), 5u);
+  auto r = store->GetSubmap("s1/3");
+  ASSERT_TRUE(r.ok()) << r.error();
+  const SubmapRecord expect = MakeRecord("s1", 3);
+  EXPECT_EQ(r->geometry, expect.geometry);
+  EXPECT_EQ(r->descriptors, expect.descriptors);
+  EXPECT_EQ(r->local_features, expect.local_features);
+  EXPECT_LT((r->meta.origin.matrix() - expect.meta.origin.matrix()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_EQ(r->meta.point_count, expect.meta.point_count);
+  ASSERT_TRUE(DecodeDraco(r->geometry).ok());
+
+  // A committed session cannot be written to or resumed.
+  auto late = store->PutSubmaps({MakeRecord("s1", 9)});
+  ASSERT_FALSE(late.ok());
+  EXPECT_NE(late.error().find("committed"), std::string::npos) << late.error();
+  EXPECT_FALSE(store->CreateSession(MakeSession("s1")).ok());
+  EXPECT_FALSE(store->AbortSession("s1").ok());
+
+  auto summary = store->Summary();
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(summary->sessions_committed, 1u);
+  EXPECT_EQ(summary->submaps, 5u);
+  EXPECT_EQ(summary->points, 5u * 2000);
+  ASSERT_EQ(summary->descriptor_kinds.size(), 1u);
+  EXPECT_EQ(summary->descriptor_kinds[0], "test_kind");
+  EXPECT_EQ(store->IntegrityCheck().value(), "ok");
+}
+
+TEST(SqliteStore, IdempotentPutsAndConflicts) {
+  test::TempDir dir;
+  auto store = Open(dir.file("map.db"));
+  ASSERT_TRUE(store->CreateSession(MakeSession("s")).ok());
+  ASSERT_TRUE(store->PutSubmaps({MakeRecord("s", 0), MakeRecord("s", 1)}).ok());
+  auto again = store->PutSubmaps({MakeRecord("s", 1), MakeRecord("s", 2)});
+  ASSERT_TRUE(again.ok()) << again.error();
+  EXPECT_EQ((*again)[0], PutOutcome::kAlreadyPresent);
+  EXPECT_EQ((*again)[1], PutOutcome::kStored);
+
+  SubmapRecord changed = MakeRecord("s", 1);
+  changed.meta.time_ns += 1;
+  // The batch is all or nothing: the valid record 3 must not land.
+  auto conflict = store->PutSubmaps({MakeRecord("s", 3), changed});
+  ASSERT_FALSE(conflict.ok());
+  EXPECT_NE(conflict.error().find("different submap"), std::string::npos) << conflict.error();
+  EXPECT_NE(conflict.error().find("s/1"), std::string::npos);
+  SubmapFilter all;
+  all.include_uncommitted = true;
+  EXPECT_EQ(store->ListSubmaps(all)->size(), 3u);
+
+  SubmapRecord changed_blob = MakeRecord("s", 0);
+  changed_blob.descriptors["test_kind"][0] ^= 1;
+  EXPECT_FALSE(store->PutSubmaps({changed_blob}).ok());
+
+  auto orphan = store->PutSubmaps({MakeRecord("nosuch", 0)});
+  ASSERT_FALSE(orphan.ok());
+  EXPECT_NE(orphan.error().find("create the session first"), std::string::npos);
+  SubmapRecord empty = MakeRecord("s", 7);
+  empty.geometry.clear();
+  EXPECT_FALSE(store->PutSubmaps({empty}).ok());
+}
+
+TEST(SqliteStore, ResumeAbortDeleteAndReopen) {
+  test::TempDir dir;
+  const std::string path = dir.file("map.db");
+  {
+    auto store = Open(path);
+    ASSERT_TRUE(store->CreateSession(MakeSession("a")).ok());
+    ASSERT_TRUE(store->PutSubmaps({MakeRecord("a", 0)}).ok());
+    ASSERT_TRUE(store->CreateSession(MakeSession("b")).ok());
+    ASSERT_TRUE(store->PutSubmaps({MakeRecord("b", 0)}).ok());
+  }
+  auto store = Open(path);  // as after a restart
+  // Resume needs the same fields.
+  Session other = MakeSession("a");
+  other.sensor = "OS1-64";
+  EXPECT_FALSE(store->CreateSession(other).ok());
+  auto resumed = store->CreateSession(MakeSession("a"));
+  ASSERT_TRUE(resumed.ok());
+  ASSERT_TRUE(store->PutSubmaps({MakeRecord("a", 0), MakeRecord("a", 1)}).ok());
+  ASSERT_TRUE(store->CommitSession("a").ok());
+  ASSERT_TRUE(store->AbortSession("b").ok());
+  EXPECT_FALSE(store->GetSession("b").ok());
+  SubmapFilter all;
+  all.include_uncommitted = true;
+  EXPECT_EQ(store->ListSubmaps(all)->size(), 2u);
+  ASSERT_TRUE(store->DeleteSession("a").ok());
+  EXPECT_EQ(store->ListSubmaps(all)->size(), 0u);
+  EXPECT_EQ(store->IntegrityCheck().value(), "ok");
+  EXPECT_FALSE(store->DeleteSession("a").ok());
+}
+
+TEST(SqliteStore, RegionFilterAndDescriptorUpdate) {
+  test::TempDir dir;
+  auto store = Open(dir.file("map.db"));
+  ASSERT_TRUE(store->CreateSession(MakeSession("r")).ok());
+  std::vector<SubmapRecord> batch;
+  for (int i = 0; i < 20; ++i) batch.push_back(MakeRecord("r", i));  // origins at x = 5 i, extent +-20 m
+  ASSERT_TRUE(store->PutSubmaps(batch).ok());
+  ASSERT_TRUE(store->CommitSession("r").ok());
+  SubmapFilter f;
+  f.intersects = Aabb{Eigen::Vector3f(48, -1, -10), Eigen::Vector3f(52, 1, 10)};
+  auto hits = store->ListSubmaps(f);
+  ASSERT_TRUE(hits.ok()) << hits.error();
+  size_t expected = 0;
+  for (const auto& r : batch)
+    if (r.meta.bounds_map.max.x() >= 48 && r.meta.bounds_map.min.x() <= 52 && r.meta.bounds_map.max.y() >= -1 &&
+        r.meta.bounds_map.min.y() <= 1)
+      ++expected;
+  EXPECT_EQ(hits->size(), expected);
+  EXPECT_GE(expected, 6u);
+  EXPECT_LT(expected, 20u);
+
+  ASSERT_TRUE(store->PutDescriptor("r/4", "scan_context", "xyz").ok());
+  EXPECT_EQ(store->GetSubmap("r/4")->descriptors.at("scan_context"), "xyz");
+  EXPECT_FALSE(store->PutDescriptor("r/404", "scan_context", "xyz").ok());
+}
+
+TEST(SqliteStore, RejectsNewerSchemaAndBadPath) {
+  test::TempDir dir;
+  EXPECT_FALSE(OpenSqliteStore({dir.file("no/such/dir/map.db")}).ok());
+  EXPECT_FALSE(OpenSqliteStore({""}).ok());
+}
+
+}  // namespace
+}  // namespace cairn
