@@ -13,7 +13,7 @@ cairn_add_test(test_io test_io.cpp cairn_base)
 cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
 cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
-if(TARGET cairn_sim)  # TEMP
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_sim.cpp)  # TEMP
   cairn_add_test(test_sim test_sim.cpp cairn_sim)
 endif()
 

@@ -21,8 +21,8 @@ PointCloud RandomCloud(size_t n, uint32_t seed) {
 }
 
 TEST(Draco, QuantizationBits) {
-  EXPECT_EQ(DracoQuantizationBits(150.0, 0.005), 14);  // 150 m / ~1 cm steps
-  EXPECT_EQ(DracoQuantizationBits(1.0, 0.5), 2);  // 0.98 m steps: 3 levels span 1 m
+  EXPECT_EQ(DracoQuantizationBits(150.0, 0.005), 15);  // 150 m in 5.66 mm steps
+  EXPECT_EQ(DracoQuantizationBits(1.0, 0.5), 2);  // 0.57 m steps: 3 levels span 1 m
   EXPECT_GE(DracoQuantizationBits(1e6, 1e-6), 30);
 }
 
@@ -39,7 +39,7 @@ TEST(Draco, OrderedRoundTripBoundsEveryPoint) {
     ASSERT_EQ(back->size(), c.size());
     float worst = 0, worst_i = 0;
     for (size_t k = 0; k < c.size(); ++k) {
-      worst = std::max(worst, (back->xyz[k] - c.xyz[k]).cwiseAbs().maxCoeff());
+      worst = std::max(worst, (back->xyz[k] - c.xyz[k]).norm());
       worst_i = std::max(worst_i, std::abs(back->intensity[k] - c.intensity[k]));
     }
     EXPECT_LE(worst, err) << "max error " << err;
@@ -60,10 +60,10 @@ TEST(Draco, RealKittiScanKdTreeWithinBound) {
   ASSERT_TRUE(back.ok()) << back.error();
   ASSERT_EQ(back->size(), scan->size());
   // kd-tree coding reorders points: every original has a decoded point
-  // within the per-axis bound (so within sqrt(3) of it in Euclidean terms).
+  // within the bound.
   const auto stats = Summarize(NearestDistances(*scan, *back, 0.05f));
   EXPECT_EQ(stats.beyond, 0u);
-  EXPECT_LE(stats.max, 0.01 * std::sqrt(3.0) + 1e-6);
+  EXPECT_LE(stats.max, 0.01);
   const double bits_per_point = 8.0 * blob->size() / scan->size();
   EXPECT_LT(bits_per_point, 20.0) << "xyz+intensity at 1 cm";
 }

@@ -20,6 +20,10 @@ constexpr uint16_t kVersion = 1;
 // below the requested bound for that rounding.
 constexpr double kStepMargin = 0.98;
 
+// Step of the cubic quantization grid whose worst case (half a step on every
+// axis, i.e. sqrt(3)/2 steps) stays within the Euclidean bound.
+double StepForError(double max_error_m) { return 2.0 * max_error_m / std::sqrt(3.0) * kStepMargin; }
+
 template <class T>
 void Put(std::string* out, size_t at, T v) {
   std::memcpy(out->data() + at, &v, sizeof v);
@@ -34,7 +38,7 @@ T Get(std::string_view in, size_t at) {
 }  // namespace
 
 int DracoQuantizationBits(double extent_m, double max_error_m) {
-  const double step = 2.0 * max_error_m * kStepMargin;
+  const double step = StepForError(max_error_m);
   const double levels = std::max(1.0, std::ceil(extent_m / step));
   return std::clamp(static_cast<int>(std::ceil(std::log2(levels + 1.0))), 1, 30);
 }
@@ -81,7 +85,7 @@ Result<std::string> EncodeDraco(const PointCloud& cloud, const DracoEncodeConfig
     // cloud's extent, so the bound holds for any cloud size.
     const double extent = std::max({double(hi.x() - lo.x()), double(hi.y() - lo.y()), double(hi.z() - lo.z())});
     const int bits = DracoQuantizationBits(extent, config.max_error_m);
-    const double step = 2.0 * config.max_error_m * kStepMargin;
+    const double step = StepForError(config.max_error_m);
     const float range = static_cast<float>(std::max(step * ((1 << bits) - 1), extent));
     draco::ExpertEncoder enc(*pc);
     enc.SetAttributeExplicitQuantization(pos, bits, 3, lo.data(), range);

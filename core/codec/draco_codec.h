@@ -1,6 +1,8 @@
 #pragma once
 // Draco geometry codec for submaps and scans: xyz + intensity, quantized so
-// that no coordinate moves more than a requested maximum error.
+// that no point moves more than a requested maximum (Euclidean) error. The
+// quantization step is derived from that bound directly, not from the
+// cloud's extent, so the bound holds for any cloud size.
 //
 // Blob layout (little-endian), so that a stored blob can be validated before
 // Draco parses a byte of it:
@@ -22,7 +24,7 @@
 namespace cairn {
 
 struct DracoEncodeConfig {
-  double max_error_m = 0.01;  // per-coordinate bound on |decoded - original|
+  double max_error_m = 0.01;  // bound on the 3D distance |decoded - original|, metres
   int intensity_bits = 8;     // quantization of intensity (0 drops intensity)
   int speed = 0;              // Draco speed 0 (best compression) .. 10 (fastest)
   bool keep_order = false;    // sequential coding keeps point order but costs bits

@@ -1,0 +1,9 @@
+# LiDAR world simulator. Embree stays private: no public header includes it.
+add_library(cairn_sim STATIC
+  route.cpp
+  world.cpp
+  lidar.cpp
+  session.cpp
+  realism.cpp
+)
+target_link_libraries(cairn_sim PUBLIC cairn_base PRIVATE embree Threads::Threads)
