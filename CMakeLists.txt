@@ -31,7 +31,7 @@ find_package(Threads REQUIRED)
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 add_subdirectory(core)
-#add_subdirectory(tools)
+add_subdirectory(tools)
 
 if(CAIRN_BUILD_TESTS)
   enable_testing()

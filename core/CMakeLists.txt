@@ -31,3 +31,7 @@ target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)  # TEMP until sim lands
   add_subdirectory(sim)
 endif()
+
+# Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
+add_library(cairn_ingest STATIC map/ingest.cpp)
+target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store)

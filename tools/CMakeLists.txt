@@ -2,4 +2,4 @@ add_executable(cairn-sim cairn_sim.cpp)
 target_link_libraries(cairn-sim PRIVATE cairn_sim CLI11::CLI11)
 
 add_executable(cairn-map cairn_map.cpp)
-target_link_libraries(cairn-map PRIVATE cairn_base cairn_codec cairn_store CLI11::CLI11)
+target_link_libraries(cairn-map PRIVATE cairn_ingest CLI11::CLI11)

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <algorithm>
 #include <cstring>
 
 #include "io/text.h"
@@ -79,6 +80,75 @@ Status WriteKittiPoses(const std::string& path, const std::vector<Pose>& poses) 
     out += '\n';
   }
   return WriteFileBytes(path, out);
+}
+
+}  // namespace cairn
+
+#include <filesystem>
+
+namespace cairn {
+
+Result<Pose> ReadKittiCalibTr(const std::string& path) {
+  auto text = ReadFileBytes(path, 1 << 20);
+  if (!text) return MakeError(text.error());
+  LineReader lines(*text);
+  std::string_view line;
+  while (lines.Next(&line)) {
+    auto f = SplitFields(line, false);
+    if (f.empty() || (f[0] != "Tr:" && f[0] != "Tr_velo_cam:")) continue;
+    if (f.size() != 13) return LineError(path, lines.line_number(), "Tr needs 12 numbers");
+    std::array<double, 12> row{};
+    for (size_t i = 0; i < 12; ++i)
+      if (!ParseFiniteDouble(f[i + 1], &row[i])) return LineError(path, lines.line_number(), "Tr has a bad number");
+    auto pose = PoseFromKittiRow(row);
+    if (!pose) return LineError(path, lines.line_number(), pose.error());
+    return *pose;
+  }
+  return Pose(Pose::Identity());
+}
+
+Result<KittiSequence> OpenKittiSequence(const std::string& dir) {
+  namespace fs = std::filesystem;
+  const fs::path root(dir);
+  if (!fs::is_directory(root / "velodyne"))
+    return MakeError(dir + ": no velodyne/ folder; expected the KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt)");
+  auto poses = ReadKittiPoses((root / "poses.txt").string());
+  if (!poses) return MakeError(poses.error());
+  Pose tr = Pose::Identity();
+  if (fs::exists(root / "calib.txt")) {
+    auto t = ReadKittiCalibTr((root / "calib.txt").string());
+    if (!t) return MakeError(t.error());
+    tr = *t;
+  }
+  KittiSequence seq;
+  for (const auto& e : fs::directory_iterator(root / "velodyne"))
+    if (e.path().extension() == ".bin") seq.scan_paths.push_back(e.path().string());
+  std::sort(seq.scan_paths.begin(), seq.scan_paths.end());
+  if (seq.scan_paths.size() != poses->size())
+    return MakeError(dir + ": " + std::to_string(seq.scan_paths.size()) + " scans but " +
+                     std::to_string(poses->size()) + " poses in poses.txt");
+  const Pose tr_inv = tr.inverse();
+  for (const Pose& p : *poses) seq.lidar_poses.push_back(tr_inv * p * tr);
+  if (fs::exists(root / "times.txt")) {
+    auto text = ReadFileBytes((root / "times.txt").string(), 1 << 28);
+    if (!text) return MakeError(text.error());
+    LineReader lines(*text);
+    std::string_view line;
+    while (lines.Next(&line)) {
+      auto f = SplitFields(line, false);
+      if (f.empty()) continue;
+      double t;
+      if (f.size() != 1 || !ParseFiniteDouble(f[0], &t))
+        return LineError((root / "times.txt").string(), lines.line_number(), "expected one time in seconds");
+      seq.times_s.push_back(t);
+    }
+    if (seq.times_s.size() != seq.scan_paths.size())
+      return MakeError(dir + ": times.txt has " + std::to_string(seq.times_s.size()) + " lines for " +
+                       std::to_string(seq.scan_paths.size()) + " scans");
+  } else {
+    for (size_t i = 0; i < seq.scan_paths.size(); ++i) seq.times_s.push_back(0.1 * i);
+  }
+  return seq;
 }
 
 }  // namespace cairn

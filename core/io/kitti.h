@@ -25,3 +25,18 @@ Status WriteKittiPoses(const std::string& path, const std::vector<Pose>& poses);
 std::string KittiScanName(size_t index);
 
 }  // namespace cairn
+
+namespace cairn {
+// The velodyne -> camera transform "Tr" of a KITTI calib.txt. KITTI's
+// poses.txt gives camera poses; LiDAR poses are Tr^-1 * P * Tr. Identity
+// when the file has no Tr line (simulated data writes identity).
+Result<Pose> ReadKittiCalibTr(const std::string& path);
+// Scans and LiDAR poses of a KITTI odometry folder (velodyne/, poses.txt,
+// optional calib.txt and times.txt).
+struct KittiSequence {
+  std::vector<std::string> scan_paths;
+  std::vector<Pose> lidar_poses;  // one per scan
+  std::vector<double> times_s;    // one per scan (0.1 s steps if times.txt is absent)
+};
+Result<KittiSequence> OpenKittiSequence(const std::string& dir);
+}  // namespace cairn

@@ -39,8 +39,8 @@ Result<LidarConfig> LidarPreset(const std::string& name) {
     c.min_range_m = 2.0;
     // KITTI's car roof and bonnet hide the lowest beams to front and back.
     c.ego_mask = true;
-    c.ego_min = Eigen::Vector3f(-2.3f, -0.95f, -1.8f);
-    c.ego_max = Eigen::Vector3f(2.2f, 0.95f, -0.75f);
+    c.ego_min = Eigen::Vector3f(-3.0f, -0.9f, -1.8f);
+    c.ego_max = Eigen::Vector3f(1.8f, 0.9f, -0.75f);
   } else if (name == "os1-64") {
     c.elevation_deg = Linspace(16.6f, -16.6f, 64);
     c.azimuth_steps = 2048;

@@ -58,7 +58,7 @@ float BaseReflectivity(Surface s) {
     case Surface::kParking: return 0.38f;
     case Surface::kSidewalk:
     case Surface::kCurb: return 0.42f;
-    case Surface::kTerrain: return 0.50f;
+    case Surface::kTerrain: return 0.58f;
     case Surface::kBuilding: return 0.50f;
     case Surface::kRoof: return 0.40f;
     case Surface::kTrunk: return 0.45f;
@@ -68,7 +68,7 @@ float BaseReflectivity(Surface s) {
     case Surface::kSign: return 0.95f;
     case Surface::kFence: return 0.33f;
     case Surface::kWall: return 0.45f;
-    case Surface::kCar: return 0.32f;
+    case Surface::kCar: return 0.38f;
     case Surface::kCarGlass: return 0.08f;
     case Surface::kClutter: return 0.40f;
     case Surface::kWeather: return 0.05f;
@@ -320,16 +320,16 @@ struct StyleParams {
 StyleParams ParamsFor(BlockStyle s) {
   switch (s) {
     case BlockStyle::kResidential:
-      return {{9, 15}, {9, 13}, {4.5, 8}, {4, 9}, {3, 9}, 0.75, 0.25, 0.9, 9, 6, 0.6, 0.3, 0.05, 0.5, 35, 2, 0};
+      return {{9, 15}, {9, 13}, {5, 9}, {3, 7}, {2, 6}, 0.75, 0.25, 1.0, 7, 14, 0.75, 0.2, 0.05, 0.2, 35, 2, 0};
     case BlockStyle::kApartments:
-      return {{16, 32}, {12, 18}, {10, 24}, {2, 6}, {4, 12}, 0.0, 0.3, 0.7, 12, 2, 0.3, 0.2, 0.1, 0.7, 30, 3, 0};
+      return {{16, 32}, {12, 18}, {10, 24}, {2, 6}, {4, 12}, 0.0, 0.3, 0.9, 9, 6, 0.5, 0.2, 0.1, 0.3, 30, 3, 0};
     case BlockStyle::kCommercial:
-      return {{18, 40}, {14, 26}, {4, 10}, {1, 3}, {2, 8}, 0.1, 0.2, 0.4, 14, 1, 0.1, 0.1, 0.1, 0.6, 25, 6, 0.4};
+      return {{18, 40}, {14, 26}, {4, 10}, {1, 3}, {2, 8}, 0.1, 0.2, 0.6, 12, 3, 0.3, 0.1, 0.1, 0.3, 25, 6, 0.4};
     case BlockStyle::kPark:
-      return {{6, 10}, {6, 10}, {3, 5}, {12, 25}, {40, 90}, 0.5, 0.0, 0.9, 8, 14, 0.3, 0.5, 0.0, 0.3, 40, 2, 0};
+      return {{6, 10}, {6, 10}, {3, 5}, {12, 25}, {40, 90}, 0.5, 0.0, 1.0, 7, 30, 0.4, 0.5, 0.0, 0.1, 40, 2, 0};
     case BlockStyle::kIndustrial:
     default:
-      return {{28, 60}, {20, 40}, {6, 12}, {8, 18}, {6, 15}, 0.0, 0.1, 0.2, 18, 1, 0.0, 0.4, 0.5, 0.3, 40, 2, 0.3};
+      return {{28, 60}, {20, 40}, {6, 12}, {8, 18}, {6, 15}, 0.0, 0.1, 0.5, 12, 4, 0.2, 0.3, 0.5, 0.15, 40, 2, 0.3};
   }
 }
 

@@ -43,7 +43,7 @@ struct WorldObject {
 struct WorldConfig {
   uint64_t seed = 1;
   double mount_height_m = 1.8;      // ground is built this far below the route
-  double road_half_width_m = 6.0;   // from the driven path to the curb
+  double road_half_width_m = 5.5;   // from the driven path to the curb
   double sidewalk_m = 2.0;
   double curb_height_m = 0.14;
   double object_corridor_m = 60.0;  // objects only this close to the route

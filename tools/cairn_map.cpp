@@ -1,0 +1,151 @@
+// cairn-map: build a map from KITTI-layout sessions into the embedded store
+// and inspect it. The server's ingest will do the same over gRPC; this tool
+// is the offline path and the demo's.
+//
+//   cairn-map build --store map.db --session ID --kitti DIR [builder/codec options]
+//   cairn-map summary --store map.db
+#include <CLI/CLI.hpp>
+#include <cstdio>
+
+#include "common/progress.h"
+#include "io/kitti.h"
+#include "map/ingest.h"
+
+using namespace cairn;
+
+namespace {
+
+struct BuildArgs {
+  std::string store, session, name, sensor = "unknown", kitti;
+  SubmapBuilderConfig builder;
+  DracoEncodeConfig codec;
+  size_t batch = 16;
+  bool commit = true;
+};
+
+int Build(const BuildArgs& a) {
+  auto seq = OpenKittiSequence(a.kitti);
+  if (!seq) {
+    std::fprintf(stderr, "cairn-map: %s\n", seq.error().c_str());
+    return 2;
+  }
+  auto store = OpenSqliteStore({a.store});
+  if (!store) {
+    std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
+    return 2;
+  }
+  auto session = (*store)->CreateSession({a.session, a.name.empty() ? a.session : a.name, a.sensor});
+  if (!session) {
+    std::fprintf(stderr, "cairn-map: %s\n", session.error().c_str());
+    return 2;
+  }
+  SubmapBuilder builder(a.builder);
+  std::vector<SubmapRecord> batch;
+  size_t stored = 0, present = 0;
+  auto flush = [&]() -> bool {
+    if (batch.empty()) return true;
+    auto put = (*store)->PutSubmaps(batch);
+    if (!put) {
+      std::fprintf(stderr, "\ncairn-map: %s\n", put.error().c_str());
+      return false;
+    }
+    for (auto o : *put) (o == PutOutcome::kStored ? stored : present)++;
+    batch.clear();
+    return true;
+  };
+  auto take = [&](std::vector<BuiltSubmap> built) -> bool {
+    for (const auto& b : built) {
+      auto rec = MakeSubmapRecord(b, a.session, a.codec);
+      if (!rec) {
+        std::fprintf(stderr, "\ncairn-map: submap %llu: %s\n", static_cast<unsigned long long>(b.sequence),
+                     rec.error().c_str());
+        return false;
+      }
+      batch.push_back(std::move(rec).value());
+      if (batch.size() >= a.batch && !flush()) return false;
+    }
+    return true;
+  };
+  Progress progress("scans", seq->scan_paths.size());
+  for (size_t i = 0; i < seq->scan_paths.size(); ++i) {
+    auto scan = ReadKittiBin(seq->scan_paths[i]);
+    if (!scan) {
+      std::fprintf(stderr, "\ncairn-map: %s\n", scan.error().c_str());
+      return 2;
+    }
+    const auto t_ns = static_cast<int64_t>(seq->times_s[i] * 1e9);
+    if (!take(builder.Add(*scan, seq->lidar_poses[i], t_ns))) return 1;
+    progress.Update(i + 1);
+  }
+  if (!take(builder.Finish()) || !flush()) return 1;
+  if (a.commit) {
+    if (auto st = (*store)->CommitSession(a.session); !st) {
+      std::fprintf(stderr, "cairn-map: %s\n", st.error().c_str());
+      return 1;
+    }
+  }
+  std::printf("session %s: %zu submaps stored, %zu already present%s\n", a.session.c_str(), stored, present,
+              a.commit ? ", committed" : " (left open)");
+  return 0;
+}
+
+int Summary(const std::string& path) {
+  auto store = OpenSqliteStore({path});
+  if (!store) {
+    std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
+    return 2;
+  }
+  auto sessions = (*store)->ListSessions();
+  auto s = (*store)->Summary();
+  if (!sessions || !s) {
+    std::fprintf(stderr, "cairn-map: cannot read the store summary\n");
+    return 1;
+  }
+  std::printf("store %s: %.1f MiB on disk\n", path.c_str(), s->file_bytes / 1048576.0);
+  for (const auto& ss : *sessions) {
+    SubmapFilter f;
+    f.session_id = ss.id;
+    f.include_uncommitted = true;
+    auto subs = (*store)->ListSubmaps(f);
+    uint64_t points = 0;
+    if (subs)
+      for (const auto& m : *subs) points += m.point_count;
+    std::printf("  session %-24s %-9s sensor %-10s %6zu submaps %10llu points\n", ss.id.c_str(), ToString(ss.state),
+                ss.sensor.c_str(), subs ? subs->size() : 0, static_cast<unsigned long long>(points));
+  }
+  const double raw = 16.0 * s->points;  // float32 x y z intensity
+  std::printf("committed: %zu sessions, %zu submaps, %llu points\n", s->sessions_committed, s->submaps,
+              static_cast<unsigned long long>(s->points));
+  if (s->points > 0)
+    std::printf("geometry: %.2f MiB, %.2f bits/point, %.1fx smaller than raw float32 xyz+intensity (%.1f MiB)\n",
+                s->geometry_bytes / 1048576.0, 8.0 * s->geometry_bytes / s->points, raw / s->geometry_bytes,
+                raw / 1048576.0);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"cairn-map: build and inspect a Cairn map store"};
+  app.require_subcommand(1);
+  BuildArgs b;
+  auto* build = app.add_subcommand("build", "build submaps from a KITTI-layout folder into a session");
+  build->add_option("--store", b.store, "SQLite store file")->required();
+  build->add_option("--session", b.session, "session id")->required();
+  build->add_option("--name", b.name, "session name (default: the id)");
+  build->add_option("--sensor", b.sensor, "sensor description");
+  build->add_option("--kitti", b.kitti, "folder with velodyne/, poses.txt")->required()->check(CLI::ExistingDirectory);
+  build->add_option("--spacing", b.builder.spacing_m, "metres of travel between submaps")->capture_default_str();
+  build->add_option("--window", b.builder.window_m, "metres of travel merged per submap")->capture_default_str();
+  build->add_option("--radius", b.builder.crop_radius_m, "crop radius, metres")->capture_default_str();
+  build->add_option("--voxel", b.builder.voxel_m, "voxel size, metres")->capture_default_str();
+  build->add_option("--max-error", b.codec.max_error_m, "Draco max position error, metres")->capture_default_str();
+  build->add_option("--batch", b.batch, "submaps per store transaction")->capture_default_str();
+  build->add_flag("!--no-commit", b.commit, "leave the session open");
+  std::string summary_store;
+  auto* summary = app.add_subcommand("summary", "print sessions, submaps and compression figures");
+  summary->add_option("--store", summary_store, "SQLite store file")->required()->check(CLI::ExistingFile);
+  CLI11_PARSE(app, argc, argv);
+  if (*build) return Build(b);
+  return Summary(summary_store);
+}
