@@ -27,6 +27,9 @@ find_package(CLI11 REQUIRED CONFIG)
 find_package(nlohmann_json REQUIRED CONFIG)
 find_package(PNG REQUIRED)
 find_package(Threads REQUIRED)
+# PCL is used for FPFH only; without this it drags in ~48 VTK targets.
+set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
+find_package(PCL 1.13 REQUIRED COMPONENTS common features search kdtree)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 

@@ -1,7 +1,5 @@
 add_executable(bench_codec bench_codec.cpp)
 target_link_libraries(bench_codec PRIVATE cairn_codec CLI11::CLI11)
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_sim.cpp)  # TEMP
-  add_executable(bench_sim bench_sim.cpp)
-  target_link_libraries(bench_sim PRIVATE cairn_sim benchmark::benchmark)
-endif()
+add_executable(bench_sim bench_sim.cpp)
+target_link_libraries(bench_sim PRIVATE cairn_sim benchmark::benchmark)

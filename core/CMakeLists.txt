@@ -8,6 +8,7 @@ add_library(cairn_base STATIC
   geometry/pose.cpp
   geometry/voxel.cpp
   geometry/cloud_distance.cpp
+  geometry/kdtree.cpp
   map/types.cpp
   map/submap_builder.cpp
   io/kitti.cpp
@@ -28,10 +29,24 @@ add_library(cairn_store STATIC store/sqlite_store.cpp)
 target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
 
 # LiDAR world simulator (Embree). A tool library: never linked into the server.
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/sim/CMakeLists.txt)  # TEMP until sim lands
-  add_subdirectory(sim)
-endif()
+add_subdirectory(sim)
 
 # Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
 add_library(cairn_ingest STATIC map/ingest.cpp)
 target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store)
+
+# Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,
+# spectral verification, registration, and the query pipeline.
+add_library(cairn_place STATIC
+  descriptors/scan_context.cpp
+  descriptors/fpfh.cpp
+  index/descriptor_index.cpp
+  rerank/spectral.cpp
+  registration/umeyama.cpp
+  registration/gicp.cpp
+  localize/place_map.cpp
+  localize/localizer.cpp
+)
+target_link_libraries(cairn_place PUBLIC cairn_base PRIVATE ${PCL_LIBRARIES})
+target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})

@@ -13,9 +13,7 @@ cairn_add_test(test_io test_io.cpp cairn_base)
 cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
 cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/test_sim.cpp)  # TEMP
-  cairn_add_test(test_sim test_sim.cpp cairn_sim)
-endif()
+cairn_add_test(test_sim test_sim.cpp cairn_sim)
 
 # The crash test runs a real child process that ingests and is SIGKILLed.
 add_executable(crash_ingest_child crash_ingest_child.cpp)

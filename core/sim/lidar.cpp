@@ -28,9 +28,10 @@ Result<LidarConfig> LidarPreset(const std::string& name) {
   LidarConfig c;
   c.name = name;
   if (name == "hdl64") {
-    // Two blocks of 32 lasers: +2..-8.33 deg (1/3 deg pitch), -8.83..-24.5.
+    // Two blocks of 32 lasers: +2..-8.33 deg (1/3 deg pitch) and -8.83 down
+    // to -24 (KITTI's lowest beam measures about -24, not the -24.8 spec).
     c.elevation_deg = Linspace(2.0f, -8.33f, 32);
-    const auto lower = Linspace(-8.83f, -24.5f, 32);
+    const auto lower = Linspace(-8.83f, -24.0f, 32);
     c.elevation_deg.insert(c.elevation_deg.end(), lower.begin(), lower.end());
     c.azimuth_steps = 2083;  // 0.173 deg at 10 Hz
     c.max_range_m = 120.0;
@@ -39,8 +40,8 @@ Result<LidarConfig> LidarPreset(const std::string& name) {
     c.min_range_m = 2.0;
     // KITTI's car roof and bonnet hide the lowest beams to front and back.
     c.ego_mask = true;
-    c.ego_min = Eigen::Vector3f(-3.0f, -0.9f, -1.8f);
-    c.ego_max = Eigen::Vector3f(1.8f, 0.9f, -0.75f);
+    c.ego_min = Eigen::Vector3f(-3.0f, -1.0f, -1.8f);
+    c.ego_max = Eigen::Vector3f(1.6f, 1.0f, -0.6f);
   } else if (name == "os1-64") {
     c.elevation_deg = Linspace(16.6f, -16.6f, 64);
     c.azimuth_steps = 2048;
@@ -357,7 +358,7 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
           const float u = tan.dot(p.head<2>()) / info.pattern;
           const float v = (p.z() + 1000.f) / 3.0f;
           if (u - std::floor(u) > 0.25f && v - std::floor(v) > 0.35f && v - std::floor(v) < 0.85f) {
-            drop += 0.55;
+            drop += 0.25;
             refl *= 0.3f;
           }
         }
@@ -367,7 +368,7 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
       }
       if (keep) {
         range = h.t + (cfg.ideal ? 0.f : static_cast<float>(lidar.range_noise_m * Gaussian(Hash(key, kNoise))));
-        const double g = 0.55 + 0.45 * cosi;
+        const double g = 0.62 + 0.45 * cosi;
         const double noise = cfg.ideal ? 1.0 : std::exp(lidar.intensity_noise * Gaussian(Hash(key, kIntensity)));
         intensity = static_cast<float>(refl * g * noise);
         surf = info.surface;

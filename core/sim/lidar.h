@@ -25,8 +25,8 @@ struct LidarConfig {
   double crop_range_m = 0.0;         // drop returns beyond (0: none); KITTI crops at ~80 m
   double range_noise_m = 0.02;       // 1-sigma
   double dropout = 0.01;             // random loss per ray
-  double grazing_dropout = 0.15;     // extra loss, scaled by (1 - cos incidence)^4
-  double intensity_noise = 0.18;     // log-normal sigma on intensity
+  double grazing_dropout = 0.03;     // extra loss, scaled by (1 - cos incidence)^4
+  double intensity_noise = 0.13;     // log-normal sigma on intensity
   float intensity_max = 0.99f;
   // Ego vehicle in the sensor frame: rays into it give no return.
   bool ego_mask = false;
@@ -49,7 +49,7 @@ struct ScanConfig {
   WeatherConfig weather;
   bool ideal = false;        // no noise, dropout or pass-through (for geometry checks)
   int threads = 1;           // results do not depend on it
-  int packet = 8;            // rays per Embree packet: 1, 4, 8 or 16
+  int packet = 16;           // rays per Embree packet: 1, 4, 8 or 16 (16 fastest here)
 };
 
 struct Scan {

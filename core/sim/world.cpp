@@ -320,9 +320,9 @@ struct StyleParams {
 StyleParams ParamsFor(BlockStyle s) {
   switch (s) {
     case BlockStyle::kResidential:
-      return {{9, 15}, {9, 13}, {5, 9}, {3, 7}, {2, 6}, 0.75, 0.25, 1.0, 7, 14, 0.75, 0.2, 0.05, 0.2, 35, 2, 0};
+      return {{9, 15}, {9, 13}, {5, 9}, {3, 7}, {2, 6}, 0.75, 0.25, 1.0, 6, 22, 0.85, 0.1, 0.05, 0.2, 35, 2, 0};
     case BlockStyle::kApartments:
-      return {{16, 32}, {12, 18}, {10, 24}, {2, 6}, {4, 12}, 0.0, 0.3, 0.9, 9, 6, 0.5, 0.2, 0.1, 0.3, 30, 3, 0};
+      return {{16, 32}, {12, 18}, {10, 24}, {2, 6}, {4, 12}, 0.0, 0.3, 1.0, 8, 10, 0.6, 0.2, 0.1, 0.3, 30, 3, 0};
     case BlockStyle::kCommercial:
       return {{18, 40}, {14, 26}, {4, 10}, {1, 3}, {2, 8}, 0.1, 0.2, 0.6, 12, 3, 0.3, 0.1, 0.1, 0.3, 25, 6, 0.4};
     case BlockStyle::kPark:
@@ -335,10 +335,10 @@ StyleParams ParamsFor(BlockStyle s) {
 
 BlockStyle StyleOfTemplate(uint64_t seed, int t) {
   const double u = Unit(Hash(seed, 0x57e1ull, t));
-  if (u < 0.45) return BlockStyle::kResidential;
-  if (u < 0.63) return BlockStyle::kApartments;
-  if (u < 0.78) return BlockStyle::kCommercial;
-  if (u < 0.91) return BlockStyle::kPark;
+  if (u < 0.55) return BlockStyle::kResidential;
+  if (u < 0.70) return BlockStyle::kApartments;
+  if (u < 0.80) return BlockStyle::kCommercial;
+  if (u < 0.92) return BlockStyle::kPark;
   return BlockStyle::kIndustrial;
 }
 

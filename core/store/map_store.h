@@ -72,6 +72,9 @@ class MapStore {
 
   virtual Result<SubmapRecord> GetSubmap(const std::string& id, bool include_uncommitted = false) = 0;
   virtual Result<std::vector<Submap>> ListSubmaps(const SubmapFilter& filter = {}) = 0;
+  // Records with their descriptor and local-feature blobs but without
+  // geometry, in one pass: what an index rebuild at start-up needs.
+  virtual Result<std::vector<SubmapRecord>> ListSubmapBlobs(const SubmapFilter& filter = {}) = 0;
   virtual Result<StoreSummary> Summary() = 0;
   // Backend self-check ("ok" when healthy), e.g. SQLite's integrity_check.
   virtual Result<std::string> IntegrityCheck() = 0;

@@ -6,6 +6,7 @@
 #include <cstring>
 #include <mutex>
 #include <set>
+#include <unordered_map>
 
 #include "common/crc32.h"
 #include "store/map_store.h"
@@ -264,6 +265,31 @@ class SqliteStore final : public MapStore {
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) out.push_back(ReadSubmap(st));
     if (rc != SQLITE_DONE) return MakeError("ListSubmaps: " + st.Error());
+    return out;
+  }
+
+  Result<std::vector<SubmapRecord>> ListSubmapBlobs(const SubmapFilter& f) override {
+    auto metas = ListSubmaps(f);
+    if (!metas) return MakeError(metas.error());
+    std::lock_guard lock(mu_);
+    std::unordered_map<std::string, size_t> slot;
+    std::vector<SubmapRecord> out(metas->size());
+    for (size_t i = 0; i < metas->size(); ++i) {
+      out[i].meta = (*metas)[i];
+      slot.emplace(out[i].meta.id, i);
+    }
+    Stmt st(db_, "SELECT submap_id, role, kind, data, crc FROM submap_blobs");
+    int rc;
+    while ((rc = st.Step()) == SQLITE_ROW) {
+      auto it = slot.find(st.Text(0));
+      if (it == slot.end()) continue;
+      std::string data = st.Blob(3);
+      if (Crc32(data) != static_cast<uint32_t>(st.Int(4)))
+        return MakeError("submap '" + it->first + "': stored blob '" + st.Text(2) + "' fails its checksum");
+      (st.Int(1) == kDescriptorRole ? out[it->second].descriptors : out[it->second].local_features)[st.Text(2)] =
+          std::move(data);
+    }
+    if (rc != SQLITE_DONE) return MakeError("ListSubmapBlobs: " + st.Error());
     return out;
   }
 

@@ -1,0 +1,31 @@
+#include "geometry/kdtree.h"
+
+#include <nanoflann.hpp>
+
+namespace cairn {
+
+struct KdTree3::Impl {
+  struct Adaptor {
+    const std::vector<Eigen::Vector3f>& pts;
+    size_t kdtree_get_point_count() const { return pts.size(); }
+    float kdtree_get_pt(size_t i, size_t d) const { return pts[i][static_cast<Eigen::Index>(d)]; }
+    template <class B>
+    bool kdtree_get_bbox(B&) const { return false; }
+  };
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3, uint32_t>;
+  Adaptor adaptor;
+  Tree tree;
+  explicit Impl(const std::vector<Eigen::Vector3f>& p)
+      : adaptor{p}, tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
+};
+
+KdTree3::KdTree3(const std::vector<Eigen::Vector3f>& points) : impl_(std::make_unique<Impl>(points)) {}
+KdTree3::~KdTree3() = default;
+KdTree3::KdTree3(KdTree3&&) noexcept = default;
+
+size_t KdTree3::Knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2) const {
+  if (impl_->adaptor.pts.empty()) return 0;
+  return impl_->tree.knnSearch(q.data(), k, idx, d2);
+}
+
+}  // namespace cairn

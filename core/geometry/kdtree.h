@@ -1,0 +1,23 @@
+#pragma once
+// 3D kd-tree over a point array (nanoflann, kept out of this header).
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+namespace cairn {
+
+class KdTree3 {
+ public:
+  // Keeps a reference to `points`: they must outlive the tree and not change.
+  explicit KdTree3(const std::vector<Eigen::Vector3f>& points);
+  ~KdTree3();
+  KdTree3(KdTree3&&) noexcept;
+  // Up to k nearest neighbours, nearest first; returns how many were found.
+  size_t Knn(const Eigen::Vector3f& query, size_t k, uint32_t* indices, float* sq_distances) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace cairn

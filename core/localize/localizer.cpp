@@ -1,0 +1,184 @@
+#include "localize/localizer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+#include "registration/umeyama.h"
+
+namespace cairn {
+namespace {
+
+double Ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
+  return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+Pose YawPose(double yaw) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  return p;
+}
+
+PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candidate& cand,
+                       const Verification& ver, const LocalizerConfig& config) {
+  PosePrior prior;
+  prior.submap_id = cand.submap_id;
+  const MapSubmap& sub = map.submap(cand.label);
+  auto target = map.Geometry(cand.label);
+  if (!target) {
+    prior.reason = "candidate geometry unavailable: " + target.error();
+    return prior;
+  }
+  // Initial guesses: the inlier correspondences (weighted Umeyama), and the
+  // Scan Context yaw. The better registration wins.
+  std::vector<Pose> starts;
+  prior.inliers = static_cast<int>(ver.inliers.size());
+  if (prior.inliers >= config.pose.min_inliers) {
+    std::vector<Eigen::Vector3d> src, dst;
+    std::vector<double> w;
+    for (int i : ver.inliers) {
+      const auto& c = ver.correspondences[i];
+      src.push_back(q.features.keypoints[c.query].cast<double>());
+      dst.push_back(sub.features.keypoints[c.candidate].cast<double>());
+      w.push_back(std::max(1e-6f, c.weight));
+    }
+    if (auto t = WeightedUmeyama(src, dst, w); t.ok()) starts.push_back(*t);
+  }
+  starts.push_back(YawPose(cand.yaw_rad));
+  GicpResult best;
+  bool have = false;
+  for (const Pose& s : starts) {
+    GicpResult r = AlignGicp(q.gicp, **target, s, map.config().gicp);
+    if (!have || r.fitness > best.fitness) best = r, have = true;
+    if (best.fitness >= config.pose.min_fitness + 0.2) break;  // clearly good: skip the other start
+  }
+  prior.valid = true;
+  prior.pose = sub.meta.origin * best.pose;
+  prior.fitness = best.fitness;
+  prior.rmse_m = best.rmse_m;
+  // Covariance of the pose in the submap frame, rotated into the map frame.
+  Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, config.pose.covariance_scale);
+  Eigen::Matrix<double, 6, 6> rot = Eigen::Matrix<double, 6, 6>::Zero();
+  rot.topLeftCorner<3, 3>() = sub.meta.origin.linear();
+  rot.bottomRightCorner<3, 3>() = sub.meta.origin.linear();
+  cov = rot * cov * rot.transpose();
+  cov.diagonal() += config.pose.covariance_floor;
+  prior.covariance = 0.5 * (cov + cov.transpose());
+  const double sigma_xy = std::sqrt(std::max(prior.covariance(0, 0), prior.covariance(1, 1)));
+  if (!best.converged && best.iterations >= map.config().gicp.max_iterations) {
+    prior.reason = "registration did not converge";
+  } else if (best.fitness < config.pose.min_fitness) {
+    prior.reason = "low fitness " + std::to_string(best.fitness).substr(0, 4) + " < " +
+                   std::to_string(config.pose.min_fitness).substr(0, 4);
+  } else if (!prior.covariance.allFinite() || sigma_xy > config.pose.max_position_sigma_m) {
+    prior.reason = "position uncertainty too large (degenerate geometry)";
+  } else {
+    prior.reliable = true;
+  }
+  return prior;
+}
+
+}  // namespace
+
+const char* ToString(RerankMode m) {
+  switch (m) {
+    case RerankMode::kNever: return "none";
+    case RerankMode::kTrigger: return "trigger";
+    case RerankMode::kAlways: return "always";
+  }
+  return "unknown";
+}
+
+Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config) {
+  QueryFeatures q;
+  q.scan_context = ComputeScanContext(scan, config.scan_context);
+  auto f = ComputeFpfh(scan, config.fpfh);
+  if (!f) return MakeError(f.error());
+  q.features = std::move(f).value();
+  q.gicp = PrepareGicpCloud(scan, config.gicp);
+  return q;
+}
+
+Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config) {
+  using Clock = std::chrono::steady_clock;
+  LocalizationResult res;
+  if (map.size() == 0) return MakeError("the map has no committed submaps with descriptors");
+  if (query.scan.size() < 100) return MakeError("query scan has " + std::to_string(query.scan.size()) +
+                                                " points; at least 100 are needed");
+  const auto t0 = Clock::now();
+  auto qf = ComputeQueryFeatures(query.scan, map.config());
+  if (!qf) return MakeError(qf.error());
+  const auto t1 = Clock::now();
+
+  // Retrieval: ring keys (yaw-invariant) to a shortlist, full Scan Context
+  // distance to rank the top-k.
+  std::vector<Neighbor> shortlist;
+  if (query.approx_position) {
+    const auto near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
+    shortlist = map.ring_index().SearchAmong(qf->scan_context.ring_key, config.shortlist, near);
+  } else {
+    shortlist = map.ring_index().Search(qf->scan_context.ring_key, config.shortlist);
+  }
+  for (const Neighbor& n : shortlist) {
+    const MapSubmap& s = map.submap(n.label);
+    const ScanContextMatch m = MatchScanContext(qf->scan_context, s.scan_context, map.config().scan_context);
+    res.candidates.push_back({n.label, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad});
+  }
+  std::stable_sort(res.candidates.begin(), res.candidates.end(),
+                   [](const Candidate& a, const Candidate& b) { return a.descriptor_distance < b.descriptor_distance; });
+  const size_t k = std::min(query.top_k ? query.top_k : config.top_k, res.candidates.size());
+  res.candidates.resize(k);
+  const auto t2 = Clock::now();
+
+  // Verification. The trigger scores the top-k cheaply and reranks only when
+  // the top-1 is not the most consistent (LPR-Mate's test).
+  std::vector<Verification> ver(k);
+  auto verify_all = [&](int max_corr) {
+    SpectralConfig sc = config.spectral;
+    sc.max_correspondences = max_corr;
+    for (size_t i = 0; i < k; ++i) {
+      ver[i] = VerifySpectral(qf->features, map.submap(res.candidates[i].label).features, sc);
+      res.candidates[i].verification_score = ver[i].score;
+    }
+  };
+  auto top_is_best = [&]() {
+    for (size_t i = 1; i < k; ++i)
+      if (res.candidates[i].verification_score > res.candidates[0].verification_score) return false;
+    return true;
+  };
+  if (k > 0 && config.rerank == RerankMode::kTrigger) {
+    verify_all(config.trigger_correspondences);
+    res.trigger_fired = !top_is_best();
+    if (res.trigger_fired) verify_all(config.spectral.max_correspondences);
+  } else if (k > 0 && config.rerank == RerankMode::kAlways) {
+    verify_all(config.spectral.max_correspondences);
+  }
+  if (res.trigger_fired || config.rerank == RerankMode::kAlways) {
+    std::vector<size_t> order(k);
+    for (size_t i = 0; i < k; ++i) order[i] = i;
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return res.candidates[a].verification_score > res.candidates[b].verification_score;
+    });
+    std::vector<Candidate> sorted;
+    std::vector<Verification> sorted_ver;
+    for (size_t i : order) sorted.push_back(res.candidates[i]), sorted_ver.push_back(std::move(ver[i]));
+    res.candidates = std::move(sorted);
+    ver = std::move(sorted_ver);
+    res.reranked = true;
+  }
+  for (size_t i = 0; i < k; ++i) res.candidates[i].rank = static_cast<int>(i);
+  const auto t3 = Clock::now();
+
+  if (config.compute_pose && k > 0) {
+    // The top-1 needs full-strength correspondences for its initial guess.
+    Verification top = (res.reranked || config.rerank == RerankMode::kAlways)
+                           ? ver[0]
+                           : VerifySpectral(qf->features, map.submap(res.candidates[0].label).features, config.spectral);
+    res.prior = EstimatePose(map, *qf, res.candidates[0], top, config);
+  }
+  const auto t4 = Clock::now();
+  res.times = {Ms(t0, t1), Ms(t1, t2), Ms(t2, t3), Ms(t3, t4)};
+  return res;
+}
+
+}  // namespace cairn

@@ -1,0 +1,91 @@
+#pragma once
+// One place query end to end: descriptor -> ANN retrieval -> verification
+// and reranking (with a trigger) -> 6-DoF pose prior with covariance. The
+// server and cairn-eval both call this, so evaluation measures what is served.
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "localize/place_map.h"
+#include "rerank/spectral.h"
+
+namespace cairn {
+
+enum class RerankMode { kNever, kTrigger, kAlways };
+const char* ToString(RerankMode m);
+
+struct PosePriorConfig {
+  int min_inliers = 6;             // below this, start registration from the Scan Context yaw
+  double min_fitness = 0.45;       // fraction of query points within fitness_inlier_m after GICP
+  double max_position_sigma_m = 1.0;
+  // Hessian covariances ignore correlated errors between neighbouring
+  // points and come out overconfident; this inflation was calibrated on the
+  // simulator so that normalized errors match (see cairn-eval's NEES).
+  double covariance_scale = 1.0;
+  Eigen::Matrix<double, 6, 1> covariance_floor = (Eigen::Matrix<double, 6, 1>() << 0.02 * 0.02, 0.02 * 0.02,
+                                                  0.02 * 0.02, 1e-5, 1e-5, 1e-5).finished();
+};
+
+struct LocalizerConfig {
+  size_t shortlist = 50;  // ring-key neighbours re-ranked by the full Scan Context distance
+  size_t top_k = 25;
+  RerankMode rerank = RerankMode::kTrigger;
+  int trigger_correspondences = 64;  // the trigger scores the top-k with this many correspondences
+  SpectralConfig spectral;
+  PosePriorConfig pose;
+  bool compute_pose = true;
+};
+
+struct PlaceQuery {
+  PointCloud scan;  // sensor frame
+  std::optional<Eigen::Vector2d> approx_position;  // map frame, e.g. from GNSS
+  double approx_radius_m = 50.0;
+  size_t top_k = 0;  // 0: the configured top_k
+};
+
+struct Candidate {
+  uint32_t label = 0;
+  std::string submap_id, session_id;
+  float descriptor_distance = 1.f;  // Scan Context distance, lower is better
+  float verification_score = 0.f;   // spectral score, higher is better (0 when not verified)
+  int rank = 0;                     // final rank, 0 = best
+  double yaw_rad = 0.0;             // Scan Context yaw of the query in the submap frame
+};
+
+struct PosePrior {
+  bool valid = false;      // a pose was computed at all
+  Pose pose = Pose::Identity();  // query sensor in the map frame
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  // x y z roll pitch yaw
+  double fitness = 0;
+  double rmse_m = 0;
+  int inliers = 0;         // spectral inlier correspondences used for the initial guess
+  bool reliable = false;
+  std::string reason;      // why not reliable
+  std::string submap_id;   // the submap it was registered against
+};
+
+struct StageTimes {
+  double descriptor_ms = 0, retrieval_ms = 0, verification_ms = 0, pose_ms = 0;
+  double total_ms() const { return descriptor_ms + retrieval_ms + verification_ms + pose_ms; }
+};
+
+struct LocalizationResult {
+  std::vector<Candidate> candidates;  // by final rank
+  bool trigger_fired = false;
+  bool reranked = false;
+  PosePrior prior;
+  StageTimes times;
+};
+
+// Query features computed once per scan; exposed so evaluation can perturb
+// and benchmarks can time stages.
+struct QueryFeatures {
+  ScanContext scan_context;
+  LocalFeatures features;
+  GicpCloud gicp;
+};
+Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config);
+
+Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
+
+}  // namespace cairn

@@ -1,0 +1,52 @@
+#pragma once
+// Generalized ICP (Segal et al. 2009) on Eigen + a kd-tree, in the style of
+// small_gicp: per-point covariances from k neighbours, regularised to planes;
+// Gauss-Newton on SE(3). The target (a map submap) is prepared once and
+// cached; the Hessian at the solution gives the pose covariance.
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+#include "geometry/kdtree.h"
+#include "geometry/point_cloud.h"
+#include "geometry/pose.h"
+
+namespace cairn {
+
+struct GicpConfig {
+  float voxel_m = 0.8f;            // both clouds are thinned to this first
+  int covariance_neighbors = 10;
+  float max_correspondence_m = 2.0f;
+  int max_iterations = 30;
+  double min_step_rad = 1e-4, min_step_m = 1e-3;  // convergence
+  float fitness_inlier_m = 0.5f;   // fitness counts source points within this of the target
+};
+
+// A cloud ready for GICP: thinned points, their covariances and a kd-tree.
+struct GicpCloud {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<Eigen::Matrix3f> covariances;
+  std::unique_ptr<KdTree3> tree;
+};
+GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});
+
+struct GicpResult {
+  Pose pose = Pose::Identity();  // source -> target
+  Eigen::Matrix<double, 6, 6> hessian = Eigen::Matrix<double, 6, 6>::Zero();  // [rot, trans] order
+  double residual_mean = 0;      // mean Mahalanobis squared residual over correspondences
+  int correspondences = 0;
+  double fitness = 0;            // fraction of source points within fitness_inlier_m of the target
+  double rmse_m = 0;             // Euclidean RMSE over those points
+  int iterations = 0;
+  bool converged = false;
+};
+
+GicpResult AlignGicp(const GicpCloud& source, const GicpCloud& target, const Pose& initial,
+                     const GicpConfig& config = {});
+
+// Pose covariance (6x6, [x y z roll pitch yaw] order, metres and radians)
+// from the GICP Hessian scaled by the residual. `scale` inflates it; see
+// PosePriorConfig for how it is calibrated.
+Eigen::Matrix<double, 6, 6> CovarianceFromGicp(const GicpResult& result, double scale = 1.0);
+
+}  // namespace cairn

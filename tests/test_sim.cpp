@@ -1,0 +1,348 @@
+// LiDAR world simulator: determinism, geometry, sessions, presets, output.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "io/kitti.h"
+#include "sim/lidar.h"
+#include "sim/random.h"
+#include "sim/realism.h"
+#include "sim/route.h"
+#include "sim/session.h"
+#include "sim/world.h"
+#include "test_util.h"
+
+namespace cairn::sim {
+namespace {
+
+// One small world shared by the tests: 400 m of generated street grid.
+struct Fixture {
+  std::vector<StampedPose> route;
+  World world;
+};
+
+const Fixture& Small() {
+  static const Fixture f = [] {
+    Fixture x;
+    GeneratedRouteConfig g;
+    g.seed = 3;
+    g.length_m = 400;
+    x.route = GenerateRoute(g);
+    WorldConfig wc;
+    wc.seed = 11;
+    auto w = BuildWorld(ResampleByDistance(x.route, 2.0), wc);
+    EXPECT_TRUE(w.ok()) << w.error();
+    x.world = std::move(*w);
+    return x;
+  }();
+  return f;
+}
+
+LidarConfig SmallHdl64() {
+  auto c = LidarPreset("hdl64");
+  EXPECT_TRUE(c.ok());
+  c->azimuth_steps = 512;  // fast, same beams
+  return *c;
+}
+
+std::string ReadAll(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+Scan ScanAt(const World& world, const Pose& pose, const LidarConfig& lidar, ScanConfig sc) {
+  auto scene = SimScene::Create(world);
+  EXPECT_TRUE(scene.ok());
+  EXPECT_TRUE((*scene)->Focus(pose.translation().head<2>(), lidar.max_range_m).ok());
+  return SimulateScan(**scene, pose, lidar, sc);
+}
+
+TEST(SimRoute, GeneratedRouteAndSelection) {
+  const auto& f = Small();
+  ASSERT_GT(f.route.size(), 300u);
+  const auto d = TravelledDistance(f.route);
+  EXPECT_NEAR(d.back(), 400.0, 2.0);
+  ScanSelectConfig sel;
+  sel.every_m = 5.0;
+  sel.start_m = 20.0;
+  sel.max_distance_m = 100.0;
+  auto idx = SelectScans(f.route, sel);
+  ASSERT_TRUE(idx.ok()) << idx.error();
+  ASSERT_GE(idx->size(), 19u);
+  EXPECT_LE(idx->size(), 21u);
+  EXPECT_GE(d[idx->front()], 20.0);
+  EXPECT_LE(d[idx->back()] - d[idx->front()], 100.0);
+  for (size_t k = 1; k < idx->size(); ++k) EXPECT_GE(d[(*idx)[k]] - d[(*idx)[k - 1]], 5.0);
+  sel.start_m = 1e6;
+  EXPECT_FALSE(SelectScans(f.route, sel).ok());
+}
+
+TEST(SimRoute, BoreasSessionsShareOrigin) {
+  const std::string a = "boreas_2session_poses/boreas-2021-08-05-13-34/applanix/lidar_poses.csv";
+  const std::string b = "boreas_2session_poses/boreas-2021-09-02-11-42/applanix/lidar_poses.csv";
+  CAIRN_REQUIRE_SHARED(a);
+  CAIRN_REQUIRE_SHARED(b);
+  auto origin = OriginFromBoreasCsv(test::SharedData(a));
+  ASSERT_TRUE(origin.ok()) << origin.error();
+  auto r0 = LoadBoreasRoute(test::SharedData(a), *origin);
+  auto r1 = LoadBoreasRoute(test::SharedData(b), *origin);
+  ASSERT_TRUE(r0.ok() && r1.ok());
+  EXPECT_LT(r0->front().pose.translation().norm(), 1e-9);
+  // Same start area on another day: within a few tens of metres, not at 6e5.
+  EXPECT_LT(r1->front().pose.translation().head<2>().norm(), 100.0);
+  // The LiDAR frame is upright.
+  EXPECT_GT(r0->at(100).pose.linear()(2, 2), 0.99);
+}
+
+TEST(SimWorld, LayoutHasEverythingAndKeepsRoadsClear) {
+  const World& w = Small().world;
+  for (ObjectKind k : {ObjectKind::kBuilding, ObjectKind::kTree, ObjectKind::kPole, ObjectKind::kCar})
+    EXPECT_GT(w.Count(k), 3u) << ObjectKindName(k);
+  for (const auto& o : w.objects) {
+    const double d = w.route.Query(o.base.head<2>().cast<double>(), 100).distance;
+    if (o.kind == ObjectKind::kCar) {
+      EXPECT_GT(d, w.config.road_half_width_m - 2.0);
+    }
+    if (o.kind == ObjectKind::kBuilding) {
+      EXPECT_GT(d, w.config.road_half_width_m + w.config.sidewalk_m);
+    }
+    EXPECT_LT(d, w.config.object_corridor_m + 1);
+  }
+  // Ground follows the route's altitude at mount height below it.
+  const Eigen::Vector3d p = Small().route[200].pose.translation();
+  EXPECT_NEAR(w.GroundHeight(p.head<2>()), p.z() - w.config.mount_height_m, 0.05);
+}
+
+TEST(SimWorld, BlocksOfOneTemplateRepeat) {
+  // Perceptual aliasing: two blocks of one template share their building sequence.
+  GeneratedRouteConfig g;
+  g.seed = 5;
+  g.length_m = 2500;
+  WorldConfig wc;
+  wc.block_templates = 2;
+  auto w = BuildWorld(ResampleByDistance(GenerateRoute(g), 2.0), wc);
+  ASSERT_TRUE(w.ok());
+  std::map<int, std::vector<std::vector<float>>> heights;  // template -> per block heights
+  for (const Block& b : w->blocks) {
+    std::vector<float> h;
+    for (const auto& o : w->objects) {
+      if (o.kind != ObjectKind::kBuilding) continue;
+      const auto n = w->route.Query(o.base.head<2>().cast<double>(), 80);
+      if (n.s >= b.s0 && n.s < b.s1) h.push_back(o.size.z());
+    }
+    heights[b.template_id].push_back(h);
+  }
+  size_t shared = 0;
+  for (auto& [t, blocks] : heights) {
+    std::set<float> first(blocks.front().begin(), blocks.front().end());
+    for (size_t k = 1; k < blocks.size(); ++k)
+      for (float h : blocks[k]) shared += first.count(h);
+  }
+  EXPECT_GT(shared, 5u);
+}
+
+TEST(SimWorld, TilesAreIndependentOfOrder) {
+  const World& w = Small().world;
+  const TileKey k = w.TileOf(Small().route[100].pose.translation().head<2>());
+  const Mesh a = MeshTile(w, k);
+  MeshTile(w, TileKey{k.ix + 1, k.iy});
+  const Mesh b = MeshTile(w, k);
+  ASSERT_GT(a.size(), 1000u);
+  ASSERT_EQ(a.size(), b.size());
+  EXPECT_EQ(a.vertices, b.vertices);
+}
+
+TEST(SimLidar, PresetsHaveTheirBeams) {
+  const std::map<std::string, size_t> beams = {{"hdl64", 64}, {"os1-64", 64}, {"os2-128", 128}, {"vlp16", 16}};
+  const Pose pose = Small().route[150].pose;
+  for (const auto& [name, n] : beams) {
+    auto c = LidarPreset(name);
+    ASSERT_TRUE(c.ok()) << name;
+    EXPECT_EQ(c->elevation_deg.size(), n);
+    c->azimuth_steps = 360;
+    const Scan s = ScanAt(Small().world, pose, *c, {});
+    ASSERT_TRUE(s.cloud.consistent());
+    ASSERT_TRUE(s.cloud.has_ring());
+    std::set<uint16_t> rings(s.cloud.ring.begin(), s.cloud.ring.end());
+    EXPECT_LT(*rings.rbegin(), n) << name;
+    EXPECT_GE(rings.size(), n * 3 / 4) << name;  // upward beams may see sky
+  }
+  EXPECT_FALSE(LidarPreset("hdl-9000").ok());
+}
+
+TEST(SimLidar, PointsLieOnWorldSurfaces) {
+  const World& w = Small().world;
+  const Pose pose = Small().route[120].pose;
+  LidarConfig lidar = SmallHdl64();
+  ScanConfig ideal;
+  ideal.ideal = true;
+  auto scene = SimScene::Create(w);
+  ASSERT_TRUE(scene.ok());
+  ASSERT_TRUE((*scene)->Focus(pose.translation().head<2>(), lidar.max_range_m).ok());
+  const Scan s = SimulateScan(**scene, pose, lidar, ideal);
+  ASSERT_GT(s.cloud.size(), 10000u);
+  const Eigen::Vector3f o = pose.translation().cast<float>();
+  const Eigen::Matrix3f R = pose.linear().cast<float>();
+  size_t checked = 0;
+  for (size_t i = 0; i < s.cloud.size(); i += 37) {
+    const Eigen::Vector3f p = s.cloud.xyz[i];
+    const float r = p.norm();
+    EXPECT_GE(r, lidar.min_range_m);
+    EXPECT_LE(r, lidar.crop_range_m + 1e-3);
+    // Re-cast towards the point: the first surface is at the point's range.
+    auto hit = (*scene)->Intersect(o, R * (p / r), 0.1f, 1000.f);
+    ASSERT_TRUE(hit.has_value());
+    EXPECT_NEAR(hit->t, r, 2e-3f * std::max(1.f, r / 10));
+    EXPECT_EQ(hit->info.surface, s.surface[i]);
+    ++checked;
+  }
+  EXPECT_GT(checked, 200u);
+  // Road points near the car sit at mount height below the sensor.
+  for (size_t i = 0; i < s.cloud.size(); ++i)
+    if (s.surface[i] == Surface::kRoad && s.cloud.xyz[i].head<2>().norm() < 8) {
+      EXPECT_NEAR(s.cloud.xyz[i].z(), -w.config.mount_height_m, 0.15);
+    }
+}
+
+TEST(SimLidar, GroundFractionAndDensityArePlausible) {
+  auto lidar = LidarPreset("hdl64");
+  ASSERT_TRUE(lidar.ok());
+  lidar->azimuth_steps = 1024;
+  StatsConfig sc;
+  sc.elevation_deg = lidar->elevation_deg;
+  sc.ground_z_m = -(Small().world.config.mount_height_m - 0.35);
+  const ScanStats st = ComputeStats(ScanAt(Small().world, Small().route[180].pose, *lidar, {}).cloud, sc);
+  EXPECT_GT(st.ground_fraction, 0.35);
+  EXPECT_LT(st.ground_fraction, 0.85);
+  EXPECT_GT(st.points, 0.6 * 64 * 1024);  // most rays return in a street
+  EXPECT_GT(st.mean_intensity, 0.15);
+  EXPECT_LT(st.mean_intensity, 0.5);
+}
+
+TEST(SimLidar, DeterministicAndThreadIndependent) {
+  const Pose pose = Small().route[60].pose;
+  LidarConfig lidar = SmallHdl64();
+  ScanConfig a;
+  a.seed = 9;
+  a.scan_index = 4;
+  a.weather.rate = 0.01;
+  ScanConfig b = a;
+  b.threads = 3;
+  const Scan sa = ScanAt(Small().world, pose, lidar, a);
+  const Scan sb = ScanAt(Small().world, pose, lidar, b);
+  EXPECT_EQ(sa.cloud.xyz, sb.cloud.xyz);
+  EXPECT_EQ(sa.cloud.intensity, sb.cloud.intensity);
+  EXPECT_EQ(sa.cloud.ring, sb.cloud.ring);
+  ScanConfig c = a;
+  c.seed = 10;
+  const Scan sc = ScanAt(Small().world, pose, lidar, c);
+  EXPECT_NE(sa.cloud.xyz, sc.cloud.xyz);
+  // Packets and single rays see the same world.
+  ScanConfig one = a;
+  one.packet = 1;
+  // (edge-on hits may resolve differently, so allow a few rays of slack).
+  EXPECT_NEAR(static_cast<double>(ScanAt(Small().world, pose, lidar, one).cloud.size()),
+              static_cast<double>(sa.cloud.size()), 0.005 * sa.cloud.size());
+}
+
+TEST(SimSession, ChangesKeepBuildingsAndMoveCars) {
+  const World& base = Small().world;
+  const World changed = ApplyChanges(base, DefaultChanges(1), 77);
+  auto by_id = [](const World& w, ObjectKind k) {
+    std::map<uint32_t, WorldObject> m;
+    for (const auto& o : w.objects)
+      if (o.kind == k) m[o.id] = o;
+    return m;
+  };
+  EXPECT_EQ(by_id(base, ObjectKind::kBuilding), by_id(changed, ObjectKind::kBuilding));
+  EXPECT_EQ(by_id(base, ObjectKind::kWall), by_id(changed, ObjectKind::kWall));
+  const auto cars0 = by_id(base, ObjectKind::kCar), cars1 = by_id(changed, ObjectKind::kCar);
+  size_t kept = 0;
+  for (const auto& [id, o] : cars0) kept += cars1.count(id);
+  EXPECT_LT(kept, cars0.size() * 3 / 4);
+  EXPECT_GT(kept, 0u);
+  // Same seed, same changes; session 0 changes nothing.
+  EXPECT_EQ(ApplyChanges(base, DefaultChanges(1), 77).objects, changed.objects);
+  EXPECT_EQ(ApplyChanges(base, DefaultChanges(0), 77).objects, base.objects);
+
+  // Scans from one pose: buildings seen in both, car points differ.
+  const Pose pose = Small().route[100].pose;
+  LidarConfig lidar = SmallHdl64();
+  ScanConfig sc;
+  const Scan s0 = ScanAt(base, pose, lidar, sc), s1 = ScanAt(changed, pose, lidar, sc);
+  auto count = [](const Scan& s, Surface k) { return std::count(s.surface.begin(), s.surface.end(), k); };
+  EXPECT_GT(count(s0, Surface::kBuilding), 100);
+  EXPECT_NEAR(count(s1, Surface::kBuilding), count(s0, Surface::kBuilding), 0.2 * count(s0, Surface::kBuilding));
+  std::set<uint32_t> cars_seen0, cars_seen1;
+  for (size_t i = 0; i < s0.surface.size(); ++i)
+    if (s0.surface[i] == Surface::kCar) cars_seen0.insert(s0.object_id[i]);
+  for (size_t i = 0; i < s1.surface.size(); ++i)
+    if (s1.surface[i] == Surface::kCar) cars_seen1.insert(s1.object_id[i]);
+  EXPECT_NE(cars_seen0, cars_seen1);
+}
+
+TEST(SimSession, KittiLayoutReadsBackAndIsReproducible) {
+  const auto& f = Small();
+  ScanSelectConfig sel;
+  sel.every_m = 20;
+  sel.max_distance_m = 60;
+  auto idx = SelectScans(f.route, sel);
+  ASSERT_TRUE(idx.ok());
+  SessionConfig cfg;
+  cfg.lidar = SmallHdl64();
+  cfg.scan.seed = 5;
+  cfg.write_labels = true;
+  test::TempDir d1, d2, d3;
+  ASSERT_TRUE(WriteKittiSequence(f.world, f.route, *idx, cfg, d1.path().string()).ok());
+  ASSERT_TRUE(WriteKittiSequence(f.world, f.route, *idx, cfg, d2.path().string()).ok());
+  cfg.scan.seed = 6;
+  ASSERT_TRUE(WriteKittiSequence(f.world, f.route, *idx, cfg, d3.path().string()).ok());
+
+  auto poses = ReadKittiPoses((d1.path() / "poses.txt").string());
+  ASSERT_TRUE(poses.ok()) << poses.error();
+  ASSERT_EQ(poses->size(), idx->size());
+  for (size_t k = 0; k < idx->size(); ++k) {
+    EXPECT_TRUE(poses->at(k).isApprox(f.route[(*idx)[k]].pose, 1e-6));
+    const auto name = KittiScanName(k);
+    auto cloud = ReadKittiBin((d1.path() / "velodyne" / name).string());
+    ASSERT_TRUE(cloud.ok()) << cloud.error();
+    EXPECT_GT(cloud->size(), 10000u);
+    EXPECT_EQ(std::filesystem::file_size(d1.path() / "labels" / (name.substr(0, 6) + ".label")), cloud->size() * 4);
+    const std::string a = ReadAll(d1.path() / "velodyne" / name);
+    EXPECT_EQ(a, ReadAll(d2.path() / "velodyne" / name));  // same seed, same bytes
+    EXPECT_NE(a, ReadAll(d3.path() / "velodyne" / name));  // other seed, other noise
+  }
+  const std::string calib = ReadAll(d1.path() / "calib.txt");
+  EXPECT_NE(calib.find("Tr: 1.000000000000e+00 0.000000000000e+00"), std::string::npos);
+  std::ifstream times(d1.path() / "times.txt");
+  size_t lines = 0;
+  for (std::string l; std::getline(times, l);) lines += !l.empty();
+  EXPECT_EQ(lines, idx->size());
+}
+
+TEST(SimRealism, StatsOfAKnownCloud) {
+  PointCloud c;
+  c.push_back({3, 0, -1.7f}, 0.05f);   // ground, 0-5 m
+  c.push_back({15, 0, 1}, 0.35f);      // 10-20 m
+  c.push_back({0, 50, 0}, 0.95f);      // 40-60 m
+  StatsConfig sc;
+  sc.elevation_deg = {2, 0, -30};
+  const ScanStats s = ComputeStats(c, sc);
+  EXPECT_EQ(s.points, 3);
+  EXPECT_NEAR(s.ground_fraction, 1.0 / 3, 1e-9);
+  EXPECT_NEAR(s.range_fraction[0], 1.0 / 3, 1e-9);
+  EXPECT_NEAR(s.range_fraction[2], 1.0 / 3, 1e-9);
+  EXPECT_NEAR(s.range_fraction[5], 1.0 / 3, 1e-9);
+  EXPECT_NEAR(s.intensity_fraction[9], 1.0 / 3, 1e-9);
+  EXPECT_EQ(s.ring_points[2], 1);  // -29.5 deg
+  EXPECT_EQ(s.ring_points[0], 1);  // +3.8 deg -> top beam
+}
+
+}  // namespace
+}  // namespace cairn::sim
