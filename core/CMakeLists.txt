@@ -31,10 +31,6 @@ target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
 # LiDAR world simulator (Embree). A tool library: never linked into the server.
 add_subdirectory(sim)
 
-# Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
-add_library(cairn_ingest STATIC map/ingest.cpp)
-target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store)
-
 # Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,
 # spectral verification, registration, and the query pipeline.
 add_library(cairn_place STATIC
@@ -50,3 +46,11 @@ add_library(cairn_place STATIC
 target_link_libraries(cairn_place PUBLIC cairn_base PRIVATE ${PCL_LIBRARIES})
 target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})
+
+# Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
+add_library(cairn_ingest STATIC map/ingest.cpp)
+target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store cairn_place)
+
+# Evaluation (a tool library: cairn-eval and benchmarks, never the server).
+add_subdirectory(eval)
+target_sources(cairn_eval PRIVATE eval/perturb.cpp)

@@ -3,3 +3,7 @@ target_link_libraries(cairn-sim PRIVATE cairn_sim CLI11::CLI11)
 
 add_executable(cairn-map cairn_map.cpp)
 target_link_libraries(cairn-map PRIVATE cairn_ingest CLI11::CLI11)
+
+# The evaluator is a tool: it links the simulator-free core and the eval lib, never the server.
+add_executable(cairn-eval cairn_eval.cpp)
+target_link_libraries(cairn-eval PRIVATE cairn_ingest cairn_eval CLI11::CLI11)

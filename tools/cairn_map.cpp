@@ -19,6 +19,8 @@ struct BuildArgs {
   std::string store, session, name, sensor = "unknown", kitti;
   SubmapBuilderConfig builder;
   DracoEncodeConfig codec;
+  PlaceConfig place;
+  bool descriptors = true;
   size_t batch = 16;
   bool commit = true;
 };
@@ -55,7 +57,7 @@ int Build(const BuildArgs& a) {
   };
   auto take = [&](std::vector<BuiltSubmap> built) -> bool {
     for (const auto& b : built) {
-      auto rec = MakeSubmapRecord(b, a.session, a.codec);
+      auto rec = MakeSubmapRecord(b, a.session, a.codec, a.descriptors ? &a.place : nullptr);
       if (!rec) {
         std::fprintf(stderr, "\ncairn-map: submap %llu: %s\n", static_cast<unsigned long long>(b.sequence),
                      rec.error().c_str());
@@ -142,6 +144,7 @@ int main(int argc, char** argv) {
   build->add_option("--max-error", b.codec.max_error_m, "Draco max position error, metres")->capture_default_str();
   build->add_option("--batch", b.batch, "submaps per store transaction")->capture_default_str();
   build->add_flag("!--no-commit", b.commit, "leave the session open");
+  build->add_flag("!--no-descriptors", b.descriptors, "store geometry only (no place recognition)");
   std::string summary_store;
   auto* summary = app.add_subcommand("summary", "print sessions, submaps and compression figures");
   summary->add_option("--store", summary_store, "SQLite store file")->required()->check(CLI::ExistingFile);

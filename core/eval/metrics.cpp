@@ -126,7 +126,8 @@ RecallCurve RecallAtN(const std::vector<QueryOutcome>& outcomes, int max_n) {
 }
 
 int OnePercentN(std::size_t database_size) {
-  return std::max(static_cast<int>(std::lround(static_cast<double>(database_size) / 100.0)), 1);
+  // Half to even, as Python 3's round() in the PointNetVLAD-lineage scripts.
+  return std::max(static_cast<int>(std::nearbyint(static_cast<double>(database_size) / 100.0)), 1);
 }
 
 double RecallAtOnePercent(const std::vector<QueryOutcome>& outcomes, std::size_t database_size) {

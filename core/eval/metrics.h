@@ -65,7 +65,8 @@ struct RecallCurve {
 };
 
 RecallCurve RecallAtN(const std::vector<QueryOutcome>& outcomes, int max_n);
-// N of Recall@1%: max(round(database_size / 100), 1).
+// N of Recall@1%: max(round(database_size / 100), 1), halves to even
+// (Python 3's round(), as the reference scripts): 250 -> 2, 350 -> 4.
 int OnePercentN(std::size_t database_size);
 double RecallAtOnePercent(const std::vector<QueryOutcome>& outcomes, std::size_t database_size);
 

@@ -39,7 +39,7 @@ struct AxisRange {
   double min = 0.0, max = 1.0;
 };
 
-enum class LegendCorner { kTopRight, kTopLeft, kBottomRight, kBottomLeft };
+enum class LegendCorner { kTopRight, kTopLeft, kBottomRight, kBottomLeft, kNone };
 
 struct LinePlotConfig {
   int width = 800, height = 600;  // pixels, each in [64, 8192]

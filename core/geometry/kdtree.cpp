@@ -6,8 +6,11 @@ namespace cairn {
 
 struct KdTree3::Impl {
   struct Adaptor {
-    const std::vector<Eigen::Vector3f>& pts;
-    size_t kdtree_get_point_count() const { return pts.size(); }
+    // The buffer, not the vector object: a moved-from vector hands its buffer
+    // over unchanged, so owners (e.g. GicpCloud) may be moved.
+    const Eigen::Vector3f* pts;
+    size_t n;
+    size_t kdtree_get_point_count() const { return n; }
     float kdtree_get_pt(size_t i, size_t d) const { return pts[i][static_cast<Eigen::Index>(d)]; }
     template <class B>
     bool kdtree_get_bbox(B&) const { return false; }
@@ -16,7 +19,7 @@ struct KdTree3::Impl {
   Adaptor adaptor;
   Tree tree;
   explicit Impl(const std::vector<Eigen::Vector3f>& p)
-      : adaptor{p}, tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
+      : adaptor{p.data(), p.size()}, tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(12)) {}
 };
 
 KdTree3::KdTree3(const std::vector<Eigen::Vector3f>& points) : impl_(std::make_unique<Impl>(points)) {}
@@ -24,7 +27,7 @@ KdTree3::~KdTree3() = default;
 KdTree3::KdTree3(KdTree3&&) noexcept = default;
 
 size_t KdTree3::Knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2) const {
-  if (impl_->adaptor.pts.empty()) return 0;
+  if (impl_->adaptor.n == 0) return 0;
   return impl_->tree.knnSearch(q.data(), k, idx, d2);
 }
 

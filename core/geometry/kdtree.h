@@ -8,7 +8,8 @@ namespace cairn {
 
 class KdTree3 {
  public:
-  // Keeps a reference to `points`: they must outlive the tree and not change.
+  // Keeps a pointer to the points' buffer: it must outlive the tree and not
+  // change (moving the vector is fine; resizing it is not).
   explicit KdTree3(const std::vector<Eigen::Vector3f>& points);
   ~KdTree3();
   KdTree3(KdTree3&&) noexcept;

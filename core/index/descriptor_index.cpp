@@ -124,7 +124,7 @@ const std::string& DescriptorIndex::id(uint32_t label) const { return impl_->ids
 int64_t DescriptorIndex::label(const std::string& id) const {
   std::shared_lock lock(impl_->mu);
   auto it = impl_->labels.find(id);
-  return it == impl_->labels.end() ? -1 : it->second;
+  return it == impl_->labels.end() ? int64_t{-1} : static_cast<int64_t>(it->second);
 }
 
 size_t DescriptorIndex::size() const {

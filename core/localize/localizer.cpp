@@ -100,14 +100,23 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
 }
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config) {
+  if (query.scan.size() < 100)
+    return MakeError("query scan has " + std::to_string(query.scan.size()) + " points; at least 100 are needed");
+  const auto t0 = std::chrono::steady_clock::now();
+  auto qf = ComputeQueryFeatures(query.scan, map.config());
+  if (!qf) return MakeError(qf.error());
+  const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
+  auto res = LocalizeFeatures(map, *qf, query.options, config);
+  if (res) res->times.descriptor_ms = descriptor_ms;
+  return res;
+}
+
+Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& qf_ref,
+                                            const QueryOptions& query, const LocalizerConfig& config) {
   using Clock = std::chrono::steady_clock;
   LocalizationResult res;
   if (map.size() == 0) return MakeError("the map has no committed submaps with descriptors");
-  if (query.scan.size() < 100) return MakeError("query scan has " + std::to_string(query.scan.size()) +
-                                                " points; at least 100 are needed");
-  const auto t0 = Clock::now();
-  auto qf = ComputeQueryFeatures(query.scan, map.config());
-  if (!qf) return MakeError(qf.error());
+  const QueryFeatures* qf = &qf_ref;
   const auto t1 = Clock::now();
 
   // Retrieval: ring keys (yaw-invariant) to a shortlist, full Scan Context
@@ -174,10 +183,11 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
     Verification top = (res.reranked || config.rerank == RerankMode::kAlways)
                            ? ver[0]
                            : VerifySpectral(qf->features, map.submap(res.candidates[0].label).features, config.spectral);
+    res.candidates[0].verification_score = top.score;  // the top-1 always carries its full-strength score
     res.prior = EstimatePose(map, *qf, res.candidates[0], top, config);
   }
   const auto t4 = Clock::now();
-  res.times = {Ms(t0, t1), Ms(t1, t2), Ms(t2, t3), Ms(t3, t4)};
+  res.times = {0.0, Ms(t1, t2), Ms(t2, t3), Ms(t3, t4)};
   return res;
 }
 

@@ -36,11 +36,15 @@ struct LocalizerConfig {
   bool compute_pose = true;
 };
 
-struct PlaceQuery {
-  PointCloud scan;  // sensor frame
+struct QueryOptions {
   std::optional<Eigen::Vector2d> approx_position;  // map frame, e.g. from GNSS
   double approx_radius_m = 50.0;
   size_t top_k = 0;  // 0: the configured top_k
+};
+
+struct PlaceQuery {
+  PointCloud scan;  // sensor frame
+  QueryOptions options;
 };
 
 struct Candidate {
@@ -87,5 +91,8 @@ struct QueryFeatures {
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
+// The same from precomputed query features (times.descriptor_ms stays 0).
+Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& features,
+                                            const QueryOptions& options, const LocalizerConfig& config = {});
 
 }  // namespace cairn

@@ -11,7 +11,7 @@ std::string SubmapId(const std::string& session_id, uint64_t sequence) {
 }
 
 Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::string& session_id,
-                                      const DracoEncodeConfig& codec) {
+                                      const DracoEncodeConfig& codec, const PlaceConfig* place) {
   auto geometry = EncodeDraco(built.cloud, codec);
   if (!geometry) return MakeError(geometry.error());
   SubmapRecord r;
@@ -22,7 +22,27 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
   r.meta.point_count = built.cloud.size();
   r.meta.time_ns = built.time_ns;
   r.geometry = std::move(geometry).value();
+  if (place) {
+    auto d = ComputeSubmapDescriptors(built.cloud, *place);
+    if (!d) return MakeError("submap " + r.meta.id + ": " + d.error());
+    r.descriptors = std::move(d->descriptors);
+    r.local_features = std::move(d->local_features);
+  }
   return r;
+}
+
+Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config) {
+  auto records = store.ListSubmapBlobs();
+  if (!records) return MakeError(records.error());
+  auto loader = [&store](const std::string& id) -> Result<PointCloud> {
+    auto r = store.GetSubmap(id);
+    if (!r) return MakeError(r.error());
+    return DecodeDraco(r->geometry);
+  };
+  auto map = std::make_unique<PlaceMap>(config, loader);
+  for (const auto& r : *records)
+    if (auto st = map->Add(r.meta, r.descriptors, r.local_features); !st) return MakeError(st.error());
+  return map;
 }
 
 }  // namespace cairn

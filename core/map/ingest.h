@@ -3,9 +3,11 @@
 // metadata the store indexes. Shared by the ingest tools and (later) the
 // server's IngestScans, so both store byte-identical records for the same
 // scans, which is what makes re-running an ingest idempotent.
+#include <memory>
 #include <string>
 
 #include "codec/draco_codec.h"
+#include "localize/place_map.h"
 #include "map/submap_builder.h"
 #include "store/map_store.h"
 
@@ -14,7 +16,13 @@ namespace cairn {
 // "<session>/<sequence as 6 digits>": stable, sortable, client-reproducible.
 std::string SubmapId(const std::string& session_id, uint64_t sequence);
 
+// Encodes the geometry and, unless `place` is null, computes the place
+// descriptors and local features stored with it.
 Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::string& session_id,
-                                      const DracoEncodeConfig& codec = {});
+                                      const DracoEncodeConfig& codec = {}, const PlaceConfig* place = nullptr);
+
+// The query-side map of every committed submap in `store`, with geometry
+// decoded from the store on demand.
+Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config = {});
 
 }  // namespace cairn

@@ -1,0 +1,602 @@
+// Evaluation metrics against hand-computed cases, PNG plots read back with
+// libpng, and the JSON report read back with nlohmann_json.
+#include <gtest/gtest.h>
+#include <png.h>
+
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <numbers>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "eval/metrics.h"
+#include "eval/plot.h"
+#include "eval/report.h"
+#include "test_util.h"
+
+namespace cairn::eval {
+namespace {
+
+QueryOutcome Outcome(double similarity, int first_correct_rank, bool has_true_match) {
+  QueryOutcome o;
+  o.similarity = similarity;
+  o.first_correct_rank = first_correct_rank;
+  o.has_true_match = has_true_match;
+  return o;
+}
+
+// ---------------------------------------------------------------- ground truth
+
+TEST(ClassifyQueries, PlanarAnd3dTruthAndBoundary) {
+  // Database: db0 (0,0,0), db1 (10,0,0), db2 (100,0,0), db3 (0,0,30).
+  const std::vector<Eigen::Vector3d> db = {{0, 0, 0}, {10, 0, 0}, {100, 0, 0}, {0, 0, 30}};
+  std::vector<Query> q(4);
+  q[0].position = {1, 0, 0};  // db0 and db3 (planar) within 4 m; ranks db2, db0, db1 -> first correct rank 1
+  q[0].ranked = {2, 0, 1};
+  q[1].position = {0, 0, 0};  // ranks db3 first: planar distance 0 (correct), 3D distance 30 (wrong)
+  q[1].ranked = {3, 1};
+  q[2].position = {50, 0, 0};  // nothing within 4 m
+  q[2].ranked = {1, 2};
+  q[3].position = {14, 0, 0};  // db1 at exactly 4 m: "within" includes the boundary
+  q[3].ranked = {1};
+  q[3].similarity = 0.7;
+
+  MatchConfig planar;
+  planar.distance_threshold_m = 4.0;
+  auto p = ClassifyQueries(q, db, planar);
+  ASSERT_TRUE(p.ok()) << p.error();
+  EXPECT_TRUE((*p)[0].has_true_match);
+  EXPECT_EQ((*p)[0].first_correct_rank, 1);
+  EXPECT_TRUE((*p)[1].top1_correct());
+  EXPECT_FALSE((*p)[2].has_true_match);
+  EXPECT_EQ((*p)[2].first_correct_rank, -1);
+  EXPECT_TRUE((*p)[3].top1_correct());
+  EXPECT_DOUBLE_EQ((*p)[3].similarity, 0.7);
+
+  MatchConfig full = planar;
+  full.planar = false;
+  auto f = ClassifyQueries(q, db, full);
+  ASSERT_TRUE(f.ok()) << f.error();
+  EXPECT_TRUE((*f)[1].has_true_match);          // db0 is 0 m away
+  EXPECT_EQ((*f)[1].first_correct_rank, -1);    // but neither db3 (30 m) nor db1 (10 m) is
+}
+
+TEST(ClassifyQueries, RejectsBadInput) {
+  const std::vector<Eigen::Vector3d> db = {{0, 0, 0}};
+  std::vector<Query> q(1);
+  q[0].ranked = {1};
+  EXPECT_FALSE(ClassifyQueries(q, db).ok());  // index 1 outside a 1-entry database
+  q[0].ranked = {0};
+  MatchConfig bad;
+  bad.distance_threshold_m = 0.0;
+  EXPECT_FALSE(ClassifyQueries(q, db, bad).ok());
+}
+
+// ---------------------------------------------------------------- Recall@N
+
+std::vector<QueryOutcome> RecallCase() {
+  return {
+      Outcome(0.9, 0, true),   // q0: hit at rank 0
+      Outcome(0.8, 2, true),   // q1: hit at rank 2
+      Outcome(0.7, -1, true),  // q2: has a match, not retrieved
+      Outcome(0.6, -1, false), // q3: no match in the database: not counted
+      Outcome(0.5, 1, true),   // q4: hit at rank 1
+  };
+}
+
+TEST(RecallAtN, HandComputed) {
+  // Denominator: q0, q1, q2, q4 = 4.
+  // R@1 = {q0} = 1/4; R@2 = {q0, q4} = 2/4; R@3 = {q0, q4, q1} = 3/4; R@4 = 3/4 (q2 never).
+  const RecallCurve c = RecallAtN(RecallCase(), 4);
+  EXPECT_EQ(c.num_evaluated, 4u);
+  ASSERT_EQ(c.recall.size(), 4u);
+  EXPECT_DOUBLE_EQ(c.recall[0], 0.25);
+  EXPECT_DOUBLE_EQ(c.recall[1], 0.5);
+  EXPECT_DOUBLE_EQ(c.recall[2], 0.75);
+  EXPECT_DOUBLE_EQ(c.recall[3], 0.75);
+}
+
+TEST(RecallAtN, OnePercent) {
+  // N = max(round(size / 100), 1), halves to even.
+  EXPECT_EQ(OnePercentN(0), 1);
+  EXPECT_EQ(OnePercentN(40), 1);   // round(0.4) = 0 -> 1
+  EXPECT_EQ(OnePercentN(150), 2);  // 1.5 -> 2
+  EXPECT_EQ(OnePercentN(250), 2);  // 2.5 -> 2 (to even)
+  EXPECT_EQ(OnePercentN(251), 3);
+  EXPECT_EQ(OnePercentN(350), 4);  // 3.5 -> 4
+  EXPECT_EQ(OnePercentN(10000), 100);
+  const auto o = RecallCase();
+  EXPECT_DOUBLE_EQ(RecallAtOnePercent(o, 40), 0.25);   // N = 1
+  EXPECT_DOUBLE_EQ(RecallAtOnePercent(o, 250), 0.5);   // N = 2
+  EXPECT_DOUBLE_EQ(RecallAtOnePercent(o, 300), 0.75);  // N = 3
+}
+
+TEST(RecallAtN, NoPositivesAndDegenerateN) {
+  const std::vector<QueryOutcome> none = {Outcome(0.9, -1, false), Outcome(0.3, -1, false)};
+  const RecallCurve c = RecallAtN(none, 3);
+  EXPECT_EQ(c.num_evaluated, 0u);
+  EXPECT_EQ(c.recall, std::vector<double>(3, 0.0));
+  EXPECT_TRUE(RecallAtN(RecallCase(), 0).recall.empty());
+  // A correct rank implies a true match even if the flag was left unset.
+  EXPECT_DOUBLE_EQ(RecallAtN({Outcome(0.5, 0, false)}, 1).recall[0], 1.0);
+}
+
+// ---------------------------------------------------------------- PR, F1, EP
+
+// Five queries, top-1 similarity descending:
+//   a 0.9 correct | b 0.8 wrong, has a match | c 0.7 correct | d 0.6 wrong, no match | e 0.5 correct
+// Queries with a true match: a, b, c, e (4).
+std::vector<QueryOutcome> PrCase() {
+  return {Outcome(0.7, 0, true), Outcome(0.9, 0, true), Outcome(0.5, 0, true), Outcome(0.8, 3, true),
+          Outcome(0.6, -1, false)};
+}
+
+TEST(PrecisionRecall, HandComputedCurve) {
+  // t=0.9: TP a; FN b c e            -> P 1,   R 1/4, F1 0.4
+  // t=0.8: TP a, FP b; FN c e        -> P 1/2, R 1/3, F1 0.4
+  // t=0.7: TP a c, FP b; FN e        -> P 2/3, R 2/3, F1 2/3
+  // t=0.6: TP a c, FP b d; FN e      -> P 1/2, R 2/3, F1 4/7
+  // t=0.5: TP a c e, FP b d; FN none -> P 3/5, R 1,   F1 3/4
+  const auto curve = PrecisionRecallCurve(PrCase());
+  ASSERT_EQ(curve.size(), 5u);
+  const double thr[] = {0.9, 0.8, 0.7, 0.6, 0.5};
+  const double p[] = {1.0, 0.5, 2.0 / 3.0, 0.5, 0.6};
+  const double r[] = {0.25, 1.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0, 1.0};
+  const double f1[] = {0.4, 0.4, 2.0 / 3.0, 4.0 / 7.0, 0.75};
+  for (int i = 0; i < 5; ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_DOUBLE_EQ(curve[i].threshold, thr[i]);
+    EXPECT_NEAR(curve[i].precision, p[i], 1e-12);
+    EXPECT_NEAR(curve[i].recall, r[i], 1e-12);
+    EXPECT_NEAR(curve[i].f1, f1[i], 1e-12);
+  }
+  // t=0.6 in full: rejected e has a match (FN); nothing is a TN.
+  EXPECT_EQ(curve[3].tp, 2u);
+  EXPECT_EQ(curve[3].fp, 2u);
+  EXPECT_EQ(curve[3].fn, 1u);
+  EXPECT_EQ(curve[3].tn, 0u);
+  // t=0.9: d (no match) rejected is the one TN.
+  EXPECT_EQ(curve[0].tn, 1u);
+  EXPECT_EQ(curve[0].fn, 3u);
+
+  EXPECT_DOUBLE_EQ(MaxF1(curve), 0.75);
+  // P_R0 = 1 at t=0.9, the only point with precision 1 has R = 1/4: EP = (1 + 1/4) / 2.
+  EXPECT_DOUBLE_EQ(ExtendedPrecision(curve), 0.625);
+
+  // Between curve points the counts are those of the next stricter point.
+  const PrPoint mid = PrAtThreshold(PrCase(), 0.75);
+  EXPECT_EQ(mid.tp, 1u);
+  EXPECT_EQ(mid.fp, 1u);
+  EXPECT_EQ(mid.fn, 2u);
+  // Above every similarity nothing is accepted: P = R = F1 = 0.
+  const PrPoint none = PrAtThreshold(PrCase(), 0.95);
+  EXPECT_EQ(none.tp + none.fp, 0u);
+  EXPECT_EQ(none.fn, 4u);
+  EXPECT_EQ(none.f1, 0.0);
+}
+
+TEST(PrecisionRecall, TiesAndImperfectStart) {
+  // a 0.9 wrong (has a match), b 0.9 correct, c 0.5 correct: a and b tie, so
+  // they are accepted together and the curve has two points.
+  //   t=0.9: TP b, FP a; FN c -> P 1/2, R 1/2, F1 1/2
+  //   t=0.5: TP b c, FP a     -> P 2/3, R 1,   F1 0.8
+  // P_R0 = 1/2 < 1, so R_P100 = 0: EP = 1/4.
+  const std::vector<QueryOutcome> o = {Outcome(0.9, 1, true), Outcome(0.9, 0, true), Outcome(0.5, 0, true)};
+  const auto curve = PrecisionRecallCurve(o);
+  ASSERT_EQ(curve.size(), 2u);
+  EXPECT_DOUBLE_EQ(curve[0].precision, 0.5);
+  EXPECT_DOUBLE_EQ(curve[0].recall, 0.5);
+  EXPECT_NEAR(curve[1].precision, 2.0 / 3.0, 1e-12);
+  EXPECT_DOUBLE_EQ(curve[1].recall, 1.0);
+  EXPECT_NEAR(MaxF1(curve), 0.8, 1e-12);
+  EXPECT_DOUBLE_EQ(ExtendedPrecision(curve), 0.25);
+}
+
+TEST(PrecisionRecall, WrongTop1AtStrictestThreshold) {
+  // The most similar query is wrong: P_R0 = 0 (TP = 0), so EP = 0 although
+  // lower thresholds reach precision 2/3.
+  const std::vector<QueryOutcome> o = {Outcome(0.95, -1, true), Outcome(0.8, 0, true), Outcome(0.7, 0, true)};
+  const auto curve = PrecisionRecallCurve(o);
+  EXPECT_EQ(curve.front().precision, 0.0);
+  EXPECT_EQ(ExtendedPrecision(curve), 0.0);
+  // t=0.7: TP 2, FP 1, FN 0 -> P 2/3, R 1, F1 0.8.
+  EXPECT_NEAR(MaxF1(curve), 0.8, 1e-12);
+}
+
+TEST(PrecisionRecall, AllCorrect) {
+  // Every top-1 correct: precision 1 everywhere, recall 1/3, 2/3, 1: EP = 1, max F1 = 1.
+  const std::vector<QueryOutcome> o = {Outcome(0.9, 0, true), Outcome(0.8, 0, true), Outcome(0.7, 0, true)};
+  const auto curve = PrecisionRecallCurve(o);
+  ASSERT_EQ(curve.size(), 3u);
+  EXPECT_NEAR(curve[0].recall, 1.0 / 3.0, 1e-12);
+  EXPECT_DOUBLE_EQ(ExtendedPrecision(curve), 1.0);
+  EXPECT_DOUBLE_EQ(MaxF1(curve), 1.0);
+  const auto m = EvaluateRetrieval(o, 100, 5);
+  EXPECT_DOUBLE_EQ(m.recall_at_n.recall[0], 1.0);
+  EXPECT_DOUBLE_EQ(m.recall_at_1pct, 1.0);
+  EXPECT_DOUBLE_EQ(m.max_f1, 1.0);
+  EXPECT_DOUBLE_EQ(m.extended_precision, 1.0);
+}
+
+TEST(PrecisionRecall, NoPositivesAndEmpty) {
+  // No query has a true match: TP is always 0, so P = R = F1 = 0 and EP = 0.
+  const std::vector<QueryOutcome> o = {Outcome(0.9, -1, false), Outcome(0.4, -1, false)};
+  const auto curve = PrecisionRecallCurve(o);
+  ASSERT_EQ(curve.size(), 2u);
+  EXPECT_EQ(MaxF1(curve), 0.0);
+  EXPECT_EQ(ExtendedPrecision(curve), 0.0);
+  EXPECT_EQ(curve.back().fp, 2u);
+  EXPECT_TRUE(PrecisionRecallCurve({}).empty());
+  EXPECT_EQ(MaxF1({}), 0.0);
+  EXPECT_EQ(ExtendedPrecision({}), 0.0);
+}
+
+// ---------------------------------------------------------------- AwC-FT
+
+TEST(AwcFt, HandComputedTwoSessions) {
+  // Session A: 0.2 correct, 0.8 correct. Session B: 0.2 correct, 0.8 wrong (no match).
+  // a = 0.2, b = 0.8; N = 3 thresholds 0.2, 0.5, 0.8.
+  //   A: t=0.2 TP 2            -> F1 1
+  //      t=0.5, 0.8 TP 1, FN 1 -> P 1, R 1/2, F1 2/3
+  //   B: t=0.2 TP 1, FP 1      -> P 1/2, R 1, F1 2/3
+  //      t=0.5, 0.8 only the wrong one accepted: TP 0 -> F1 0
+  // Spreads 1/3, 2/3, 2/3; trapezoid average over two intervals:
+  //   ((1/3 + 2/3)/2 + (2/3 + 2/3)/2) / 2 = (1/2 + 2/3) / 2 = 7/12.
+  const std::vector<std::vector<QueryOutcome>> s = {
+      {Outcome(0.2, 0, true), Outcome(0.8, 0, true)},
+      {Outcome(0.2, 0, true), Outcome(0.8, -1, false)},
+  };
+  auto awc = NormalizedAwcFt(s, 3);
+  ASSERT_TRUE(awc.ok()) << awc.error();
+  EXPECT_NEAR(*awc, 7.0 / 12.0, 1e-12);
+
+  // The FT-curves themselves.
+  const auto fa = F1AtThresholds(s[0], {0.2, 0.5, 0.8});
+  EXPECT_NEAR(fa[0], 1.0, 1e-12);
+  EXPECT_NEAR(fa[2], 2.0 / 3.0, 1e-12);
+
+  // N = 5 (0.2, 0.35, 0.5, 0.65, 0.8): spreads 1/3, 2/3, 2/3, 2/3, 2/3:
+  //   (1/2 + 2/3 + 2/3 + 2/3) / 4 = 5/8.
+  auto awc5 = NormalizedAwcFt(s, 5);
+  ASSERT_TRUE(awc5.ok());
+  EXPECT_NEAR(*awc5, 5.0 / 8.0, 1e-12);
+}
+
+TEST(AwcFt, EdgeCases) {
+  const std::vector<QueryOutcome> one = {Outcome(0.2, 0, true), Outcome(0.8, -1, true)};
+  auto single = NormalizedAwcFt({one}, 100);
+  ASSERT_TRUE(single.ok());
+  EXPECT_EQ(*single, 0.0);  // M = 1: no spread
+  auto same = NormalizedAwcFt({one, one, one}, 100);
+  ASSERT_TRUE(same.ok());
+  EXPECT_NEAR(*same, 0.0, 1e-15);  // identical sessions
+  // All similarities equal (a == b): the spread at that threshold.
+  // A: TP 1 -> F1 1. B: TP 1, FP 1 -> F1 2/3.
+  auto flat = NormalizedAwcFt({{Outcome(0.5, 0, true)}, {Outcome(0.5, 0, true), Outcome(0.5, -1, false)}}, 10);
+  ASSERT_TRUE(flat.ok());
+  EXPECT_NEAR(*flat, 1.0 / 3.0, 1e-12);
+  EXPECT_FALSE(NormalizedAwcFt({}, 10).ok());
+  EXPECT_FALSE(NormalizedAwcFt({one, {}}, 10).ok());
+  EXPECT_FALSE(NormalizedAwcFt({one, one}, 1).ok());
+}
+
+// ---------------------------------------------------------------- percentiles, pose errors
+
+TEST(Percentile, LinearInterpolation) {
+  // Sorted 1 2 3 4; rank = p/100 * 3.
+  const std::vector<double> v = {4, 1, 3, 2};
+  EXPECT_DOUBLE_EQ(*Percentile(v, 50), 2.5);   // rank 1.5
+  EXPECT_DOUBLE_EQ(*Percentile(v, 95), 3.85);  // rank 2.85
+  EXPECT_DOUBLE_EQ(*Percentile(v, 0), 1.0);
+  EXPECT_DOUBLE_EQ(*Percentile(v, 100), 4.0);
+  EXPECT_DOUBLE_EQ(*Percentile({7.0}, 99), 7.0);
+  EXPECT_FALSE(Percentile({}, 50).ok());
+  EXPECT_FALSE(Percentile(v, 101).ok());
+  EXPECT_FALSE(Percentile(v, std::nan("")).ok());
+  auto l = SummarizeLatency(v);
+  ASSERT_TRUE(l.ok());
+  EXPECT_DOUBLE_EQ(l->p50, 2.5);
+  EXPECT_NEAR(l->p99, 3.97, 1e-12);  // rank 2.97
+  EXPECT_FALSE(SummarizeLatency({}).ok());
+}
+
+TEST(PoseErrors, ErrorAndSummary) {
+  Eigen::Isometry3d truth = Eigen::Isometry3d::Identity();
+  Eigen::Isometry3d est = Eigen::Isometry3d::Identity();
+  est.translation() = Eigen::Vector3d(3, 4, 0);
+  est.linear() = Eigen::AngleAxisd(std::numbers::pi / 2, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const PoseError e = ComputePoseError(est, truth);
+  EXPECT_NEAR(e.translation_m, 5.0, 1e-12);
+  EXPECT_NEAR(e.rotation_deg, 90.0, 1e-9);
+
+  // Translations 1..5 m, rotations 10..50 deg: median rank 2 -> 3 m / 30 deg;
+  // p95 rank 3.8 -> 4.8 m / 48 deg.
+  std::vector<PoseError> errors;
+  for (int i = 1; i <= 5; ++i) errors.push_back({static_cast<double>(i), 10.0 * i});
+  auto s = SummarizePoseErrors(errors);
+  ASSERT_TRUE(s.ok());
+  EXPECT_EQ(s->count, 5u);
+  EXPECT_DOUBLE_EQ(s->translation_median_m, 3.0);
+  EXPECT_NEAR(s->translation_p95_m, 4.8, 1e-12);
+  EXPECT_DOUBLE_EQ(s->rotation_median_deg, 30.0);
+  EXPECT_NEAR(s->rotation_p95_deg, 48.0, 1e-12);
+  EXPECT_FALSE(SummarizePoseErrors(std::vector<PoseError>{}).ok());
+
+  auto from_poses = SummarizePoseErrors(std::vector<Eigen::Isometry3d>{est}, std::vector<Eigen::Isometry3d>{truth});
+  ASSERT_TRUE(from_poses.ok());
+  EXPECT_NEAR(from_poses->translation_median_m, 5.0, 1e-12);
+  EXPECT_FALSE(SummarizePoseErrors(std::vector<Eigen::Isometry3d>{est}, std::vector<Eigen::Isometry3d>{}).ok());
+}
+
+// ---------------------------------------------------------------- PNG plots
+
+struct Image {
+  int width = 0, height = 0;
+  std::vector<std::uint8_t> rgb;
+  Rgb At(int x, int y) const {
+    const std::size_t i = (static_cast<std::size_t>(y) * width + x) * 3;
+    return {rgb[i], rgb[i + 1], rgb[i + 2]};
+  }
+};
+
+// Reads with libpng's own decoder, so a malformed file fails here.
+Image ReadPng(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  char sig[8] = {0};
+  f.read(sig, 8);
+  EXPECT_EQ(png_sig_cmp(reinterpret_cast<png_const_bytep>(sig), 0, 8), 0) << "not a PNG signature";
+  png_image img{};
+  img.version = PNG_IMAGE_VERSION;
+  Image out;
+  if (!png_image_begin_read_from_file(&img, path.c_str())) {
+    ADD_FAILURE() << "libpng: " << img.message;
+    return out;
+  }
+  img.format = PNG_FORMAT_RGB;
+  out.width = static_cast<int>(img.width);
+  out.height = static_cast<int>(img.height);
+  out.rgb.resize(PNG_IMAGE_SIZE(img));
+  if (!png_image_finish_read(&img, nullptr, out.rgb.data(), 0, nullptr)) ADD_FAILURE() << "libpng: " << img.message;
+  return out;
+}
+
+struct PixelBox {
+  int count = 0, x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
+};
+PixelBox FindColor(const Image& img, Rgb c) {
+  PixelBox b;
+  for (int y = 0; y < img.height; ++y)
+    for (int x = 0; x < img.width; ++x)
+      if (img.At(x, y) == c) {
+        ++b.count;
+        b.x0 = std::min(b.x0, x);
+        b.y0 = std::min(b.y0, y);
+        b.x1 = std::max(b.x1, x);
+        b.y1 = std::max(b.y1, y);
+      }
+  return b;
+}
+
+TEST(Plot, LinePlotIsAValidPngWithSeriesColors) {
+  test::TempDir dir;
+  const Rgb red{214, 39, 40}, blue{31, 119, 180};
+  Series flat;  // unnamed: not in the legend, so its pixels are the line alone
+  flat.x = {0.0, 1.0};
+  flat.y = {0.5, 0.5};
+  flat.color = red;
+  Series diag;
+  diag.name = "scan_context";
+  diag.x = {0.0, 0.5, 1.0};
+  diag.y = {0.0, 0.5, 1.0};
+  diag.color = blue;
+  LinePlotConfig cfg;
+  cfg.width = 640;
+  cfg.height = 480;
+  cfg.title = "Precision-recall (25 m)";
+  cfg.x_label = "Recall";
+  cfg.y_label = "Precision";
+  cfg.x_range = AxisRange{0.0, 1.0};
+  cfg.y_range = AxisRange{0.0, 1.0};
+  const std::string path = dir.file("pr.png");
+  const Status s = WriteLinePlot({flat, diag}, cfg, path);
+  ASSERT_TRUE(s.ok()) << s.error();
+
+  const Image img = ReadPng(path);
+  EXPECT_EQ(img.width, 640);
+  EXPECT_EQ(img.height, 480);
+  const PixelBox r = FindColor(img, red);
+  EXPECT_GT(r.count, 500);           // a 2-px line across the frame
+  EXPECT_LE(r.y1 - r.y0 + 1, 2);     // horizontal, line_width 2
+  EXPECT_GT(r.x1 - r.x0, 400);
+  const PixelBox b = FindColor(img, blue);
+  EXPECT_GT(b.count, 500);
+  EXPECT_GT(b.y1 - b.y0, 300);       // the diagonal spans the frame
+  // Title text sits above the frame, centred: black pixels in the top rows.
+  const PixelBox black = FindColor(img, Rgb{0, 0, 0});
+  EXPECT_LT(black.y0, 40);
+  // The diagonal sits above the flat line's x at the right half (y grows down).
+  EXPECT_LT(b.y0, r.y0);
+}
+
+TEST(Plot, RecallAtNSeriesAndErrors) {
+  test::TempDir dir;
+  RecallCurve c;
+  c.recall = {0.5, 0.7, 0.8, 0.85};
+  const Series s = RecallAtNSeries(c, "R@N", SeriesColor(1));
+  ASSERT_EQ(s.x.size(), 4u);
+  EXPECT_EQ(s.x.front(), 1.0);
+  EXPECT_EQ(s.y.back(), 0.85);
+  LinePlotConfig cfg;
+  cfg.markers = true;
+  cfg.title = "Recall@N";
+  ASSERT_TRUE(WriteLinePlot({s}, cfg, dir.file("rn.png")).ok());  // automatic ranges
+  EXPECT_GT(FindColor(ReadPng(dir.file("rn.png")), SeriesColor(1)).count, 100);
+
+  const Series pr = PrecisionRecallSeries(PrecisionRecallCurve(PrCase()), "pr", SeriesColor(0));
+  ASSERT_EQ(pr.x.size(), 5u);
+  EXPECT_DOUBLE_EQ(pr.x.front(), 0.25);
+  EXPECT_DOUBLE_EQ(pr.y.front(), 1.0);
+
+  Series bad;
+  bad.x = {1, 2};
+  bad.y = {1};
+  EXPECT_FALSE(WriteLinePlot({bad}, cfg, dir.file("bad.png")).ok());
+  LinePlotConfig tiny;
+  tiny.width = 10;
+  EXPECT_FALSE(WriteLinePlot({s}, tiny, dir.file("tiny.png")).ok());
+  EXPECT_FALSE(WriteLinePlot({s}, cfg, dir.file("no/such/dir/x.png")).ok());
+}
+
+TEST(Plot, RouteMapEqualScalingAndCategoryColors) {
+  test::TempDir dir;
+  // Correct queries at the corners of a 100 m x 50 m rectangle on an
+  // 800 x 400 canvas whose frame is not 2:1: equal scaling keeps it 2:1.
+  std::vector<MapPoint> pts;
+  for (Eigen::Vector2d xy : {Eigen::Vector2d(0, 0), Eigen::Vector2d(100, 0), Eigen::Vector2d(0, 50),
+                             Eigen::Vector2d(100, 50)})
+    pts.push_back({xy, PointCategory::kCorrect});
+  pts.push_back({Eigen::Vector2d(0, 0), PointCategory::kWrong});  // under a correct point: hidden
+  pts.push_back({Eigen::Vector2d(50, 25), PointCategory::kRejected});
+  pts.push_back({Eigen::Vector2d(30, 10), PointCategory::kDatabase});
+  MapPlotConfig cfg;
+  cfg.width = 800;
+  cfg.height = 400;
+  cfg.title = "sim-boreas clean";
+  cfg.point_radius = 3;
+  cfg.legend = LegendCorner::kNone;
+  ASSERT_TRUE(WriteRouteMap(pts, cfg, dir.file("map.png")).ok());
+  Image img = ReadPng(dir.file("map.png"));
+  ASSERT_EQ(img.width, 800);
+  ASSERT_EQ(img.height, 400);
+  const PixelBox g = FindColor(img, kCorrectColor);
+  ASSERT_GT(g.count, 0);
+  // Centre-to-centre extents: the bounding box less one disc diameter.
+  const double wx = g.x1 - g.x0 - 6, wy = g.y1 - g.y0 - 6;
+  EXPECT_NEAR(wx / wy, 2.0, 0.05);
+  EXPECT_EQ(FindColor(img, kWrongColor).count, 0);  // drawn before correct
+  EXPECT_GT(FindColor(img, kRejectedColor).count, 0);
+  EXPECT_GT(FindColor(img, kDatabaseColor).count, 0);
+
+  // Portrait canvas, with the legend: all four colours appear (the wrong one
+  // at least in the legend).
+  cfg.width = 400;
+  cfg.height = 800;
+  cfg.legend = LegendCorner::kTopRight;
+  ASSERT_TRUE(WriteRouteMap(pts, cfg, dir.file("map2.png")).ok());
+  img = ReadPng(dir.file("map2.png"));
+  EXPECT_EQ(img.width, 400);
+  EXPECT_GT(FindColor(img, kWrongColor).count, 0);
+  EXPECT_GT(FindColor(img, kCorrectColor).count, 0);
+}
+
+// ---------------------------------------------------------------- JSON report
+
+VariantReport SampleReport() {
+  VariantReport r;
+  r.benchmark = "sim-boreas";
+  r.descriptor = "scan_context";
+  r.rerank = "trigger";
+  r.database_size = 1200;
+  r.queries = 800;
+  ConditionMetrics m;
+  m.recall_at_1 = 0.9;
+  m.recall_at_5 = 0.95;
+  m.recall_at_10 = 0.97;
+  m.recall_at_1pct = 0.98;
+  m.max_f1 = 0.91;
+  m.extended_precision = 0.75;
+  m.awc_ft = 0.12;
+  m.pose_error_m_median = 0.2;
+  m.pose_error_deg_median = 0.5;
+  m.pose_error_m_p95 = 0.8;
+  m.pose_error_deg_p95 = 2.0;
+  m.trigger_ratio = 0.33;
+  for (const char* t : {"25m", "4m"})
+    for (const char* c : {"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"}) r.results[t][c] = m;
+  r.results["4m"]["yaw180"].recall_at_1 = 0.4;
+  r.latency_ms = {10.0, 15.0, 20.0};
+  r.stage_latency_ms["descriptor"] = {3.8, 4.0, 4.5};
+  r.stage_latency_ms["rerank"] = {6.0, 7.0, 9.5};
+  r.index_memory_bytes = 123456789;
+  r.bytes_per_submap = 1024.5;
+  return r;
+}
+
+std::set<std::string> Keys(const nlohmann::json& j) {
+  std::set<std::string> k;
+  for (const auto& [key, value] : j.items()) k.insert(key);
+  return k;
+}
+
+TEST(Report, ExactKeysAndRoundTrip) {
+  test::TempDir dir;
+  VariantReport a = SampleReport();
+  VariantReport b = SampleReport();
+  b.descriptor = "retriever";
+  b.rerank = "none";
+  b.results["25m"]["clean"].pose_error_m_median = std::numeric_limits<double>::quiet_NaN();
+  const std::string path = dir.file("report.json");
+  const Status s = WriteReport({a, b}, path);
+  ASSERT_TRUE(s.ok()) << s.error();
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+
+  std::ifstream in(path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  ASSERT_TRUE(j.is_array());
+  ASSERT_EQ(j.size(), 2u);
+  EXPECT_EQ(Keys(j[0]), (std::set<std::string>{"benchmark", "descriptor", "rerank", "database_size", "queries",
+                                               "results", "latency_ms", "stage_latency_ms", "index_memory_bytes",
+                                               "bytes_per_submap"}));
+  EXPECT_EQ(j[0]["benchmark"], "sim-boreas");
+  EXPECT_EQ(j[0]["descriptor"], "scan_context");
+  EXPECT_EQ(j[0]["rerank"], "trigger");
+  EXPECT_EQ(j[0]["database_size"], 1200);
+  EXPECT_TRUE(j[0]["database_size"].is_number_integer());
+  EXPECT_EQ(j[0]["queries"], 800);
+  EXPECT_EQ(j[0]["index_memory_bytes"], 123456789);
+  EXPECT_DOUBLE_EQ(j[0]["bytes_per_submap"].get<double>(), 1024.5);
+  EXPECT_EQ(Keys(j[0]["results"]), (std::set<std::string>{"25m", "4m"}));
+  EXPECT_EQ(Keys(j[0]["results"]["4m"]),
+            (std::set<std::string>{"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"}));
+  const auto& clean = j[0]["results"]["25m"]["clean"];
+  EXPECT_EQ(Keys(clean), (std::set<std::string>{"recall_at_1", "recall_at_5", "recall_at_10", "recall_at_1pct",
+                                                "max_f1", "extended_precision", "awc_ft", "pose_error_m_median",
+                                                "pose_error_deg_median", "pose_error_m_p95", "pose_error_deg_p95",
+                                                "trigger_ratio"}));
+  EXPECT_DOUBLE_EQ(clean["recall_at_1"].get<double>(), 0.9);
+  EXPECT_DOUBLE_EQ(clean["trigger_ratio"].get<double>(), 0.33);
+  EXPECT_DOUBLE_EQ(j[0]["results"]["4m"]["yaw180"]["recall_at_1"].get<double>(), 0.4);
+  EXPECT_EQ(Keys(j[0]["latency_ms"]), (std::set<std::string>{"p50", "p95", "p99"}));
+  EXPECT_DOUBLE_EQ(j[0]["latency_ms"]["p99"].get<double>(), 20.0);
+  EXPECT_EQ(Keys(j[0]["stage_latency_ms"]), (std::set<std::string>{"descriptor", "rerank"}));
+  EXPECT_DOUBLE_EQ(j[0]["stage_latency_ms"]["descriptor"]["p50"].get<double>(), 3.8);
+  EXPECT_TRUE(j[1]["results"]["25m"]["clean"]["pose_error_m_median"].is_null());  // NaN -> null
+
+  auto back = ReadReport(path);
+  ASSERT_TRUE(back.ok()) << back.error();
+  ASSERT_EQ(back->size(), 2u);
+  EXPECT_EQ((*back)[0], a);
+  EXPECT_TRUE(std::isnan((*back)[1].results["25m"]["clean"].pose_error_m_median));
+  EXPECT_EQ((*back)[1].descriptor, "retriever");
+  EXPECT_DOUBLE_EQ((*back)[1].results["25m"]["clean"].recall_at_1, 0.9);
+}
+
+TEST(Report, ReaderNamesWhatIsWrong) {
+  nlohmann::json j = nlohmann::json::parse(ReportToJson({SampleReport()}));
+  j[0]["results"]["4m"]["down50"].erase("max_f1");
+  auto r = ReportFromJson(j.dump());
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("[0].results.4m.down50"), std::string::npos) << r.error();
+  EXPECT_NE(r.error().find("max_f1"), std::string::npos) << r.error();
+  EXPECT_FALSE(ReportFromJson("{not json").ok());
+  EXPECT_FALSE(ReportFromJson("{}").ok());  // not a list
+  EXPECT_FALSE(ReadReport("/nonexistent/report.json").ok());
+  auto empty = ReportFromJson("[]");
+  ASSERT_TRUE(empty.ok());
+  EXPECT_TRUE(empty->empty());
+}
+
+}  // namespace
+}  // namespace cairn::eval

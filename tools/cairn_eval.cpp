@@ -1,0 +1,375 @@
+// cairn-eval: builds a map from database sessions, queries it with other
+// sessions through the same Localize() the server runs, and reports place
+// recognition and pose-prior metrics, clean and under the robustness
+// protocol, as JSON plus PNG plots.
+//
+//   cairn-eval --benchmark NAME --database DIR [--database DIR] --query DIR [--query DIR] --out OUTDIR
+//   cairn-eval --benchmark NAME --map map.db --query DIR --out OUTDIR     (a saved map)
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <filesystem>
+#include <set>
+
+#include "common/progress.h"
+#include "eval/metrics.h"
+#include "eval/perturb.h"
+#include "eval/plot.h"
+#include "eval/report.h"
+#include "io/kitti.h"
+#include "localize/localizer.h"
+#include "map/ingest.h"
+
+namespace fs = std::filesystem;
+using namespace cairn;
+
+namespace {
+
+struct Args {
+  std::string benchmark = "custom", out = "eval-out", map;
+  std::vector<std::string> databases, queries;
+  std::vector<std::string> conditions = {"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"};
+  std::vector<std::string> variants = {"none", "always", "trigger"};
+  double query_every_m = 10.0;
+  size_t max_queries = 0;
+  bool quick = false;
+  SubmapBuilderConfig builder;
+  LocalizerConfig localizer;
+  double covariance_scale = 1.0;
+};
+
+struct QueryScan {
+  std::string path;
+  Pose pose;
+  int session = 0;
+};
+
+struct Outcome {  // one query, one condition, one variant
+  std::vector<int> ranked;
+  double similarity = 0;
+  bool fired = false;
+  PosePrior prior;
+  Pose truth;
+  StageTimes times;
+  int session = 0;
+};
+
+int Fail(const std::string& msg) {
+  std::fprintf(stderr, "cairn-eval: %s\n", msg.c_str());
+  return 2;
+}
+
+Result<RerankMode> ParseVariant(const std::string& v) {
+  if (v == "none") return RerankMode::kNever;
+  if (v == "always") return RerankMode::kAlways;
+  if (v == "trigger") return RerankMode::kTrigger;
+  return MakeError("unknown variant '" + v + "' (none, always, trigger)");
+}
+
+// Scans one every `every_m` metres of travel.
+std::vector<QueryScan> SelectQueries(const KittiSequence& seq, double every_m, int session) {
+  std::vector<QueryScan> out;
+  double travel = 0, next = 0;
+  for (size_t i = 0; i < seq.scan_paths.size(); ++i) {
+    if (i > 0) travel += (seq.lidar_poses[i].translation() - seq.lidar_poses[i - 1].translation()).norm();
+    if (travel + 1e-9 >= next) {
+      out.push_back({seq.scan_paths[i], seq.lidar_poses[i], session});
+      next = travel + every_m;
+    }
+  }
+  return out;
+}
+
+Status BuildMap(const Args& a, MapStore& store, const PlaceConfig& place) {
+  for (size_t d = 0; d < a.databases.size(); ++d) {
+    auto seq = OpenKittiSequence(a.databases[d]);
+    if (!seq) return MakeError(seq.error());
+    const std::string session = "db" + std::to_string(d);
+    if (auto s = store.CreateSession({session, a.databases[d], "eval"}); !s) return MakeError(s.error());
+    SubmapBuilder builder(a.builder);
+    std::vector<SubmapRecord> batch;
+    auto take = [&](std::vector<BuiltSubmap> built) -> Status {
+      for (const auto& b : built) {
+        auto rec = MakeSubmapRecord(b, session, {}, &place);
+        if (!rec) return MakeError(rec.error());
+        batch.push_back(std::move(rec).value());
+      }
+      if (batch.size() >= 16) {
+        if (auto put = store.PutSubmaps(batch); !put) return MakeError(put.error());
+        batch.clear();
+      }
+      return Status::Ok();
+    };
+    Progress progress("map " + session + " scans", seq->scan_paths.size());
+    for (size_t i = 0; i < seq->scan_paths.size(); ++i) {
+      auto scan = ReadKittiBin(seq->scan_paths[i]);
+      if (!scan) return MakeError(scan.error());
+      if (auto st = take(builder.Add(*scan, seq->lidar_poses[i], static_cast<int64_t>(seq->times_s[i] * 1e9))); !st)
+        return st;
+      progress.Update(i + 1);
+    }
+    if (auto st = take(builder.Finish()); !st) return st;
+    if (!batch.empty())
+      if (auto put = store.PutSubmaps(batch); !put) return MakeError(put.error());
+    if (auto st = store.CommitSession(session); !st) return st;
+  }
+  return Status::Ok();
+}
+
+// Normalized estimation error squared of a pose prior, in the covariance's
+// parametrisation (map-frame translation; rotation R_true = exp(w) R_est).
+double Nees(const PosePrior& p, const Pose& truth) {
+  Eigen::Matrix<double, 6, 1> e;
+  e.head<3>() = truth.translation() - p.pose.translation();
+  const Eigen::AngleAxisd aa(truth.linear() * p.pose.linear().transpose());
+  e.tail<3>() = aa.angle() * aa.axis();
+  return e.dot(p.covariance.ldlt().solve(e));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Args a;
+  CLI::App app{"cairn-eval: place recognition and pose prior evaluation"};
+  app.add_option("--benchmark", a.benchmark, "name written into the report")->capture_default_str();
+  app.add_option("--database", a.databases, "KITTI-layout session folder(s) the map is built from");
+  app.add_option("--map", a.map, "store file: reused when it exists, otherwise built from --database and kept");
+  app.add_option("--query", a.queries, "KITTI-layout query session folder(s)")->required();
+  app.add_option("--out", a.out, "output folder for <benchmark>.json and plots")->capture_default_str();
+  app.add_option("--query-every-m", a.query_every_m, "one query per this many metres of travel")->capture_default_str();
+  app.add_option("--max-queries", a.max_queries, "cap per query session (0: all)");
+  app.add_option("--conditions", a.conditions, "robustness conditions")->delimiter(',')->capture_default_str();
+  app.add_option("--variants", a.variants, "rerank variants: none, always, trigger")->delimiter(',');
+  app.add_option("--covariance-scale", a.covariance_scale, "pose covariance inflation")->capture_default_str();
+  app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
+  CLI11_PARSE(app, argc, argv);
+  if (a.quick) {
+    a.conditions = {"clean", "yaw180"};
+    if (a.max_queries == 0 || a.max_queries > 20) a.max_queries = 20;
+  }
+  std::vector<eval::Perturbation> conditions;
+  for (const auto& c : a.conditions) {
+    auto p = eval::PerturbationByName(c);
+    if (!p) return Fail(p.error());
+    conditions.push_back(*p);
+  }
+  std::vector<RerankMode> variants;
+  for (const auto& v : a.variants) {
+    auto m = ParseVariant(v);
+    if (!m) return Fail(m.error());
+    variants.push_back(*m);
+  }
+  fs::create_directories(a.out);
+  a.localizer.pose.covariance_scale = a.covariance_scale;
+
+  // Map: reuse a saved one or build it through the ingest path.
+  const PlaceConfig place;
+  std::string map_path = a.map.empty() ? (fs::path(a.out) / (a.benchmark + "-map.db")).string() : a.map;
+  const bool reuse = !a.map.empty() && fs::exists(a.map);
+  if (!reuse) {
+    if (a.databases.empty()) return Fail("give --database folders, or --map with an existing store");
+    for (const char* ext : {"", "-wal", "-shm"}) fs::remove(map_path + ext);
+  }
+  auto store = OpenSqliteStore({map_path, /*durable=*/false});
+  if (!store) return Fail(store.error());
+  if (!reuse)
+    if (auto st = BuildMap(a, **store, place); !st) return Fail(st.error());
+  auto map = LoadPlaceMap(**store, place);
+  if (!map) return Fail(map.error());
+  if ((*map)->size() == 0) return Fail("the map has no submaps");
+  std::vector<Eigen::Vector3d> db_positions;
+  for (uint32_t l = 0; l < (*map)->size(); ++l) db_positions.push_back((*map)->submap(l).meta.origin.translation());
+  auto summary = (**store).Summary();
+
+  // Queries.
+  std::vector<QueryScan> queries;
+  for (size_t q = 0; q < a.queries.size(); ++q) {
+    auto seq = OpenKittiSequence(a.queries[q]);
+    if (!seq) return Fail(seq.error());
+    auto sel = SelectQueries(*seq, a.query_every_m, static_cast<int>(q));
+    if (a.max_queries && sel.size() > a.max_queries) {  // evenly spread
+      std::vector<QueryScan> thin;
+      for (size_t i = 0; i < a.max_queries; ++i) thin.push_back(sel[i * sel.size() / a.max_queries]);
+      sel = std::move(thin);
+    }
+    queries.insert(queries.end(), sel.begin(), sel.end());
+  }
+  std::fprintf(stderr, "cairn-eval: %zu submaps, %zu queries, %zu conditions, %zu variants\n", (*map)->size(),
+               queries.size(), conditions.size(), variants.size());
+
+  // outcomes[condition][variant][query]
+  std::vector<std::vector<std::vector<Outcome>>> outcomes(conditions.size(),
+                                                          std::vector<std::vector<Outcome>>(variants.size()));
+  std::vector<double> descriptor_ms;
+  Progress progress("queries", conditions.size() * queries.size());
+  size_t done = 0;
+  for (size_t c = 0; c < conditions.size(); ++c) {
+    for (size_t qi = 0; qi < queries.size(); ++qi) {
+      auto scan = ReadKittiBin(queries[qi].path);
+      if (!scan) return Fail(scan.error());
+      const auto pert = eval::Perturb(*scan, conditions[c], 0x5eed0000ull * (c + 1) + qi);
+      const Pose truth = queries[qi].pose * pert.applied.inverse();
+      const auto t0 = std::chrono::steady_clock::now();
+      auto qf = ComputeQueryFeatures(pert.cloud, place);
+      if (!qf) return Fail(qf.error());
+      const double dms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      if (c == 0) descriptor_ms.push_back(dms);
+      for (size_t v = 0; v < variants.size(); ++v) {
+        LocalizerConfig lc = a.localizer;
+        lc.rerank = variants[v];
+        auto r = LocalizeFeatures(**map, *qf, {}, lc);
+        if (!r) return Fail(r.error());
+        Outcome o;
+        for (const auto& cand : r->candidates) o.ranked.push_back(static_cast<int>(cand.label));
+        if (!r->candidates.empty())
+          o.similarity = variants[v] == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance
+                                                           : std::clamp<double>(r->candidates[0].verification_score, 0, 1);
+        o.fired = r->trigger_fired;
+        o.prior = r->prior;
+        o.truth = truth;
+        o.times = r->times;
+        o.times.descriptor_ms = dms;
+        o.session = queries[qi].session;
+        outcomes[c][v].push_back(std::move(o));
+      }
+      progress.Update(++done);
+    }
+  }
+
+  // Metrics.
+  std::vector<eval::VariantReport> reports;
+  std::printf("\n%s: %zu submaps, %zu queries\n", a.benchmark.c_str(), (*map)->size(), queries.size());
+  std::printf("| variant | threshold | condition | R@1 | R@5 | R@10 | R@1%% | maxF1 | EP | AwC-FT | pose m (med/p95) | pose deg (med/p95) | trigger |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  for (size_t v = 0; v < variants.size(); ++v) {
+    eval::VariantReport rep;
+    rep.benchmark = a.benchmark;
+    rep.descriptor = "scan_context";
+    rep.rerank = ToString(variants[v]);
+    rep.database_size = static_cast<int64_t>((*map)->size());
+    rep.queries = static_cast<int64_t>(queries.size());
+    for (double thr : {25.0, 4.0}) {
+      const std::string tname = thr == 25.0 ? "25m" : "4m";
+      for (size_t c = 0; c < conditions.size(); ++c) {
+        const auto& outs = outcomes[c][v];
+        std::vector<eval::Query> qs;
+        for (const auto& o : outs) qs.push_back({o.truth.translation(), o.ranked, o.similarity});
+        auto classified = eval::ClassifyQueries(qs, db_positions, {thr});
+        if (!classified) return Fail(classified.error());
+        const auto m = eval::EvaluateRetrieval(*classified, db_positions.size());
+        eval::ConditionMetrics cm;
+        auto at = [&](int n) { return m.recall_at_n.recall.size() >= static_cast<size_t>(n) ? m.recall_at_n.recall[n - 1] : NAN; };
+        cm.recall_at_1 = at(1);
+        cm.recall_at_5 = at(5);
+        cm.recall_at_10 = at(10);
+        cm.recall_at_1pct = m.recall_at_1pct;
+        cm.max_f1 = m.max_f1;
+        cm.extended_precision = m.extended_precision;
+        std::vector<std::vector<eval::QueryOutcome>> per_session(a.queries.size());
+        for (size_t i = 0; i < outs.size(); ++i) per_session[outs[i].session].push_back((*classified)[i]);
+        auto awc = eval::NormalizedAwcFt(per_session);
+        cm.awc_ft = awc.ok() ? *awc : NAN;
+        std::vector<eval::PoseError> errs;
+        size_t fired = 0;
+        for (size_t i = 0; i < outs.size(); ++i) {
+          fired += outs[i].fired;
+          if ((*classified)[i].top1_correct() && outs[i].prior.valid)
+            errs.push_back(eval::ComputePoseError(outs[i].prior.pose, outs[i].truth));
+        }
+        auto pe = eval::SummarizePoseErrors(errs);
+        cm.pose_error_m_median = pe.ok() ? pe->translation_median_m : NAN;
+        cm.pose_error_deg_median = pe.ok() ? pe->rotation_median_deg : NAN;
+        cm.pose_error_m_p95 = pe.ok() ? pe->translation_p95_m : NAN;
+        cm.pose_error_deg_p95 = pe.ok() ? pe->rotation_p95_deg : NAN;
+        cm.trigger_ratio = outs.empty() ? 0 : static_cast<double>(fired) / outs.size();
+        rep.results[tname][conditions[c].name] = cm;
+        std::printf("| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f |\n",
+                    rep.rerank.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5,
+                    cm.recall_at_10, cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft,
+                    cm.pose_error_m_median, cm.pose_error_m_p95, cm.pose_error_deg_median, cm.pose_error_deg_p95,
+                    cm.trigger_ratio);
+        if (thr == 25.0 && c == 0) {
+          const std::string stem = (fs::path(a.out) / (a.benchmark + "-" + rep.rerank)).string();
+          eval::LinePlotConfig pr;
+          pr.title = a.benchmark + " " + rep.rerank + ": precision-recall (25 m, clean)";
+          pr.x_label = "recall";
+          pr.y_label = "precision";
+          pr.x_range = eval::AxisRange{0, 1};
+          pr.y_range = eval::AxisRange{0, 1.02};
+          (void)eval::WriteLinePlot({eval::PrecisionRecallSeries(m.pr_curve, rep.rerank, eval::SeriesColor(v))}, pr,
+                                    stem + "-pr.png");
+          eval::LinePlotConfig rn;
+          rn.title = a.benchmark + " " + rep.rerank + ": Recall@N (25 m, clean)";
+          rn.x_label = "N";
+          rn.y_label = "recall";
+          rn.markers = true;
+          (void)eval::WriteLinePlot({eval::RecallAtNSeries(m.recall_at_n, rep.rerank, eval::SeriesColor(v))}, rn,
+                                    stem + "-recall-at-n.png");
+          std::vector<eval::MapPoint> pts;
+          for (const auto& p : db_positions) pts.push_back({p.head<2>(), eval::PointCategory::kDatabase});
+          for (size_t i = 0; i < outs.size(); ++i) {
+            const auto cat = !outs[i].prior.reliable ? eval::PointCategory::kRejected
+                             : (*classified)[i].top1_correct() ? eval::PointCategory::kCorrect
+                                                               : eval::PointCategory::kWrong;
+            pts.push_back({outs[i].truth.translation().head<2>(), cat});
+          }
+          eval::MapPlotConfig mp;
+          mp.title = a.benchmark + " " + rep.rerank + ": queries (green correct, red wrong, grey rejected)";
+          (void)eval::WriteRouteMap(pts, mp, stem + "-route.png");
+        }
+      }
+    }
+    // Latency over the clean condition.
+    std::vector<double> total, ret, verif, pose;
+    for (const auto& o : outcomes[0][v]) {
+      total.push_back(o.times.total_ms());
+      ret.push_back(o.times.retrieval_ms);
+      verif.push_back(o.times.verification_ms);
+      pose.push_back(o.times.pose_ms);
+    }
+    auto pct = [](const std::vector<double>& x) {
+      auto s = eval::SummarizeLatency(x);
+      return s.ok() ? eval::LatencyPercentiles{s->p50, s->p95, s->p99} : eval::LatencyPercentiles{};
+    };
+    rep.latency_ms = pct(total);
+    rep.stage_latency_ms["descriptor"] = pct(descriptor_ms);
+    rep.stage_latency_ms["retrieval"] = pct(ret);
+    rep.stage_latency_ms["verification"] = pct(verif);
+    rep.stage_latency_ms["pose"] = pct(pose);
+    rep.index_memory_bytes = static_cast<int64_t>((*map)->ring_index().MemoryBytes());
+    if (summary.ok() && summary->submaps)
+      rep.bytes_per_submap = static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes +
+                                                 summary->local_feature_bytes) / summary->submaps;
+    std::printf("| %s | latency ms p50/p95/p99 | %.1f / %.1f / %.1f (descriptor %.1f, retrieval %.2f, verification %.1f, pose %.1f at p50) |\n",
+                rep.rerank.c_str(), rep.latency_ms.p50, rep.latency_ms.p95, rep.latency_ms.p99,
+                rep.stage_latency_ms["descriptor"].p50, rep.stage_latency_ms["retrieval"].p50,
+                rep.stage_latency_ms["verification"].p50, rep.stage_latency_ms["pose"].p50);
+    // Covariance consistency: mean NEES of reliable priors on correct
+    // retrievals (6 for an honest 6-DoF covariance; chi2(6) 95% bound 12.59).
+    {
+      std::vector<eval::Query> qs;
+      for (const auto& o : outcomes[0][v]) qs.push_back({o.truth.translation(), o.ranked, o.similarity});
+      auto cl = eval::ClassifyQueries(qs, db_positions, {25.0});
+      double sum = 0;
+      size_t n = 0, within = 0, reliable = 0;
+      for (size_t i = 0; cl.ok() && i < qs.size(); ++i) {
+        const auto& o = outcomes[0][v][i];
+        reliable += o.prior.reliable;
+        if (!(*cl)[i].top1_correct() || !o.prior.reliable) continue;
+        const double e = Nees(o.prior, o.truth);
+        sum += e;
+        ++n;
+        within += e <= 12.59;
+      }
+      std::printf("| %s | pose prior | reliable %.2f of queries; NEES mean %.2f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
+                  rep.rerank.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), n ? sum / n : NAN,
+                  n ? double(within) / n : NAN, n);
+    }
+    reports.push_back(std::move(rep));
+  }
+  std::printf("index memory %lld bytes, %.0f bytes stored per submap\n",
+              static_cast<long long>(reports.front().index_memory_bytes), reports.front().bytes_per_submap);
+  const std::string json = (fs::path(a.out) / (a.benchmark + ".json")).string();
+  if (auto st = eval::WriteReport(reports, json); !st) return Fail(st.error());
+  std::printf("report: %s\n", json.c_str());
+  return 0;
+}
