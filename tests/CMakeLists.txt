@@ -14,6 +14,8 @@ cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
 cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
 cairn_add_test(test_sim test_sim.cpp cairn_sim)
+cairn_add_test(test_eval test_eval.cpp cairn_eval PNG::PNG nlohmann_json::nlohmann_json)
+cairn_add_test(test_place test_place.cpp cairn_place)
 
 # The crash test runs a real child process that ingests and is SIGKILLed.
 add_executable(crash_ingest_child crash_ingest_child.cpp)
@@ -21,3 +23,8 @@ target_link_libraries(crash_ingest_child PRIVATE cairn_store cairn_codec)
 cairn_add_test(test_store_crash test_store_crash.cpp cairn_store cairn_codec)
 target_compile_definitions(test_store_crash PRIVATE CAIRN_CRASH_CHILD="$<TARGET_FILE:crash_ingest_child>")
 add_dependencies(test_store_crash crash_ingest_child)
+
+# End to end through the real tools (simulator -> map -> cairn-eval).
+add_test(NAME e2e_place COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_place.sh
+         $<TARGET_FILE_DIR:cairn-eval> ${CMAKE_SOURCE_DIR}/../shared/data)
+set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT 600)

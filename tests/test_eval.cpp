@@ -63,12 +63,39 @@ TEST(ClassifyQueries, PlanarAnd3dTruthAndBoundary) {
   EXPECT_EQ((*f)[1].first_correct_rank, -1);    // but neither db3 (30 m) nor db1 (10 m) is
 }
 
+TEST(ClassifyQueries, EmptyRankedListIsAlwaysRejected) {
+  // q0 retrieved nothing (e.g. an empty index) but has a true match: it must
+  // be an FN at every threshold, not an FP at the loosest one.
+  const std::vector<Eigen::Vector3d> db = {{0, 0, 0}};
+  std::vector<Query> q(2);
+  q[0].similarity = 0.0;  // left at the default
+  q[1].ranked = {0};
+  q[1].similarity = 0.5;
+  auto o = ClassifyQueries(q, db);
+  ASSERT_TRUE(o.ok()) << o.error();
+  EXPECT_TRUE(std::isnan((*o)[0].similarity));
+  // Curve: one point (t = 0.5): TP q1, FN q0 -> P 1, R 1/2.
+  const auto curve = PrecisionRecallCurve(*o);
+  ASSERT_EQ(curve.size(), 1u);
+  EXPECT_EQ(curve[0].fp, 0u);
+  EXPECT_EQ(curve[0].fn, 1u);
+  EXPECT_DOUBLE_EQ(curve[0].recall, 0.5);
+  EXPECT_EQ(PrAtThreshold(*o, -1e9).fn, 1u);
+  // AwC-FT ignores NaN when finding [a, b]; sessions with only NaN give 0.
+  auto awc = NormalizedAwcFt({{(*o)[0]}, {(*o)[0]}}, 10);
+  ASSERT_TRUE(awc.ok());
+  EXPECT_EQ(*awc, 0.0);
+}
+
 TEST(ClassifyQueries, RejectsBadInput) {
   const std::vector<Eigen::Vector3d> db = {{0, 0, 0}};
   std::vector<Query> q(1);
   q[0].ranked = {1};
   EXPECT_FALSE(ClassifyQueries(q, db).ok());  // index 1 outside a 1-entry database
   q[0].ranked = {0};
+  q[0].similarity = std::numeric_limits<double>::infinity();
+  EXPECT_FALSE(ClassifyQueries(q, db).ok());  // similarity must be finite
+  q[0].similarity = 0.5;
   MatchConfig bad;
   bad.distance_threshold_m = 0.0;
   EXPECT_FALSE(ClassifyQueries(q, db, bad).ok());

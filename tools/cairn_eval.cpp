@@ -35,6 +35,8 @@ struct Args {
   SubmapBuilderConfig builder;
   LocalizerConfig localizer;
   double covariance_scale = 1.0;
+  PlaceConfig place;
+  std::string dump_candidates;
 };
 
 struct QueryScan {
@@ -140,6 +142,15 @@ int main(int argc, char** argv) {
   app.add_option("--conditions", a.conditions, "robustness conditions")->delimiter(',')->capture_default_str();
   app.add_option("--variants", a.variants, "rerank variants: none, always, trigger")->delimiter(',');
   app.add_option("--covariance-scale", a.covariance_scale, "pose covariance inflation")->capture_default_str();
+  app.add_option("--spectral-threshold", a.localizer.spectral.length_threshold_m, "d_thr of spectral verification, m")
+      ->capture_default_str();
+  app.add_option("--trigger-correspondences", a.localizer.trigger_correspondences, "correspondences the trigger scores")
+      ->capture_default_str();
+  app.add_option("--fpfh-radius", a.place.fpfh.feature_radius_m, "FPFH radius, m (map rebuild)")->capture_default_str();
+  app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")->capture_default_str();
+  app.add_option("--max-keypoints", a.place.fpfh.max_keypoints, "keypoints per cloud (map rebuild)")->capture_default_str();
+  app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")->capture_default_str();
+  app.add_option("--dump-candidates", a.dump_candidates, "CSV of every candidate (analysis of rerank scores)");
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   CLI11_PARSE(app, argc, argv);
   if (a.quick) {
@@ -162,7 +173,7 @@ int main(int argc, char** argv) {
   a.localizer.pose.covariance_scale = a.covariance_scale;
 
   // Map: reuse a saved one or build it through the ingest path.
-  const PlaceConfig place;
+  const PlaceConfig place = a.place;
   std::string map_path = a.map.empty() ? (fs::path(a.out) / (a.benchmark + "-map.db")).string() : a.map;
   const bool reuse = !a.map.empty() && fs::exists(a.map);
   if (!reuse) {
@@ -202,6 +213,8 @@ int main(int argc, char** argv) {
   std::vector<double> descriptor_ms;
   Progress progress("queries", conditions.size() * queries.size());
   size_t done = 0;
+  FILE* dump = a.dump_candidates.empty() ? nullptr : std::fopen(a.dump_candidates.c_str(), "w");
+  if (dump) std::fprintf(dump, "condition,variant,query,rank,label,sc_distance,verification,distance_m\n");
   for (size_t c = 0; c < conditions.size(); ++c) {
     for (size_t qi = 0; qi < queries.size(); ++qi) {
       auto scan = ReadKittiBin(queries[qi].path);
@@ -219,7 +232,13 @@ int main(int argc, char** argv) {
         auto r = LocalizeFeatures(**map, *qf, {}, lc);
         if (!r) return Fail(r.error());
         Outcome o;
-        for (const auto& cand : r->candidates) o.ranked.push_back(static_cast<int>(cand.label));
+        for (const auto& cand : r->candidates) {
+          o.ranked.push_back(static_cast<int>(cand.label));
+          if (dump)
+            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f\n", conditions[c].name.c_str(), a.variants[v].c_str(), qi,
+                         cand.rank, cand.label, cand.descriptor_distance, cand.verification_score,
+                         (db_positions[cand.label] - truth.translation()).head<2>().norm());
+        }
         if (!r->candidates.empty())
           o.similarity = variants[v] == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance
                                                            : std::clamp<double>(r->candidates[0].verification_score, 0, 1);
@@ -235,6 +254,7 @@ int main(int argc, char** argv) {
     }
   }
 
+  if (dump) std::fclose(dump);
   // Metrics.
   std::vector<eval::VariantReport> reports;
   std::printf("\n%s: %zu submaps, %zu queries\n", a.benchmark.c_str(), (*map)->size(), queries.size());

@@ -48,10 +48,11 @@ std::vector<size_t> FarthestPoints(const std::vector<Eigen::Vector3f>& pts, size
   for (size_t i = 1; i < pts.size(); ++i)
     if (pts[i].squaredNorm() < pts[next].squaredNorm()) next = i;
   while (chosen.size() < std::min(k, pts.size())) {
-    chosen.push_back(next);
+    const size_t cur = next;
+    chosen.push_back(cur);
     float best = -1;
     for (size_t i = 0; i < pts.size(); ++i) {
-      d[i] = std::min(d[i], (pts[i] - pts[next]).squaredNorm());
+      d[i] = std::min(d[i], (pts[i] - pts[cur]).squaredNorm());
       if (d[i] > best) best = d[i], next = i;
     }
   }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <vector>
 
 namespace cairn {
@@ -32,8 +33,25 @@ double YawFromShift(int shift, int sectors) {
   return yaw;
 }
 
-void FillKeys(ScanContext* sc) {
-  sc->ring_key = sc->bins.rowwise().mean();
+void FillKeys(ScanContext* sc, int harmonics) {
+  const Eigen::Index rings = sc->bins.rows(), sectors = sc->bins.cols();
+  harmonics = std::clamp<int>(harmonics, 1, static_cast<int>(sectors / 2));
+  sc->ring_key.resize(rings * harmonics);
+  for (Eigen::Index r = 0; r < rings; ++r)
+    for (int h = 0; h < harmonics; ++h) {
+      // |DFT_h| / sectors: h = 0 is the row mean; magnitudes ignore shifts.
+      double re = 0, im = 0;
+      for (Eigen::Index s = 0; s < sectors; ++s) {
+        const double a = 2 * M_PI * h * s / sectors;
+        re += sc->bins(r, s) * std::cos(a);
+        im -= sc->bins(r, s) * std::sin(a);
+      }
+      sc->ring_key[r * harmonics + h] = static_cast<float>(std::hypot(re, im) / sectors);
+    }
+  // Unit length: sensors differ in how high and how densely they see, which
+  // scales every bin; the key should compare shapes, as the cosine distance does.
+  const float norm = sc->ring_key.norm();
+  if (norm > 0.f) sc->ring_key /= norm;
   sc->sector_key = sc->bins.colwise().mean().transpose();
 }
 
@@ -48,17 +66,20 @@ ScanContext ComputeScanContext(const PointCloud& cloud, const ScanContextConfig&
   for (const auto& p : cloud.xyz)
     if (p.head<2>().squaredNorm() < r_max * r_max) z.push_back(p.z());
   if (z.empty()) {
-    FillKeys(&sc);
+    FillKeys(&sc, config.ring_key_harmonics);
     return sc;
   }
   const size_t k = static_cast<size_t>(config.ground_percentile * (z.size() - 1));
   std::nth_element(z.begin(), z.begin() + k, z.end());
   const float ground = z[k];
+  const float tan_max = config.max_elevation_deg >= 90.f
+                            ? std::numeric_limits<float>::infinity()
+                            : std::tan(config.max_elevation_deg * static_cast<float>(M_PI) / 180.f);
   const float ring_scale = config.rings / r_max;
   const float sector_scale = config.sectors / (2.f * static_cast<float>(M_PI));
   for (const auto& p : cloud.xyz) {
     const float r = p.head<2>().norm();
-    if (r >= r_max || r <= 0.f) continue;
+    if (r >= r_max || r <= 0.f || p.z() > r * tan_max) continue;
     float angle = std::atan2(p.y(), p.x());
     if (angle < 0) angle += 2.f * static_cast<float>(M_PI);
     const int ring = std::min(static_cast<int>(r * ring_scale), config.rings - 1);
@@ -67,7 +88,7 @@ ScanContext ComputeScanContext(const PointCloud& cloud, const ScanContextConfig&
     float& bin = sc.bins(ring, sector);
     bin = std::max(bin, h);
   }
-  FillKeys(&sc);
+  FillKeys(&sc, config.ring_key_harmonics);
   return sc;
 }
 
@@ -121,7 +142,7 @@ std::string SerializeScanContext(const ScanContext& sc, float max_radius_m) {
   return out;
 }
 
-Result<ScanContext> DeserializeScanContext(std::string_view blob) {
+Result<ScanContext> DeserializeScanContext(std::string_view blob, int harmonics) {
   if (blob.size() < 16 || std::memcmp(blob.data(), "SCX1", 4) != 0)
     return MakeError("scan context blob: bad magic or shorter than its 16-byte header");
   uint16_t rings, sectors;
@@ -138,7 +159,7 @@ Result<ScanContext> DeserializeScanContext(std::string_view blob) {
   sc.bins.resize(rings, sectors);
   for (int r = 0; r < rings; ++r)
     for (int s = 0; s < sectors; ++s) sc.bins(r, s) = static_cast<unsigned char>(blob[16 + r * sectors + s]) * step;
-  FillKeys(&sc);
+  FillKeys(&sc, harmonics);
   return sc;
 }
 

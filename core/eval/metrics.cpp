@@ -25,8 +25,13 @@ class ThresholdCounter {
     std::vector<const QueryOutcome*> sorted;
     sorted.reserve(outcomes.size());
     for (const auto& o : outcomes) sorted.push_back(&o);
+    // A NaN similarity ranks lowest (never accepted), which also keeps the
+    // sort's ordering strict.
+    auto key = [](const QueryOutcome* o) {
+      return std::isnan(o->similarity) ? -std::numeric_limits<double>::infinity() : o->similarity;
+    };
     std::sort(sorted.begin(), sorted.end(),
-              [](const QueryOutcome* a, const QueryOutcome* b) { return a->similarity < b->similarity; });
+              [&](const QueryOutcome* a, const QueryOutcome* b) { return key(a) < key(b); });
     const std::size_t n = sorted.size();
     sims_.resize(n);
     tp_.assign(n + 1, 0);
@@ -34,7 +39,7 @@ class ThresholdCounter {
     match_.assign(n + 1, 0);
     for (std::size_t i = n; i-- > 0;) {
       const QueryOutcome& o = *sorted[i];
-      sims_[i] = o.similarity;
+      sims_[i] = key(&o);
       tp_[i] = tp_[i + 1] + (o.top1_correct() ? 1 : 0);
       fp_[i] = fp_[i + 1] + (o.top1_correct() ? 0 : 1);
       match_[i] = match_[i + 1] + (HasMatch(o) ? 1 : 0);
@@ -48,8 +53,8 @@ class ThresholdCounter {
     p.threshold = threshold;
     p.tp = tp_[k];
     p.fp = fp_[k];
-    p.fn = match_[0] - match_[k];           // rejected with a true match
-    p.tn = k - p.fn;                        // rejected without one
+    p.fn = match_[0] - match_[k];  // rejected with a true match
+    p.tn = k - p.fn;               // rejected without one
     if (p.tp > 0) {
       p.precision = static_cast<double>(p.tp) / static_cast<double>(p.tp + p.fp);
       p.recall = static_cast<double>(p.tp) / static_cast<double>(p.tp + p.fn);
@@ -83,8 +88,11 @@ Result<std::vector<QueryOutcome>> ClassifyQueries(const std::vector<Query>& quer
   out.reserve(queries.size());
   for (std::size_t qi = 0; qi < queries.size(); ++qi) {
     const Query& q = queries[qi];
+    if (!q.ranked.empty() && !std::isfinite(q.similarity))
+      return MakeError("ClassifyQueries: query " + std::to_string(qi) + " has a non-finite similarity");
     QueryOutcome o;
-    o.similarity = q.similarity;
+    // Nothing retrieved means nothing to accept: NaN is rejected at every threshold.
+    o.similarity = q.ranked.empty() ? std::numeric_limits<double>::quiet_NaN() : q.similarity;
     // Brute force: evaluation sets are thousands by thousands, and exactness
     // of the ground truth matters more than speed here.
     for (const auto& p : database) {
@@ -145,6 +153,7 @@ std::vector<PrPoint> PrecisionRecallCurve(const std::vector<QueryOutcome>& outco
   std::vector<PrPoint> curve;
   for (std::size_t i = sims.size(); i-- > 0;) {
     if (i + 1 < sims.size() && sims[i] == sims[i + 1]) continue;  // one point per distinct value
+    if (std::isinf(sims[i]) && sims[i] < 0.0) break;              // NaN similarities: never accepted
     curve.push_back(counter.At(sims[i]));
   }
   return curve;
@@ -187,11 +196,13 @@ Result<double> NormalizedAwcFt(const std::vector<std::vector<QueryOutcome>>& ses
   for (std::size_t s = 0; s < sessions.size(); ++s) {
     if (sessions[s].empty()) return MakeError("NormalizedAwcFt: session " + std::to_string(s) + " has no queries");
     for (const auto& o : sessions[s]) {
+      if (std::isnan(o.similarity)) continue;
       a = std::min(a, o.similarity);
       b = std::max(b, o.similarity);
     }
   }
   if (sessions.size() == 1) return 0.0;
+  if (!(a <= b)) return 0.0;  // only NaN similarities: nothing is ever accepted, every F1 is 0
 
   std::vector<ThresholdCounter> counters;
   counters.reserve(sessions.size());
@@ -234,6 +245,8 @@ RetrievalMetrics EvaluateRetrieval(const std::vector<QueryOutcome>& outcomes, st
 Result<double> Percentile(std::vector<double> values, double p) {
   if (values.empty()) return MakeError("Percentile: no values");
   if (!(p >= 0.0 && p <= 100.0)) return MakeError("Percentile: p must be in [0, 100], got " + std::to_string(p));
+  for (double v : values)
+    if (std::isnan(v)) return MakeError("Percentile: NaN among the values");
   std::sort(values.begin(), values.end());
   const double rank = p / 100.0 * static_cast<double>(values.size() - 1);
   const std::size_t lo = static_cast<std::size_t>(std::floor(rank));

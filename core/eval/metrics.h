@@ -21,9 +21,13 @@
 //     rejected (s <  t), query has a true match         -> FN
 //     rejected (s <  t), query has no true match        -> TN
 //   precision = TP / (TP + FP), recall = TP / (TP + FN), F1 = 2PR / (P + R);
-//   all three are 0 when TP = 0. An accepted wrong top-1 is an FP only, so at
-//   the loosest threshold recall is 1 whenever TP > 0 and precision equals the
-//   fraction of queries whose top-1 is correct.
+//   all three are 0 when TP = 0. A NaN similarity is never accepted. An
+//   accepted wrong top-1 is an FP only (not also an FN), so at the loosest
+//   threshold recall is 1 whenever TP > 0 and precision is the fraction of
+//   queries whose top-1 is correct. The PR curve, max F1, EP and AwC-FT all
+//   use these counts. (VPR-Bench's sklearn-based curve differs only in
+//   counting a rejected query whose top-1 is wrong as a TN even when it has a
+//   true match.)
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstddef>
@@ -53,8 +57,11 @@ struct QueryOutcome {
   bool top1_correct() const { return first_correct_rank == 0; }
 };
 
-// Ground truth for each query against `database` positions. Fails on a
-// ranked index outside the database or a non-positive threshold.
+// Ground truth for each query against `database` positions. A query with an
+// empty ranked list gets a NaN similarity, so it is rejected at every
+// threshold (FN if it has a true match, else TN). Fails on a ranked index
+// outside the database, a non-finite similarity or a non-positive threshold.
+// Brute force over the database.
 Result<std::vector<QueryOutcome>> ClassifyQueries(const std::vector<Query>& queries,
                                                   const std::vector<Eigen::Vector3d>& database,
                                                   const MatchConfig& config = {});
@@ -81,7 +88,8 @@ struct PrPoint {
 PrPoint PrAtThreshold(const std::vector<QueryOutcome>& outcomes, double threshold);
 // One point per distinct top-1 similarity, strictest (highest) threshold
 // first, so recall is non-decreasing along the curve. Tied similarities are
-// accepted or rejected together. Empty for no queries.
+// accepted or rejected together; a NaN similarity is never accepted. Empty
+// for no queries.
 std::vector<PrPoint> PrecisionRecallCurve(const std::vector<QueryOutcome>& outcomes);
 // Max F1 over the curve's points; 0 for an empty curve.
 double MaxF1(const std::vector<PrPoint>& curve);
@@ -94,9 +102,10 @@ double ExtendedPrecision(const std::vector<PrPoint>& curve);
 // Normalized AwC-FT (long-term evaluation paper, eq. 1-5). `sessions` holds
 // one outcome list per query session, all against the same reference session.
 // Thresholds: num_thresholds values uniformly spaced over [a, b], a and b the
-// smallest and largest similarity over all sessions. At each threshold the
-// spread max - min of the sessions' F1; the result is the trapezoid area under
-// the spread divided by (b - a), i.e. spacing (b - a) / (N - 1). (Eq. 5 and
+// smallest and largest non-NaN similarity over all sessions. At each
+// threshold the spread max - min of the sessions' F1; the result is the
+// trapezoid area under the spread divided by (b - a), i.e. spacing
+// (b - a) / (N - 1). (Eq. 5 and
 // its reference code divide by N instead of N - 1, a factor (N - 1) / N that
 // is negligible at the default 3000 thresholds.) When a == b the spread at
 // that one threshold. 0 for one session. Fails on no sessions, an empty
@@ -120,7 +129,7 @@ RetrievalMetrics EvaluateRetrieval(const std::vector<QueryOutcome>& outcomes, st
                                    int max_n = 25);
 
 // p-th percentile, p in [0, 100], linear interpolation between closest ranks
-// (numpy's default). Fails on no values or p outside [0, 100].
+// (numpy's default). Fails on no values, a NaN value or p outside [0, 100].
 Result<double> Percentile(std::vector<double> values, double p);
 
 struct LatencySummary {

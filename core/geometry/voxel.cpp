@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <numeric>
+#include <unordered_map>
 
 namespace cairn {
 
@@ -23,22 +24,28 @@ PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size_m) {
     };
     return (q(p.x()) << 42) | (q(p.y()) << 21) | q(p.z());
   };
-  std::vector<std::pair<uint64_t, uint32_t>> keyed(cloud.size());
-  for (size_t i = 0; i < cloud.size(); ++i) keyed[i] = {key_of(cloud.xyz[i]), static_cast<uint32_t>(i)};
-  std::sort(keyed.begin(), keyed.end());
-  PointCloud out;
-  for (size_t i = 0; i < keyed.size();) {
-    size_t j = i;
+  // Accumulate per voxel in a hash map (O(n)), then emit in key order so
+  // the output does not depend on hashing or input order.
+  struct Acc {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    double isum = 0;
-    for (; j < keyed.size() && keyed[j].first == keyed[i].first; ++j) {
-      sum += cloud.xyz[keyed[j].second].cast<double>();
-      isum += cloud.intensity[keyed[j].second];
-    }
-    const double n = static_cast<double>(j - i);
-    out.push_back((sum / n).cast<float>(), static_cast<float>(isum / n));
-    i = j;
+    double intensity = 0;
+    uint32_t n = 0;
+  };
+  std::unordered_map<uint64_t, Acc> cells;
+  cells.reserve(cloud.size() / 4 + 16);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    Acc& a = cells[key_of(cloud.xyz[i])];
+    a.sum += cloud.xyz[i].cast<double>();
+    a.intensity += cloud.intensity[i];
+    ++a.n;
   }
+  std::vector<std::pair<uint64_t, const Acc*>> ordered;
+  ordered.reserve(cells.size());
+  for (const auto& [k, a] : cells) ordered.emplace_back(k, &a);
+  std::sort(ordered.begin(), ordered.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  PointCloud out;
+  out.reserve(ordered.size());
+  for (const auto& [k, a] : ordered) out.push_back((a->sum / a->n).cast<float>(), static_cast<float>(a->intensity / a->n));
   return out;
 }
 

@@ -65,6 +65,12 @@ Status DescriptorIndex::Remove(const std::string& id) {
   return Status::Ok();
 }
 
+void DescriptorIndex::SetEfSearch(size_t ef) {
+  std::unique_lock lock(impl_->mu);
+  impl_->config.ef_search = static_cast<int>(ef);
+  impl_->hnsw->setEf(ef);
+}
+
 std::vector<Neighbor> DescriptorIndex::Search(const Eigen::VectorXf& q, size_t k) const {
   std::vector<Neighbor> out;
   if (q.size() != impl_->dim || k == 0) return out;

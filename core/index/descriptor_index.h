@@ -33,6 +33,8 @@ class DescriptorIndex {
   // Inserts, or replaces the vector of an existing id.
   Status Add(const std::string& id, const Eigen::VectorXf& descriptor);
   Status Remove(const std::string& id);
+  // Beam width of ANN search (raised to k for larger k).
+  void SetEfSearch(size_t ef);
 
   std::vector<Neighbor> Search(const Eigen::VectorXf& query, size_t k) const;
   std::vector<Neighbor> SearchExact(const Eigen::VectorXf& query, size_t k) const;

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "geometry/voxel.h"
 #include "registration/umeyama.h"
 
 namespace cairn {
@@ -91,11 +92,16 @@ const char* ToString(RerankMode m) {
 
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config) {
   QueryFeatures q;
-  q.scan_context = ComputeScanContext(scan, config.scan_context);
-  auto f = ComputeFpfh(scan, config.fpfh);
+  const PointCloud thin = VoxelDownsample(scan, config.query_voxel_m);
+  q.scan_context = ComputeScanContext(thin, config.scan_context);
+  auto f = ComputeFpfh(thin, config.fpfh);
   if (!f) return MakeError(f.error());
   q.features = std::move(f).value();
-  q.gicp = PrepareGicpCloud(scan, config.gicp);
+  PointCloud near;
+  const float r2 = config.query_radius_m * config.query_radius_m;
+  for (size_t i = 0; i < thin.size(); ++i)
+    if (thin.xyz[i].head<2>().squaredNorm() <= r2) near.push_back(thin.xyz[i], thin.intensity[i]);
+  q.gicp = PrepareGicpCloud(near, config.gicp);
   return q;
 }
 
@@ -150,9 +156,31 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
       res.candidates[i].verification_score = ver[i].score;
     }
   };
+  // Places: each candidate joins the first better-ranked seed within
+  // place_radius_m; a place scores its best member.
+  std::vector<int> place(k, -1);
+  std::vector<size_t> seeds;
+  for (size_t i = 0; i < k; ++i) {
+    const Eigen::Vector3d p = map.submap(res.candidates[i].label).meta.origin.translation();
+    for (size_t s = 0; s < seeds.size() && place[i] < 0; ++s)
+      if ((map.submap(res.candidates[seeds[s]].label).meta.origin.translation() - p).head<2>().norm() <=
+          config.place_radius_m)
+        place[i] = static_cast<int>(s);
+    if (place[i] < 0) {
+      place[i] = static_cast<int>(seeds.size());
+      seeds.push_back(i);
+    }
+  }
+  std::vector<float> place_score;
+  auto score_places = [&]() {
+    place_score.assign(seeds.size(), 0.f);
+    for (size_t i = 0; i < k; ++i)
+      place_score[place[i]] = std::max(place_score[place[i]], res.candidates[i].verification_score);
+  };
   auto top_is_best = [&]() {
-    for (size_t i = 1; i < k; ++i)
-      if (res.candidates[i].verification_score > res.candidates[0].verification_score) return false;
+    score_places();
+    for (size_t s = 1; s < seeds.size(); ++s)
+      if (place_score[s] > place_score[0]) return false;
     return true;
   };
   if (k > 0 && config.rerank == RerankMode::kTrigger) {
@@ -163,10 +191,14 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     verify_all(config.spectral.max_correspondences);
   }
   if (res.trigger_fired || config.rerank == RerankMode::kAlways) {
+    score_places();
     std::vector<size_t> order(k);
     for (size_t i = 0; i < k; ++i) order[i] = i;
+    // Places by score (ties: descriptor order), members in descriptor order.
     std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      return res.candidates[a].verification_score > res.candidates[b].verification_score;
+      if (place[a] == place[b]) return a < b;
+      if (place_score[place[a]] != place_score[place[b]]) return place_score[place[a]] > place_score[place[b]];
+      return place[a] < place[b];
     });
     std::vector<Candidate> sorted;
     std::vector<Verification> sorted_ver;

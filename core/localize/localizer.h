@@ -27,10 +27,16 @@ struct PosePriorConfig {
 };
 
 struct LocalizerConfig {
-  size_t shortlist = 50;  // ring-key neighbours re-ranked by the full Scan Context distance
+  size_t shortlist = 200;  // ring-key neighbours re-ranked by the full Scan Context distance (~12 us each)
   size_t top_k = 25;
   RerankMode rerank = RerankMode::kTrigger;
   int trigger_correspondences = 64;  // the trigger scores the top-k with this many correspondences
+  // Verification decides between places, not between overlapping submaps of
+  // one place (lengths are shift-invariant, so neighbours 5 m apart score
+  // alike). Candidates whose origins lie within this radius of a better
+  // ranked one form a place; places are reranked by their best score and the
+  // descriptor order is kept inside each place.
+  double place_radius_m = 12.0;
   SpectralConfig spectral;
   PosePriorConfig pose;
   bool compute_pose = true;

@@ -13,7 +13,7 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
 }
 
 PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
-    : config_(config), loader_(std::move(loader)), ring_index_(config.scan_context.rings, config.hnsw) {}
+    : config_(config), loader_(std::move(loader)), ring_index_(RingKeySize(config.scan_context), config.hnsw) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -21,7 +21,7 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   const auto lf_blob = local_features.find(kFpfhKind);
   if (sc_blob == descriptors.end() || lf_blob == local_features.end())
     return MakeError("submap '" + meta.id + "' lacks its scan_context descriptor or fpfh features; re-ingest it");
-  auto sc = DeserializeScanContext(sc_blob->second);
+  auto sc = DeserializeScanContext(sc_blob->second, config_.scan_context.ring_key_harmonics);
   if (!sc) return MakeError("submap '" + meta.id + "': " + sc.error());
   if (sc->bins.rows() != config_.scan_context.rings || sc->bins.cols() != config_.scan_context.sectors)
     return MakeError("submap '" + meta.id + "': scan context shape differs from the configured one");

@@ -25,12 +25,26 @@ inline constexpr const char* kFpfhKind = "fpfh";
 
 struct PlaceConfig {
   // Scan Context over the submap crop radius, so queries and submaps cover
-  // the same disc (ScanContextConfig's own default is the reference 80 m).
-  ScanContextConfig scan_context{20, 60, 40.f};
+  // the same disc (ScanContextConfig's own default is the reference 80 m),
+  // capped to a common elevation cone across sensors.
+  ScanContextConfig scan_context = DefaultScanContext();
+  static ScanContextConfig DefaultScanContext() {
+    ScanContextConfig c;
+    c.max_radius_m = 40.f;
+    c.max_elevation_deg = 2.f;  // the HDL-64E's top beam: the common cone of 64-beam sensors
+    c.ring_key_harmonics = 6;
+    return c;
+  }
   FpfhConfig fpfh;
   HnswConfig hnsw;
   GicpConfig gicp;
   size_t geometry_cache_submaps = 256;  // prepared GICP targets kept in memory
+  // Queries are thinned to the submaps' voxel size first: descriptors then
+  // see the same density on both sides, and every later stage is cheaper.
+  float query_voxel_m = 0.2f;
+  // The registration source is cropped to the submaps' crop radius, so
+  // fitness measures overlap with what a submap can contain.
+  float query_radius_m = 40.f;
 };
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),

@@ -1,0 +1,313 @@
+#include <gtest/gtest.h>
+
+#include <Eigen/Eigenvalues>
+#include <random>
+
+#include "descriptors/scan_context.h"
+#include "index/descriptor_index.h"
+#include "io/kitti.h"
+#include "localize/localizer.h"
+#include "registration/gicp.h"
+#include "registration/umeyama.h"
+#include "rerank/spectral.h"
+#include "test_util.h"
+
+namespace cairn {
+namespace {
+
+PointCloud Transform(const PointCloud& c, const Pose& t) {
+  PointCloud out;
+  const Eigen::Isometry3f tf = t.cast<float>();
+  for (size_t i = 0; i < c.size(); ++i) out.push_back(tf * c.xyz[i], c.intensity[i]);
+  return out;
+}
+
+Pose YawPose(double yaw, const Eigen::Vector3d& t = Eigen::Vector3d::Zero()) {
+  Pose p = Pose::Identity();
+  p.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  p.translation() = t;
+  return p;
+}
+
+double WrapDeg(double a) {
+  while (a > 180) a -= 360;
+  while (a <= -180) a += 360;
+  return a;
+}
+
+const PointCloud& Kitti(const char* name) {
+  static std::map<std::string, PointCloud> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) it = cache.emplace(name, ReadKittiBin(test::SharedData(std::string("kitti08_loop_pair/") + name)).value()).first;
+  return it->second;
+}
+
+TEST(ScanContext, InvariantToYawAndRecoversIt) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const PointCloud& scan = Kitti("000720.bin");
+  const ScanContextConfig cfg;
+  const ScanContext base = ComputeScanContext(scan, cfg);
+  for (double yaw_deg : {6.0, 42.0, 90.0, -135.0, 177.0}) {
+    // The query frame is rotated by yaw: points appear rotated by -yaw.
+    const ScanContext q = ComputeScanContext(Transform(scan, YawPose(-yaw_deg * M_PI / 180)), cfg);
+    EXPECT_LT((q.ring_key - base.ring_key).norm(), 0.05f * base.ring_key.norm()) << yaw_deg;
+    const ScanContextMatch m = MatchScanContext(q, base, cfg);
+    EXPECT_LT(m.distance, 0.15f) << yaw_deg;  // worst case: half a sector out of phase
+    EXPECT_LE(std::abs(WrapDeg(m.yaw_rad * 180 / M_PI - yaw_deg)), 6.0 + 1e-6) << yaw_deg;
+    const ScanContextMatch ex = MatchScanContextExhaustive(q, base);
+    EXPECT_LE(ex.distance, m.distance + 1e-6f);
+  }
+  // A different place is farther than any rotation of the same one.
+  const ScanContext other = ComputeScanContext(Transform(scan, YawPose(0, {60, 0, 0})), cfg);
+  EXPECT_GT(MatchScanContext(other, base, cfg).distance, 0.2f);
+}
+
+TEST(ScanContext, SerializeRoundTrip) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const ScanContext sc = ComputeScanContext(Kitti("000720.bin"));
+  auto back = DeserializeScanContext(SerializeScanContext(sc, 80.f));
+  ASSERT_TRUE(back.ok()) << back.error();
+  EXPECT_LT((back->bins - sc.bins).cwiseAbs().maxCoeff(), 0.0626f);
+  EXPECT_LT(MatchScanContextExhaustive(*back, sc).distance, 1e-3f);
+  EXPECT_FALSE(DeserializeScanContext("SCX1").ok());
+  std::string bad = SerializeScanContext(sc, 80.f);
+  bad.pop_back();
+  EXPECT_FALSE(DeserializeScanContext(bad).ok());
+}
+
+TEST(Spectral, PowerIterationMatchesDenseSolver) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  Eigen::MatrixXf m(60, 60);
+  for (int i = 0; i < 60; ++i)
+    for (int j = 0; j <= i; ++j) m(i, j) = m(j, i) = (i == j) ? 0.f : u(rng) * u(rng);
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXf> es(m);
+  Eigen::VectorXf dense = es.eigenvectors().col(59);
+  if (dense.sum() < 0) dense = -dense;
+  const Eigen::VectorXf v = LeadingEigenvector(m, 50);
+  EXPECT_LT((v - dense).cwiseAbs().maxCoeff(), 1e-4f);
+  EXPECT_NEAR(v.dot(m * v), es.eigenvalues()(59), 1e-3f);
+}
+
+TEST(Spectral, FindsTheConsistentCorrespondences) {
+  // 60 keypoints seen in two frames related by a rigid motion; the first 40
+  // carry matching features, the last 20 features that match wrong points.
+  std::mt19937 rng(4);
+  std::uniform_real_distribution<float> u(-20, 20);
+  LocalFeatures a, b;
+  const int n = 60, dim = 8;
+  a.features.resize(n, dim);
+  b.features.resize(n, dim);
+  const Eigen::Isometry3f t = YawPose(0.7, {3, -2, 0.1}).cast<float>();
+  for (int i = 0; i < n; ++i) {
+    a.keypoints.emplace_back(u(rng), u(rng), 0.1f * u(rng));
+    b.keypoints.push_back(t * a.keypoints.back());
+  }
+  for (int i = 0; i < n; ++i) {
+    Eigen::VectorXf f = Eigen::VectorXf::Zero(dim);
+    f[i % dim] = 1.f;
+    f[(i / dim) % dim] += 0.5f * (i / dim + 1);
+    a.features.row(i) = f.normalized();
+  }
+  for (int i = 0; i < n; ++i) b.features.row(i) = a.features.row(i < 40 ? i : (i * 7) % 40);
+  // The wrong rows of b copy a correct row, so they compete; give the
+  // outlier queries features that match b's outlier rows.
+  for (int i = 40; i < n; ++i) a.features.row(i) = b.features.row((i - 40 + 5) % 20 + 40);
+  const Verification v = VerifySpectral(a, b, {0.5f, 20, 0});
+  ASSERT_EQ(v.correspondences.size(), static_cast<size_t>(n));
+  int true_inliers = 0;
+  for (int idx : v.inliers) {
+    const auto& c = v.correspondences[idx];
+    true_inliers += (c.query == c.candidate);
+  }
+  EXPECT_GE(true_inliers, 38);
+  EXPECT_LE(static_cast<int>(v.inliers.size()) - true_inliers, 1);
+  // Scrambled keypoints: no consistent set, low score.
+  LocalFeatures scrambled = b;
+  for (auto& k : scrambled.keypoints) k = Eigen::Vector3f(u(rng), u(rng), 0.f);
+  EXPECT_LT(VerifySpectral(a, scrambled, {0.5f, 20, 0}).score, 0.5f * v.score);
+}
+
+TEST(Umeyama, RecoversKnownTransforms) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-10, 10);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Quaterniond q = Eigen::Quaterniond(u(rng), u(rng), u(rng), u(rng)).normalized();
+    const Pose t = PoseFromQuaternion(q, {u(rng), u(rng), u(rng)});
+    std::vector<Eigen::Vector3d> src, dst;
+    std::vector<double> w;
+    for (int i = 0; i < 30; ++i) {
+      src.emplace_back(u(rng), u(rng), u(rng));
+      dst.push_back(t * src.back());
+      w.push_back(1.0);
+    }
+    for (int i = 0; i < 10; ++i) {  // gross outliers with zero weight
+      src.emplace_back(u(rng), u(rng), u(rng));
+      dst.emplace_back(u(rng), u(rng), u(rng));
+      w.push_back(0.0);
+    }
+    auto est = WeightedUmeyama(src, dst, w);
+    ASSERT_TRUE(est.ok()) << est.error();
+    EXPECT_LT((est->matrix() - t.matrix()).cwiseAbs().maxCoeff(), 1e-9);
+  }
+  EXPECT_FALSE(WeightedUmeyama({{0, 0, 0}, {1, 0, 0}}, {{0, 0, 0}, {1, 0, 0}}, {1, 1}).ok());
+  EXPECT_FALSE(WeightedUmeyama({{0, 0, 0}, {1, 0, 0}, {2, 0, 0}}, {{0, 0, 0}, {1, 0, 0}, {2, 0, 0}}, {1, 1, 1}).ok());
+}
+
+TEST(Gicp, RecoversAKnownPoseOnARealScan) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const PointCloud& scan = Kitti("000720.bin");
+  const Pose truth = PoseFromQuaternion(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.12, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX())),
+      {0.8, -0.5, 0.1});
+  // source = scan seen from a frame displaced by truth^-1: aligning it back gives truth.
+  const GicpConfig cfg;
+  const GicpCloud target = PrepareGicpCloud(scan, cfg);
+  const GicpCloud source = PrepareGicpCloud(Transform(scan, truth.inverse()), cfg);
+  const GicpResult r = AlignGicp(source, target, Pose::Identity(), cfg);
+  EXPECT_TRUE(r.converged);
+  EXPECT_LT((r.pose.translation() - truth.translation()).norm(), 0.05);
+  EXPECT_LT(RotationAngle(r.pose, truth) * 180 / M_PI, 0.2);
+  EXPECT_GT(r.fitness, 0.9);
+  const auto cov = CovarianceFromGicp(r);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(cov);
+  EXPECT_GT(es.eigenvalues().minCoeff(), 0.0);
+}
+
+TEST(DescriptorIndex, AnnMatchesExactAndPersists) {
+  std::mt19937 rng(6);
+  std::normal_distribution<float> g;
+  const int dim = 20, n = 3000;
+  DescriptorIndex index(dim);
+  std::vector<Eigen::VectorXf> centers(30);
+  for (auto& c : centers) c = Eigen::VectorXf::NullaryExpr(dim, [&] { return 5 * g(rng); });
+  for (int i = 0; i < n; ++i) {
+    const Eigen::VectorXf v = centers[i % 30] + Eigen::VectorXf::NullaryExpr(dim, [&] { return g(rng); });
+    ASSERT_TRUE(index.Add("s/" + std::to_string(i), v).ok());
+  }
+  EXPECT_EQ(index.size(), static_cast<size_t>(n));
+  EXPECT_FALSE(index.Add("bad", Eigen::VectorXf::Zero(3)).ok());
+  size_t hits = 0, total = 0;
+  for (int q = 0; q < 50; ++q) {
+    const Eigen::VectorXf v = centers[q % 30] + Eigen::VectorXf::NullaryExpr(dim, [&] { return g(rng); });
+    const auto ann = index.Search(v, 25), exact = index.SearchExact(v, 25);
+    ASSERT_EQ(exact.size(), 25u);
+    std::set<uint32_t> truth;
+    for (const auto& e : exact) truth.insert(e.label);
+    for (const auto& a : ann) hits += truth.count(a.label);
+    total += 25;
+    for (size_t i = 1; i < exact.size(); ++i) EXPECT_LE(exact[i - 1].distance, exact[i].distance);
+  }
+  EXPECT_GE(static_cast<double>(hits) / total, 0.98);
+  ASSERT_TRUE(index.Remove("s/7").ok());
+  EXPECT_FALSE(index.Remove("s/7").ok());
+  EXPECT_EQ(index.label("s/7"), -1);
+  test::TempDir dir;
+  ASSERT_TRUE(index.Save(dir.file("idx")).ok());
+  auto back = DescriptorIndex::Load(dir.file("idx"));
+  ASSERT_TRUE(back.ok()) << back.error();
+  EXPECT_EQ(back->size(), index.size());
+  const Eigen::VectorXf probe = centers[3];
+  const auto a = index.Search(probe, 10), b = back->Search(probe, 10);
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(index.id(a[i].label), back->id(b[i].label));
+  EXPECT_FALSE(DescriptorIndex::Load(dir.file("missing")).ok());
+}
+
+// The real KITTI 08 loop pair: the same place driven in opposite directions.
+// One scan is the map, the other the query; the recovered relative pose must
+// agree with an independent reference: plain point-to-point ICP (nearest
+// point + Kabsch, shrinking gates) seeded from 12 yaws, the check the data's
+// README documents; it shares no initial guess, features or cost with the
+// pipeline.
+Pose ReferenceIcp(const PointCloud& source, const PointCloud& target, double* fitness) {
+  GicpConfig cfg;
+  cfg.voxel_m = 0.5f;
+  const GicpCloud tgt = PrepareGicpCloud(target, cfg);
+  const GicpCloud src = PrepareGicpCloud(source, cfg);
+  const KdTree3& tree = *tgt.tree;
+  Pose best = Pose::Identity();
+  double best_fit = -1;
+  for (int s = 0; s < 12; ++s) {
+    Pose t = YawPose(s * M_PI / 6);
+    for (int it = 0; it < 60; ++it) {
+      const float max_d = it < 20 ? 3.f : it < 40 ? 1.f : 0.5f;
+      std::vector<Eigen::Vector3d> a, b;
+      std::vector<double> w;
+      for (size_t i = 0; i < src.points.size(); i += 2) {
+        const Eigen::Vector3f q = t.cast<float>() * src.points[i];
+        uint32_t j;
+        float d2;
+        if (tree.Knn(q, 1, &j, &d2) && d2 < max_d * max_d) {
+          a.push_back(src.points[i].cast<double>());
+          b.push_back(tgt.points[j].cast<double>());
+          w.push_back(1.0);
+        }
+      }
+      auto u = WeightedUmeyama(a, b, w);
+      if (!u) break;
+      t = *u;
+    }
+    size_t in = 0;
+    for (const auto& p : src.points) {
+      uint32_t j;
+      float d2;
+      in += tree.Knn(t.cast<float>() * p, 1, &j, &d2) && d2 < 0.3f * 0.3f;
+    }
+    const double fit = static_cast<double>(in) / src.points.size();
+    if (fit > best_fit) best_fit = fit, best = t;
+  }
+  *fitness = best_fit;
+  return best;
+}
+
+TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const PointCloud& map_scan = Kitti("000720.bin");
+  const PointCloud& query_scan = Kitti("001500.bin");
+  double ref_fit = 0;
+  const Pose reference = ReferenceIcp(query_scan, map_scan, &ref_fit);
+  // The documented geometry of the pair: ~2.6 m apart, ~149 deg of yaw.
+  EXPECT_NEAR(reference.translation().head<2>().norm(), 2.6, 0.5);
+  EXPECT_NEAR(std::abs(WrapDeg(Yaw(reference) * 180 / M_PI)), 149, 4);
+  EXPECT_GT(ref_fit, 0.4);
+
+  // The map: the one scan as a submap with its frame as the origin, plus
+  // decoys (the same scan far away would be an exact duplicate, so use the
+  // query-side scan shifted: a different place that shares nothing).
+  PlaceConfig pc;
+  pc.scan_context.max_radius_m = 80.f;  // whole scans, not 40 m submaps
+  pc.fpfh.max_radius_m = 80.f;
+  PlaceMap map(pc, [&](const std::string& id) -> Result<PointCloud> {
+    if (id == "kitti/000720") return map_scan;
+    return MakeError("no geometry for " + id);
+  });
+  auto d = ComputeSubmapDescriptors(map_scan, pc);
+  ASSERT_TRUE(d.ok()) << d.error();
+  Submap meta;
+  meta.id = "kitti/000720";
+  meta.session_id = "kitti";
+  ASSERT_TRUE(map.Add(meta, d->descriptors, d->local_features).ok());
+
+  PlaceQuery q;
+  q.scan = query_scan;
+  LocalizerConfig lc;
+  lc.rerank = RerankMode::kAlways;
+  auto r = Localize(map, q, lc);
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_EQ(r->candidates.size(), 1u);
+  EXPECT_EQ(r->candidates[0].submap_id, "kitti/000720");
+  EXPECT_NEAR(std::abs(WrapDeg(r->candidates[0].yaw_rad * 180 / M_PI)), 149, 12) << "Scan Context yaw";
+  ASSERT_TRUE(r->prior.valid) << r->prior.reason;
+  EXPECT_TRUE(r->prior.reliable) << r->prior.reason;
+  const double dt = (r->prior.pose.translation() - reference.translation()).norm();
+  const double dr = RotationAngle(r->prior.pose, reference) * 180 / M_PI;
+  EXPECT_LT(dt, 0.3) << "pose prior vs reference, metres";
+  EXPECT_LT(dr, 2.0) << "pose prior vs reference, degrees";
+  std::printf("KITTI loop pair: reference |t| %.2f m yaw %.1f deg; prior off by %.3f m %.3f deg; fitness %.2f, %d inliers, SC distance %.3f\n",
+              reference.translation().head<2>().norm(), WrapDeg(Yaw(reference) * 180 / M_PI), dt, dr, r->prior.fitness,
+              r->prior.inliers, r->candidates[0].descriptor_distance);
+}
+
+}  // namespace
+}  // namespace cairn
