@@ -1,6 +1,6 @@
 // ANN benchmark: HNSW (DescriptorIndex) recall@25 against exact search and
-// query time, on clustered descriptors of the sizes Cairn indexes: 20-d
-// Scan Context ring keys and 256-d global descriptors.
+// query time, on clustered descriptors of the sizes Cairn indexes: 120-d
+// Scan Context Fourier ring keys and 256-d global descriptors.
 //
 //   bench_ann [--n 100000] [--queries 500] [--ef 64,128,256]
 #include <CLI/CLI.hpp>
@@ -17,7 +17,7 @@ using namespace cairn;
 int main(int argc, char** argv) {
   CLI::App app{"HNSW recall and latency against exact search"};
   size_t n = 100000, queries = 500;
-  std::vector<int> dims = {20, 256};
+  std::vector<int> dims = {120, 256};  // Fourier ring keys (20 rings x 6 harmonics), learned descriptors
   std::vector<int> efs = {64, 128, 256};
   app.add_option("--n", n, "descriptors in the index")->capture_default_str();
   app.add_option("--queries", queries, "queries")->capture_default_str();

@@ -9,6 +9,7 @@ add_library(cairn_base STATIC
   geometry/voxel.cpp
   geometry/cloud_distance.cpp
   geometry/kdtree.cpp
+  geometry/ground.cpp
   map/types.cpp
   map/submap_builder.cpp
   io/kitti.cpp

@@ -45,12 +45,15 @@ const PointCloud& Kitti(const char* name) {
 TEST(ScanContext, InvariantToYawAndRecoversIt) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
   const PointCloud& scan = Kitti("000720.bin");
-  const ScanContextConfig cfg;
+  ScanContextConfig cfg;
+  cfg.ring_key_harmonics = 6;
   const ScanContext base = ComputeScanContext(scan, cfg);
   for (double yaw_deg : {6.0, 42.0, 90.0, -135.0, 177.0}) {
     // The query frame is rotated by yaw: points appear rotated by -yaw.
     const ScanContext q = ComputeScanContext(Transform(scan, YawPose(-yaw_deg * M_PI / 180)), cfg);
-    EXPECT_LT((q.ring_key - base.ring_key).norm(), 0.05f * base.ring_key.norm()) << yaw_deg;
+    // Exact for whole-sector rotations; otherwise points move between bins.
+    const bool whole_sectors = std::fmod(std::abs(yaw_deg), 6.0) == 0.0;
+    EXPECT_LT((q.ring_key - base.ring_key).norm(), whole_sectors ? 0.02f : 0.15f) << yaw_deg;
     const ScanContextMatch m = MatchScanContext(q, base, cfg);
     EXPECT_LT(m.distance, 0.15f) << yaw_deg;  // worst case: half a sector out of phase
     EXPECT_LE(std::abs(WrapDeg(m.yaw_rad * 180 / M_PI - yaw_deg)), 6.0 + 1e-6) << yaw_deg;

@@ -149,6 +149,8 @@ int main(int argc, char** argv) {
   app.add_option("--fpfh-radius", a.place.fpfh.feature_radius_m, "FPFH radius, m (map rebuild)")->capture_default_str();
   app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")->capture_default_str();
   app.add_option("--max-keypoints", a.place.fpfh.max_keypoints, "keypoints per cloud (map rebuild)")->capture_default_str();
+  app.add_option("--descriptor-weight", a.localizer.descriptor_weight, "rerank: weight of the descriptor distance")
+      ->capture_default_str();
   app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")->capture_default_str();
   app.add_option("--dump-candidates", a.dump_candidates, "CSV of every candidate (analysis of rerank scores)");
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
@@ -371,18 +373,21 @@ int main(int argc, char** argv) {
       auto cl = eval::ClassifyQueries(qs, db_positions, {25.0});
       double sum = 0;
       size_t n = 0, within = 0, reliable = 0;
+      std::vector<double> all;
       for (size_t i = 0; cl.ok() && i < qs.size(); ++i) {
         const auto& o = outcomes[0][v][i];
         reliable += o.prior.reliable;
         if (!(*cl)[i].top1_correct() || !o.prior.reliable) continue;
         const double e = Nees(o.prior, o.truth);
         sum += e;
+        all.push_back(e);
         ++n;
         within += e <= 12.59;
       }
-      std::printf("| %s | pose prior | reliable %.2f of queries; NEES mean %.2f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
-                  rep.rerank.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), n ? sum / n : NAN,
-                  n ? double(within) / n : NAN, n);
+      auto med = eval::Percentile(all, 50);
+      std::printf("| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
+                  rep.rerank.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN,
+                  n ? sum / n : NAN, n ? double(within) / n : NAN, n);
     }
     reports.push_back(std::move(rep));
   }

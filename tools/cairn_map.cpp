@@ -4,11 +4,13 @@
 //
 //   cairn-map build --store map.db --session ID --kitti DIR [builder/codec options]
 //   cairn-map summary --store map.db
+//   cairn-map export --store map.db --submap ID --out submap.ply
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
 #include "common/progress.h"
 #include "io/kitti.h"
+#include "io/ply.h"
 #include "map/ingest.h"
 
 using namespace cairn;
@@ -125,6 +127,32 @@ int Summary(const std::string& path) {
   return 0;
 }
 
+int Export(const std::string& path, const std::string& id, const std::string& out) {
+  auto store = OpenSqliteStore({path});
+  if (!store) {
+    std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
+    return 2;
+  }
+  auto rec = (*store)->GetSubmap(id);
+  if (!rec) {
+    std::fprintf(stderr, "cairn-map: %s\n", rec.error().c_str());
+    return 2;
+  }
+  auto cloud = DecodeDraco(rec->geometry);
+  if (!cloud) {
+    std::fprintf(stderr, "cairn-map: %s\n", cloud.error().c_str());
+    return 1;
+  }
+  const bool pcd = out.size() > 4 && out.substr(out.size() - 4) == ".pcd";
+  const Status st = pcd ? WritePcd(out, *cloud) : WritePly(out, *cloud);
+  if (!st) {
+    std::fprintf(stderr, "cairn-map: %s\n", st.error().c_str());
+    return 1;
+  }
+  std::printf("%s: %zu points (submap frame) -> %s\n", id.c_str(), cloud->size(), out.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -148,7 +176,13 @@ int main(int argc, char** argv) {
   std::string summary_store;
   auto* summary = app.add_subcommand("summary", "print sessions, submaps and compression figures");
   summary->add_option("--store", summary_store, "SQLite store file")->required()->check(CLI::ExistingFile);
+  std::string export_store, export_id, export_out;
+  auto* exp = app.add_subcommand("export", "decode one submap to a PLY or PCD file");
+  exp->add_option("--store", export_store, "SQLite store file")->required()->check(CLI::ExistingFile);
+  exp->add_option("--submap", export_id, "submap id")->required();
+  exp->add_option("--out", export_out, "output .ply or .pcd")->required();
   CLI11_PARSE(app, argc, argv);
   if (*build) return Build(b);
+  if (*exp) return Export(export_store, export_id, export_out);
   return Summary(summary_store);
 }

@@ -50,3 +50,23 @@ PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size_m) {
 }
 
 }  // namespace cairn
+
+namespace cairn {
+
+PointCloud RemoveIsolatedPoints(const PointCloud& cloud, float cell_m, int min_points) {
+  const float inv = 1.0f / cell_m;
+  auto key = [inv](const Eigen::Vector3f& p) {
+    const auto q = [inv](float v) { return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF; };
+    return (q(p.x()) << 42) | (q(p.y()) << 21) | q(p.z());
+  };
+  std::unordered_map<uint64_t, int> count;
+  count.reserve(cloud.size() / 2 + 16);
+  for (const auto& p : cloud.xyz) ++count[key(p)];
+  PointCloud out;
+  out.reserve(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if (count[key(cloud.xyz[i])] >= min_points) out.push_back(cloud.xyz[i], cloud.intensity[i]);
+  return out;
+}
+
+}  // namespace cairn

@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
+#include "geometry/ground.h"
 #include "geometry/voxel.h"
 #include "registration/umeyama.h"
 
@@ -12,6 +14,15 @@ namespace {
 
 double Ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
+}
+
+PointCloud Rotated(const PointCloud& c, const Eigen::Matrix3d& r) {
+  if (r.isIdentity()) return c;
+  PointCloud out;
+  out.reserve(c.size());
+  const Eigen::Matrix3f rf = r.cast<float>();
+  for (size_t i = 0; i < c.size(); ++i) out.push_back(rf * c.xyz[i], c.intensity[i]);
+  return out;
 }
 
 Pose YawPose(double yaw) {
@@ -45,7 +56,10 @@ PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candid
     }
     if (auto t = WeightedUmeyama(src, dst, w); t.ok()) starts.push_back(*t);
   }
-  starts.push_back(YawPose(cand.yaw_rad));
+  // The Scan Context yaw relates the levelled frames: sensor -> levelled -> submap.
+  Pose sc_start = YawPose(cand.yaw_rad);
+  sc_start.linear() = sc_start.linear() * q.leveling;
+  starts.push_back(sc_start);
   GicpResult best;
   bool have = false;
   for (const Pose& s : starts) {
@@ -90,13 +104,17 @@ const char* ToString(RerankMode m) {
   return "unknown";
 }
 
-Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config) {
+Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
+                                           bool with_local_features) {
   QueryFeatures q;
-  const PointCloud thin = VoxelDownsample(scan, config.query_voxel_m);
-  q.scan_context = ComputeScanContext(thin, config.scan_context);
-  auto f = ComputeFpfh(thin, config.fpfh);
-  if (!f) return MakeError(f.error());
-  q.features = std::move(f).value();
+  const PointCloud thin = VoxelDownsample(RemoveIsolatedPoints(scan, 0.5f, 2), config.query_voxel_m);
+  q.leveling = EstimateLeveling(thin);
+  q.scan_context = ComputeScanContext(Rotated(thin, q.leveling), config.scan_context);
+  if (with_local_features) {
+    auto f = ComputeFpfh(thin, config.fpfh);
+    if (!f) return MakeError(f.error());
+    q.features = std::move(f).value();
+  }
   PointCloud near;
   const float r2 = config.query_radius_m * config.query_radius_m;
   for (size_t i = 0; i < thin.size(); ++i)
@@ -109,7 +127,7 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   if (query.scan.size() < 100)
     return MakeError("query scan has " + std::to_string(query.scan.size()) + " points; at least 100 are needed");
   const auto t0 = std::chrono::steady_clock::now();
-  auto qf = ComputeQueryFeatures(query.scan, map.config());
+  auto qf = ComputeQueryFeatures(query.scan, map.config(), config.rerank != RerankMode::kNever);
   if (!qf) return MakeError(qf.error());
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
   auto res = LocalizeFeatures(map, *qf, query.options, config);
@@ -173,9 +191,10 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   }
   std::vector<float> place_score;
   auto score_places = [&]() {
-    place_score.assign(seeds.size(), 0.f);
+    place_score.assign(seeds.size(), -std::numeric_limits<float>::max());
     for (size_t i = 0; i < k; ++i)
-      place_score[place[i]] = std::max(place_score[place[i]], res.candidates[i].verification_score);
+      place_score[place[i]] = std::max(place_score[place[i]], res.candidates[i].verification_score -
+                                                                  config.descriptor_weight * res.candidates[i].descriptor_distance);
   };
   auto top_is_best = [&]() {
     score_places();

@@ -37,6 +37,11 @@ struct LocalizerConfig {
   // ranked one form a place; places are reranked by their best score and the
   // descriptor order is kept inside each place.
   double place_radius_m = 12.0;
+  // Rerank score = spectral score - weight x Scan Context distance: the
+  // geometric check breaks near-ties of the descriptor instead of
+  // overruling it (FPFH consistency alone is weaker than Scan Context
+  // across sensors; see the README's evaluation).
+  float descriptor_weight = 0.1f;
   SpectralConfig spectral;
   PosePriorConfig pose;
   bool compute_pose = true;
@@ -90,11 +95,14 @@ struct LocalizationResult {
 // Query features computed once per scan; exposed so evaluation can perturb
 // and benchmarks can time stages.
 struct QueryFeatures {
-  ScanContext scan_context;
+  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> gravity-aligned, for Scan Context
+  ScanContext scan_context;  // of the levelled cloud
   LocalFeatures features;
   GicpCloud gicp;
 };
-Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config);
+// Local features (FPFH, the costly part) are only needed for verification.
+Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
+                                           bool with_local_features = true);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
 // The same from precomputed query features (times.descriptor_ms stays 0).

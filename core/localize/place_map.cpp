@@ -1,10 +1,19 @@
 #include "localize/place_map.h"
 
+#include "geometry/ground.h"
+#include "geometry/voxel.h"
+
 namespace cairn {
 
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config) {
   SubmapDescriptors out;
-  const ScanContext sc = ComputeScanContext(cloud, config.scan_context);
+  // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
+  const PointCloud clean = RemoveIsolatedPoints(cloud, 0.5f, 2);
+  const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
+  PointCloud levelled;
+  levelled.reserve(clean.size());
+  for (size_t i = 0; i < clean.size(); ++i) levelled.push_back(level * clean.xyz[i], clean.intensity[i]);
+  const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);
   if (!f) return MakeError(f.error());

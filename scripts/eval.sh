@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Reproduces the README's accuracy table:
+#   scripts/eval.sh OUTDIR [--quick]
+# sim-boreas: the database is the simulated 2021-08-05 drive (HDL-64E); the
+# queries are two simulated revisits along the real 2021-09-02 drive with the
+# world changed (OS1-64, and HDL-64E with other changes and weather). Writes
+# OUTDIR/sim-boreas.json and PNG plots; --quick runs a short section.
+# (The real KITTI loop pair has no poses to build a database from; its
+# figures are printed by the KittiLoopPair test in scripts/test.sh.)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:?usage: scripts/eval.sh OUTDIR [--quick]}
+QUICK=${2:-}
+BOREAS=../shared/data/boreas_2session_poses
+S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
+S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
+DIST=0; EVERY=40; EXTRA=()
+if [ "$QUICK" = "--quick" ]; then DIST=600; EVERY=20; EXTRA=(--quick); fi
+start=$(date +%s)
+scripts/setup.sh
+scripts/build.sh --target cairn-sim cairn-eval
+mkdir -p "$OUT/sim"
+# gen OUT ARGS...: simulate a session unless OUT already holds it (reruns reuse scans).
+gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --max-distance-m "$DIST"; }
+gen "$OUT/sim/db" --route "$S1" --session-index 0 --preset hdl64 --every-m 2
+gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10
+gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10
+build/tools/cairn-eval --benchmark sim-boreas --database "$OUT/sim/db" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
+  --out "$OUT" --query-every-m "$EVERY" "${EXTRA[@]}" | tee "$OUT/sim-boreas.md"
+echo "eval.sh: done in $(( $(date +%s) - start )) s"

@@ -1,0 +1,75 @@
+#include "server_process.h"
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <random>
+#include <thread>
+
+namespace cairn::testing {
+
+ServerProcess::ServerProcess(std::vector<std::string> extra, std::string store) {
+  std::random_device rd;
+  dir_ = std::filesystem::temp_directory_path() /
+         ("cairn-server-test-" + std::to_string(getpid()) + "-" + std::to_string(rd()));
+  std::filesystem::create_directories(dir_);
+  const std::string port_file = (dir_ / "port").string();
+  if (store.empty()) store = (dir_ / "map.db").string();
+  std::vector<std::string> args = {CAIRN_SERVER_BIN, "--listen", "127.0.0.1:0", "--store", store,
+                                   "--port-file", port_file};
+  args.insert(args.end(), extra.begin(), extra.end());
+  pid_ = fork();
+  if (pid_ == 0) {
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  if (pid_ < 0) {
+    error_ = "fork failed";
+    return;
+  }
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  while (std::chrono::steady_clock::now() < until) {
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      error_ = "cairn-server exited early with status " + std::to_string(status);
+      pid_ = -1;
+      return;
+    }
+    std::ifstream f(port_file);
+    if (f >> port_ && port_ > 0) return;
+    port_ = 0;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  error_ = "cairn-server did not report a port within 30 s";
+}
+
+int ServerProcess::Stop(std::chrono::milliseconds timeout) {
+  if (pid_ <= 0) return -1;
+  kill(pid_, SIGTERM);
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  int status = 0;
+  while (std::chrono::steady_clock::now() < until) {
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      pid_ = -1;
+      return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid_, SIGKILL);
+  waitpid(pid_, &status, 0);
+  pid_ = -1;
+  return -1;
+}
+
+ServerProcess::~ServerProcess() {
+  Stop();
+  std::error_code ec;
+  std::filesystem::remove_all(dir_, ec);
+}
+
+}  // namespace cairn::testing
