@@ -30,16 +30,24 @@ find_package(Threads REQUIRED)
 # PCL is used for FPFH only; without this it drags in ~48 VTK targets.
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
 find_package(PCL 1.13 REQUIRED COMPONENTS common features search kdtree)
+# The gRPC API, server and thin client (proto/, server/, client/).
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(spdlog REQUIRED CONFIG)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 
 add_subdirectory(core)
 add_subdirectory(tools)
+add_subdirectory(proto)
+add_subdirectory(client)
+add_subdirectory(server)
 
 if(CAIRN_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+  add_subdirectory(tests/server)
 endif()
 if(CAIRN_BUILD_BENCH)
   find_package(benchmark REQUIRED)

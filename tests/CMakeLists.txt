@@ -15,7 +15,7 @@ cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
 cairn_add_test(test_sim test_sim.cpp cairn_sim)
 cairn_add_test(test_eval test_eval.cpp cairn_eval PNG::PNG nlohmann_json::nlohmann_json)
-cairn_add_test(test_place test_place.cpp cairn_place)
+cairn_add_test(test_place test_place.cpp cairn_place cairn_codec)
 
 # The crash test runs a real child process that ingests and is SIGKILLed.
 add_executable(crash_ingest_child crash_ingest_child.cpp)

@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <random>
 
+#include "codec/draco_codec.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
 #include "io/kitti.h"
@@ -281,9 +282,12 @@ TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
   PlaceConfig pc;
   pc.scan_context.max_radius_m = 80.f;  // whole scans, not 40 m submaps
   pc.fpfh.max_radius_m = 80.f;
+  // Geometry goes through the Draco codec, as a stored map serves it.
   PlaceMap map(pc, [&](const std::string& id) -> Result<PointCloud> {
-    if (id == "kitti/000720") return map_scan;
-    return MakeError("no geometry for " + id);
+    if (id != "kitti/000720") return MakeError("no geometry for " + id);
+    auto blob = EncodeDraco(map_scan);
+    if (!blob) return MakeError(blob.error());
+    return DecodeDraco(*blob);
   });
   auto d = ComputeSubmapDescriptors(map_scan, pc);
   ASSERT_TRUE(d.ok()) << d.error();

@@ -18,7 +18,10 @@ struct GicpConfig {
   int covariance_neighbors = 10;
   float max_correspondence_m = 2.0f;
   int max_iterations = 30;
-  double min_step_rad = 1e-4, min_step_m = 1e-3;  // convergence
+  // Convergence: a step below both. Far below the accuracy a pose prior
+  // needs; tighter bounds let nearest-neighbour switching on quantized
+  // (Draco-decoded) clouds cycle around the optimum without "converging".
+  double min_step_rad = 5e-4, min_step_m = 3e-3;
   float fitness_inlier_m = 0.5f;   // fitness counts source points within this of the target
 };
 

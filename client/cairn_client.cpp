@@ -1,0 +1,244 @@
+#include "client/cairn_client.h"
+
+#include <thread>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+
+namespace cairn::client {
+namespace {
+
+bool Transient(const grpc::Status& s) {
+  return s.error_code() == grpc::StatusCode::UNAVAILABLE || s.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+}
+
+// Splits submaps into request messages by count and by serialized size, so
+// no message exceeds what the server accepts. A single submap larger than
+// the byte budget still goes alone (the server then names it in its error).
+std::vector<v1::IngestSubmapsRequest> Batches(const std::vector<v1::Submap>& submaps, size_t max_submaps,
+                                              size_t max_bytes) {
+  std::vector<v1::IngestSubmapsRequest> out;
+  size_t bytes = 0;
+  for (const v1::Submap& s : submaps) {
+    const size_t size = s.ByteSizeLong();
+    if (out.empty() || out.back().submaps_size() >= static_cast<int>(max_submaps) ||
+        (bytes + size > max_bytes && out.back().submaps_size() > 0)) {
+      out.emplace_back();
+      bytes = 0;
+    }
+    *out.back().add_submaps() = s;
+    bytes += size;
+  }
+  return out;
+}
+
+}  // namespace
+
+LocalizeStream::LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline) {
+  context_.set_deadline(std::chrono::system_clock::now() + deadline);
+  stream_ = stub.Localize(&context_);
+}
+
+bool LocalizeStream::Send(const v1::Scan& scan) {
+  v1::LocalizeRequest req;
+  *req.mutable_scan() = scan;
+  return stream_->Write(req);
+}
+
+bool LocalizeStream::Read(v1::LocalizationResult* result) {
+  v1::LocalizeResponse resp;
+  if (!stream_->Read(&resp)) return false;
+  *result = std::move(*resp.mutable_result());
+  return true;
+}
+
+grpc::Status LocalizeStream::Finish() {
+  if (!writes_done_) {
+    stream_->WritesDone();
+    writes_done_ = true;
+  }
+  v1::LocalizeResponse drain;
+  while (stream_->Read(&drain)) {
+  }
+  return stream_->Finish();
+}
+
+Client::Client(const ClientConfig& config) : config_(config) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(config_.max_message_bytes);
+  args.SetMaxSendMessageSize(config_.max_message_bytes);
+  channel_ = grpc::CreateCustomChannel(config_.target, grpc::InsecureChannelCredentials(), args);
+  stub_ = v1::MapService::NewStub(channel_);
+}
+
+bool Client::WaitConnected(std::chrono::milliseconds timeout) {
+  return channel_->WaitForConnected(std::chrono::system_clock::now() + timeout);
+}
+
+void Client::SetDeadline(grpc::ClientContext* ctx) const {
+  ctx->set_deadline(std::chrono::system_clock::now() + config_.deadline);
+}
+
+grpc::Status Client::CreateSession(const std::string& id, const std::string& name, const std::string& sensor,
+                                   v1::CreateSessionResponse* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::CreateSessionRequest req;
+  req.set_id(id);
+  req.set_name(name);
+  req.set_sensor(sensor);
+  v1::CreateSessionResponse resp;
+  auto st = stub_->CreateSession(&ctx, req, &resp);
+  if (out) *out = std::move(resp);
+  return st;
+}
+
+grpc::Status Client::CommitSession(const std::string& id, v1::CommitSessionResponse* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::CommitSessionRequest req;
+  req.set_session_id(id);
+  v1::CommitSessionResponse resp;
+  auto st = stub_->CommitSession(&ctx, req, &resp);
+  if (out) *out = std::move(resp);
+  return st;
+}
+
+grpc::Status Client::AbortSession(const std::string& id) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::AbortSessionRequest req;
+  req.set_session_id(id);
+  v1::AbortSessionResponse resp;
+  return stub_->AbortSession(&ctx, req, &resp);
+}
+
+grpc::Status Client::DeleteSession(const std::string& id) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::DeleteSessionRequest req;
+  req.set_session_id(id);
+  v1::DeleteSessionResponse resp;
+  return stub_->DeleteSession(&ctx, req, &resp);
+}
+
+grpc::Status Client::ListSessions(std::vector<v1::Session>* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::ListSessionsResponse resp;
+  auto st = stub_->ListSessions(&ctx, v1::ListSessionsRequest{}, &resp);
+  out->assign(resp.sessions().begin(), resp.sessions().end());
+  return st;
+}
+
+grpc::Status Client::IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::IngestSubmapsResponse resp;
+  auto writer = stub_->IngestSubmaps(&ctx, &resp);
+  for (const auto& batch : Batches(submaps, config_.ingest_batch_submaps, config_.ingest_batch_bytes))
+    if (!writer->Write(batch)) break;  // the server ended the call; Finish says why
+  writer->WritesDone();
+  auto st = writer->Finish();
+  if (st.ok()) {
+    report->stored_ids.assign(resp.stored_ids().begin(), resp.stored_ids().end());
+    report->already_present_ids.assign(resp.already_present_ids().begin(), resp.already_present_ids().end());
+  }
+  return st;
+}
+
+grpc::Status Client::IngestSubmaps(const std::vector<v1::Submap>& submaps, IngestReport* report) {
+  IngestReport local;
+  IngestReport* r = report ? report : &local;
+  *r = {};
+  grpc::Status st;
+  for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
+    r->attempts = attempt + 1;
+    st = IngestOnce(submaps, r);
+    if (st.ok() || !Transient(st)) return st;
+    std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
+  }
+  return st;
+}
+
+grpc::Status Client::QueryPlace(const v1::Scan& scan, v1::LocalizationResult* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::QueryPlaceRequest req;
+  *req.mutable_scan() = scan;
+  v1::QueryPlaceResponse resp;
+  auto st = stub_->QueryPlace(&ctx, req, &resp);
+  *out = std::move(*resp.mutable_result());
+  return st;
+}
+
+std::unique_ptr<LocalizeStream> Client::OpenLocalize() {
+  return std::make_unique<LocalizeStream>(*stub_, config_.deadline);
+}
+
+grpc::Status Client::GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::GetSubmapsRequest req;
+  for (const auto& id : ids) req.add_ids(id);
+  auto reader = stub_->GetSubmaps(&ctx, req);
+  v1::GetSubmapsResponse resp;
+  out->clear();
+  while (reader->Read(&resp)) out->push_back(std::move(*resp.mutable_submap()));
+  return reader->Finish();
+}
+
+grpc::Status Client::GetMapInfo(v1::GetMapInfoResponse* out) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  return stub_->GetMapInfo(&ctx, v1::GetMapInfoRequest{}, out);
+}
+
+grpc::Status Client::GetRegion(const v1::GetRegionRequest& request, std::vector<std::string>* drop_ids,
+                               std::vector<v1::Submap>* new_submaps) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  auto reader = stub_->GetRegion(&ctx, request);
+  v1::GetRegionResponse resp;
+  drop_ids->clear();
+  new_submaps->clear();
+  while (reader->Read(&resp)) {
+    drop_ids->insert(drop_ids->end(), resp.drop_ids().begin(), resp.drop_ids().end());
+    if (resp.has_submap()) new_submaps->push_back(std::move(*resp.mutable_submap()));
+  }
+  return reader->Finish();
+}
+
+grpc::Status Client::HealthCheck(const std::string& service, int* status) {
+  auto stub = grpc::health::v1::Health::NewStub(channel_);
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  grpc::health::v1::HealthCheckRequest req;
+  req.set_service(service);
+  grpc::health::v1::HealthCheckResponse resp;
+  auto st = stub->Check(&ctx, req, &resp);
+  *status = resp.status();
+  return st;
+}
+
+grpc::Status RegionCache::UpdateCircle(double x_m, double y_m, double radius_m, Update* update) {
+  v1::GetRegionRequest req;
+  req.mutable_circle()->set_center_x_m(x_m);
+  req.mutable_circle()->set_center_y_m(y_m);
+  req.mutable_circle()->set_radius_m(radius_m);
+  for (const auto& [id, submap] : held_) req.add_held_ids(id);
+  std::vector<std::string> drop;
+  std::vector<v1::Submap> added;
+  auto st = client_.GetRegion(req, &drop, &added);
+  if (!st.ok()) return st;  // the cache is unchanged on failure
+  Update u;
+  for (const auto& id : drop)
+    if (held_.erase(id)) u.dropped.push_back(id);
+  for (auto& s : added) {
+    u.added.push_back(s.id());
+    held_[s.id()] = std::move(s);
+  }
+  if (update) *update = std::move(u);
+  return st;
+}
+
+}  // namespace cairn::client

@@ -1,0 +1,113 @@
+#pragma once
+// Thin C++ client of cairn.v1.MapService: sessions, batched idempotent
+// ingest with retries, place queries, a localization stream, and region
+// fetch with a local cache of held submaps. Depends on the generated API,
+// gRPC and the codec only (no PCL, no store). Errors are grpc::Status values.
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+
+#include "cairn/v1/cairn.grpc.pb.h"
+
+namespace cairn::client {
+
+struct ClientConfig {
+  std::string target = "127.0.0.1:50051";
+  int max_message_bytes = 64 << 20;  // receive limit; a region stream sends one submap a message
+  std::chrono::milliseconds deadline{60'000};  // per unary call and per whole stream
+  // Ingest: submaps per request message (one all-or-nothing batch on the
+  // server) and a byte budget per message that stays under the server limit.
+  size_t ingest_batch_submaps = 8;
+  size_t ingest_batch_bytes = 8 << 20;
+  // Ingest is idempotent, so a stream that failed with UNAVAILABLE or
+  // DEADLINE_EXCEEDED is re-sent whole this many more times.
+  int ingest_retries = 2;
+  std::chrono::milliseconds retry_backoff{200};
+};
+
+struct IngestReport {
+  std::vector<std::string> stored_ids;
+  std::vector<std::string> already_present_ids;
+  int attempts = 0;
+};
+
+// One bidirectional Localize stream: Send scans, Read one result per scan.
+class LocalizeStream {
+ public:
+  LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline);
+  bool Send(const v1::Scan& scan);
+  bool Read(v1::LocalizationResult* result);
+  grpc::Status Finish();  // half-closes, drains unread results, returns the call's status
+
+ private:
+  grpc::ClientContext context_;
+  std::unique_ptr<grpc::ClientReaderWriter<v1::LocalizeRequest, v1::LocalizeResponse>> stream_;
+  bool writes_done_ = false;
+};
+
+class Client {
+ public:
+  explicit Client(const ClientConfig& config = {});
+
+  const ClientConfig& config() const { return config_; }
+  // Waits until the channel is connected (or the timeout passes).
+  bool WaitConnected(std::chrono::milliseconds timeout);
+
+  grpc::Status CreateSession(const std::string& id, const std::string& name, const std::string& sensor,
+                             v1::CreateSessionResponse* out = nullptr);
+  grpc::Status CommitSession(const std::string& id, v1::CommitSessionResponse* out = nullptr);
+  grpc::Status AbortSession(const std::string& id);
+  grpc::Status DeleteSession(const std::string& id);
+  grpc::Status ListSessions(std::vector<v1::Session>* out);
+
+  // Sends submaps in batches on one stream; retries the whole stream on
+  // transient failures (identical re-sends are no-ops on the server).
+  grpc::Status IngestSubmaps(const std::vector<v1::Submap>& submaps, IngestReport* report = nullptr);
+
+  grpc::Status QueryPlace(const v1::Scan& scan, v1::LocalizationResult* out);
+  std::unique_ptr<LocalizeStream> OpenLocalize();
+
+  grpc::Status GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out);
+  grpc::Status GetMapInfo(v1::GetMapInfoResponse* out);
+
+  // Raw region call: the server sends the submaps not in `held_ids` and the
+  // held ids to drop. RegionCache below keeps the held set for you.
+  grpc::Status GetRegion(const v1::GetRegionRequest& request, std::vector<std::string>* drop_ids,
+                         std::vector<v1::Submap>* new_submaps);
+
+  // grpc.health.v1 Check; `status` gets the ServingStatus enum value.
+  grpc::Status HealthCheck(const std::string& service, int* status);
+
+  const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
+
+ private:
+  void SetDeadline(grpc::ClientContext* ctx) const;
+  grpc::Status IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report);
+
+  ClientConfig config_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::MapService::Stub> stub_;
+};
+
+// Submaps held locally around a moving position: each Update asks only for
+// what is new and drops what left the region (differential map loading).
+class RegionCache {
+ public:
+  struct Update {
+    std::vector<std::string> added, dropped;
+  };
+  explicit RegionCache(Client& client) : client_(client) {}
+
+  grpc::Status UpdateCircle(double x_m, double y_m, double radius_m, Update* update = nullptr);
+  const std::map<std::string, v1::Submap>& submaps() const { return held_; }
+
+ private:
+  Client& client_;
+  std::map<std::string, v1::Submap> held_;
+};
+
+}  // namespace cairn::client

@@ -1,0 +1,134 @@
+#include "client/convert.h"
+
+#include <bit>
+#include <cmath>
+#include <cstring>
+
+namespace cairn::api {
+namespace {
+
+static_assert(std::endian::native == std::endian::little, "raw clouds are packed little-endian; add byte swapping");
+
+bool Finite(double v) { return std::isfinite(v); }
+
+}  // namespace
+
+v1::Pose FromPose(const Pose& pose) {
+  v1::Pose out;
+  const Eigen::Vector3d t = pose.translation();
+  const Eigen::Quaterniond q(pose.linear());
+  out.mutable_translation_m()->set_x(t.x());
+  out.mutable_translation_m()->set_y(t.y());
+  out.mutable_translation_m()->set_z(t.z());
+  out.mutable_rotation()->set_x(q.x());
+  out.mutable_rotation()->set_y(q.y());
+  out.mutable_rotation()->set_z(q.z());
+  out.mutable_rotation()->set_w(q.w());
+  return out;
+}
+
+Result<Pose> ToPose(const v1::Pose& pose, const std::string& field) {
+  if (!pose.has_translation_m()) return MakeError(field + ".translation_m is missing");
+  if (!pose.has_rotation()) return MakeError(field + ".rotation is missing");
+  const auto& t = pose.translation_m();
+  const auto& r = pose.rotation();
+  if (!Finite(t.x()) || !Finite(t.y()) || !Finite(t.z()))
+    return MakeError(field + ".translation_m has a NaN or infinite component");
+  if (!Finite(r.x()) || !Finite(r.y()) || !Finite(r.z()) || !Finite(r.w()))
+    return MakeError(field + ".rotation has a NaN or infinite component");
+  Eigen::Quaterniond q(r.w(), r.x(), r.y(), r.z());
+  const double norm = q.norm();
+  if (std::abs(norm - 1.0) > kQuaternionNormTolerance)
+    return MakeError(field + ".rotation is not a unit quaternion (norm " + std::to_string(norm) + ")");
+  q.normalize();
+  return PoseFromQuaternion(q, Eigen::Vector3d(t.x(), t.y(), t.z()));
+}
+
+v1::RawPoints PackRaw(const PointCloud& cloud) {
+  v1::RawPoints out;
+  out.set_point_count(static_cast<uint32_t>(cloud.size()));
+  std::string bytes(cloud.size() * kRawBytesPerPoint, '\0');
+  char* p = bytes.data();
+  for (size_t i = 0; i < cloud.size(); ++i, p += kRawBytesPerPoint) {
+    const float v[4] = {cloud.xyz[i].x(), cloud.xyz[i].y(), cloud.xyz[i].z(),
+                        i < cloud.intensity.size() ? cloud.intensity[i] : 0.f};
+    std::memcpy(p, v, sizeof v);
+  }
+  out.set_xyzi_f32le(std::move(bytes));
+  return out;
+}
+
+Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, uint32_t max_points, const std::string& field) {
+  const uint64_t n = raw.point_count();
+  if (n > max_points)
+    return MakeError(field + ".point_count is " + std::to_string(n) + ", over the limit of " +
+                     std::to_string(max_points));
+  if (raw.xyzi_f32le().size() != n * kRawBytesPerPoint)
+    return MakeError(field + ".xyzi_f32le is " + std::to_string(raw.xyzi_f32le().size()) + " bytes; point_count " +
+                     std::to_string(n) + " needs " + std::to_string(n * kRawBytesPerPoint));
+  PointCloud cloud;
+  cloud.reserve(n);
+  const char* p = raw.xyzi_f32le().data();
+  for (uint64_t i = 0; i < n; ++i, p += kRawBytesPerPoint) {
+    float v[4];
+    std::memcpy(v, p, sizeof v);
+    if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || !std::isfinite(v[3]))
+      return MakeError(field + ": point " + std::to_string(i) + " has a NaN or infinite value");
+    cloud.push_back(Eigen::Vector3f(v[0], v[1], v[2]), v[3]);
+  }
+  return cloud;
+}
+
+Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points, const std::string& field) {
+  switch (cloud.encoding_case()) {
+    case v1::PointCloud::kRaw:
+      return UnpackRaw(cloud.raw(), max_points, field + ".raw");
+    case v1::PointCloud::kDraco: {
+      DracoDecodeConfig config;
+      config.max_points = max_points;
+      auto decoded = DecodeDraco(cloud.draco().blob(), config);
+      if (!decoded) return MakeError(field + ".draco.blob: " + decoded.error());
+      return decoded;
+    }
+    case v1::PointCloud::ENCODING_NOT_SET:
+      break;
+  }
+  return MakeError(field + " is missing (set raw or draco)");
+}
+
+v1::PointCloud RawCloud(const PointCloud& cloud) {
+  v1::PointCloud out;
+  *out.mutable_raw() = PackRaw(cloud);
+  return out;
+}
+
+Result<v1::PointCloud> DracoCloud(const PointCloud& cloud, const DracoEncodeConfig& config) {
+  auto blob = EncodeDraco(cloud, config);
+  if (!blob) return MakeError(blob.error());
+  v1::PointCloud out;
+  out.mutable_draco()->set_blob(std::move(blob).value());
+  return out;
+}
+
+v1::Box FromAabb(const Aabb& box) {
+  v1::Box out;
+  out.mutable_min_m()->set_x(box.min.x());
+  out.mutable_min_m()->set_y(box.min.y());
+  out.mutable_min_m()->set_z(box.min.z());
+  out.mutable_max_m()->set_x(box.max.x());
+  out.mutable_max_m()->set_y(box.max.y());
+  out.mutable_max_m()->set_z(box.max.z());
+  return out;
+}
+
+v1::Session FromSession(const Session& s) {
+  v1::Session out;
+  out.set_id(s.id);
+  out.set_name(s.name);
+  out.set_sensor(s.sensor);
+  out.set_state(s.state == SessionState::kCommitted ? v1::SESSION_STATE_COMMITTED : v1::SESSION_STATE_OPEN);
+  out.set_created_ns(s.created_ns);
+  return out;
+}
+
+}  // namespace cairn::api

@@ -1,0 +1,40 @@
+#pragma once
+// Mapping between the wire types of cairn.v1 and the core types, shared by
+// the server and the client library so both sides pack and check clouds and
+// poses the same way. Every check reports the offending field by the path
+// the caller passes in (e.g. "submaps[3].origin").
+#include <cstdint>
+#include <string>
+
+#include "cairn/v1/cairn.pb.h"
+#include "codec/draco_codec.h"
+#include "common/result.h"
+#include "geometry/point_cloud.h"
+#include "geometry/pose.h"
+#include "map/types.h"
+
+namespace cairn::api {
+
+inline constexpr size_t kRawBytesPerPoint = 16;  // float32 x y z intensity
+inline constexpr double kQuaternionNormTolerance = 1e-3;
+
+// Poses. ToPose rejects a missing pose, NaN/Inf and non-unit quaternions.
+v1::Pose FromPose(const Pose& pose);
+Result<Pose> ToPose(const v1::Pose& pose, const std::string& field);
+
+// Raw packed clouds (little-endian float32 x y z intensity).
+v1::RawPoints PackRaw(const PointCloud& cloud);
+Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, uint32_t max_points, const std::string& field);
+
+// Cloud of either encoding -> points. Draco blobs are validated by the
+// codec's frame check before Draco parses them; raw points must be finite.
+Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points, const std::string& field);
+
+// Wire clouds from core clouds.
+v1::PointCloud RawCloud(const PointCloud& cloud);
+Result<v1::PointCloud> DracoCloud(const PointCloud& cloud, const DracoEncodeConfig& config = {});
+
+v1::Box FromAabb(const Aabb& box);
+v1::Session FromSession(const Session& s);
+
+}  // namespace cairn::api

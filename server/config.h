@@ -1,0 +1,32 @@
+#pragma once
+// cairn-server configuration: one struct with the defaults, filled from
+// command-line flags. Every limit here bounds memory or work per call.
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+#include "common/result.h"
+
+namespace cairn::server {
+
+struct ServerConfig {
+  std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one (printed on start)
+  std::string store_path = "cairn.db";      // embedded SQLite map store, created if missing
+  int max_message_bytes = 16 << 20;         // per message, both directions
+  int max_concurrent_streams = 64;          // streaming calls at once; RESOURCE_EXHAUSTED past it
+  int workers = 0;                          // threads for heavy work (decode, descriptors, queries); 0 = cores
+  size_t max_queued_jobs = 64;              // waiting heavy jobs; RESOURCE_EXHAUSTED past it
+  uint32_t max_points_per_cloud = 2'000'000;
+  int max_submaps_per_message = 64;         // one IngestSubmaps message is one store transaction
+  int max_ids_per_request = 100'000;        // GetSubmaps ids, GetRegion held ids
+  double max_region_radius_m = 5'000.0;
+  double shutdown_grace_s = 10.0;           // in-flight calls get this long after SIGTERM/SIGINT
+  std::string log_level = "info";           // spdlog level: trace debug info warn error off
+  std::string port_file;                    // if set, the bound port is written here once serving
+};
+
+// Parses argv into `config` (starting from its current values). Returns an
+// error with the usage text on bad flags; `exit_early` is set for --help.
+Status ParseFlags(int argc, char** argv, ServerConfig* config, bool* exit_early);
+
+}  // namespace cairn::server

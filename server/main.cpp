@@ -1,0 +1,117 @@
+// cairn-server: opens the map store, serves cairn.v1.MapService with the
+// standard health and reflection services, and shuts down gracefully on
+// SIGTERM/SIGINT (stop accepting, give in-flight calls a grace period, drain
+// the workers, close the store).
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <pthread.h>
+
+#include "server/config.h"
+#include "server/map_state.h"
+#include "server/service.h"
+#include "server/work_queue.h"
+
+namespace {
+
+using cairn::server::ServerConfig;
+
+// Written to a temporary name and renamed, so a reader never sees a partial file.
+bool WritePortFile(const std::string& path, int port) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp);
+    if (!(f << port << "\n")) return false;
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  return !ec;
+}
+
+int Serve(const ServerConfig& config, const sigset_t& signals) {
+  cairn::SqliteStoreConfig store_config;
+  store_config.path = config.store_path;
+  auto state = cairn::server::MapState::Open(store_config, cairn::PlaceConfig{});
+  if (!state) {
+    spdlog::error("cannot open the store: {}", state.error());
+    return 1;
+  }
+  cairn::server::WorkQueue work(config.workers, config.max_queued_jobs);
+  cairn::server::MapServiceImpl service(config, **state, work);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort(config.listen, grpc::InsecureServerCredentials(), &port);
+  builder.SetMaxReceiveMessageSize(config.max_message_bytes);
+  builder.SetMaxSendMessageSize(config.max_message_bytes);
+  // Vehicles sit behind NATs and flaky radio links: ping idle connections
+  // so dead ones are noticed, and let clients ping us without calls open.
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 30'000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 10'000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+  builder.RegisterService(&service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (!server || port == 0) {
+    spdlog::error("cannot listen on {} (address in use or malformed?)", config.listen);
+    return 1;
+  }
+  auto* health = server->GetHealthCheckService();
+  health->SetServingStatus(false);  // NOT_SERVING until the index is built
+  spdlog::info("listening on {} (port {}), store {}", config.listen, port, config.store_path);
+
+  auto indexed = (*state)->Rebuild();
+  if (!indexed) {
+    spdlog::error("cannot build the index from {}: {}", config.store_path, indexed.error());
+    server->Shutdown();
+    return 1;
+  }
+  health->SetServingStatus(true);
+  spdlog::info("serving: {} committed submaps indexed", *indexed);
+  if (!config.port_file.empty() && !WritePortFile(config.port_file, port))
+    spdlog::warn("cannot write the port file {}", config.port_file);
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  spdlog::info("signal {}: shutting down (grace {:.1f} s)", sig, config.shutdown_grace_s);
+  health->SetServingStatus(false);
+  const auto grace = std::chrono::system_clock::now() +
+                     std::chrono::milliseconds(static_cast<int64_t>(config.shutdown_grace_s * 1000));
+  server->Shutdown(grace);  // returns once every call has finished or was cancelled at the deadline
+  work.Shutdown();
+  spdlog::info("stopped");
+  return 0;  // the store closes as `state` goes out of scope
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Block the shutdown signals in every thread (threads inherit the mask);
+  // the main thread takes them synchronously with sigwait.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  spdlog::set_default_logger(spdlog::stderr_color_mt("cairn-server"));
+  ServerConfig config;
+  bool exit_early = false;
+  if (auto st = cairn::server::ParseFlags(argc, argv, &config, &exit_early); !st) {
+    std::fprintf(stderr, "cairn-server: %s\n", st.error().c_str());
+    return 2;
+  }
+  if (exit_early) return 0;
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+  return Serve(config, signals);
+}

@@ -1,0 +1,662 @@
+#include "server/service.h"
+
+#include <cmath>
+#include <optional>
+#include <set>
+
+#include <spdlog/spdlog.h>
+
+#include "client/convert.h"
+
+namespace cairn::server {
+namespace {
+
+using grpc::Status;
+using grpc::StatusCode;
+
+// Localize() needs this many points after thinning to say anything; checked
+// here so a too-small scan is the client's error, not an internal one.
+constexpr size_t kMinScanPoints = 100;
+constexpr size_t kMaxIdBytes = 256;
+constexpr uint32_t kMaxTopK = 1000;
+
+Status Invalid(const std::string& m) { return {StatusCode::INVALID_ARGUMENT, m}; }
+Status NotFound(const std::string& m) { return {StatusCode::NOT_FOUND, m}; }
+Status Precondition(const std::string& m) { return {StatusCode::FAILED_PRECONDITION, m}; }
+Status Exhausted(const std::string& m) { return {StatusCode::RESOURCE_EXHAUSTED, m}; }
+Status Internal(const std::string& m) { return {StatusCode::INTERNAL, m}; }
+
+const char* CodeName(StatusCode c) {
+  switch (c) {
+    case StatusCode::OK: return "OK";
+    case StatusCode::CANCELLED: return "CANCELLED";
+    case StatusCode::UNKNOWN: return "UNKNOWN";
+    case StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
+    case StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
+    case StatusCode::NOT_FOUND: return "NOT_FOUND";
+    case StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
+    case StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
+    case StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
+    case StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
+    case StatusCode::ABORTED: return "ABORTED";
+    case StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
+    case StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
+    case StatusCode::INTERNAL: return "INTERNAL";
+    case StatusCode::UNAVAILABLE: return "UNAVAILABLE";
+    case StatusCode::DATA_LOSS: return "DATA_LOSS";
+    default: return "UNAUTHENTICATED";
+  }
+}
+
+Status CheckId(const std::string& id, const std::string& field) {
+  if (id.empty()) return Invalid(field + " is empty");
+  if (id.size() > kMaxIdBytes)
+    return Invalid(field + " is " + std::to_string(id.size()) + " bytes, over the limit of " +
+                   std::to_string(kMaxIdBytes));
+  return Status::OK;
+}
+
+// The session must exist (NOT_FOUND) and be open (FAILED_PRECONDITION).
+Status CheckOpenSession(MapStore& store, const std::string& id, const std::string& field) {
+  if (auto st = CheckId(id, field); !st.ok()) return st;
+  auto s = store.GetSession(id);
+  if (!s) return NotFound(field + ": " + s.error());
+  if (s->state == SessionState::kCommitted)
+    return Precondition(field + ": session '" + id + "' is committed and cannot be written to; use a new session");
+  return Status::OK;
+}
+
+bool SamePose(const Pose& a, const Pose& b) {
+  return (a.translation() - b.translation()).norm() < 1e-9 && RotationAngle(a, b) < 1e-9;
+}
+
+void FillSubmap(const SubmapRecord& r, v1::Submap* out) {
+  out->set_id(r.meta.id);
+  out->set_session_id(r.meta.session_id);
+  *out->mutable_origin() = api::FromPose(r.meta.origin);
+  out->set_time_ns(r.meta.time_ns);
+  out->mutable_geometry()->mutable_draco()->set_blob(r.geometry);  // as stored, never recompressed
+  *out->mutable_bounds_map() = api::FromAabb(r.meta.bounds_map);
+  out->set_point_count(r.meta.point_count);
+}
+
+bool Finite(double v) { return std::isfinite(v); }
+
+// Distance in x/y from a point to a box; 0 inside.
+double DistanceXY(const Aabb& b, double x, double y) {
+  const double dx = std::max({double{b.min.x()} - x, 0.0, x - double{b.max.x()}});
+  const double dy = std::max({double{b.min.y()} - y, 0.0, y - double{b.max.y()}});
+  return std::hypot(dx, dy);
+}
+
+// Streams committed submaps by id, one per message, reading each from the
+// store just before it is written so memory stays at one submap per call.
+// (Store reads run on gRPC's callback thread: a blob read is ~1 ms.)
+template <class Resp>
+class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
+ public:
+  // `first`: an extra message sent before the submaps (GetRegion's header).
+  // `missing_is_error`: unknown ids end the call with NOT_FOUND (GetSubmaps);
+  // otherwise they are skipped (a region's submap deleted meanwhile).
+  SubmapWriter(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method,
+               std::vector<std::string> ids, std::optional<Resp> first, bool missing_is_error,
+               std::optional<Status> fail = std::nullopt)
+      : svc_(svc), ctx_(ctx), method_(method), ids_(std::move(ids)), missing_is_error_(missing_is_error) {
+    if (fail) {
+      Done(*fail);
+      return;
+    }
+    if (!svc_->AcquireStream()) {
+      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
+                     "); retry later"));
+      return;
+    }
+    holds_slot_ = true;
+    if (first) {
+      resp_ = std::move(*first);
+      this->StartWrite(&resp_);
+      return;
+    }
+    Next();
+  }
+  void OnWriteDone(bool ok) override {
+    if (!ok) {
+      Done(Status(StatusCode::CANCELLED, "write failed: the client went away"));
+      return;
+    }
+    Next();
+  }
+  void OnDone() override {
+    if (holds_slot_) svc_->ReleaseStream();
+    delete this;
+  }
+
+ private:
+  void Next() {
+    while (next_ < ids_.size()) {
+      if (ctx_->IsCancelled()) return Done(Status(StatusCode::CANCELLED, "cancelled by the client"));
+      const size_t i = next_++;
+      auto r = svc_->state().store().GetSubmap(ids_[i]);
+      if (!r) {
+        if (missing_is_error_) return Done(NotFound("ids[" + std::to_string(i) + "] '" + ids_[i] + "': " + r.error()));
+        continue;
+      }
+      resp_.Clear();
+      FillSubmap(*r, resp_.mutable_submap());
+      ++sent_;
+      this->StartWrite(&resp_);
+      return;
+    }
+    Done(Status::OK);
+  }
+  void Done(const Status& st) {
+    svc_->LogCall(method_, ctx_, st, start_, "sent=" + std::to_string(sent_));
+    this->Finish(st);
+  }
+
+  MapServiceImpl* svc_;
+  grpc::CallbackServerContext* ctx_;
+  const char* method_;
+  std::vector<std::string> ids_;
+  bool missing_is_error_;
+  bool holds_slot_ = false;
+  size_t next_ = 0, sent_ = 0;
+  Resp resp_;
+  MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
+};
+
+// Client-streaming ingest: each message is validated, decoded and turned
+// into records on a worker, then stored as one transaction; the next read
+// starts only after that, so a stream holds at most one batch in memory.
+class IngestReactor final : public grpc::ServerReadReactor<v1::IngestSubmapsRequest> {
+ public:
+  IngestReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, v1::IngestSubmapsResponse* resp)
+      : svc_(svc), ctx_(ctx), resp_(resp) {
+    if (!svc_->AcquireStream()) {
+      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
+                     "); retry later"));
+      return;
+    }
+    holds_slot_ = true;
+    StartRead(&req_);
+  }
+  void OnReadDone(bool ok) override {
+    if (!ok) return Done(Status::OK);  // the client half-closed: everything it sent is stored
+    const bool queued = svc_->work().TrySubmit([this] {
+      if (ctx_->IsCancelled()) return Done(Status(StatusCode::CANCELLED, "cancelled by the client"));
+      auto st = svc_->IngestBatch(req_, resp_);
+      if (!st.ok()) return Done(Status(st.error_code(), "message " + std::to_string(messages_) + ": " + st.error_message()));
+      ++messages_;
+      StartRead(&req_);
+    });
+    if (!queued) Done(Exhausted("server work queue is full; retry the stream later (ingest is idempotent)"));
+  }
+  void OnDone() override {
+    if (holds_slot_) svc_->ReleaseStream();
+    delete this;
+  }
+
+ private:
+  void Done(const Status& st) {
+    svc_->LogCall("IngestSubmaps", ctx_, st, start_,
+                  "stored=" + std::to_string(resp_->stored_ids_size()) +
+                      " present=" + std::to_string(resp_->already_present_ids_size()));
+    Finish(st);
+  }
+
+  MapServiceImpl* svc_;
+  grpc::CallbackServerContext* ctx_;
+  v1::IngestSubmapsResponse* resp_;
+  v1::IngestSubmapsRequest req_;
+  bool holds_slot_ = false;
+  int messages_ = 0;
+  MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
+};
+
+// Bidirectional localization: one scan read, queried on a worker, its
+// result written, then the next read. A bad scan yields a result carrying
+// the error instead of ending the stream (a vehicle's stream is long-lived).
+class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse> {
+ public:
+  LocalizeReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx) : svc_(svc), ctx_(ctx) {
+    if (!svc_->AcquireStream()) {
+      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
+                     "); retry later"));
+      return;
+    }
+    holds_slot_ = true;
+    StartRead(&req_);
+  }
+  void OnReadDone(bool ok) override {
+    if (!ok) return Done(Status::OK);
+    const bool queued = svc_->work().TrySubmit([this] {
+      resp_.Clear();
+      auto st = svc_->RunQuery(req_.scan(), ctx_, resp_.mutable_result());
+      SetError(st);
+      StartWrite(&resp_);
+    });
+    if (!queued) {
+      resp_.Clear();
+      resp_.mutable_result()->set_sequence(req_.scan().sequence());
+      SetError(Exhausted("server work queue is full; scan dropped"));
+      StartWrite(&resp_);
+    }
+  }
+  void OnWriteDone(bool ok) override {
+    if (!ok) return Done(Status(StatusCode::CANCELLED, "write failed: the client went away"));
+    ++results_;
+    StartRead(&req_);
+  }
+  void OnDone() override {
+    if (holds_slot_) svc_->ReleaseStream();
+    delete this;
+  }
+
+ private:
+  void SetError(const Status& st) {
+    if (st.ok()) return;
+    resp_.mutable_result()->set_error_code(static_cast<int32_t>(st.error_code()));
+    resp_.mutable_result()->set_error_message(st.error_message());
+  }
+  void Done(const Status& st) {
+    svc_->LogCall("Localize", ctx_, st, start_, "results=" + std::to_string(results_));
+    Finish(st);
+  }
+
+  MapServiceImpl* svc_;
+  grpc::CallbackServerContext* ctx_;
+  v1::LocalizeRequest req_;
+  v1::LocalizeResponse resp_;
+  bool holds_slot_ = false;
+  size_t results_ = 0;
+  MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
+};
+
+}  // namespace
+
+MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work)
+    : config_(config), state_(state), work_(work) {}
+
+void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ctx, const Status& status,
+                             Clock::time_point start, const std::string& detail) const {
+  const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  const auto level = status.ok() ? spdlog::level::info : spdlog::level::warn;
+  spdlog::log(level, "call method={} peer={} status={} ms={:.1f}{}{}{}", method, ctx->peer(),
+              CodeName(status.error_code()), ms, detail.empty() ? "" : " ", detail,
+              status.ok() ? "" : " error=\"" + status.error_message() + "\"");
+}
+
+bool MapServiceImpl::AcquireStream() {
+  if (streams_.fetch_add(1) >= config_.max_concurrent_streams) {
+    streams_.fetch_sub(1);
+    return false;
+  }
+  return true;
+}
+
+// Unary calls run `fn` on a worker: store writes fsync and a commit rebuilds
+// the index, neither of which may block a gRPC callback thread.
+template <class Fn>
+grpc::ServerUnaryReactor* MapServiceImpl::Unary(const char* method, grpc::CallbackServerContext* ctx, Fn fn) {
+  auto* reactor = ctx->DefaultReactor();
+  const auto start = Clock::now();
+  auto finish = [this, method, ctx, reactor, start](const Status& st) {
+    LogCall(method, ctx, st, start);
+    reactor->Finish(st);
+  };
+  const bool queued = work_.TrySubmit([finish, fn, ctx]() mutable {
+    finish(ctx->IsCancelled() ? Status(StatusCode::CANCELLED, "cancelled before it ran") : fn());
+  });
+  if (!queued) finish(Exhausted("server work queue is full; retry later"));
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
+                                                        const v1::CreateSessionRequest* req,
+                                                        v1::CreateSessionResponse* resp) {
+  return Unary("CreateSession", ctx, [this, req, resp]() -> Status {
+    if (auto st = CheckId(req->id(), "id"); !st.ok()) return st;
+    auto existing = state_.store().GetSession(req->id());
+    if (existing) {
+      if (existing->state == SessionState::kCommitted)
+        return Precondition("id: session '" + req->id() + "' is already committed; use a new session id");
+      if (existing->name != req->name() || existing->sensor != req->sensor())
+        return {StatusCode::ALREADY_EXISTS,
+                "id: an open session '" + req->id() + "' exists with a different name or sensor"};
+    }
+    Session s;
+    s.id = req->id();
+    s.name = req->name();
+    s.sensor = req->sensor();
+    auto created = state_.store().CreateSession(s);
+    if (!created) return Internal(created.error());
+    *resp->mutable_session() = api::FromSession(*created);
+    resp->set_resumed(existing.ok());
+    return Status::OK;
+  });
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerContext* ctx,
+                                                        const v1::CommitSessionRequest* req,
+                                                        v1::CommitSessionResponse* resp) {
+  return Unary("CommitSession", ctx, [this, req, resp]() -> Status {
+    if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
+    auto& store = state_.store();
+    auto s = store.GetSession(req->session_id());
+    if (!s) return NotFound("session_id: " + s.error());
+    if (auto st = store.CommitSession(req->session_id()); !st) return Internal(st.error());
+    // Queryable before we answer: a client that saw the commit succeed can query it.
+    auto indexed = state_.Rebuild();
+    if (!indexed) return Internal("committed, but rebuilding the index failed: " + indexed.error());
+    auto committed = store.GetSession(req->session_id());
+    if (!committed) return Internal(committed.error());
+    SubmapFilter f;
+    f.session_id = req->session_id();
+    auto submaps = store.ListSubmaps(f);
+    if (!submaps) return Internal(submaps.error());
+    *resp->mutable_session() = api::FromSession(*committed);
+    resp->set_submap_count(submaps->size());
+    resp->set_indexed_submaps(*indexed);
+    return Status::OK;
+  });
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerContext* ctx,
+                                                       const v1::AbortSessionRequest* req, v1::AbortSessionResponse*) {
+  return Unary("AbortSession", ctx, [this, req]() -> Status {
+    if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
+    if (auto st = state_.store().AbortSession(req->session_id()); !st) return Internal(st.error());
+    return Status::OK;
+  });
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
+                                                       const v1::ListSessionsRequest*, v1::ListSessionsResponse* resp) {
+  return Unary("ListSessions", ctx, [this, resp]() -> Status {
+    auto sessions = state_.store().ListSessions();
+    if (!sessions) return Internal(sessions.error());
+    for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
+    return Status::OK;
+  });
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
+                                                        const v1::DeleteSessionRequest* req, v1::DeleteSessionResponse*) {
+  return Unary("DeleteSession", ctx, [this, req]() -> Status {
+    if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
+    auto s = state_.store().GetSession(req->session_id());
+    if (!s) return NotFound("session_id: " + s.error());
+    if (auto st = state_.store().DeleteSession(req->session_id()); !st) return Internal(st.error());
+    // A committed session's submaps were in the index: drop them from it.
+    if (s->state == SessionState::kCommitted)
+      if (auto indexed = state_.Rebuild(); !indexed)
+        return Internal("deleted, but rebuilding the index failed: " + indexed.error());
+    return Status::OK;
+  });
+}
+
+Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::IngestSubmapsResponse* resp) {
+  if (req.submaps_size() == 0) return Invalid("submaps is empty");
+  if (req.submaps_size() > config_.max_submaps_per_message)
+    return Invalid("submaps has " + std::to_string(req.submaps_size()) + " entries, over the limit of " +
+                   std::to_string(config_.max_submaps_per_message) + " per message; send smaller batches");
+  MapStore& store = state_.store();
+  std::vector<SubmapRecord> batch;
+  std::vector<std::string> present;
+  std::set<std::string> ids, open_sessions;
+  for (int i = 0; i < req.submaps_size(); ++i) {
+    const v1::Submap& s = req.submaps(i);
+    const std::string field = "submaps[" + std::to_string(i) + "]";
+    if (auto st = CheckId(s.id(), field + ".id"); !st.ok()) return st;
+    if (!ids.insert(s.id()).second) return Invalid(field + ".id '" + s.id() + "' appears twice in this message");
+    if (!open_sessions.count(s.session_id())) {
+      if (auto st = CheckOpenSession(store, s.session_id(), field + ".session_id"); !st.ok()) return st;
+      open_sessions.insert(s.session_id());
+    }
+    if (s.images_size() > 0 || s.learned_features_size() > 0)
+      return {StatusCode::UNIMPLEMENTED, field + ": images and learned_features are not supported yet"};
+    if (!s.has_origin()) return Invalid(field + ".origin is missing");
+    auto origin = api::ToPose(s.origin(), field + ".origin");
+    if (!origin) return Invalid(origin.error());
+    if (!s.has_geometry()) return Invalid(field + ".geometry is missing");
+
+    // The blob to store: Draco bytes as sent, or raw points encoded here.
+    std::string blob;
+    std::optional<PointCloud> cloud;
+    if (s.geometry().has_draco()) {
+      blob = s.geometry().draco().blob();
+    } else {
+      auto raw = api::DecodeCloud(s.geometry(), config_.max_points_per_cloud, field + ".geometry");
+      if (!raw) return Invalid(raw.error());
+      auto encoded = EncodeDraco(*raw);
+      if (!encoded) return Invalid(field + ".geometry: " + encoded.error());
+      blob = std::move(encoded).value();
+      cloud = std::move(raw).value();
+    }
+
+    // Idempotency without recomputing descriptors: an identical re-send is
+    // recognised from the stored record; a different one is refused.
+    if (auto existing = store.GetSubmap(s.id(), /*include_uncommitted=*/true); existing.ok()) {
+      if (existing->meta.session_id == s.session_id() && existing->geometry == blob &&
+          existing->meta.time_ns == s.time_ns() && SamePose(existing->meta.origin, *origin)) {
+        present.push_back(s.id());
+        continue;
+      }
+      return {StatusCode::ALREADY_EXISTS,
+              field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
+    }
+
+    if (!cloud) {
+      auto decoded = api::DecodeCloud(s.geometry(), config_.max_points_per_cloud, field + ".geometry");
+      if (!decoded) return Invalid(decoded.error());
+      cloud = std::move(decoded).value();
+    }
+    if (cloud->size() < kMinScanPoints)
+      return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
+                     std::to_string(kMinScanPoints) + " are needed");
+    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config());
+    if (!desc) return Invalid(field + ".geometry: " + desc.error());
+
+    SubmapRecord r;
+    r.meta.id = s.id();
+    r.meta.session_id = s.session_id();
+    r.meta.origin = *origin;
+    r.meta.bounds_map = MapBounds(Bounds(*cloud), *origin);
+    r.meta.point_count = cloud->size();
+    r.meta.time_ns = s.time_ns();
+    r.geometry = std::move(blob);
+    r.descriptors = std::move(desc->descriptors);
+    r.local_features = std::move(desc->local_features);
+    batch.push_back(std::move(r));
+  }
+  if (!batch.empty()) {
+    auto outcomes = store.PutSubmaps(batch);
+    if (!outcomes) return Internal(outcomes.error());
+    for (size_t i = 0; i < batch.size(); ++i)
+      ((*outcomes)[i] == PutOutcome::kStored ? resp->add_stored_ids() : resp->add_already_present_ids())
+          ->assign(batch[i].meta.id);
+  }
+  for (auto& id : present) resp->add_already_present_ids(std::move(id));
+  return Status::OK;
+}
+
+grpc::ServerReadReactor<v1::IngestSubmapsRequest>* MapServiceImpl::IngestSubmaps(grpc::CallbackServerContext* ctx,
+                                                                                 v1::IngestSubmapsResponse* resp) {
+  return new IngestReactor(this, ctx, resp);
+}
+
+Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContext* ctx, v1::LocalizationResult* out) {
+  const auto t0 = Clock::now();
+  out->set_sequence(scan.sequence());
+  if (ctx->IsCancelled()) return {StatusCode::CANCELLED, "cancelled by the client"};
+  if (scan.images_size() > 0 || scan.has_learned_features())
+    return {StatusCode::UNIMPLEMENTED, "scan: images and learned_features are not supported yet"};
+  if (scan.top_k() > kMaxTopK)
+    return Invalid("scan.top_k is " + std::to_string(scan.top_k()) + ", over the limit of " + std::to_string(kMaxTopK));
+  PlaceQuery q;
+  if (scan.has_approx_position()) {
+    const auto& a = scan.approx_position();
+    if (!Finite(a.x_m()) || !Finite(a.y_m())) return Invalid("scan.approx_position has a NaN or infinite coordinate");
+    if (!Finite(a.radius_m()) || a.radius_m() <= 0)
+      return Invalid("scan.approx_position.radius_m must be finite and > 0");
+    q.options.approx_position = Eigen::Vector2d(a.x_m(), a.y_m());
+    q.options.approx_radius_m = a.radius_m();
+  }
+  q.options.top_k = scan.top_k();
+  auto cloud = api::DecodeCloud(scan.cloud(), config_.max_points_per_cloud, "scan.cloud");
+  if (!cloud) return Invalid(cloud.error());
+  if (cloud->size() < kMinScanPoints)
+    return Invalid("scan.cloud has " + std::to_string(cloud->size()) + " points; at least " +
+                   std::to_string(kMinScanPoints) + " are needed");
+  q.scan = std::move(cloud).value();
+  const double decode_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+
+  auto map = state_.place_map();
+  if (!map) return {StatusCode::UNAVAILABLE, "the index is still loading; retry when health reports SERVING"};
+  if (map->size() == 0) return Precondition("the map has no committed submaps; ingest and commit a session first");
+  auto r = cairn::Localize(*map, q, localizer_);
+  if (!r) return Internal(r.error());
+
+  for (const Candidate& c : r->candidates) {
+    auto* o = out->add_candidates();
+    o->set_submap_id(c.submap_id);
+    o->set_session_id(c.session_id);
+    o->set_descriptor_distance(c.descriptor_distance);
+    o->set_verification_score(c.verification_score);
+    o->set_rank(c.rank);
+    o->set_yaw_rad(c.yaw_rad);
+  }
+  const PosePrior& p = r->prior;
+  auto* prior = out->mutable_pose_prior();
+  prior->set_valid(p.valid);
+  if (p.valid) {
+    *prior->mutable_pose() = api::FromPose(p.pose);
+    for (int i = 0; i < 6; ++i)
+      for (int j = 0; j < 6; ++j) prior->add_covariance(p.covariance(i, j));
+  }
+  prior->set_fitness(p.fitness);
+  prior->set_rmse_m(p.rmse_m);
+  prior->set_inliers(p.inliers);
+  prior->set_reliable(p.reliable);
+  prior->set_unreliable_reason(p.reason);
+  prior->set_submap_id(p.submap_id);
+  out->set_trigger_fired(r->trigger_fired);
+  out->set_reranked(r->reranked);
+  auto* t = out->mutable_timing();
+  t->set_decode_ms(decode_ms);
+  t->set_descriptor_ms(r->times.descriptor_ms);
+  t->set_retrieval_ms(r->times.retrieval_ms);
+  t->set_verification_ms(r->times.verification_ms);
+  t->set_pose_ms(r->times.pose_ms);
+  t->set_server_total_ms(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  return Status::OK;
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::QueryPlace(grpc::CallbackServerContext* ctx, const v1::QueryPlaceRequest* req,
+                                                     v1::QueryPlaceResponse* resp) {
+  return Unary("QueryPlace", ctx, [this, ctx, req, resp]() -> Status {
+    if (!req->has_scan()) return Invalid("scan is missing");
+    return RunQuery(req->scan(), ctx, resp->mutable_result());
+  });
+}
+
+grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>* MapServiceImpl::Localize(
+    grpc::CallbackServerContext* ctx) {
+  return new LocalizeReactor(this, ctx);
+}
+
+grpc::ServerWriteReactor<v1::GetSubmapsResponse>* MapServiceImpl::GetSubmaps(grpc::CallbackServerContext* ctx,
+                                                                             const v1::GetSubmapsRequest* req) {
+  std::optional<Status> fail;
+  if (req->ids_size() == 0) fail = Invalid("ids is empty");
+  if (req->ids_size() > config_.max_ids_per_request)
+    fail = Invalid("ids has " + std::to_string(req->ids_size()) + " entries, over the limit of " +
+                   std::to_string(config_.max_ids_per_request));
+  for (int i = 0; !fail && i < req->ids_size(); ++i)
+    if (auto st = CheckId(req->ids(i), "ids[" + std::to_string(i) + "]"); !st.ok()) fail = st;
+  return new SubmapWriter<v1::GetSubmapsResponse>(this, ctx, "GetSubmaps", {req->ids().begin(), req->ids().end()},
+                                                  std::nullopt, /*missing_is_error=*/true, fail);
+}
+
+grpc::ServerWriteReactor<v1::GetRegionResponse>* MapServiceImpl::GetRegion(grpc::CallbackServerContext* ctx,
+                                                                           const v1::GetRegionRequest* req) {
+  auto fail = [&](const Status& st) {
+    return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", {}, std::nullopt, false, st);
+  };
+  if (req->held_ids_size() > config_.max_ids_per_request)
+    return fail(Invalid("held_ids has " + std::to_string(req->held_ids_size()) + " entries, over the limit of " +
+                        std::to_string(config_.max_ids_per_request)));
+  Aabb box;
+  std::optional<Eigen::Vector3d> circle;  // x, y, radius
+  if (req->has_circle()) {
+    const auto& c = req->circle();
+    if (!Finite(c.center_x_m()) || !Finite(c.center_y_m()))
+      return fail(Invalid("circle has a NaN or infinite center"));
+    if (!Finite(c.radius_m()) || c.radius_m() <= 0 || c.radius_m() > config_.max_region_radius_m)
+      return fail(Invalid("circle.radius_m must be in (0, " + std::to_string(config_.max_region_radius_m) + "]"));
+    circle = Eigen::Vector3d(c.center_x_m(), c.center_y_m(), c.radius_m());
+    box.min = Eigen::Vector3f(c.center_x_m() - c.radius_m(), c.center_y_m() - c.radius_m(), 0.f);
+    box.max = Eigen::Vector3f(c.center_x_m() + c.radius_m(), c.center_y_m() + c.radius_m(), 0.f);
+  } else if (req->has_box()) {
+    const auto& b = req->box();
+    const double v[4] = {b.min_m().x(), b.min_m().y(), b.max_m().x(), b.max_m().y()};
+    for (double x : v)
+      if (!Finite(x)) return fail(Invalid("box has a NaN or infinite coordinate"));
+    if (v[0] > v[2] || v[1] > v[3]) return fail(Invalid("box.min_m must not exceed box.max_m in x or y"));
+    if (std::hypot(v[2] - v[0], v[3] - v[1]) > 2 * config_.max_region_radius_m)
+      return fail(Invalid("box is larger than the region limit (diagonal " +
+                          std::to_string(2 * config_.max_region_radius_m) + " m)"));
+    box.min = Eigen::Vector3f(v[0], v[1], 0.f);
+    box.max = Eigen::Vector3f(v[2], v[3], 0.f);
+  } else {
+    return fail(Invalid("area is missing (set circle or box)"));
+  }
+  SubmapFilter filter;
+  filter.intersects = box;
+  auto listed = state_.store().ListSubmaps(filter);
+  if (!listed) return fail(Internal(listed.error()));
+  std::set<std::string> region;
+  for (const Submap& s : *listed)
+    if (!circle || DistanceXY(s.bounds_map, circle->x(), circle->y()) <= circle->z()) region.insert(s.id);
+  const std::set<std::string> held(req->held_ids().begin(), req->held_ids().end());
+  v1::GetRegionResponse first;
+  for (const auto& id : held)
+    if (!region.count(id)) first.add_drop_ids(id);
+  std::vector<std::string> fresh;
+  for (const auto& id : region)
+    if (!held.count(id)) fresh.push_back(id);
+  first.set_new_count(static_cast<uint32_t>(fresh.size()));
+  return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", std::move(fresh), std::move(first), false);
+}
+
+grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext* ctx, const v1::GetMapInfoRequest*,
+                                                     v1::GetMapInfoResponse* resp) {
+  return Unary("GetMapInfo", ctx, [this, resp]() -> Status {
+    auto& store = state_.store();
+    auto summary = store.Summary();
+    if (!summary) return Internal(summary.error());
+    auto sessions = store.ListSessions();
+    if (!sessions) return Internal(sessions.error());
+    auto submaps = store.ListSubmaps();
+    if (!submaps) return Internal(submaps.error());
+    for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
+    resp->set_submap_count(summary->submaps);
+    if (!submaps->empty()) {
+      Aabb extent = submaps->front().bounds_map;
+      for (const auto& s : *submaps) {
+        extent.min = extent.min.cwiseMin(s.bounds_map.min);
+        extent.max = extent.max.cwiseMax(s.bounds_map.max);
+      }
+      *resp->mutable_extent() = api::FromAabb(extent);
+    }
+    for (const auto& k : summary->descriptor_kinds) resp->add_descriptor_kinds(k);
+    resp->set_store_bytes(summary->file_bytes);
+    resp->set_point_count(summary->points);
+    resp->set_geometry_bytes(summary->geometry_bytes);
+    auto map = state_.place_map();
+    resp->set_indexed_submaps(map ? map->size() : 0);
+    return Status::OK;
+  });
+}
+
+}  // namespace cairn::server
