@@ -22,8 +22,8 @@ struct PosePriorConfig {
   // points and come out overconfident; this inflation was calibrated on the
   // simulator so that normalized errors match (see cairn-eval's NEES).
   double covariance_scale = 1.0;
-  Eigen::Matrix<double, 6, 1> covariance_floor = (Eigen::Matrix<double, 6, 1>() << 0.02 * 0.02, 0.02 * 0.02,
-                                                  0.02 * 0.02, 1e-5, 1e-5, 1e-5).finished();
+  Eigen::Matrix<double, 6, 1> covariance_floor = (Eigen::Matrix<double, 6, 1>() << 0.005 * 0.005, 0.005 * 0.005,
+                                                  0.005 * 0.005, 1e-7, 1e-7, 1e-7).finished();
 };
 
 struct LocalizerConfig {
