@@ -335,7 +335,7 @@ int main(int argc, char** argv) {
             pts.push_back({outs[i].truth.translation().head<2>(), cat});
           }
           eval::MapPlotConfig mp;
-          mp.title = a.benchmark + " " + rep.rerank + ": queries (green correct, red wrong, grey rejected)";
+          mp.title = a.benchmark + " " + rep.rerank + ": query outcomes (25 m)";
           (void)eval::WriteRouteMap(pts, mp, stem + "-route.png");
         }
       }
