@@ -1,0 +1,86 @@
+#include "cli_common.h"
+
+#include <algorithm>
+#include <filesystem>
+
+#include "io/kitti.h"
+
+namespace cairn::cli {
+
+client::ClientConfig MakeClientConfig(const GlobalOptions& g) {
+  client::ClientConfig c;
+  c.target = g.server;
+  c.deadline = std::chrono::milliseconds(static_cast<int64_t>(g.deadline_s * 1000));
+  return c;
+}
+
+namespace {
+const char* CodeName(grpc::StatusCode code) {
+  switch (code) {
+    case grpc::StatusCode::CANCELLED: return "CANCELLED";
+    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
+    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
+    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
+    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
+    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
+    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
+    case grpc::StatusCode::ABORTED: return "ABORTED";
+    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
+    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
+    case grpc::StatusCode::INTERNAL: return "INTERNAL";
+    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
+    case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
+    default: return "UNKNOWN";
+  }
+}
+
+bool Unreachable(grpc::StatusCode code) {
+  return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::DEADLINE_EXCEEDED;
+}
+}  // namespace
+
+int ReportRpcError(const GlobalOptions& g, const std::string& what, const grpc::Status& st) {
+  if (st.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
+    std::fprintf(stderr, "cairn %s: no answer from %s within %.0f s (DEADLINE_EXCEEDED: %s); "
+                 "the server may be overloaded or the link slow; raise --deadline-s\n",
+                 what.c_str(), g.server.c_str(), g.deadline_s, st.error_message().c_str());
+  } else if (Unreachable(st.error_code())) {
+    std::fprintf(stderr, "cairn %s: cannot reach cairn-server at %s (UNAVAILABLE: %s); "
+                 "is it running, and is --server right?\n",
+                 what.c_str(), g.server.c_str(), st.error_message().c_str());
+  } else {
+    std::fprintf(stderr, "cairn %s: the server answered %s: %s\n", what.c_str(), CodeName(st.error_code()),
+                 st.error_message().c_str());
+  }
+  return Unreachable(st.error_code()) ? kExitUnreachable : kExitError;
+}
+
+int ReportBadInput(const std::string& message) {
+  std::fprintf(stderr, "cairn: %s\n", message.c_str());
+  return kExitBadArgs;
+}
+
+Result<ScanFolder> OpenScanFolder(const std::string& dir, bool require_poses) {
+  namespace fs = std::filesystem;
+  ScanFolder out;
+  if (require_poses || fs::exists(fs::path(dir) / "poses.txt")) {
+    auto seq = OpenKittiSequence(dir);
+    if (!seq) return MakeError(seq.error());
+    out.scan_paths = std::move(seq->scan_paths);
+    out.times_s = std::move(seq->times_s);
+    out.poses = std::move(seq->lidar_poses);
+    return out;
+  }
+  // No ground truth: the scans alone, in file-name order, at KITTI's 10 Hz.
+  const fs::path velodyne = fs::path(dir) / "velodyne";
+  if (!fs::is_directory(velodyne))
+    return MakeError(dir + ": no velodyne/ folder; expected the KITTI odometry layout (velodyne/NNNNNN.bin)");
+  for (const auto& e : fs::directory_iterator(velodyne))
+    if (e.path().extension() == ".bin") out.scan_paths.push_back(e.path().string());
+  std::sort(out.scan_paths.begin(), out.scan_paths.end());
+  for (size_t i = 0; i < out.scan_paths.size(); ++i) out.times_s.push_back(0.1 * i);
+  if (out.scan_paths.empty()) return MakeError(velodyne.string() + ": no .bin scans");
+  return out;
+}
+
+}  // namespace cairn::cli

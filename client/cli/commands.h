@@ -1,0 +1,48 @@
+#pragma once
+// The subcommands of `cairn`. Each takes its options as a struct with the
+// defaults the --help text shows, and returns an ExitCode.
+#include <string>
+
+#include "cli_common.h"
+#include "codec/draco_codec.h"
+#include "map/submap_builder.h"
+
+namespace cairn::cli {
+
+int RunSessions(const GlobalOptions& g);
+int RunInfo(const GlobalOptions& g);
+
+struct IngestOptions {
+  std::string dir;
+  std::string session;       // session id (also its name unless --name)
+  std::string name;
+  std::string sensor = "unknown";
+  bool leave_open = false;   // --no-commit: do not commit (ingest a session in parts)
+  size_t batch_submaps = 8;  // submaps per ingest stream; each acknowledged batch is durable
+  SubmapBuilderConfig builder;
+  DracoEncodeConfig codec;
+};
+int RunIngest(const GlobalOptions& g, const IngestOptions& o);
+
+struct LocalizeOptions {
+  std::string dir;
+  size_t every = 1;            // send every N-th scan
+  std::string csv;             // empty: no CSV
+  bool raw = false;            // raw float32 instead of downsampled + Draco
+  float voxel_m = 0.2f;        // client-side downsampling before Draco (0: none)
+  double scan_max_error_m = 0.01;
+  uint32_t top_k = 0;          // 0: the server's default
+  double recall_radius_m = 25.0;
+  double per_scan_deadline_s = 5.0;  // added to --deadline-s per scan for the whole stream
+};
+int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);
+
+struct FetchOptions {
+  std::string around;  // "X,Y" in the map frame, metres
+  double radius_m = 50.0;
+  std::string out_dir;
+  std::string frame = "map";  // "map": placed by the submap origin; "submap": as stored
+};
+int RunFetch(const GlobalOptions& g, const FetchOptions& o);
+
+}  // namespace cairn::cli

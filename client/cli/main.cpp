@@ -1,0 +1,137 @@
+// cairn: command-line client of cairn-server.
+//
+//   cairn [--server HOST:PORT] [--deadline-s S] sessions | info
+//   cairn ingest DIR --session NAME [--sensor S] [--no-commit]
+//   cairn localize DIR [--every N] [--csv out.csv] [--raw]
+//   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap]
+//
+// Exit codes: 0 ok, 1 the server refused or failed, 2 bad arguments or
+// input files, 3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED).
+#include <CLI/CLI.hpp>
+
+#include "commands.h"
+
+namespace cairn::cli {
+
+const char* StateName(v1::SessionState s) {
+  switch (s) {
+    case v1::SESSION_STATE_OPEN: return "open";
+    case v1::SESSION_STATE_COMMITTED: return "committed";
+    default: return "unknown";
+  }
+}
+
+int RunSessions(const GlobalOptions& g) {
+  client::Client c(MakeClientConfig(g));
+  std::vector<v1::Session> sessions;
+  if (auto st = c.ListSessions(&sessions); !st.ok()) return ReportRpcError(g, "sessions", st);
+  std::printf("%-24s %-10s %-16s %s\n", "id", "state", "sensor", "name");
+  for (const auto& s : sessions)
+    std::printf("%-24s %-10s %-16s %s\n", s.id().c_str(), StateName(s.state()), s.sensor().c_str(), s.name().c_str());
+  return kExitOk;
+}
+
+int RunInfo(const GlobalOptions& g) {
+  client::Client c(MakeClientConfig(g));
+  v1::GetMapInfoResponse info;
+  if (auto st = c.GetMapInfo(&info); !st.ok()) return ReportRpcError(g, "info", st);
+  const auto& e = info.extent();
+  std::printf("server          %s\n", g.server.c_str());
+  std::printf("sessions        %d\n", info.sessions_size());
+  std::printf("submaps         %llu committed, %llu indexed\n", static_cast<unsigned long long>(info.submap_count()),
+              static_cast<unsigned long long>(info.indexed_submaps()));
+  std::printf("points          %llu\n", static_cast<unsigned long long>(info.point_count()));
+  std::printf("extent (map)    x [%.1f, %.1f] y [%.1f, %.1f] z [%.1f, %.1f] m\n", e.min_m().x(), e.max_m().x(),
+              e.min_m().y(), e.max_m().y(), e.min_m().z(), e.max_m().z());
+  std::string kinds;
+  for (const auto& k : info.descriptor_kinds()) kinds += (kinds.empty() ? "" : ", ") + k;
+  std::printf("descriptors     %s\n", kinds.c_str());
+  std::printf("store           %.1f MiB (geometry %.1f MiB)\n", info.store_bytes() / 1048576.0,
+              info.geometry_bytes() / 1048576.0);
+  return kExitOk;
+}
+
+namespace {
+
+void AddIngest(CLI::App& app, IngestOptions& o) {
+  auto* cmd = app.add_subcommand("ingest", "Build submaps from a KITTI-layout folder and ingest them into a session. "
+                                           "Rerunning an interrupted ingest resumes it: submaps the server already "
+                                           "holds are reported as already present and not stored again.");
+  cmd->add_option("DIR", o.dir, "KITTI-layout folder: velodyne/NNNNNN.bin, poses.txt, optional calib.txt, times.txt")
+      ->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--session", o.session, "Session id (also its name unless --name); submap ids are SESSION/NNNNNN")
+      ->required();
+  cmd->add_option("--name", o.name, "Human-readable session name (default: the session id)");
+  cmd->add_option("--sensor", o.sensor, "Sensor model, free-form (e.g. HDL-64E)")->capture_default_str();
+  cmd->add_flag("--no-commit", o.leave_open, "Leave the session open after ingesting (ingest it in parts)");
+  cmd->add_option("--batch", o.batch_submaps, "Submaps per ingest stream; each acknowledged batch is durable")
+      ->capture_default_str()->check(CLI::Range(1, 64));
+  cmd->add_option("--spacing-m", o.builder.spacing_m, "Travel between submap origins")->capture_default_str();
+  cmd->add_option("--window-m", o.builder.window_m, "Travel span of scans merged into a submap")->capture_default_str();
+  cmd->add_option("--crop-radius-m", o.builder.crop_radius_m, "Horizontal crop radius")->capture_default_str();
+  cmd->add_option("--voxel-m", o.builder.voxel_m, "Submap voxel size")->capture_default_str();
+  cmd->add_option("--max-error-m", o.codec.max_error_m, "Draco bound on the 3D error per point")->capture_default_str();
+}
+
+void AddLocalize(CLI::App& app, LocalizeOptions& o) {
+  auto* cmd = app.add_subcommand("localize", "Stream the scans of a KITTI-layout folder over the Localize stream, as "
+                                             "fast as the server answers, and print one line per result. With "
+                                             "poses.txt in DIR, print Recall@1 and the median pose error at the end.");
+  cmd->add_option("DIR", o.dir, "KITTI-layout folder: velodyne/NNNNNN.bin, optional poses.txt (ground truth)")
+      ->required()->check(CLI::ExistingDirectory);
+  cmd->add_option("--every", o.every, "Send every N-th scan")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--csv", o.csv, "Write one CSV row per result (sequence, submap, pose, timing) to this file");
+  cmd->add_flag("--raw", o.raw, "Send full scans as raw float32 instead of voxel-downsampled, Draco-encoded scans");
+  cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before Draco (0: none)")
+      ->capture_default_str();
+  cmd->add_option("--top-k", o.top_k, "Candidates per result (0: the server's default)")->capture_default_str();
+  cmd->add_option("--recall-radius-m", o.recall_radius_m, "A top-1 submap this close to the true position is a hit")
+      ->capture_default_str();
+}
+
+void AddFetch(CLI::App& app, FetchOptions& o) {
+  auto* cmd = app.add_subcommand("fetch", "Write the committed submaps intersecting a circle as PLY files "
+                                          "(binary, float x y z intensity), one per submap, named by submap id.");
+  cmd->add_option("--around", o.around, "Circle centre X,Y in the map frame, metres")->required();
+  cmd->add_option("--radius", o.radius_m, "Circle radius, metres")->capture_default_str()->check(
+      CLI::PositiveNumber);
+  cmd->add_option("--out", o.out_dir, "Output folder (created if missing)")->required();
+  cmd->add_option("--frame", o.frame,
+                  "Frame of the written points: 'map' (default; points placed by the submap's origin, so the "
+                  "files overlay each other) or 'submap' (as stored, in the submap's own frame)")
+      ->capture_default_str()->check(CLI::IsMember({"map", "submap"}));
+}
+
+}  // namespace
+}  // namespace cairn::cli
+
+int main(int argc, char** argv) {
+  using namespace cairn::cli;
+  CLI::App app{"cairn: command-line client of cairn-server.\n"
+               "Exit codes: 0 ok, 1 the server refused or failed the request, 2 bad arguments or input, "
+               "3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED)."};
+  app.require_subcommand(1);
+  GlobalOptions g;
+  app.add_option("--server", g.server, "cairn-server address HOST:PORT")->capture_default_str();
+  app.add_option("--deadline-s", g.deadline_s, "Deadline per call (localize: plus 5 s per scan for the stream)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_subcommand("sessions", "List the map's sessions");
+  app.add_subcommand("info", "Show the map: sessions, submaps, extent, descriptor kinds, store size");
+  IngestOptions ingest;
+  LocalizeOptions localize;
+  FetchOptions fetch;
+  AddIngest(app, ingest);
+  AddLocalize(app, localize);
+  AddFetch(app, fetch);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);  // prints help or the parse error
+    return code == 0 ? kExitOk : kExitBadArgs;
+  }
+  if (app.got_subcommand("sessions")) return RunSessions(g);
+  if (app.got_subcommand("info")) return RunInfo(g);
+  if (app.got_subcommand("ingest")) return RunIngest(g, ingest);
+  if (app.got_subcommand("localize")) return RunLocalize(g, localize);
+  return RunFetch(g, fetch);
+}

@@ -1,0 +1,115 @@
+// End-to-end test of the `cairn` CLI against the real cairn-server: ingest
+// (with a resumed rerun), localize, fetch, and the exit codes a script sees.
+// Built from the real KITTI 08 loop pair, one scan per folder.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "server_process.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const std::string kData = CAIRN_SHARED_DATA;
+const std::string kCli = CAIRN_CLI_BIN;
+
+struct CliRun {
+  int code = -1;
+  std::string output;  // stdout and stderr together
+};
+
+CliRun Cairn(const std::string& args) {
+  CliRun r;
+  const std::string cmd = "'" + kCli + "' " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) r.output.append(buf.data(), n);
+  const int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+// A one-scan KITTI folder. The pose is the identity: the map scan defines
+// the map frame, and for the query it is only a stand-in truth (the real
+// offset of 001500 from 000720 is ~2.6 m), enough to exercise the evaluation.
+void WriteKittiFolder(const fs::path& dir, const std::string& scan) {
+  fs::create_directories(dir / "velodyne");
+  fs::copy_file(kData + "/kitti08_loop_pair/" + scan, dir / "velodyne" / "000000.bin");
+  std::ofstream(dir / "poses.txt") << "1 0 0 0 0 1 0 0 0 0 1 0\n";
+}
+
+int CsvLines(const fs::path& path) {
+  std::ifstream f(path);
+  std::string line;
+  int n = 0;
+  while (std::getline(f, line))
+    if (!line.empty()) ++n;
+  return n;
+}
+
+bool HasPly(const fs::path& dir) {
+  if (!fs::is_directory(dir)) return false;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().extension() == ".ply" && fs::file_size(e.path()) > 0) return true;
+  return false;
+}
+
+TEST(CairnCli, IngestResumeLocalizeFetchAndExitCodes) {
+  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  cairn::testing::ServerProcess server;
+  ASSERT_TRUE(server.started()) << server.error();
+  const fs::path dir = server.dir();
+  WriteKittiFolder(dir / "map", "000720.bin");
+  WriteKittiFolder(dir / "query", "001500.bin");
+  const std::string srv = "--server " + server.target() + " ";
+
+  // An ingest left open stands in for an interrupted one; the rerun resumes
+  // it, finds the submap already stored, and commits.
+  CliRun first = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E --no-commit");
+  ASSERT_EQ(first.code, 0) << first.output;
+  EXPECT_NE(first.output.find("1 submaps stored, 0 already present"), std::string::npos) << first.output;
+  CliRun again = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E");
+  ASSERT_EQ(again.code, 0) << again.output;
+  EXPECT_NE(again.output.find("resuming open session"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("0 submaps stored, 1 already present"), std::string::npos) << again.output;
+  EXPECT_NE(again.output.find("committed: 1 submaps"), std::string::npos) << again.output;
+
+  CliRun sessions = Cairn(srv + "sessions");
+  EXPECT_EQ(sessions.code, 0) << sessions.output;
+  EXPECT_NE(sessions.output.find("committed"), std::string::npos) << sessions.output;
+  CliRun info = Cairn(srv + "info");
+  EXPECT_EQ(info.code, 0) << info.output;
+  EXPECT_NE(info.output.find("1 committed"), std::string::npos) << info.output;
+
+  const fs::path csv = dir / "poses.csv";
+  CliRun loc = Cairn(srv + "localize '" + (dir / "query").string() + "' --csv '" + csv.string() + "'");
+  ASSERT_EQ(loc.code, 0) << loc.output;
+  EXPECT_NE(loc.output.find("top kitti/000000"), std::string::npos) << loc.output;
+  EXPECT_NE(loc.output.find("Recall@1 (25 m): 1.000 (1/1)"), std::string::npos) << loc.output;
+  EXPECT_EQ(CsvLines(csv), 2) << "header and one result";
+  std::printf("%s", loc.output.c_str());
+
+  CliRun fetch = Cairn(srv + "fetch --around 0,0 --radius 50 --out '" + (dir / "region").string() + "'");
+  ASSERT_EQ(fetch.code, 0) << fetch.output;
+  EXPECT_TRUE(HasPly(dir / "region")) << fetch.output;
+
+  CliRun bad = Cairn(srv + "fetch --around nowhere --out '" + (dir / "x").string() + "'");
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  CliRun unknown = Cairn(srv + "frobnicate");
+  EXPECT_EQ(unknown.code, 2) << unknown.output;
+
+  CliRun down = Cairn("--server 127.0.0.1:1 info");
+  EXPECT_EQ(down.code, 3) << down.output;
+  EXPECT_NE(down.output.find("cannot reach cairn-server"), std::string::npos) << down.output;
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+}  // namespace
