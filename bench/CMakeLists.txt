@@ -9,3 +9,13 @@ target_link_libraries(bench_ann PRIVATE cairn_place CLI11::CLI11)
 
 add_executable(bench_localize bench_localize.cpp)
 target_link_libraries(bench_localize PRIVATE cairn_ingest CLI11::CLI11)
+
+# Localize over loopback gRPC (the real cairn-server) vs the in-process core
+# call on the same store, per scan form; throughput at 1/4/16 streams.
+add_executable(bench_service bench_service.cpp ${CMAKE_SOURCE_DIR}/tests/server/server_process.cpp)
+target_include_directories(bench_service PRIVATE ${CMAKE_SOURCE_DIR}/tests/server)
+target_link_libraries(bench_service PRIVATE cairn_client cairn_ingest CLI11::CLI11)
+target_compile_definitions(bench_service PRIVATE
+  CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
+  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+add_dependencies(bench_service cairn-server)

@@ -2,6 +2,7 @@
 
 #include <thread>
 
+#include "client/convert.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
 namespace cairn::client {
@@ -154,6 +155,72 @@ grpc::Status Client::IngestSubmaps(const std::vector<v1::Submap>& submaps, Inges
   for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
     r->attempts = attempt + 1;
     st = IngestOnce(submaps, r);
+    if (st.ok() || !Transient(st)) return st;
+    std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
+  }
+  return st;
+}
+
+std::vector<v1::IngestScansRequest> Client::ScanMessages(const std::string& session_id, uint64_t sequence,
+                                                         const PosedScan& scan) const {
+  const size_t per_chunk = std::max<size_t>(1, config_.scan_chunk_bytes / api::kRawBytesPerPoint);
+  const size_t n = scan.cloud.size();
+  const size_t chunks = std::max<size_t>(1, (n + per_chunk - 1) / per_chunk);
+  std::vector<v1::IngestScansRequest> out(chunks);
+  for (size_t c = 0; c < chunks; ++c) {
+    v1::IngestScansRequest& m = out[c];
+    m.set_session_id(session_id);
+    m.set_sequence(sequence);
+    m.set_chunk_index(static_cast<uint32_t>(c));
+    m.set_chunk_count(static_cast<uint32_t>(chunks));
+    if (c == 0) {  // the server reads pose and time from chunk 0
+      m.set_time_ns(scan.time_ns);
+      *m.mutable_pose() = api::FromPose(scan.pose);
+    }
+    PointCloud part;
+    const size_t begin = c * per_chunk, end = std::min(n, begin + per_chunk);
+    part.reserve(end - begin);
+    for (size_t i = begin; i < end; ++i) part.push_back(scan.cloud.xyz[i], scan.cloud.intensity[i]);
+    if (config_.scans_draco && part.size() > 0) {
+      if (auto d = api::DracoCloud(part); d.ok()) {
+        *m.mutable_cloud() = std::move(d).value();
+        continue;
+      }
+      // A chunk Draco cannot encode still travels, raw.
+    }
+    *m.mutable_cloud() = api::RawCloud(part);
+  }
+  return out;
+}
+
+grpc::Status Client::IngestScansOnce(const std::string& session_id, const std::vector<PosedScan>& scans,
+                                     IngestReport* report) {
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx);
+  v1::IngestScansResponse resp;
+  auto writer = stub_->IngestScans(&ctx, &resp);
+  bool open = true;
+  for (size_t i = 0; open && i < scans.size(); ++i)
+    for (const auto& m : ScanMessages(session_id, i, scans[i]))
+      if (!(open = writer->Write(m))) break;  // the server ended the call; Finish says why
+  writer->WritesDone();
+  auto st = writer->Finish();
+  if (st.ok()) {
+    report->stored_ids.assign(resp.stored_ids().begin(), resp.stored_ids().end());
+    report->already_present_ids.assign(resp.already_present_ids().begin(), resp.already_present_ids().end());
+  }
+  return st;
+}
+
+grpc::Status Client::IngestScans(const std::string& session_id, const std::vector<PosedScan>& scans,
+                                 IngestReport* report) {
+  IngestReport local;
+  IngestReport* r = report ? report : &local;
+  *r = {};
+  grpc::Status st;
+  for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
+    r->attempts = attempt + 1;
+    st = IngestScansOnce(session_id, scans, r);
     if (st.ok() || !Transient(st)) return st;
     std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
   }

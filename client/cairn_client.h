@@ -12,6 +12,8 @@
 #include <grpcpp/grpcpp.h>
 
 #include "cairn/v1/cairn.grpc.pb.h"
+#include "geometry/point_cloud.h"
+#include "geometry/pose.h"
 
 namespace cairn::client {
 
@@ -26,6 +28,11 @@ struct ClientConfig {
   // Ingest is idempotent, so a stream that failed with UNAVAILABLE or
   // DEADLINE_EXCEEDED is re-sent whole this many more times.
   int ingest_retries = 2;
+  // IngestScans: a scan is split into chunks of at most this many bytes of
+  // points, so a full 126k-point raw scan (2 MB) fits any server limit.
+  size_t scan_chunk_bytes = 1 << 20;
+  bool scans_draco = false;  // Draco-encode each chunk (lossy, ~1 mm) instead of sending raw
+
   std::chrono::milliseconds retry_backoff{200};
 };
 
@@ -33,6 +40,14 @@ struct IngestReport {
   std::vector<std::string> stored_ids;
   std::vector<std::string> already_present_ids;
   int attempts = 0;
+};
+
+// One scan of a drive for IngestScans: points in the sensor frame, the
+// sensor pose in the map frame (e.g. a KITTI poses.txt line).
+struct PosedScan {
+  Pose pose = Pose::Identity();
+  int64_t time_ns = 0;
+  PointCloud cloud;
 };
 
 // One bidirectional Localize stream: Send scans, Read one result per scan.
@@ -68,6 +83,16 @@ class Client {
   // transient failures (identical re-sends are no-ops on the server).
   grpc::Status IngestSubmaps(const std::vector<v1::Submap>& submaps, IngestReport* report = nullptr);
 
+  // Streams a whole drive (scans in travel order, from its start) to the
+  // server, which builds and stores the submaps. Scans are chunked by
+  // scan_chunk_bytes; the stream is re-sent whole on transient failures
+  // (the server recognises submaps it already stored).
+  grpc::Status IngestScans(const std::string& session_id, const std::vector<PosedScan>& scans,
+                           IngestReport* report = nullptr);
+  // The messages IngestScans sends for one scan (exposed for tests).
+  std::vector<v1::IngestScansRequest> ScanMessages(const std::string& session_id, uint64_t sequence,
+                                                   const PosedScan& scan) const;
+
   grpc::Status QueryPlace(const v1::Scan& scan, v1::LocalizationResult* out);
   std::unique_ptr<LocalizeStream> OpenLocalize();
 
@@ -87,6 +112,8 @@ class Client {
  private:
   void SetDeadline(grpc::ClientContext* ctx) const;
   grpc::Status IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report);
+  grpc::Status IngestScansOnce(const std::string& session_id, const std::vector<PosedScan>& scans,
+                               IngestReport* report);
 
   ClientConfig config_;
   std::shared_ptr<grpc::Channel> channel_;

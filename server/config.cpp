@@ -1,12 +1,63 @@
 #include "server/config.h"
 
+#include <yaml-cpp/yaml.h>
+
 #include <CLI/CLI.hpp>
+#include <algorithm>
+#include <vector>
 
 namespace cairn::server {
+namespace {
+
+// The value of the last --config on the command line, or "".
+std::string ConfigPath(int argc, char** argv) {
+  std::string path;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--config" && i + 1 < argc) path = argv[++i];
+    else if (a.rfind("--config=", 0) == 0) path = a.substr(9);
+  }
+  return path;
+}
+
+// Turns the YAML file into flag tokens ("--max-message-bytes", "1048576"),
+// so file values go through the very same parsing and range checks as
+// flags. Keys are the flag names with '_' for '-'; unknown keys are errors,
+// since a misspelt limit silently left at its default is worse than a
+// refusal to start.
+Result<std::vector<std::string>> ConfigTokens(const std::string& path, const CLI::App& app) {
+  YAML::Node root;
+  try {
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    return MakeError("config " + path + ": " + e.what());
+  }
+  std::vector<std::string> tokens;
+  if (root.IsNull()) return tokens;  // an empty file sets nothing
+  if (!root.IsMap()) return MakeError("config " + path + ": the top level must be a mapping of key: value");
+  for (const auto& kv : root) {
+    const std::string key = kv.first.as<std::string>();
+    std::string flag = key;
+    std::replace(flag.begin(), flag.end(), '_', '-');
+    if (key == "config" || key == "help" || flag.find('-') == 0 || !app.get_option_no_throw("--" + flag))
+      return MakeError("config " + path + ": unknown key '" + key + "'");
+    if (!kv.second.IsScalar())
+      return MakeError("config " + path + ": key '" + key + "' must have a single value");
+    tokens.push_back("--" + flag);
+    tokens.push_back(kv.second.Scalar());
+  }
+  return tokens;
+}
+
+}  // namespace
 
 Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   *exit_early = false;
   CLI::App app{"cairn-server: the Cairn map service (gRPC)"};
+  // File values come first in the token list, so the last value (a flag's) wins.
+  app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  std::string config_path;
+  app.add_option("--config", config_path, "YAML file with the same keys as these flags ('_' for '-'); flags override it");
   app.add_option("--listen", c->listen, "address to listen on, host:port (port 0: any free port)")->capture_default_str();
   app.add_option("--store", c->store_path, "SQLite map store file (created if missing)")->capture_default_str();
   app.add_option("--max-message-bytes", c->max_message_bytes, "largest message accepted or sent")
@@ -30,8 +81,16 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   app.add_option("--log-level", c->log_level, "trace, debug, info, warn, error or off")
       ->capture_default_str()->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--port-file", c->port_file, "write the bound port to this file once serving");
+  std::vector<std::string> args;
+  if (const std::string path = ConfigPath(argc, argv); !path.empty()) {
+    auto tokens = ConfigTokens(path, app);
+    if (!tokens) return MakeError(tokens.error());
+    args = std::move(tokens).value();
+  }
+  for (int i = 1; i < argc; ++i) args.emplace_back(argv[i]);
+  std::reverse(args.begin(), args.end());  // CLI11 takes the arguments last first
   try {
-    app.parse(argc, argv);
+    app.parse(args);
   } catch (const CLI::CallForHelp& e) {
     app.exit(e);
     *exit_early = true;

@@ -1,6 +1,6 @@
 #pragma once
-// cairn-server configuration: one struct with the defaults, filled from
-// command-line flags. Every limit here bounds memory or work per call.
+// cairn-server configuration: one struct with the defaults, filled from an
+// optional YAML file (--config) and then from command-line flags, which win. Every limit here bounds memory or work per call.
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -25,8 +25,9 @@ struct ServerConfig {
   std::string port_file;                    // if set, the bound port is written here once serving
 };
 
-// Parses argv into `config` (starting from its current values). Returns an
-// error with the usage text on bad flags; `exit_early` is set for --help.
+// Parses argv into `config` (starting from its current values), reading the
+// YAML file named by --config first. Returns an error (naming the unknown
+// key, or with the usage text on bad flags); `exit_early` is set for --help.
 Status ParseFlags(int argc, char** argv, ServerConfig* config, bool* exit_early);
 
 }  // namespace cairn::server

@@ -7,6 +7,8 @@
 #include <spdlog/spdlog.h>
 
 #include "client/convert.h"
+#include "map/ingest.h"
+#include "map/submap_builder.h"
 
 namespace cairn::server {
 namespace {
@@ -210,6 +212,135 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestSubmapsRequ
   v1::IngestSubmapsRequest req_;
   bool holds_slot_ = false;
   int messages_ = 0;
+  MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
+};
+
+// Client-streaming scan ingest: the server runs the submap builder over the
+// stream and stores each submap as it completes. Messages are handled one at
+// a time on a worker (the next read starts after), so a stream holds one
+// partly reassembled scan plus the builder's window of scans.
+class IngestScansReactor final : public grpc::ServerReadReactor<v1::IngestScansRequest> {
+ public:
+  IngestScansReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, v1::IngestScansResponse* resp)
+      : svc_(svc), ctx_(ctx), resp_(resp) {
+    if (!svc_->AcquireStream()) {
+      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
+                     "); retry later"));
+      return;
+    }
+    holds_slot_ = true;
+    StartRead(&req_);
+  }
+  void OnReadDone(bool ok) override {
+    const bool queued = svc_->work().TrySubmit([this, ok] {
+      if (ctx_->IsCancelled()) return Done(Status(StatusCode::CANCELLED, "cancelled by the client"));
+      if (!ok) return Done(FinishStream());  // half-closed: complete the look-ahead submaps
+      if (auto st = Accept(req_); !st.ok())
+        return Done(Status(st.error_code(), "message " + std::to_string(messages_) + ": " + st.error_message()));
+      ++messages_;
+      StartRead(&req_);
+    });
+    if (!queued) Done(Exhausted("server work queue is full; retry the stream later (ingest is idempotent)"));
+  }
+  void OnDone() override {
+    if (holds_slot_) svc_->ReleaseStream();
+    delete this;
+  }
+
+ private:
+  Status Accept(const v1::IngestScansRequest& m) {
+    if (session_.empty()) {
+      if (auto st = CheckOpenSession(svc_->state().store(), m.session_id(), "session_id"); !st.ok()) return st;
+      session_ = m.session_id();
+    } else if (m.session_id() != session_) {
+      return Invalid("session_id '" + m.session_id() + "' differs from the stream's session '" + session_ +
+                     "' (one session per stream)");
+    }
+    const uint32_t count = std::max<uint32_t>(m.chunk_count(), 1);
+    const std::string scan = "scan " + std::to_string(m.sequence());
+    if (m.chunk_index() >= count)
+      return Invalid("chunk_index " + std::to_string(m.chunk_index()) + " is not below chunk_count " +
+                     std::to_string(count));
+    if (pending_) {
+      if (m.sequence() != pending_seq_)
+        return Invalid("chunk_index: scan " + std::to_string(pending_seq_) + " ended after " +
+                       std::to_string(next_chunk_) + " of " + std::to_string(pending_count_) +
+                       " chunks (a chunk is missing or " + scan + " was interleaved)");
+      if (count != pending_count_)
+        return Invalid("chunk_count " + std::to_string(count) + " differs from " + std::to_string(pending_count_) +
+                       " given by chunk 0 of " + scan);
+      if (m.chunk_index() != next_chunk_)
+        return Invalid("chunk_index " + std::to_string(m.chunk_index()) + " of " + scan + ", expected " +
+                       std::to_string(next_chunk_) + " (chunks must arrive in order, none missing)");
+    } else {
+      if (m.chunk_index() != 0)
+        return Invalid("chunk_index " + std::to_string(m.chunk_index()) + " starts " + scan +
+                       ", expected 0 (chunks must arrive in order, none missing)");
+      if (have_last_ && m.sequence() <= last_seq_)
+        return Invalid("sequence " + std::to_string(m.sequence()) + " is not above the previous scan's " +
+                       std::to_string(last_seq_) + " (scans go in travel order, each once)");
+      if (!m.has_pose()) return Invalid("pose is missing");
+      auto pose = api::ToPose(m.pose(), "pose");
+      if (!pose) return Invalid(pose.error());
+      pending_ = true;
+      pending_seq_ = m.sequence();
+      pending_count_ = count;
+      pending_pose_ = *pose;
+      pending_time_ns_ = m.time_ns();
+      next_chunk_ = 0;
+      cloud_ = PointCloud{};
+    }
+    const uint32_t max_points = svc_->config().max_points_per_cloud;
+    auto chunk = api::DecodeCloud(m.cloud(), max_points, "cloud");
+    if (!chunk) return Invalid(chunk.error());
+    if (cloud_.size() + chunk->size() > max_points)
+      return Invalid("cloud: " + scan + " has more than " + std::to_string(max_points) +
+                     " points over its chunks (max_points_per_cloud)");
+    cloud_.reserve(cloud_.size() + chunk->size());
+    for (size_t i = 0; i < chunk->size(); ++i) cloud_.push_back(chunk->xyz[i], chunk->intensity[i]);
+    if (++next_chunk_ < pending_count_) return Status::OK;
+
+    pending_ = false;
+    have_last_ = true;
+    last_seq_ = pending_seq_;
+    resp_->set_scans(resp_->scans() + 1);
+    auto built = builder_.Add(cloud_, pending_pose_, pending_time_ns_);
+    cloud_ = PointCloud{};
+    return svc_->StoreBuiltSubmaps(built, session_, resp_);
+  }
+
+  Status FinishStream() {
+    if (pending_)
+      return Invalid("end of stream: chunk_index: scan " + std::to_string(pending_seq_) + " ended after " +
+                     std::to_string(next_chunk_) + " of " + std::to_string(pending_count_) + " chunks");
+    if (session_.empty()) return Status::OK;  // an empty stream stores nothing
+    return svc_->StoreBuiltSubmaps(builder_.Finish(), session_, resp_);
+  }
+
+  void Done(const Status& st) {
+    svc_->LogCall("IngestScans", ctx_, st, start_,
+                  "scans=" + std::to_string(resp_->scans()) + " stored=" + std::to_string(resp_->stored_ids_size()) +
+                      " present=" + std::to_string(resp_->already_present_ids_size()));
+    Finish(st);
+  }
+
+  MapServiceImpl* svc_;
+  grpc::CallbackServerContext* ctx_;
+  v1::IngestScansResponse* resp_;
+  v1::IngestScansRequest req_;
+  bool holds_slot_ = false;
+  int messages_ = 0;
+  std::string session_;
+  SubmapBuilder builder_;  // the tools' defaults, so both paths build the same submaps
+  bool have_last_ = false;
+  uint64_t last_seq_ = 0;
+  // The scan being reassembled from chunks.
+  bool pending_ = false;
+  uint64_t pending_seq_ = 0;
+  uint32_t pending_count_ = 0, next_chunk_ = 0;
+  Pose pending_pose_ = Pose::Identity();
+  int64_t pending_time_ns_ = 0;
+  PointCloud cloud_;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
 };
 
@@ -483,6 +614,48 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
 grpc::ServerReadReactor<v1::IngestSubmapsRequest>* MapServiceImpl::IngestSubmaps(grpc::CallbackServerContext* ctx,
                                                                                  v1::IngestSubmapsResponse* resp) {
   return new IngestReactor(this, ctx, resp);
+}
+
+Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, const std::string& session_id,
+                                         v1::IngestScansResponse* resp) {
+  if (built.empty()) return Status::OK;
+  MapStore& store = state_.store();
+  std::vector<SubmapRecord> batch;
+  for (const BuiltSubmap& b : built) {
+    const std::string id = SubmapId(session_id, b.sequence);
+    if (b.cloud.size() < kMinScanPoints)
+      return Invalid("cloud: submap '" + id + "' built from the scans has " + std::to_string(b.cloud.size()) +
+                     " points; at least " + std::to_string(kMinScanPoints) + " are needed");
+    // A re-sent stream rebuilds the same submaps: recognise them from the
+    // stored record before paying for descriptors.
+    if (auto existing = store.GetSubmap(id, /*include_uncommitted=*/true); existing.ok()) {
+      auto plain = MakeSubmapRecord(b, session_id, DracoEncodeConfig{});
+      if (!plain) return Internal(plain.error());
+      if (existing->meta.session_id == session_id && existing->geometry == plain->geometry &&
+          existing->meta.time_ns == plain->meta.time_ns && SamePose(existing->meta.origin, plain->meta.origin)) {
+        resp->add_already_present_ids(id);
+        continue;
+      }
+      return {StatusCode::ALREADY_EXISTS, "submap '" + id +
+                                              "' is already stored with different contents: a stream must resend "
+                                              "the same scans from the start of the drive"};
+    }
+    auto record = MakeSubmapRecord(b, session_id, DracoEncodeConfig{}, &state_.place_config());
+    if (!record) return Invalid("cloud: " + record.error());
+    batch.push_back(std::move(record).value());
+  }
+  if (batch.empty()) return Status::OK;
+  auto outcomes = store.PutSubmaps(batch);
+  if (!outcomes) return Internal(outcomes.error());
+  for (size_t i = 0; i < batch.size(); ++i)
+    ((*outcomes)[i] == PutOutcome::kStored ? resp->add_stored_ids() : resp->add_already_present_ids())
+        ->assign(batch[i].meta.id);
+  return Status::OK;
+}
+
+grpc::ServerReadReactor<v1::IngestScansRequest>* MapServiceImpl::IngestScans(grpc::CallbackServerContext* ctx,
+                                                                             v1::IngestScansResponse* resp) {
+  return new IngestScansReactor(this, ctx, resp);
 }
 
 Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContext* ctx, v1::LocalizationResult* out) {

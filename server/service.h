@@ -8,6 +8,7 @@
 
 #include "cairn/v1/cairn.grpc.pb.h"
 #include "localize/localizer.h"
+#include "map/submap_builder.h"
 #include "server/config.h"
 #include "server/map_state.h"
 #include "server/work_queue.h"
@@ -30,6 +31,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
                                           v1::DeleteSessionResponse* resp) override;
   grpc::ServerReadReactor<v1::IngestSubmapsRequest>* IngestSubmaps(grpc::CallbackServerContext* ctx,
                                                                    v1::IngestSubmapsResponse* resp) override;
+  grpc::ServerReadReactor<v1::IngestScansRequest>* IngestScans(grpc::CallbackServerContext* ctx,
+                                                               v1::IngestScansResponse* resp) override;
   grpc::ServerUnaryReactor* QueryPlace(grpc::CallbackServerContext* ctx, const v1::QueryPlaceRequest* req,
                                        v1::QueryPlaceResponse* resp) override;
   grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse>* Localize(
@@ -46,6 +49,10 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   void LogCall(const char* method, grpc::CallbackServerContext* ctx, const grpc::Status& status,
                Clock::time_point start, const std::string& detail = {}) const;
   grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, v1::IngestSubmapsResponse* resp);
+  // Stores submaps built from an IngestScans stream (one store transaction);
+  // identical ones already stored are reported as present.
+  grpc::Status StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, const std::string& session_id,
+                                 v1::IngestScansResponse* resp);
   grpc::Status RunQuery(const v1::Scan& scan, grpc::CallbackServerContext* ctx, v1::LocalizationResult* out);
   bool AcquireStream();
   void ReleaseStream() { streams_.fetch_sub(1); }

@@ -1,0 +1,245 @@
+// Localize over gRPC vs the in-process core call, on the same map and the
+// same queries, for each way a scan can travel; then Localize throughput at
+// several concurrent streams. Prints tables; asserts nothing.
+//
+//   bench_service [--data ../shared/data] [--reps 15] [--per-stream 4] [--streams 1,4,16]
+//
+// The map: the real KITTI 08 scan 000720 as a submap (crop 40 m, voxel
+// 0.2 m, Draco) at the origin plus two decoys (mirrored at 500 m, shifted
+// at 1000 m), ingested into a real cairn-server on a loopback port and
+// committed; the in-process PlaceMap is LoadPlaceMap on the same store file.
+// Queries: scans 001500 and 000720 and rotated/shifted copies of them.
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <thread>
+
+#include "client/cairn_client.h"
+#include "client/convert.h"
+#include "geometry/voxel.h"
+#include "io/kitti.h"
+#include "localize/localizer.h"
+#include "map/ingest.h"
+#include "map/submap_builder.h"
+#include "server_process.h"
+#include "store/map_store.h"
+
+using namespace cairn;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+
+double Pct(std::vector<double> v, double p) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
+}
+
+[[noreturn]] void Die(const std::string& m) {
+  std::fprintf(stderr, "bench_service: %s\n", m.c_str());
+  std::exit(2);
+}
+
+PointCloud Transformed(const PointCloud& in, float yaw_rad, const Eigen::Vector3f& t, bool mirror = false) {
+  const Eigen::Matrix3f r = Eigen::AngleAxisf(yaw_rad, Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  PointCloud out;
+  for (size_t i = 0; i < in.size(); ++i) {
+    Eigen::Vector3f p = in.xyz[i];
+    if (mirror) p.y() = -p.y();
+    out.push_back(r * p + t, in.intensity[i]);
+  }
+  return out;
+}
+
+PointCloud SubmapCloud(const PointCloud& scan) {
+  SubmapBuilder b;
+  auto out = b.Add(scan, Pose::Identity(), 0);
+  auto rest = b.Finish();
+  out.insert(out.end(), rest.begin(), rest.end());
+  if (out.size() != 1) Die("submap builder made " + std::to_string(out.size()) + " submaps");
+  return out[0].cloud;
+}
+
+v1::Submap WireSubmap(const std::string& id, const PointCloud& cloud, double x_m) {
+  v1::Submap s;
+  s.set_id(id);
+  s.set_session_id("kitti");
+  *s.mutable_origin() = api::FromPose(PoseFromQuaternion(Eigen::Quaterniond::Identity(), {x_m, 0, 0}));
+  s.set_time_ns(1'000'000'000);
+  auto g = api::DracoCloud(cloud);
+  if (!g) Die(g.error());
+  *s.mutable_geometry() = *g;
+  return s;
+}
+
+struct Form {
+  std::string name;
+  std::vector<v1::PointCloud> wire;  // per query, as sent
+  std::vector<PointCloud> seen;      // per query, what the server decodes
+  std::vector<double> prep_ms;       // client-side downsampling + encoding
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"Localize over loopback gRPC vs the in-process core call"};
+  std::string data = CAIRN_SHARED_DATA;
+  int reps = 15, per_stream = 4;
+  std::vector<int> stream_counts = {1, 4, 16};
+  float voxel_m = 0.2f;
+  app.add_option("--data", data, "folder with kitti08_loop_pair/")->capture_default_str();
+  app.add_option("--reps", reps, "timed repetitions of each query per form")->capture_default_str();
+  app.add_option("--per-stream", per_stream, "scans per stream in the throughput runs")->capture_default_str();
+  app.add_option("--streams", stream_counts, "concurrent stream counts")->delimiter(',')->capture_default_str();
+  app.add_option("--voxel-m", voxel_m, "client-side downsampling voxel")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  auto read = [&](const std::string& name) {
+    auto c = ReadKittiBin(data + "/kitti08_loop_pair/" + name);
+    if (!c) Die(c.error());
+    return *c;
+  };
+  const PointCloud s720 = read("000720.bin"), s1500 = read("001500.bin");
+
+  testing::ServerProcess server({"--log-level", "warn", "--shutdown-grace-s", "2"});
+  if (!server.started()) Die(server.error());
+  client::ClientConfig cc;
+  cc.target = server.target();
+  client::Client client(cc);
+  if (!client.WaitConnected(std::chrono::seconds(10))) Die("server unreachable");
+  const PointCloud match = SubmapCloud(s720);
+  PointCloud mirror = match;
+  for (auto& p : mirror.xyz) p.y() = -p.y();
+  const PointCloud shifted = SubmapCloud(Transformed(s720, 0, {18.f, 6.f, 0.f}));
+  if (auto st = client.CreateSession("kitti", "KITTI 08", "HDL-64E"); !st.ok()) Die(st.error_message());
+  if (auto st = client.IngestSubmaps(
+          {WireSubmap("kitti/000720", match, 0), WireSubmap("kitti/mirror", mirror, 500), WireSubmap("kitti/shifted", shifted, 1000)});
+      !st.ok())
+    Die(st.error_message());
+  if (auto st = client.CommitSession("kitti"); !st.ok()) Die(st.error_message());
+
+  auto store = OpenSqliteStore({(server.dir() / "map.db").string()});
+  if (!store) Die(store.error());
+  auto map = LoadPlaceMap(**store);
+  if (!map) Die(map.error());
+  std::printf("map: %zu submaps (server and in-process, same store); server %s\n", (*map)->size(),
+              server.target().c_str());
+
+  const std::vector<PointCloud> queries = {s1500, s720, Transformed(s1500, 0.5f, {1.f, -2.f, 0.f}),
+                                           Transformed(s720, -1.0f, {0.5f, 0.5f, 0.f})};
+  std::vector<Form> forms(3);
+  forms[0].name = "raw full scan";
+  forms[1].name = "raw voxel " + std::to_string(voxel_m).substr(0, 4) + " m";
+  forms[2].name = "Draco voxel " + std::to_string(voxel_m).substr(0, 4) + " m";
+  for (const auto& q : queries) {
+    auto t0 = Clock::now();
+    forms[0].wire.push_back(api::RawCloud(q));
+    forms[0].prep_ms.push_back(Ms(Clock::now() - t0));
+    forms[0].seen.push_back(q);
+    t0 = Clock::now();
+    PointCloud v = VoxelDownsample(q, voxel_m);
+    forms[1].wire.push_back(api::RawCloud(v));
+    forms[1].prep_ms.push_back(Ms(Clock::now() - t0));
+    forms[1].seen.push_back(v);
+    t0 = Clock::now();
+    v = VoxelDownsample(q, voxel_m);
+    auto d = api::DracoCloud(v);
+    if (!d) Die(d.error());
+    forms[2].wire.push_back(*d);
+    forms[2].prep_ms.push_back(Ms(Clock::now() - t0));
+    auto decoded = api::DecodeCloud(*d, 5'000'000, "cloud");
+    if (!decoded) Die(decoded.error());
+    forms[2].seen.push_back(*decoded);
+  }
+
+  std::printf("\nLocalize round trip (one stream, one scan at a time) vs cairn::Localize in-process on the\n"
+              "cloud the server decodes; %zu queries x %d reps per form; ms\n", queries.size(), reps);
+  std::printf("%-18s %8s %10s %9s %9s %9s %9s %9s %9s %9s %7s\n", "form", "points", "bytes", "prep p50", "core p50",
+              "core p99", "rpc p50", "rpc p99", "added p50", "added p99", "ratio");
+  LocalizerConfig lc;
+  for (const auto& f : forms) {
+    std::vector<double> core, rpc, added;
+    size_t points = 0, bytes = 0;
+    for (size_t i = 0; i < queries.size(); ++i) {
+      points += f.seen[i].size();
+      bytes += f.wire[i].ByteSizeLong();
+    }
+    auto stream = client.OpenLocalize();
+    uint64_t seq = 0;
+    for (int rep = -1; rep < reps; ++rep) {  // rep -1: warm-up
+      for (size_t i = 0; i < queries.size(); ++i) {
+        PlaceQuery pq;
+        pq.scan = f.seen[i];
+        auto t0 = Clock::now();
+        auto r = Localize(**map, pq, lc);
+        const double core_ms = Ms(Clock::now() - t0);
+        if (!r) Die(r.error());
+        v1::Scan scan;
+        scan.set_sequence(++seq);
+        *scan.mutable_cloud() = f.wire[i];
+        t0 = Clock::now();
+        v1::LocalizationResult res;
+        if (!stream->Send(scan) || !stream->Read(&res)) Die("Localize stream broke: " + stream->Finish().error_message());
+        const double rpc_ms = Ms(Clock::now() - t0);
+        if (res.error_code() != 0) Die(res.error_message());
+        if (rep < 0) continue;
+        core.push_back(core_ms);
+        rpc.push_back(rpc_ms);
+        added.push_back(rpc_ms - core_ms);
+      }
+    }
+    stream->Finish();
+    std::printf("%-18s %8zu %10zu %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %7.2f\n", f.name.c_str(),
+                points / queries.size(), bytes / queries.size(), Pct(f.prep_ms, 0.5), Pct(core, 0.5), Pct(core, 0.99),
+                Pct(rpc, 0.5), Pct(rpc, 0.99), Pct(added, 0.5), Pct(added, 0.99), Pct(rpc, 0.5) / Pct(core, 0.5));
+  }
+  std::printf("(added = round trip - in-process core time of the same query, paired; ratio = rpc p50 / core p50;\n"
+              " prep = client-side downsampling/encoding, not included in rpc)\n");
+
+  const Form& def = forms[2];
+  std::printf("\nLocalize throughput, %s (the client default), %d scans per stream, streams pipelined\n"
+              "one scan at a time; latency per scan in ms\n", def.name.c_str(), per_stream);
+  std::printf("%8s %8s %10s %9s %9s\n", "streams", "scans", "scans/s", "p50", "p99");
+  for (int n : stream_counts) {
+    std::vector<std::vector<double>> lat(n);
+    std::atomic<int> failures{0}, ready{0};
+    std::vector<std::thread> threads;
+    Clock::time_point start;
+    std::atomic<bool> go{false};
+    for (int s = 0; s < n; ++s) {
+      threads.emplace_back([&, s] {
+        auto stream = client.OpenLocalize();
+        ready.fetch_add(1);
+        while (!go.load()) std::this_thread::yield();
+        for (int k = 0; k < per_stream; ++k) {
+          v1::Scan scan;
+          scan.set_sequence(k);
+          *scan.mutable_cloud() = def.wire[(s + k) % def.wire.size()];
+          const auto t0 = Clock::now();
+          v1::LocalizationResult res;
+          if (!stream->Send(scan) || !stream->Read(&res) || res.error_code() != 0) {
+            failures.fetch_add(1);
+            break;
+          }
+          lat[s].push_back(Ms(Clock::now() - t0));
+        }
+        if (!stream->Finish().ok()) failures.fetch_add(1);
+      });
+    }
+    while (ready.load() < n) std::this_thread::yield();
+    start = Clock::now();
+    go = true;
+    for (auto& t : threads) t.join();
+    const double wall_s = Ms(Clock::now() - start) / 1000.0;
+    std::vector<double> all;
+    for (auto& v : lat) all.insert(all.end(), v.begin(), v.end());
+    std::printf("%8d %8zu %10.2f %9.1f %9.1f%s\n", n, all.size(), all.size() / wall_s, Pct(all, 0.5), Pct(all, 0.99),
+                failures ? ("  (" + std::to_string(failures.load()) + " failed)").c_str() : "");
+  }
+  std::printf("(%u hardware threads on this machine)\n", std::thread::hardware_concurrency());
+  server.Stop();
+  return 0;
+}

@@ -1,0 +1,107 @@
+#!/usr/bin/python3
+"""Example Python client of cairn.v1.MapService.
+
+Connects to a cairn-server, prints GetMapInfo, then runs one QueryPlace
+with a KITTI .bin scan (packed float32 x, y, z, intensity) sent as raw
+points. Needs Debian's python3-grpcio and python3-protobuf, and the stubs
+generated from proto/cairn/v1/cairn.proto on PYTHONPATH (the build makes
+them in build/client/python/gen; see README.md next to this file).
+
+Exit codes: 0 ok, 1 the server refused the call or the top candidate was
+not the one given with --expect-top, 3 server unreachable.
+"""
+import argparse
+import math
+import struct
+import sys
+
+import grpc
+
+from cairn.v1 import cairn_pb2, cairn_pb2_grpc
+
+
+def read_kitti_bin(path):
+    """Returns (point_count, packed little-endian float32 xyzi bytes)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    if len(data) % 16:
+        raise ValueError(f"{path}: size {len(data)} is not a multiple of 16 bytes (x, y, z, intensity float32)")
+    try:
+        import numpy as np
+
+        pts = np.frombuffer(data, dtype="<f4").reshape(-1, 4)
+        if not np.isfinite(pts).all():
+            raise ValueError(f"{path}: non-finite coordinates")
+        return pts.shape[0], pts.astype("<f4").tobytes()
+    except ImportError:  # struct fallback, slower
+        n = len(data) // 16
+        vals = struct.unpack(f"<{4 * n}f", data)
+        if not all(math.isfinite(v) for v in vals):
+            raise ValueError(f"{path}: non-finite coordinates")
+        return n, data
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--server", default="127.0.0.1:50051", help="HOST:PORT of cairn-server")
+    ap.add_argument("--scan", required=True, help="KITTI velodyne .bin scan to localize")
+    ap.add_argument("--top-k", type=int, default=0, help="candidates to return (0: server default)")
+    ap.add_argument("--deadline-s", type=float, default=60.0, help="per call")
+    ap.add_argument("--connect-timeout-s", type=float, default=10.0)
+    ap.add_argument("--expect-top", default="", help="fail unless this submap id ranks first")
+    args = ap.parse_args()
+
+    channel = grpc.insecure_channel(
+        args.server,
+        options=[("grpc.max_send_message_length", 64 << 20), ("grpc.max_receive_message_length", 64 << 20)],
+    )
+    try:
+        grpc.channel_ready_future(channel).result(timeout=args.connect_timeout_s)
+    except grpc.FutureTimeoutError:
+        print(f"cairn_example: server {args.server} unreachable", file=sys.stderr)
+        return 3
+    stub = cairn_pb2_grpc.MapServiceStub(channel)
+
+    try:
+        info = stub.GetMapInfo(cairn_pb2.GetMapInfoRequest(), timeout=args.deadline_s)
+        print(f"map: {info.submap_count} committed submaps, {info.indexed_submaps} indexed, "
+              f"{info.point_count} points, store {info.store_bytes} bytes")
+        e = info.extent
+        print(f"extent: x [{e.min_m.x:.1f}, {e.max_m.x:.1f}] y [{e.min_m.y:.1f}, {e.max_m.y:.1f}] m; "
+              f"descriptors: {', '.join(info.descriptor_kinds)}")
+        for s in info.sessions:
+            print(f"session {s.id} ({s.name}, {s.sensor}): {cairn_pb2.SessionState.Name(s.state)}")
+
+        count, xyzi = read_kitti_bin(args.scan)
+        scan = cairn_pb2.Scan(sequence=1, top_k=args.top_k,
+                              cloud=cairn_pb2.PointCloud(raw=cairn_pb2.RawPoints(point_count=count, xyzi_f32le=xyzi)))
+        resp = stub.QueryPlace(cairn_pb2.QueryPlaceRequest(scan=scan), timeout=args.deadline_s)
+    except grpc.RpcError as err:
+        print(f"cairn_example: {err.code().name}: {err.details()}", file=sys.stderr)
+        return 3 if err.code() in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED) else 1
+
+    r = resp.result
+    print(f"query {args.scan}: {count} points, {len(r.candidates)} candidates, "
+          f"{r.timing.server_total_ms:.1f} ms on the server")
+    for c in r.candidates:
+        print(f"  rank {c.rank} {c.submap_id} (session {c.session_id}) descriptor {c.descriptor_distance:.3f} "
+              f"verification {c.verification_score:.3f} yaw {math.degrees(c.yaw_rad):.1f} deg")
+    p = r.pose_prior
+    if p.valid:
+        t, q = p.pose.translation_m, p.pose.rotation
+        yaw = math.degrees(math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z)))
+        print(f"pose prior vs {p.submap_id}: t = ({t.x:.3f}, {t.y:.3f}, {t.z:.3f}) m, yaw {yaw:.1f} deg, "
+              f"fitness {p.fitness:.2f}, reliable {p.reliable}"
+              + ("" if p.reliable else f" ({p.unreliable_reason})"))
+    else:
+        print("pose prior: none")
+    top = r.candidates[0].submap_id if r.candidates else ""
+    print(f"top {top}")
+    if args.expect_top and top != args.expect_top:
+        print(f"cairn_example: expected top {args.expect_top}, got {top or 'nothing'}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
