@@ -95,6 +95,8 @@ int main(int argc, char** argv) {
   app.add_option("--per-stream", per_stream, "scans per stream in the throughput runs")->capture_default_str();
   app.add_option("--streams", stream_counts, "concurrent stream counts")->delimiter(',')->capture_default_str();
   app.add_option("--voxel-m", voxel_m, "client-side downsampling voxel")->capture_default_str();
+  int ingest_submaps = 60;
+  app.add_option("--ingest-submaps", ingest_submaps, "submaps in the ingest throughput run (0: skip)")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   auto read = [&](const std::string& name) {
@@ -240,6 +242,23 @@ int main(int argc, char** argv) {
                 failures ? ("  (" + std::to_string(failures.load()) + " failed)").c_str() : "");
   }
   std::printf("(%u hardware threads on this machine)\n", std::thread::hardware_concurrency());
+  // Ingest throughput end to end: Draco submaps over IngestSubmaps, the
+  // server decodes, computes descriptors and commits each message durably.
+  if (ingest_submaps > 0) {
+    std::vector<v1::Submap> bulk;
+    for (int i = 0; i < ingest_submaps; ++i) {
+      v1::Submap sm = WireSubmap("bulk/" + std::to_string(i), match, 2000.0 + 100.0 * i);
+      sm.set_session_id("bulk");
+      bulk.push_back(std::move(sm));
+    }
+    if (auto st = client.CreateSession("bulk", "ingest benchmark", "HDL-64E"); !st.ok()) Die(st.error_message());
+    const auto t0 = Clock::now();
+    if (auto st = client.IngestSubmaps(bulk); !st.ok()) Die(st.error_message());
+    if (auto st = client.CommitSession("bulk"); !st.ok()) Die(st.error_message());
+    const double s_total = Ms(Clock::now() - t0) / 1000.0;
+    std::printf("\nIngest: %d submaps of %zu points (Draco, descriptors computed by the server, durable commits) in %.1f s: %.1f submaps/s\n",
+                ingest_submaps, match.size(), s_total, ingest_submaps / s_total);
+  }
   server.Stop();
   return 0;
 }
