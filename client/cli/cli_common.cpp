@@ -1,5 +1,7 @@
 #include "cli_common.h"
 
+#include "io/trajectory.h"
+
 #include <algorithm>
 #include <filesystem>
 
@@ -63,7 +65,8 @@ int ReportBadInput(const std::string& message) {
 Result<ScanFolder> OpenScanFolder(const std::string& dir, bool require_poses) {
   namespace fs = std::filesystem;
   ScanFolder out;
-  if (require_poses || fs::exists(fs::path(dir) / "poses.txt")) {
+  const bool kitti = fs::is_directory(fs::path(dir) / "velodyne");
+  if (kitti && (require_poses || fs::exists(fs::path(dir) / "poses.txt"))) {
     auto seq = OpenKittiSequence(dir);
     if (!seq) return MakeError(seq.error());
     out.scan_paths = std::move(seq->scan_paths);
@@ -71,10 +74,51 @@ Result<ScanFolder> OpenScanFolder(const std::string& dir, bool require_poses) {
     out.poses = std::move(seq->lidar_poses);
     return out;
   }
-  // No ground truth: the scans alone, in file-name order, at KITTI's 10 Hz.
+  // Not KITTI: a folder of PCD/PLY clouds in file-name order with a
+  // trajectory, poses.txt (KITTI rows) or groundtruth.txt (TUM lines), one
+  // pose per cloud.
   const fs::path velodyne = fs::path(dir) / "velodyne";
+  if (!fs::is_directory(velodyne) && fs::is_directory(dir)) {
+    for (const auto& e : fs::directory_iterator(dir))
+      if (e.path().extension() == ".pcd" || e.path().extension() == ".ply") out.scan_paths.push_back(e.path().string());
+    std::sort(out.scan_paths.begin(), out.scan_paths.end());
+    if (!out.scan_paths.empty()) {
+      const fs::path kitti_poses = fs::path(dir) / "poses.txt";
+      if (fs::exists(kitti_poses)) {
+        auto poses = ReadKittiPoses(kitti_poses.string());
+        if (!poses) return MakeError(poses.error());
+        if (poses->size() != out.scan_paths.size())
+          return MakeError(kitti_poses.string() + ": " + std::to_string(poses->size()) + " poses for " +
+                           std::to_string(out.scan_paths.size()) + " clouds; expected one per cloud");
+        out.poses = std::move(poses).value();
+        for (size_t i = 0; i < out.scan_paths.size(); ++i) out.times_s.push_back(0.1 * i);
+        return out;
+      }
+      const fs::path tum = fs::path(dir) / "groundtruth.txt";
+      if (fs::exists(tum)) {
+        auto t = ReadTumTrajectory(tum.string());
+        if (!t) return MakeError(t.error());
+        if (t->size() != out.scan_paths.size())
+          return MakeError(tum.string() + ": " + std::to_string(t->size()) + " poses for " +
+                           std::to_string(out.scan_paths.size()) + " clouds; expected one per cloud");
+        out.poses.emplace();
+        for (const auto& sp : *t) {
+          out.poses->push_back(sp.pose);
+          out.times_s.push_back(static_cast<double>(sp.time_ns - t->front().time_ns) * 1e-9);
+        }
+        return out;
+      }
+      if (require_poses)
+        return MakeError(dir + ": " + std::to_string(out.scan_paths.size()) +
+                         " PCD/PLY clouds but no poses.txt or groundtruth.txt with one pose per cloud");
+      for (size_t i = 0; i < out.scan_paths.size(); ++i) out.times_s.push_back(0.1 * i);
+      return out;
+    }
+  }
+  // No ground truth: the scans alone, in file-name order, at KITTI's 10 Hz.
   if (!fs::is_directory(velodyne))
-    return MakeError(dir + ": no velodyne/ folder; expected the KITTI odometry layout (velodyne/NNNNNN.bin)");
+    return MakeError(dir + ": neither a KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt) nor a folder of "
+                           ".pcd/.ply clouds with poses.txt or groundtruth.txt");
   for (const auto& e : fs::directory_iterator(velodyne))
     if (e.path().extension() == ".bin") out.scan_paths.push_back(e.path().string());
   std::sort(out.scan_paths.begin(), out.scan_paths.end());

@@ -34,6 +34,7 @@ struct LocalizeOptions {
   uint32_t top_k = 0;          // 0: the server's default
   double recall_radius_m = 25.0;
   double per_scan_deadline_s = 5.0;  // added to --deadline-s per scan for the whole stream
+  bool realtime = false;       // send each scan at its recorded time (times.txt) instead of as fast as possible
 };
 int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);
 
@@ -42,6 +43,7 @@ struct FetchOptions {
   double radius_m = 50.0;
   std::string out_dir;
   std::string frame = "map";  // "map": placed by the submap origin; "submap": as stored
+  std::string format = "ply";  // "ply" or "pcd"
 };
 int RunFetch(const GlobalOptions& g, const FetchOptions& o);
 

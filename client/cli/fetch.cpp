@@ -26,11 +26,11 @@ Result<Eigen::Vector2d> ParseXY(const std::string& s) {
 }
 
 // Submap ids may contain '/', which would become folders.
-std::string FileName(const std::string& id) {
+std::string FileName(const std::string& id, const std::string& format) {
   std::string f = id;
   for (char& ch : f)
     if (ch == '/' || ch == '\\') ch = '_';
-  return f + ".ply";
+  return f + "." + format;
 }
 
 Result<PointCloud> SubmapPoints(const v1::Submap& s, bool map_frame) {
@@ -66,8 +66,9 @@ int RunFetch(const GlobalOptions& g, const FetchOptions& o) {
       std::fprintf(stderr, "cairn fetch: %s\n", cloud.error().c_str());
       return kExitError;
     }
-    const std::string path = (std::filesystem::path(o.out_dir) / FileName(id)).string();
-    if (auto st = WritePly(path, *cloud); !st.ok()) return ReportBadInput(st.error());
+    const std::string path = (std::filesystem::path(o.out_dir) / FileName(id, o.format)).string();
+    const Status st = o.format == "pcd" ? WritePcd(path, *cloud) : WritePly(path, *cloud);
+    if (!st.ok()) return ReportBadInput(st.error());
     std::printf("%s  %zu points  %s frame\n", path.c_str(), cloud->size(),
                 o.frame.c_str());
   }

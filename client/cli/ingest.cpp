@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "common/progress.h"
 #include "io/kitti.h"
+#include "io/ply.h"
 
 namespace cairn::cli {
 namespace {
@@ -95,7 +96,7 @@ int RunIngest(const GlobalOptions& g, const IngestOptions& o) {
   };
   Progress progress("scans", folder->scan_paths.size());
   for (size_t i = 0; i < folder->scan_paths.size(); ++i) {
-    auto scan = ReadKittiBin(folder->scan_paths[i]);
+    auto scan = ReadPointCloud(folder->scan_paths[i]);
     if (!scan) return ReportBadInput(scan.error());
     auto sent = send_all(builder.Add(*scan, (*folder->poses)[i], static_cast<int64_t>(folder->times_s[i] * 1e9)));
     if (!sent) return ReportBadInput(sent.error());

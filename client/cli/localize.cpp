@@ -6,11 +6,13 @@
 #include <fstream>
 #include <map>
 #include <set>
+#include <thread>
 
 #include "client/convert.h"
 #include "commands.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"
+#include "io/ply.h"
 
 namespace cairn::cli {
 namespace {
@@ -136,8 +138,13 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
 
   auto stream = c.OpenLocalize();
   std::vector<Outcome> outcomes;
+  const auto replay_start = std::chrono::steady_clock::now();
+  const double first_time_s = indices.empty() ? 0.0 : folder->times_s[indices.front()];
   for (size_t i : indices) {
-    auto scan = ReadKittiBin(folder->scan_paths[i]);
+    if (o.realtime)  // the scan's recorded offset from the first one sent
+      std::this_thread::sleep_until(replay_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                                       std::chrono::duration<double>(folder->times_s[i] - first_time_s)));
+    auto scan = ReadPointCloud(folder->scan_paths[i]);
     if (!scan) return ReportBadInput(scan.error());
     auto cloud = WireScan(*scan, o);
     if (!cloud) return ReportBadInput(folder->scan_paths[i] + ": " + cloud.error());

@@ -57,7 +57,8 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
   auto* cmd = app.add_subcommand("ingest", "Build submaps from a KITTI-layout folder and ingest them into a session. "
                                            "Rerunning an interrupted ingest resumes it: submaps the server already "
                                            "holds are reported as already present and not stored again.");
-  cmd->add_option("DIR", o.dir, "KITTI-layout folder: velodyne/NNNNNN.bin, poses.txt, optional calib.txt, times.txt")
+  cmd->add_option("DIR", o.dir, "KITTI-layout folder (velodyne/NNNNNN.bin, poses.txt, optional calib.txt, times.txt) "
+                                "or a folder of PCD/PLY clouds with poses.txt (KITTI rows) or groundtruth.txt (TUM)")
       ->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--session", o.session, "Session id (also its name unless --name); submap ids are SESSION/NNNNNN")
       ->required();
@@ -74,12 +75,15 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
 }
 
 void AddLocalize(CLI::App& app, LocalizeOptions& o) {
-  auto* cmd = app.add_subcommand("localize", "Stream the scans of a KITTI-layout folder over the Localize stream, as "
-                                             "fast as the server answers, and print one line per result. With "
-                                             "poses.txt in DIR, print Recall@1 and the median pose error at the end.");
-  cmd->add_option("DIR", o.dir, "KITTI-layout folder: velodyne/NNNNNN.bin, optional poses.txt (ground truth)")
+  auto* cmd = app.add_subcommand("localize", "Stream the scans of a folder over the Localize stream, as fast as the "
+                                             "server answers (or at the recorded rate with --realtime), and print one "
+                                             "line per result. With ground truth in DIR, print Recall@1 and the median "
+                                             "pose error at the end.");
+  cmd->add_option("DIR", o.dir, "KITTI-layout folder (velodyne/NNNNNN.bin, optional poses.txt) or a folder of "
+                                "PCD/PLY clouds with optional poses.txt / groundtruth.txt")
       ->required()->check(CLI::ExistingDirectory);
   cmd->add_option("--every", o.every, "Send every N-th scan")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_flag("--realtime", o.realtime, "Send scans at their recorded rate (times.txt) instead of as fast as possible");
   cmd->add_option("--csv", o.csv, "Write one CSV row per result (sequence, submap, pose, timing) to this file");
   cmd->add_flag("--raw", o.raw, "Send full scans as raw float32 instead of voxel-downsampled, Draco-encoded scans");
   cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before Draco (0: none)")
@@ -90,7 +94,7 @@ void AddLocalize(CLI::App& app, LocalizeOptions& o) {
 }
 
 void AddFetch(CLI::App& app, FetchOptions& o) {
-  auto* cmd = app.add_subcommand("fetch", "Write the committed submaps intersecting a circle as PLY files "
+  auto* cmd = app.add_subcommand("fetch", "Write the committed submaps intersecting a circle as PLY or PCD files "
                                           "(binary, float x y z intensity), one per submap, named by submap id.");
   cmd->add_option("--around", o.around, "Circle centre X,Y in the map frame, metres")->required();
   cmd->add_option("--radius", o.radius_m, "Circle radius, metres")->capture_default_str()->check(
@@ -100,6 +104,8 @@ void AddFetch(CLI::App& app, FetchOptions& o) {
                   "Frame of the written points: 'map' (default; points placed by the submap's origin, so the "
                   "files overlay each other) or 'submap' (as stored, in the submap's own frame)")
       ->capture_default_str()->check(CLI::IsMember({"map", "submap"}));
+  cmd->add_option("--format", o.format, "File format: ply (binary) or pcd (binary)")
+      ->capture_default_str()->check(CLI::IsMember({"ply", "pcd"}));
 }
 
 }  // namespace

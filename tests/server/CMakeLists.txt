@@ -12,7 +12,7 @@ set_tests_properties(test_server PROPERTIES LABELS integration TIMEOUT 120)
 
 # The `cairn` CLI run as a child process against the real server.
 add_executable(test_cli test_cli.cpp server_process.cpp)
-target_link_libraries(test_cli PRIVATE GTest::gtest_main)
+target_link_libraries(test_cli PRIVATE cairn_base GTest::gtest_main)
 target_compile_definitions(test_cli PRIVATE
   CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
   CAIRN_CLI_BIN="$<TARGET_FILE:cairn>"

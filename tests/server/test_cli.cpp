@@ -5,11 +5,14 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "io/kitti.h"
+#include "io/ply.h"
 #include "server_process.h"
 
 namespace fs = std::filesystem;
@@ -113,3 +116,53 @@ TEST(CairnCli, IngestResumeLocalizeFetchAndExitCodes) {
 }
 
 }  // namespace
+
+// A folder of PCD clouds with a TUM trajectory (no KITTI layout): ingest,
+// localize at the recorded rate, fetch as PCD.
+TEST(CairnCli, PcdFolderWithTumTrajectoryRealtimeAndPcdFetch) {
+  using cairn::PointCloud;
+  using cairn::ReadKittiBin;
+  using cairn::ReadPcd;
+  using cairn::WritePcd;
+  using cairn::WritePly;
+  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  cairn::testing::ServerProcess server({"--log-level", "warn", "--shutdown-grace-s", "2"});
+  ASSERT_TRUE(server.started()) << server.error();
+  const fs::path dir = server.dir() / "pcd";
+  fs::create_directories(dir / "map");
+  fs::create_directories(dir / "query");
+  const PointCloud map_scan = ReadKittiBin(kData + "/kitti08_loop_pair/000720.bin").value();
+  ASSERT_TRUE(WritePcd((dir / "map" / "scan_000.pcd").string(), map_scan).ok());
+  std::ofstream(dir / "map" / "groundtruth.txt") << "# timestamp tx ty tz qx qy qz qw\n100.0 0 0 0 0 0 0 1\n";
+  // Two query clouds 0.5 s apart in the recorded times: --realtime must
+  // take at least that long.
+  const PointCloud q = ReadKittiBin(kData + "/kitti08_loop_pair/001500.bin").value();
+  ASSERT_TRUE(WritePly((dir / "query" / "a.ply").string(), q).ok());
+  ASSERT_TRUE(WritePly((dir / "query" / "b.ply").string(), q).ok());
+  std::ofstream(dir / "query" / "groundtruth.txt") << "200.0 0 0 0 0 0 0 1\n200.5 0 0 0 0 0 0 1\n";
+  const std::string srv = "--server " + server.target() + " ";
+
+  CliRun ing = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session pcd --sensor HDL-64E");
+  ASSERT_EQ(ing.code, 0) << ing.output;
+  EXPECT_NE(ing.output.find("1 submaps stored"), std::string::npos) << ing.output;
+
+  const auto t0 = std::chrono::steady_clock::now();
+  CliRun loc = Cairn(srv + "localize '" + (dir / "query").string() + "' --realtime");
+  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(loc.code, 0) << loc.output;
+  EXPECT_NE(loc.output.find("top pcd/000000"), std::string::npos) << loc.output;
+  EXPECT_GE(s, 0.5) << "the second scan is recorded 0.5 s after the first";
+
+  CliRun fetch = Cairn(srv + "fetch --around 0,0 --radius 10 --format pcd --out '" + (dir / "region").string() + "'");
+  ASSERT_EQ(fetch.code, 0) << fetch.output;
+  auto back = ReadPcd((dir / "region" / "pcd_000000.pcd").string());
+  ASSERT_TRUE(back.ok()) << back.error() << "\n" << fetch.output;
+  EXPECT_GT(back->size(), 1000u);
+
+  // A PCD folder without a trajectory cannot be ingested (poses are required).
+  fs::remove(dir / "map" / "groundtruth.txt");
+  CliRun nopose = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session pcd2");
+  EXPECT_EQ(nopose.code, 2) << nopose.output;
+  EXPECT_NE(nopose.output.find("groundtruth.txt"), std::string::npos) << nopose.output;
+  EXPECT_EQ(server.Stop(), 0);
+}
