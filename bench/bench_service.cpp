@@ -23,6 +23,7 @@
 #include "localize/localizer.h"
 #include "map/ingest.h"
 #include "map/submap_builder.h"
+#include "kitti_fixtures.h"
 #include "server_process.h"
 #include "store/map_store.h"
 
@@ -43,24 +44,11 @@ double Pct(std::vector<double> v, double p) {
   std::exit(2);
 }
 
-PointCloud Transformed(const PointCloud& in, float yaw_rad, const Eigen::Vector3f& t, bool mirror = false) {
-  const Eigen::Matrix3f r = Eigen::AngleAxisf(yaw_rad, Eigen::Vector3f::UnitZ()).toRotationMatrix();
-  PointCloud out;
-  for (size_t i = 0; i < in.size(); ++i) {
-    Eigen::Vector3f p = in.xyz[i];
-    if (mirror) p.y() = -p.y();
-    out.push_back(r * p + t, in.intensity[i]);
-  }
-  return out;
-}
 
 PointCloud SubmapCloud(const PointCloud& scan) {
-  SubmapBuilder b;
-  auto out = b.Add(scan, Pose::Identity(), 0);
-  auto rest = b.Finish();
-  out.insert(out.end(), rest.begin(), rest.end());
-  if (out.size() != 1) Die("submap builder made " + std::to_string(out.size()) + " submaps");
-  return out[0].cloud;
+  auto c = testing::SingleScanSubmap(scan);
+  if (!c) Die(c.error());
+  return std::move(c).value();
 }
 
 v1::Submap WireSubmap(const std::string& id, const PointCloud& cloud, double x_m) {
@@ -115,7 +103,7 @@ int main(int argc, char** argv) {
   const PointCloud match = SubmapCloud(s720);
   PointCloud mirror = match;
   for (auto& p : mirror.xyz) p.y() = -p.y();
-  const PointCloud shifted = SubmapCloud(Transformed(s720, 0, {18.f, 6.f, 0.f}));
+  const PointCloud shifted = SubmapCloud(testing::TransformedCloud(s720, 0, {18.f, 6.f, 0.f}));
   if (auto st = client.CreateSession("kitti", "KITTI 08", "HDL-64E"); !st.ok()) Die(st.error_message());
   if (auto st = client.IngestSubmaps(
           {WireSubmap("kitti/000720", match, 0), WireSubmap("kitti/mirror", mirror, 500), WireSubmap("kitti/shifted", shifted, 1000)});
@@ -130,8 +118,8 @@ int main(int argc, char** argv) {
   std::printf("map: %zu submaps (server and in-process, same store); server %s\n", (*map)->size(),
               server.target().c_str());
 
-  const std::vector<PointCloud> queries = {s1500, s720, Transformed(s1500, 0.5f, {1.f, -2.f, 0.f}),
-                                           Transformed(s720, -1.0f, {0.5f, 0.5f, 0.f})};
+  const std::vector<PointCloud> queries = {s1500, s720, testing::TransformedCloud(s1500, 0.5f, {1.f, -2.f, 0.f}),
+                                           testing::TransformedCloud(s720, -1.0f, {0.5f, 0.5f, 0.f})};
   std::vector<Form> forms(3);
   forms[0].name = "raw full scan";
   forms[1].name = "raw voxel " + std::to_string(voxel_m).substr(0, 4) + " m";

@@ -131,6 +131,30 @@ grpc::Status Client::ListSessions(std::vector<v1::Session>* out) {
   return st;
 }
 
+namespace {
+// Both ingest responses carry the stored and already-present ids.
+template <class Resp>
+void FillReport(const Resp& resp, IngestReport* report) {
+  report->stored_ids.assign(resp.stored_ids().begin(), resp.stored_ids().end());
+  report->already_present_ids.assign(resp.already_present_ids().begin(), resp.already_present_ids().end());
+}
+}  // namespace
+
+template <class Once>
+grpc::Status Client::WithRetries(IngestReport* report, Once once) {
+  IngestReport local;
+  IngestReport* r = report ? report : &local;
+  *r = {};
+  grpc::Status st;
+  for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
+    r->attempts = attempt + 1;
+    st = once(r);
+    if (st.ok() || !Transient(st)) return st;
+    std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
+  }
+  return st;
+}
+
 grpc::Status Client::IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx);
@@ -140,25 +164,12 @@ grpc::Status Client::IngestOnce(const std::vector<v1::Submap>& submaps, IngestRe
     if (!writer->Write(batch)) break;  // the server ended the call; Finish says why
   writer->WritesDone();
   auto st = writer->Finish();
-  if (st.ok()) {
-    report->stored_ids.assign(resp.stored_ids().begin(), resp.stored_ids().end());
-    report->already_present_ids.assign(resp.already_present_ids().begin(), resp.already_present_ids().end());
-  }
+  if (st.ok()) FillReport(resp, report);
   return st;
 }
 
 grpc::Status Client::IngestSubmaps(const std::vector<v1::Submap>& submaps, IngestReport* report) {
-  IngestReport local;
-  IngestReport* r = report ? report : &local;
-  *r = {};
-  grpc::Status st;
-  for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
-    r->attempts = attempt + 1;
-    st = IngestOnce(submaps, r);
-    if (st.ok() || !Transient(st)) return st;
-    std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
-  }
-  return st;
+  return WithRetries(report, [&](IngestReport* r) { return IngestOnce(submaps, r); });
 }
 
 std::vector<v1::IngestScansRequest> Client::ScanMessages(const std::string& session_id, uint64_t sequence,
@@ -205,26 +216,13 @@ grpc::Status Client::IngestScansOnce(const std::string& session_id, const std::v
       if (!(open = writer->Write(m))) break;  // the server ended the call; Finish says why
   writer->WritesDone();
   auto st = writer->Finish();
-  if (st.ok()) {
-    report->stored_ids.assign(resp.stored_ids().begin(), resp.stored_ids().end());
-    report->already_present_ids.assign(resp.already_present_ids().begin(), resp.already_present_ids().end());
-  }
+  if (st.ok()) FillReport(resp, report);
   return st;
 }
 
 grpc::Status Client::IngestScans(const std::string& session_id, const std::vector<PosedScan>& scans,
                                  IngestReport* report) {
-  IngestReport local;
-  IngestReport* r = report ? report : &local;
-  *r = {};
-  grpc::Status st;
-  for (int attempt = 0; attempt <= config_.ingest_retries; ++attempt) {
-    r->attempts = attempt + 1;
-    st = IngestScansOnce(session_id, scans, r);
-    if (st.ok() || !Transient(st)) return st;
-    std::this_thread::sleep_for(config_.retry_backoff * (1 << attempt));
-  }
-  return st;
+  return WithRetries(report, [&](IngestReport* r) { return IngestScansOnce(session_id, scans, r); });
 }
 
 grpc::Status Client::QueryPlace(const v1::Scan& scan, v1::LocalizationResult* out) {

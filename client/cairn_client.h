@@ -111,6 +111,10 @@ class Client {
 
  private:
   void SetDeadline(grpc::ClientContext* ctx) const;
+  // Runs one whole ingest stream `once(report)` and repeats it (idempotent)
+  // on transient errors, with exponential backoff.
+  template <class Once>
+  grpc::Status WithRetries(IngestReport* report, Once once);
   grpc::Status IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report);
   grpc::Status IngestScansOnce(const std::string& session_id, const std::vector<PosedScan>& scans,
                                IngestReport* report);

@@ -94,6 +94,29 @@ double DistanceXY(const Aabb& b, double x, double y) {
 // Streams committed submaps by id, one per message, reading each from the
 // store just before it is written so memory stays at one submap per call.
 // (Store reads run on gRPC's callback thread: a blob read is ~1 ms.)
+// A streaming call's admission under max_concurrent_streams; the slot is
+// given back when its owner (a reactor) is destroyed.
+class StreamSlot {
+ public:
+  StreamSlot() = default;
+  StreamSlot(const StreamSlot&) = delete;
+  StreamSlot& operator=(const StreamSlot&) = delete;
+  ~StreamSlot() {
+    if (svc_) svc_->ReleaseStream();
+  }
+  // OK when admitted, RESOURCE_EXHAUSTED naming the limit otherwise.
+  Status Acquire(MapServiceImpl* svc) {
+    if (!svc->AcquireStream())
+      return Exhausted("too many concurrent streams (limit " + std::to_string(svc->config().max_concurrent_streams) +
+                       "); retry later");
+    svc_ = svc;
+    return Status::OK;
+  }
+
+ private:
+  MapServiceImpl* svc_ = nullptr;
+};
+
 template <class Resp>
 class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
  public:
@@ -108,12 +131,10 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
       Done(*fail);
       return;
     }
-    if (!svc_->AcquireStream()) {
-      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
-                     "); retry later"));
+    if (auto st = slot_.Acquire(svc_); !st.ok()) {
+      Done(st);
       return;
     }
-    holds_slot_ = true;
     if (first) {
       resp_ = std::move(*first);
       this->StartWrite(&resp_);
@@ -129,7 +150,6 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
     Next();
   }
   void OnDone() override {
-    if (holds_slot_) svc_->ReleaseStream();
     delete this;
   }
 
@@ -161,7 +181,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   const char* method_;
   std::vector<std::string> ids_;
   bool missing_is_error_;
-  bool holds_slot_ = false;
+  StreamSlot slot_;  // released when the reactor is deleted
   size_t next_ = 0, sent_ = 0;
   Resp resp_;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
@@ -174,12 +194,10 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestSubmapsRequ
  public:
   IngestReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, v1::IngestSubmapsResponse* resp)
       : svc_(svc), ctx_(ctx), resp_(resp) {
-    if (!svc_->AcquireStream()) {
-      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
-                     "); retry later"));
+    if (auto st = slot_.Acquire(svc_); !st.ok()) {
+      Done(st);
       return;
     }
-    holds_slot_ = true;
     StartRead(&req_);
   }
   void OnReadDone(bool ok) override {
@@ -194,7 +212,6 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestSubmapsRequ
     if (!queued) Done(Exhausted("server work queue is full; retry the stream later (ingest is idempotent)"));
   }
   void OnDone() override {
-    if (holds_slot_) svc_->ReleaseStream();
     delete this;
   }
 
@@ -210,7 +227,7 @@ class IngestReactor final : public grpc::ServerReadReactor<v1::IngestSubmapsRequ
   grpc::CallbackServerContext* ctx_;
   v1::IngestSubmapsResponse* resp_;
   v1::IngestSubmapsRequest req_;
-  bool holds_slot_ = false;
+  StreamSlot slot_;  // released when the reactor is deleted
   int messages_ = 0;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
 };
@@ -223,12 +240,10 @@ class IngestScansReactor final : public grpc::ServerReadReactor<v1::IngestScansR
  public:
   IngestScansReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, v1::IngestScansResponse* resp)
       : svc_(svc), ctx_(ctx), resp_(resp) {
-    if (!svc_->AcquireStream()) {
-      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
-                     "); retry later"));
+    if (auto st = slot_.Acquire(svc_); !st.ok()) {
+      Done(st);
       return;
     }
-    holds_slot_ = true;
     StartRead(&req_);
   }
   void OnReadDone(bool ok) override {
@@ -243,7 +258,6 @@ class IngestScansReactor final : public grpc::ServerReadReactor<v1::IngestScansR
     if (!queued) Done(Exhausted("server work queue is full; retry the stream later (ingest is idempotent)"));
   }
   void OnDone() override {
-    if (holds_slot_) svc_->ReleaseStream();
     delete this;
   }
 
@@ -328,7 +342,7 @@ class IngestScansReactor final : public grpc::ServerReadReactor<v1::IngestScansR
   grpc::CallbackServerContext* ctx_;
   v1::IngestScansResponse* resp_;
   v1::IngestScansRequest req_;
-  bool holds_slot_ = false;
+  StreamSlot slot_;  // released when the reactor is deleted
   int messages_ = 0;
   std::string session_;
   SubmapBuilder builder_;  // the tools' defaults, so both paths build the same submaps
@@ -350,12 +364,10 @@ class IngestScansReactor final : public grpc::ServerReadReactor<v1::IngestScansR
 class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest, v1::LocalizeResponse> {
  public:
   LocalizeReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx) : svc_(svc), ctx_(ctx) {
-    if (!svc_->AcquireStream()) {
-      Done(Exhausted("too many concurrent streams (limit " + std::to_string(svc_->config().max_concurrent_streams) +
-                     "); retry later"));
+    if (auto st = slot_.Acquire(svc_); !st.ok()) {
+      Done(st);
       return;
     }
-    holds_slot_ = true;
     StartRead(&req_);
   }
   void OnReadDone(bool ok) override {
@@ -379,7 +391,6 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
     StartRead(&req_);
   }
   void OnDone() override {
-    if (holds_slot_) svc_->ReleaseStream();
     delete this;
   }
 
@@ -398,7 +409,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
   grpc::CallbackServerContext* ctx_;
   v1::LocalizeRequest req_;
   v1::LocalizeResponse resp_;
-  bool holds_slot_ = false;
+  StreamSlot slot_;  // released when the reactor is deleted
   size_t results_ = 0;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
 };

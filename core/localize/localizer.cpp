@@ -107,7 +107,7 @@ const char* ToString(RerankMode m) {
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
                                            bool with_local_features) {
   QueryFeatures q;
-  const PointCloud thin = VoxelDownsample(RemoveIsolatedPoints(scan, 0.5f, 2), config.query_voxel_m);
+  const PointCloud thin = VoxelDownsample(RemoveIsolatedPoints(scan, config.isolated_cell_m, config.isolated_min_points), config.query_voxel_m);
   q.leveling = EstimateLeveling(thin);
   q.scan_context = ComputeScanContext(Rotated(thin, q.leveling), config.scan_context);
   if (with_local_features) {
@@ -135,12 +135,11 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   return res;
 }
 
-Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& qf_ref,
+Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& qf,
                                             const QueryOptions& query, const LocalizerConfig& config) {
   using Clock = std::chrono::steady_clock;
   LocalizationResult res;
   if (map.size() == 0) return MakeError("the map has no committed submaps with descriptors");
-  const QueryFeatures* qf = &qf_ref;
   const auto t1 = Clock::now();
 
   // Retrieval: ring keys (yaw-invariant) to a shortlist, full Scan Context
@@ -148,13 +147,13 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   std::vector<Neighbor> shortlist;
   if (query.approx_position) {
     const auto near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
-    shortlist = map.ring_index().SearchAmong(qf->scan_context.ring_key, config.shortlist, near);
+    shortlist = map.ring_index().SearchAmong(qf.scan_context.ring_key, config.shortlist, near);
   } else {
-    shortlist = map.ring_index().Search(qf->scan_context.ring_key, config.shortlist);
+    shortlist = map.ring_index().Search(qf.scan_context.ring_key, config.shortlist);
   }
   for (const Neighbor& n : shortlist) {
     const MapSubmap& s = map.submap(n.label);
-    const ScanContextMatch m = MatchScanContext(qf->scan_context, s.scan_context, map.config().scan_context);
+    const ScanContextMatch m = MatchScanContext(qf.scan_context, s.scan_context, map.config().scan_context);
     res.candidates.push_back({n.label, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad});
   }
   std::stable_sort(res.candidates.begin(), res.candidates.end(),
@@ -170,7 +169,7 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     SpectralConfig sc = config.spectral;
     sc.max_correspondences = max_corr;
     for (size_t i = 0; i < k; ++i) {
-      ver[i] = VerifySpectral(qf->features, map.submap(res.candidates[i].label).features, sc);
+      ver[i] = VerifySpectral(qf.features, map.submap(res.candidates[i].label).features, sc);
       res.candidates[i].verification_score = ver[i].score;
     }
   };
@@ -233,9 +232,9 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     // The top-1 needs full-strength correspondences for its initial guess.
     Verification top = (res.reranked || config.rerank == RerankMode::kAlways)
                            ? ver[0]
-                           : VerifySpectral(qf->features, map.submap(res.candidates[0].label).features, config.spectral);
+                           : VerifySpectral(qf.features, map.submap(res.candidates[0].label).features, config.spectral);
     res.candidates[0].verification_score = top.score;  // the top-1 always carries its full-strength score
-    res.prior = EstimatePose(map, *qf, res.candidates[0], top, config);
+    res.prior = EstimatePose(map, qf, res.candidates[0], top, config);
   }
   const auto t4 = Clock::now();
   res.times = {0.0, Ms(t1, t2), Ms(t2, t3), Ms(t3, t4)};

@@ -8,7 +8,7 @@ namespace cairn {
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config) {
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
-  const PointCloud clean = RemoveIsolatedPoints(cloud, 0.5f, 2);
+  const PointCloud clean = RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points);
   const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
   PointCloud levelled;
   levelled.reserve(clean.size());

@@ -42,6 +42,11 @@ struct PlaceConfig {
   // Queries are thinned to the submaps' voxel size first: descriptors then
   // see the same density on both sides, and every later stage is cheaper.
   float query_voxel_m = 0.2f;
+  // Isolated returns (rain, dust) are dropped before Scan Context, in
+  // submaps and queries alike: a point whose cell holds fewer than
+  // isolated_min_points points is removed.
+  float isolated_cell_m = 0.5f;
+  int isolated_min_points = 2;
   // The registration source is cropped to the submaps' crop radius, so
   // fitness measures overlap with what a submap can contain.
   float query_radius_m = 40.f;

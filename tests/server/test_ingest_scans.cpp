@@ -47,7 +47,9 @@ class IngestScansTest : public ::testing::Test {
   }
   void TearDown() override {
     client_.reset();
-    if (server_) EXPECT_EQ(server_->Stop(), 0);
+    if (server_) {
+      EXPECT_EQ(server_->Stop(), 0);
+    }
   }
 
   // Sends `messages` on one IngestScans stream and returns the call's status.

@@ -20,6 +20,7 @@
 #include "client/convert.h"
 #include "io/kitti.h"
 #include "map/submap_builder.h"
+#include "kitti_fixtures.h"
 #include "server_process.h"
 
 namespace cairn {
@@ -27,6 +28,8 @@ namespace {
 
 using client::Client;
 using client::ClientConfig;
+using testing::SingleScanSubmap;
+using testing::TransformedCloud;
 using Clock = std::chrono::steady_clock;
 
 const std::string kData = CAIRN_SHARED_DATA;
@@ -44,24 +47,11 @@ PointCloud Scan(const std::string& name) {
   return c.ok() ? *c : PointCloud{};
 }
 
-PointCloud Transformed(const PointCloud& in, double yaw_rad, const Eigen::Vector3f& t, bool mirror = false) {
-  const Eigen::Matrix3f r = Eigen::AngleAxisf(static_cast<float>(yaw_rad), Eigen::Vector3f::UnitZ()).toRotationMatrix();
-  PointCloud out;
-  for (size_t i = 0; i < in.size(); ++i) {
-    Eigen::Vector3f p = in.xyz[i];
-    if (mirror) p.y() = -p.y();
-    out.push_back(r * p + t, in.intensity[i]);
-  }
-  return out;
-}
 
 PointCloud SubmapCloud(const PointCloud& scan) {
-  SubmapBuilder b;
-  auto out = b.Add(scan, Pose::Identity(), 0);
-  auto rest = b.Finish();
-  out.insert(out.end(), rest.begin(), rest.end());
-  EXPECT_EQ(out.size(), 1u);
-  return out.empty() ? PointCloud{} : out[0].cloud;
+  auto c = SingleScanSubmap(scan);
+  EXPECT_TRUE(c.ok()) << c.error();
+  return c.ok() ? *c : PointCloud{};
 }
 
 v1::Submap WireSubmap(const std::string& id, const std::string& session, const v1::PointCloud& geometry, double x_m,
@@ -112,7 +102,7 @@ class RobustnessTest : public ::testing::Test {
     const PointCloud match = SubmapCloud(scan);
     PointCloud mirror = match;
     for (auto& p : mirror.xyz) p.y() = -p.y();
-    const PointCloud shifted = SubmapCloud(Transformed(scan, 0, {18.f, 6.f, 0.f}));
+    const PointCloud shifted = SubmapCloud(TransformedCloud(scan, 0, {18.f, 6.f, 0.f}));
     ASSERT_TRUE(client_->CreateSession(kSession, "KITTI 08", "HDL-64E").ok());
     auto st = client_->IngestSubmaps({WireSubmap(kMatch, kSession, Draco(match), 0, 0),
                                       WireSubmap(kMirror, kSession, Draco(mirror), 500, 0),
@@ -124,8 +114,8 @@ class RobustnessTest : public ::testing::Test {
     // Queries: the loop pair and rotated / shifted copies, Draco as the client sends by default.
     const PointCloud q = Scan("001500.bin");
     queries_ = new std::vector<v1::PointCloud>{
-        Draco(q), Draco(scan), Draco(Transformed(q, 0.5, {1.f, -2.f, 0.f})),
-        Draco(Transformed(scan, -1.0, {0.5f, 0.5f, 0.f}))};
+        Draco(q), Draco(scan), Draco(TransformedCloud(q, 0.5, {1.f, -2.f, 0.f})),
+        Draco(TransformedCloud(scan, -1.0, {0.5f, 0.5f, 0.f}))};
     full_raw_ = new v1::PointCloud(api::RawCloud(q));
   }
   static void TearDownTestSuite() {

@@ -15,6 +15,7 @@
 #include "client/convert.h"
 #include "io/kitti.h"
 #include "map/submap_builder.h"
+#include "kitti_fixtures.h"
 #include "server_process.h"
 
 namespace cairn {
@@ -22,6 +23,7 @@ namespace {
 
 using client::Client;
 using client::ClientConfig;
+using testing::SingleScanSubmap;
 
 const std::string kData = CAIRN_SHARED_DATA;
 const std::string kSession = "kitti";
@@ -40,12 +42,9 @@ PointCloud Scan(const std::string& name) {
 // A submap as the mapping pipeline builds it (crop 40 m, voxel 0.2 m) from
 // one scan placed at the identity.
 PointCloud SubmapCloud(const PointCloud& scan) {
-  SubmapBuilder b;
-  auto out = b.Add(scan, Pose::Identity(), 0);
-  auto rest = b.Finish();
-  out.insert(out.end(), rest.begin(), rest.end());
-  EXPECT_EQ(out.size(), 1u);
-  return out.empty() ? PointCloud{} : out[0].cloud;
+  auto c = SingleScanSubmap(scan);
+  EXPECT_TRUE(c.ok()) << c.error();
+  return c.ok() ? *c : PointCloud{};
 }
 
 v1::Submap WireSubmap(const std::string& id, const PointCloud& cloud, double x_m, double y_m) {
