@@ -7,6 +7,11 @@ target_link_libraries(bench_sim PRIVATE cairn_sim benchmark::benchmark)
 add_executable(bench_ann bench_ann.cpp)
 target_link_libraries(bench_ann PRIVATE cairn_place CLI11::CLI11)
 
+# Learned codec and descriptor timings on models/cairn-learned*.safetensors.
+add_executable(bench_learned bench_learned.cpp)
+target_link_libraries(bench_learned PRIVATE cairn_learned CLI11::CLI11)
+target_compile_definitions(bench_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
 add_executable(bench_localize bench_localize.cpp)
 target_link_libraries(bench_localize PRIVATE cairn_ingest CLI11::CLI11)
 

@@ -21,6 +21,17 @@ add_library(cairn_base STATIC
 target_include_directories(cairn_base PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_base PUBLIC Eigen3::Eigen)
 
+# Learned codec and retrieval descriptor (inference of training/cairn_learned):
+# Eigen only, so the thin client can link it without cairn_base.
+add_library(cairn_learned STATIC
+  learned/safetensors.cpp
+  learned/learned_model.cpp
+  learned/autoencoder.cpp
+  learned/retriever.cpp
+)
+target_include_directories(cairn_learned PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cairn_learned PUBLIC Eigen3::Eigen)
+
 # Draco codec.
 add_library(cairn_codec STATIC codec/draco_codec.cpp)
 target_link_libraries(cairn_codec PUBLIC cairn_base PRIVATE draco::draco)

@@ -12,6 +12,7 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
   libyaml-cpp-dev libembree-dev libnanoflann-dev libzstd-dev libtbb-dev
   libpng-dev python3-numpy python3-grpcio python3-protobuf
+  python3-torch libopenblas0-pthread
 )
 
 missing=()

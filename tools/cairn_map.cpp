@@ -5,12 +5,14 @@
 //   cairn-map build --store map.db --session ID --kitti DIR [builder/codec options]
 //   cairn-map summary --store map.db
 //   cairn-map export --store map.db --submap ID --out submap.ply
+//   cairn-map dataset --kitti DIR --out submaps.bin [builder options]
 #include <CLI/CLI.hpp>
 #include <cstdio>
 
 #include "common/progress.h"
 #include "io/kitti.h"
 #include "io/ply.h"
+#include "localize/place_map.h"
 #include "map/ingest.h"
 
 using namespace cairn;
@@ -153,6 +155,60 @@ int Export(const std::string& path, const std::string& id, const std::string& ou
   return 0;
 }
 
+// Training data for training/: the submaps of a session exactly as the
+// learned descriptor sees them in the server (isolated returns removed,
+// levelled, cropped; see LevelledPlaceCloud). Little-endian layout:
+//   "CRNDSET1", u32 count, then per submap: f64 pose[12] (3x4 row-major,
+//   submap -> map), f64 travel_m, u32 n, f32 xyz[n][3] (levelled submap frame).
+int Dataset(const BuildArgs& a, const std::string& out) {
+  auto seq = OpenKittiSequence(a.kitti);
+  if (!seq) {
+    std::fprintf(stderr, "cairn-map: %s\n", seq.error().c_str());
+    return 2;
+  }
+  std::FILE* f = std::fopen(out.c_str(), "wb");
+  if (!f) {
+    std::fprintf(stderr, "cairn-map: cannot write %s\n", out.c_str());
+    return 2;
+  }
+  uint32_t count = 0;
+  std::fwrite("CRNDSET1", 1, 8, f);
+  std::fwrite(&count, 4, 1, f);
+  SubmapBuilder builder(a.builder);
+  auto take = [&](const std::vector<BuiltSubmap>& built) {
+    for (const auto& b : built) {
+      const PointCloud c = LevelledPlaceCloud(b.cloud, a.place);
+      double pose[13];
+      const Eigen::Matrix<double, 3, 4> m = b.origin.matrix().topRows<3>();
+      for (int r = 0; r < 3; ++r)
+        for (int k = 0; k < 4; ++k) pose[r * 4 + k] = m(r, k);
+      pose[12] = b.travel_m;
+      const auto n = static_cast<uint32_t>(c.size());
+      std::fwrite(pose, 8, 13, f);
+      std::fwrite(&n, 4, 1, f);
+      for (const auto& p : c.xyz) std::fwrite(p.data(), 4, 3, f);
+      ++count;
+    }
+  };
+  Progress progress("scans", seq->scan_paths.size());
+  for (size_t i = 0; i < seq->scan_paths.size(); ++i) {
+    auto scan = ReadKittiBin(seq->scan_paths[i]);
+    if (!scan) {
+      std::fprintf(stderr, "\ncairn-map: %s\n", scan.error().c_str());
+      std::fclose(f);
+      return 2;
+    }
+    take(builder.Add(*scan, seq->lidar_poses[i], static_cast<int64_t>(seq->times_s[i] * 1e9)));
+    progress.Update(i + 1);
+  }
+  take(builder.Finish());
+  std::fseek(f, 8, SEEK_SET);
+  std::fwrite(&count, 4, 1, f);
+  const bool ok = std::fclose(f) == 0;
+  std::printf("%s: %u submaps\n", out.c_str(), count);
+  return ok ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -181,8 +237,18 @@ int main(int argc, char** argv) {
   exp->add_option("--store", export_store, "SQLite store file")->required()->check(CLI::ExistingFile);
   exp->add_option("--submap", export_id, "submap id")->required();
   exp->add_option("--out", export_out, "output .ply or .pcd")->required();
+  BuildArgs d;
+  std::string dataset_out;
+  auto* ds = app.add_subcommand("dataset", "write a session's levelled submaps for training/");
+  ds->add_option("--kitti", d.kitti, "folder with velodyne/, poses.txt")->required()->check(CLI::ExistingDirectory);
+  ds->add_option("--out", dataset_out, "output file")->required();
+  ds->add_option("--spacing", d.builder.spacing_m, "metres of travel between submaps")->capture_default_str();
+  ds->add_option("--window", d.builder.window_m, "metres of travel merged per submap (0: single scans)")->capture_default_str();
+  ds->add_option("--radius", d.builder.crop_radius_m, "crop radius, metres")->capture_default_str();
+  ds->add_option("--voxel", d.builder.voxel_m, "voxel size, metres")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (*build) return Build(b);
+  if (*ds) return Dataset(d, dataset_out);
   if (*exp) return Export(export_store, export_id, export_out);
   return Summary(summary_store);
 }

@@ -5,14 +5,23 @@
 
 namespace cairn {
 
-Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config) {
-  SubmapDescriptors out;
-  // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
+PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
   const PointCloud clean = RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points);
   const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
   PointCloud levelled;
   levelled.reserve(clean.size());
-  for (size_t i = 0; i < clean.size(); ++i) levelled.push_back(level * clean.xyz[i], clean.intensity[i]);
+  const float r2 = config.query_radius_m * config.query_radius_m;
+  for (size_t i = 0; i < clean.size(); ++i) {
+    const Eigen::Vector3f p = level * clean.xyz[i];
+    if (p.head<2>().squaredNorm() <= r2) levelled.push_back(p, clean.intensity[i]);
+  }
+  return levelled;
+}
+
+Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config) {
+  SubmapDescriptors out;
+  // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
+  const PointCloud levelled = LevelledPlaceCloud(cloud, config);
   const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);

@@ -52,6 +52,10 @@ struct PlaceConfig {
   float query_radius_m = 40.f;
 };
 
+// A cloud as place descriptors see it: isolated returns removed, levelled to
+// gravity, cropped to query_radius_m. Submaps at ingest and queries alike.
+PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
+
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
 // computed at ingest and stored with the submap.
 struct SubmapDescriptors {

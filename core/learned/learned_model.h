@@ -1,0 +1,121 @@
+#pragma once
+// Inference of the learned path's networks (training/cairn_learned/model.py),
+// op for op in Eigen, float32: a per-keypoint compression autoencoder
+// (PointNet encoder to dc 8-bit codes, folding decoder back to fold^2
+// points) and a yaw-robust retrieval descriptor (T-Net + Perceiver) computed
+// from the codes alone, so a stored latent cloud can be searched without
+// decoding it.
+//
+// Keypoints are the occupied cells (edge voxel_m) of a levelled cloud; local
+// geometry lives in each cell's radial frame (offsets from the cell centre in
+// voxel units, rotated by minus the azimuth of the centre about the sensor).
+// The preprocessing matches training/cairn_learned/data.py and export.py
+// exactly (including where they compute in float64); the parity test holds
+// the two to 1e-4.
+#include <Eigen/Core>
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+#include "common/result.h"
+
+namespace cairn {
+
+// Architecture and preprocessing, from the weights file's __metadata__.
+struct LearnedConfig {
+  std::string format;  // must be "cairn-learned-1"
+  double voxel_m = 1.0;
+  int dc = 8;           // code (feature) size per keypoint
+  int enc_h1 = 32, enc_h2 = 64;
+  int dec_hidden = 128;
+  int fold = 8;         // decoder emits fold x fold points per keypoint
+  int ctx = 32;         // neighbourhood context width
+  std::vector<int> tnet = {64, 128, 64};
+  std::vector<int> token = {64, 128};
+  int latents = 16, width = 64;
+  int self_blocks = 2, rounds = 2;
+  int out = 256;        // descriptor size
+  int ff = 2;           // feed-forward expansion
+  int max_tokens = 1024;
+  double radius_scale = 40.0, z_scale = 5.0;  // token inputs r / radius_scale, z / z_scale
+
+  int din() const { return 2 + dc + ctx; }  // retriever token input width
+};
+
+// Linear layers keep PyTorch's [out, in] weight layout: y = w x + b.
+struct LinearLayer {
+  Eigen::MatrixXf w;
+  Eigen::VectorXf b;
+};
+struct LayerNormLayer {
+  Eigen::VectorXf w, b;
+};
+
+struct LearnedModel {
+  struct Encoder {
+    LinearLayer l1, l2, l3, l4;
+  };
+  struct Decoder {
+    LinearLayer a1, a2, a3, b1, b2;
+    Eigen::MatrixXf grid;  // 2 x fold^2, fold_grid(): linspace(-0.4, 0.4, fold), x fastest
+  };
+  struct Block {
+    bool cross = false;
+    LayerNormLayer ln_x, ln_ctx, ln_ff;  // ln_ctx in cross blocks only
+    LinearLayer q, k, v, o;
+    LinearLayer ff1, ff2;
+  };
+  struct Retriever {
+    LinearLayer c1, t1, t2, t3, t4, m1, m2;
+    LayerNormLayer m_ln;
+    Eigen::MatrixXf latents;  // width x latents: column l is latent l
+    std::vector<Block> blocks;  // rounds x (cross, self_blocks x self)
+    LinearLayer head;
+  };
+  LearnedConfig config;
+  Encoder encoder;
+  Decoder decoder;
+  Retriever retriever;
+};
+
+// Reads and validates a cairn-learned-1 safetensors file: every metadata key
+// present and well formed, every tensor present with the shape the config
+// implies, nothing unexpected.
+Result<LearnedModel> LoadLearnedModel(const std::string& path);
+// Parses __metadata__ alone (errors name the key and what was expected).
+Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string>& metadata);
+// The tensors a config implies, state_dict name -> shape, as the loader checks them.
+std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors(const LearnedConfig& config);
+
+// The stored form of a cloud: keypoint cells and their 8-bit codes.
+struct LatentCloud {
+  float voxel_m = 1.f;
+  std::vector<Eigen::Vector3i> keys;  // floor(p / voxel_m), sorted lexicographically (kx, ky, kz)
+  std::vector<uint8_t> codes;         // keys.size() x dc, row-major
+  int dc = 0;
+  size_t size() const { return keys.size(); }
+};
+
+struct EncodedCloud {
+  LatentCloud latent;
+  Eigen::MatrixXf features;  // N x dc encoder outputs in (-1, 1), before quantization
+};
+
+// Non-finite points and points beyond +-2^30 cells are dropped (their cell
+// key would not fit an int).
+EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vector3f>& levelled_points);
+
+// fold^2 points per cell, cell-major then grid order, in cloud coordinates.
+// A latent whose dc is not the model's decodes to nothing (as it gives no tokens).
+std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent);
+
+using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+// Retriever token inputs [T x din] (export.py retriever_inputs): context over
+// all cells, then at most max_tokens cells kept by a fixed stride.
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent);
+// Unit-norm descriptor [out] from token inputs; all-zero for no tokens.
+Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens);
+Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent);
+
+}  // namespace cairn

@@ -1,0 +1,50 @@
+#pragma once
+// Layer primitives shared by the learned networks (internal to core/learned).
+// Activations are one column per sample: [features x n] column-major, the
+// same memory as PyTorch's row-major [n, features].
+#include <Eigen/Core>
+#include <cmath>
+
+#include "learned/learned_model.h"
+
+namespace cairn::nn {
+
+using ConstRef = Eigen::Ref<const Eigen::MatrixXf>;
+
+// y = w x + b
+inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y) {
+  y->resize(l.w.rows(), x.cols());
+  y->noalias() = l.w * x;
+  y->colwise() += l.b;
+}
+
+inline void Relu(Eigen::MatrixXf* y) { y->array() = y->array().max(0.f); }
+
+// nn.LayerNorm over each column (biased variance, eps 1e-5 as PyTorch).
+inline void LayerNormCols(const LayerNormLayer& ln, const ConstRef& x, Eigen::MatrixXf* y) {
+  y->resize(x.rows(), x.cols());
+  const float inv_n = 1.f / static_cast<float>(x.rows());
+  for (Eigen::Index j = 0; j < x.cols(); ++j) {
+    const float mean = x.col(j).sum() * inv_n;
+    const float var = (x.col(j).array() - mean).square().sum() * inv_n;
+    const float rstd = 1.f / std::sqrt(var + 1e-5f);
+    y->col(j) = (((x.col(j).array() - mean) * rstd) * ln.w.array() + ln.b.array()).matrix();
+  }
+}
+
+// F.gelu's exact form: x * Phi(x).
+inline void Gelu(Eigen::MatrixXf* y) {
+  float* p = y->data();
+  for (Eigen::Index i = 0; i < y->size(); ++i) p[i] = 0.5f * p[i] * (1.f + std::erf(p[i] * 0.70710678118654752f));
+}
+
+// Softmax down each column, max-shifted for range.
+inline void SoftmaxCols(Eigen::MatrixXf* s) {
+  for (Eigen::Index j = 0; j < s->cols(); ++j) {
+    auto c = s->col(j).array();
+    c = (c - c.maxCoeff()).exp();
+    c *= 1.f / c.sum();
+  }
+}
+
+}  // namespace cairn::nn

@@ -1,0 +1,157 @@
+// Retriever descriptor: token inputs (export.py retriever_inputs) and the
+// T-Net + Perceiver forward pass (model.py Retriever.forward, mask all ones).
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <numeric>
+
+#include "learned/learned_internal.h"
+#include "learned/nn.h"
+
+namespace cairn {
+namespace {
+
+// One attention block on the latents (pre-norm residual, one head).
+// Keys and values are never formed per context column: with K = Wk C + bk,
+// K^T Q = C^T (Wk^T Q) + bk^T Q, and V P = Wv (C P) + bv since softmax
+// columns sum to one. Cross blocks see ~1000 tokens but only 16 latents, so
+// this turns the two [width x dkv] projections of every token into two thin
+// products: about 4x fewer flops for the whole descriptor's cross blocks.
+void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, Eigen::MatrixXf* lat) {
+  Eigen::MatrixXf h, ctx, q, kq, s, cs, a, o, f1, f2;
+  nn::LayerNormCols(b.ln_x, *lat, &h);
+  const Eigen::MatrixXf* c = &h;
+  if (b.cross) {
+    nn::LayerNormCols(b.ln_ctx, tokens, &ctx);
+    c = &ctx;
+  }
+  nn::Dense(b.q, h, &q);
+  kq.noalias() = b.k.w.transpose() * q;
+  s.noalias() = c->transpose() * kq;  // [context x latents]: softmax runs down columns
+  s.rowwise() += b.k.b.transpose() * q;
+  s *= static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
+  nn::SoftmaxCols(&s);
+  cs.noalias() = *c * s;
+  nn::Dense(b.v, cs, &a);
+  nn::Dense(b.o, a, &o);
+  *lat += o;
+  nn::LayerNormCols(b.ln_ff, *lat, &h);
+  nn::Dense(b.ff1, h, &f1);
+  nn::Gelu(&f1);
+  nn::Dense(b.ff2, f1, &f2);
+  *lat += f2;
+}
+
+}  // namespace
+
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent) {
+  const LearnedConfig& cfg = model.config;
+  const auto& r = model.retriever;
+  const int dc = cfg.dc;
+  const size_t n = UsableCells(model, latent);
+  const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
+  RowMatrixXf tokens(static_cast<Eigen::Index>(t_count), cfg.din());
+  if (t_count == 0) return tokens;
+  // Row-major [T, din] is column-major [din, T]: one column per token.
+  Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.din(), static_cast<Eigen::Index>(t_count));
+  const double v = LatentVoxel(model, latent);
+
+  // Neighbour lookup needs keys in sorted order; encoded latents already are.
+  std::vector<int> order;
+  const auto key_less = [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) { return KeyLess(a, b); };
+  if (!std::is_sorted(latent.keys.begin(), latent.keys.begin() + static_cast<std::ptrdiff_t>(n), key_less)) {
+    order.resize(n);
+    std::iota(order.begin(), order.end(), 0);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return KeyLess(latent.keys[a], latent.keys[b]); });
+  }
+  const auto sorted_key = [&](size_t i) -> const Eigen::Vector3i& { return latent.keys[order.empty() ? i : order[i]]; };
+  const auto cell_at = [&](size_t i) { return order.empty() ? static_cast<int>(i) : order[i]; };
+
+  // c1([offset, f_j]) = W_off offset + (W_f f_j + b): the second term per cell, once.
+  const Eigen::MatrixXf f = Dequantize(latent, 0, n);
+  Eigen::MatrixXf cell_term;
+  nn::Dense({r.c1.w.rightCols(dc), r.c1.b}, f, &cell_term);
+  const Eigen::MatrixXf w_off = r.c1.w.leftCols(3);
+
+  Eigen::VectorXf acc(cfg.ctx);
+  for (size_t t = 0; t < t_count; ++t) {
+    // Fixed stride (integer arithmetic, as numpy's (arange(T) * N) // T).
+    const size_t i = n > t_count ? static_cast<size_t>((static_cast<uint64_t>(t) * n) / t_count) : t;
+    const Eigen::Vector3i& key = latent.keys[i];
+    const CellFrame fr = CellFrameOf(key, v);
+    auto col = x.col(static_cast<Eigen::Index>(t));
+    col(0) = static_cast<float>(std::hypot(fr.centre.x(), fr.centre.y()) / cfg.radius_scale);
+    col(1) = static_cast<float>(fr.centre.z() / cfg.z_scale);
+    col.segment(2, dc) = f.col(static_cast<Eigen::Index>(i));
+    // Context: max over the occupied cells of the 3x3x3 neighbourhood of
+    // ReLU(c1(...)); acc starts at 0 (= ReLU floor, and the value with none).
+    // Max is exact and order-free, so walking (dx, dy) columns of the sorted
+    // keys gives what the 26-offset loop gives.
+    acc.setZero();
+    for (int dx = -1; dx <= 1; ++dx) {
+      for (int dy = -1; dy <= 1; ++dy) {
+        const Eigen::Vector3i lo(key.x() + dx, key.y() + dy, key.z() - 1);
+        size_t a = 0, b = n;  // lower_bound of lo
+        while (a < b) {
+          const size_t mid = (a + b) / 2;
+          if (KeyLess(sorted_key(mid), lo)) a = mid + 1;
+          else b = mid;
+        }
+        for (; a < n; ++a) {
+          const Eigen::Vector3i& k = sorted_key(a);
+          if (k.x() != lo.x() || k.y() != lo.y() || k.z() > key.z() + 1) break;
+          const int dz = k.z() - key.z();
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          // Radial-frame offset in float64, rounded to float32, as export.py.
+          const float ox = static_cast<float>(fr.c * dx + fr.s * dy);
+          const float oy = static_cast<float>(-fr.s * dx + fr.c * dy);
+          const float oz = static_cast<float>(dz);
+          acc = acc.cwiseMax(cell_term.col(cell_at(a)) + w_off.col(0) * ox + w_off.col(1) * oy + w_off.col(2) * oz);
+        }
+      }
+    }
+    col.tail(cfg.ctx) = acc;
+  }
+  return tokens;
+}
+
+Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens) {
+  const LearnedConfig& cfg = model.config;
+  const auto& r = model.retriever;
+  const int din = cfg.din();
+  if (tokens.rows() == 0 || tokens.cols() != din) return Eigen::VectorXf::Zero(cfg.out);
+  const Eigen::Map<const Eigen::MatrixXf> x(tokens.data(), din, tokens.rows());
+
+  // T-Net: x' = x (I + T), i.e. per column x + T^T x. t4's output viewed as a
+  // row-major [din, din] T is, read column-major, T^T.
+  Eigen::MatrixXf h1, h2, g, t, xt, m1, m2, tok;
+  nn::Dense(r.t1, x, &h1);
+  nn::Relu(&h1);
+  nn::Dense(r.t2, h1, &h2);
+  const Eigen::VectorXf pooled = h2.rowwise().maxCoeff().cwiseMax(0.f);  // ReLU then max over tokens
+  nn::Dense(r.t3, pooled, &g);
+  nn::Relu(&g);
+  nn::Dense(r.t4, g, &t);
+  const Eigen::Map<const Eigen::MatrixXf> t_transposed(t.data(), din, din);
+  xt = x;
+  xt.noalias() += t_transposed * x;
+
+  nn::Dense(r.m1, xt, &m1);
+  nn::Relu(&m1);
+  nn::Dense(r.m2, m1, &m2);
+  nn::LayerNormCols(r.m_ln, m2, &tok);
+
+  Eigen::MatrixXf lat = r.latents;  // width x latents
+  for (const auto& b : r.blocks) RunBlock(b, tok, &lat);
+
+  // Flattened row-major [latents, width] is lat's column-major memory.
+  Eigen::VectorXf d = r.head.b;
+  d.noalias() += r.head.w * Eigen::Map<const Eigen::VectorXf>(lat.data(), lat.size());
+  return d / std::max(d.norm(), 1e-12f);  // F.normalize
+}
+
+Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent) {
+  return RetrieverDescriptorFromTokens(model, RetrieverTokens(model, latent));
+}
+
+}  // namespace cairn

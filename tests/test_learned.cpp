@@ -1,0 +1,404 @@
+// Learned codec and descriptor: parity with PyTorch on golden tensors written
+// by training/cairn_learned/export.py golden(), plus file-format and
+// geometric unit tests.
+//
+// The weights and golden files come from CAIRN_LEARNED_MODEL /
+// CAIRN_LEARNED_GOLDEN, else models/cairn-learned{,-golden}.safetensors in the
+// source tree. A missing model is a failure, not a skip: the learned path
+// ships with its weights.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <fstream>
+#include <random>
+
+#include "learned/learned_model.h"
+#include "learned/safetensors.h"
+#include "test_util.h"
+
+namespace cairn {
+namespace {
+
+std::string EnvOr(const char* var, const std::string& fallback) {
+  const char* v = std::getenv(var);
+  return v && *v ? std::string(v) : fallback;
+}
+std::string ModelPath() { return EnvOr("CAIRN_LEARNED_MODEL", CAIRN_SOURCE_DIR "/models/cairn-learned.safetensors"); }
+std::string GoldenPath() {
+  return EnvOr("CAIRN_LEARNED_GOLDEN", CAIRN_SOURCE_DIR "/models/cairn-learned-golden.safetensors");
+}
+
+const Result<LearnedModel>& Model() {
+  static const Result<LearnedModel> m = LoadLearnedModel(ModelPath());
+  return m;
+}
+
+#define REQUIRE_MODEL(name)                                                                              \
+  ASSERT_TRUE(Model().ok()) << "learned model unavailable: " << Model().error()                         \
+                            << "\n(set CAIRN_LEARNED_MODEL, or place the trained weights at models/)"; \
+  const LearnedModel& name = *Model()
+
+// ---- safetensors writing, for test inputs ----
+
+struct Tensor {
+  std::string name, dtype;
+  std::vector<int64_t> shape;
+  std::string bytes;
+};
+
+std::string HeaderLength(uint64_t n) {
+  std::string s(8, '\0');
+  for (int i = 0; i < 8; ++i) s[static_cast<size_t>(i)] = static_cast<char>((n >> (8 * i)) & 0xFF);
+  return s;
+}
+
+std::string Serialize(const std::vector<Tensor>& tensors, const std::map<std::string, std::string>& metadata) {
+  std::string h = "{", data;
+  for (const Tensor& t : tensors) {
+    std::string shape;
+    for (size_t i = 0; i < t.shape.size(); ++i) shape += (i ? "," : "") + std::to_string(t.shape[i]);
+    h += "\"" + t.name + "\":{\"dtype\":\"" + t.dtype + "\",\"shape\":[" + shape + "],\"data_offsets\":[" +
+         std::to_string(data.size()) + "," + std::to_string(data.size() + t.bytes.size()) + "]},";
+    data += t.bytes;
+  }
+  h += "\"__metadata__\":{";
+  bool first = true;
+  for (const auto& [k, v] : metadata) h += (first ? "\"" : ",\"") + k + "\":\"" + v + "\"", first = false;
+  h += "}}";
+  while (h.size() % 8) h += ' ';
+  return HeaderLength(h.size()) + h + data;
+}
+
+std::string FloatBytes(const std::vector<float>& v) {
+  std::string s(v.size() * 4, '\0');
+  std::memcpy(s.data(), v.data(), s.size());  // the test hosts are little-endian
+  return s;
+}
+
+void WriteFile(const std::string& path, const std::string& bytes) {
+  std::ofstream(path, std::ios::binary).write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+std::map<std::string, std::string> Metadata(const LearnedConfig& c) {
+  return {{"format", "cairn-learned-1"}, {"voxel_m", "1.0"}, {"dc", std::to_string(c.dc)},
+          {"enc_h1", std::to_string(c.enc_h1)}, {"enc_h2", std::to_string(c.enc_h2)},
+          {"dec_hidden", std::to_string(c.dec_hidden)}, {"fold", std::to_string(c.fold)},
+          {"ctx", std::to_string(c.ctx)}, {"tnet", "64,128,64"}, {"token", "64,128"},
+          {"latents", std::to_string(c.latents)}, {"width", std::to_string(c.width)},
+          {"self_blocks", std::to_string(c.self_blocks)}, {"rounds", std::to_string(c.rounds)},
+          {"out", std::to_string(c.out)}, {"ff", std::to_string(c.ff)},
+          {"max_tokens", std::to_string(c.max_tokens)}, {"radius_scale", "40.0"}, {"z_scale", "5.0"}};
+}
+
+// A complete random model file for the default config.
+std::vector<Tensor> RandomModelTensors(const LearnedConfig& c) {
+  std::mt19937 rng(1);
+  std::normal_distribution<float> nd(0.f, 0.1f);
+  std::vector<Tensor> out;
+  for (const auto& [name, shape] : ExpectedLearnedTensors(c)) {
+    int64_t n = 1;
+    for (int64_t d : shape) n *= d;
+    std::vector<float> v(static_cast<size_t>(n));
+    for (float& x : v) x = nd(rng);
+    out.push_back({name, "F32", shape, FloatBytes(v)});
+  }
+  return out;
+}
+
+float MaxAbsDiff(const float* a, const float* b, size_t n) {
+  float m = 0;
+  for (size_t i = 0; i < n; ++i) m = std::max(m, std::abs(a[i] - b[i]));
+  return m;
+}
+
+// ---- safetensors reader ----
+
+const std::string kSmallHeader =
+    R"({"a":{"dtype":"F32","shape":[2],"data_offsets":[0,8]},"b":{"dtype":"U8","shape":[1,3],"data_offsets":[8,11]},)"
+    R"("__metadata__":{"k":"v\"\u00e9"}})";
+
+std::string SmallFile() { return HeaderLength(kSmallHeader.size()) + kSmallHeader + FloatBytes({1.5f, -2.f}) + "xyz"; }
+
+TEST(SafeTensors, ReadsTensorsAndMetadata) {
+  test::TempDir dir;
+  WriteFile(dir.file("ok.safetensors"), SmallFile());
+  auto st = ReadSafeTensors(dir.file("ok.safetensors"));
+  ASSERT_TRUE(st.ok()) << st.error();
+  EXPECT_EQ(st->metadata.at("k"), "v\"\xc3\xa9");
+  const auto a = st->Floats("a");
+  ASSERT_TRUE(a.ok()) << a.error();
+  EXPECT_EQ(*a, (std::vector<float>{1.5f, -2.f}));
+  const auto b = st->Bytes("b");
+  ASSERT_TRUE(b.ok());
+  EXPECT_EQ(std::string(b->begin(), b->end()), "xyz");
+  EXPECT_EQ(st->Find("b")->shape, (std::vector<int64_t>{1, 3}));
+  EXPECT_FALSE(st->Ints("a").ok());  // wrong dtype
+  EXPECT_FALSE(st->Floats("nope").ok());
+}
+
+TEST(SafeTensors, RejectsEveryTruncation) {
+  test::TempDir dir;
+  const std::string full = SmallFile();
+  for (size_t n = 0; n < full.size(); ++n) {
+    WriteFile(dir.file("cut.safetensors"), full.substr(0, n));
+    const auto st = ReadSafeTensors(dir.file("cut.safetensors"));
+    EXPECT_FALSE(st.ok()) << "prefix of " << n << " bytes parsed";
+  }
+  EXPECT_FALSE(ReadSafeTensors(dir.file("missing.safetensors")).ok());
+}
+
+TEST(SafeTensors, RejectsBadHeaders) {
+  const std::string payload(16, '\0');
+  const auto parse = [&](const std::string& header) {
+    return ParseSafeTensors(HeaderLength(header.size()) + header + payload);
+  };
+  struct Case {
+    std::string header, error_part;
+  };
+  const std::vector<Case> cases = {
+      {"{", "expected a string key"},
+      {"{\"a\":", "unexpected end"},
+      {"[]", "not an object"},
+      {"{\"a\":1}", "not an object"},
+      {R"({"a":{"dtype":"F64","shape":[2],"data_offsets":[0,16]}})", "F64"},
+      {R"({"a":{"dtype":"F32","shape":[3],"data_offsets":[0,8]}})", "needs 12"},
+      {R"({"a":{"dtype":"F32","shape":[8],"data_offsets":[0,32]}})", "outside"},
+      {R"({"a":{"dtype":"F32","shape":[-1],"data_offsets":[0,4]}})", "non-negative"},
+      {R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[4,0]}})", "outside"},
+      {R"({"a":{"dtype":"F32","shape":[1.5],"data_offsets":[0,4]}})", "integers"},
+      {R"({"a":{"dtype":"F32","shape":[1]}})", "data_offsets"},
+      {R"({"a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]},)"
+       R"("a":{"dtype":"F32","shape":[1],"data_offsets":[0,4]}})",
+       "duplicate"},
+      {R"({"__metadata__":{"k":3}})", "not a string"},
+      {R"({"__metadata__":{"k":"unterminated}})", "unterminated"},
+      {R"({} x)", "trailing"},
+      {R"({"a":{"dtype":"F32","shape":[99999999999,99999999999],"data_offsets":[0,4]}})", "large"},
+  };
+  for (const Case& c : cases) {
+    const auto st = parse(c.header);
+    ASSERT_FALSE(st.ok()) << c.header;
+    EXPECT_NE(st.error().find(c.error_part), std::string::npos) << c.header << " -> " << st.error();
+  }
+  // A header length past the end of the file.
+  const auto st = ParseSafeTensors(HeaderLength(1000) + "{}");
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.error().find("exceeds"), std::string::npos) << st.error();
+}
+
+// ---- model loading ----
+
+TEST(LearnedModel, LoadsAConsistentFileAndNamesTheBadTensor) {
+  test::TempDir dir;
+  const LearnedConfig c;
+  std::vector<Tensor> tensors = RandomModelTensors(c);
+  WriteFile(dir.file("ok.safetensors"), Serialize(tensors, Metadata(c)));
+  const auto ok = LoadLearnedModel(dir.file("ok.safetensors"));
+  ASSERT_TRUE(ok.ok()) << ok.error();
+  EXPECT_EQ(ok->retriever.blocks.size(), 6u);
+  EXPECT_TRUE(ok->retriever.blocks[3].cross);
+  EXPECT_EQ(ok->decoder.grid.cols(), 64);
+  EXPECT_FLOAT_EQ(ok->decoder.grid(0, 1) - ok->decoder.grid(0, 0), 0.8f / 7);  // x fastest
+  EXPECT_FLOAT_EQ(ok->decoder.grid(1, 8), ok->decoder.grid(1, 0) + 0.8f / 7);
+
+  // A self block's key projection shaped like a cross block's.
+  for (Tensor& t : tensors)
+    if (t.name == "retriever.blocks.1.attn.k.weight") {
+      t.shape = {64, 128};
+      t.bytes = FloatBytes(std::vector<float>(64 * 128));
+    }
+  WriteFile(dir.file("bad.safetensors"), Serialize(tensors, Metadata(c)));
+  const auto bad = LoadLearnedModel(dir.file("bad.safetensors"));
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().find("retriever.blocks.1.attn.k.weight"), std::string::npos) << bad.error();
+  EXPECT_NE(bad.error().find("[64, 64]"), std::string::npos) << bad.error();
+}
+
+TEST(LearnedModel, RejectsBadMetadata) {
+  test::TempDir dir;
+  const LearnedConfig c;
+  const std::vector<Tensor> tensors = RandomModelTensors(c);
+  const auto load_with = [&](const std::string& key, const char* value) {
+    auto meta = Metadata(c);
+    if (value) meta[key] = value;
+    else meta.erase(key);
+    WriteFile(dir.file("m.safetensors"), Serialize(tensors, meta));
+    return LoadLearnedModel(dir.file("m.safetensors"));
+  };
+  for (const auto& [key, value] : std::vector<std::pair<std::string, const char*>>{
+           {"width", nullptr}, {"width", "64.5"}, {"format", "cairn-learned-2"}, {"tnet", "64,128"},
+           {"voxel_m", "-1"}, {"dc", "x"}, {"self_blocks", "-1"}}) {
+    const auto m = load_with(key, value);
+    ASSERT_FALSE(m.ok()) << key;
+    EXPECT_NE(m.error().find("\"" + key + "\""), std::string::npos) << m.error();
+  }
+  // Metadata for another architecture: the first tensor whose shape differs is named.
+  const auto m = load_with("ctx", "16");
+  ASSERT_FALSE(m.ok());
+  EXPECT_NE(m.error().find("retriever.c1.weight"), std::string::npos) << m.error();
+}
+
+// ---- parity with PyTorch ----
+
+TEST(LearnedParity, MatchesPyTorchGolden) {
+  REQUIRE_MODEL(model);
+  const auto golden = ReadSafeTensors(GoldenPath());
+  ASSERT_TRUE(golden.ok()) << "golden file unavailable: " << golden.error() << " (set CAIRN_LEARNED_GOLDEN)";
+  const LearnedConfig& c = model.config;
+  for (const char* key : {"voxel_m", "max_tokens"}) {
+    const auto it = golden->metadata.find(key);
+    if (it != golden->metadata.end()) {
+      const double want = key[0] == 'v' ? c.voxel_m : c.max_tokens;
+      EXPECT_DOUBLE_EQ(std::stod(it->second), want) << key << ": golden and model disagree";
+    }
+  }
+  const auto get_f = [&](const char* n) { return golden->Floats(n).value(); };
+  const std::vector<float> in = get_f("input.points"), g_feat = get_f("encoder.features"),
+                           g_dec = get_f("decoder.points"), g_tok = get_f("retriever.tokens"),
+                           g_desc = get_f("retriever.descriptor");
+  const std::vector<int32_t> g_keys = golden->Ints("encoder.keys").value();
+  const std::vector<uint8_t> g_codes = golden->Bytes("encoder.codes").value();
+  const size_t n = g_keys.size() / 3;
+
+  std::vector<Eigen::Vector3f> points(in.size() / 3);
+  for (size_t i = 0; i < points.size(); ++i) points[i] = Eigen::Vector3f(in[3 * i], in[3 * i + 1], in[3 * i + 2]);
+
+  // Encoder.
+  const EncodedCloud enc = EncodeCloud(model, points);
+  ASSERT_EQ(enc.latent.size(), n);
+  for (size_t i = 0; i < n; ++i)
+    ASSERT_EQ(enc.latent.keys[i], Eigen::Vector3i(g_keys[3 * i], g_keys[3 * i + 1], g_keys[3 * i + 2])) << "cell " << i;
+  ASSERT_EQ(enc.features.rows(), static_cast<Eigen::Index>(n));
+  ASSERT_EQ(enc.features.cols(), c.dc);
+  const RowMatrixXf feat = enc.features;
+  const float feat_diff = MaxAbsDiff(feat.data(), g_feat.data(), g_feat.size());
+  EXPECT_LE(feat_diff, 1e-4f);
+  int code_mismatch = 0, code_ties = 0;
+  for (size_t i = 0; i < g_codes.size(); ++i) {
+    if (enc.latent.codes[i] == g_codes[i]) continue;
+    // Only a feature within float noise of a rounding boundary may round the other way.
+    if (std::abs(g_feat[i] * 127.5f + 127.5f - (std::min(enc.latent.codes[i], g_codes[i]) + 0.5f)) < 1e-3f) ++code_ties;
+    else ++code_mismatch;
+  }
+  EXPECT_EQ(code_mismatch, 0);
+
+  // Decoder, from the golden codes.
+  LatentCloud latent;
+  latent.voxel_m = static_cast<float>(c.voxel_m);
+  latent.dc = c.dc;
+  latent.codes = g_codes;
+  for (size_t i = 0; i < n; ++i) latent.keys.emplace_back(g_keys[3 * i], g_keys[3 * i + 1], g_keys[3 * i + 2]);
+  const std::vector<Eigen::Vector3f> dec = DecodeLatent(model, latent);
+  ASSERT_EQ(dec.size() * 3, g_dec.size());
+  const float dec_diff = MaxAbsDiff(dec.data()->data(), g_dec.data(), g_dec.size());
+  EXPECT_LE(dec_diff, 1e-4f);
+
+  // Retriever: token inputs, then the descriptor from our tokens and from the golden ones.
+  const RowMatrixXf tok = RetrieverTokens(model, latent);
+  ASSERT_EQ(static_cast<size_t>(tok.size()), g_tok.size());
+  ASSERT_EQ(tok.cols(), c.din());
+  const float tok_diff = MaxAbsDiff(tok.data(), g_tok.data(), g_tok.size());
+  EXPECT_LE(tok_diff, 1e-4f);
+  const Eigen::VectorXf desc = RetrieverDescriptor(model, latent);
+  ASSERT_EQ(static_cast<size_t>(desc.size()), g_desc.size());
+  const float desc_diff = MaxAbsDiff(desc.data(), g_desc.data(), g_desc.size());
+  EXPECT_LE(desc_diff, 1e-4f);
+  const RowMatrixXf g_tok_m = Eigen::Map<const RowMatrixXf>(g_tok.data(), tok.rows(), tok.cols());
+  const Eigen::VectorXf desc_g = RetrieverDescriptorFromTokens(model, g_tok_m);
+  const float desc_g_diff = MaxAbsDiff(desc_g.data(), g_desc.data(), g_desc.size());
+  EXPECT_LE(desc_g_diff, 1e-4f);
+
+  std::printf("parity: %zu points, %zu cells, %lld tokens\n  features %.3g, codes %d ties, decoder %.3g, tokens %.3g, "
+              "descriptor %.3g (from golden tokens %.3g)\n",
+              points.size(), n, static_cast<long long>(tok.rows()), feat_diff, code_ties, dec_diff, tok_diff, desc_diff,
+              desc_g_diff);
+  RecordProperty("features_max_abs", std::to_string(feat_diff));
+  RecordProperty("decoder_max_abs", std::to_string(dec_diff));
+  RecordProperty("tokens_max_abs", std::to_string(tok_diff));
+  RecordProperty("descriptor_max_abs", std::to_string(desc_diff));
+}
+
+// ---- geometry ----
+
+// 200 x 200 points at 0.1 m on z = 0.3, offset half a step so no point sits
+// on a cell boundary (and a 90 degree yaw maps cells onto cells).
+std::vector<Eigen::Vector3f> Plane() {
+  std::vector<Eigen::Vector3f> p;
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j) p.emplace_back(-9.95f + 0.1f * i, -9.95f + 0.1f * j, 0.3f);
+  return p;
+}
+
+TEST(LearnedGeometry, PlaneRoundTripStaysNearTheInput) {
+  REQUIRE_MODEL(model);
+  const float v = static_cast<float>(model.config.voxel_m);
+  const EncodedCloud enc = EncodeCloud(model, Plane());
+  ASSERT_GT(enc.latent.size(), 0u);
+  const std::vector<Eigen::Vector3f> dec = DecodeLatent(model, enc.latent);
+  ASSERT_EQ(dec.size(), enc.latent.size() * static_cast<size_t>(model.config.fold * model.config.fold));
+  float worst = 0;
+  for (const Eigen::Vector3f& p : dec) {
+    // Nearest input point of the regular grid, in closed form.
+    const auto nearest = [](float x) { return -9.95f + 0.1f * std::clamp(std::round((x + 9.95f) / 0.1f), 0.f, 199.f); };
+    const Eigen::Vector3f q(nearest(p.x()), nearest(p.y()), 0.3f);
+    worst = std::max(worst, (p - q).norm());
+  }
+  // Decoded offsets are bounded by the decoder's output range, which for any
+  // weights near init keeps points within a cell of the surface they encode.
+  EXPECT_LT(worst, v) << "a decoded point is " << worst << " m from every input point";
+  std::printf("plane: %zu cells, farthest decoded point %.3f m from the input\n", enc.latent.size(), worst);
+}
+
+TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
+  REQUIRE_MODEL(model);
+  const std::vector<Eigen::Vector3f> plane = Plane();
+  std::vector<Eigen::Vector3f> yawed;
+  for (const auto& p : plane) yawed.emplace_back(-p.y(), p.x(), p.z());  // +90 degrees about z, exact
+  const EncodedCloud a = EncodeCloud(model, plane), b = EncodeCloud(model, yawed);
+  EXPECT_EQ(a.latent.size(), b.latent.size());
+  const Eigen::VectorXf da = RetrieverDescriptor(model, a.latent), db = RetrieverDescriptor(model, b.latent);
+  ASSERT_EQ(da.size(), model.config.out);
+  EXPECT_TRUE(da.allFinite() && db.allFinite());
+  EXPECT_NEAR(da.norm(), 1.f, 1e-5f);
+  EXPECT_NEAR(db.norm(), 1.f, 1e-5f);
+  // Yaw robustness on real clouds is learned, but this input needs little:
+  // a 90 degree yaw maps the plane's cells onto each other, radial-frame
+  // inputs (offsets, r, z, context) do not change, and the Perceiver has no
+  // positional encoding. When every cell is a token (400 cells at 1 m, under
+  // max_tokens) the tokens are only permuted, so the check holds for any
+  // weights, the random development ones included; with more cells than
+  // max_tokens the stride keeps other cells and it leans on training.
+  EXPECT_GT(da.dot(db), 0.5f);
+  std::printf("yaw 90: cosine %.3f\n", da.dot(db));
+  RecordProperty("yaw90_cosine", std::to_string(da.dot(db)));
+}
+
+TEST(LearnedGeometry, EmptyAndUnsortedInputs) {
+  REQUIRE_MODEL(model);
+  const EncodedCloud e = EncodeCloud(model, {Eigen::Vector3f(NAN, 0, 0)});
+  EXPECT_EQ(e.latent.size(), 0u);
+  EXPECT_TRUE(DecodeLatent(model, e.latent).empty());
+  EXPECT_EQ(RetrieverDescriptor(model, e.latent).norm(), 0.f);
+
+  // Keys out of order give the same tokens, permuted: neighbour lookup sorts.
+  // At most max_tokens cells, so no stride subsampling picks other cells.
+  LatentCloud sorted = EncodeCloud(model, Plane()).latent;
+  const size_t n = std::min(sorted.size(), static_cast<size_t>(model.config.max_tokens));
+  const size_t dc = static_cast<size_t>(sorted.dc);
+  sorted.keys.resize(n);
+  sorted.codes.resize(n * dc);
+  LatentCloud rev = sorted;
+  for (size_t i = 0; i < n; ++i) {
+    rev.keys[i] = sorted.keys[n - 1 - i];
+    std::copy_n(sorted.codes.begin() + static_cast<std::ptrdiff_t>((n - 1 - i) * dc), dc,
+                rev.codes.begin() + static_cast<std::ptrdiff_t>(i * dc));
+  }
+  const RowMatrixXf t0 = RetrieverTokens(model, sorted), t1 = RetrieverTokens(model, rev);
+  ASSERT_EQ(t0.rows(), t1.rows());
+  EXPECT_LE((t0.colwise().reverse() - t1).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+}  // namespace
+}  // namespace cairn

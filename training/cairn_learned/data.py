@@ -1,0 +1,121 @@
+"""Reading `cairn-map dataset` files and turning clouds into keypoint cells.
+
+The keypoint grid and the radial frame must match core/learned/ exactly:
+cell key = floor(p / voxel_m) per axis, cells sorted lexicographically by
+(kx, ky, kz), centre = (key + 0.5) * voxel_m, azimuth = atan2(cy, cx).
+"""
+import struct
+
+import numpy as np
+import torch
+
+MAGIC = b"CRNDSET1"
+NEIGHBOUR_OFFSETS = np.array([(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                              if (dx, dy, dz) != (0, 0, 0)], dtype=np.int64)  # 26, same order as C++
+
+
+class Submap:
+    __slots__ = ("pose", "travel", "xyz", "session")
+
+    def __init__(self, pose, travel, xyz, session):
+        self.pose, self.travel, self.xyz, self.session = pose, travel, xyz, session
+
+    @property
+    def position(self):
+        return self.pose[:, 3]
+
+
+def read_dataset(path, session=0):
+    with open(path, "rb") as f:
+        data = f.read()
+    if data[:8] != MAGIC:
+        raise ValueError(f"{path}: not a cairn-map dataset file (bad magic); write it with `cairn-map dataset`")
+    (count,) = struct.unpack_from("<I", data, 8)
+    off, out = 12, []
+    for _ in range(count):
+        vals = np.frombuffer(data, "<f8", 13, off)
+        off += 104
+        (n,) = struct.unpack_from("<I", data, off)
+        off += 4
+        xyz = np.frombuffer(data, "<f4", 3 * n, off).reshape(n, 3).copy()
+        off += 12 * n
+        out.append(Submap(vals[:12].reshape(3, 4).copy(), float(vals[12]), xyz, session))
+    if off != len(data):
+        raise ValueError(f"{path}: {len(data) - off} trailing bytes; the file is truncated or corrupt")
+    return out
+
+
+class Cells:
+    """A cloud cut into keypoint cells."""
+
+    def __init__(self, xyz, voxel_m):
+        keys = np.floor(xyz / voxel_m).astype(np.int64)
+        self.keys, self.inverse = np.unique(keys, axis=0, return_inverse=True)
+        self.inverse = self.inverse.reshape(-1)
+        self.voxel_m = voxel_m
+        centres = (self.keys + 0.5) * voxel_m
+        self.centres = centres
+        self.azimuth = np.arctan2(centres[:, 1], centres[:, 0])
+        # Per-point offsets in the point's cell radial frame (voxel units).
+        d = (xyz - centres[self.inverse]) / voxel_m
+        c, s = np.cos(self.azimuth[self.inverse]), np.sin(self.azimuth[self.inverse])
+        self.offsets = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], d[:, 2]], 1).astype(np.float32)
+
+    def __len__(self):
+        return len(self.keys)
+
+    def to_world(self, cell, q):
+        """Radial-frame offsets q [..., 3] of cells `cell` back to cloud coordinates."""
+        c, s = np.cos(self.azimuth[cell]), np.sin(self.azimuth[cell])
+        x = c * q[..., 0] - s * q[..., 1]
+        y = s * q[..., 0] + c * q[..., 1]
+        return self.centres[cell] + self.voxel_m * np.stack([x, y, q[..., 2]], -1)
+
+    def neighbours(self):
+        """[N, 26] index of the occupied neighbour cell per offset, -1 where empty (cached)."""
+        if getattr(self, "_nb", None) is None:
+            self._nb = self._neighbours()
+        return self._nb
+
+    def _neighbours(self):
+        k = self.keys
+        base = 1 << 20
+        code = lambda a: ((a[..., 0] + base) << 42) | ((a[..., 1] + base) << 21) | (a[..., 2] + base)
+        own = code(k)
+        order = np.argsort(own)
+        sorted_codes = own[order]
+        out = np.full((len(k), 26), -1, dtype=np.int64)
+        for j, o in enumerate(NEIGHBOUR_OFFSETS):
+            c = code(k + o)
+            pos = np.clip(np.searchsorted(sorted_codes, c), 0, len(k) - 1)
+            hit = sorted_codes[pos] == c
+            out[hit, j] = order[pos[hit]]
+        return out
+
+
+@torch.no_grad()
+def encode_cells(encoder, cells):
+    """Encoder features [N, dc] of every cell (float, before quantization)."""
+    pts = torch.from_numpy(cells.offsets)
+    h = torch.relu(encoder.l2(torch.relu(encoder.l1(pts))))
+    idx = torch.from_numpy(cells.inverse).unsqueeze(-1).expand(-1, h.shape[1])
+    pooled = torch.zeros(len(cells), h.shape[1]).scatter_reduce(0, idx, h, "amax", include_self=True)
+    return torch.tanh(encoder.l4(torch.relu(encoder.l3(pooled))))
+
+
+def cell_batches(cells, max_points, rng):
+    """Padded per-cell point sets [N, max_points, 3] and masks; larger cells keep a random subset."""
+    n = len(cells.inverse)
+    perm = rng.permutation(n)
+    inv = cells.inverse[perm]
+    order = np.argsort(inv, kind="stable")
+    inv_sorted = inv[order]
+    counts = np.bincount(inv_sorted, minlength=len(cells))
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank = np.arange(n) - starts[inv_sorted]
+    keep = rank < max_points
+    pts = np.zeros((len(cells), max_points, 3), np.float32)
+    mask = np.zeros((len(cells), max_points), np.float32)
+    pts[inv_sorted[keep], rank[keep]] = cells.offsets[perm[order[keep]]]
+    mask[inv_sorted[keep], rank[keep]] = 1
+    return pts, mask

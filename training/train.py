@@ -1,0 +1,364 @@
+#!/usr/bin/python3
+"""Trains Cairn's learned path from scratch and exports it to models/.
+
+  /usr/bin/python3 training/train.py [--out models] [--work /tmp/cairn-train]
+
+1. simulates three sessions of a generated town (cairn-sim, a world no
+   evaluation uses) and writes their submaps and single scans as the server
+   sees them (cairn-map dataset);
+2. trains the compression autoencoder on keypoint cells of sessions 0-1
+   (Chamfer loss, 8-bit feature noise);
+3. freezes the encoder, encodes every cloud, and trains the Retriever
+   descriptor with the lazy quadruplet loss on scan -> submap tuples across
+   sessions, with yaw / downsampling / outlier augmentation and periodic
+   hard-negative mining;
+4. exports weights (safetensors), a golden parity file and manifest.json
+   with the hyperparameters, data, seeds and the metrics reached on the
+   held-out session 2.
+Deterministic for a given seed and thread count. Needs the C++ tools built
+(scripts/build.sh --target cairn-sim cairn-map).
+"""
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+import torch
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cairn_learned.data import Cells, cell_batches, encode_cells, read_dataset  # noqa: E402
+from cairn_learned.export import golden, retriever_inputs, write_safetensors  # noqa: E402
+from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+T0 = time.time()
+
+
+def log(msg):
+    print(f"[{time.time() - T0:7.1f} s] {msg}", flush=True)
+
+
+def run(cmd):
+    r = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if r.returncode != 0:
+        sys.exit(f"train.py: `{' '.join(cmd)}` failed:\n{r.stdout[-2000:]}")
+
+
+SESSIONS = [("hdl64", 0.0), ("os1-64", 1.3), ("hdl64", 0.7)]  # preset, start offset along the route [m]
+
+
+def make_data(a):
+    """Simulates the sessions and writes submap and scan datasets; reuses files already there."""
+    sim, cmap = os.path.join(a.build, "tools/cairn-sim"), os.path.join(a.build, "tools/cairn-map")
+    for t in (sim, cmap):
+        if not os.path.exists(t):
+            sys.exit(f"train.py: {t} is missing; run scripts/build.sh --target cairn-sim cairn-map first")
+    os.makedirs(a.work, exist_ok=True)
+    files = []
+    for i, (preset, start) in enumerate(SESSIONS):
+        d = os.path.join(a.work, f"s{i}")
+        if not os.path.exists(os.path.join(d, "poses.txt")):
+            log(f"simulating session {i} ({preset}, {a.route_m:.0f} m)")
+            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(a.world_seed), "--session-index",
+                 str(i), "--preset", preset, "--every-m", "2", "--start-m", str(start), "--threads", str(a.threads),
+                 "--out", d])
+        sub, scan = os.path.join(a.work, f"s{i}_submaps.bin"), os.path.join(a.work, f"s{i}_scans.bin")
+        if not os.path.exists(sub):
+            run([cmap, "dataset", "--kitti", d, "--out", sub])
+        if not os.path.exists(scan):
+            run([cmap, "dataset", "--kitti", d, "--out", scan, "--window", "0"])
+        files.append((sub, scan))
+    anchor = os.path.join(a.work, "s0_anchor.bin")  # the compression anchor's protocol: 0.1 m voxels, 40 m across
+    if not os.path.exists(anchor):
+        run([cmap, "dataset", "--kitti", os.path.join(a.work, "s0"), "--out", anchor, "--voxel", "0.1",
+             "--radius", "20", "--spacing", "20"])
+    return files, anchor
+
+
+# ---------------------------------------------------------------- autoencoder
+
+def chamfer_cells(rec, pts, mask):
+    """Mean symmetric Chamfer per cell (voxel units): 0.5 (mean gt->rec + mean rec->gt)."""
+    d = torch.cdist(rec, pts)  # [B, M, P]
+    gt_to_rec = (d.min(dim=1).values * mask).sum(1) / mask.sum(1).clamp(min=1)
+    rec_to_gt = d.masked_fill(mask.unsqueeze(1) == 0, 1e9).min(dim=2).values.mean(1)
+    return 0.5 * (gt_to_rec + rec_to_gt)
+
+
+def cell_pool(clouds, voxel_m, max_points, rng, per_cloud):
+    pts, masks = [], []
+    for c in clouds:
+        cells = Cells(c.xyz, voxel_m)
+        p, m = cell_batches(cells, max_points, rng)
+        keep = rng.choice(len(cells), min(per_cloud, len(cells)), replace=False)
+        pts.append(p[keep])
+        masks.append(m[keep])
+    return torch.from_numpy(np.concatenate(pts)), torch.from_numpy(np.concatenate(masks))
+
+
+def train_autoencoder(a, train_clouds, rng):
+    enc, dec = Encoder(dc=a.dc), Decoder(dc=a.dc, fold=a.fold)
+    pts, mask = cell_pool(train_clouds, a.voxel, 128, rng, a.cells_per_cloud)
+    log(f"autoencoder: {len(pts)} training cells from {len(train_clouds)} clouds")
+    opt = torch.optim.Adam(list(enc.parameters()) + list(dec.parameters()), lr=a.ae_lr)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.ae_lr, total_steps=max(a.ae_steps, 1))
+    g = torch.Generator().manual_seed(a.seed)
+    for step in range(a.ae_steps):
+        idx = torch.randint(0, len(pts), (a.ae_batch,), generator=g)
+        f = enc(pts[idx], mask[idx])
+        f = f + (torch.rand(f.shape, generator=g) - 0.5) / 127.5  # one 8-bit step of noise
+        loss = chamfer_cells(dec(f), pts[idx], mask[idx]).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step % 200 == 0 or step == a.ae_steps - 1:
+            log(f"autoencoder step {step + 1}/{a.ae_steps}: Chamfer {loss.item() * a.voxel:.4f} m (per cell)")
+    return enc.eval(), dec.eval()
+
+
+@torch.no_grad()
+def cloud_chamfer(enc, dec, xyz, voxel_m, rng):
+    """Per-cell Chamfer (m, 8-bit codes) and p95 original->reconstruction distance of a cloud.
+
+    Nearest neighbours are searched within each cell only, so both are upper
+    bounds of the whole-cloud figures that cairn-eval measures in C++."""
+    cells = Cells(xyz, voxel_m)
+    pts, mask = cell_batches(cells, 256, rng)
+    sample = rng.choice(len(cells), min(len(cells), 500), replace=False)  # a random subset of cells keeps this quick
+    pts, mask = torch.from_numpy(pts[sample]), torch.from_numpy(mask[sample])
+    f = dequantize(quantize(encode_cells(enc, cells)))[sample]
+    rec = dec(f)
+    d = torch.cdist(rec, pts)
+    gt = d.min(dim=1).values[mask > 0] * voxel_m
+    rg = d.masked_fill(mask.unsqueeze(1) == 0, 1e9).min(dim=2).values.reshape(-1) * voxel_m
+    return 0.5 * (gt.mean().item() + rg.mean().item()), float(np.percentile(gt.numpy(), 95)), len(cells)
+
+
+# ---------------------------------------------------------------- retriever
+
+def perturb(xyz, rng):
+    """Robustness augmentation of a query: any yaw, 80% downsampling, 256 outliers near structure."""
+    t = rng.uniform(-np.pi, np.pi)
+    c, s = np.cos(t), np.sin(t)
+    out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
+    if rng.random() < 0.5:
+        out = out[rng.random(len(out)) < 0.8]
+    if rng.random() < 0.5:
+        base = out[rng.choice(len(out), 256)]
+        out = np.concatenate([out, base + rng.normal(0, 0.05, base.shape).astype(np.float32)])
+    return out
+
+
+class Encoded:
+    """A cloud as the Retriever sees it: cells and 8-bit codes."""
+
+    def __init__(self, enc, xyz, voxel_m):
+        self.cells = Cells(xyz, voxel_m)
+        self.codes = quantize(encode_cells(enc, self.cells)).to(torch.uint8).numpy()
+
+
+def batch_inputs(ret, items, max_tokens, rng):
+    xs = [retriever_inputs(ret, e.cells, e.codes, max_tokens, rng)[0] for e in items]
+    n = max(len(x) for x in xs)
+    x = torch.zeros(len(xs), n, xs[0].shape[1])
+    m = torch.zeros(len(xs), n)
+    for i, xi in enumerate(xs):
+        x[i, :len(xi)] = xi
+        m[i, :len(xi)] = 1
+    return x, m
+
+
+@torch.no_grad()
+def describe(ret, items, max_tokens, chunk=32):
+    out = []
+    for i in range(0, len(items), chunk):
+        x, m = batch_inputs(ret, items[i:i + chunk], max_tokens, None)
+        out.append(ret(x, m))
+    return torch.cat(out)
+
+
+def lazy_quadruplet(q, pos, neg, other, m1, m2):
+    """Uy et al.: best positive vs every negative (m1), and vs the distance of a far "other" sample to each negative (m2)."""
+    dp = (q.unsqueeze(1) - pos).norm(dim=-1).min(dim=1).values
+    dn = (q.unsqueeze(1) - neg).norm(dim=-1)
+    do = (other.unsqueeze(1) - neg).norm(dim=-1)
+    return (torch.relu(m1 + dp.unsqueeze(1) - dn).max(1).values + torch.relu(m2 + dp.unsqueeze(1) - do).max(1).values).mean()
+
+
+def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
+    d = torch.cdist(qdesc, ddesc)
+    top = d.argmin(1).numpy()
+    true = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= radius
+    has = true.any(1)
+    return float(true[np.arange(len(top)), top][has].mean()), int(has.sum())
+
+
+def train_retriever(a, enc, db, queries, rng):
+    """db: Encoded submaps of every session; queries: (clean, augmented) Encoded scans of training sessions."""
+    ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks)
+    db_pos = np.array([s.position for s, _ in db])
+    db_sess = np.array([s.session for s, _ in db])
+    q_pos = np.array([s.position for s, _, _ in queries])
+    q_sess = np.array([s.session for s, _, _ in queries])
+    dist = np.linalg.norm(q_pos[:, None, :2] - db_pos[None, :, :2], axis=2)
+    positives = [np.flatnonzero((dist[i] <= a.pos_m) & (db_sess != q_sess[i])) for i in range(len(queries))]
+    usable = [i for i in range(len(queries)) if len(positives[i]) >= 1]
+    negatives = [np.flatnonzero(dist[i] > a.neg_m) for i in range(len(queries))]
+    log(f"retriever: {len(usable)} training queries, {len(db)} submaps; {sum(p.numel() for p in ret.parameters())} parameters")
+    opt = torch.optim.AdamW(ret.parameters(), lr=a.ret_lr, weight_decay=0.01)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.ret_lr, total_steps=max(a.ret_steps, 1), pct_start=0.1)
+    hard = None
+    db_items = [e for _, e in db]
+    for step in range(a.ret_steps):
+        if a.mine_every and step % a.mine_every == 0 and step > 0:
+            log(f"retriever: mining hard negatives with the current model")
+            ddesc = describe(ret, db_items, a.train_tokens)
+            qdesc = describe(ret, [queries[i][2] for i in usable], a.train_tokens)
+            hard = {i: negatives[i][torch.cdist(qdesc[j:j + 1], ddesc[negatives[i]]).argsort(dim=1)[0].numpy()[:a.n_neg]]
+                    for j, i in enumerate(usable)}
+        qi = rng.choice(usable, a.ret_batch, replace=False)
+        items = []
+        for i in qi:
+            pos = rng.choice(positives[i], a.n_pos, replace=len(positives[i]) < a.n_pos)
+            negs = negatives[i]
+            if hard is not None:  # half of the negatives are among the hardest at the last mining
+                neg = np.concatenate([rng.choice(hard[i], a.n_neg // 2, replace=False),
+                                      rng.choice(negs, a.n_neg - a.n_neg // 2, replace=False)])
+            else:
+                neg = rng.choice(negs, a.n_neg, replace=False)
+            # "other": far from the query and from every chosen negative
+            far = negs[np.linalg.norm(db_pos[negs][:, None, :2] - db_pos[neg][None, :, :2], axis=2).min(1) > a.neg_m]
+            other = rng.choice(far if len(far) else negs)
+            q = queries[i][2] if rng.random() < 0.5 else queries[i][1]
+            items += [q] + [db_items[j] for j in pos] + [db_items[j] for j in neg] + [db_items[other]]
+        x, m = batch_inputs(ret, items, a.train_tokens, rng)
+        d = ret(x, m)
+        k = 1 + a.n_pos + a.n_neg + 1
+        d = d.view(a.ret_batch, k, -1)
+        loss = lazy_quadruplet(d[:, 0], d[:, 1:1 + a.n_pos], d[:, 1 + a.n_pos:1 + a.n_pos + a.n_neg], d[:, -1],
+                               a.margin1, a.margin2)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        if step % 20 == 0 or step == a.ret_steps - 1:
+            log(f"retriever step {step + 1}/{a.ret_steps}: loss {loss.item():.3f}")
+    return ret.eval()
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", default=os.path.join(ROOT, "models"))
+    p.add_argument("--work", default="/tmp/cairn-train")
+    p.add_argument("--build", default=os.path.join(ROOT, "build"))
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--world-seed", type=int, default=101)
+    p.add_argument("--route-m", type=float, default=3000)
+    p.add_argument("--voxel", type=float, default=1.0, help="keypoint cell size [m]")
+    p.add_argument("--dc", type=int, default=8)
+    p.add_argument("--fold", type=int, default=8)
+    p.add_argument("--cells-per-cloud", type=int, default=400)
+    p.add_argument("--ae-steps", type=int, default=3000)
+    p.add_argument("--ae-batch", type=int, default=256)
+    p.add_argument("--ae-lr", type=float, default=3e-3)
+    p.add_argument("--latents", type=int, default=16)
+    p.add_argument("--width", type=int, default=64)
+    p.add_argument("--self-blocks", type=int, default=2)
+    p.add_argument("--max-tokens", type=int, default=1024)
+    p.add_argument("--train-tokens", type=int, default=512)
+    p.add_argument("--ret-steps", type=int, default=1500)
+    p.add_argument("--ret-batch", type=int, default=4)
+    p.add_argument("--ret-lr", type=float, default=1e-3)
+    p.add_argument("--n-pos", type=int, default=2)
+    p.add_argument("--n-neg", type=int, default=12)
+    p.add_argument("--pos-m", type=float, default=10.0)
+    p.add_argument("--neg-m", type=float, default=50.0)
+    p.add_argument("--margin1", type=float, default=0.5)
+    p.add_argument("--margin2", type=float, default=0.2)
+    p.add_argument("--mine-every", type=int, default=300)
+    p.add_argument("--limit-clouds", type=int, default=0, help="use at most this many clouds per file (tests)")
+    a = p.parse_args()
+
+    torch.set_num_threads(a.threads)
+    torch.manual_seed(a.seed)
+    rng = np.random.default_rng(a.seed)
+    files, anchor_file = make_data(a)
+    lim = (lambda x: x[:a.limit_clouds]) if a.limit_clouds else (lambda x: x)
+    data = [(lim(read_dataset(s, i)), lim(read_dataset(q, i))) for i, (s, q) in enumerate(files)]
+    anchor = lim(read_dataset(anchor_file, 0))
+    log(f"data: {[(len(s), len(q)) for s, q in data]} submaps/scans per session, {len(anchor)} anchor-protocol submaps")
+
+    # 1. autoencoder on sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
+    ae_train = [c for s, q in data[:2] for c in s[::2] + q[::4]] + anchor[::2]
+    enc, dec = train_autoencoder(a, ae_train, rng)
+    held = data[2][0][::max(1, len(data[2][0]) // 20)]
+    ch = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in held]
+    ch_anchor = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in anchor[1::2][:20]]
+    ae_metrics = {"heldout_session2_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch])),
+                                               "p95_m": float(np.mean([c[1] for c in ch])),
+                                               "points_per_cell": float(np.mean([len(c.xyz) for c in held]) / np.mean([c[2] for c in ch]))},
+                  "anchor_protocol_0.1m_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch_anchor])),
+                                                   "p95_m": float(np.mean([c[1] for c in ch_anchor]))}}
+    log(f"autoencoder metrics: {json.dumps(ae_metrics)}")
+
+    # 2. encode everything once with the frozen encoder
+    log("encoding clouds with the frozen encoder")
+    db = [(s, Encoded(enc, s.xyz, a.voxel)) for sess, _ in data for s in sess]
+    queries = []
+    for sess, scans in data[:2]:
+        for s in scans[::2]:
+            queries.append((s, Encoded(enc, s.xyz, a.voxel), Encoded(enc, perturb(s.xyz, rng), a.voxel)))
+    log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
+    ret = train_retriever(a, enc, db, queries, rng)
+
+    # 3. held-out: session 2 scans against the submaps of sessions 0-1
+    dbi = [i for i, (s, _) in enumerate(db) if s.session != 2]
+    ddesc = describe(ret, [db[i][1] for i in dbi], a.max_tokens)
+    dpos = np.array([db[i][0].position for i in dbi])
+    vq = data[2][1][::4]
+    vpos = np.array([s.position for s in vq])
+    r_clean, n_q = recall_at_1(describe(ret, [Encoded(enc, s.xyz, a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
+    r_yaw, _ = recall_at_1(describe(ret, [Encoded(enc, perturb(s.xyz, rng), a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
+    log(f"retriever held-out session 2: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
+
+    # 4. export
+    os.makedirs(a.out, exist_ok=True)
+    meta = dict(format="cairn-learned-1", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
+                ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
+                rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=40.0, z_scale=5.0)
+    sd = {**{"encoder." + k: v for k, v in enc.state_dict().items()},
+          **{"decoder." + k: v for k, v in dec.state_dict().items() if k != "grid"},
+          **{"retriever." + k: v for k, v in ret.state_dict().items()}}
+    write_safetensors(os.path.join(a.out, "cairn-learned.safetensors"), sd, meta)
+    g = vq[0].xyz
+    g = g[np.hypot(g[:, 0], g[:, 1]) < 25]  # a small golden cloud keeps models/ small
+    golden(os.path.join(a.out, "cairn-learned-golden.safetensors"), enc, dec, ret, g, a.voxel, a.max_tokens)
+    manifest = {
+        "format": "cairn-learned-1: safetensors (u64 LE header length, JSON header, raw LE tensors); "
+                  "names are PyTorch state_dict names with encoder./decoder./retriever. prefixes; "
+                  "hyperparameters in __metadata__; see training/cairn_learned/model.py",
+        "architecture": meta,
+        "parameters": {k: sum(v.numel() for v in m.parameters()) for k, m in
+                       (("encoder", enc), ("decoder", dec), ("retriever", ret))},
+        "training": {k: v for k, v in vars(a).items() if k not in ("out", "work", "build")},
+        "data": {"simulator": "cairn-sim generate --generate-route", "world_seed": a.world_seed, "route_m": a.route_m,
+                 "sessions": [{"index": i, "preset": pr, "start_m": st} for i, (pr, st) in enumerate(SESSIONS)],
+                 "train_sessions": [0, 1], "heldout_session": 2,
+                 "clouds": {"submaps_per_session": [len(s) for s, _ in data], "scans_per_session": [len(q) for _, q in data]}},
+        "metrics": {"autoencoder": ae_metrics,
+                    "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_yaw, "queries": n_q}},
+        "torch": torch.__version__, "threads": a.threads,
+        "duration_s": round(time.time() - T0, 1),
+    }
+    with open(os.path.join(a.out, "manifest.json"), "w") as f:
+        json.dump(manifest, f, indent=2)
+    log(f"exported to {a.out} in {time.time() - T0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
