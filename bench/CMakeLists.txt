@@ -12,6 +12,11 @@ add_executable(bench_learned bench_learned.cpp)
 target_link_libraries(bench_learned PRIVATE cairn_learned CLI11::CLI11)
 target_compile_definitions(bench_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
+# Learned codec (latent blobs) vs Draco: bits/point, Chamfer, timings.
+add_executable(bench_compression bench_compression.cpp)
+target_link_libraries(bench_compression PRIVATE cairn_codec cairn_eval CLI11::CLI11)
+target_compile_definitions(bench_compression PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+
 add_executable(bench_localize bench_localize.cpp)
 target_link_libraries(bench_localize PRIVATE cairn_ingest CLI11::CLI11)
 

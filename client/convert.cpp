@@ -1,5 +1,7 @@
 #include "client/convert.h"
 
+#include "codec/latent_codec.h"
+
 #include <bit>
 #include <cmath>
 #include <cstring>
@@ -129,6 +131,19 @@ v1::Session FromSession(const Session& s) {
   out.set_state(s.state == SessionState::kCommitted ? v1::SESSION_STATE_COMMITTED : v1::SESSION_STATE_OPEN);
   out.set_created_ns(s.created_ns);
   return out;
+}
+
+Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const PointCloud& scan,
+                                              const QueryCloudConfig& config) {
+  const PreparedQueryCloud q = PrepareQueryCloud(scan, config);
+  auto blob = EncodeLatentBlob(EncodeCloud(model, q.disc).latent);
+  if (!blob) return MakeError(blob.error());
+  v1::LearnedFeatures f;
+  f.set_kind(kLatentFeaturesKind);
+  f.set_data(std::move(blob).value());
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) f.add_leveling(q.leveling(r, c));
+  return f;
 }
 
 }  // namespace cairn::api

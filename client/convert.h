@@ -8,6 +8,8 @@
 
 #include "cairn/v1/cairn.pb.h"
 #include "codec/draco_codec.h"
+#include "learned/learned_model.h"
+#include "map/query_cloud.h"
 #include "common/result.h"
 #include "geometry/point_cloud.h"
 #include "geometry/pose.h"
@@ -33,6 +35,13 @@ Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points,
 // Wire clouds from core clouds.
 v1::PointCloud RawCloud(const PointCloud& cloud);
 Result<v1::PointCloud> DracoCloud(const PointCloud& cloud, const DracoEncodeConfig& config = {});
+
+// Client-side encoding: the scan prepared as the server would (query_cloud.h),
+// encoded by the learned encoder, as the Scan.learned_features of a query.
+// A few kB where the raw scan is MBs; the server searches it as sent.
+inline constexpr const char* kLatentFeaturesKind = "cairn-latent-1";
+Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const PointCloud& scan,
+                                              const QueryCloudConfig& config = {});
 
 v1::Box FromAabb(const Aabb& box);
 v1::Session FromSession(const Session& s);

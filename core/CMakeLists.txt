@@ -12,6 +12,7 @@ add_library(cairn_base STATIC
   geometry/ground.cpp
   map/types.cpp
   map/submap_builder.cpp
+  map/query_cloud.cpp
   io/kitti.cpp
   io/pcd.cpp
   io/ply.cpp
@@ -32,9 +33,9 @@ add_library(cairn_learned STATIC
 target_include_directories(cairn_learned PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_learned PUBLIC Eigen3::Eigen)
 
-# Draco codec.
-add_library(cairn_codec STATIC codec/draco_codec.cpp)
-target_link_libraries(cairn_codec PUBLIC cairn_base PRIVATE draco::draco)
+# Draco codecs: geometry, and the learned latent (keys + codes) losslessly.
+add_library(cairn_codec STATIC codec/draco_codec.cpp codec/latent_codec.cpp)
+target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco::draco)
 
 # Embedded map store (SQLite). Knows blobs, not algorithms.
 add_library(cairn_store STATIC store/sqlite_store.cpp)
@@ -55,7 +56,7 @@ add_library(cairn_place STATIC
   localize/place_map.cpp
   localize/localizer.cpp
 )
-target_link_libraries(cairn_place PUBLIC cairn_base PRIVATE ${PCL_LIBRARIES})
+target_link_libraries(cairn_place PUBLIC cairn_base cairn_learned cairn_codec PRIVATE ${PCL_LIBRARIES})
 target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})
 

@@ -25,6 +25,11 @@ gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim ge
 gen "$OUT/sim/db" --route "$S1" --session-index 0 --preset hdl64 --every-m 2
 gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10
 gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10
+# The learned path is compared when its weights are there (training/train.py).
+MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
+if [ -f "$MODEL" ]; then
+  EXTRA+=(--learned-model "$MODEL" --descriptors scan_context,retriever,fusion --variants none,always,trigger)
+fi
 build/tools/cairn-eval --benchmark sim-boreas --database "$OUT/sim/db" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
   --out "$OUT" --query-every-m "$EVERY" "${EXTRA[@]}" | tee "$OUT/sim-boreas.md"
 echo "eval.sh: done in $(( $(date +%s) - start )) s"

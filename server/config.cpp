@@ -81,6 +81,12 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   app.add_option("--log-level", c->log_level, "trace, debug, info, warn, error or off")
       ->capture_default_str()->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--port-file", c->port_file, "write the bound port to this file once serving");
+  app.add_option("--learned-model", c->learned_model,
+                 "weights of the learned path (models/cairn-learned.safetensors): ingest stores latent clouds and "
+                 "Retriever descriptors; queries may use them")
+      ->check(CLI::ExistingFile);
+  app.add_option("--default-descriptor", c->default_descriptor, "retrieval descriptor when a query names none")
+      ->capture_default_str()->check(CLI::IsMember({"scan_context", "retriever", "fusion"}));
   std::vector<std::string> args;
   if (const std::string path = ConfigPath(argc, argv); !path.empty()) {
     auto tokens = ConfigTokens(path, app);

@@ -23,6 +23,8 @@ struct ServerConfig {
   double shutdown_grace_s = 10.0;           // in-flight calls get this long after SIGTERM/SIGINT
   std::string log_level = "info";           // spdlog level: trace debug info warn error off
   std::string port_file;                    // if set, the bound port is written here once serving
+  std::string learned_model;                // models/cairn-learned.safetensors: enables the learned path
+  std::string default_descriptor = "scan_context";  // scan_context, retriever or fusion
 };
 
 // Parses argv into `config` (starting from its current values), reading the

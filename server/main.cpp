@@ -14,6 +14,8 @@
 #include <fstream>
 #include <pthread.h>
 
+#include "learned/learned_model.h"
+
 #include "server/config.h"
 #include "server/map_state.h"
 #include "server/service.h"
@@ -38,7 +40,18 @@ bool WritePortFile(const std::string& path, int port) {
 int Serve(const ServerConfig& config, const sigset_t& signals) {
   cairn::SqliteStoreConfig store_config;
   store_config.path = config.store_path;
-  auto state = cairn::server::MapState::Open(store_config, cairn::PlaceConfig{});
+  cairn::PlaceConfig place;
+  if (!config.learned_model.empty()) {
+    auto model = cairn::LoadLearnedModel(config.learned_model);
+    if (!model) {
+      spdlog::error("cannot load the learned model: {}", model.error());
+      return 1;
+    }
+    place.learned = std::make_shared<const cairn::LearnedModel>(std::move(model).value());
+    spdlog::info("learned model {}: {} codes per {} m cell, {}-d Retriever descriptor", config.learned_model,
+                 place.learned->config.dc, place.learned->config.voxel_m, place.learned->config.out);
+  }
+  auto state = cairn::server::MapState::Open(store_config, place);
   if (!state) {
     spdlog::error("cannot open the store: {}", state.error());
     return 1;

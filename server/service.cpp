@@ -7,6 +7,7 @@
 #include <spdlog/spdlog.h>
 
 #include "client/convert.h"
+#include "codec/latent_codec.h"
 #include "map/ingest.h"
 #include "map/submap_builder.h"
 
@@ -417,7 +418,9 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
 }  // namespace
 
 MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work)
-    : config_(config), state_(state), work_(work) {}
+    : config_(config), state_(state), work_(work) {
+  if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) localizer_.descriptor = *k;
+}
 
 void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ctx, const Status& status,
                              Clock::time_point start, const std::string& detail) const {
@@ -673,11 +676,21 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
   const auto t0 = Clock::now();
   out->set_sequence(scan.sequence());
   if (ctx->IsCancelled()) return {StatusCode::CANCELLED, "cancelled by the client"};
-  if (scan.images_size() > 0 || scan.has_learned_features())
-    return {StatusCode::UNIMPLEMENTED, "scan: images and learned_features are not supported yet"};
+  if (scan.images_size() > 0) return {StatusCode::UNIMPLEMENTED, "scan.images: camera queries are not supported yet"};
   if (scan.top_k() > kMaxTopK)
     return Invalid("scan.top_k is " + std::to_string(scan.top_k()) + ", over the limit of " + std::to_string(kMaxTopK));
   PlaceQuery q;
+  switch (scan.descriptor_kind()) {
+    case v1::DESCRIPTOR_KIND_UNSPECIFIED: break;
+    case v1::DESCRIPTOR_KIND_SCAN_CONTEXT: q.options.descriptor = DescriptorKind::kScanContext; break;
+    case v1::DESCRIPTOR_KIND_RETRIEVER: q.options.descriptor = DescriptorKind::kRetriever; break;
+    case v1::DESCRIPTOR_KIND_FUSION: q.options.descriptor = DescriptorKind::kFusion; break;
+    default: return Invalid("scan.descriptor_kind " + std::to_string(scan.descriptor_kind()) + " is not a known DescriptorKind");
+  }
+  const bool wants_learned = q.options.descriptor.value_or(localizer_.descriptor) != DescriptorKind::kScanContext;
+  if ((wants_learned || scan.has_learned_features()) && !state_.place_config().learned)
+    return Precondition("the query needs the learned path, but this server runs without a learned model; "
+                        "start it with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
   if (scan.has_approx_position()) {
     const auto& a = scan.approx_position();
     if (!Finite(a.x_m()) || !Finite(a.y_m())) return Invalid("scan.approx_position has a NaN or infinite coordinate");
@@ -687,17 +700,49 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     q.options.approx_radius_m = a.radius_m();
   }
   q.options.top_k = scan.top_k();
-  auto cloud = api::DecodeCloud(scan.cloud(), config_.max_points_per_cloud, "scan.cloud");
-  if (!cloud) return Invalid(cloud.error());
-  if (cloud->size() < kMinScanPoints)
-    return Invalid("scan.cloud has " + std::to_string(cloud->size()) + " points; at least " +
-                   std::to_string(kMinScanPoints) + " are needed");
-  q.scan = std::move(cloud).value();
+  if (scan.has_learned_features()) {
+    const auto& lf = scan.learned_features();
+    if (scan.has_cloud()) return Invalid("scan: give cloud or learned_features, not both");
+    if (lf.kind() != api::kLatentFeaturesKind)
+      return Invalid("scan.learned_features.kind is '" + lf.kind() + "'; this server reads '" + api::kLatentFeaturesKind + "'");
+    if (lf.leveling_size() != 0 && lf.leveling_size() != 9)
+      return Invalid("scan.learned_features.leveling has " + std::to_string(lf.leveling_size()) +
+                     " values; give 9 (row-major 3x3) or none");
+    auto latent = DecodeLatentBlob(lf.data());
+    if (!latent) return Invalid("scan.learned_features.data: " + latent.error());
+    const auto& model = state_.place_config().learned->config;
+    if (latent->dc != model.dc || std::abs(latent->voxel_m - model.voxel_m) > 1e-6)
+      return Invalid("scan.learned_features.data was encoded with another model (" + std::to_string(latent->dc) +
+                     " codes per " + std::to_string(latent->voxel_m) + " m cell); encode with this server's model");
+    if (latent->size() * model.fold * model.fold > config_.max_points_per_cloud)
+      return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
+    LatentQuery lq;
+    lq.latent = std::move(latent).value();
+    if (lf.leveling_size() == 9) {
+      for (int i = 0; i < 9; ++i) {
+        if (!Finite(lf.leveling(i))) return Invalid("scan.learned_features.leveling has a NaN or infinite value");
+        lq.leveling(i / 3, i % 3) = lf.leveling(i);
+      }
+      if ((lq.leveling * lq.leveling.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 || lq.leveling.determinant() < 0)
+        return Invalid("scan.learned_features.leveling is not a rotation matrix");
+    }
+    q.latent = std::move(lq);
+  } else {
+    auto cloud = api::DecodeCloud(scan.cloud(), config_.max_points_per_cloud, "scan.cloud");
+    if (!cloud) return Invalid(cloud.error());
+    if (cloud->size() < kMinScanPoints)
+      return Invalid("scan.cloud has " + std::to_string(cloud->size()) + " points; at least " +
+                     std::to_string(kMinScanPoints) + " are needed");
+    q.scan = std::move(cloud).value();
+  }
   const double decode_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 
   auto map = state_.place_map();
   if (!map) return {StatusCode::UNAVAILABLE, "the index is still loading; retry when health reports SERVING"};
   if (map->size() == 0) return Precondition("the map has no committed submaps; ingest and commit a session first");
+  if ((wants_learned || q.latent) && map->retriever_index().size() == 0)
+    return Precondition("the map has no Retriever descriptors: its submaps were ingested without a learned model; "
+                        "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
   auto r = cairn::Localize(*map, q, localizer_);
   if (!r) return Internal(r.error());
 
@@ -709,6 +754,8 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     o->set_verification_score(c.verification_score);
     o->set_rank(c.rank);
     o->set_yaw_rad(c.yaw_rad);
+    o->set_scan_context_distance(c.scan_context_distance);
+    o->set_retriever_distance(c.retriever_distance);
   }
   const PosePrior& p = r->prior;
   auto* prior = out->mutable_pose_prior();

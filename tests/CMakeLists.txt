@@ -20,6 +20,9 @@ cairn_add_test(test_place test_place.cpp cairn_place cairn_codec)
 # CAIRN_LEARNED_GOLDEN, else models/ in the source tree.
 cairn_add_test(test_learned test_learned.cpp cairn_learned)
 target_compile_definitions(test_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+# Lossless latent blobs; the real round trip uses the same weights as test_learned.
+cairn_add_test(test_latent_codec test_latent_codec.cpp cairn_codec)
+target_compile_definitions(test_latent_codec PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # The crash test runs a real child process that ingests and is SIGKILLed.
 add_executable(crash_ingest_child crash_ingest_child.cpp)

@@ -7,6 +7,7 @@
 //   cairn-eval --benchmark NAME --map map.db --query DIR --out OUTDIR     (a saved map)
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <algorithm>
 #include <filesystem>
 #include <set>
 
@@ -16,6 +17,7 @@
 #include "eval/plot.h"
 #include "eval/report.h"
 #include "io/kitti.h"
+#include "learned/learned_model.h"
 #include "localize/localizer.h"
 #include "map/ingest.h"
 
@@ -29,6 +31,8 @@ struct Args {
   std::vector<std::string> databases, queries;
   std::vector<std::string> conditions = {"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"};
   std::vector<std::string> variants = {"none", "always", "trigger"};
+  std::vector<std::string> descriptors = {"scan_context"};
+  std::string learned_model;
   double query_every_m = 10.0;
   size_t max_queries = 0;
   bool quick = false;
@@ -152,6 +156,10 @@ int main(int argc, char** argv) {
   app.add_option("--descriptor-weight", a.localizer.descriptor_weight, "rerank: weight of the descriptor distance")
       ->capture_default_str();
   app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")->capture_default_str();
+  app.add_option("--descriptors", a.descriptors, "retrieval descriptors: scan_context, retriever, fusion")
+      ->delimiter(',')->capture_default_str();
+  app.add_option("--learned-model", a.learned_model, "weights of the learned path (models/cairn-learned.safetensors)");
+  app.add_option("--fusion-weight", a.localizer.fusion_weight, "fusion: weight of the Retriever distance")->capture_default_str();
   app.add_option("--dump-candidates", a.dump_candidates, "CSV of every candidate (analysis of rerank scores)");
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   CLI11_PARSE(app, argc, argv);
@@ -165,11 +173,30 @@ int main(int argc, char** argv) {
     if (!p) return Fail(p.error());
     conditions.push_back(*p);
   }
-  std::vector<RerankMode> variants;
-  for (const auto& v : a.variants) {
-    auto m = ParseVariant(v);
+  // Variants: every descriptor with every rerank mode.
+  struct Variant {
+    DescriptorKind descriptor;
+    RerankMode rerank;
+    std::string name;
+  };
+  std::vector<Variant> variants;
+  for (const auto& d : a.descriptors) {
+    auto k = ParseDescriptorKind(d);
+    if (!k) return Fail(k.error());
+    for (const auto& v : a.variants) {
+      auto m = ParseVariant(v);
+      if (!m) return Fail(m.error());
+      variants.push_back({*k, *m, a.descriptors.size() == 1 && d == "scan_context" ? v : d + "/" + v});
+    }
+  }
+  bool need_retriever = false;
+  for (const auto& v : variants) need_retriever |= v.descriptor != DescriptorKind::kScanContext;
+  if (!a.learned_model.empty()) {
+    auto m = LoadLearnedModel(a.learned_model);
     if (!m) return Fail(m.error());
-    variants.push_back(*m);
+    a.place.learned = std::make_shared<const LearnedModel>(std::move(m).value());
+  } else if (need_retriever) {
+    return Fail("--descriptors retriever/fusion need --learned-model models/cairn-learned.safetensors");
   }
   fs::create_directories(a.out);
   a.localizer.pose.covariance_scale = a.covariance_scale;
@@ -224,25 +251,26 @@ int main(int argc, char** argv) {
       const auto pert = eval::Perturb(*scan, conditions[c], 0x5eed0000ull * (c + 1) + qi);
       const Pose truth = queries[qi].pose * pert.applied.inverse();
       const auto t0 = std::chrono::steady_clock::now();
-      auto qf = ComputeQueryFeatures(pert.cloud, place);
+      auto qf = ComputeQueryFeatures(pert.cloud, place, true, need_retriever);
       if (!qf) return Fail(qf.error());
       const double dms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (c == 0) descriptor_ms.push_back(dms);
       for (size_t v = 0; v < variants.size(); ++v) {
         LocalizerConfig lc = a.localizer;
-        lc.rerank = variants[v];
+        lc.rerank = variants[v].rerank;
+        lc.descriptor = variants[v].descriptor;
         auto r = LocalizeFeatures(**map, *qf, {}, lc);
         if (!r) return Fail(r.error());
         Outcome o;
         for (const auto& cand : r->candidates) {
           o.ranked.push_back(static_cast<int>(cand.label));
           if (dump)
-            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f\n", conditions[c].name.c_str(), a.variants[v].c_str(), qi,
+            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f\n", conditions[c].name.c_str(), variants[v].name.c_str(), qi,
                          cand.rank, cand.label, cand.descriptor_distance, cand.verification_score,
                          (db_positions[cand.label] - truth.translation()).head<2>().norm());
         }
         if (!r->candidates.empty())
-          o.similarity = variants[v] == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance
+          o.similarity = variants[v].rerank == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance
                                                            : std::clamp<double>(r->candidates[0].verification_score, 0, 1);
         o.fired = r->trigger_fired;
         o.prior = r->prior;
@@ -265,8 +293,11 @@ int main(int argc, char** argv) {
   for (size_t v = 0; v < variants.size(); ++v) {
     eval::VariantReport rep;
     rep.benchmark = a.benchmark;
-    rep.descriptor = "scan_context";
-    rep.rerank = ToString(variants[v]);
+    rep.descriptor = ToString(variants[v].descriptor);
+    rep.rerank = ToString(variants[v].rerank);
+    const std::string vname = variants[v].name;
+    std::string fname = vname;
+    std::replace(fname.begin(), fname.end(), '/', '-');
     rep.database_size = static_cast<int64_t>((*map)->size());
     rep.queries = static_cast<int64_t>(queries.size());
     for (double thr : {25.0, 4.0}) {
@@ -305,26 +336,26 @@ int main(int argc, char** argv) {
         cm.trigger_ratio = outs.empty() ? 0 : static_cast<double>(fired) / outs.size();
         rep.results[tname][conditions[c].name] = cm;
         std::printf("| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f |\n",
-                    rep.rerank.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5,
+                    vname.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5,
                     cm.recall_at_10, cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft,
                     cm.pose_error_m_median, cm.pose_error_m_p95, cm.pose_error_deg_median, cm.pose_error_deg_p95,
                     cm.trigger_ratio);
         if (thr == 25.0 && c == 0) {
-          const std::string stem = (fs::path(a.out) / (a.benchmark + "-" + rep.rerank)).string();
+          const std::string stem = (fs::path(a.out) / (a.benchmark + "-" + fname)).string();
           eval::LinePlotConfig pr;
-          pr.title = a.benchmark + " " + rep.rerank + ": precision-recall (25 m, clean)";
+          pr.title = a.benchmark + " " + vname + ": precision-recall (25 m, clean)";
           pr.x_label = "recall";
           pr.y_label = "precision";
           pr.x_range = eval::AxisRange{0, 1};
           pr.y_range = eval::AxisRange{0, 1.02};
-          (void)eval::WriteLinePlot({eval::PrecisionRecallSeries(m.pr_curve, rep.rerank, eval::SeriesColor(v))}, pr,
+          (void)eval::WriteLinePlot({eval::PrecisionRecallSeries(m.pr_curve, vname, eval::SeriesColor(v))}, pr,
                                     stem + "-pr.png");
           eval::LinePlotConfig rn;
-          rn.title = a.benchmark + " " + rep.rerank + ": Recall@N (25 m, clean)";
+          rn.title = a.benchmark + " " + vname + ": Recall@N (25 m, clean)";
           rn.x_label = "N";
           rn.y_label = "recall";
           rn.markers = true;
-          (void)eval::WriteLinePlot({eval::RecallAtNSeries(m.recall_at_n, rep.rerank, eval::SeriesColor(v))}, rn,
+          (void)eval::WriteLinePlot({eval::RecallAtNSeries(m.recall_at_n, vname, eval::SeriesColor(v))}, rn,
                                     stem + "-recall-at-n.png");
           std::vector<eval::MapPoint> pts;
           for (const auto& p : db_positions) pts.push_back({p.head<2>(), eval::PointCategory::kDatabase});
@@ -335,7 +366,7 @@ int main(int argc, char** argv) {
             pts.push_back({outs[i].truth.translation().head<2>(), cat});
           }
           eval::MapPlotConfig mp;
-          mp.title = a.benchmark + " " + rep.rerank + ": query outcomes (25 m)";
+          mp.title = a.benchmark + " " + vname + ": query outcomes (25 m)";
           (void)eval::WriteRouteMap(pts, mp, stem + "-route.png");
         }
       }
@@ -362,7 +393,7 @@ int main(int argc, char** argv) {
       rep.bytes_per_submap = static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes +
                                                  summary->local_feature_bytes) / summary->submaps;
     std::printf("| %s | latency ms p50/p95/p99 | %.1f / %.1f / %.1f (descriptor %.1f, retrieval %.2f, verification %.1f, pose %.1f at p50) |\n",
-                rep.rerank.c_str(), rep.latency_ms.p50, rep.latency_ms.p95, rep.latency_ms.p99,
+                vname.c_str(), rep.latency_ms.p50, rep.latency_ms.p95, rep.latency_ms.p99,
                 rep.stage_latency_ms["descriptor"].p50, rep.stage_latency_ms["retrieval"].p50,
                 rep.stage_latency_ms["verification"].p50, rep.stage_latency_ms["pose"].p50);
     // Covariance consistency: mean NEES of reliable priors on correct
@@ -386,7 +417,7 @@ int main(int argc, char** argv) {
       }
       auto med = eval::Percentile(all, 50);
       std::printf("| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
-                  rep.rerank.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN,
+                  vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN,
                   n ? sum / n : NAN, n ? double(within) / n : NAN, n);
     }
     reports.push_back(std::move(rep));

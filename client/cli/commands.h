@@ -35,6 +35,8 @@ struct LocalizeOptions {
   double recall_radius_m = 25.0;
   double per_scan_deadline_s = 5.0;  // added to --deadline-s per scan for the whole stream
   bool realtime = false;       // send each scan at its recorded time (times.txt) instead of as fast as possible
+  std::string descriptor;      // scan_context, retriever, fusion; empty: the server's default
+  std::string encode_model;    // client-side encoding: send the learned latent of each scan instead of points
 };
 int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);
 

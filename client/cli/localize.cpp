@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <map>
 #include <set>
 #include <thread>
@@ -136,8 +137,20 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
            "error_code,error_message\n";
   }
 
+  std::optional<LearnedModel> model;
+  if (!o.encode_model.empty()) {
+    auto m = LoadLearnedModel(o.encode_model);
+    if (!m) return ReportBadInput(m.error());
+    model = std::move(m).value();
+  }
+  v1::DescriptorKind kind = v1::DESCRIPTOR_KIND_UNSPECIFIED;
+  if (o.descriptor == "scan_context") kind = v1::DESCRIPTOR_KIND_SCAN_CONTEXT;
+  if (o.descriptor == "retriever") kind = v1::DESCRIPTOR_KIND_RETRIEVER;
+  if (o.descriptor == "fusion") kind = v1::DESCRIPTOR_KIND_FUSION;
+
   auto stream = c.OpenLocalize();
   std::vector<Outcome> outcomes;
+  double sent_bytes = 0, raw_bytes = 0;
   const auto replay_start = std::chrono::steady_clock::now();
   const double first_time_s = indices.empty() ? 0.0 : folder->times_s[indices.front()];
   for (size_t i : indices) {
@@ -146,13 +159,22 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
                                                        std::chrono::duration<double>(folder->times_s[i] - first_time_s)));
     auto scan = ReadPointCloud(folder->scan_paths[i]);
     if (!scan) return ReportBadInput(scan.error());
-    auto cloud = WireScan(*scan, o);
-    if (!cloud) return ReportBadInput(folder->scan_paths[i] + ": " + cloud.error());
     v1::Scan msg;
     msg.set_sequence(i);
     msg.set_time_ns(static_cast<int64_t>(folder->times_s[i] * 1e9));
     msg.set_top_k(o.top_k);
-    *msg.mutable_cloud() = std::move(cloud).value();
+    msg.set_descriptor_kind(kind);
+    if (model) {
+      auto latent = api::EncodeLatentQuery(*model, *scan);
+      if (!latent) return ReportBadInput(folder->scan_paths[i] + ": " + latent.error());
+      *msg.mutable_learned_features() = std::move(latent).value();
+    } else {
+      auto cloud = WireScan(*scan, o);
+      if (!cloud) return ReportBadInput(folder->scan_paths[i] + ": " + cloud.error());
+      *msg.mutable_cloud() = std::move(cloud).value();
+    }
+    sent_bytes += static_cast<double>(msg.ByteSizeLong());
+    raw_bytes += static_cast<double>(api::kRawBytesPerPoint * scan->size());
 
     Outcome out;
     out.index = i;
@@ -168,6 +190,10 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
     outcomes.push_back(std::move(out));
   }
   if (auto st = stream->Finish(); !st.ok()) return ReportRpcError(g, "localize", st);
+  if (!outcomes.empty())
+    std::printf("sent %.1f kB per scan (%s); raw float32 xyz+intensity would be %.1f kB (%.0fx)\n",
+                sent_bytes / outcomes.size() / 1e3, model ? "learned latent" : o.raw ? "raw" : "voxel + Draco",
+                raw_bytes / outcomes.size() / 1e3, raw_bytes / std::max(1.0, sent_bytes));
   if (csv.is_open()) {
     csv.close();
     if (!csv) return ReportBadInput(o.csv + ": write failed");

@@ -89,6 +89,13 @@ void AddLocalize(CLI::App& app, LocalizeOptions& o) {
   cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before Draco (0: none)")
       ->capture_default_str();
   cmd->add_option("--top-k", o.top_k, "Candidates per result (0: the server's default)")->capture_default_str();
+  cmd->add_option("--descriptor", o.descriptor, "Retrieval descriptor: scan_context, retriever or fusion "
+                                                "(default: the server's)")
+      ->check(CLI::IsMember({"scan_context", "retriever", "fusion"}));
+  cmd->add_option("--client-encode", o.encode_model, "Encode each scan here with these learned weights "
+                                                     "(models/cairn-learned.safetensors) and send only the latent "
+                                                     "cloud, a few kB per scan")
+      ->check(CLI::ExistingFile);
   cmd->add_option("--recall-radius-m", o.recall_radius_m, "A top-1 submap this close to the true position is a hit")
       ->capture_default_str();
 }

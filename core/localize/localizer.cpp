@@ -7,6 +7,7 @@
 
 #include "geometry/ground.h"
 #include "geometry/voxel.h"
+#include "learned/learned_model.h"
 #include "registration/umeyama.h"
 
 namespace cairn {
@@ -14,15 +15,6 @@ namespace {
 
 double Ms(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
-}
-
-PointCloud Rotated(const PointCloud& c, const Eigen::Matrix3d& r) {
-  if (r.isIdentity()) return c;
-  PointCloud out;
-  out.reserve(c.size());
-  const Eigen::Matrix3f rf = r.cast<float>();
-  for (size_t i = 0; i < c.size(); ++i) out.push_back(rf * c.xyz[i], c.intensity[i]);
-  return out;
 }
 
 Pose YawPose(double yaw) {
@@ -105,11 +97,14 @@ const char* ToString(RerankMode m) {
 }
 
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
-                                           bool with_local_features) {
+                                           bool with_local_features, bool with_retriever) {
   QueryFeatures q;
-  const PointCloud thin = VoxelDownsample(RemoveIsolatedPoints(scan, config.isolated_cell_m, config.isolated_min_points), config.query_voxel_m);
-  q.leveling = EstimateLeveling(thin);
-  q.scan_context = ComputeScanContext(Rotated(thin, q.leveling), config.scan_context);
+  const PreparedQueryCloud prepared = PrepareQueryCloud(scan, QueryCloud(config));
+  const PointCloud& thin = prepared.thin;
+  q.leveling = prepared.leveling;
+  q.scan_context = ComputeScanContext(prepared.levelled, config.scan_context);
+  if (with_retriever && config.learned)
+    q.retriever = RetrieverDescriptor(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
   if (with_local_features) {
     auto f = ComputeFpfh(thin, config.fpfh);
     if (!f) return MakeError(f.error());
@@ -123,12 +118,38 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   return q;
 }
 
+QueryCloudConfig QueryCloud(const PlaceConfig& c) {
+  return {c.query_voxel_m, c.isolated_cell_m, c.isolated_min_points, c.query_radius_m};
+}
+
+PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q) {
+  const Eigen::Matrix3f back = q.leveling.transpose().cast<float>();
+  PointCloud out;
+  for (const auto& p : DecodeLatent(model, q.latent)) out.push_back(back * p, 0.f);
+  return out;
+}
+
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config) {
-  if (query.scan.size() < 100)
-    return MakeError("query scan has " + std::to_string(query.scan.size()) + " points; at least 100 are needed");
+  const DescriptorKind kind = query.options.descriptor.value_or(config.descriptor);
   const auto t0 = std::chrono::steady_clock::now();
-  auto qf = ComputeQueryFeatures(query.scan, map.config(), config.rerank != RerankMode::kNever);
+  const bool learned = kind != DescriptorKind::kScanContext;
+  if ((learned || query.latent) && !map.config().learned)
+    return MakeError("this map has no learned model: the query needs the Retriever; start the server with learned_model set");
+  PointCloud decoded;
+  if (query.latent) decoded = DecodeLatentQuery(*map.config().learned, *query.latent);
+  const PointCloud& scan = query.latent ? decoded : query.scan;
+  if (scan.size() < 100)
+    return MakeError("query scan has " + std::to_string(scan.size()) + " points; at least 100 are needed");
+  auto qf = ComputeQueryFeatures(scan, map.config(), config.rerank != RerankMode::kNever, learned && !query.latent);
   if (!qf) return MakeError(qf.error());
+  if (query.latent && learned) {
+    // The vehicle's own encoding is searched as sent: no decode-re-encode loss.
+    if (query.latent->latent.dc != map.config().learned->config.dc ||
+        std::abs(query.latent->latent.voxel_m - map.config().learned->config.voxel_m) > 1e-6)
+      return MakeError("latent query was encoded with another model (dc " + std::to_string(query.latent->latent.dc) +
+                       ", voxel " + std::to_string(query.latent->latent.voxel_m) + "); encode with this map's model");
+    qf->retriever = RetrieverDescriptor(*map.config().learned, query.latent->latent);
+  }
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
   auto res = LocalizeFeatures(map, *qf, query.options, config);
   if (res) res->times.descriptor_ms = descriptor_ms;
@@ -142,19 +163,53 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   if (map.size() == 0) return MakeError("the map has no committed submaps with descriptors");
   const auto t1 = Clock::now();
 
-  // Retrieval: ring keys (yaw-invariant) to a shortlist, full Scan Context
-  // distance to rank the top-k.
-  std::vector<Neighbor> shortlist;
-  if (query.approx_position) {
-    const auto near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
-    shortlist = map.ring_index().SearchAmong(qf.scan_context.ring_key, config.shortlist, near);
-  } else {
-    shortlist = map.ring_index().Search(qf.scan_context.ring_key, config.shortlist);
+  // Retrieval. Scan Context: ring keys (yaw-invariant) to a shortlist, full
+  // Scan Context distance to rank. Retriever: its own ANN index. Fusion: the
+  // union of both shortlists ranked by the fused distance. Every candidate
+  // gets the full Scan Context match: its yaw seeds registration.
+  const DescriptorKind kind = query.descriptor.value_or(config.descriptor);
+  const bool use_sc = kind != DescriptorKind::kRetriever, use_ret = kind != DescriptorKind::kScanContext;
+  if (use_ret && (qf.retriever.size() == 0 || map.retriever_index().size() == 0))
+    return MakeError(std::string("descriptor '") + ToString(kind) +
+                     "' needs Retriever descriptors, but the " + (qf.retriever.size() == 0 ? "query" : "map") +
+                     " has none; ingest the map with a learned model (learned_model)");
+  std::vector<uint32_t> near;
+  if (query.approx_position) near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
+  std::vector<uint32_t> labels;
+  std::vector<char> seen(map.size(), 0);
+  auto take = [&](uint32_t l) {
+    if (!seen[l]) seen[l] = 1, labels.push_back(l);
+  };
+  if (use_sc) {
+    std::vector<Neighbor> shortlist = query.approx_position
+                                          ? map.ring_index().SearchAmong(qf.scan_context.ring_key, config.shortlist, near)
+                                          : map.ring_index().Search(qf.scan_context.ring_key, config.shortlist);
+    for (const Neighbor& n : shortlist) take(n.label);
   }
-  for (const Neighbor& n : shortlist) {
-    const MapSubmap& s = map.submap(n.label);
+  if (use_ret) {
+    const DescriptorIndex& ri = map.retriever_index();
+    std::vector<Neighbor> nn;
+    if (query.approx_position) {
+      std::vector<uint32_t> rl;
+      for (uint32_t l : near)
+        if (auto r = ri.label(map.submap(l).meta.id); r >= 0) rl.push_back(static_cast<uint32_t>(r));
+      nn = ri.SearchAmong(qf.retriever, config.retriever_shortlist, rl);
+    } else {
+      nn = ri.Search(qf.retriever, config.retriever_shortlist);
+    }
+    for (const Neighbor& n : nn)
+      if (auto l = map.label(ri.id(n.label)); l >= 0) take(static_cast<uint32_t>(l));
+  }
+  for (uint32_t l : labels) {
+    const MapSubmap& s = map.submap(l);
     const ScanContextMatch m = MatchScanContext(qf.scan_context, s.scan_context, map.config().scan_context);
-    res.candidates.push_back({n.label, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad});
+    Candidate c{l, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad};
+    c.scan_context_distance = m.distance;
+    if (use_ret && s.retriever.size() == qf.retriever.size()) c.retriever_distance = (s.retriever - qf.retriever).norm();
+    if (kind == DescriptorKind::kRetriever) c.descriptor_distance = c.retriever_distance;
+    if (kind == DescriptorKind::kFusion)
+      c.descriptor_distance = c.scan_context_distance + config.fusion_weight * std::max(0.f, c.retriever_distance);
+    res.candidates.push_back(c);
   }
   std::stable_sort(res.candidates.begin(), res.candidates.end(),
                    [](const Candidate& a, const Candidate& b) { return a.descriptor_distance < b.descriptor_distance; });

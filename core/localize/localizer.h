@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "localize/place_map.h"
+#include "map/query_cloud.h"
 #include "rerank/spectral.h"
 
 namespace cairn {
@@ -42,6 +43,12 @@ struct LocalizerConfig {
   // overruling it (FPFH consistency alone is weaker than Scan Context
   // across sensors; see the README's evaluation).
   float descriptor_weight = 0.1f;
+  // Global descriptor for retrieval (a query may ask for another).
+  DescriptorKind descriptor = DescriptorKind::kScanContext;
+  size_t retriever_shortlist = 50;  // Retriever neighbours taken from its index (and into the fusion)
+  // Fusion ranks the union of both shortlists by
+  // Scan Context distance + fusion_weight x Retriever distance (L2 of unit vectors).
+  float fusion_weight = 0.5f;
   SpectralConfig spectral;
   PosePriorConfig pose;
   bool compute_pose = true;
@@ -51,20 +58,31 @@ struct QueryOptions {
   std::optional<Eigen::Vector2d> approx_position;  // map frame, e.g. from GNSS
   double approx_radius_m = 50.0;
   size_t top_k = 0;  // 0: the configured top_k
+  std::optional<DescriptorKind> descriptor;  // unset: the configured one
+};
+
+// A query the vehicle encoded itself (client-side encoding): the latent
+// cloud of its levelled scan and the levelling rotation it used.
+struct LatentQuery {
+  LatentCloud latent;
+  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> levelled frame of the latent
 };
 
 struct PlaceQuery {
   PointCloud scan;  // sensor frame
+  std::optional<LatentQuery> latent;  // instead of scan: decoded for geometry, searched as is
   QueryOptions options;
 };
 
 struct Candidate {
   uint32_t label = 0;
   std::string submap_id, session_id;
-  float descriptor_distance = 1.f;  // Scan Context distance, lower is better
+  float descriptor_distance = 1.f;  // of the retrieval descriptor kind (Scan Context, Retriever or fused), lower is better
   float verification_score = 0.f;   // spectral score, higher is better (0 when not verified)
   int rank = 0;                     // final rank, 0 = best
   double yaw_rad = 0.0;             // Scan Context yaw of the query in the submap frame
+  float scan_context_distance = 1.f;
+  float retriever_distance = -1.f;  // -1 when not computed
 };
 
 struct PosePrior {
@@ -97,12 +115,21 @@ struct LocalizationResult {
 struct QueryFeatures {
   Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> gravity-aligned, for Scan Context
   ScanContext scan_context;  // of the levelled cloud
+  Eigen::VectorXf retriever;  // Retriever descriptor (empty unless asked for)
   LocalFeatures features;
   GicpCloud gicp;
 };
 // Local features (FPFH, the costly part) are only needed for verification.
+// The Retriever descriptor (encoder + descriptor) is computed when
+// with_retriever is set and a learned model is configured.
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
-                                           bool with_local_features = true);
+                                           bool with_local_features = true, bool with_retriever = false);
+// The query preprocessing of a place config (what a client must replicate to
+// encode its own scans).
+QueryCloudConfig QueryCloud(const PlaceConfig& config);
+// The sensor-frame cloud a latent query stands for: its decoded cells,
+// rotated back from the levelled frame.
+PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
 // The same from precomputed query features (times.descriptor_ms stays 0).

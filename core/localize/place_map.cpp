@@ -1,9 +1,51 @@
 #include "localize/place_map.h"
 
+#include <cstring>
+
+#include "codec/latent_codec.h"
 #include "geometry/ground.h"
 #include "geometry/voxel.h"
 
 namespace cairn {
+
+const char* ToString(DescriptorKind k) {
+  switch (k) {
+    case DescriptorKind::kScanContext: return kScanContextKind;
+    case DescriptorKind::kRetriever: return kRetrieverKind;
+    case DescriptorKind::kFusion: return "fusion";
+  }
+  return "unknown";
+}
+
+Result<DescriptorKind> ParseDescriptorKind(const std::string& name) {
+  if (name == kScanContextKind) return DescriptorKind::kScanContext;
+  if (name == kRetrieverKind) return DescriptorKind::kRetriever;
+  if (name == "fusion") return DescriptorKind::kFusion;
+  return MakeError("unknown descriptor kind '" + name + "'; use scan_context, retriever or fusion");
+}
+
+std::string SerializeDescriptorVector(const Eigen::VectorXf& v) {
+  std::string out(8 + 4 * v.size(), '\0');
+  std::memcpy(out.data(), "GDV1", 4);
+  const auto dim = static_cast<uint32_t>(v.size());
+  std::memcpy(out.data() + 4, &dim, 4);
+  std::memcpy(out.data() + 8, v.data(), 4 * v.size());
+  return out;
+}
+
+Result<Eigen::VectorXf> DeserializeDescriptorVector(std::string_view blob) {
+  if (blob.size() < 8 || std::memcmp(blob.data(), "GDV1", 4) != 0)
+    return MakeError("descriptor vector blob lacks its GDV1 header");
+  uint32_t dim = 0;
+  std::memcpy(&dim, blob.data() + 4, 4);
+  if (blob.size() != 8 + 4ull * dim)
+    return MakeError("descriptor vector blob holds " + std::to_string(blob.size()) + " bytes, expected " +
+                     std::to_string(8 + 4ull * dim) + " for dimension " + std::to_string(dim));
+  Eigen::VectorXf v(dim);
+  std::memcpy(v.data(), blob.data() + 8, 4ull * dim);
+  if (!v.allFinite()) return MakeError("descriptor vector blob holds non-finite values");
+  return v;
+}
 
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
   const PointCloud clean = RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points);
@@ -27,11 +69,22 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   auto f = ComputeFpfh(cloud, config.fpfh);
   if (!f) return MakeError(f.error());
   out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
+  if (config.learned) {
+    // The compressed representation and the descriptor computed from it.
+    const EncodedCloud enc = EncodeCloud(*config.learned, levelled.xyz);
+    auto blob = EncodeLatentBlob(enc.latent);
+    if (!blob) return MakeError("latent encoding: " + blob.error());
+    out.local_features[kLatentKind] = std::move(blob).value();
+    out.descriptors[kRetrieverKind] = SerializeDescriptorVector(RetrieverDescriptor(*config.learned, enc.latent));
+  }
   return out;
 }
 
 PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
-    : config_(config), loader_(std::move(loader)), ring_index_(RingKeySize(config.scan_context), config.hnsw) {}
+    : config_(config),
+      loader_(std::move(loader)),
+      ring_index_(RingKeySize(config.scan_context), config.hnsw),
+      retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -46,9 +99,31 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   auto lf = DeserializeLocalFeatures(lf_blob->second);
   if (!lf) return MakeError("submap '" + meta.id + "': " + lf.error());
   if (ring_index_.label(meta.id) >= 0) return MakeError("submap '" + meta.id + "' is already in the place map");
+  Eigen::VectorXf retriever;
+  if (auto rb = descriptors.find(kRetrieverKind); rb != descriptors.end()) {
+    auto v = DeserializeDescriptorVector(rb->second);
+    if (!v) return MakeError("submap '" + meta.id + "': " + v.error());
+    retriever = std::move(v).value();
+  } else if (auto lb = local_features.find(kLatentKind); lb != local_features.end() && config_.learned) {
+    auto latent = DecodeLatentBlob(lb->second);
+    if (!latent) return MakeError("submap '" + meta.id + "': " + latent.error());
+    retriever = RetrieverDescriptor(*config_.learned, *latent);
+  }
+  if (retriever.size() > 0 && retriever.size() != retriever_index_.dim())
+    return MakeError("submap '" + meta.id + "': retriever descriptor has " + std::to_string(retriever.size()) +
+                     " dimensions, the configured model " + std::to_string(retriever_index_.dim()));
   if (auto st = ring_index_.Add(meta.id, sc->ring_key); !st) return st;
-  submaps_.push_back({meta, std::move(sc).value(), std::move(lf).value()});
+  if (retriever.size() > 0)
+    if (auto st = retriever_index_.Add(meta.id, retriever); !st) return st;
+  submaps_.push_back({meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever)});
   return Status::Ok();
+}
+
+std::vector<std::string> PlaceMap::descriptor_kinds() const {
+  std::vector<std::string> kinds;
+  if (!submaps_.empty()) kinds.push_back(kScanContextKind);
+  if (!submaps_.empty() && retriever_index_.size() == submaps_.size()) kinds.push_back(kRetrieverKind);
+  return kinds;
 }
 
 std::vector<uint32_t> PlaceMap::Near(double x, double y, double radius_m) const {

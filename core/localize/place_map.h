@@ -14,6 +14,7 @@
 #include "descriptors/local_features.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
+#include "learned/learned_model.h"
 #include "map/types.h"
 #include "registration/gicp.h"
 
@@ -22,6 +23,15 @@ namespace cairn {
 // Descriptor kinds as stored in the map store.
 inline constexpr const char* kScanContextKind = "scan_context";
 inline constexpr const char* kFpfhKind = "fpfh";
+// The learned path: the compressed keypoint cloud (a local-feature blob,
+// codec/latent_codec.h) and the Retriever descriptor computed from it.
+inline constexpr const char* kLatentKind = "latent";
+inline constexpr const char* kRetrieverKind = "retriever";
+
+// Which global descriptor retrieves candidates.
+enum class DescriptorKind { kScanContext, kRetriever, kFusion };
+const char* ToString(DescriptorKind k);
+Result<DescriptorKind> ParseDescriptorKind(const std::string& name);
 
 struct PlaceConfig {
   // Scan Context over the submap crop radius, so queries and submaps cover
@@ -50,6 +60,9 @@ struct PlaceConfig {
   // The registration source is cropped to the submaps' crop radius, so
   // fitness measures overlap with what a submap can contain.
   float query_radius_m = 40.f;
+  // The learned path (training/, models/): when set, ingest stores each
+  // submap's latent cloud and Retriever descriptor, and queries may use them.
+  std::shared_ptr<const LearnedModel> learned;
 };
 
 // A cloud as place descriptors see it: isolated returns removed, levelled to
@@ -68,7 +81,12 @@ struct MapSubmap {
   Submap meta;
   ScanContext scan_context;
   LocalFeatures features;
+  Eigen::VectorXf retriever;  // empty when the submap has no learned representation
 };
+
+// Blob of a global descriptor vector: magic "GDV1", u32 dim, dim x f32.
+std::string SerializeDescriptorVector(const Eigen::VectorXf& v);
+Result<Eigen::VectorXf> DeserializeDescriptorVector(std::string_view blob);
 
 // Returns the decoded geometry of a submap (in its frame), e.g. from the store.
 using GeometryLoader = std::function<Result<PointCloud>(const std::string& submap_id)>;
@@ -77,13 +95,21 @@ class PlaceMap {
  public:
   explicit PlaceMap(const PlaceConfig& config = {}, GeometryLoader loader = {});
 
-  // Adds a submap from its stored blobs; both kinds must be present.
+  // Adds a submap from its stored blobs; scan_context and fpfh must be
+  // present. The Retriever descriptor is taken from its blob, or computed
+  // from the stored latent cloud (without decoding it) when only that is
+  // there and a learned model is configured.
   Status Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
              const std::map<std::string, std::string>& local_features);
 
   size_t size() const { return submaps_.size(); }
   const MapSubmap& submap(uint32_t label) const { return submaps_[label]; }
   const DescriptorIndex& ring_index() const { return ring_index_; }
+  // Retriever descriptors by submap id (labels differ from ring_index's: map ids with label()).
+  const DescriptorIndex& retriever_index() const { return retriever_index_; }
+  int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
+  // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it).
+  std::vector<std::string> descriptor_kinds() const;
   const PlaceConfig& config() const { return config_; }
   // Labels of submaps whose origin lies within radius_m of (x, y).
   std::vector<uint32_t> Near(double x, double y, double radius_m) const;
@@ -96,6 +122,7 @@ class PlaceMap {
   GeometryLoader loader_;
   std::vector<MapSubmap> submaps_;  // by label (same labels as ring_index_)
   DescriptorIndex ring_index_;
+  DescriptorIndex retriever_index_;
 
   mutable std::mutex cache_mu_;
   mutable std::list<uint32_t> lru_;

@@ -77,3 +77,14 @@ target_compile_definitions(test_server_config PRIVATE CAIRN_SERVER_BIN="$<TARGET
 add_dependencies(test_server_config cairn-server)
 add_test(NAME test_server_config COMMAND test_server_config)
 set_tests_properties(test_server_config PROPERTIES LABELS integration TIMEOUT 90)
+
+# The learned path over the service: Retriever / fusion queries, client-side latent queries.
+add_executable(test_learned_service test_learned_service.cpp server_process.cpp)
+target_link_libraries(test_learned_service PRIVATE cairn_client cairn_base GTest::gtest_main)
+target_compile_definitions(test_learned_service PRIVATE
+  CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
+  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+  CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors")
+add_dependencies(test_learned_service cairn-server)
+add_test(NAME test_learned_service COMMAND test_learned_service)
+set_tests_properties(test_learned_service PROPERTIES LABELS integration TIMEOUT 180)

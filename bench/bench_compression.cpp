@@ -1,0 +1,347 @@
+// Rate-distortion of the learned codec (EncodeCloud -> latent blob) against
+// the Draco geometry codec, on the same levelled clouds.
+//
+//   bench_compression [--model M] [--dataset FILE]... [--every K]... [--max M]...
+//                     [--kitti-bin SCAN.bin]... [--png plot.png]
+//
+// --every / --max: once for all datasets, or once per --dataset in order.
+//
+// --dataset: files written by `cairn-map dataset` (already levelled and
+// cropped); each file is one input set. --kitti-bin: raw KITTI scans,
+// prepared as LevelledPlaceCloud does (isolated returns removed, levelled,
+// 40 m horizontal crop); all of them together are one input set.
+//
+// Per set and method: bits per original point (blob bytes x 8 / original
+// points, summed over the set), mean symmetric Chamfer distance
+// 0.5 (mean_orig NN(orig -> rec) + mean_rec NN(rec -> orig)) and the p95 of
+// orig -> rec, both averaged over clouds, and mean encode / decode ms per
+// cloud (one thread). Draco is xyz only (intensity_bits 0).
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "codec/draco_codec.h"
+#include "codec/latent_codec.h"
+#include "eval/plot.h"
+#include "geometry/ground.h"
+#include "geometry/kdtree.h"
+#include "geometry/voxel.h"
+#include "io/kitti.h"
+#include "learned/learned_model.h"
+
+using namespace cairn;
+using Points = std::vector<Eigen::Vector3f>;
+
+namespace {
+
+constexpr double kDracoErrors[] = {0.02, 0.05, 0.1, 0.2, 0.4};
+// Deep Compression for PCD (Wiesmann et al., RA-L 2021), KITTI: bits/point, Chamfer m.
+constexpr double kAnchor[][2] = {{0.068, 0.102}, {0.154, 0.084}, {0.422, 0.068}, {0.595, 0.064}};
+// PlaceConfig defaults (core/localize/place_map.h), repeated here so the
+// bench does not link the place-recognition library.
+constexpr float kIsolatedCellM = 0.5f, kCropRadiusM = 40.f;
+constexpr int kIsolatedMinPoints = 2;
+
+double NowMs() {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+struct InputSet {
+  std::string name, note;
+  std::vector<Points> clouds;
+  size_t points() const {
+    size_t n = 0;
+    for (const auto& c : clouds) n += c.size();
+    return n;
+  }
+};
+
+// "CRNDSET1", u32 count, then per submap f64 pose[12], f64 travel_m, u32 n, f32 xyz[n][3].
+Result<InputSet> ReadDataset(const std::string& path, int every, int max_clouds) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return MakeError("cannot open dataset " + path);
+  char magic[8];
+  uint32_t count = 0;
+  if (!f.read(magic, 8) || std::string(magic, 8) != "CRNDSET1" || !f.read(reinterpret_cast<char*>(&count), 4))
+    return MakeError(path + ": not a `cairn-map dataset` file (magic CRNDSET1 missing)");
+  InputSet set;
+  set.name = std::filesystem::path(path).filename().string();
+  for (uint32_t s = 0; s < count && (max_clouds <= 0 || static_cast<int>(set.clouds.size()) < max_clouds); ++s) {
+    double pose[13];
+    uint32_t n = 0;
+    if (!f.read(reinterpret_cast<char*>(pose), sizeof pose) || !f.read(reinterpret_cast<char*>(&n), 4))
+      return MakeError(path + ": truncated at submap " + std::to_string(s) + " of " + std::to_string(count));
+    if (s % every != 0) {
+      f.seekg(12 * static_cast<std::streamoff>(n), std::ios::cur);
+      continue;
+    }
+    Points p(n);
+    if (!f.read(reinterpret_cast<char*>(p.data()), 12 * static_cast<std::streamsize>(n)))
+      return MakeError(path + ": truncated in the points of submap " + std::to_string(s));
+    set.clouds.push_back(std::move(p));
+  }
+  set.note = "every " + std::to_string(every) + (every == 1 ? "" : "th") + " of " + std::to_string(count) + " submaps" +
+             (max_clouds > 0 ? ", at most " + std::to_string(max_clouds) : "");
+  return set;
+}
+
+// As LevelledPlaceCloud: isolated returns removed, levelled to gravity, cropped.
+Result<Points> ReadLevelledScan(const std::string& path) {
+  auto scan = ReadKittiBin(path);
+  if (!scan) return MakeError(scan.error());
+  const PointCloud clean = RemoveIsolatedPoints(*scan, kIsolatedCellM, kIsolatedMinPoints);
+  const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
+  Points out;
+  for (const auto& p : clean.xyz) {
+    const Eigen::Vector3f q = level * p;
+    if (q.head<2>().squaredNorm() <= kCropRadiusM * kCropRadiusM) out.push_back(q);
+  }
+  return out;
+}
+
+// Nearest-neighbour distances of every query point to `reference`.
+std::vector<float> NnDistances(const Points& query, const Points& reference) {
+  std::vector<float> d(query.size(), std::numeric_limits<float>::infinity());
+  if (reference.empty()) return d;
+  const KdTree3 tree(reference);
+  uint32_t idx;
+  float d2;
+  for (size_t i = 0; i < query.size(); ++i)
+    if (tree.Knn(query[i], 1, &idx, &d2) == 1) d[i] = std::sqrt(d2);
+  return d;
+}
+
+double Mean(const std::vector<float>& v) {
+  double s = 0;
+  for (float x : v) s += x;
+  return v.empty() ? 0 : s / v.size();
+}
+
+struct Quality {
+  double chamfer = 0, p95 = 0;
+};
+Quality Compare(const Points& original, const Points& reconstruction) {
+  std::vector<float> fwd = NnDistances(original, reconstruction);
+  const std::vector<float> back = NnDistances(reconstruction, original);
+  Quality q;
+  q.chamfer = 0.5 * (Mean(fwd) + (back.empty() ? std::numeric_limits<double>::infinity() : Mean(back)));
+  if (!fwd.empty()) {
+    const size_t k = std::min(fwd.size() - 1, static_cast<size_t>(std::ceil(0.95 * fwd.size())) - 1);
+    std::nth_element(fwd.begin(), fwd.begin() + static_cast<std::ptrdiff_t>(k), fwd.end());
+    q.p95 = fwd[k];
+  }
+  return q;
+}
+
+// Sums over the clouds of a set for one method.
+struct Row {
+  std::string name;
+  double bytes = 0, points = 0, chamfer = 0, p95 = 0, enc_ms = 0, dec_ms = 0, cells = 0;
+  int clouds = 0;
+  void Add(size_t blob_bytes, size_t n, const Quality& q, double enc, double dec) {
+    bytes += blob_bytes, points += n, chamfer += q.chamfer, p95 += q.p95, enc_ms += enc, dec_ms += dec, ++clouds;
+  }
+  double bpp() const { return points > 0 ? 8 * bytes / points : 0; }
+  double mean_chamfer() const { return clouds ? chamfer / clouds : 0; }
+};
+
+struct SetResult {
+  std::string name;
+  Row learned;
+  std::vector<Row> draco;
+};
+
+Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model) {
+  SetResult r;
+  r.name = set.name;
+  r.learned.name = "learned";
+  for (double e : kDracoErrors) {
+    char name[32];
+    std::snprintf(name, sizeof name, "draco %.2f m", e);
+    r.draco.push_back({name});
+  }
+  for (size_t c = 0; c < set.clouds.size(); ++c) {
+    std::fprintf(stderr, "\r%s: cloud %zu/%zu", set.name.c_str(), c + 1, set.clouds.size());
+    const Points& pts = set.clouds[c];
+
+    double t0 = NowMs();
+    const LatentCloud latent = EncodeCloud(model, pts).latent;
+    auto blob = EncodeLatentBlob(latent);
+    double t1 = NowMs();
+    if (!blob) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + blob.error());
+    auto back = DecodeLatentBlob(*blob);
+    if (!back) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + back.error());
+    const Points rec = DecodeLatent(model, *back);
+    double t2 = NowMs();
+    r.learned.Add(blob->size(), pts.size(), Compare(pts, rec), t1 - t0, t2 - t1);
+    r.learned.cells += latent.size();
+
+    PointCloud cloud;
+    cloud.xyz = pts;
+    cloud.intensity.assign(pts.size(), 0.f);
+    for (size_t k = 0; k < r.draco.size(); ++k) {
+      DracoEncodeConfig cfg;
+      cfg.max_error_m = kDracoErrors[k];
+      cfg.intensity_bits = 0;  // xyz only, like the learned codec
+      t0 = NowMs();
+      auto d = EncodeDraco(cloud, cfg);
+      t1 = NowMs();
+      if (!d) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + d.error());
+      auto dec = DecodeDraco(*d);
+      t2 = NowMs();
+      if (!dec) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + dec.error());
+      r.draco[k].Add(d->size(), pts.size(), Compare(pts, dec->xyz), t1 - t0, t2 - t1);
+    }
+  }
+  std::fprintf(stderr, "\n");
+  return r;
+}
+
+void PrintRow(const Row& r) {
+  const double n = std::max(1, r.clouds);
+  std::printf("%-14s %9.4f %11.4f %8.4f %9.1f %9.1f %12.0f", r.name.c_str(), r.bpp(), r.mean_chamfer(), r.p95 / n,
+              r.enc_ms / n, r.dec_ms / n, r.bytes / n);
+}
+
+void PrintSet(const InputSet& set, const SetResult& r, const LearnedModel& model) {
+  const size_t n = set.points();
+  std::printf("\n== %s: %zu clouds (%s), %zu points, %.0f points/cloud ==\n", set.name.c_str(), set.clouds.size(),
+              set.note.c_str(), n, set.clouds.empty() ? 0.0 : double(n) / set.clouds.size());
+  std::printf("%-14s %9s %11s %8s %9s %9s %12s\n", "method", "bits/pt", "chamfer_m", "p95_m", "enc_ms", "dec_ms",
+              "bytes/cloud");
+  PrintRow(r.learned);
+  std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded)\n",
+              r.learned.cells / std::max(1, r.learned.clouds),
+              r.learned.cells > 0 ? 8 * r.learned.bytes / r.learned.cells : 0.0, model.config.voxel_m,
+              model.config.dc, model.config.fold * model.config.fold);
+  for (const Row& d : r.draco) {
+    PrintRow(d);
+    std::printf("\n");
+  }
+  std::printf("anchor (Deep Compression, KITTI): 0.068/0.102 m, 0.154/0.084, 0.422/0.068, 0.595/0.064\n");
+  const Row* closest = nullptr;
+  for (const Row& d : r.draco)
+    if (!closest || std::abs(d.mean_chamfer() - r.learned.mean_chamfer()) <
+                        std::abs(closest->mean_chamfer() - r.learned.mean_chamfer()))
+      closest = &d;
+  if (closest && closest->bytes > 0)
+    std::printf("learned bytes / Draco bytes at the closest Chamfer (%s, %.4f vs %.4f m): %.3f\n",
+                closest->name.c_str(), closest->mean_chamfer(), r.learned.mean_chamfer(),
+                r.learned.bytes / closest->bytes);
+}
+
+Status WritePlot(const std::vector<SetResult>& results, const std::string& path) {
+  // Rates span two decades: plot log10(bits/point).
+  std::vector<eval::Series> series;
+  size_t color = 0;
+  for (const SetResult& r : results) {
+    eval::Series d{r.name + " draco", {}, {}, eval::SeriesColor(color++)};
+    for (const Row& row : r.draco) d.x.push_back(std::log10(row.bpp())), d.y.push_back(row.mean_chamfer());
+    series.push_back(std::move(d));
+    series.push_back({r.name + " learned", {std::log10(r.learned.bpp())}, {r.learned.mean_chamfer()},
+                      eval::SeriesColor(color++)});
+  }
+  eval::Series anchor{"Deep Compression (KITTI)", {}, {}, eval::Rgb{0, 0, 0}};
+  for (const auto& a : kAnchor) anchor.x.push_back(std::log10(a[0])), anchor.y.push_back(a[1]);
+  series.push_back(std::move(anchor));
+  double y_max = 0;
+  for (const auto& s : series)
+    for (double y : s.y)
+      if (std::isfinite(y)) y_max = std::max(y_max, y);
+  eval::LinePlotConfig cfg;
+  cfg.y_range = eval::AxisRange{0.0, 1.5 * y_max};  // headroom for the legend above the data
+  cfg.title = "Geometry compression: Chamfer vs rate";
+  cfg.x_label = "log10(bits per point)";
+  cfg.y_label = "symmetric Chamfer [m]";
+  cfg.markers = true;
+  cfg.legend = eval::LegendCorner::kTopRight;
+  return eval::WriteLinePlot(series, cfg, path);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  std::string model_path = CAIRN_SOURCE_DIR "/models/cairn-learned.safetensors", png;
+  std::vector<std::string> datasets, scans;
+  std::vector<int> every{1}, max_clouds{0};  // one value for all datasets, or one per --dataset
+  CLI::App app{"Learned codec vs Draco: bits per point and Chamfer distance"};
+  app.add_option("--model", model_path, "learned weights (safetensors)")->capture_default_str();
+  app.add_option("--dataset", datasets, "`cairn-map dataset` file (repeatable; one input set each)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--every", every, "take every K-th submap (once for all datasets, or once per --dataset)")
+      ->check(CLI::PositiveNumber);
+  app.add_option("--max", max_clouds, "at most M submaps per dataset, 0: all (once, or once per --dataset)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--kitti-bin", scans, "KITTI velodyne .bin scan (repeatable; together one input set)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--png", png, "write a Chamfer vs bits/point plot");
+  CLI11_PARSE(app, argc, argv);
+  if (datasets.empty() && scans.empty()) {
+    std::fprintf(stderr, "bench_compression: give at least one --dataset or --kitti-bin\n");
+    return 2;
+  }
+  for (auto* v : {&every, &max_clouds})
+    if (v->size() != 1 && v->size() != datasets.size()) {
+      std::fprintf(stderr, "bench_compression: give --every and --max once, or once per --dataset\n");
+      return 2;
+    }
+  auto model = LoadLearnedModel(model_path);
+  if (!model) {
+    std::fprintf(stderr, "bench_compression: %s\n(pass --model with trained weights)\n", model.error().c_str());
+    return 2;
+  }
+  std::printf("model %s: voxel %.2f m, dc %d, fold %d\n", model_path.c_str(), model->config.voxel_m, model->config.dc,
+              model->config.fold);
+
+  std::vector<InputSet> sets;
+  for (size_t i = 0; i < datasets.size(); ++i) {
+    const std::string& path = datasets[i];
+    auto s = ReadDataset(path, every[every.size() == 1 ? 0 : i], max_clouds[max_clouds.size() == 1 ? 0 : i]);
+    if (!s) {
+      std::fprintf(stderr, "bench_compression: %s\n", s.error().c_str());
+      return 2;
+    }
+    sets.push_back(std::move(s).value());
+  }
+  if (!scans.empty()) {
+    InputSet s;
+    s.name = "kitti scans";
+    s.note = "levelled, " + std::to_string(static_cast<int>(kCropRadiusM)) + " m crop:";
+    for (const auto& path : scans) {
+      auto p = ReadLevelledScan(path);
+      if (!p) {
+        std::fprintf(stderr, "bench_compression: %s\n", p.error().c_str());
+        return 2;
+      }
+      s.note += " " + std::filesystem::path(path).filename().string();
+      s.clouds.push_back(std::move(p).value());
+    }
+    sets.push_back(std::move(s));
+  }
+
+  std::vector<SetResult> results;
+  for (const InputSet& set : sets) {
+    auto r = RunSet(set, *model);
+    if (!r) {
+      std::fprintf(stderr, "\nbench_compression: %s\n", r.error().c_str());
+      return 1;
+    }
+    PrintSet(set, *r, *model);
+    std::fflush(stdout);
+    results.push_back(std::move(r).value());
+  }
+  if (!png.empty()) {
+    if (auto st = WritePlot(results, png); !st) {
+      std::fprintf(stderr, "bench_compression: %s\n", st.error().c_str());
+      return 1;
+    }
+    std::printf("\nplot: %s\n", png.c_str());
+  }
+  return 0;
+}

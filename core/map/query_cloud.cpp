@@ -1,0 +1,23 @@
+#include "map/query_cloud.h"
+
+#include "geometry/ground.h"
+#include "geometry/voxel.h"
+
+namespace cairn {
+
+PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudConfig& config) {
+  PreparedQueryCloud q;
+  q.thin = VoxelDownsample(RemoveIsolatedPoints(scan, config.isolated_cell_m, config.isolated_min_points), config.voxel_m);
+  q.leveling = EstimateLeveling(q.thin);
+  const Eigen::Matrix3f r = q.leveling.cast<float>();
+  q.levelled.reserve(q.thin.size());
+  const float r2 = config.radius_m * config.radius_m;
+  for (size_t i = 0; i < q.thin.size(); ++i) {
+    const Eigen::Vector3f p = r * q.thin.xyz[i];
+    q.levelled.push_back(p, q.thin.intensity[i]);
+    if (p.head<2>().squaredNorm() <= r2) q.disc.push_back(p);
+  }
+  return q;
+}
+
+}  // namespace cairn

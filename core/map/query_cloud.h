@@ -1,0 +1,30 @@
+#pragma once
+// A query scan as place recognition sees it: isolated returns (rain, dust)
+// removed, thinned to the submaps' voxel size, levelled to gravity, and the
+// disc submaps keep. Shared by the server's query path and by vehicles that
+// encode their scans themselves (client-side latent queries), so both feed
+// the learned encoder the very same points.
+#include <Eigen/Core>
+#include <vector>
+
+#include "geometry/point_cloud.h"
+
+namespace cairn {
+
+struct QueryCloudConfig {
+  float voxel_m = 0.2f;          // the submaps' voxel size
+  float isolated_cell_m = 0.5f;  // a point alone in its cell (fewer than isolated_min_points) is dropped
+  int isolated_min_points = 2;
+  float radius_m = 40.f;         // the submaps' crop radius
+};
+
+struct PreparedQueryCloud {
+  PointCloud thin;                                         // sensor frame
+  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> levelled
+  PointCloud levelled;                                     // thin, levelled
+  std::vector<Eigen::Vector3f> disc;                       // levelled, within radius_m horizontally
+};
+
+PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudConfig& config = {});
+
+}  // namespace cairn

@@ -1,0 +1,216 @@
+// The learned path through the real cairn-server: a server started with the
+// committed weights stores latent clouds and Retriever descriptors at
+// ingest, answers Retriever and fusion queries, and accepts latent queries
+// encoded by the client; bad learned input is refused naming the field.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+
+#include "client/cairn_client.h"
+#include "client/convert.h"
+#include "codec/latent_codec.h"
+#include "io/kitti.h"
+#include "kitti_fixtures.h"
+#include "server_process.h"
+
+namespace cairn {
+namespace {
+
+using client::Client;
+using client::ClientConfig;
+
+const std::string kData = CAIRN_SHARED_DATA;
+const std::string kModel = CAIRN_LEARNED_MODEL;
+const std::string kSession = "kitti";
+const std::string kMatch = "kitti/000720";
+const std::string kMirror = "kitti/mirror";
+const std::string kShifted = "kitti/shifted";
+
+bool HaveData() { return std::filesystem::exists(kData + "/kitti08_loop_pair/000720.bin"); }
+
+PointCloud Scan(const std::string& name) {
+  auto c = ReadKittiBin(kData + "/kitti08_loop_pair/" + name);
+  EXPECT_TRUE(c.ok()) << c.error();
+  return c.ok() ? *c : PointCloud{};
+}
+
+v1::Submap WireSubmap(const std::string& id, const PointCloud& scan, double x_m) {
+  auto cloud = testing::SingleScanSubmap(scan);
+  EXPECT_TRUE(cloud.ok()) << cloud.error();
+  v1::Submap s;
+  s.set_id(id);
+  s.set_session_id(kSession);
+  *s.mutable_origin() = api::FromPose(PoseFromQuaternion(Eigen::Quaterniond::Identity(), {x_m, 0, 0}));
+  s.set_time_ns(1'000'000'000);
+  auto g = api::DracoCloud(cloud.ok() ? *cloud : PointCloud{});
+  EXPECT_TRUE(g.ok()) << g.error();
+  if (g.ok()) *s.mutable_geometry() = *g;
+  return s;
+}
+
+double WrapDeg(double d) { return std::remainder(d, 360.0); }
+
+class LearnedServiceTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!HaveData()) return;
+    ASSERT_TRUE(std::filesystem::exists(kModel)) << kModel << " is missing: run training/train.py (see README)";
+    auto m = LoadLearnedModel(kModel);
+    ASSERT_TRUE(m.ok()) << m.error();
+    model_ = new LearnedModel(std::move(m).value());
+    server_ = new testing::ServerProcess({"--log-level", "warn", "--learned-model", kModel});
+    ASSERT_TRUE(server_->started()) << server_->error();
+    ClientConfig cc;
+    cc.target = server_->target();
+    client_ = new Client(cc);
+    ASSERT_TRUE(client_->WaitConnected(std::chrono::seconds(10)));
+    const PointCloud scan = Scan("000720.bin");
+    PointCloud shifted;
+    for (size_t i = 0; i < scan.size(); ++i)
+      shifted.push_back(scan.xyz[i] + Eigen::Vector3f(18.f, 6.f, 0.f), scan.intensity[i]);
+    std::vector<v1::Submap> submaps{WireSubmap(kMatch, scan, 0),
+                                    WireSubmap(kMirror, testing::TransformedCloud(scan, 0, {0, 0, 0}, true), 500),
+                                    WireSubmap(kShifted, shifted, 1000)};
+    ASSERT_TRUE(client_->CreateSession(kSession, "KITTI 08", "HDL-64E").ok());
+    client::IngestReport report;
+    auto st = client_->IngestSubmaps(submaps, &report);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    v1::CommitSessionResponse commit;
+    st = client_->CommitSession(kSession, &commit);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+  }
+  static void TearDownTestSuite() {
+    delete client_;
+    if (server_) EXPECT_EQ(server_->Stop(), 0);
+    delete server_;
+    delete model_;
+    client_ = nullptr;
+    server_ = nullptr;
+    model_ = nullptr;
+  }
+  void SetUp() override {
+    if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+    ASSERT_NE(client_, nullptr);
+  }
+  // The scan turned by 90 degrees about the sensor: the same place seen with another heading.
+  static PointCloud TurnedScan() { return testing::TransformedCloud(Scan("000720.bin"), M_PI / 2, {0, 0, 0}); }
+
+  static testing::ServerProcess* server_;
+  static Client* client_;
+  static LearnedModel* model_;
+};
+
+testing::ServerProcess* LearnedServiceTest::server_ = nullptr;
+Client* LearnedServiceTest::client_ = nullptr;
+LearnedModel* LearnedServiceTest::model_ = nullptr;
+
+TEST_F(LearnedServiceTest, MapRecordsTheRetrieverKind) {
+  v1::GetMapInfoResponse info;
+  ASSERT_TRUE(client_->GetMapInfo(&info).ok());
+  std::set<std::string> kinds(info.descriptor_kinds().begin(), info.descriptor_kinds().end());
+  EXPECT_TRUE(kinds.count("scan_context"));
+  EXPECT_TRUE(kinds.count("retriever"));
+}
+
+TEST_F(LearnedServiceTest, RetrieverAndFusionFindTheTurnedScan) {
+  for (auto kind : {v1::DESCRIPTOR_KIND_RETRIEVER, v1::DESCRIPTOR_KIND_FUSION}) {
+    v1::Scan q;
+    q.set_descriptor_kind(kind);
+    *q.mutable_cloud() = api::RawCloud(TurnedScan());
+    v1::LocalizationResult r;
+    auto st = client_->QueryPlace(q, &r);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    ASSERT_GE(r.candidates_size(), 1);
+    EXPECT_EQ(r.candidates(0).submap_id(), kMatch) << v1::DescriptorKind_Name(kind);
+    for (const auto& c : r.candidates()) {
+      EXPECT_GE(c.retriever_distance(), 0.f) << c.submap_id();
+      std::printf("  %s rank %d %s retriever %.3f scan context %.3f\n", v1::DescriptorKind_Name(kind).c_str(),
+                  c.rank(), c.submap_id().c_str(), c.retriever_distance(), c.scan_context_distance());
+    }
+    ASSERT_TRUE(r.pose_prior().valid());
+    auto pose = api::ToPose(r.pose_prior().pose(), "pose");
+    ASSERT_TRUE(pose.ok());
+    EXPECT_LT(pose->translation().norm(), 0.2);
+    EXPECT_NEAR(WrapDeg(Yaw(*pose) * 180 / M_PI), -90, 1.0);  // the query is the submap turned by +90 deg
+  }
+}
+
+TEST_F(LearnedServiceTest, ClientEncodedLatentQueryIsSmallAndLocalizes) {
+  const PointCloud scan = TurnedScan();
+  auto lf = api::EncodeLatentQuery(*model_, scan);
+  ASSERT_TRUE(lf.ok()) << lf.error();
+  v1::Scan q;
+  q.set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER);
+  *q.mutable_learned_features() = *lf;
+  const size_t latent_bytes = q.ByteSizeLong();
+  v1::Scan raw;
+  *raw.mutable_cloud() = api::RawCloud(scan);
+  std::printf("latent query %zu bytes, raw scan %zu bytes (%.0fx)\n", latent_bytes, raw.ByteSizeLong(),
+              double(raw.ByteSizeLong()) / latent_bytes);
+  EXPECT_LT(latent_bytes * 20, raw.ByteSizeLong());
+  v1::LocalizationResult r;
+  auto st = client_->QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_GE(r.candidates_size(), 1);
+  EXPECT_EQ(r.candidates(0).submap_id(), kMatch);
+  // Registration runs on the decoded latent: coarser than the raw scan, still a usable prior.
+  ASSERT_TRUE(r.pose_prior().valid());
+  auto pose = api::ToPose(r.pose_prior().pose(), "pose");
+  ASSERT_TRUE(pose.ok());
+  std::printf("latent query pose: %.3f m, %.2f deg yaw, fitness %.2f\n", pose->translation().norm(),
+              WrapDeg(Yaw(*pose) * 180 / M_PI), r.pose_prior().fitness());
+  EXPECT_LT(pose->translation().norm(), 0.5);
+  EXPECT_NEAR(WrapDeg(Yaw(*pose) * 180 / M_PI), -90, 2.0);
+}
+
+TEST_F(LearnedServiceTest, BadLearnedInputNamesTheField) {
+  auto lf = api::EncodeLatentQuery(*model_, TurnedScan());
+  ASSERT_TRUE(lf.ok()) << lf.error();
+  auto expect_invalid = [&](v1::Scan q, const std::string& field) {
+    v1::LocalizationResult r;
+    auto st = client_->QueryPlace(q, &r);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << field << ": " << st.error_message();
+    EXPECT_NE(st.error_message().find(field), std::string::npos) << st.error_message();
+  };
+  v1::Scan q;
+  *q.mutable_learned_features() = *lf;
+  q.mutable_learned_features()->set_kind("pointnetvlad");
+  expect_invalid(q, "scan.learned_features.kind");
+  q = {};
+  *q.mutable_learned_features() = *lf;
+  q.mutable_learned_features()->mutable_data()->at(30) ^= 0x5a;  // corrupt payload: CRC mismatch
+  expect_invalid(q, "scan.learned_features.data");
+  q = {};
+  *q.mutable_learned_features() = *lf;
+  q.mutable_learned_features()->mutable_leveling()->Truncate(5);
+  expect_invalid(q, "scan.learned_features.leveling");
+  q = {};
+  *q.mutable_learned_features() = *lf;
+  *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
+  expect_invalid(q, "scan: give cloud or learned_features");
+  q = {};
+  *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
+  q.set_descriptor_kind(static_cast<v1::DescriptorKind>(42));
+  expect_invalid(q, "scan.descriptor_kind");
+}
+
+TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
+  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  testing::ServerProcess server({"--log-level", "warn"});
+  ASSERT_TRUE(server.started()) << server.error();
+  ClientConfig cc;
+  cc.target = server.target();
+  Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  v1::Scan q;
+  q.set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER);
+  *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
+  v1::LocalizationResult r;
+  auto st = c.QueryPlace(q, &r);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
+  EXPECT_NE(st.error_message().find("--learned-model"), std::string::npos) << st.error_message();
+}
+
+}  // namespace
+}  // namespace cairn
