@@ -35,3 +35,8 @@ add_dependencies(test_store_crash crash_ingest_child)
 add_test(NAME e2e_place COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_place.sh
          $<TARGET_FILE_DIR:cairn-eval> ${CMAKE_SOURCE_DIR}/../shared/data)
 set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT 600)
+
+# training/train.py end to end on tiny data (CI does not train), checked by
+# the C++ parity test against its own export.
+add_test(NAME training_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/training_smoke.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT 600)

@@ -255,9 +255,11 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
     }
   }
   const auto get_f = [&](const char* n) { return golden->Floats(n).value(); };
+  // The cell-statistics ablation has no decoder, and its golden no decoder.points.
+  const bool has_decoder = c.encoder == "pointnet";
   const std::vector<float> in = get_f("input.points"), g_feat = get_f("encoder.features"),
-                           g_dec = get_f("decoder.points"), g_tok = get_f("retriever.tokens"),
-                           g_desc = get_f("retriever.descriptor");
+                           g_dec = has_decoder ? get_f("decoder.points") : std::vector<float>{},
+                           g_tok = get_f("retriever.tokens"), g_desc = get_f("retriever.descriptor");
   const std::vector<int32_t> g_keys = golden->Ints("encoder.keys").value();
   const std::vector<uint8_t> g_codes = golden->Bytes("encoder.codes").value();
   const size_t n = g_keys.size() / 3;
@@ -292,7 +294,7 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   for (size_t i = 0; i < n; ++i) latent.keys.emplace_back(g_keys[3 * i], g_keys[3 * i + 1], g_keys[3 * i + 2]);
   const std::vector<Eigen::Vector3f> dec = DecodeLatent(model, latent);
   ASSERT_EQ(dec.size() * 3, g_dec.size());
-  const float dec_diff = MaxAbsDiff(dec.data()->data(), g_dec.data(), g_dec.size());
+  const float dec_diff = dec.empty() ? 0.f : MaxAbsDiff(dec.data()->data(), g_dec.data(), g_dec.size());
   EXPECT_LE(dec_diff, 1e-4f);
 
   // Retriever: token inputs, then the descriptor from our tokens and from the golden ones.

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from cairn_learned.data import Cells, cell_batches, encode_cells, read_dataset  # noqa: E402
+from cairn_learned.data import Cells, cell_batches, cell_stats, encode_cells, read_dataset  # noqa: E402
 from cairn_learned.export import golden, retriever_inputs, write_safetensors  # noqa: E402
 from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
 
@@ -156,9 +156,9 @@ def perturb(xyz, rng):
 class Encoded:
     """A cloud as the Retriever sees it: cells and 8-bit codes."""
 
-    def __init__(self, enc, xyz, voxel_m):
+    def __init__(self, features, xyz, voxel_m):
         self.cells = Cells(xyz, voxel_m)
-        self.codes = quantize(encode_cells(enc, self.cells)).to(torch.uint8).numpy()
+        self.codes = quantize(features(self.cells)).to(torch.uint8).numpy()
 
 
 def batch_inputs(ret, items, max_tokens, rng):
@@ -206,8 +206,11 @@ def train_retriever(a, enc, db, queries, rng):
     q_sess = np.array([s.session for s, _, _ in queries])
     dist = np.linalg.norm(q_pos[:, None, :2] - db_pos[None, :, :2], axis=2)
     positives = [np.flatnonzero((dist[i] <= a.pos_m) & (db_sess != q_sess[i])) for i in range(len(queries))]
-    usable = [i for i in range(len(queries)) if len(positives[i]) >= 1]
     negatives = [np.flatnonzero(dist[i] > a.neg_m) for i in range(len(queries))]
+    usable = [i for i in range(len(queries)) if len(positives[i]) >= 1 and len(negatives[i]) >= a.n_neg + 1]
+    if len(usable) < a.ret_batch:
+        sys.exit(f"train.py: only {len(usable)} queries have a positive within {a.pos_m} m and {a.n_neg + 1} "
+                 f"negatives beyond {a.neg_m} m; simulate a longer route (--route-m)")
     log(f"retriever: {len(usable)} training queries, {len(db)} submaps; {sum(p.numel() for p in ret.parameters())} parameters")
     opt = torch.optim.AdamW(ret.parameters(), lr=a.ret_lr, weight_decay=0.01)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.ret_lr, total_steps=max(a.ret_steps, 1), pct_start=0.1)
@@ -281,6 +284,9 @@ def main():
     p.add_argument("--margin1", type=float, default=0.5)
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=300)
+    p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
+                   help="codes: the trained encoder's features; cell_stats: the ablation on raw cell statistics")
+    p.add_argument("--name", default="cairn-learned", help="output file stem in --out")
     p.add_argument("--limit-clouds", type=int, default=0, help="use at most this many clouds per file (tests)")
     a = p.parse_args()
 
@@ -293,26 +299,33 @@ def main():
     anchor = lim(read_dataset(anchor_file, 0))
     log(f"data: {[(len(s), len(q)) for s, q in data]} submaps/scans per session, {len(anchor)} anchor-protocol submaps")
 
-    # 1. autoencoder on sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
-    ae_train = [c for s, q in data[:2] for c in s[::2] + q[::4]] + anchor[::2]
-    enc, dec = train_autoencoder(a, ae_train, rng)
-    held = data[2][0][::max(1, len(data[2][0]) // 20)]
-    ch = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in held]
-    ch_anchor = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in anchor[1::2][:20]]
-    ae_metrics = {"heldout_session2_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch])),
-                                               "p95_m": float(np.mean([c[1] for c in ch])),
-                                               "points_per_cell": float(np.mean([len(c.xyz) for c in held]) / np.mean([c[2] for c in ch]))},
-                  "anchor_protocol_0.1m_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch_anchor])),
-                                                   "p95_m": float(np.mean([c[1] for c in ch_anchor]))}}
-    log(f"autoencoder metrics: {json.dumps(ae_metrics)}")
+    if a.retriever_input == "codes":
+        # 1. autoencoder on sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
+        ae_train = [c for s, q in data[:2] for c in s[::2] + q[::4]] + anchor[::2]
+        enc, dec = train_autoencoder(a, ae_train, rng)
+        held = data[2][0][::max(1, len(data[2][0]) // 20)]
+        ch = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in held]
+        ch_anchor = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in anchor[1::2][:20]]
+        ae_metrics = {"heldout_session2_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch])),
+                                                   "p95_m": float(np.mean([c[1] for c in ch])),
+                                                   "points_per_cell": float(np.mean([len(c.xyz) for c in held]) / np.mean([c[2] for c in ch]))},
+                      "anchor_protocol_0.1m_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch_anchor])),
+                                                       "p95_m": float(np.mean([c[1] for c in ch_anchor]))}}
+        log(f"autoencoder metrics: {json.dumps(ae_metrics)}")
+        features = lambda cells: encode_cells(enc, cells)  # noqa: E731
+    else:
+        # The ablation: no learned compression, each cell's raw point statistics.
+        enc = dec = None
+        ae_metrics = None
+        features = lambda cells: cell_stats(cells, a.dc)  # noqa: E731
 
     # 2. encode everything once with the frozen encoder
     log("encoding clouds with the frozen encoder")
-    db = [(s, Encoded(enc, s.xyz, a.voxel)) for sess, _ in data for s in sess]
+    db = [(s, Encoded(features, s.xyz, a.voxel)) for sess, _ in data for s in sess]
     queries = []
     for sess, scans in data[:2]:
         for s in scans[::2]:
-            queries.append((s, Encoded(enc, s.xyz, a.voxel), Encoded(enc, perturb(s.xyz, rng), a.voxel)))
+            queries.append((s, Encoded(features, s.xyz, a.voxel), Encoded(features, perturb(s.xyz, rng), a.voxel)))
     log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
     ret = train_retriever(a, enc, db, queries, rng)
 
@@ -322,29 +335,30 @@ def main():
     dpos = np.array([db[i][0].position for i in dbi])
     vq = data[2][1][::4]
     vpos = np.array([s.position for s in vq])
-    r_clean, n_q = recall_at_1(describe(ret, [Encoded(enc, s.xyz, a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
-    r_yaw, _ = recall_at_1(describe(ret, [Encoded(enc, perturb(s.xyz, rng), a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
+    r_clean, n_q = recall_at_1(describe(ret, [Encoded(features, s.xyz, a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
+    r_yaw, _ = recall_at_1(describe(ret, [Encoded(features, perturb(s.xyz, rng), a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
     log(f"retriever held-out session 2: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
 
     # 4. export
     os.makedirs(a.out, exist_ok=True)
-    meta = dict(format="cairn-learned-1", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
+    meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
                 ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
                 rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=40.0, z_scale=5.0)
-    sd = {**{"encoder." + k: v for k, v in enc.state_dict().items()},
-          **{"decoder." + k: v for k, v in dec.state_dict().items() if k != "grid"},
-          **{"retriever." + k: v for k, v in ret.state_dict().items()}}
-    write_safetensors(os.path.join(a.out, "cairn-learned.safetensors"), sd, meta)
+    sd = {"retriever." + k: v for k, v in ret.state_dict().items()}
+    if enc is not None:
+        sd.update({"encoder." + k: v for k, v in enc.state_dict().items()})
+        sd.update({"decoder." + k: v for k, v in dec.state_dict().items() if k != "grid"})
+    write_safetensors(os.path.join(a.out, a.name + ".safetensors"), sd, meta)
     g = vq[0].xyz
     g = g[np.hypot(g[:, 0], g[:, 1]) < 25]  # a small golden cloud keeps models/ small
-    golden(os.path.join(a.out, "cairn-learned-golden.safetensors"), enc, dec, ret, g, a.voxel, a.max_tokens)
+    golden(os.path.join(a.out, a.name + "-golden.safetensors"), features, dec, ret, g, a.voxel, a.max_tokens)
     manifest = {
         "format": "cairn-learned-1: safetensors (u64 LE header length, JSON header, raw LE tensors); "
                   "names are PyTorch state_dict names with encoder./decoder./retriever. prefixes; "
                   "hyperparameters in __metadata__; see training/cairn_learned/model.py",
         "architecture": meta,
         "parameters": {k: sum(v.numel() for v in m.parameters()) for k, m in
-                       (("encoder", enc), ("decoder", dec), ("retriever", ret))},
+                       (("encoder", enc), ("decoder", dec), ("retriever", ret)) if m is not None},
         "training": {k: v for k, v in vars(a).items() if k not in ("out", "work", "build")},
         "data": {"simulator": "cairn-sim generate --generate-route", "world_seed": a.world_seed, "route_m": a.route_m,
                  "sessions": [{"index": i, "preset": pr, "start_m": st} for i, (pr, st) in enumerate(SESSIONS)],
@@ -355,7 +369,7 @@ def main():
         "torch": torch.__version__, "threads": a.threads,
         "duration_s": round(time.time() - T0, 1),
     }
-    with open(os.path.join(a.out, "manifest.json"), "w") as f:
+    with open(os.path.join(a.out, "manifest.json" if a.name == "cairn-learned" else f"manifest-{a.name}.json"), "w") as f:
         json.dump(manifest, f, indent=2)
     log(f"exported to {a.out} in {time.time() - T0:.0f} s")
 

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <string_view>
 
 #include "common/crc32.h"
 
@@ -29,7 +30,7 @@ void Put(std::string* out, size_t at, T v) {
   std::memcpy(out->data() + at, &v, sizeof v);
 }
 template <class T>
-T Get(const std::string& in, size_t at) {
+T Get(std::string_view in, size_t at) {
   T v;
   std::memcpy(&v, in.data() + at, sizeof v);
   return v;
@@ -131,7 +132,7 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
   if (blob.size() - kLatentHeaderBytes != size)
     return MakeError("DecodeLatentBlob: payload is " + std::to_string(blob.size() - kLatentHeaderBytes) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
-  const std::string payload = blob.substr(kLatentHeaderBytes);
+  const std::string_view payload = std::string_view(blob).substr(kLatentHeaderBytes);
   if (Crc32(payload) != Get<uint32_t>(blob, 16))
     return MakeError("DecodeLatentBlob: payload checksum mismatch; corrupt blob");
   if (n > config.max_cells)

@@ -72,6 +72,40 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
   }
   const Eigen::Index n_cells = static_cast<Eigen::Index>(lat.keys.size());
 
+  if (cfg.encoder == "cell_stats") {
+    // The ablation: raw statistics of each cell's points (data.py cell_stats).
+    Eigen::MatrixXd sum = Eigen::MatrixXd::Zero(3, n_cells), sq = Eigen::MatrixXd::Zero(3, n_cells);
+    Eigen::VectorXd count = Eigen::VectorXd::Zero(n_cells);
+    std::vector<Eigen::Vector3d> offs(entries.size());
+    for (size_t j = 0; j < entries.size(); ++j) {
+      const CellFrame& f = frames[static_cast<size_t>(cell_of[j])];
+      const Eigen::Vector3d d = (points[static_cast<size_t>(entries[j].index)].cast<double>() - f.centre) / v;
+      offs[j] = Eigen::Vector3f(static_cast<float>(f.c * d.x() + f.s * d.y()), static_cast<float>(-f.s * d.x() + f.c * d.y()),
+                                static_cast<float>(d.z())).cast<double>();
+      sum.col(cell_of[j]) += offs[j];
+      count(cell_of[j]) += 1;
+    }
+    const Eigen::MatrixXd mean = sum.array().rowwise() / count.transpose().array();
+    for (size_t j = 0; j < entries.size(); ++j) sq.col(cell_of[j]) += (offs[j] - mean.col(cell_of[j])).cwiseAbs2();
+    const Eigen::MatrixXd stdev = (sq.array().rowwise() / count.transpose().array()).sqrt();
+    out.features.resize(n_cells, cfg.dc);
+    out.features.setZero();
+    for (Eigen::Index i = 0; i < n_cells; ++i) {
+      for (int k = 0; k < 3; ++k) {
+        out.features(i, k) = static_cast<float>(std::clamp(mean(k, i) * 1.4, -1.0, 1.0));
+        out.features(i, 3 + k) = static_cast<float>(std::clamp(stdev(k, i) * 4.0 - 1.0, -1.0, 1.0));
+      }
+      out.features(i, 6) = static_cast<float>(std::clamp(std::log(count(i)) / std::log(256.0) * 2.0 - 1.0, -1.0, 1.0));
+    }
+    lat.codes.resize(static_cast<size_t>(out.features.size()));
+    for (Eigen::Index i = 0; i < n_cells; ++i)
+      for (int k = 0; k < cfg.dc; ++k) {
+        const float q = std::nearbyint((out.features(i, k) + 1.f) * 127.5f);
+        lat.codes[static_cast<size_t>(i * cfg.dc + k)] = static_cast<uint8_t>(std::clamp(q, 0.f, 255.f));
+      }
+    return out;
+  }
+
   // Per-point MLP and max pool per cell. Pooled values start at 0: they
   // come out of a ReLU, so an empty start never wins (as scatter_reduce on zeros).
   Eigen::MatrixXf pooled = Eigen::MatrixXf::Zero(enc.l2.w.rows(), n_cells);
@@ -123,6 +157,7 @@ Eigen::MatrixXf Dequantize(const LatentCloud& latent, size_t first, size_t count
 }
 
 std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent) {
+  if (model.config.encoder != "pointnet") return {};  // raw cell statistics do not decode
   const auto& dec = model.decoder;
   const int dc = model.config.dc;
   const Eigen::Index m = dec.grid.cols();

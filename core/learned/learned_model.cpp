@@ -133,6 +133,11 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
       return MakeError("metadata key \"format\" = \"" + *f + "\": expected \"" + kFormat +
                        "\" (not a Cairn learned model, or a newer one)");
   }
+  if (auto it = metadata.find("encoder"); it != metadata.end()) {
+    if (it->second != "pointnet" && it->second != "cell_stats")
+      return MakeError("metadata key \"encoder\" = \"" + it->second + "\": expected \"pointnet\" or \"cell_stats\"");
+    c.encoder = it->second;
+  }
   r.PositiveReal("voxel_m", &c.voxel_m);
   r.Int("dc", 1, &c.dc);
   r.Int("enc_h1", 1, &c.enc_h1);
@@ -152,11 +157,14 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
   r.PositiveReal("radius_scale", &c.radius_scale);
   r.PositiveReal("z_scale", &c.z_scale);
   if (!r.error().empty()) return MakeError(r.error());
+  if (c.encoder == "cell_stats" && c.dc < 7)
+    return MakeError("metadata: encoder \"cell_stats\" needs dc >= 7 (centroid, spread, count), got " + std::to_string(c.dc));
   return c;
 }
 
 std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors(const LearnedConfig& c) {
   std::vector<std::pair<std::string, Shape>> t;
+  if (c.encoder == "pointnet") {
   AddLinear("encoder.l1", c.enc_h1, 3, &t);
   AddLinear("encoder.l2", c.enc_h2, c.enc_h1, &t);
   AddLinear("encoder.l3", c.enc_h2, c.enc_h2, &t);
@@ -166,6 +174,7 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
   AddLinear("decoder.a3", 3, c.dec_hidden, &t);
   AddLinear("decoder.b1", c.dec_hidden, c.dc + 3, &t);
   AddLinear("decoder.b2", 3, c.dec_hidden, &t);
+  }
   const int64_t din = c.din(), d = c.width, dtok = c.token[1];
   AddLinear("retriever.c1", c.ctx, 3 + c.dc, &t);
   AddLinear("retriever.t1", c.tnet[0], din, &t);
@@ -222,13 +231,15 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
   LearnedModel m;
   m.config = c;
   WeightReader w(*st);
-  m.encoder = {w.Linear("encoder.l1"), w.Linear("encoder.l2"), w.Linear("encoder.l3"), w.Linear("encoder.l4")};
   auto& dec = m.decoder;
-  dec.a1 = w.Linear("decoder.a1");
-  dec.a2 = w.Linear("decoder.a2");
-  dec.a3 = w.Linear("decoder.a3");
-  dec.b1 = w.Linear("decoder.b1");
-  dec.b2 = w.Linear("decoder.b2");
+  if (c.encoder == "pointnet") {
+    m.encoder = {w.Linear("encoder.l1"), w.Linear("encoder.l2"), w.Linear("encoder.l3"), w.Linear("encoder.l4")};
+    dec.a1 = w.Linear("decoder.a1");
+    dec.a2 = w.Linear("decoder.a2");
+    dec.a3 = w.Linear("decoder.a3");
+    dec.b1 = w.Linear("decoder.b1");
+    dec.b2 = w.Linear("decoder.b2");
+  }
   // torch.linspace(-0.4, 0.4, fold) in float32, as its CPU kernel computes
   // it: start + step * i for the first half, end - step * (fold - 1 - i) for
   // the second, each with one rounding (fused multiply-add).

@@ -25,6 +25,10 @@ namespace cairn {
 // Architecture and preprocessing, from the weights file's __metadata__.
 struct LearnedConfig {
   std::string format;  // must be "cairn-learned-1"
+  // "pointnet": the trained compression encoder; "cell_stats": the ablation
+  // without learned features (each cell's raw point statistics as its 8
+  // codes: centroid, spread, log count), which has no encoder/decoder weights.
+  std::string encoder = "pointnet";
   double voxel_m = 1.0;
   int dc = 8;           // code (feature) size per keypoint
   int enc_h1 = 32, enc_h2 = 64;

@@ -93,6 +93,24 @@ class Cells:
         return out
 
 
+def cell_stats(cells, dc=8):
+    """The ablation without learned features: each cell's raw point statistics
+    as codes in [-1, 1] (centroid x1.4, spread x4-1, log count), zero-padded to dc."""
+    off = cells.offsets.astype(np.float64)
+    n = np.bincount(cells.inverse, minlength=len(cells)).astype(np.float64)
+    s = np.zeros((len(cells), 3))
+    np.add.at(s, cells.inverse, off)
+    mean = s / n[:, None]
+    sq = np.zeros((len(cells), 3))
+    np.add.at(sq, cells.inverse, (off - mean[cells.inverse]) ** 2)
+    std = np.sqrt(sq / n[:, None])
+    f = np.zeros((len(cells), dc))
+    f[:, :3] = np.clip(mean * 1.4, -1, 1)
+    f[:, 3:6] = np.clip(std * 4 - 1, -1, 1)
+    f[:, 6] = np.clip(np.log(n) / np.log(256) * 2 - 1, -1, 1)
+    return torch.from_numpy(f.astype(np.float32))
+
+
 @torch.no_grad()
 def encode_cells(encoder, cells):
     """Encoder features [N, dc] of every cell (float, before quantization)."""

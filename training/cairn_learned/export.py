@@ -85,22 +85,24 @@ def retriever_inputs(retriever, cells, codes, max_tokens, rng=None):
 
 
 @torch.no_grad()
-def golden(path, encoder, decoder, retriever, xyz, voxel_m, max_tokens):
-    """Inputs and outputs of all three networks on one cloud, for the C++ parity test."""
+def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens):
+    """Inputs and outputs of all networks on one cloud, for the C++ parity test.
+
+    features(cells) -> [N, dc] encoder outputs; decoder None for the cell-statistics ablation."""
     cells = Cells(xyz, voxel_m)
-    feats = encode_cells(encoder, cells)
+    feats = features(cells)
     codes = quantize(feats).to(torch.uint8).numpy()
-    deq = dequantize(torch.from_numpy(codes.astype(np.float32)))
-    offs = decoder(deq)
-    pts = cells.to_world(np.arange(len(cells))[:, None], offs.numpy().astype(np.float64))
     x = retriever_inputs(retriever, cells, codes, max_tokens)
     desc = retriever(x, torch.ones(x.shape[:2]))[0]
-    write_safetensors(path, {
+    t = {
         "input.points": xyz.astype(np.float32),
         "encoder.keys": cells.keys.astype(np.int32),
         "encoder.features": feats,
         "encoder.codes": codes,
-        "decoder.points": pts.reshape(-1, 3).astype(np.float32),
         "retriever.tokens": x[0],
         "retriever.descriptor": desc,
-    }, {"voxel_m": voxel_m, "max_tokens": max_tokens})
+    }
+    if decoder is not None:
+        offs = decoder(dequantize(torch.from_numpy(codes.astype(np.float32))))
+        t["decoder.points"] = cells.to_world(np.arange(len(cells))[:, None], offs.numpy().astype(np.float64)).reshape(-1, 3).astype(np.float32)
+    write_safetensors(path, t, {"voxel_m": voxel_m, "max_tokens": max_tokens})
