@@ -255,7 +255,7 @@ Status WritePlot(const std::vector<SetResult>& results, const std::string& path)
     for (double y : s.y)
       if (std::isfinite(y)) y_max = std::max(y_max, y);
   eval::LinePlotConfig cfg;
-  cfg.y_range = eval::AxisRange{0.0, 1.5 * y_max};  // headroom for the legend above the data
+  cfg.y_range = eval::AxisRange{0.0, 2.0 * y_max};  // headroom for the legend above the data
   cfg.title = "Geometry compression: Chamfer vs rate";
   cfg.x_label = "log10(bits per point)";
   cfg.y_label = "symmetric Chamfer [m]";

@@ -213,7 +213,11 @@ def train_retriever(a, enc, db, queries, rng):
                  f"negatives beyond {a.neg_m} m; simulate a longer route (--route-m)")
     log(f"retriever: {len(usable)} training queries, {len(db)} submaps; {sum(p.numel() for p in ret.parameters())} parameters")
     opt = torch.optim.AdamW(ret.parameters(), lr=a.ret_lr, weight_decay=0.01)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.ret_lr, total_steps=max(a.ret_steps, 1), pct_start=0.1)
+    # Linear warm-up, then cosine to 10%. At 1e-3 the descriptors collapsed
+    # to one point (loss stuck at m1 + m2 = 0.7); 1e-4 (the Retriever code's) learns.
+    warm = max(1, a.ret_steps // 20)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * (
+        0.1 + 0.45 * (1 + np.cos(np.pi * min(1.0, s / max(1, a.ret_steps))))))
     hard = None
     db_items = [e for _, e in db]
     for step in range(a.ret_steps):
@@ -273,10 +277,10 @@ def main():
     p.add_argument("--width", type=int, default=64)
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
-    p.add_argument("--train-tokens", type=int, default=512)
-    p.add_argument("--ret-steps", type=int, default=1500)
+    p.add_argument("--train-tokens", type=int, default=384)
+    p.add_argument("--ret-steps", type=int, default=1200)
     p.add_argument("--ret-batch", type=int, default=4)
-    p.add_argument("--ret-lr", type=float, default=1e-3)
+    p.add_argument("--ret-lr", type=float, default=1e-4)
     p.add_argument("--n-pos", type=int, default=2)
     p.add_argument("--n-neg", type=int, default=12)
     p.add_argument("--pos-m", type=float, default=10.0)
@@ -323,8 +327,8 @@ def main():
     log("encoding clouds with the frozen encoder")
     db = [(s, Encoded(features, s.xyz, a.voxel)) for sess, _ in data for s in sess]
     queries = []
-    for sess, scans in data[:2]:
-        for s in scans[::2]:
+    for sess, scans in data[:2]:  # single scans (as vehicles query) and submaps of the other session
+        for s in scans[::2] + sess[1::4]:
             queries.append((s, Encoded(features, s.xyz, a.voxel), Encoded(features, perturb(s.xyz, rng), a.voxel)))
     log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
     ret = train_retriever(a, enc, db, queries, rng)
