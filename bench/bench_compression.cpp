@@ -2,7 +2,7 @@
 // the Draco geometry codec, on the same levelled clouds.
 //
 //   bench_compression [--model M] [--dataset FILE]... [--every K]... [--max M]...
-//                     [--kitti-bin SCAN.bin]... [--png plot.png]
+//                     [--kitti-bin SCAN.bin]... [--code-bits 8,6,5,4] [--png plot.png]
 //
 // --every / --max: once for all datasets, or once per --dataset in order.
 //
@@ -16,6 +16,16 @@
 // 0.5 (mean_orig NN(orig -> rec) + mean_rec NN(rec -> orig)) and the p95 of
 // orig -> rec, both averaged over clouds, and mean encode / decode ms per
 // cloud (one thread). Draco is xyz only (intensity_bits 0).
+//
+// --code-bits: a learned rate-distortion curve without retraining. For each
+// b, the 8-bit codes of EncodeCloud are requantized to their top b bits
+// (q = code >> (8 - b)); the blob stores q (so Draco's entropy coder sees the
+// 2^b alphabet) and the decoder feeds DecodeLatent the centre of q's bin,
+// (q << (8 - b)) + (1 << (7 - b)) (the code itself for b = 8). The encode
+// time of every b includes the one shared EncodeCloud.
+//
+// Per learned point, learned bytes / Draco bytes at equal Chamfer: the Draco
+// sweep linearly interpolated in (Chamfer, log bytes); n/a outside its range.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
@@ -23,6 +33,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -40,7 +51,7 @@ using Points = std::vector<Eigen::Vector3f>;
 
 namespace {
 
-constexpr double kDracoErrors[] = {0.02, 0.05, 0.1, 0.2, 0.4};
+constexpr double kDracoErrors[] = {0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4};
 // Deep Compression for PCD (Wiesmann et al., RA-L 2021), KITTI: bits/point, Chamfer m.
 constexpr double kAnchor[][2] = {{0.068, 0.102}, {0.154, 0.084}, {0.422, 0.068}, {0.595, 0.064}};
 // PlaceConfig defaults (core/localize/place_map.h), repeated here so the
@@ -153,14 +164,26 @@ struct Row {
 
 struct SetResult {
   std::string name;
-  Row learned;
+  std::vector<Row> learned;  // one per --code-bits value, in that order
   std::vector<Row> draco;
 };
 
-Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model) {
+// The stored form at b bits: every code replaced by its top b bits.
+LatentCloud RequantizeCodes(const LatentCloud& latent, int bits) {
+  LatentCloud out = latent;
+  for (uint8_t& c : out.codes) c = static_cast<uint8_t>(c >> (8 - bits));
+  return out;
+}
+// What the decoder feeds DecodeLatent: the centre of each b-bit bin.
+void DequantizeCodes(LatentCloud& latent, int bits) {
+  if (bits >= 8) return;
+  for (uint8_t& c : latent.codes) c = static_cast<uint8_t>((c << (8 - bits)) + (1 << (7 - bits)));
+}
+
+Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const std::vector<int>& code_bits) {
   SetResult r;
   r.name = set.name;
-  r.learned.name = "learned";
+  for (int b : code_bits) r.learned.push_back({"learned " + std::to_string(b) + "b"});
   for (double e : kDracoErrors) {
     char name[32];
     std::snprintf(name, sizeof name, "draco %.2f m", e);
@@ -172,15 +195,26 @@ Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model) {
 
     double t0 = NowMs();
     const LatentCloud latent = EncodeCloud(model, pts).latent;
-    auto blob = EncodeLatentBlob(latent);
-    double t1 = NowMs();
-    if (!blob) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + blob.error());
-    auto back = DecodeLatentBlob(*blob);
-    if (!back) return MakeError(set.name + " cloud " + std::to_string(c) + ": " + back.error());
-    const Points rec = DecodeLatent(model, *back);
-    double t2 = NowMs();
-    r.learned.Add(blob->size(), pts.size(), Compare(pts, rec), t1 - t0, t2 - t1);
-    r.learned.cells += latent.size();
+    const double encode_cloud_ms = NowMs() - t0;
+    double t1, t2;
+    for (size_t k = 0; k < code_bits.size(); ++k) {
+      const int b = code_bits[k];
+      const std::string where = set.name + " cloud " + std::to_string(c) + " " + r.learned[k].name + ": ";
+      t0 = NowMs();
+      const LatentCloud stored = RequantizeCodes(latent, b);
+      auto blob = EncodeLatentBlob(stored);
+      t1 = NowMs();
+      if (!blob) return MakeError(where + blob.error());
+      auto back = DecodeLatentBlob(*blob);
+      if (!back) return MakeError(where + back.error());
+      if (back->codes != stored.codes || back->keys != stored.keys)
+        return MakeError(where + "latent blob did not round-trip the requantized codes");
+      DequantizeCodes(*back, b);
+      const Points rec = DecodeLatent(model, *back);
+      t2 = NowMs();
+      r.learned[k].Add(blob->size(), pts.size(), Compare(pts, rec), encode_cloud_ms + (t1 - t0), t2 - t1);
+      r.learned[k].cells += latent.size();
+    }
 
     PointCloud cloud;
     cloud.xyz = pts;
@@ -209,31 +243,70 @@ void PrintRow(const Row& r) {
               r.enc_ms / n, r.dec_ms / n, r.bytes / n);
 }
 
+// Draco bytes at `chamfer`, linearly interpolated in (Chamfer, log bytes)
+// between the two sweep rows around it; nullopt outside the sweep's range.
+struct Interpolated {
+  double bytes;
+  const Row *lo, *hi;
+};
+std::optional<Interpolated> DracoBytesAtChamfer(const std::vector<Row>& draco, double chamfer) {
+  std::vector<const Row*> rows;
+  for (const Row& d : draco)
+    if (d.clouds > 0 && d.bytes > 0 && std::isfinite(d.mean_chamfer())) rows.push_back(&d);
+  std::sort(rows.begin(), rows.end(),
+            [](const Row* a, const Row* b) { return a->mean_chamfer() < b->mean_chamfer(); });
+  if (!std::isfinite(chamfer)) return std::nullopt;
+  for (size_t i = 0; i + 1 < rows.size(); ++i) {
+    const double c0 = rows[i]->mean_chamfer(), c1 = rows[i + 1]->mean_chamfer();
+    if (chamfer < c0 || chamfer > c1) continue;
+    const double t = c1 > c0 ? (chamfer - c0) / (c1 - c0) : 0.0;
+    const double lb = (1 - t) * std::log(rows[i]->bytes) + t * std::log(rows[i + 1]->bytes);
+    return Interpolated{std::exp(lb), rows[i], rows[i + 1]};
+  }
+  if (rows.size() == 1 && chamfer == rows[0]->mean_chamfer()) return Interpolated{rows[0]->bytes, rows[0], rows[0]};
+  return std::nullopt;
+}
+
 void PrintSet(const InputSet& set, const SetResult& r, const LearnedModel& model) {
   const size_t n = set.points();
   std::printf("\n== %s: %zu clouds (%s), %zu points, %.0f points/cloud ==\n", set.name.c_str(), set.clouds.size(),
               set.note.c_str(), n, set.clouds.empty() ? 0.0 : double(n) / set.clouds.size());
   std::printf("%-14s %9s %11s %8s %9s %9s %12s\n", "method", "bits/pt", "chamfer_m", "p95_m", "enc_ms", "dec_ms",
               "bytes/cloud");
-  PrintRow(r.learned);
-  std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded)\n",
-              r.learned.cells / std::max(1, r.learned.clouds),
-              r.learned.cells > 0 ? 8 * r.learned.bytes / r.learned.cells : 0.0, model.config.voxel_m,
-              model.config.dc, model.config.fold * model.config.fold);
+  for (const Row& l : r.learned) {
+    PrintRow(l);
+    std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded)\n",
+                l.cells / std::max(1, l.clouds), l.cells > 0 ? 8 * l.bytes / l.cells : 0.0, model.config.voxel_m,
+                model.config.dc, model.config.fold * model.config.fold);
+  }
   for (const Row& d : r.draco) {
     PrintRow(d);
     std::printf("\n");
   }
   std::printf("anchor (Deep Compression, KITTI): 0.068/0.102 m, 0.154/0.084, 0.422/0.068, 0.595/0.064\n");
-  const Row* closest = nullptr;
-  for (const Row& d : r.draco)
-    if (!closest || std::abs(d.mean_chamfer() - r.learned.mean_chamfer()) <
-                        std::abs(closest->mean_chamfer() - r.learned.mean_chamfer()))
-      closest = &d;
-  if (closest && closest->bytes > 0)
-    std::printf("learned bytes / Draco bytes at the closest Chamfer (%s, %.4f vs %.4f m): %.3f\n",
-                closest->name.c_str(), closest->mean_chamfer(), r.learned.mean_chamfer(),
-                r.learned.bytes / closest->bytes);
+  for (const Row& l : r.learned) {
+    const Row* closest = nullptr;
+    for (const Row& d : r.draco)
+      if (!closest ||
+          std::abs(d.mean_chamfer() - l.mean_chamfer()) < std::abs(closest->mean_chamfer() - l.mean_chamfer()))
+        closest = &d;
+    if (closest && closest->bytes > 0)
+      std::printf("%s bytes / Draco bytes at the closest Chamfer (%s, %.4f vs %.4f m): %.3f\n", l.name.c_str(),
+                  closest->name.c_str(), closest->mean_chamfer(), l.mean_chamfer(), l.bytes / closest->bytes);
+  }
+  std::printf("learned bytes / Draco bytes at equal Chamfer (Draco sweep interpolated in Chamfer, log bytes):\n");
+  for (const Row& l : r.learned) {
+    const auto at = DracoBytesAtChamfer(r.draco, l.mean_chamfer());
+    if (!at) {
+      std::printf("  %-12s chamfer %.4f m: n/a (outside the Draco sweep's Chamfer range)\n", l.name.c_str(),
+                  l.mean_chamfer());
+      continue;
+    }
+    const double n = std::max(1, l.clouds);
+    std::printf("  %-12s chamfer %.4f m: %8.0f vs %8.0f bytes/cloud (between %s and %s): %.3f\n", l.name.c_str(),
+                l.mean_chamfer(), l.bytes / n, at->bytes / n, at->lo->name.c_str(), at->hi->name.c_str(),
+                l.bytes / at->bytes);
+  }
 }
 
 Status WritePlot(const std::vector<SetResult>& results, const std::string& path) {
@@ -244,8 +317,11 @@ Status WritePlot(const std::vector<SetResult>& results, const std::string& path)
     eval::Series d{r.name + " draco", {}, {}, eval::SeriesColor(color++)};
     for (const Row& row : r.draco) d.x.push_back(std::log10(row.bpp())), d.y.push_back(row.mean_chamfer());
     series.push_back(std::move(d));
-    series.push_back({r.name + " learned", {std::log10(r.learned.bpp())}, {r.learned.mean_chamfer()},
-                      eval::SeriesColor(color++)});
+    std::string widths;  // "8/6/5/4b"
+    for (const Row& row : r.learned) widths += (widths.empty() ? "" : "/") + row.name.substr(row.name.rfind(' ') + 1);
+    eval::Series l{r.name + " learned " + widths, {}, {}, eval::SeriesColor(color++)};
+    for (const Row& row : r.learned) l.x.push_back(std::log10(row.bpp())), l.y.push_back(row.mean_chamfer());
+    series.push_back(std::move(l));
   }
   eval::Series anchor{"Deep Compression (KITTI)", {}, {}, eval::Rgb{0, 0, 0}};
   for (const auto& a : kAnchor) anchor.x.push_back(std::log10(a[0])), anchor.y.push_back(a[1]);
@@ -280,8 +356,17 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_option("--kitti-bin", scans, "KITTI velodyne .bin scan (repeatable; together one input set)")
       ->check(CLI::ExistingFile);
+  std::vector<int> code_bits{8, 6, 5, 4};
+  app.add_option("--code-bits", code_bits, "learned code widths to evaluate, comma separated (requantized from 8 bits)")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 8))
+      ->capture_default_str();
   app.add_option("--png", png, "write a Chamfer vs bits/point plot");
   CLI11_PARSE(app, argc, argv);
+  if (code_bits.empty()) {
+    std::fprintf(stderr, "bench_compression: --code-bits needs at least one width in 1..8\n");
+    return 2;
+  }
   if (datasets.empty() && scans.empty()) {
     std::fprintf(stderr, "bench_compression: give at least one --dataset or --kitti-bin\n");
     return 2;
@@ -327,7 +412,7 @@ int main(int argc, char** argv) {
 
   std::vector<SetResult> results;
   for (const InputSet& set : sets) {
-    auto r = RunSet(set, *model);
+    auto r = RunSet(set, *model, code_bits);
     if (!r) {
       std::fprintf(stderr, "\nbench_compression: %s\n", r.error().c_str());
       return 1;

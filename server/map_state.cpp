@@ -1,5 +1,7 @@
 #include "server/map_state.h"
 
+#include <spdlog/spdlog.h>
+
 #include "map/ingest.h"
 
 namespace cairn::server {
@@ -15,6 +17,9 @@ Result<size_t> MapState::Rebuild() {
   auto map = LoadPlaceMap(*store_, place_);
   if (!map) return MakeError(map.error());
   const size_t n = (*map)->size();
+  if ((*map)->stale_learned() > 0)
+    spdlog::warn("{} submaps were ingested with other learned weights than --learned-model; they are not in the "
+                 "Retriever index (re-ingest them to search them with this model)", (*map)->stale_learned());
   std::shared_ptr<const PlaceMap> next(std::move(map).value());
   std::lock_guard lock(snapshot_mu_);
   map_ = std::move(next);

@@ -230,6 +230,9 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
 
   LearnedModel m;
   m.config = c;
+  uint32_t h = 2166136261u;
+  for (const char ch : st->payload) h = (h ^ static_cast<uint8_t>(ch)) * 16777619u;
+  m.fingerprint = h;
   WeightReader w(*st);
   auto& dec = m.decoder;
   if (c.encoder == "pointnet") {

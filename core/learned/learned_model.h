@@ -78,6 +78,9 @@ struct LearnedModel {
     LinearLayer head;
   };
   LearnedConfig config;
+  // FNV-1a of the tensor bytes: stored with each submap's descriptor, so a
+  // map ingested with other weights is never searched with these.
+  uint32_t fingerprint = 0;
   Encoder encoder;
   Decoder decoder;
   Retriever retriever;

@@ -24,27 +24,30 @@ Result<DescriptorKind> ParseDescriptorKind(const std::string& name) {
   return MakeError("unknown descriptor kind '" + name + "'; use scan_context, retriever or fusion");
 }
 
-std::string SerializeDescriptorVector(const Eigen::VectorXf& v) {
-  std::string out(8 + 4 * v.size(), '\0');
+std::string SerializeDescriptorVector(const DescriptorVector& d) {
+  std::string out(12 + 4 * d.v.size(), '\0');
   std::memcpy(out.data(), "GDV1", 4);
-  const auto dim = static_cast<uint32_t>(v.size());
+  const auto dim = static_cast<uint32_t>(d.v.size());
   std::memcpy(out.data() + 4, &dim, 4);
-  std::memcpy(out.data() + 8, v.data(), 4 * v.size());
+  std::memcpy(out.data() + 8, &d.model, 4);
+  std::memcpy(out.data() + 12, d.v.data(), 4 * d.v.size());
   return out;
 }
 
-Result<Eigen::VectorXf> DeserializeDescriptorVector(std::string_view blob) {
-  if (blob.size() < 8 || std::memcmp(blob.data(), "GDV1", 4) != 0)
+Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob) {
+  if (blob.size() < 12 || std::memcmp(blob.data(), "GDV1", 4) != 0)
     return MakeError("descriptor vector blob lacks its GDV1 header");
   uint32_t dim = 0;
   std::memcpy(&dim, blob.data() + 4, 4);
-  if (blob.size() != 8 + 4ull * dim)
+  if (blob.size() != 12 + 4ull * dim)
     return MakeError("descriptor vector blob holds " + std::to_string(blob.size()) + " bytes, expected " +
-                     std::to_string(8 + 4ull * dim) + " for dimension " + std::to_string(dim));
-  Eigen::VectorXf v(dim);
-  std::memcpy(v.data(), blob.data() + 8, 4ull * dim);
-  if (!v.allFinite()) return MakeError("descriptor vector blob holds non-finite values");
-  return v;
+                     std::to_string(12 + 4ull * dim) + " for dimension " + std::to_string(dim));
+  DescriptorVector d;
+  std::memcpy(&d.model, blob.data() + 8, 4);
+  d.v.resize(dim);
+  std::memcpy(d.v.data(), blob.data() + 12, 4ull * dim);
+  if (!d.v.allFinite()) return MakeError("descriptor vector blob holds non-finite values");
+  return d;
 }
 
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
@@ -75,7 +78,8 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
     auto blob = EncodeLatentBlob(enc.latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
     out.local_features[kLatentKind] = std::move(blob).value();
-    out.descriptors[kRetrieverKind] = SerializeDescriptorVector(RetrieverDescriptor(*config.learned, enc.latent));
+    out.descriptors[kRetrieverKind] =
+        SerializeDescriptorVector({RetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
   }
   return out;
 }
@@ -100,10 +104,11 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   if (!lf) return MakeError("submap '" + meta.id + "': " + lf.error());
   if (ring_index_.label(meta.id) >= 0) return MakeError("submap '" + meta.id + "' is already in the place map");
   Eigen::VectorXf retriever;
-  if (auto rb = descriptors.find(kRetrieverKind); rb != descriptors.end()) {
-    auto v = DeserializeDescriptorVector(rb->second);
-    if (!v) return MakeError("submap '" + meta.id + "': " + v.error());
-    retriever = std::move(v).value();
+  if (auto rb = descriptors.find(kRetrieverKind); rb != descriptors.end() && config_.learned) {
+    auto d = DeserializeDescriptorVector(rb->second);
+    if (!d) return MakeError("submap '" + meta.id + "': " + d.error());
+    if (d->model == config_.learned->fingerprint) retriever = std::move(d->v);
+    else ++stale_learned_;  // ingested with other weights: its codes mean something else
   } else if (auto lb = local_features.find(kLatentKind); lb != local_features.end() && config_.learned) {
     auto latent = DecodeLatentBlob(lb->second);
     if (!latent) return MakeError("submap '" + meta.id + "': " + latent.error());

@@ -84,9 +84,14 @@ struct MapSubmap {
   Eigen::VectorXf retriever;  // empty when the submap has no learned representation
 };
 
-// Blob of a global descriptor vector: magic "GDV1", u32 dim, dim x f32.
-std::string SerializeDescriptorVector(const Eigen::VectorXf& v);
-Result<Eigen::VectorXf> DeserializeDescriptorVector(std::string_view blob);
+// Blob of a learned global descriptor: magic "GDV1", u32 dim, u32 model
+// fingerprint (LearnedModel::fingerprint), dim x f32.
+struct DescriptorVector {
+  Eigen::VectorXf v;
+  uint32_t model = 0;
+};
+std::string SerializeDescriptorVector(const DescriptorVector& d);
+Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob);
 
 // Returns the decoded geometry of a submap (in its frame), e.g. from the store.
 using GeometryLoader = std::function<Result<PointCloud>(const std::string& submap_id)>;
@@ -98,7 +103,8 @@ class PlaceMap {
   // Adds a submap from its stored blobs; scan_context and fpfh must be
   // present. The Retriever descriptor is taken from its blob, or computed
   // from the stored latent cloud (without decoding it) when only that is
-  // there and a learned model is configured.
+  // there and a learned model is configured. A submap ingested with other
+  // weights (fingerprint) gets no Retriever entry (counted in stale_learned()).
   Status Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
              const std::map<std::string, std::string>& local_features);
 
@@ -110,6 +116,7 @@ class PlaceMap {
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it).
   std::vector<std::string> descriptor_kinds() const;
+  size_t stale_learned() const { return stale_learned_; }
   const PlaceConfig& config() const { return config_; }
   // Labels of submaps whose origin lies within radius_m of (x, y).
   std::vector<uint32_t> Near(double x, double y, double radius_m) const;
@@ -123,6 +130,7 @@ class PlaceMap {
   std::vector<MapSubmap> submaps_;  // by label (same labels as ring_index_)
   DescriptorIndex ring_index_;
   DescriptorIndex retriever_index_;
+  size_t stale_learned_ = 0;
 
   mutable std::mutex cache_mu_;
   mutable std::list<uint32_t> lru_;
