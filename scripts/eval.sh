@@ -25,11 +25,23 @@ gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim ge
 gen "$OUT/sim/db" --route "$S1" --session-index 0 --preset hdl64 --every-m 2
 gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10
 gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10
-# The learned path is compared when its weights are there (training/train.py).
+# The learned path is compared when its weights are there (training/train.py):
+# Scan Context, the Retriever on the stored compressed features, and their
+# fusion, each without and with verification (trigger).
 MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
 if [ -f "$MODEL" ]; then
-  EXTRA+=(--learned-model "$MODEL" --descriptors scan_context,retriever,fusion --variants none,always,trigger)
+  EXTRA+=(--learned-model "$MODEL" --descriptors scan_context,retriever,fusion --variants none,trigger)
 fi
 build/tools/cairn-eval --benchmark sim-boreas --database "$OUT/sim/db" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
   --out "$OUT" --query-every-m "$EVERY" "${EXTRA[@]}" | tee "$OUT/sim-boreas.md"
+# The paper's ablation: the same Retriever trained on raw cell statistics
+# instead of the compressed features (its own map: its descriptors differ).
+ABLATION=${CAIRN_ABLATION_MODEL:-models/cairn-retriever-cellstats.safetensors}
+if [ -f "$ABLATION" ]; then
+  ABL=(--conditions clean,yaw180,down80,outliers256)
+  [ "$QUICK" = "--quick" ] && ABL=(--quick)
+  build/tools/cairn-eval --benchmark sim-boreas-cellstats --database "$OUT/sim/db" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
+    --out "$OUT" --query-every-m "$EVERY" --learned-model "$ABLATION" --descriptors retriever --variants none "${ABL[@]}" \
+    | tee "$OUT/sim-boreas-cellstats.md"
+fi
 echo "eval.sh: done in $(( $(date +%s) - start )) s"

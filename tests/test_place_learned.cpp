@@ -1,0 +1,116 @@
+// The learned path inside the place map: descriptors computed at ingest from
+// the compressed latent cloud, recomputed from the stored latent alone (no
+// decoding), and never mixed with descriptors of other weights.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "codec/latent_codec.h"
+#include "io/kitti.h"
+#include "localize/localizer.h"
+#include "map/submap_builder.h"
+
+namespace cairn {
+namespace {
+
+const std::string kData = CAIRN_SHARED_DATA;
+const std::string kModel = std::string(CAIRN_SOURCE_DIR) + "/models/cairn-learned.safetensors";
+
+struct Fixture {
+  PlaceConfig place;
+  PointCloud submap;
+  SubmapDescriptors blobs;
+};
+
+// One submap from the real KITTI scan, as the mapping pipeline builds it.
+Result<Fixture> MakeFixture() {
+  auto model = LoadLearnedModel(kModel);
+  if (!model) return MakeError(model.error() + " (run training/train.py, see README)");
+  Fixture f;
+  f.place.learned = std::make_shared<const LearnedModel>(std::move(model).value());
+  auto scan = ReadKittiBin(kData + "/kitti08_loop_pair/000720.bin");
+  if (!scan) return MakeError(scan.error());
+  SubmapBuilder b;
+  auto built = b.Add(*scan, Pose::Identity(), 0);
+  auto rest = b.Finish();
+  built.insert(built.end(), rest.begin(), rest.end());
+  if (built.size() != 1) return MakeError("expected one submap");
+  f.submap = built[0].cloud;
+  auto d = ComputeSubmapDescriptors(f.submap, f.place);
+  if (!d) return MakeError(d.error());
+  f.blobs = std::move(d).value();
+  return f;
+}
+
+Submap Meta(const std::string& id) {
+  Submap m;
+  m.id = id;
+  m.session_id = "s";
+  return m;
+}
+
+TEST(PlaceMapLearned, IngestStoresLatentAndDescriptorAndTheMapRecordsTheKind) {
+  auto f = MakeFixture();
+  ASSERT_TRUE(f.ok()) << f.error();
+  ASSERT_TRUE(f->blobs.local_features.count(kLatentKind));
+  ASSERT_TRUE(f->blobs.descriptors.count(kRetrieverKind));
+  auto latent = DecodeLatentBlob(f->blobs.local_features.at(kLatentKind));
+  ASSERT_TRUE(latent.ok()) << latent.error();
+  EXPECT_GT(latent->size(), 500u);
+  std::printf("latent: %zu cells, %zu bytes for %zu points (%.2f bits/point)\n", latent->size(),
+              f->blobs.local_features.at(kLatentKind).size(), f->submap.size(),
+              8.0 * f->blobs.local_features.at(kLatentKind).size() / f->submap.size());
+  PlaceMap map(f->place);
+  ASSERT_TRUE(map.Add(Meta("a"), f->blobs.descriptors, f->blobs.local_features).ok());
+  EXPECT_EQ(map.retriever_index().size(), 1u);
+  EXPECT_EQ(map.descriptor_kinds(), (std::vector<std::string>{kScanContextKind, kRetrieverKind}));
+}
+
+TEST(PlaceMapLearned, DescriptorFromTheStoredLatentAloneEqualsTheIngestedOne) {
+  auto f = MakeFixture();
+  ASSERT_TRUE(f.ok()) << f.error();
+  auto stored = DeserializeDescriptorVector(f->blobs.descriptors.at(kRetrieverKind));
+  ASSERT_TRUE(stored.ok()) << stored.error();
+  auto without = f->blobs.descriptors;
+  without.erase(kRetrieverKind);  // only the compressed features are left
+  PlaceMap map(f->place);
+  ASSERT_TRUE(map.Add(Meta("a"), without, f->blobs.local_features).ok());
+  ASSERT_EQ(map.submap(0).retriever.size(), stored->v.size());
+  EXPECT_LT((map.submap(0).retriever - stored->v).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+TEST(PlaceMapLearned, DescriptorsOfOtherWeightsAreNeverSearched) {
+  auto f = MakeFixture();
+  ASSERT_TRUE(f.ok()) << f.error();
+  auto d = DeserializeDescriptorVector(f->blobs.descriptors.at(kRetrieverKind));
+  ASSERT_TRUE(d.ok());
+  EXPECT_EQ(d->model, f->place.learned->fingerprint);
+  d->model ^= 1u;  // as if ingested with other weights
+  auto other = f->blobs.descriptors;
+  other[kRetrieverKind] = SerializeDescriptorVector(*d);
+  PlaceMap map(f->place);
+  ASSERT_TRUE(map.Add(Meta("a"), other, f->blobs.local_features).ok());
+  EXPECT_EQ(map.retriever_index().size(), 0u);
+  EXPECT_EQ(map.stale_learned(), 1u);
+  EXPECT_EQ(map.descriptor_kinds(), std::vector<std::string>{kScanContextKind});
+  // A Retriever query on it says why instead of answering from nothing.
+  PlaceQuery q;
+  auto scan = ReadKittiBin(kData + "/kitti08_loop_pair/001500.bin");
+  ASSERT_TRUE(scan.ok());
+  q.scan = *scan;
+  q.options.descriptor = DescriptorKind::kRetriever;
+  auto r = Localize(map, q);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("Retriever descriptors"), std::string::npos) << r.error();
+}
+
+TEST(PlaceMapLearned, CorruptDescriptorBlobIsAnError) {
+  EXPECT_FALSE(DeserializeDescriptorVector("GDV1").ok());
+  DescriptorVector d{Eigen::VectorXf::Ones(4), 7};
+  std::string b = SerializeDescriptorVector(d);
+  EXPECT_TRUE(DeserializeDescriptorVector(b).ok());
+  EXPECT_FALSE(DeserializeDescriptorVector(b.substr(0, b.size() - 1)).ok());
+}
+
+}  // namespace
+}  // namespace cairn
