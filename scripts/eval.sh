@@ -14,8 +14,9 @@ QUICK=${2:-}
 BOREAS=../shared/data/boreas_2session_poses
 S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
-DIST=0; EVERY=40; EXTRA=()
+DIST=0; EVERY=40; EXTRA=(--conditions "${CAIRN_EVAL_CONDITIONS:-clean,yaw30,yaw180,down50,down80,outliers256}")
 if [ "$QUICK" = "--quick" ]; then DIST=600; EVERY=20; EXTRA=(--quick); fi
+# CAIRN_EVAL_CONDITIONS=clean,yaw180 scripts/eval.sh OUT runs fewer robustness conditions.
 start=$(date +%s)
 scripts/setup.sh
 scripts/build.sh --target cairn-sim cairn-eval
@@ -38,7 +39,7 @@ build/tools/cairn-eval --benchmark sim-boreas --database "$OUT/sim/db" --query "
 # instead of the compressed features (its own map: its descriptors differ).
 ABLATION=${CAIRN_ABLATION_MODEL:-models/cairn-retriever-cellstats.safetensors}
 if [ -f "$ABLATION" ]; then
-  ABL=(--conditions clean,yaw180,down80,outliers256)
+  ABL=(--conditions "${CAIRN_EVAL_CONDITIONS:-clean,yaw30,yaw180,down50,down80,outliers256}")
   [ "$QUICK" = "--quick" ] && ABL=(--quick)
   build/tools/cairn-eval --benchmark sim-boreas-cellstats --database "$OUT/sim/db" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
     --out "$OUT" --query-every-m "$EVERY" --learned-model "$ABLATION" --descriptors retriever --variants none "${ABL[@]}" \

@@ -278,16 +278,16 @@ def main():
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
     p.add_argument("--train-tokens", type=int, default=384)
-    p.add_argument("--ret-steps", type=int, default=1200)
-    p.add_argument("--ret-batch", type=int, default=4)
+    p.add_argument("--ret-steps", type=int, default=1000)
+    p.add_argument("--ret-batch", type=int, default=8)
     p.add_argument("--ret-lr", type=float, default=1e-4)
     p.add_argument("--n-pos", type=int, default=2)
-    p.add_argument("--n-neg", type=int, default=12)
+    p.add_argument("--n-neg", type=int, default=4)
     p.add_argument("--pos-m", type=float, default=10.0)
     p.add_argument("--neg-m", type=float, default=50.0)
     p.add_argument("--margin1", type=float, default=0.5)
     p.add_argument("--margin2", type=float, default=0.2)
-    p.add_argument("--mine-every", type=int, default=300)
+    p.add_argument("--mine-every", type=int, default=250)
     p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
                    help="codes: the trained encoder's features; cell_stats: the ablation on raw cell statistics")
     p.add_argument("--name", default="cairn-learned", help="output file stem in --out")
@@ -306,7 +306,19 @@ def main():
     if a.retriever_input == "codes":
         # 1. autoencoder on sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
         ae_train = [c for s, q in data[:2] for c in s[::2] + q[::4]] + anchor[::2]
-        enc, dec = train_autoencoder(a, ae_train, rng)
+        key = f"ae-{a.seed}-{a.voxel}-{a.dc}-{a.fold}-{a.ae_steps}-{a.ae_batch}-{a.ae_lr}-{a.cells_per_cloud}-{a.limit_clouds}.pt"
+        ckpt = os.path.join(a.work, key)
+        if os.path.exists(ckpt):  # a rerun in the same work folder reuses the trained autoencoder
+            enc, dec = Encoder(dc=a.dc), Decoder(dc=a.dc, fold=a.fold)
+            state = torch.load(ckpt)
+            enc.load_state_dict(state["encoder"])
+            dec.load_state_dict(state["decoder"])
+            enc.eval(), dec.eval()
+            cell_pool(ae_train, a.voxel, 128, rng, a.cells_per_cloud)  # keeps the random stream as in a fresh run
+            log(f"autoencoder: reused {ckpt}")
+        else:
+            enc, dec = train_autoencoder(a, ae_train, rng)
+            torch.save({"encoder": enc.state_dict(), "decoder": dec.state_dict()}, ckpt)
         held = data[2][0][::max(1, len(data[2][0]) // 20)]
         ch = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in held]
         ch_anchor = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in anchor[1::2][:20]]
@@ -328,7 +340,7 @@ def main():
     db = [(s, Encoded(features, s.xyz, a.voxel)) for sess, _ in data for s in sess]
     queries = []
     for sess, scans in data[:2]:  # single scans (as vehicles query) and submaps of the other session
-        for s in scans[::2] + sess[1::4]:
+        for s in scans[::2] + sess[::2]:
             queries.append((s, Encoded(features, s.xyz, a.voxel), Encoded(features, perturb(s.xyz, rng), a.voxel)))
     log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
     ret = train_retriever(a, enc, db, queries, rng)
