@@ -16,6 +16,10 @@ namespace {
 const std::string kData = CAIRN_SHARED_DATA;
 const std::string kModel = std::string(CAIRN_SOURCE_DIR) + "/models/cairn-learned.safetensors";
 
+bool HaveData() { return std::filesystem::exists(kData + "/kitti08_loop_pair/000720.bin"); }
+#define REQUIRE_DATA() \
+  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair"
+
 struct Fixture {
   PlaceConfig place;
   PointCloud submap;
@@ -50,6 +54,7 @@ Submap Meta(const std::string& id) {
 }
 
 TEST(PlaceMapLearned, IngestStoresLatentAndDescriptorAndTheMapRecordsTheKind) {
+  REQUIRE_DATA();
   auto f = MakeFixture();
   ASSERT_TRUE(f.ok()) << f.error();
   ASSERT_TRUE(f->blobs.local_features.count(kLatentKind));
@@ -67,6 +72,7 @@ TEST(PlaceMapLearned, IngestStoresLatentAndDescriptorAndTheMapRecordsTheKind) {
 }
 
 TEST(PlaceMapLearned, DescriptorFromTheStoredLatentAloneEqualsTheIngestedOne) {
+  REQUIRE_DATA();
   auto f = MakeFixture();
   ASSERT_TRUE(f.ok()) << f.error();
   auto stored = DeserializeDescriptorVector(f->blobs.descriptors.at(kRetrieverKind));
@@ -80,6 +86,7 @@ TEST(PlaceMapLearned, DescriptorFromTheStoredLatentAloneEqualsTheIngestedOne) {
 }
 
 TEST(PlaceMapLearned, DescriptorsOfOtherWeightsAreNeverSearched) {
+  REQUIRE_DATA();
   auto f = MakeFixture();
   ASSERT_TRUE(f.ok()) << f.error();
   auto d = DeserializeDescriptorVector(f->blobs.descriptors.at(kRetrieverKind));
