@@ -14,7 +14,7 @@ target_compile_definitions(bench_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURC
 
 # Learned codec (latent blobs) vs Draco: bits/point, Chamfer, timings.
 add_executable(bench_compression bench_compression.cpp)
-target_link_libraries(bench_compression PRIVATE cairn_codec cairn_eval CLI11::CLI11)
+target_link_libraries(bench_compression PRIVATE cairn_place cairn_codec cairn_eval CLI11::CLI11)
 target_compile_definitions(bench_compression PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(bench_localize bench_localize.cpp)

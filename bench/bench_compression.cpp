@@ -40,11 +40,11 @@
 #include "codec/draco_codec.h"
 #include "codec/latent_codec.h"
 #include "eval/plot.h"
-#include "geometry/ground.h"
 #include "geometry/kdtree.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"
 #include "learned/learned_model.h"
+#include "localize/place_map.h"
 
 using namespace cairn;
 using Points = std::vector<Eigen::Vector3f>;
@@ -56,8 +56,6 @@ constexpr double kDracoErrors[] = {0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4};
 constexpr double kAnchor[][2] = {{0.068, 0.102}, {0.154, 0.084}, {0.422, 0.068}, {0.595, 0.064}};
 // PlaceConfig defaults (core/localize/place_map.h), repeated here so the
 // bench does not link the place-recognition library.
-constexpr float kIsolatedCellM = 0.5f, kCropRadiusM = 40.f;
-constexpr int kIsolatedMinPoints = 2;
 
 double NowMs() {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now().time_since_epoch()).count();
@@ -102,18 +100,11 @@ Result<InputSet> ReadDataset(const std::string& path, int every, int max_clouds)
   return set;
 }
 
-// As LevelledPlaceCloud: isolated returns removed, levelled to gravity, cropped.
+// The scan as the server's descriptors see a submap (LevelledPlaceCloud).
 Result<Points> ReadLevelledScan(const std::string& path) {
   auto scan = ReadKittiBin(path);
   if (!scan) return MakeError(scan.error());
-  const PointCloud clean = RemoveIsolatedPoints(*scan, kIsolatedCellM, kIsolatedMinPoints);
-  const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
-  Points out;
-  for (const auto& p : clean.xyz) {
-    const Eigen::Vector3f q = level * p;
-    if (q.head<2>().squaredNorm() <= kCropRadiusM * kCropRadiusM) out.push_back(q);
-  }
-  return out;
+  return LevelledPlaceCloud(*scan, PlaceConfig{}).xyz;
 }
 
 // Nearest-neighbour distances of every query point to `reference`.
@@ -397,7 +388,7 @@ int main(int argc, char** argv) {
   if (!scans.empty()) {
     InputSet s;
     s.name = "kitti scans";
-    s.note = "levelled, " + std::to_string(static_cast<int>(kCropRadiusM)) + " m crop:";
+    s.note = "levelled, " + std::to_string(static_cast<int>(PlaceConfig{}.query_radius_m)) + " m crop:";
     for (const auto& path : scans) {
       auto p = ReadLevelledScan(path);
       if (!p) {

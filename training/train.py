@@ -197,7 +197,7 @@ def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
     return float(true[np.arange(len(top)), top][has].mean()), int(has.sum())
 
 
-def train_retriever(a, enc, db, queries, rng):
+def train_retriever(a, db, queries, rng):
     """db: Encoded submaps of every session; queries: (clean, augmented) Encoded scans of training sessions."""
     ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks)
     db_pos = np.array([s.position for s, _ in db])
@@ -343,7 +343,7 @@ def main():
         for s in scans[::2] + sess[::2]:
             queries.append((s, Encoded(features, s.xyz, a.voxel), Encoded(features, perturb(s.xyz, rng), a.voxel)))
     log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
-    ret = train_retriever(a, enc, db, queries, rng)
+    ret = train_retriever(a, db, queries, rng)
 
     # 3. held-out: session 2 scans against the submaps of sessions 0-1
     dbi = [i for i, (s, _) in enumerate(db) if s.session != 2]

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstring>
 
+#include "codec/draco_internal.h"
 #include "common/crc32.h"
 
 namespace cairn {
@@ -24,16 +25,8 @@ constexpr double kStepMargin = 0.98;
 // axis, i.e. sqrt(3)/2 steps) stays within the Euclidean bound.
 double StepForError(double max_error_m) { return 2.0 * max_error_m / std::sqrt(3.0) * kStepMargin; }
 
-template <class T>
-void Put(std::string* out, size_t at, T v) {
-  std::memcpy(out->data() + at, &v, sizeof v);
-}
-template <class T>
-T Get(std::string_view in, size_t at) {
-  T v;
-  std::memcpy(&v, in.data() + at, sizeof v);
-  return v;
-}
+using codec_internal::Get;
+using codec_internal::Put;
 
 }  // namespace
 
@@ -91,14 +84,9 @@ Result<std::string> EncodeDraco(const PointCloud& cloud, const DracoEncodeConfig
     enc.SetAttributeExplicitQuantization(pos, bits, 3, lo.data(), range);
     if (with_intensity)
       enc.SetAttributeExplicitQuantization(inten, config.intensity_bits, 1, &ilo, std::max(ihi - ilo, 1e-6f));
-    const int speed = std::clamp(config.speed, 0, 10);
-    enc.SetSpeedOptions(speed, speed);
-    enc.SetEncodingMethod(config.keep_order ? draco::POINT_CLOUD_SEQUENTIAL_ENCODING
-                                            : draco::POINT_CLOUD_KD_TREE_ENCODING);
-    draco::EncoderBuffer buffer;
-    const draco::Status s = enc.EncodeToBuffer(&buffer);
-    if (!s.ok()) return MakeError(std::string("EncodeDraco: Draco failed: ") + s.error_msg());
-    payload.assign(buffer.data(), buffer.size());
+    auto encoded = codec_internal::EncodeWithDraco(enc, config.speed, !config.keep_order, "EncodeDraco");
+    if (!encoded) return MakeError(encoded.error());
+    payload = std::move(encoded).value();
   }
 
   std::string blob(kDracoHeaderBytes, '\0');

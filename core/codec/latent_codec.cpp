@@ -10,6 +10,7 @@
 #include <numeric>
 #include <string_view>
 
+#include "codec/draco_internal.h"
 #include "common/crc32.h"
 
 namespace cairn {
@@ -25,16 +26,8 @@ constexpr int kMaxKey = 1 << 23;
 // did not keep keys exact (it should be exact to the bit).
 constexpr float kKeyTolerance = 1e-3f;
 
-template <class T>
-void Put(std::string* out, size_t at, T v) {
-  std::memcpy(out->data() + at, &v, sizeof v);
-}
-template <class T>
-T Get(std::string_view in, size_t at) {
-  T v;
-  std::memcpy(&v, in.data() + at, sizeof v);
-  return v;
-}
+using codec_internal::Get;
+using codec_internal::Put;
 
 bool KeyLess(const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
   return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
@@ -95,14 +88,9 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
     const Eigen::Vector3f origin = lo.cast<float>();
     draco::ExpertEncoder enc(*pc);
     enc.SetAttributeExplicitQuantization(pos_att, bits, 3, origin.data(), range);
-    const int speed = std::clamp(config.speed, 0, 10);
-    enc.SetSpeedOptions(speed, speed);
-    enc.SetEncodingMethod(config.kd_tree ? draco::POINT_CLOUD_KD_TREE_ENCODING
-                                         : draco::POINT_CLOUD_SEQUENTIAL_ENCODING);
-    draco::EncoderBuffer buffer;
-    const draco::Status s = enc.EncodeToBuffer(&buffer);
-    if (!s.ok()) return MakeError(std::string("EncodeLatentBlob: Draco failed: ") + s.error_msg());
-    payload.assign(buffer.data(), buffer.size());
+    auto encoded = codec_internal::EncodeWithDraco(enc, config.speed, config.kd_tree, "EncodeLatentBlob");
+    if (!encoded) return MakeError(encoded.error());
+    payload = std::move(encoded).value();
   }
 
   std::string blob(kLatentHeaderBytes, '\0');
