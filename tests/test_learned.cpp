@@ -367,14 +367,43 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
   EXPECT_NEAR(db.norm(), 1.f, 1e-5f);
   // Yaw robustness on real clouds is learned, but this input needs little:
   // a 90 degree yaw maps the plane's cells onto each other, radial-frame
-  // inputs (offsets, r, z, context) do not change, and the Perceiver has no
-  // positional encoding. When every cell is a token (400 cells at 1 m, under
+  // inputs (offsets, r, z, context) do not change, and positions enter only
+  // as r and z. When every cell is a token (400 cells at 1 m, under
   // max_tokens) the tokens are only permuted, so the check holds for any
   // weights, the random development ones included; with more cells than
-  // max_tokens the stride keeps other cells and it leans on training.
+  // max_tokens the stride keeps other cells and it leans on training. (The
+  // visible shell turns with the cloud too, up to cells on bin edges.)
   EXPECT_GT(da.dot(db), 0.5f);
   std::printf("yaw 90: cosine %.3f\n", da.dot(db));
   RecordProperty("yaw90_cosine", std::to_string(da.dot(db)));
+}
+
+TEST(LearnedGeometry, VisibleShellKeepsTheNearestCellPerDirection) {
+  // Cells on one ray from the origin share a bin: only the nearest is seen.
+  LatentCloud l;
+  l.dc = 1;
+  l.keys = {{-5, 3, 0}, {2, 2, 2}, {5, 5, 5}, {9, 9, 9}, {12, -30, 4}};  // sorted
+  l.codes.assign(l.keys.size(), 128);
+  EXPECT_EQ(VisibleCells(l, 1.0, 2.0), (std::vector<size_t>{0, 1, 4}));
+  EXPECT_EQ(VisibleCells(l, 0.5, 2.0), (std::vector<size_t>{0, 1, 4}));  // scale-free
+  EXPECT_TRUE(VisibleCells(l, 1.0, 0.0).empty());                          // off
+  // Order-free: reversed keys give the same cells.
+  LatentCloud rev = l;
+  std::reverse(rev.keys.begin(), rev.keys.end());
+  const std::vector<size_t> v = VisibleCells(rev, 1.0, 2.0);
+  std::vector<Eigen::Vector3i> seen;
+  for (size_t i : v) seen.push_back(rev.keys[i]);
+  EXPECT_EQ(seen, (std::vector<Eigen::Vector3i>{{12, -30, 4}, {2, 2, 2}, {-5, 3, 0}}));
+
+  // A shelled model's tokens are exactly the shell's cells.
+  REQUIRE_MODEL(model);
+  if (model.config.visible_bin_deg > 0) {
+    const LatentCloud lat = EncodeCloud(model, Plane()).latent;
+    const size_t shell = VisibleCells(lat, model.config.voxel_m, model.config.visible_bin_deg).size();
+    EXPECT_LT(shell, lat.size());
+    EXPECT_EQ(static_cast<size_t>(RetrieverTokens(model, lat).rows()),
+              std::min(shell, static_cast<size_t>(model.config.max_tokens)));
+  }
 }
 
 TEST(LearnedGeometry, EmptyAndUnsortedInputs) {

@@ -30,7 +30,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.data import Cells, cell_batches, cell_stats, encode_cells, read_dataset  # noqa: E402
-from cairn_learned.export import golden, retriever_inputs, write_safetensors  # noqa: E402
+from cairn_learned.export import TokenSource, batch_tokens_pairs, golden, write_safetensors  # noqa: E402
 from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -153,23 +153,14 @@ def perturb(xyz, rng):
     return out
 
 
-class Encoded:
-    """A cloud as the Retriever sees it: cells and 8-bit codes."""
-
-    def __init__(self, features, xyz, voxel_m):
-        self.cells = Cells(xyz, voxel_m)
-        self.codes = quantize(features(self.cells)).to(torch.uint8).numpy()
+def encoded(features, xyz, voxel_m, visible_bin_deg):
+    """A cloud as the Retriever sees it: the token parts of its cells' 8-bit codes."""
+    cells = Cells(xyz, voxel_m)
+    return TokenSource(cells, quantize(features(cells)).to(torch.uint8).numpy(), visible_bin_deg)
 
 
 def batch_inputs(ret, items, max_tokens, rng):
-    xs = [retriever_inputs(ret, e.cells, e.codes, max_tokens, rng)[0] for e in items]
-    n = max(len(x) for x in xs)
-    x = torch.zeros(len(xs), n, xs[0].shape[1])
-    m = torch.zeros(len(xs), n)
-    for i, xi in enumerate(xs):
-        x[i, :len(xi)] = xi
-        m[i, :len(xi)] = 1
-    return x, m
+    return batch_tokens_pairs(ret, items, max_tokens, rng)
 
 
 @torch.no_grad()
@@ -197,9 +188,9 @@ def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
     return float(true[np.arange(len(top)), top][has].mean()), int(has.sum())
 
 
-def train_retriever(a, db, queries, rng):
+def train_retriever(a, db, queries, rng, probe=None):
     """db: Encoded submaps of every session; queries: (clean, augmented) Encoded scans of training sessions."""
-    ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks)
+    ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks, pos_freqs=a.pos_freqs)
     db_pos = np.array([s.position for s, _ in db])
     db_sess = np.array([s.session for s, _ in db])
     q_pos = np.array([s.position for s, _, _ in queries])
@@ -213,8 +204,9 @@ def train_retriever(a, db, queries, rng):
                  f"negatives beyond {a.neg_m} m; simulate a longer route (--route-m)")
     log(f"retriever: {len(usable)} training queries, {len(db)} submaps; {sum(p.numel() for p in ret.parameters())} parameters")
     opt = torch.optim.AdamW(ret.parameters(), lr=a.ret_lr, weight_decay=0.01)
-    # Linear warm-up, then cosine to 10%. At 1e-3 the descriptors collapsed
-    # to one point (loss stuck at m1 + m2 = 0.7); 1e-4 (the Retriever code's) learns.
+    # Linear warm-up, then cosine to 10%. Without the descriptor batch norm
+    # (model.py head_bn) the descriptors collapsed to one point at 1e-3 (loss
+    # stuck at m1 + m2 = 0.7) and learnt slowly at 1e-4; with it 5e-4 learns.
     warm = max(1, a.ret_steps // 20)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: min(1.0, (s + 1) / warm) * (
         0.1 + 0.45 * (1 + np.cos(np.pi * min(1.0, s / max(1, a.ret_steps))))))
@@ -222,9 +214,14 @@ def train_retriever(a, db, queries, rng):
     db_items = [e for _, e in db]
     for step in range(a.ret_steps):
         if a.mine_every and step % a.mine_every == 0 and step > 0:
+            if probe is not None:
+                log(f"retriever step {step}: {probe(ret)}")
+                ret.train()
             log(f"retriever: mining hard negatives with the current model")
+            ret.eval()  # running statistics, as deployed
             ddesc = describe(ret, db_items, a.train_tokens)
             qdesc = describe(ret, [queries[i][2] for i in usable], a.train_tokens)
+            ret.train()
             hard = {i: negatives[i][torch.cdist(qdesc[j:j + 1], ddesc[negatives[i]]).argsort(dim=1)[0].numpy()[:a.n_neg]]
                     for j, i in enumerate(usable)}
         qi = rng.choice(usable, a.ret_batch, replace=False)
@@ -278,9 +275,9 @@ def main():
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
     p.add_argument("--train-tokens", type=int, default=384)
-    p.add_argument("--ret-steps", type=int, default=1000)
+    p.add_argument("--ret-steps", type=int, default=2000)
     p.add_argument("--ret-batch", type=int, default=8)
-    p.add_argument("--ret-lr", type=float, default=1e-4)
+    p.add_argument("--ret-lr", type=float, default=5e-4)
     p.add_argument("--n-pos", type=int, default=2)
     p.add_argument("--n-neg", type=int, default=4)
     p.add_argument("--pos-m", type=float, default=10.0)
@@ -288,6 +285,9 @@ def main():
     p.add_argument("--margin1", type=float, default=0.5)
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=250)
+    p.add_argument("--pos-freqs", type=int, default=4, help="Retriever tokens: sin/cos frequencies of r and z")
+    p.add_argument("--visible-bin-deg", type=float, default=2.0,
+                   help="Retriever tokens: the cells seen first from the origin per bin of this many degrees (0: all cells)")
     p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
                    help="codes: the trained encoder's features; cell_stats: the ablation on raw cell statistics")
     p.add_argument("--name", default="cairn-learned", help="output file stem in --out")
@@ -337,37 +337,46 @@ def main():
 
     # 2. encode everything once with the frozen encoder
     log("encoding clouds with the frozen encoder")
-    db = [(s, Encoded(features, s.xyz, a.voxel)) for sess, _ in data for s in sess]
+    db = [(s, encoded(features, s.xyz, a.voxel, a.visible_bin_deg)) for sess, _ in data for s in sess]
     queries = []
     for sess, scans in data[:2]:  # single scans (as vehicles query) and submaps of the other session
         for s in scans[::2] + sess[::2]:
-            queries.append((s, Encoded(features, s.xyz, a.voxel), Encoded(features, perturb(s.xyz, rng), a.voxel)))
-    log(f"encoded {len(db)} submaps and {len(queries)} scans (clean + augmented)")
-    ret = train_retriever(a, db, queries, rng)
-
-    # 3. held-out: session 2 scans against the submaps of sessions 0-1
+            queries.append((s, encoded(features, s.xyz, a.voxel, a.visible_bin_deg), encoded(features, perturb(s.xyz, rng), a.voxel, a.visible_bin_deg)))
+    # held-out: session 2 scans against the submaps of sessions 0-1
     dbi = [i for i, (s, _) in enumerate(db) if s.session != 2]
-    ddesc = describe(ret, [db[i][1] for i in dbi], a.max_tokens)
     dpos = np.array([db[i][0].position for i in dbi])
     vq = data[2][1][::4]
     vpos = np.array([s.position for s in vq])
-    r_clean, n_q = recall_at_1(describe(ret, [Encoded(features, s.xyz, a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
-    r_yaw, _ = recall_at_1(describe(ret, [Encoded(features, perturb(s.xyz, rng), a.voxel) for s in vq], a.max_tokens), vpos, ddesc, dpos)
+    v_clean = [encoded(features, s.xyz, a.voxel, a.visible_bin_deg) for s in vq]
+    v_pert = [encoded(features, perturb(s.xyz, rng), a.voxel, a.visible_bin_deg) for s in vq]
+    log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented), {len(vq)} held-out scans")
+
+    def heldout(ret):
+        ret.eval()
+        ddesc = describe(ret, [db[i][1] for i in dbi], a.max_tokens)
+        r_clean, n_q = recall_at_1(describe(ret, v_clean, a.max_tokens), vpos, ddesc, dpos)
+        r_pert, _ = recall_at_1(describe(ret, v_pert, a.max_tokens), vpos, ddesc, dpos)
+        return r_clean, r_pert, n_q
+
+    ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean, %.3f perturbed" % heldout(r)[:2])
+    r_clean, r_yaw, n_q = heldout(ret)
     log(f"retriever held-out session 2: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
 
     # 4. export
     os.makedirs(a.out, exist_ok=True)
     meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
                 ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
-                rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=40.0, z_scale=5.0)
-    sd = {"retriever." + k: v for k, v in ret.state_dict().items()}
+                rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=40.0, z_scale=5.0,
+                visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs)
+    sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:
         sd.update({"encoder." + k: v for k, v in enc.state_dict().items()})
         sd.update({"decoder." + k: v for k, v in dec.state_dict().items() if k != "grid"})
     write_safetensors(os.path.join(a.out, a.name + ".safetensors"), sd, meta)
     g = vq[0].xyz
     g = g[np.hypot(g[:, 0], g[:, 1]) < 25]  # a small golden cloud keeps models/ small
-    golden(os.path.join(a.out, a.name + "-golden.safetensors"), features, dec, ret, g, a.voxel, a.max_tokens)
+    golden(os.path.join(a.out, a.name + "-golden.safetensors"), features, dec, ret, g, a.voxel, a.max_tokens,
+           a.visible_bin_deg)
     manifest = {
         "format": "cairn-learned-1: safetensors (u64 LE header length, JSON header, raw LE tensors); "
                   "names are PyTorch state_dict names with encoder./decoder./retriever. prefixes; "

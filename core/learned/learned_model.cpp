@@ -35,14 +35,18 @@ class MetaReader {
       Fail(std::string("metadata key \"") + key + "\" = \"" + *s + "\": expected an integer >= " + std::to_string(min));
   }
 
-  void PositiveReal(const char* key, double* out) {
+  void PositiveReal(const char* key, double* out) { Real(key, false, out); }
+  void NonNegativeReal(const char* key, double* out) { Real(key, true, out); }
+
+  void Real(const char* key, bool zero_ok, double* out) {
     const std::string* s = Get(key);
     if (!s) return;
     char* end = nullptr;
     errno = 0;
     const double v = s->empty() ? NAN : std::strtod(s->c_str(), &end);
-    if (s->empty() || errno != 0 || end != s->c_str() + s->size() || !std::isfinite(v) || v <= 0)
-      Fail(std::string("metadata key \"") + key + "\" = \"" + *s + "\": expected a positive number");
+    if (s->empty() || errno != 0 || end != s->c_str() + s->size() || !std::isfinite(v) || v < 0 || (v == 0 && !zero_ok))
+      Fail(std::string("metadata key \"") + key + "\" = \"" + *s + "\": expected a " +
+           (zero_ok ? "non-negative" : "positive") + " number");
     else
       *out = v;
   }
@@ -156,6 +160,11 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
   r.Int("max_tokens", 1, &c.max_tokens);
   r.PositiveReal("radius_scale", &c.radius_scale);
   r.PositiveReal("z_scale", &c.z_scale);
+  if (metadata.count("pos_freqs")) r.Int("pos_freqs", 0, &c.pos_freqs);  // optional: newer key
+  if (c.pos_freqs > 16) return MakeError("metadata key \"pos_freqs\" = " + std::to_string(c.pos_freqs) + ": expected at most 16");
+  if (metadata.count("visible_bin_deg")) r.NonNegativeReal("visible_bin_deg", &c.visible_bin_deg);  // optional: newer key
+  if (c.visible_bin_deg > 90)
+    return MakeError("metadata key \"visible_bin_deg\" = " + std::to_string(c.visible_bin_deg) + ": expected at most 90 degrees");
   if (!r.error().empty()) return MakeError(r.error());
   if (c.encoder == "cell_stats" && c.dc < 7)
     return MakeError("metadata: encoder \"cell_stats\" needs dc >= 7 (centroid, spread, count), got " + std::to_string(c.dc));

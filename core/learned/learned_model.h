@@ -43,8 +43,17 @@ struct LearnedConfig {
   int ff = 2;           // feed-forward expansion
   int max_tokens = 1024;
   double radius_scale = 40.0, z_scale = 5.0;  // token inputs r / radius_scale, z / z_scale
+  // > 0: Retriever tokens are the cloud's visible shell, the cell nearest the
+  // origin per bin of this many degrees of azimuth x elevation, so a submap
+  // (scans from many positions) is compared as the scan from its centre
+  // would see it. 0: every cell (models exported before this key).
+  double visible_bin_deg = 0.0;
 
-  int din() const { return 2 + dc + ctx; }  // retriever token input width
+  // Token position: [r, z] plus sin/cos of pi 2^j r and of pi 2^j z, j < pos_freqs.
+  int pos_freqs = 0;
+
+  int pos_width() const { return 2 + 4 * pos_freqs; }
+  int din() const { return pos_width() + dc + ctx; }  // retriever token input width
 };
 
 // Linear layers keep PyTorch's [out, in] weight layout: y = w x + b.
@@ -118,9 +127,13 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
 std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent);
 
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-// Retriever token inputs [T x din] (export.py retriever_inputs): context over
-// all cells, then at most max_tokens cells kept by a fixed stride.
+// Retriever token inputs [T x din] (export.py retriever_inputs): the token
+// cells (visible shell or all, see visible_bin_deg), context over them, then
+// at most max_tokens kept by a fixed stride.
 RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent);
+// The visible shell (data.py visible_cells): ascending indices of the cells
+// nearest the origin per azimuth x elevation bin of bin_deg degrees.
+std::vector<size_t> VisibleCells(const LatentCloud& latent, double voxel_m, double bin_deg);
 // Unit-norm descriptor [out] from token inputs; all-zero for no tokens.
 Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens);
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent);

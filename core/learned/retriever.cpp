@@ -42,10 +42,66 @@ void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, Eigen
   *lat += f2;
 }
 
+std::vector<size_t> VisibleOf(const std::vector<Eigen::Vector3i>& keys, size_t n, double voxel_m, double bin_deg) {
+  if (!(bin_deg > 0)) return {};
+  // Same float64 operations and libm calls as numpy, so bins agree exactly.
+  const double step = bin_deg * (M_PI / 180.0);
+  const int64_t n_el = static_cast<int64_t>(std::ceil(M_PI / step)) + 1;
+  struct Entry {
+    int64_t bin;
+    double r2;
+    size_t index;
+  };
+  std::vector<Entry> e(n);
+  for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d c = (keys[i].cast<double>().array() + 0.5).matrix() * voxel_m;
+    const double az = std::atan2(c.y(), c.x());
+    const double el = std::atan2(c.z(), std::hypot(c.x(), c.y()));
+    const int64_t bin = static_cast<int64_t>(std::floor((az + M_PI) / step)) * n_el +
+                        static_cast<int64_t>(std::floor((el + M_PI / 2) / step));
+    e[i] = {bin, c.x() * c.x() + c.y() * c.y() + c.z() * c.z(), i};
+  }
+  // Ties go to the smaller key (numpy's index order on sorted keys), so the
+  // shell does not depend on the order keys arrive in.
+  std::sort(e.begin(), e.end(), [&](const Entry& a, const Entry& b) {
+    if (a.bin != b.bin) return a.bin < b.bin;
+    if (a.r2 != b.r2) return a.r2 < b.r2;
+    return KeyLess(keys[a.index], keys[b.index]);
+  });
+  std::vector<size_t> out;
+  for (size_t i = 0; i < n; ++i)
+    if (i == 0 || e[i].bin != e[i - 1].bin) out.push_back(e[i].index);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 }  // namespace
 
-RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent) {
+std::vector<size_t> VisibleCells(const LatentCloud& latent, double voxel_m, double bin_deg) {
+  return VisibleOf(latent.keys, latent.keys.size(), voxel_m, bin_deg);
+}
+
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& full) {
   const LearnedConfig& cfg = model.config;
+  // Token cells: the visible shell, as a latent of its own (index order keeps keys sorted).
+  LatentCloud shell;
+  const LatentCloud* token_cells = &full;
+  if (cfg.visible_bin_deg > 0) {
+    const std::vector<size_t> vis =
+        VisibleOf(full.keys, UsableCells(model, full), LatentVoxel(model, full), cfg.visible_bin_deg);
+    shell.voxel_m = full.voxel_m;
+    shell.dc = full.dc;
+    const size_t dc = static_cast<size_t>(full.dc);
+    shell.keys.reserve(vis.size());
+    shell.codes.reserve(vis.size() * dc);
+    for (size_t i : vis) {
+      shell.keys.push_back(full.keys[i]);
+      shell.codes.insert(shell.codes.end(), full.codes.begin() + static_cast<std::ptrdiff_t>(i * dc),
+                         full.codes.begin() + static_cast<std::ptrdiff_t>((i + 1) * dc));
+    }
+    token_cells = &shell;
+  }
+  const LatentCloud& latent = *token_cells;
   const auto& r = model.retriever;
   const int dc = cfg.dc;
   const size_t n = UsableCells(model, latent);
@@ -82,7 +138,15 @@ RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent
     auto col = x.col(static_cast<Eigen::Index>(t));
     col(0) = static_cast<float>(std::hypot(fr.centre.x(), fr.centre.y()) / cfg.radius_scale);
     col(1) = static_cast<float>(fr.centre.z() / cfg.z_scale);
-    col.segment(2, dc) = f.col(static_cast<Eigen::Index>(i));
+    for (int ch = 0; ch < 2; ++ch) {  // model.py Retriever.position, float32 as torch
+      const float u = col(ch);
+      for (int j = 0; j < cfg.pos_freqs; ++j) {
+        const float a = u * static_cast<float>(M_PI * static_cast<double>(1 << j));
+        col(2 + ch * 2 * cfg.pos_freqs + j) = std::sin(a);
+        col(2 + ch * 2 * cfg.pos_freqs + cfg.pos_freqs + j) = std::cos(a);
+      }
+    }
+    col.segment(cfg.pos_width(), dc) = f.col(static_cast<Eigen::Index>(i));
     // Context: max over the occupied cells of the 3x3x3 neighbourhood of
     // ReLU(c1(...)); acc starts at 0 (= ReLU floor, and the value with none).
     // Max is exact and order-free, so walking (dx, dy) columns of the sorted

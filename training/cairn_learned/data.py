@@ -64,6 +64,13 @@ class Cells:
     def __len__(self):
         return len(self.keys)
 
+    def subset(self, idx):
+        """The cells idx (ascending, so keys stay sorted), without per-point data."""
+        out = object.__new__(Cells)
+        out.keys, out.centres, out.azimuth, out.voxel_m = self.keys[idx], self.centres[idx], self.azimuth[idx], self.voxel_m
+        out.inverse = out.offsets = None
+        return out
+
     def to_world(self, cell, q):
         """Radial-frame offsets q [..., 3] of cells `cell` back to cloud coordinates."""
         c, s = np.cos(self.azimuth[cell]), np.sin(self.azimuth[cell])
@@ -91,6 +98,29 @@ class Cells:
             hit = sorted_codes[pos] == c
             out[hit, j] = order[pos[hit]]
         return out
+
+
+def visible_cells(cells, bin_deg):
+    """Ascending indices of the cells seen first from the cloud origin: per
+    bin of azimuth x elevation (bin_deg each), the occupied cell nearest the
+    origin (ties: the smaller key; cells are in key order).
+
+    A submap aggregates scans from many positions and sees behind what a
+    single scan sees; its visible shell from the submap centre is what a scan
+    taken there sees, so the Retriever compares like with like. Mirrored in
+    core/learned/retriever.cpp (float64, the same libm calls)."""
+    c = cells.centres.astype(np.float64)
+    step = bin_deg * (np.pi / 180.0)
+    az = np.arctan2(c[:, 1], c[:, 0])
+    el = np.arctan2(c[:, 2], np.hypot(c[:, 0], c[:, 1]))
+    n_el = int(np.ceil(np.pi / step)) + 1
+    b = np.floor((az + np.pi) / step).astype(np.int64) * n_el + np.floor((el + np.pi / 2) / step).astype(np.int64)
+    r2 = (c * c).sum(1)
+    order = np.lexsort((np.arange(len(c)), r2, b))
+    bs = b[order]
+    first = np.ones(len(c), bool)
+    first[1:] = bs[1:] != bs[:-1]
+    return np.sort(order[first])
 
 
 def cell_stats(cells, dc=8):

@@ -12,7 +12,7 @@ import struct
 import numpy as np
 import torch
 
-from .data import Cells, encode_cells
+from .data import Cells, encode_cells, visible_cells
 from .model import dequantize, quantize
 
 DTYPES = {np.dtype("float32"): "F32", np.dtype("int32"): "I32", np.dtype("uint8"): "U8"}
@@ -58,41 +58,81 @@ def read_safetensors(path):
     return out, header.get("__metadata__", {})
 
 
-def retriever_inputs(retriever, cells, codes, max_tokens, rng=None):
+class TokenSource:
+    """A cloud's Retriever token parts, before the learned context layer:
+    every token cell's (r, z), features, and its 26 neighbours' radial-frame
+    offsets and feature indices. Built once per cloud; training draws token
+    subsets from it."""
+
+    def __init__(self, cells, codes, visible_bin_deg=0.0):
+        if visible_bin_deg > 0:
+            idx = visible_cells(cells, visible_bin_deg)
+            cells, codes = cells.subset(idx), codes[idx]
+        self.n = len(cells)
+        self.f = dequantize(torch.from_numpy(codes.astype(np.float32)))
+        nb = cells.neighbours()  # [N, 26], over the token cells only
+        valid = nb >= 0
+        self.nbi = torch.from_numpy(np.where(valid, nb, 0))
+        self.valid = torch.from_numpy(valid.astype(np.float32))
+        delta = (cells.keys[self.nbi.numpy()] - cells.keys[:, None, :]).astype(np.float64)
+        az = cells.azimuth[:, None]
+        c, s = np.cos(az), np.sin(az)
+        self.off = torch.from_numpy(np.stack([c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1],
+                                              delta[..., 2]], -1).astype(np.float32))
+        centres = cells.centres
+        self.rz = torch.from_numpy(np.stack([np.hypot(centres[:, 0], centres[:, 1]) / 40.0, centres[:, 2] / 5.0], -1).astype(np.float32))
+
+    def pick(self, max_tokens, rng=None):
+        """Token indices: all, or max_tokens by a fixed stride (inference) or at random (training, rng given)."""
+        n = self.n
+        if n <= max_tokens:
+            return np.arange(n)
+        return np.sort(rng.choice(n, max_tokens, replace=False)) if rng is not None else (np.arange(max_tokens) * n) // max_tokens
+
+    def parts(self, keep):
+        return self.rz[keep], self.f[keep], self.off[keep], self.f[self.nbi[keep]], self.valid[keep]
+
+
+def batch_tokens_pairs(retriever, sources, max_tokens, rng=None):
+    """Padded token inputs [B, T, din] and mask [B, T] of several clouds, through
+    Retriever.tokens_input_pairs (the values of tokens_input, a fifth of the memory)."""
+    picks = [s.pick(max_tokens, rng) for s in sources]
+    t = max(max(len(k) for k in picks), 1)
+    b = len(sources)
+    dc = sources[0].f.shape[-1]
+    rz, f, mask = torch.zeros(b, t, 2), torch.zeros(b, t, dc), torch.zeros(b, t)
+    ptok, poff, pf = [], [], []
+    for i, (s, keep) in enumerate(zip(sources, picks)):
+        k = len(keep)
+        rz[i, :k], f[i, :k] = s.rz[keep], s.f[keep]
+        mask[i, :k] = 1
+        tok, j = torch.nonzero(s.valid[keep] > 0, as_tuple=True)
+        ptok.append(i * t + tok)
+        poff.append(s.off[keep][tok, j])
+        pf.append(s.f[s.nbi[keep][tok, j]])
+    return retriever.tokens_input_pairs(rz, f, torch.cat(ptok), torch.cat(poff), torch.cat(pf)), mask
+
+
+def retriever_inputs(retriever, cells, codes, max_tokens, rng=None, visible_bin_deg=0.0):
     """Token inputs [1, T, din] of one cloud from its cells and 8-bit codes, as the C++ side builds them.
 
-    Context is computed over all cells; tokens beyond max_tokens are then
-    dropped by a fixed stride (inference) or at random (training, rng given).
+    Token cells are the visible shell (visible_bin_deg > 0) or all cells;
+    context is over the token cells; beyond max_tokens they are dropped by a
+    fixed stride (inference) or at random (training, rng given).
     """
-    n = len(cells)
-    keep = np.arange(n)
-    if n > max_tokens:
-        keep = np.sort(rng.choice(n, max_tokens, replace=False)) if rng is not None else (np.arange(max_tokens) * n) // max_tokens
-    f = dequantize(torch.from_numpy(codes.astype(np.float32)))
-    nb = cells.neighbours()[keep]  # [T, 26]
-    valid = nb >= 0
-    nbi = np.where(valid, nb, 0)
-    delta = (cells.keys[nbi] - cells.keys[keep][:, None, :]).astype(np.float64)
-    az = cells.azimuth[keep][:, None]
-    c, s = np.cos(az), np.sin(az)
-    off = np.stack([c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1], delta[..., 2]], -1)
-    centres = cells.centres[keep]
-    rz = np.stack([np.hypot(centres[:, 0], centres[:, 1]) / 40.0, centres[:, 2] / 5.0], -1)
-    x = retriever.tokens_input(torch.from_numpy(rz.astype(np.float32))[None], f[keep][None],
-                               torch.from_numpy(off.astype(np.float32))[None], f[nbi][None],
-                               torch.from_numpy(valid.astype(np.float32))[None])
-    return x
+    src = TokenSource(cells, codes, visible_bin_deg)
+    return retriever.tokens_input(*[p[None] for p in src.parts(src.pick(max_tokens, rng))])
 
 
 @torch.no_grad()
-def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens):
+def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible_bin_deg=0.0):
     """Inputs and outputs of all networks on one cloud, for the C++ parity test.
 
     features(cells) -> [N, dc] encoder outputs; decoder None for the cell-statistics ablation."""
     cells = Cells(xyz, voxel_m)
     feats = features(cells)
     codes = quantize(feats).to(torch.uint8).numpy()
-    x = retriever_inputs(retriever, cells, codes, max_tokens)
+    x = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg)
     desc = retriever(x, torch.ones(x.shape[:2]))[0]
     t = {
         "input.points": xyz.astype(np.float32),
@@ -105,4 +145,4 @@ def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens):
     if decoder is not None:
         offs = decoder(dequantize(torch.from_numpy(codes.astype(np.float32))))
         t["decoder.points"] = cells.to_world(np.arange(len(cells))[:, None], offs.numpy().astype(np.float64)).reshape(-1, 3).astype(np.float32)
-    write_safetensors(path, t, {"voxel_m": voxel_m, "max_tokens": max_tokens})
+    write_safetensors(path, t, {"voxel_m": voxel_m, "max_tokens": max_tokens, "visible_bin_deg": visible_bin_deg})

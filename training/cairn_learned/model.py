@@ -17,13 +17,15 @@ Compression autoencoder (per keypoint, independent):
 Retriever descriptor (per cloud):
   context: for every keypoint, max over the other occupied cells of its
            3x3x3 neighbourhood of ReLU(Linear([offset_radial, f_j])).
-  tokens:  x = [r / 40, z / 5, f, context]; T-Net: per-token MLP, max pool,
+  tokens:  x = [r / 40, z / 5, sin/cos(pi 2^j (r / 40, z / 5)) for j < pos_freqs, f,
+           context]; T-Net: per-token MLP, max pool,
            MLP to a (d x d) residual T, x' = x (I + T); shared MLP with
            LayerNorm to token features.
   Perceiver: L learned latents of width D; (cross-attention, FF, then S x
            (self-attention, FF)) twice with separate weights, pre-norm
            residual blocks, one head, GELU feed-forward; flatten; Linear to
-           the descriptor; L2-normalised.
+           the descriptor (batch-normalised in training, folded at export);
+           L2-normalised.
 """
 import math
 
@@ -111,10 +113,13 @@ class Block(nn.Module):
 
 class Retriever(nn.Module):
     def __init__(self, dc=8, ctx=32, tnet=(64, 128, 64), token=(64, 64), latents=16, width=64,
-                 self_blocks=2, rounds=2, out=256):
+                 self_blocks=2, rounds=2, out=256, pos_freqs=0):
         super().__init__()
-        self.dc, self.ctx = dc, ctx
-        self.din = 2 + dc + ctx
+        self.dc, self.ctx, self.pos_freqs = dc, ctx, pos_freqs
+        self.din = 2 + 4 * pos_freqs + dc + ctx
+        # float32 pi * 2^j, as C++ rounds them
+        self.register_buffer("freqs", torch.tensor([math.pi * 2 ** j for j in range(pos_freqs)], dtype=torch.float32),
+                             persistent=False)
         self.c1 = nn.Linear(3 + dc, ctx)
         d = self.din
         self.t1, self.t2 = nn.Linear(d, tnet[0]), nn.Linear(tnet[0], tnet[1])
@@ -130,11 +135,37 @@ class Retriever(nn.Module):
             blocks += [Block(width) for _ in range(self_blocks)]
         self.blocks = nn.ModuleList(blocks)
         self.head = nn.Linear(latents * width, out)
+        # Batch statistics before the L2 norm: the shared learned latents make
+        # every cloud's raw output nearly the same vector at the start, so all
+        # distances are ~0 and the quadruplet hinge is stuck at m1 + m2 (the
+        # collapse seen without it). Centred and scaled per dimension, the
+        # descriptors start spread over the sphere. In eval mode this is a
+        # fixed affine map, folded into `head` at export (folded_state_dict).
+        self.head_bn = nn.BatchNorm1d(out, affine=False)
+
+    def position(self, rz):
+        """[r, z] and, with pos_freqs, sin and cos of pi 2^j r and of pi 2^j z
+        (r: sin j.., cos j..; then z): attention can pick out rings and heights."""
+        if not self.pos_freqs:
+            return rz
+        a = rz.unsqueeze(-1) * self.freqs  # [..., 2, F]
+        return torch.cat([rz, torch.cat([a.sin(), a.cos()], -1).flatten(-2)], -1)
 
     def tokens_input(self, rz, f, nb_off, nb_f, nb_mask):
         """rz [B,N,2], f [B,N,dc], nb_off [B,N,K,3], nb_f [B,N,K,dc], nb_mask [B,N,K] -> [B,N,din]."""
         c = F.relu(self.c1(torch.cat([nb_off, nb_f], -1))) * nb_mask.unsqueeze(-1)
-        return torch.cat([rz, f, c.amax(dim=2)], -1)
+        return torch.cat([self.position(rz), f, c.amax(dim=2)], -1)
+
+    def tokens_input_pairs(self, rz, f, pair_token, pair_off, pair_f):
+        """tokens_input on the occupied (token, neighbour) pairs only: the same
+        values (ReLU >= 0, so an empty neighbourhood gives 0 either way) with
+        a fifth of the memory, as a shell cell has ~5 of 26 neighbours.
+        rz [B,N,2], f [B,N,dc], pair_token [P] flat index into B*N, pair_off [P,3], pair_f [P,dc]."""
+        b, n = rz.shape[:2]
+        c = F.relu(self.c1(torch.cat([pair_off, pair_f], -1)))
+        idx = pair_token.unsqueeze(-1).expand(-1, c.shape[1])
+        ctx = torch.zeros(b * n, c.shape[1]).scatter_reduce(0, idx, c, "amax", include_self=True)
+        return torch.cat([self.position(rz), f, ctx.view(b, n, -1)], -1)
 
     def forward(self, x, mask):
         """x [B, N, din] token inputs, mask [B, N] -> [B, out] unit descriptors."""
@@ -146,4 +177,13 @@ class Retriever(nn.Module):
         lat = self.latents.unsqueeze(0).expand(x.shape[0], -1, -1)
         for blk in self.blocks:
             lat = blk(lat, tok, mask) if blk.cross else blk(lat)
-        return F.normalize(self.head(lat.reshape(lat.shape[0], -1)), dim=-1)
+        return F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1)
+
+    @torch.no_grad()
+    def folded_state_dict(self):
+        """state_dict with head_bn's running statistics folded into head (what C++ runs)."""
+        sd = {k: v.clone() for k, v in self.state_dict().items() if not k.startswith("head_bn.")}
+        inv = 1.0 / torch.sqrt(self.head_bn.running_var + self.head_bn.eps)
+        sd["head.weight"] = self.head.weight * inv[:, None]
+        sd["head.bias"] = (self.head.bias - self.head_bn.running_mean) * inv
+        return sd
