@@ -159,15 +159,11 @@ def encoded(features, xyz, voxel_m, visible_bin_deg):
     return TokenSource(cells, quantize(features(cells)).to(torch.uint8).numpy(), visible_bin_deg)
 
 
-def batch_inputs(ret, items, max_tokens, rng):
-    return batch_tokens_pairs(ret, items, max_tokens, rng)
-
-
 @torch.no_grad()
 def describe(ret, items, max_tokens, chunk=32):
     out = []
     for i in range(0, len(items), chunk):
-        x, m = batch_inputs(ret, items[i:i + chunk], max_tokens, None)
+        x, m = batch_tokens_pairs(ret, items[i:i + chunk], max_tokens)
         out.append(ret(x, m))
     return torch.cat(out)
 
@@ -189,7 +185,7 @@ def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
 
 
 def train_retriever(a, db, queries, rng, probe=None):
-    """db: Encoded submaps of every session; queries: (clean, augmented) Encoded scans of training sessions."""
+    """db: (Submap, TokenSource) of every session's submaps; queries: (Submap, clean, augmented TokenSource) of training sessions."""
     ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks, pos_freqs=a.pos_freqs)
     db_pos = np.array([s.position for s, _ in db])
     db_sess = np.array([s.session for s, _ in db])
@@ -214,11 +210,10 @@ def train_retriever(a, db, queries, rng, probe=None):
     db_items = [e for _, e in db]
     for step in range(a.ret_steps):
         if a.mine_every and step % a.mine_every == 0 and step > 0:
+            ret.eval()  # the probe and mining use running statistics, as deployed
             if probe is not None:
                 log(f"retriever step {step}: {probe(ret)}")
-                ret.train()
             log(f"retriever: mining hard negatives with the current model")
-            ret.eval()  # running statistics, as deployed
             ddesc = describe(ret, db_items, a.train_tokens)
             qdesc = describe(ret, [queries[i][2] for i in usable], a.train_tokens)
             ret.train()
@@ -239,7 +234,7 @@ def train_retriever(a, db, queries, rng, probe=None):
             other = rng.choice(far if len(far) else negs)
             q = queries[i][2] if rng.random() < 0.5 else queries[i][1]
             items += [q] + [db_items[j] for j in pos] + [db_items[j] for j in neg] + [db_items[other]]
-        x, m = batch_inputs(ret, items, a.train_tokens, rng)
+        x, m = batch_tokens_pairs(ret, items, a.train_tokens, rng)
         d = ret(x, m)
         k = 1 + a.n_pos + a.n_neg + 1
         d = d.view(a.ret_batch, k, -1)
@@ -337,22 +332,22 @@ def main():
 
     # 2. encode everything once with the frozen encoder
     log("encoding clouds with the frozen encoder")
-    db = [(s, encoded(features, s.xyz, a.voxel, a.visible_bin_deg)) for sess, _ in data for s in sess]
+    enc_cloud = lambda xyz: encoded(features, xyz, a.voxel, a.visible_bin_deg)  # noqa: E731
+    db = [(s, enc_cloud(s.xyz)) for sess, _ in data for s in sess]
     queries = []
     for sess, scans in data[:2]:  # single scans (as vehicles query) and submaps of the other session
         for s in scans[::2] + sess[::2]:
-            queries.append((s, encoded(features, s.xyz, a.voxel, a.visible_bin_deg), encoded(features, perturb(s.xyz, rng), a.voxel, a.visible_bin_deg)))
+            queries.append((s, enc_cloud(s.xyz), enc_cloud(perturb(s.xyz, rng))))
     # held-out: session 2 scans against the submaps of sessions 0-1
     dbi = [i for i, (s, _) in enumerate(db) if s.session != 2]
     dpos = np.array([db[i][0].position for i in dbi])
     vq = data[2][1][::4]
     vpos = np.array([s.position for s in vq])
-    v_clean = [encoded(features, s.xyz, a.voxel, a.visible_bin_deg) for s in vq]
-    v_pert = [encoded(features, perturb(s.xyz, rng), a.voxel, a.visible_bin_deg) for s in vq]
+    v_clean = [enc_cloud(s.xyz) for s in vq]
+    v_pert = [enc_cloud(perturb(s.xyz, rng)) for s in vq]
     log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented), {len(vq)} held-out scans")
 
-    def heldout(ret):
-        ret.eval()
+    def heldout(ret):  # ret in eval mode
         ddesc = describe(ret, [db[i][1] for i in dbi], a.max_tokens)
         r_clean, n_q = recall_at_1(describe(ret, v_clean, a.max_tokens), vpos, ddesc, dpos)
         r_pert, _ = recall_at_1(describe(ret, v_pert, a.max_tokens), vpos, ddesc, dpos)
