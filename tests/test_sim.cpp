@@ -63,6 +63,36 @@ Scan ScanAt(const World& world, const Pose& pose, const LidarConfig& lidar, Scan
   return SimulateScan(**scene, pose, lidar, sc);
 }
 
+TEST(SimRoute, ShiftedAndReversedDrives) {
+  const auto& f = Small();
+  const auto shifted = ShiftLaterally(f.route, 2.0);
+  ASSERT_EQ(shifted.size(), f.route.size());
+  for (size_t i = 0; i < f.route.size(); i += 37) {
+    const Pose& p = f.route[i].pose;
+    const Eigen::Vector3d d = shifted[i].pose.translation() - p.translation();
+    EXPECT_NEAR(d.norm(), 2.0, 1e-9);
+    EXPECT_NEAR(d.dot(p.linear().col(0)), 0.0, 1e-6);  // sideways, not along the heading
+    EXPECT_GT(d.dot(p.linear().col(1)), 1.99);         // to the left
+  }
+  const auto back = Reversed(f.route);
+  ASSERT_EQ(back.size(), f.route.size());
+  const size_t n = f.route.size();
+  EXPECT_EQ(back.front().time_ns, f.route.front().time_ns);
+  EXPECT_EQ(back.back().time_ns, f.route.back().time_ns);
+  for (size_t i = 0; i < n; i += 41) {
+    const Pose& fwd = f.route[n - 1 - i].pose;
+    EXPECT_LT((back[i].pose.translation() - fwd.translation()).norm(), 1e-12);
+    EXPECT_NEAR(back[i].pose.linear().col(0).dot(fwd.linear().col(0)), -1.0, 1e-9);  // facing the other way
+    EXPECT_NEAR(back[i].pose.linear().col(2).dot(fwd.linear().col(2)), 1.0, 1e-9);   // still upright
+    if (i > 0) {
+      EXPECT_GE(back[i].time_ns, back[i - 1].time_ns);
+    }
+  }
+  // The reversed drive's travel direction matches its heading.
+  const Eigen::Vector3d step = back[20].pose.translation() - back[10].pose.translation();
+  EXPECT_GT(step.normalized().dot(back[15].pose.linear().col(0)), 0.9);
+}
+
 TEST(SimRoute, GeneratedRouteAndSelection) {
   const auto& f = Small();
   ASSERT_GT(f.route.size(), 300u);

@@ -52,7 +52,16 @@ struct RouteArgs {
   std::string origin_csv;    // map origin (first pose); default: route
   std::string world_csv;     // route the world is built around; default: origin csv
   double generate_m = 0.0;   // > 0: generated route of this length instead of a CSV
+  double lateral_m = 0.0;    // drive this far left (+) or right (-) of the route: another lane
+  bool reverse = false;      // drive the route in the opposite direction
 };
+
+// The driven route from the loaded one; the world stays built around the original line.
+std::vector<StampedPose> Drive(std::vector<StampedPose> route, const RouteArgs& a) {
+  if (a.lateral_m != 0.0) route = ShiftLaterally(std::move(route), a.lateral_m);
+  if (a.reverse) route = Reversed(route);
+  return route;
+}
 
 struct Loaded {
   std::vector<StampedPose> route;  // map frame
@@ -67,6 +76,7 @@ Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
     g.length_m = a.generate_m;
     out.route = GenerateRoute(g);
     out.world_line = ResampleByDistance(out.route, 2.0);
+    out.route = Drive(std::move(out.route), a);
     return out;
   }
   if (a.route_csv.empty()) return MakeError("give --route <lidar_poses.csv> or --generate-route <metres>");
@@ -84,6 +94,7 @@ Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
     if (!world_route) return MakeError(world_route.error());
     out.world_line = ResampleByDistance(*world_route, 2.0);
   }
+  out.route = Drive(std::move(out.route), a);
   return out;
 }
 
@@ -95,6 +106,9 @@ void AddRouteOptions(CLI::App* app, RouteArgs& a) {
                   "CSV the world is built around (default: --origin-from), so every session sees one world")
       ->check(CLI::ExistingFile);
   app->add_option("--generate-route", a.generate_m, "drive a generated street-grid route of this many metres");
+  app->add_option("--lateral-offset-m", a.lateral_m,
+                  "drive this far left (+) or right (-) of the route, another lane (road half width 5.5 m)");
+  app->add_flag("--reverse", a.reverse, "drive the route in the opposite direction");
 }
 
 }  // namespace
@@ -156,6 +170,9 @@ int main(int argc, char** argv) {
     if (!preset_cfg) return Fail(preset_cfg.error());
     if (session_index < 0) return Fail("--session-index must be >= 0");
     if (threads < 1) return Fail("--threads must be >= 1");
+    if (std::abs(ga.lateral_m) > wc.road_half_width_m - 2.0)  // parked cars start ~2 m inside the curb
+      return Fail("--lateral-offset-m must be within +-" + std::to_string(wc.road_half_width_m - 2.0) +
+                  " m, the free road beside the route");
     auto loaded = LoadRoutes(ga, seed);
     if (!loaded) return Fail(loaded.error());
     auto selected = SelectScans(loaded->route, sel);

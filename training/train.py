@@ -3,18 +3,19 @@
 
   /usr/bin/python3 training/train.py [--out models] [--work /tmp/cairn-train]
 
-1. simulates three sessions of a generated town (cairn-sim, a world no
-   evaluation uses) and writes their submaps and single scans as the server
-   sees them (cairn-map dataset);
-2. trains the compression autoencoder on keypoint cells of sessions 0-1
-   (Chamfer loss, 8-bit feature noise);
+1. simulates three sessions in each of three generated towns (cairn-sim,
+   worlds no evaluation uses; revisits in other lanes, one backwards) and
+   writes their submaps and single scans as the server sees them
+   (cairn-map dataset); towns a and b train, town v validates;
+2. trains the compression autoencoder on keypoint cells of sessions 0-1 of
+   the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
    descriptor with the lazy quadruplet loss on scan -> submap tuples across
    sessions, with yaw / downsampling / outlier augmentation and periodic
    hard-negative mining;
 4. exports weights (safetensors), a golden parity file and manifest.json
    with the hyperparameters, data, seeds and the metrics reached on the
-   held-out session 2.
+   validation town.
 Deterministic for a given seed and thread count. Needs the C++ tools built
 (scripts/build.sh --target cairn-sim cairn-map).
 """
@@ -47,7 +48,23 @@ def run(cmd):
         sys.exit(f"train.py: `{' '.join(cmd)}` failed:\n{r.stdout[-2000:]}")
 
 
-SESSIONS = [("hdl64", 0.0), ("os1-64", 1.3), ("hdl64", 0.7)]  # preset, start offset along the route [m]
+# (name, world, preset, start offset along the route [m], lateral offset [m], reverse).
+# Two training towns; revisits drive other lanes (+ left) and one drives the
+# route backwards, as real revisits do: with every session on the same line,
+# queries sat exactly where the database scans were, and the Retriever learnt
+# a match that did not carry over to another drive (a training-free shell
+# histogram drops from 0.76 to 0.63 Recall@1 at a 1 m offset).
+# Within a world the index is the session index: 0 base world, >0 revisits with changes.
+TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 1.2, False),
+                  ("a2", 0, "hdl64", 0.7, -0.9, False),
+                  ("b0", 1, "os1-64", 0.0, 0.0, False), ("b1", 1, "hdl64", 0.6, -1.1, False),
+                  ("b2", 1, "hdl64", 1.5, 0.7, True)]
+# A third town never trained on, laid out like the sim-boreas benchmark (an
+# HDL-64 database, OS1-64 and HDL-64 revisits): the held-out probe, and where
+# the fusion weight is chosen (cairn-eval --database v0 --query v1 --query v2).
+VALIDATION_SESSIONS = [("v0", 2, "hdl64", 0.0, 0.0, False), ("v1", 2, "os1-64", 1.1, 0.8, False),
+                       ("v2", 2, "hdl64", 0.4, -0.6, False)]
+WORLD_STRIDE_M = 100000.0  # every town starts at the origin; positions are moved apart so towns never match
 
 
 def make_data(a):
@@ -57,25 +74,35 @@ def make_data(a):
         if not os.path.exists(t):
             sys.exit(f"train.py: {t} is missing; run scripts/build.sh --target cairn-sim cairn-map first")
     os.makedirs(a.work, exist_ok=True)
-    files = []
-    for i, (preset, start) in enumerate(SESSIONS):
-        d = os.path.join(a.work, f"s{i}")
+    files = {}
+    for name, world, preset, start, lateral, reverse in TRAIN_SESSIONS + VALIDATION_SESSIONS:
+        d = os.path.join(a.work, name)
         if not os.path.exists(os.path.join(d, "poses.txt")):
-            log(f"simulating session {i} ({preset}, {a.route_m:.0f} m)")
-            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(a.world_seed), "--session-index",
-                 str(i), "--preset", preset, "--every-m", "2", "--start-m", str(start), "--threads", str(a.threads),
-                 "--out", d])
-        sub, scan = os.path.join(a.work, f"s{i}_submaps.bin"), os.path.join(a.work, f"s{i}_scans.bin")
+            log(f"simulating session {name} (town {world}, {preset}, {a.route_m:.0f} m, lane {lateral:+.1f} m"
+                f"{', reversed' if reverse else ''})")
+            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(a.world_seed + 101 * world),
+                 "--session-index", name[1:], "--preset", preset, "--every-m", "2", "--start-m", str(start),
+                 "--lateral-offset-m", str(lateral), "--threads", str(a.threads), "--out", d]
+                + (["--reverse"] if reverse else []))
+        sub, scan = os.path.join(a.work, f"{name}_submaps.bin"), os.path.join(a.work, f"{name}_scans.bin")
         if not os.path.exists(sub):
             run([cmap, "dataset", "--kitti", d, "--out", sub])
         if not os.path.exists(scan):
             run([cmap, "dataset", "--kitti", d, "--out", scan, "--window", "0"])
-        files.append((sub, scan))
-    anchor = os.path.join(a.work, "s0_anchor.bin")  # the compression anchor's protocol: 0.1 m voxels, 40 m across
+        files[name] = (sub, scan, world)
+    anchor = os.path.join(a.work, "a0_anchor.bin")  # the compression anchor's protocol: 0.1 m voxels, 40 m across
     if not os.path.exists(anchor):
-        run([cmap, "dataset", "--kitti", os.path.join(a.work, "s0"), "--out", anchor, "--voxel", "0.1",
+        run([cmap, "dataset", "--kitti", os.path.join(a.work, "a0"), "--out", anchor, "--voxel", "0.1",
              "--radius", "20", "--spacing", "20"])
     return files, anchor
+
+
+def read_session(path, session_id, world, limit):
+    clouds = read_dataset(path, session_id)
+    clouds = clouds[:limit] if limit else clouds
+    for c in clouds:
+        c.pose[0, 3] += WORLD_STRIDE_M * world
+    return clouds
 
 
 # ---------------------------------------------------------------- autoencoder
@@ -257,7 +284,7 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--world-seed", type=int, default=101)
-    p.add_argument("--route-m", type=float, default=3000)
+    p.add_argument("--route-m", type=float, default=1500, help="length of each town's generated route")
     p.add_argument("--voxel", type=float, default=1.0, help="keypoint cell size [m]")
     p.add_argument("--dc", type=int, default=8)
     p.add_argument("--fold", type=int, default=8)
@@ -293,14 +320,18 @@ def main():
     torch.manual_seed(a.seed)
     rng = np.random.default_rng(a.seed)
     files, anchor_file = make_data(a)
-    lim = (lambda x: x[:a.limit_clouds]) if a.limit_clouds else (lambda x: x)
-    data = [(lim(read_dataset(s, i)), lim(read_dataset(q, i))) for i, (s, q) in enumerate(files)]
-    anchor = lim(read_dataset(anchor_file, 0))
-    log(f"data: {[(len(s), len(q)) for s, q in data]} submaps/scans per session, {len(anchor)} anchor-protocol submaps")
+    # Session ids are unique across towns (positives must come from another session).
+    sid = {name: i for i, (name, *_rest) in enumerate(TRAIN_SESSIONS + VALIDATION_SESSIONS)}
+    data = {n: (read_session(sub, sid[n], w, a.limit_clouds), read_session(scan, sid[n], w, a.limit_clouds))
+            for n, (sub, scan, w) in files.items()}
+    anchor = read_session(anchor_file, sid["a0"], 0, a.limit_clouds)
+    train_names = [n for n, *_ in TRAIN_SESSIONS]
+    log(f"data: {' '.join(f'{n}: {len(s)}/{len(q)}' for n, (s, q) in data.items())} submaps/scans, "
+        f"{len(anchor)} anchor-protocol submaps")
 
     if a.retriever_input == "codes":
-        # 1. autoencoder on sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
-        ae_train = [c for s, q in data[:2] for c in s[::2] + q[::4]] + anchor[::2]
+        # 1. autoencoder on each training town's sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
+        ae_train = [c for n in train_names if n[1] in "01" for c in data[n][0][::2] + data[n][1][::4]] + anchor[::2]
         key = f"ae-{a.seed}-{a.voxel}-{a.dc}-{a.fold}-{a.ae_steps}-{a.ae_batch}-{a.ae_lr}-{a.cells_per_cloud}-{a.limit_clouds}.pt"
         ckpt = os.path.join(a.work, key)
         if os.path.exists(ckpt):  # a rerun in the same work folder reuses the trained autoencoder
@@ -314,10 +345,10 @@ def main():
         else:
             enc, dec = train_autoencoder(a, ae_train, rng)
             torch.save({"encoder": enc.state_dict(), "decoder": dec.state_dict()}, ckpt)
-        held = data[2][0][::max(1, len(data[2][0]) // 20)]
+        held = data["v0"][0][::max(1, len(data["v0"][0]) // 20)]  # the town never trained on
         ch = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in held]
         ch_anchor = [cloud_chamfer(enc, dec, c.xyz, a.voxel, rng) for c in anchor[1::2][:20]]
-        ae_metrics = {"heldout_session2_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch])),
+        ae_metrics = {"validation_town_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch])),
                                                    "p95_m": float(np.mean([c[1] for c in ch])),
                                                    "points_per_cell": float(np.mean([len(c.xyz) for c in held]) / np.mean([c[2] for c in ch]))},
                       "anchor_protocol_0.1m_submaps": {"chamfer_m": float(np.mean([c[0] for c in ch_anchor])),
@@ -333,29 +364,31 @@ def main():
     # 2. encode everything once with the frozen encoder
     log("encoding clouds with the frozen encoder")
     enc_cloud = lambda xyz: encoded(features, xyz, a.voxel, a.visible_bin_deg)  # noqa: E731
-    db = [(s, enc_cloud(s.xyz)) for sess, _ in data for s in sess]
+    db = [(s, enc_cloud(s.xyz)) for n in train_names for s in data[n][0]]
     queries = []
-    for sess, scans in data[:2]:  # single scans (as vehicles query) and submaps of the other session
-        for s in scans[::2] + sess[::2]:
+    for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' submaps
+        sess, scans = data[n]
+        for s in scans[::2] + sess[::4]:
             queries.append((s, enc_cloud(s.xyz), enc_cloud(perturb(s.xyz, rng))))
-    # held-out: session 2 scans against the submaps of sessions 0-1
-    dbi = [i for i, (s, _) in enumerate(db) if s.session != 2]
-    dpos = np.array([db[i][0].position for i in dbi])
-    vq = data[2][1][::4]
+    # held-out: the validation town's revisits (scans) against its base session's submaps
+    vdb = [enc_cloud(s.xyz) for s in data["v0"][0]]
+    dpos = np.array([s.position for s in data["v0"][0]])
+    vq = [s for n in ("v1", "v2") for s in data[n][1][::2]]
     vpos = np.array([s.position for s in vq])
     v_clean = [enc_cloud(s.xyz) for s in vq]
     v_pert = [enc_cloud(perturb(s.xyz, rng)) for s in vq]
-    log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented), {len(vq)} held-out scans")
+    log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented); validation town: "
+        f"{len(vdb)} submaps, {len(vq)} scans")
 
     def heldout(ret):  # ret in eval mode
-        ddesc = describe(ret, [db[i][1] for i in dbi], a.max_tokens)
+        ddesc = describe(ret, vdb, a.max_tokens)
         r_clean, n_q = recall_at_1(describe(ret, v_clean, a.max_tokens), vpos, ddesc, dpos)
         r_pert, _ = recall_at_1(describe(ret, v_pert, a.max_tokens), vpos, ddesc, dpos)
         return r_clean, r_pert, n_q
 
     ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean, %.3f perturbed" % heldout(r)[:2])
     r_clean, r_yaw, n_q = heldout(ret)
-    log(f"retriever held-out session 2: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
+    log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
 
     # 4. export
     os.makedirs(a.out, exist_ok=True)
@@ -380,10 +413,13 @@ def main():
         "parameters": {k: sum(v.numel() for v in m.parameters()) for k, m in
                        (("encoder", enc), ("decoder", dec), ("retriever", ret)) if m is not None},
         "training": {k: v for k, v in vars(a).items() if k not in ("out", "work", "build")},
-        "data": {"simulator": "cairn-sim generate --generate-route", "world_seed": a.world_seed, "route_m": a.route_m,
-                 "sessions": [{"index": i, "preset": pr, "start_m": st} for i, (pr, st) in enumerate(SESSIONS)],
-                 "train_sessions": [0, 1], "heldout_session": 2,
-                 "clouds": {"submaps_per_session": [len(s) for s, _ in data], "scans_per_session": [len(q) for _, q in data]}},
+        "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [a.world_seed + 101 * w for w in range(3)],
+                 "route_m": a.route_m,
+                 "sessions": [{"name": n, "town": w, "preset": pr, "start_m": st, "lateral_offset_m": lat, "reverse": rev,
+                               "role": "train" if (n, w, pr, st, lat, rev) in TRAIN_SESSIONS else "validation",
+                               "submaps": len(data[n][0]), "scans": len(data[n][1])}
+                              for n, w, pr, st, lat, rev in TRAIN_SESSIONS + VALIDATION_SESSIONS],
+                 "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"},
         "metrics": {"autoencoder": ae_metrics,
                     "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_yaw, "queries": n_q}},
         "torch": torch.__version__, "threads": a.threads,

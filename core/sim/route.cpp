@@ -133,4 +133,27 @@ std::vector<Eigen::Vector3d> ResampleByDistance(const std::vector<StampedPose>& 
   return out;
 }
 
+std::vector<StampedPose> ShiftLaterally(std::vector<StampedPose> route, double offset_m) {
+  for (auto& p : route) {
+    // Sideways in the horizontal plane, so a pitched pose does not lift the car.
+    Eigen::Vector3d left = p.pose.linear().col(1);
+    left.z() = 0.0;
+    if (left.norm() < 1e-9) continue;
+    p.pose.translation() += offset_m * left.normalized();
+  }
+  return route;
+}
+
+std::vector<StampedPose> Reversed(const std::vector<StampedPose>& route) {
+  std::vector<StampedPose> out(route.rbegin(), route.rend());
+  const Eigen::Matrix3d turn = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const int64_t t_end = route.empty() ? 0 : route.back().time_ns;
+  const int64_t t_begin = route.empty() ? 0 : route.front().time_ns;
+  for (auto& p : out) {
+    p.pose.linear() = p.pose.linear() * turn;  // about the body's up: uphill becomes downhill
+    p.time_ns = t_begin + (t_end - p.time_ns);
+  }
+  return out;
+}
+
 }  // namespace cairn::sim

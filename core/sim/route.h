@@ -44,6 +44,15 @@ struct ScanSelectConfig {
   size_t max_scans = 0;         // 0: unlimited
 };
 
+// The drive moved sideways by `offset_m` (positive: to the vehicle's left),
+// perpendicular to its heading: another lane of the same road. The world
+// stays built around the original line.
+std::vector<StampedPose> ShiftLaterally(std::vector<StampedPose> route, double offset_m);
+
+// The drive in the opposite direction: poses in reverse order, turned 180
+// degrees about the vertical, timestamps running forward from the first.
+std::vector<StampedPose> Reversed(const std::vector<StampedPose>& route);
+
 // Indices into `route` of the scan poses.
 Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
                                         const ScanSelectConfig& config);
