@@ -1,6 +1,7 @@
 #include "server/service.h"
 
 #include <cmath>
+#include <cstdio>
 #include <optional>
 #include <set>
 
@@ -711,6 +712,13 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     auto latent = DecodeLatentBlob(lf.data());
     if (!latent) return Invalid("scan.learned_features.data: " + latent.error());
     const auto& model = state_.place_config().learned->config;
+    const uint32_t fingerprint = state_.place_config().learned->fingerprint;
+    if (latent->model != 0 && latent->model != fingerprint) {
+      char why[160];
+      std::snprintf(why, sizeof why, "scan.learned_features.data was encoded with other weights (fingerprint %08x, "
+                    "this server's model %08x); encode with this server's model", latent->model, fingerprint);
+      return Invalid(why);
+    }
     if (latent->dc != model.dc || std::abs(latent->voxel_m - model.voxel_m) > 1e-6)
       return Invalid("scan.learned_features.data was encoded with another model (" + std::to_string(latent->dc) +
                      " codes per " + std::to_string(latent->voxel_m) + " m cell); encode with this server's model");

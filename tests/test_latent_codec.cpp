@@ -43,6 +43,7 @@ void ExpectSame(const LatentCloud& a, const LatentCloud& b) {
   ASSERT_EQ(a.keys.size(), b.keys.size());
   for (size_t i = 0; i < a.keys.size(); ++i) ASSERT_EQ(a.keys[i], b.keys[i]) << "cell " << i;
   EXPECT_EQ(a.codes, b.codes);
+  EXPECT_EQ(a.model, b.model);
 }
 
 TEST(LatentCodec, RandomRoundTripIsExact) {
@@ -109,6 +110,26 @@ TEST(LatentCodec, RefusesBadInput) {
   l = RandomLatent(10, 8, 3);
   l.keys[9].x() = 1 << 23;
   EXPECT_FALSE(EncodeLatentBlob(l).ok());
+}
+
+TEST(LatentCodec, ModelFingerprintTravelsAndVersion1StillDecodes) {
+  LatentCloud l = RandomLatent(500, 8, 5);
+  l.model = 0x9e3779b9u;
+  const std::string blob = EncodeLatentBlob(l).value();
+  ExpectSame(l, DecodeLatentBlob(blob).value());
+  // A version-1 blob (written before the model field): same fields, no model.
+  std::string v1 = blob.substr(0, 24) + blob.substr(kLatentHeaderBytes);
+  v1[4] = 1;
+  v1[5] = 0;
+  auto back = DecodeLatentBlob(v1);
+  ASSERT_TRUE(back.ok()) << back.error();
+  l.model = 0;
+  ExpectSame(l, *back);
+  std::string v3 = blob;
+  v3[4] = 3;
+  auto r = DecodeLatentBlob(v3);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("version 3"), std::string::npos) << r.error();
 }
 
 TEST(LatentCodec, CorruptTruncatedForeignBlobsFail) {

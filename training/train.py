@@ -31,7 +31,7 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.data import Cells, cell_batches, cell_stats, encode_cells, read_dataset  # noqa: E402
-from cairn_learned.export import TokenSource, batch_tokens_pairs, golden, write_safetensors  # noqa: E402
+from cairn_learned.export import RADIUS_SCALE_M, Z_SCALE_M, TokenSource, batch_tokens_pairs, golden, write_safetensors  # noqa: E402
 from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -394,7 +394,7 @@ def main():
     os.makedirs(a.out, exist_ok=True)
     meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
                 ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
-                rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=40.0, z_scale=5.0,
+                rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=RADIUS_SCALE_M, z_scale=Z_SCALE_M,
                 visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs)
     sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:

@@ -17,7 +17,8 @@ namespace cairn {
 namespace {
 
 constexpr char kMagic[4] = {'C', 'R', 'N', 'L'};
-constexpr uint16_t kVersion = 1;
+constexpr uint16_t kVersion = 2;
+constexpr size_t kV1HeaderBytes = 24;  // version 1: no model field
 constexpr int kMaxDc = 127;          // Draco stores component counts as int8
 // Keys within +-2^23 keep every key, the extent and the quantization range
 // below 2^24, where float holds integers exactly.
@@ -101,26 +102,31 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
   Put<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
   Put<uint32_t>(&blob, 16, Crc32(payload));
   Put<float>(&blob, 20, latent.voxel_m);
+  Put<uint32_t>(&blob, 24, latent.model);
   blob += payload;
   return blob;
 }
 
 Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecodeConfig& config) {
-  if (blob.size() < kLatentHeaderBytes)
+  if (blob.size() < kV1HeaderBytes)
     return MakeError("DecodeLatentBlob: blob is " + std::to_string(blob.size()) + " bytes, shorter than the " +
-                     std::to_string(kLatentHeaderBytes) + "-byte header; truncated?");
+                     std::to_string(kV1HeaderBytes) + "-byte header; truncated?");
   if (std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("DecodeLatentBlob: bad magic at byte 0 (expected 'CRNL'); not a Cairn latent blob");
   const auto version = Get<uint16_t>(blob, 4);
-  if (version != kVersion)
-    return MakeError("DecodeLatentBlob: unsupported version " + std::to_string(version) + " (this build reads 1)");
+  if (version != 1 && version != kVersion)
+    return MakeError("DecodeLatentBlob: unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
+  const size_t header = version == 1 ? kV1HeaderBytes : kLatentHeaderBytes;
+  if (blob.size() < header)
+    return MakeError("DecodeLatentBlob: blob is " + std::to_string(blob.size()) + " bytes, shorter than the " +
+                     std::to_string(header) + "-byte header; truncated?");
   const int dc = Get<uint16_t>(blob, 6);
   const auto n = Get<uint32_t>(blob, 8);
   const auto size = Get<uint32_t>(blob, 12);
-  if (blob.size() - kLatentHeaderBytes != size)
-    return MakeError("DecodeLatentBlob: payload is " + std::to_string(blob.size() - kLatentHeaderBytes) +
+  if (blob.size() - header != size)
+    return MakeError("DecodeLatentBlob: payload is " + std::to_string(blob.size() - header) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
-  const std::string_view payload = std::string_view(blob).substr(kLatentHeaderBytes);
+  const std::string_view payload = std::string_view(blob).substr(header);
   if (Crc32(payload) != Get<uint32_t>(blob, 16))
     return MakeError("DecodeLatentBlob: payload checksum mismatch; corrupt blob");
   if (n > config.max_cells)
@@ -128,6 +134,7 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
                      std::to_string(config.max_cells));
   LatentCloud latent;
   latent.voxel_m = Get<float>(blob, 20);
+  latent.model = version == 1 ? 0 : Get<uint32_t>(blob, 24);
   latent.dc = dc;
   if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m) || dc > kMaxDc || (n > 0 && dc == 0))
     return MakeError("DecodeLatentBlob: header has voxel_m " + std::to_string(latent.voxel_m) + ", dc " +

@@ -61,6 +61,7 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
   LatentCloud& lat = out.latent;
   lat.voxel_m = vf;
   lat.dc = cfg.dc;
+  lat.model = model.fingerprint;
   std::vector<int> cell_of(entries.size());
   std::vector<CellFrame> frames;
   for (size_t i = 0; i < entries.size(); ++i) {

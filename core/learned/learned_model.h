@@ -110,6 +110,7 @@ struct LatentCloud {
   std::vector<Eigen::Vector3i> keys;  // floor(p / voxel_m), sorted lexicographically (kx, ky, kz)
   std::vector<uint8_t> codes;         // keys.size() x dc, row-major
   int dc = 0;
+  uint32_t model = 0;                 // fingerprint of the weights that made the codes (0: unknown)
   size_t size() const { return keys.size(); }
 };
 

@@ -48,7 +48,9 @@ struct LocalizerConfig {
   size_t retriever_shortlist = 50;  // Retriever neighbours taken from its index (and into the fusion)
   // Fusion ranks the union of both shortlists by
   // Scan Context distance + fusion_weight x Retriever distance (L2 of unit vectors).
-  float fusion_weight = 0.5f;
+  // Chosen on the validation town training/train.py simulates and never trains
+  // on (scripts/tune_fusion.sh): 0.25 beat 0, 0.1, 0.5 and 1 there.
+  float fusion_weight = 0.25f;
   SpectralConfig spectral;
   PosePriorConfig pose;
   bool compute_pose = true;

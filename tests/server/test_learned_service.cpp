@@ -190,6 +190,15 @@ TEST_F(LearnedServiceTest, BadLearnedInputNamesTheField) {
   *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
   expect_invalid(q, "scan: give cloud or learned_features");
   q = {};
+  // The same shape of codes from other weights: refused, not searched.
+  auto foreign = DecodeLatentBlob(lf->data());
+  ASSERT_TRUE(foreign.ok()) << foreign.error();
+  EXPECT_EQ(foreign->model, model_->fingerprint);
+  foreign->model ^= 0x1u;
+  *q.mutable_learned_features() = *lf;
+  q.mutable_learned_features()->set_data(EncodeLatentBlob(*foreign).value());
+  expect_invalid(q, "other weights");
+  q = {};
   *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
   q.set_descriptor_kind(static_cast<v1::DescriptorKind>(42));
   expect_invalid(q, "scan.descriptor_kind");

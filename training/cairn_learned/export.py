@@ -58,6 +58,11 @@ def read_safetensors(path):
     return out, header.get("__metadata__", {})
 
 
+# Token position scales: r / RADIUS_SCALE_M and z / Z_SCALE_M. train.py writes
+# them into the weights' metadata (radius_scale, z_scale), which C++ reads.
+RADIUS_SCALE_M, Z_SCALE_M = 40.0, 5.0
+
+
 class TokenSource:
     """A cloud's Retriever token parts, before the learned context layer:
     every token cell's (r, z), features, and its 26 neighbours' radial-frame
@@ -80,7 +85,7 @@ class TokenSource:
         self.off = torch.from_numpy(np.stack([c * delta[..., 0] + s * delta[..., 1], -s * delta[..., 0] + c * delta[..., 1],
                                               delta[..., 2]], -1).astype(np.float32))
         centres = cells.centres
-        self.rz = torch.from_numpy(np.stack([np.hypot(centres[:, 0], centres[:, 1]) / 40.0, centres[:, 2] / 5.0], -1).astype(np.float32))
+        self.rz = torch.from_numpy(np.stack([np.hypot(centres[:, 0], centres[:, 1]) / RADIUS_SCALE_M, centres[:, 2] / Z_SCALE_M], -1).astype(np.float32))
 
     def pick(self, max_tokens, rng=None):
         """Token indices: all, or max_tokens by a fixed stride (inference) or at random (training, rng given)."""
