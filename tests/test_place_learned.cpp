@@ -111,6 +111,24 @@ TEST(PlaceMapLearned, DescriptorsOfOtherWeightsAreNeverSearched) {
   EXPECT_NE(r.error().find("Retriever descriptors"), std::string::npos) << r.error();
 }
 
+TEST(PlaceMapLearned, LatentsOfOtherWeightsAreNeverDescribed) {
+  REQUIRE_DATA();
+  auto f = MakeFixture();
+  ASSERT_TRUE(f.ok()) << f.error();
+  auto latent = DecodeLatentBlob(f->blobs.local_features.at(kLatentKind));
+  ASSERT_TRUE(latent.ok()) << latent.error();
+  EXPECT_EQ(latent->model, f->place.learned->fingerprint);
+  latent->model ^= 1u;  // codes from other weights, and no descriptor blob to go by
+  auto descriptors = f->blobs.descriptors;
+  descriptors.erase(kRetrieverKind);
+  auto features = f->blobs.local_features;
+  features[kLatentKind] = EncodeLatentBlob(*latent).value();
+  PlaceMap map(f->place);
+  ASSERT_TRUE(map.Add(Meta("a"), descriptors, features).ok());
+  EXPECT_EQ(map.retriever_index().size(), 0u);
+  EXPECT_EQ(map.stale_learned(), 1u);
+}
+
 TEST(PlaceMapLearned, CorruptDescriptorBlobIsAnError) {
   EXPECT_FALSE(DeserializeDescriptorVector("GDV1").ok());
   DescriptorVector d{Eigen::VectorXf::Ones(4), 7};
