@@ -1,13 +1,18 @@
 #!/usr/bin/python3
 """Training-free probe of the scan-vs-submap gap behind the visible shell.
 
-  /usr/bin/python3 training/probe_shell.py [--work /tmp/cairn-train] [--bins 2,2 ...]
+  /usr/bin/python3 training/probe_shell.py [--work /tmp/cairn-train] [--bins 2 ...]
+  /usr/bin/python3 training/probe_shell.py --database DB.bin --query Q.bin [--query Q2.bin]
 
-Reads the datasets train.py wrote in --work, describes every cloud by an
-L2-normalised histogram of its 1 m cells over (r, z) (2 m x 1 m bins), and
-prints Recall@1 at 25 m and the mean cell count of held-out session 2 (every 4th scan, and every 4th
-submap) against the submaps of sessions 0-1: with all cells, and with only the
-visible shell (data.py visible_cells) for each bin size given.
+Describes every cloud by an L2-normalised histogram of its 1 m cells over
+(r, z) (2 m x 1 m bins) and prints Recall@1 at 25 m and the mean cell count
+of every 4th query cloud against the database: with all cells, and with only
+the visible shell (data.py visible_cells) for each bin size given.
+Default: the datasets train.py wrote in --work, the validation town's
+revisits (v1, v2: scans and submaps) against its base session v0. With
+--database / --query: any `cairn-map dataset` files, for example the
+sim-boreas sessions (cairn-map dataset --kitti OUT/sim/db --out db.bin;
+--kitti OUT/sim/q1 --window 0 --out q1.bin).
 """
 import argparse
 import os
@@ -30,13 +35,23 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", default="/tmp/cairn-train")
     p.add_argument("--bins", nargs="*", default=["2"], help="visible-shell bin sizes [deg]")
+    p.add_argument("--database", help="`cairn-map dataset` file of the database submaps (instead of --work)")
+    p.add_argument("--query", action="append", default=[], help="`cairn-map dataset` file of queries (repeatable)")
     a = p.parse_args()
-    path = lambda i, kind: os.path.join(a.work, f"s{i}_{kind}.bin")  # noqa: E731
-    if not os.path.exists(path(2, "scans")):
-        sys.exit(f"probe_shell.py: {path(2, 'scans')} is missing; run training/train.py --work {a.work} first")
-    db = [Cells(s.xyz, 1.0) for i in (0, 1) for s in read_dataset(path(i, "submaps"), i)]
-    dpos = np.array([s.position for i in (0, 1) for s in read_dataset(path(i, "submaps"), i)])
-    queries = {"scans": read_dataset(path(2, "scans"), 2)[::4], "submaps": read_dataset(path(2, "submaps"), 2)[::4]}
+    if a.database:
+        if not a.query:
+            sys.exit("probe_shell.py: --database needs at least one --query file")
+        db_clouds = read_dataset(a.database, 0)
+        queries = {os.path.basename(q): read_dataset(q, 1)[::4] for q in a.query}
+    else:
+        path = lambda name, kind: os.path.join(a.work, f"{name}_{kind}.bin")  # noqa: E731
+        if not os.path.exists(path("v2", "scans")):
+            sys.exit(f"probe_shell.py: {path('v2', 'scans')} is missing; run training/train.py --work {a.work} first")
+        db_clouds = read_dataset(path("v0", "submaps"), 0)
+        queries = {f"{n} {kind}": read_dataset(path(n, kind), 1)[::4] for n in ("v1", "v2") for kind in ("scans", "submaps")}
+    db = [Cells(s.xyz, 1.0) for s in db_clouds]
+    dpos = np.array([s.position for s in db_clouds])
+    del db_clouds
     queries = {k: ([Cells(s.xyz, 1.0) for s in v], np.array([s.position for s in v])) for k, v in queries.items()}
     for bin_deg in [0.0] + [float(b) for b in a.bins]:
         pick = (lambda c: c.centres) if bin_deg == 0 else (lambda c: c.centres[visible_cells(c, bin_deg)])  # noqa: E731
@@ -45,9 +60,11 @@ def main():
             q = np.array([histogram(pick(c)) for c in cells])
             top = ((q[:, None] - d[None]) ** 2).sum(-1).argmin(1)
             ok = np.linalg.norm(qpos[:, :2] - dpos[top, :2], axis=1) <= 25
+            has = (np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= 25).any(1)
+            ok = ok[has]  # queries with a true match in the database
             label = "all cells" if bin_deg == 0 else f"visible shell, {bin_deg:g} deg bins"
             size = np.mean([len(pick(c)) for c in cells])
-            print(f"{label:28s} held-out {kind:8s} Recall@1 (25 m) {ok.mean():.3f} ({len(ok)} queries, "
+            print(f"{label:28s} {kind:14s} Recall@1 (25 m) {ok.mean():.3f} ({len(ok)} queries, "
                   f"{size:.0f} cells each)", flush=True)
 
 
