@@ -12,7 +12,7 @@ WORK=${1:?usage: scripts/tune_fusion.sh WORK OUTDIR [weights...]}
 OUT=${2:?usage: scripts/tune_fusion.sh WORK OUTDIR [weights...]}
 shift 2
 WEIGHTS=("$@")
-[ ${#WEIGHTS[@]} -gt 0 ] || WEIGHTS=(0 0.05 0.1 0.2 0.35 0.5 1)
+[ ${#WEIGHTS[@]} -gt 0 ] || WEIGHTS=(0 0.1 0.25 0.5 1)  # the grid the README reports
 MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
 for s in v0 v1 v2; do
   [ -f "$WORK/$s/poses.txt" ] || { echo "tune_fusion.sh: $WORK/$s is missing; run training/train.py --work $WORK first" >&2; exit 1; }
@@ -20,13 +20,15 @@ done
 [ -f "$MODEL" ] || { echo "tune_fusion.sh: $MODEL is missing; set CAIRN_LEARNED_MODEL or run training/train.py" >&2; exit 1; }
 scripts/build.sh --target cairn-eval >/dev/null
 mkdir -p "$OUT"
+DESCRIPTORS=scan_context,fusion  # Scan Context does not depend on the weight: the first run only
 for w in "${WEIGHTS[@]}"; do
   echo "tune_fusion.sh: fusion weight $w" >&2
   # The map (built once, then reused from --map) holds both descriptors.
   build/tools/cairn-eval --benchmark "validation-w$w" --database "$WORK/v0" --map "$OUT/validation-map.db" \
     --query "$WORK/v1" --query "$WORK/v2" --query-every-m 10 --conditions clean --out "$OUT" \
-    --learned-model "$MODEL" --descriptors scan_context,fusion --variants none --fusion-weight "$w" \
+    --learned-model "$MODEL" --descriptors "$DESCRIPTORS" --variants none --fusion-weight "$w" \
     > "$OUT/validation-w$w.md"
+  DESCRIPTORS=fusion
 done
 /usr/bin/python3 - "$OUT" "${WEIGHTS[@]}" <<'PY'
 import json, sys

@@ -1,7 +1,6 @@
 #include "server/service.h"
 
 #include <cmath>
-#include <cstdio>
 #include <optional>
 #include <set>
 
@@ -711,17 +710,10 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
                      " values; give 9 (row-major 3x3) or none");
     auto latent = DecodeLatentBlob(lf.data());
     if (!latent) return Invalid("scan.learned_features.data: " + latent.error());
-    const auto& model = state_.place_config().learned->config;
-    const uint32_t fingerprint = state_.place_config().learned->fingerprint;
-    if (latent->model != 0 && latent->model != fingerprint) {
-      char why[160];
-      std::snprintf(why, sizeof why, "scan.learned_features.data was encoded with other weights (fingerprint %08x, "
-                    "this server's model %08x); encode with this server's model", latent->model, fingerprint);
-      return Invalid(why);
-    }
-    if (latent->dc != model.dc || std::abs(latent->voxel_m - model.voxel_m) > 1e-6)
-      return Invalid("scan.learned_features.data was encoded with another model (" + std::to_string(latent->dc) +
-                     " codes per " + std::to_string(latent->voxel_m) + " m cell); encode with this server's model");
+    const LearnedModel& learned = *state_.place_config().learned;
+    if (auto st = CheckLatentModel(*latent, learned); !st)
+      return Invalid("scan.learned_features.data was " + st.error() + "; encode with this server's model");
+    const auto& model = learned.config;
     if (latent->size() * model.fold * model.fold > config_.max_points_per_cloud)
       return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
     LatentQuery lq;

@@ -127,6 +127,12 @@ TEST(PlaceMapLearned, LatentsOfOtherWeightsAreNeverDescribed) {
   ASSERT_TRUE(map.Add(Meta("a"), descriptors, features).ok());
   EXPECT_EQ(map.retriever_index().size(), 0u);
   EXPECT_EQ(map.stale_learned(), 1u);
+  // A query sent as those codes is refused before anything decodes them.
+  PlaceQuery q;
+  q.latent = LatentQuery{*latent};
+  auto r = Localize(map, q);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("other weights"), std::string::npos) << r.error();
 }
 
 TEST(PlaceMapLearned, CorruptDescriptorBlobIsAnError) {

@@ -2,7 +2,7 @@
 """Training-free probe of the scan-vs-submap gap behind the visible shell.
 
   /usr/bin/python3 training/probe_shell.py [--work /tmp/cairn-train] [--bins 2 ...]
-  /usr/bin/python3 training/probe_shell.py --database DB.bin --query Q.bin [--query Q2.bin]
+  /usr/bin/python3 training/probe_shell.py --database DB.bin [--database DB2.bin] --query Q.bin [--query Q2.bin]
 
 Describes every cloud by an L2-normalised histogram of its 1 m cells over
 (r, z) (2 m x 1 m bins) and prints Recall@1 at 25 m and the mean cell count
@@ -35,13 +35,14 @@ def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", default="/tmp/cairn-train")
     p.add_argument("--bins", nargs="*", default=["2"], help="visible-shell bin sizes [deg]")
-    p.add_argument("--database", help="`cairn-map dataset` file of the database submaps (instead of --work)")
+    p.add_argument("--database", action="append", default=[],
+                   help="`cairn-map dataset` file of database submaps (repeatable; instead of --work)")
     p.add_argument("--query", action="append", default=[], help="`cairn-map dataset` file of queries (repeatable)")
     a = p.parse_args()
     if a.database:
         if not a.query:
             sys.exit("probe_shell.py: --database needs at least one --query file")
-        db_clouds = read_dataset(a.database, 0)
+        db_clouds = [c for d in a.database for c in read_dataset(d, 0)]
         queries = {os.path.basename(q): read_dataset(q, 1)[::4] for q in a.query}
     else:
         path = lambda name, kind: os.path.join(a.work, f"{name}_{kind}.bin")  # noqa: E731

@@ -53,7 +53,7 @@ def run(cmd):
 # route backwards, as real revisits do: with every session on the same line,
 # queries sat exactly where the database scans were, and the Retriever learnt
 # a match that did not carry over to another drive (a training-free shell
-# histogram drops from 0.76 to 0.63 Recall@1 at a 1 m offset).
+# histogram drops from 0.77 to 0.63 Recall@1 at a 1 m offset; README).
 # Within a world the index is the session index: 0 base world, >0 revisits with changes.
 TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 1.2, False),
                   ("a2", 0, "hdl64", 0.7, -0.9, False),
@@ -65,6 +65,16 @@ TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 
 VALIDATION_SESSIONS = [("v0", 2, "hdl64", 0.0, 0.0, False), ("v1", 2, "os1-64", 1.1, 0.8, False),
                        ("v2", 2, "hdl64", 0.4, -0.6, False)]
 WORLD_STRIDE_M = 100000.0  # every town starts at the origin; positions are moved apart so towns never match
+TOWNS = 3
+
+
+def town_seed(a, world):
+    return a.world_seed + 101 * world
+
+
+def session_index(name):
+    """The session index within its town, from the name: 0 base world, >0 revisits with changes."""
+    return int(name[1:])
 
 
 def make_data(a):
@@ -80,8 +90,8 @@ def make_data(a):
         if not os.path.exists(os.path.join(d, "poses.txt")):
             log(f"simulating session {name} (town {world}, {preset}, {a.route_m:.0f} m, lane {lateral:+.1f} m"
                 f"{', reversed' if reverse else ''})")
-            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(a.world_seed + 101 * world),
-                 "--session-index", name[1:], "--preset", preset, "--every-m", "2", "--start-m", str(start),
+            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(town_seed(a, world)),
+                 "--session-index", str(session_index(name)), "--preset", preset, "--every-m", "2", "--start-m", str(start),
                  "--lateral-offset-m", str(lateral), "--threads", str(a.threads), "--out", d]
                 + (["--reverse"] if reverse else []))
         sub, scan = os.path.join(a.work, f"{name}_submaps.bin"), os.path.join(a.work, f"{name}_scans.bin")
@@ -331,7 +341,7 @@ def main():
 
     if a.retriever_input == "codes":
         # 1. autoencoder on each training town's sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
-        ae_train = [c for n in train_names if n[1] in "01" for c in data[n][0][::2] + data[n][1][::4]] + anchor[::2]
+        ae_train = [c for n in train_names if session_index(n) < 2 for c in data[n][0][::2] + data[n][1][::4]] + anchor[::2]
         key = f"ae-{a.seed}-{a.voxel}-{a.dc}-{a.fold}-{a.ae_steps}-{a.ae_batch}-{a.ae_lr}-{a.cells_per_cloud}-{a.limit_clouds}.pt"
         ckpt = os.path.join(a.work, key)
         if os.path.exists(ckpt):  # a rerun in the same work folder reuses the trained autoencoder
@@ -387,8 +397,8 @@ def main():
         return r_clean, r_pert, n_q
 
     ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean, %.3f perturbed" % heldout(r)[:2])
-    r_clean, r_yaw, n_q = heldout(ret)
-    log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_yaw:.3f} perturbed, {n_q} queries")
+    r_clean, r_pert, n_q = heldout(ret)
+    log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_pert:.3f} perturbed, {n_q} queries")
 
     # 4. export
     os.makedirs(a.out, exist_ok=True)
@@ -413,15 +423,15 @@ def main():
         "parameters": {k: sum(v.numel() for v in m.parameters()) for k, m in
                        (("encoder", enc), ("decoder", dec), ("retriever", ret)) if m is not None},
         "training": {k: v for k, v in vars(a).items() if k not in ("out", "work", "build")},
-        "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [a.world_seed + 101 * w for w in range(3)],
+        "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [town_seed(a, w) for w in range(TOWNS)],
                  "route_m": a.route_m,
                  "sessions": [{"name": n, "town": w, "preset": pr, "start_m": st, "lateral_offset_m": lat, "reverse": rev,
-                               "role": "train" if (n, w, pr, st, lat, rev) in TRAIN_SESSIONS else "validation",
-                               "submaps": len(data[n][0]), "scans": len(data[n][1])}
-                              for n, w, pr, st, lat, rev in TRAIN_SESSIONS + VALIDATION_SESSIONS],
+                               "role": role, "submaps": len(data[n][0]), "scans": len(data[n][1])}
+                              for sessions, role in ((TRAIN_SESSIONS, "train"), (VALIDATION_SESSIONS, "validation"))
+                              for n, w, pr, st, lat, rev in sessions],
                  "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"},
         "metrics": {"autoencoder": ae_metrics,
-                    "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_yaw, "queries": n_q}},
+                    "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_pert, "queries": n_q}},
         "torch": torch.__version__, "threads": a.threads,
         "duration_s": round(time.time() - T0, 1),
     }

@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <climits>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <set>
 
@@ -295,6 +296,21 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
   }
   r.head = w.Linear("retriever.head");
   return m;
+}
+
+Status CheckLatentModel(const LatentCloud& latent, const LearnedModel& model) {
+  char why[192];
+  if (latent.model != 0 && latent.model != model.fingerprint) {
+    std::snprintf(why, sizeof why, "encoded with other weights (fingerprint %08x; this model's is %08x)", latent.model,
+                  model.fingerprint);
+    return MakeError(why);
+  }
+  if (latent.dc != model.config.dc || std::abs(latent.voxel_m - model.config.voxel_m) > 1e-6) {
+    std::snprintf(why, sizeof why, "encoded with another model (%d codes per %.3f m cell; this model: %d per %.3f m)",
+                  latent.dc, latent.voxel_m, model.config.dc, model.config.voxel_m);
+    return MakeError(why);
+  }
+  return Status::Ok();
 }
 
 }  // namespace cairn

@@ -114,6 +114,12 @@ struct LatentCloud {
   size_t size() const { return keys.size(); }
 };
 
+// Whether `latent`'s codes are this model's: the same dc and voxel, and the
+// same fingerprint where the latent records one (version-1 blobs do not).
+// Codes of other weights would decode and describe to nonsense, not fail,
+// so every reader of stored or sent codes checks this first.
+Status CheckLatentModel(const LatentCloud& latent, const LearnedModel& model);
+
 struct EncodedCloud {
   LatentCloud latent;
   Eigen::MatrixXf features;  // N x dc encoder outputs in (-1, 1), before quantization

@@ -136,7 +136,11 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   if ((learned || query.latent) && !map.config().learned)
     return MakeError("this map has no learned model: the query needs the Retriever; start the server with learned_model set");
   PointCloud decoded;
-  if (query.latent) decoded = DecodeLatentQuery(*map.config().learned, *query.latent);
+  if (query.latent) {
+    if (auto st = CheckLatentModel(query.latent->latent, *map.config().learned); !st)
+      return MakeError("latent query was " + st.error() + "; encode with this map's model");
+    decoded = DecodeLatentQuery(*map.config().learned, *query.latent);
+  }
   const PointCloud& scan = query.latent ? decoded : query.scan;
   if (scan.size() < 100)
     return MakeError("query scan has " + std::to_string(scan.size()) + " points; at least 100 are needed");
@@ -144,10 +148,6 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   if (!qf) return MakeError(qf.error());
   if (query.latent && learned) {
     // The vehicle's own encoding is searched as sent: no decode-re-encode loss.
-    if (query.latent->latent.dc != map.config().learned->config.dc ||
-        std::abs(query.latent->latent.voxel_m - map.config().learned->config.voxel_m) > 1e-6)
-      return MakeError("latent query was encoded with another model (dc " + std::to_string(query.latent->latent.dc) +
-                       ", voxel " + std::to_string(query.latent->latent.voxel_m) + "); encode with this map's model");
     qf->retriever = RetrieverDescriptor(*map.config().learned, query.latent->latent);
   }
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());

@@ -112,10 +112,8 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   } else if (auto lb = local_features.find(kLatentKind); lb != local_features.end() && config_.learned) {
     auto latent = DecodeLatentBlob(lb->second);
     if (!latent) return MakeError("submap '" + meta.id + "': " + latent.error());
-    if (latent->model == 0 || latent->model == config_.learned->fingerprint)  // 0: a version-1 blob, unrecorded
-      retriever = RetrieverDescriptor(*config_.learned, *latent);
-    else
-      ++stale_learned_;
+    if (CheckLatentModel(*latent, *config_.learned)) retriever = RetrieverDescriptor(*config_.learned, *latent);
+    else ++stale_learned_;  // codes of other weights
   }
   if (retriever.size() > 0 && retriever.size() != retriever_index_.dim())
     return MakeError("submap '" + meta.id + "': retriever descriptor has " + std::to_string(retriever.size()) +
