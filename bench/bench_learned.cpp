@@ -90,8 +90,9 @@ int main(int argc, char** argv) {
 
   std::printf("model %s: voxel %.2f m, dc %d, fold %d, max_tokens %d; %d reps, one thread\n", model_path.c_str(),
               model->config.voxel_m, model->config.dc, model->config.fold, model->config.max_tokens, reps);
-  std::printf("%-10s %8s %7s %7s %10s %14s %16s %10s\n", "cloud", "points", "cells", "tokens", "encode_ms",
-              "descriptor_ms", "(tokens_ms)", "decode_ms");
+  const int hyp = model->config.az_freqs > 0 ? model->config.yaw_hypotheses : 1;
+  std::printf("%-10s %8s %7s %7s %10s %14s %16s %18s %10s\n", "cloud", "points", "cells", "tokens", "encode_ms",
+              "descriptor_ms", "(tokens_ms)", ("query_x" + std::to_string(hyp) + "_ms").c_str(), "decode_ms");
   for (const auto& [name, pts] : clouds) {
     EncodedCloud enc;
     const double enc_ms = MedianMs(reps, [&] { enc = EncodeCloud(*model, pts); });
@@ -99,10 +100,13 @@ int main(int argc, char** argv) {
     const double tok_ms = MedianMs(reps, [&] { tok = RetrieverTokens(*model, enc.latent); });
     Eigen::VectorXf d;
     const double desc_ms = MedianMs(reps, [&] { d = RetrieverDescriptor(*model, enc.latent); });
+    // A query's descriptors, one per yaw hypothesis of the rotation search.
+    std::vector<Eigen::VectorXf> q;
+    const double query_ms = MedianMs(reps, [&] { q = RetrieverQueryDescriptors(*model, enc.latent); });
     std::vector<Eigen::Vector3f> dec;
     const double dec_ms = MedianMs(std::max(1, reps / 2), [&] { dec = DecodeLatent(*model, enc.latent); });
-    std::printf("%-10s %8zu %7zu %7lld %10.2f %14.2f %16.2f %10.2f\n", name.c_str(), pts.size(), enc.latent.size(),
-                static_cast<long long>(tok.rows()), enc_ms, desc_ms, tok_ms, dec_ms);
+    std::printf("%-10s %8zu %7zu %7lld %10.2f %14.2f %16.2f %18.2f %10.2f\n", name.c_str(), pts.size(),
+                enc.latent.size(), static_cast<long long>(tok.rows()), enc_ms, desc_ms, tok_ms, query_ms, dec_ms);
   }
   return 0;
 }

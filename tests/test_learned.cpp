@@ -229,7 +229,8 @@ TEST(LearnedModel, RejectsBadMetadata) {
   };
   for (const auto& [key, value] : std::vector<std::pair<std::string, const char*>>{
            {"width", nullptr}, {"width", "64.5"}, {"format", "cairn-learned-2"}, {"tnet", "64,128"},
-           {"voxel_m", "-1"}, {"dc", "x"}, {"self_blocks", "-1"}}) {
+           {"voxel_m", "-1"}, {"dc", "x"}, {"self_blocks", "-1"}, {"az_freqs", "17"}, {"yaw_hypotheses", "0"},
+           {"yaw_hypotheses", "361"}}) {
     const auto m = load_with(key, value);
     ASSERT_FALSE(m.ok()) << key;
     EXPECT_NE(m.error().find("\"" + key + "\""), std::string::npos) << m.error();
@@ -311,6 +312,16 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   const Eigen::VectorXf desc_g = RetrieverDescriptorFromTokens(model, g_tok_m);
   const float desc_g_diff = MaxAbsDiff(desc_g.data(), g_desc.data(), g_desc.size());
   EXPECT_LE(desc_g_diff, 1e-4f);
+  // A model with a rotation search: the query descriptor at the second yaw.
+  if (golden->tensors.count("retriever.descriptor_yaw1")) {
+    const std::vector<float> g_yaw1 = get_f("retriever.descriptor_yaw1");
+    const std::vector<Eigen::VectorXf> q = RetrieverQueryDescriptors(model, latent);
+    ASSERT_GE(q.size(), 2u);
+    ASSERT_EQ(static_cast<size_t>(q[1].size()), g_yaw1.size());
+    const float yaw_diff = MaxAbsDiff(q[1].data(), g_yaw1.data(), g_yaw1.size());
+    EXPECT_LE(yaw_diff, 1e-4f);
+    std::printf("parity: descriptor at yaw hypothesis 1 %.3g\n", yaw_diff);
+  }
 
   std::printf("parity: %zu points, %zu cells, %lld tokens\n  features %.3g, codes %d ties, decoder %.3g, tokens %.3g, "
               "descriptor %.3g (from golden tokens %.3g)\n",
@@ -353,28 +364,59 @@ TEST(LearnedGeometry, PlaneRoundTripStaysNearTheInput) {
   std::printf("plane: %zu cells, farthest decoded point %.3f m from the input\n", enc.latent.size(), worst);
 }
 
+// The plane with a wall on one side (x = 5.05, 0 < y < 8, 0 < z < 3), so a
+// 90 degree yaw gives another cloud; still on the half-step grid.
+std::vector<Eigen::Vector3f> PlaneAndWall() {
+  std::vector<Eigen::Vector3f> p = Plane();
+  for (int i = 0; i < 80; ++i)
+    for (int k = 0; k < 30; ++k) p.emplace_back(5.05f, 0.05f + 0.1f * i, 0.05f + 0.1f * k);
+  return p;
+}
+
 TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
   REQUIRE_MODEL(model);
-  const std::vector<Eigen::Vector3f> plane = Plane();
+  const std::vector<Eigen::Vector3f> cloud = PlaneAndWall();
   std::vector<Eigen::Vector3f> yawed;
-  for (const auto& p : plane) yawed.emplace_back(-p.y(), p.x(), p.z());  // +90 degrees about z, exact
-  const EncodedCloud a = EncodeCloud(model, plane), b = EncodeCloud(model, yawed);
+  for (const auto& p : cloud) yawed.emplace_back(-p.y(), p.x(), p.z());  // +90 degrees about z, exact
+  const EncodedCloud a = EncodeCloud(model, cloud), b = EncodeCloud(model, yawed);
   EXPECT_EQ(a.latent.size(), b.latent.size());
   const Eigen::VectorXf da = RetrieverDescriptor(model, a.latent), db = RetrieverDescriptor(model, b.latent);
   ASSERT_EQ(da.size(), model.config.out);
   EXPECT_TRUE(da.allFinite() && db.allFinite());
   EXPECT_NEAR(da.norm(), 1.f, 1e-5f);
   EXPECT_NEAR(db.norm(), 1.f, 1e-5f);
-  // Yaw robustness on real clouds is learned, but this input needs little:
-  // a 90 degree yaw maps the plane's cells onto each other, radial-frame
-  // inputs (offsets, r, z, context) do not change, and positions enter only
-  // as r and z. When every cell is a token (400 cells at 1 m, under
-  // max_tokens) the tokens are only permuted, so the check holds for any
-  // weights, the random development ones included; with more cells than
-  // max_tokens the stride keeps other cells and it leans on training. (The
-  // visible shell turns with the cloud too, up to cells on bin edges.)
-  EXPECT_GT(da.dot(db), 0.5f);
-  std::printf("yaw 90: cosine %.3f\n", da.dot(db));
+  // A 90 degree yaw maps the cells onto each other and leaves radial-frame
+  // inputs (offsets, r, z, context) unchanged; with every cell a token (under
+  // max_tokens) the tokens are only permuted. (The visible shell turns with
+  // the cloud too, up to cells on bin edges, which this grid avoids.)
+  const std::vector<Eigen::VectorXf> qa = RetrieverQueryDescriptors(model, a.latent);
+  const size_t tokens = static_cast<size_t>(RetrieverTokens(model, a.latent).rows());
+  const size_t cells = model.config.visible_bin_deg > 0
+                           ? VisibleCells(a.latent, model.config.voxel_m, model.config.visible_bin_deg).size()
+                           : a.latent.size();
+  if (tokens < cells) {  // a small model (the training smoke test's): the stride keeps other cells
+    std::printf("yaw 90: %zu of %zu cells are tokens; exact check needs all\n", tokens, cells);
+    return;
+  }
+  if (model.config.az_freqs == 0) {
+    // Yaw-invariant tokens: the descriptors agree for any weights.
+    ASSERT_EQ(qa.size(), 1u);
+    EXPECT_LT((da - db).cwiseAbs().maxCoeff(), 1e-4f);
+    std::printf("yaw 90: cosine %.3f\n", da.dot(db));
+    RecordProperty("yaw90_cosine", std::to_string(da.dot(db)));
+    return;
+  }
+  // Azimuth-aware tokens: the yawed cloud is another descriptor, and the
+  // query's rotation search finds it at the +90 degree hypothesis, exactly.
+  const int k = model.config.yaw_hypotheses;
+  ASSERT_EQ(qa.size(), static_cast<size_t>(k));
+  EXPECT_LT((qa[0] - da).cwiseAbs().maxCoeff(), 1e-6f) << "hypothesis 0 is the cloud as it lies";
+  ASSERT_EQ(k % 4, 0) << "this check needs a hypothesis at +90 degrees";
+  EXPECT_NEAR(YawHypothesis(model.config, k / 4), M_PI / 2, 1e-12);
+  const float at90 = (qa[static_cast<size_t>(k / 4)] - db).cwiseAbs().maxCoeff();
+  EXPECT_LT(at90, 1e-4f);
+  EXPECT_GT((da - db).norm(), 10 * at90) << "the descriptor ignores the layout";
+  std::printf("yaw 90: cosine %.3f as it lies, max abs %.3g at the +90 degree hypothesis\n", da.dot(db), at90);
   RecordProperty("yaw90_cosine", std::to_string(da.dot(db)));
 }
 

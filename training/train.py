@@ -31,7 +31,8 @@ import torch
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.data import Cells, cell_batches, cell_stats, encode_cells, read_dataset  # noqa: E402
-from cairn_learned.export import RADIUS_SCALE_M, Z_SCALE_M, TokenSource, batch_tokens_pairs, golden, write_safetensors  # noqa: E402
+from cairn_learned.export import (RADIUS_SCALE_M, Z_SCALE_M, TokenSource, batch_tokens_pairs, golden,  # noqa: E402
+                                  write_safetensors, yaw_hypothesis)
 from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -177,8 +178,13 @@ def cloud_chamfer(enc, dec, xyz, voxel_m, rng):
 
 # ---------------------------------------------------------------- retriever
 
+def yaw_of(pose):
+    return float(np.arctan2(pose[1, 0], pose[0, 0]))
+
+
 def perturb(xyz, rng):
-    """Robustness augmentation of a query: any yaw, 80% downsampling, 256 outliers near structure."""
+    """Robustness augmentation of a query: any yaw, 80% downsampling, 256 outliers near structure.
+    Returns the cloud and the yaw [rad] it was rotated by."""
     t = rng.uniform(-np.pi, np.pi)
     c, s = np.cos(t), np.sin(t)
     out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
@@ -187,7 +193,7 @@ def perturb(xyz, rng):
     if rng.random() < 0.5:
         base = out[rng.choice(len(out), 256)]
         out = np.concatenate([out, base + rng.normal(0, 0.05, base.shape).astype(np.float32)])
-    return out
+    return out, t
 
 
 def encoded(features, xyz, voxel_m, visible_bin_deg):
@@ -197,12 +203,23 @@ def encoded(features, xyz, voxel_m, visible_bin_deg):
 
 
 @torch.no_grad()
-def describe(ret, items, max_tokens, chunk=32):
+def describe(ret, items, max_tokens, chunk=32, yaws=None):
     out = []
     for i in range(0, len(items), chunk):
-        x, m = batch_tokens_pairs(ret, items[i:i + chunk], max_tokens)
+        x, m = batch_tokens_pairs(ret, items[i:i + chunk], max_tokens, yaws=None if yaws is None else yaws[i:i + chunk])
         out.append(ret(x, m))
     return torch.cat(out)
+
+
+@torch.no_grad()
+def query_distances(ret, queries, ddesc, max_tokens, hypotheses):
+    """[Q, D] descriptor distances with the rotation search: each query described
+    at `hypotheses` yaws, the smallest distance per database entry (as Localize)."""
+    best = None
+    for j in range(hypotheses):
+        d = torch.cdist(describe(ret, queries, max_tokens, yaws=[yaw_hypothesis(j, hypotheses)] * len(queries)), ddesc)
+        best = d if best is None else torch.minimum(best, d)
+    return best
 
 
 def lazy_quadruplet(q, pos, neg, other, m1, m2):
@@ -213,8 +230,7 @@ def lazy_quadruplet(q, pos, neg, other, m1, m2):
     return (torch.relu(m1 + dp.unsqueeze(1) - dn).max(1).values + torch.relu(m2 + dp.unsqueeze(1) - do).max(1).values).mean()
 
 
-def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
-    d = torch.cdist(qdesc, ddesc)
+def recall_at_1(d, qpos, dpos, radius=25.0):
     top = d.argmin(1).numpy()
     true = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= radius
     has = true.any(1)
@@ -222,16 +238,26 @@ def recall_at_1(qdesc, qpos, ddesc, dpos, radius=25.0):
 
 
 def train_retriever(a, db, queries, rng, probe=None):
-    """db: (Submap, TokenSource) of every session's submaps; queries: (Submap, clean, augmented TokenSource) of training sessions."""
-    ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks, pos_freqs=a.pos_freqs)
+    """db: (Submap, TokenSource) of every session's submaps; queries: (Submap, clean, augmented TokenSource,
+    the augmentation's yaw) of training sessions."""
+    ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks, pos_freqs=a.pos_freqs,
+                    az_freqs=a.az_freqs)
     db_pos = np.array([s.position for s, _ in db])
     db_sess = np.array([s.session for s, _ in db])
-    q_pos = np.array([s.position for s, _, _ in queries])
-    q_sess = np.array([s.session for s, _, _ in queries])
+    q_pos = np.array([s.position for s, *_ in queries])
+    q_sess = np.array([s.session for s, *_ in queries])
+    db_yaw = np.array([yaw_of(s.pose) for s, _ in db])
+    q_yaw = np.array([yaw_of(s.pose) for s, *_ in queries])
     dist = np.linalg.norm(q_pos[:, None, :2] - db_pos[None, :, :2], axis=2)
     positives = [np.flatnonzero((dist[i] <= a.pos_m) & (db_sess != q_sess[i])) for i in range(len(queries))]
     negatives = [np.flatnonzero(dist[i] > a.neg_m) for i in range(len(queries))]
     usable = [i for i in range(len(queries)) if len(positives[i]) >= 1 and len(negatives[i]) >= a.n_neg + 1]
+    # The rotation search finds the query yaw that matches a submap's frame to
+    # within half a hypothesis step; training shows the query at the yaw that
+    # aligns it with its nearest positive, off by up to that much.
+    half_step = np.pi / a.yaw_hypotheses
+    nearest_pos = {i: positives[i][dist[i, positives[i]].argmin()] for i in usable}
+    align = lambda i, aug: (q_yaw[i] - db_yaw[nearest_pos[i]] - (queries[i][3] if aug else 0.0))  # noqa: E731
     if len(usable) < a.ret_batch:
         sys.exit(f"train.py: only {len(usable)} queries have a positive within {a.pos_m} m and {a.n_neg + 1} "
                  f"negatives beyond {a.neg_m} m; simulate a longer route (--route-m)")
@@ -252,12 +278,12 @@ def train_retriever(a, db, queries, rng, probe=None):
                 log(f"retriever step {step}: {probe(ret)}")
             log(f"retriever: mining hard negatives with the current model")
             ddesc = describe(ret, db_items, a.train_tokens)
-            qdesc = describe(ret, [queries[i][2] for i in usable], a.train_tokens)
+            qdesc = describe(ret, [queries[i][2] for i in usable], a.train_tokens, yaws=[align(i, True) for i in usable])
             ret.train()
             hard = {i: negatives[i][torch.cdist(qdesc[j:j + 1], ddesc[negatives[i]]).argsort(dim=1)[0].numpy()[:a.n_neg]]
                     for j, i in enumerate(usable)}
         qi = rng.choice(usable, a.ret_batch, replace=False)
-        items = []
+        items, yaws = [], []
         for i in qi:
             pos = rng.choice(positives[i], a.n_pos, replace=len(positives[i]) < a.n_pos)
             negs = negatives[i]
@@ -269,9 +295,11 @@ def train_retriever(a, db, queries, rng, probe=None):
             # "other": far from the query and from every chosen negative
             far = negs[np.linalg.norm(db_pos[negs][:, None, :2] - db_pos[neg][None, :, :2], axis=2).min(1) > a.neg_m]
             other = rng.choice(far if len(far) else negs)
-            q = queries[i][2] if rng.random() < 0.5 else queries[i][1]
+            aug = rng.random() < 0.5
+            q = queries[i][2] if aug else queries[i][1]
             items += [q] + [db_items[j] for j in pos] + [db_items[j] for j in neg] + [db_items[other]]
-        x, m = batch_tokens_pairs(ret, items, a.train_tokens, rng)
+            yaws += [align(i, aug) + rng.uniform(-half_step, half_step)] + [0.0] * (a.n_pos + a.n_neg + 1)
+        x, m = batch_tokens_pairs(ret, items, a.train_tokens, rng, yaws)
         d = ret(x, m)
         k = 1 + a.n_pos + a.n_neg + 1
         d = d.view(a.ret_batch, k, -1)
@@ -318,6 +346,10 @@ def main():
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=250)
     p.add_argument("--pos-freqs", type=int, default=4, help="Retriever tokens: sin/cos frequencies of r and z")
+    p.add_argument("--az-freqs", type=int, default=4,
+                   help="Retriever tokens: azimuth harmonics sin/cos(k a), k = 1..az_freqs (0: a yaw-invariant bag of rings)")
+    p.add_argument("--yaw-hypotheses", type=int, default=12,
+                   help="query yaws of the rotation search (1 with --az-freqs 0)")
     p.add_argument("--visible-bin-deg", type=float, default=2.0,
                    help="Retriever tokens: the cells seen first from the origin per bin of this many degrees (0: all cells)")
     p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
@@ -379,21 +411,22 @@ def main():
     for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' submaps
         sess, scans = data[n]
         for s in scans[::2] + sess[::4]:
-            queries.append((s, enc_cloud(s.xyz), enc_cloud(perturb(s.xyz, rng))))
+            xyz_aug, yaw_aug = perturb(s.xyz, rng)
+            queries.append((s, enc_cloud(s.xyz), enc_cloud(xyz_aug), yaw_aug))
     # held-out: the validation town's revisits (scans) against its base session's submaps
     vdb = [enc_cloud(s.xyz) for s in data["v0"][0]]
     dpos = np.array([s.position for s in data["v0"][0]])
     vq = [s for n in ("v1", "v2") for s in data[n][1][::2]]
     vpos = np.array([s.position for s in vq])
     v_clean = [enc_cloud(s.xyz) for s in vq]
-    v_pert = [enc_cloud(perturb(s.xyz, rng)) for s in vq]
+    v_pert = [enc_cloud(perturb(s.xyz, rng)[0]) for s in vq]
     log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented); validation town: "
         f"{len(vdb)} submaps, {len(vq)} scans")
 
     def heldout(ret):  # ret in eval mode
         ddesc = describe(ret, vdb, a.max_tokens)
-        r_clean, n_q = recall_at_1(describe(ret, v_clean, a.max_tokens), vpos, ddesc, dpos)
-        r_pert, _ = recall_at_1(describe(ret, v_pert, a.max_tokens), vpos, ddesc, dpos)
+        r_clean, n_q = recall_at_1(query_distances(ret, v_clean, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)
+        r_pert, _ = recall_at_1(query_distances(ret, v_pert, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)
         return r_clean, r_pert, n_q
 
     ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean, %.3f perturbed" % heldout(r)[:2])
@@ -405,7 +438,8 @@ def main():
     meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
                 ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
                 rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=RADIUS_SCALE_M, z_scale=Z_SCALE_M,
-                visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs)
+                visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs, az_freqs=a.az_freqs,
+                yaw_hypotheses=a.yaw_hypotheses)
     sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:
         sd.update({"encoder." + k: v for k, v in enc.state_dict().items()})
@@ -414,7 +448,7 @@ def main():
     g = vq[0].xyz
     g = g[np.hypot(g[:, 0], g[:, 1]) < 25]  # a small golden cloud keeps models/ small
     golden(os.path.join(a.out, a.name + "-golden.safetensors"), features, dec, ret, g, a.voxel, a.max_tokens,
-           a.visible_bin_deg)
+           a.visible_bin_deg, a.yaw_hypotheses)
     manifest = {
         "format": "cairn-learned-1: safetensors (u64 LE header length, JSON header, raw LE tensors); "
                   "names are PyTorch state_dict names with encoder./decoder./retriever. prefixes; "

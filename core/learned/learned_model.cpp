@@ -163,6 +163,11 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
   r.PositiveReal("z_scale", &c.z_scale);
   if (metadata.count("pos_freqs")) r.Int("pos_freqs", 0, &c.pos_freqs);  // optional: newer key
   if (c.pos_freqs > 16) return MakeError("metadata key \"pos_freqs\" = " + std::to_string(c.pos_freqs) + ": expected at most 16");
+  if (metadata.count("az_freqs")) r.Int("az_freqs", 0, &c.az_freqs);  // optional: newer keys
+  if (metadata.count("yaw_hypotheses")) r.Int("yaw_hypotheses", 1, &c.yaw_hypotheses);
+  if (c.az_freqs > 16) return MakeError("metadata key \"az_freqs\" = " + std::to_string(c.az_freqs) + ": expected at most 16");
+  if (c.yaw_hypotheses > 360)
+    return MakeError("metadata key \"yaw_hypotheses\" = " + std::to_string(c.yaw_hypotheses) + ": expected at most 360");
   if (metadata.count("visible_bin_deg")) r.NonNegativeReal("visible_bin_deg", &c.visible_bin_deg);  // optional: newer key
   if (c.visible_bin_deg > 90)
     return MakeError("metadata key \"visible_bin_deg\" = " + std::to_string(c.visible_bin_deg) + ": expected at most 90 degrees");

@@ -49,10 +49,17 @@ struct LearnedConfig {
   // would see it. 0: every cell (models exported before this key).
   double visible_bin_deg = 0.0;
 
-  // Token position: [r, z] plus sin/cos of pi 2^j r and of pi 2^j z, j < pos_freqs.
+  // Token position: [r, z] plus sin/cos of pi 2^j r and of pi 2^j z, j < pos_freqs,
+  // then sin k a, cos k a (k = 1..az_freqs) of the cell azimuth a plus the query yaw.
   int pos_freqs = 0;
+  // > 0: tokens know their azimuth, so the descriptor keeps the scene's
+  // layout and is not yaw invariant; queries are then described at
+  // yaw_hypotheses yaws (2 pi j / yaw_hypotheses) and the nearest taken, as
+  // Scan Context searches column shifts. 0: a yaw-invariant bag of rings.
+  int az_freqs = 0;
+  int yaw_hypotheses = 1;
 
-  int pos_width() const { return 2 + 4 * pos_freqs; }
+  int pos_width() const { return 2 + 4 * pos_freqs + 2 * az_freqs; }
   int din() const { return pos_width() + dc + ctx; }  // retriever token input width
 };
 
@@ -136,13 +143,19 @@ std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const Laten
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 // Retriever token inputs [T x din] (export.py retriever_inputs): the token
 // cells (visible shell or all, see visible_bin_deg), context over them, then
-// at most max_tokens kept by a fixed stride.
-RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent);
+// at most max_tokens kept by a fixed stride; azimuths turned by yaw_rad.
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
+// The query yaw of hypothesis j: 2 pi j / yaw_hypotheses.
+double YawHypothesis(const LearnedConfig& config, int j);
 // The visible shell (data.py visible_cells): ascending indices of the cells
 // nearest the origin per azimuth x elevation bin of bin_deg degrees.
 std::vector<size_t> VisibleCells(const LatentCloud& latent, double voxel_m, double bin_deg);
 // Unit-norm descriptor [out] from token inputs; all-zero for no tokens.
 Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens);
-Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent);
+// The stored (map-side) descriptor: the cloud as it lies (yaw 0).
+Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
+// A query's descriptors, one per yaw hypothesis (one without az_freqs); the
+// tokens are built once and only their azimuth terms change per yaw.
+std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent);
 
 }  // namespace cairn

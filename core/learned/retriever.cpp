@@ -81,7 +81,22 @@ std::vector<size_t> VisibleCells(const LatentCloud& latent, double voxel_m, doub
   return VisibleOf(latent.keys, latent.keys.size(), voxel_m, bin_deg);
 }
 
-RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& full) {
+namespace {
+
+// The azimuth terms of every token at one yaw (model.py Retriever.position:
+// float64, rounded to float32).
+void SetTokenYaw(const LearnedConfig& cfg, const std::vector<double>& azimuth, double yaw_rad, RowMatrixXf* tokens) {
+  const int first = 2 + 4 * cfg.pos_freqs;
+  for (Eigen::Index t = 0; t < tokens->rows(); ++t) {
+    const double a = azimuth[static_cast<size_t>(t)] + yaw_rad;
+    for (int k = 1; k <= cfg.az_freqs; ++k) {
+      (*tokens)(t, first + k - 1) = static_cast<float>(std::sin(a * k));
+      (*tokens)(t, first + cfg.az_freqs + k - 1) = static_cast<float>(std::cos(a * k));
+    }
+  }
+}
+
+RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std::vector<double>* token_azimuth) {
   const LearnedConfig& cfg = model.config;
   // Token cells: the visible shell, as a latent of its own (index order keeps keys sorted).
   LatentCloud shell;
@@ -107,6 +122,7 @@ RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& full) 
   const size_t n = UsableCells(model, latent);
   const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
   RowMatrixXf tokens(static_cast<Eigen::Index>(t_count), cfg.din());
+  token_azimuth->assign(t_count, 0.0);
   if (t_count == 0) return tokens;
   // Row-major [T, din] is column-major [din, T]: one column per token.
   Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.din(), static_cast<Eigen::Index>(t_count));
@@ -175,7 +191,21 @@ RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& full) 
       }
     }
     col.tail(cfg.ctx) = acc;
+    (*token_azimuth)[t] = std::atan2(fr.centre.y(), fr.centre.x());
   }
+  return tokens;
+}
+
+}  // namespace
+
+double YawHypothesis(const LearnedConfig& config, int j) {
+  return 2.0 * M_PI * j / config.yaw_hypotheses;  // export.py yaw_hypothesis
+}
+
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
+  std::vector<double> azimuth;
+  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth);
+  SetTokenYaw(model.config, azimuth, yaw_rad, &tokens);
   return tokens;
 }
 
@@ -214,8 +244,21 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
   return d / std::max(d.norm(), 1e-12f);  // F.normalize
 }
 
-Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent) {
-  return RetrieverDescriptorFromTokens(model, RetrieverTokens(model, latent));
+Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
+  return RetrieverDescriptorFromTokens(model, RetrieverTokens(model, latent, yaw_rad));
+}
+
+std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent) {
+  std::vector<double> azimuth;
+  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth);
+  const int hypotheses = model.config.az_freqs > 0 ? model.config.yaw_hypotheses : 1;
+  std::vector<Eigen::VectorXf> out;
+  out.reserve(static_cast<size_t>(hypotheses));
+  for (int j = 0; j < hypotheses; ++j) {
+    SetTokenYaw(model.config, azimuth, YawHypothesis(model.config, j), &tokens);
+    out.push_back(RetrieverDescriptorFromTokens(model, tokens));
+  }
+  return out;
 }
 
 }  // namespace cairn

@@ -104,7 +104,7 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   q.leveling = prepared.leveling;
   q.scan_context = ComputeScanContext(prepared.levelled, config.scan_context);
   if (with_retriever && config.learned)
-    q.retriever = RetrieverDescriptor(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
+    q.retriever = RetrieverQueryDescriptors(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
   if (with_local_features) {
     auto f = ComputeFpfh(thin, config.fpfh);
     if (!f) return MakeError(f.error());
@@ -148,7 +148,7 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   if (!qf) return MakeError(qf.error());
   if (query.latent && learned) {
     // The vehicle's own encoding is searched as sent: no decode-re-encode loss.
-    qf->retriever = RetrieverDescriptor(*map.config().learned, query.latent->latent);
+    qf->retriever = RetrieverQueryDescriptors(*map.config().learned, query.latent->latent);
   }
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
   auto res = LocalizeFeatures(map, *qf, query.options, config);
@@ -169,9 +169,9 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   // gets the full Scan Context match: its yaw seeds registration.
   const DescriptorKind kind = query.descriptor.value_or(config.descriptor);
   const bool use_sc = kind != DescriptorKind::kRetriever, use_ret = kind != DescriptorKind::kScanContext;
-  if (use_ret && (qf.retriever.size() == 0 || map.retriever_index().size() == 0))
+  if (use_ret && (qf.retriever.empty() || map.retriever_index().size() == 0))
     return MakeError(std::string("descriptor '") + ToString(kind) +
-                     "' needs Retriever descriptors, but the " + (qf.retriever.size() == 0 ? "query" : "map") +
+                     "' needs Retriever descriptors, but the " + (qf.retriever.empty() ? "query" : "map") +
                      " has none; ingest the map with a learned model (learned_model)");
   std::vector<uint32_t> near;
   if (query.approx_position) near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
@@ -187,25 +187,39 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     for (const Neighbor& n : shortlist) take(n.label);
   }
   if (use_ret) {
+    // Rotation search: every yaw hypothesis is searched, and the shortlist is
+    // the retriever_shortlist submaps nearest to any of them.
     const DescriptorIndex& ri = map.retriever_index();
-    std::vector<Neighbor> nn;
-    if (query.approx_position) {
-      std::vector<uint32_t> rl;
+    std::vector<uint32_t> rl;
+    if (query.approx_position)
       for (uint32_t l : near)
         if (auto r = ri.label(map.submap(l).meta.id); r >= 0) rl.push_back(static_cast<uint32_t>(r));
-      nn = ri.SearchAmong(qf.retriever, config.retriever_shortlist, rl);
-    } else {
-      nn = ri.Search(qf.retriever, config.retriever_shortlist);
+    std::vector<Neighbor> nn;
+    for (const Eigen::VectorXf& d : qf.retriever) {
+      std::vector<Neighbor> part = query.approx_position ? ri.SearchAmong(d, config.retriever_shortlist, rl)
+                                                         : ri.Search(d, config.retriever_shortlist);
+      nn.insert(nn.end(), part.begin(), part.end());
     }
-    for (const Neighbor& n : nn)
+    std::stable_sort(nn.begin(), nn.end(), [](const Neighbor& a, const Neighbor& b) { return a.distance < b.distance; });
+    std::vector<uint32_t> taken;
+    for (const Neighbor& n : nn) {
+      if (taken.size() >= config.retriever_shortlist) break;
+      if (std::find(taken.begin(), taken.end(), n.label) != taken.end()) continue;
+      taken.push_back(n.label);
       if (auto l = map.label(ri.id(n.label)); l >= 0) take(static_cast<uint32_t>(l));
+    }
   }
   for (uint32_t l : labels) {
     const MapSubmap& s = map.submap(l);
     const ScanContextMatch m = MatchScanContext(qf.scan_context, s.scan_context, map.config().scan_context);
     Candidate c{l, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad};
     c.scan_context_distance = m.distance;
-    if (use_ret && s.retriever.size() == qf.retriever.size()) c.retriever_distance = (s.retriever - qf.retriever).norm();
+    if (use_ret)
+      for (const Eigen::VectorXf& d : qf.retriever)  // the best yaw hypothesis
+        if (s.retriever.size() == d.size()) {
+          const float dist = (s.retriever - d).norm();
+          if (c.retriever_distance < 0 || dist < c.retriever_distance) c.retriever_distance = dist;
+        }
     if (kind == DescriptorKind::kRetriever) c.descriptor_distance = c.retriever_distance;
     if (kind == DescriptorKind::kFusion)
       c.descriptor_distance = c.scan_context_distance + config.fusion_weight * std::max(0.f, c.retriever_distance);

@@ -117,7 +117,8 @@ struct LocalizationResult {
 struct QueryFeatures {
   Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> gravity-aligned, for Scan Context
   ScanContext scan_context;  // of the levelled cloud
-  Eigen::VectorXf retriever;  // Retriever descriptor (empty unless asked for)
+  // Retriever descriptors, one per yaw hypothesis of the model (empty unless asked for).
+  std::vector<Eigen::VectorXf> retriever;
   LocalFeatures features;
   GicpCloud gicp;
 };

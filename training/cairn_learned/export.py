@@ -86,6 +86,7 @@ class TokenSource:
                                               delta[..., 2]], -1).astype(np.float32))
         centres = cells.centres
         self.rz = torch.from_numpy(np.stack([np.hypot(centres[:, 0], centres[:, 1]) / RADIUS_SCALE_M, centres[:, 2] / Z_SCALE_M], -1).astype(np.float32))
+        self.az = torch.from_numpy(cells.azimuth.astype(np.float64))  # float64: rotated by yaw hypotheses before sin/cos
 
     def pick(self, max_tokens, rng=None):
         """Token indices: all, or max_tokens by a fixed stride (inference) or at random (training, rng given)."""
@@ -94,31 +95,39 @@ class TokenSource:
             return np.arange(n)
         return np.sort(rng.choice(n, max_tokens, replace=False)) if rng is not None else (np.arange(max_tokens) * n) // max_tokens
 
-    def parts(self, keep):
-        return self.rz[keep], self.f[keep], self.off[keep], self.f[self.nbi[keep]], self.valid[keep]
+    def parts(self, keep, yaw=0.0):
+        return self.rz[keep], self.az[keep] + yaw, self.f[keep], self.off[keep], self.f[self.nbi[keep]], self.valid[keep]
 
 
-def batch_tokens_pairs(retriever, sources, max_tokens, rng=None):
+def yaw_hypothesis(j, count):
+    """The j-th of `count` query yaws [rad], as C++ computes them (float64)."""
+    return 2.0 * np.pi * j / count
+
+
+def batch_tokens_pairs(retriever, sources, max_tokens, rng=None, yaws=None):
     """Padded token inputs [B, T, din] and mask [B, T] of several clouds, through
-    Retriever.tokens_input_pairs (the values of tokens_input, a fifth of the memory)."""
+    Retriever.tokens_input_pairs (the values of tokens_input, a fifth of the memory).
+    yaws: per cloud, the yaw [rad] added to its token azimuths (default 0)."""
     picks = [s.pick(max_tokens, rng) for s in sources]
     t = max(max(len(k) for k in picks), 1)
     b = len(sources)
     dc = sources[0].f.shape[-1]
     rz, f, mask = torch.zeros(b, t, 2), torch.zeros(b, t, dc), torch.zeros(b, t)
+    az = torch.zeros(b, t, dtype=torch.float64)
     ptok, poff, pf = [], [], []
     for i, (s, keep) in enumerate(zip(sources, picks)):
         k = len(keep)
         rz[i, :k], f[i, :k] = s.rz[keep], s.f[keep]
+        az[i, :k] = s.az[keep] + (0.0 if yaws is None else float(yaws[i]))
         mask[i, :k] = 1
         tok, j = torch.nonzero(s.valid[keep] > 0, as_tuple=True)
         ptok.append(i * t + tok)
         poff.append(s.off[keep][tok, j])
         pf.append(s.f[s.nbi[keep][tok, j]])
-    return retriever.tokens_input_pairs(rz, f, torch.cat(ptok), torch.cat(poff), torch.cat(pf)), mask
+    return retriever.tokens_input_pairs(rz, az, f, torch.cat(ptok), torch.cat(poff), torch.cat(pf)), mask
 
 
-def retriever_inputs(retriever, cells, codes, max_tokens, rng=None, visible_bin_deg=0.0):
+def retriever_inputs(retriever, cells, codes, max_tokens, rng=None, visible_bin_deg=0.0, yaw=0.0):
     """Token inputs [1, T, din] of one cloud from its cells and 8-bit codes, as the C++ side builds them.
 
     Token cells are the visible shell (visible_bin_deg > 0) or all cells;
@@ -126,12 +135,13 @@ def retriever_inputs(retriever, cells, codes, max_tokens, rng=None, visible_bin_
     fixed stride (inference) or at random (training, rng given).
     """
     src = TokenSource(cells, codes, visible_bin_deg)
-    return retriever.tokens_input(*[p[None] for p in src.parts(src.pick(max_tokens, rng))])
+    return retriever.tokens_input(*[p[None] for p in src.parts(src.pick(max_tokens, rng), yaw)])
 
 
 @torch.no_grad()
-def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible_bin_deg=0.0):
-    """Inputs and outputs of all networks on one cloud, for the C++ parity test.
+def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible_bin_deg=0.0, yaw_hypotheses=1):
+    """Inputs and outputs of all networks on one cloud, for the C++ parity test
+    (with yaw hypotheses, also the descriptor at the second query yaw).
 
     features(cells) -> [N, dc] encoder outputs; decoder None for the cell-statistics ablation."""
     cells = Cells(xyz, voxel_m)
@@ -147,7 +157,12 @@ def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible
         "retriever.tokens": x[0],
         "retriever.descriptor": desc,
     }
+    if yaw_hypotheses > 1:
+        xr = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg,
+                              yaw=yaw_hypothesis(1, yaw_hypotheses))
+        t["retriever.descriptor_yaw1"] = retriever(xr, torch.ones(xr.shape[:2]))[0]
     if decoder is not None:
         offs = decoder(dequantize(torch.from_numpy(codes.astype(np.float32))))
         t["decoder.points"] = cells.to_world(np.arange(len(cells))[:, None], offs.numpy().astype(np.float64)).reshape(-1, 3).astype(np.float32)
-    write_safetensors(path, t, {"voxel_m": voxel_m, "max_tokens": max_tokens, "visible_bin_deg": visible_bin_deg})
+    write_safetensors(path, t, {"voxel_m": voxel_m, "max_tokens": max_tokens, "visible_bin_deg": visible_bin_deg,
+                                "yaw_hypotheses": yaw_hypotheses})

@@ -17,8 +17,13 @@ Compression autoencoder (per keypoint, independent):
 Retriever descriptor (per cloud):
   context: for every keypoint, max over the other occupied cells of its
            3x3x3 neighbourhood of ReLU(Linear([offset_radial, f_j])).
-  tokens:  x = [r / 40, z / 5, sin/cos(pi 2^j (r / 40, z / 5)) for j < pos_freqs, f,
-           context]; T-Net: per-token MLP, max pool,
+  tokens:  x = [r / 40, z / 5, sin/cos(pi 2^j (r / 40, z / 5)) for j < pos_freqs,
+           sin/cos(k (azimuth + yaw)) for k = 1..az_freqs, f, context];
+           the azimuth terms give the descriptor the scene's layout (a
+           bag of rings cannot tell two streets apart that Scan Context
+           can); yaw robustness then comes from a rotation search: the query
+           is described at yaw_hypotheses yaws, each compared (training
+           aligns query and positive to within half a step); T-Net: per-token MLP, max pool,
            MLP to a (d x d) residual T, x' = x (I + T); shared MLP with
            LayerNorm to token features.
   Perceiver: L learned latents of width D; (cross-attention, FF, then S x
@@ -113,10 +118,10 @@ class Block(nn.Module):
 
 class Retriever(nn.Module):
     def __init__(self, dc=8, ctx=32, tnet=(64, 128, 64), token=(64, 64), latents=16, width=64,
-                 self_blocks=2, rounds=2, out=256, pos_freqs=0):
+                 self_blocks=2, rounds=2, out=256, pos_freqs=0, az_freqs=0):
         super().__init__()
-        self.dc, self.ctx, self.pos_freqs = dc, ctx, pos_freqs
-        self.din = 2 + 4 * pos_freqs + dc + ctx
+        self.dc, self.ctx, self.pos_freqs, self.az_freqs = dc, ctx, pos_freqs, az_freqs
+        self.din = 2 + 4 * pos_freqs + 2 * az_freqs + dc + ctx
         # float32 pi * 2^j, as C++ rounds them
         self.register_buffer("freqs", torch.tensor([math.pi * 2 ** j for j in range(pos_freqs)], dtype=torch.float32),
                              persistent=False)
@@ -143,29 +148,37 @@ class Retriever(nn.Module):
         # fixed affine map, folded into `head` at export (folded_state_dict).
         self.head_bn = nn.BatchNorm1d(out, affine=False)
 
-    def position(self, rz):
+    def position(self, rz, az):
         """[r, z] and, with pos_freqs, sin and cos of pi 2^j r and of pi 2^j z
-        (r: sin j.., cos j..; then z): attention can pick out rings and heights."""
-        if not self.pos_freqs:
-            return rz
-        a = rz.unsqueeze(-1) * self.freqs  # [..., 2, F]
-        return torch.cat([rz, torch.cat([a.sin(), a.cos()], -1).flatten(-2)], -1)
+        (r: sin j.., cos j..; then z): attention can pick out rings and heights;
+        then, with az_freqs, sin k a.. and cos k a.. (k = 1..az_freqs) of the
+        azimuth a (float64 [..], rotated by the yaw hypothesis; computed in
+        float64 and rounded, as C++ does)."""
+        out = [rz]
+        if self.pos_freqs:
+            a = rz.unsqueeze(-1) * self.freqs  # [..., 2, F]
+            out.append(torch.cat([a.sin(), a.cos()], -1).flatten(-2))
+        if self.az_freqs:
+            k = torch.arange(1, self.az_freqs + 1, dtype=torch.float64)
+            a = az.to(torch.float64).unsqueeze(-1) * k
+            out += [a.sin().float(), a.cos().float()]
+        return torch.cat(out, -1) if len(out) > 1 else rz
 
-    def tokens_input(self, rz, f, nb_off, nb_f, nb_mask):
-        """rz [B,N,2], f [B,N,dc], nb_off [B,N,K,3], nb_f [B,N,K,dc], nb_mask [B,N,K] -> [B,N,din]."""
+    def tokens_input(self, rz, az, f, nb_off, nb_f, nb_mask):
+        """rz [B,N,2], az [B,N] (float64), f [B,N,dc], nb_off [B,N,K,3], nb_f [B,N,K,dc], nb_mask [B,N,K] -> [B,N,din]."""
         c = F.relu(self.c1(torch.cat([nb_off, nb_f], -1))) * nb_mask.unsqueeze(-1)
-        return torch.cat([self.position(rz), f, c.amax(dim=2)], -1)
+        return torch.cat([self.position(rz, az), f, c.amax(dim=2)], -1)
 
-    def tokens_input_pairs(self, rz, f, pair_token, pair_off, pair_f):
+    def tokens_input_pairs(self, rz, az, f, pair_token, pair_off, pair_f):
         """tokens_input on the occupied (token, neighbour) pairs only: the same
         values (ReLU >= 0, so an empty neighbourhood gives 0 either way) with
         a fifth of the memory, as a shell cell has ~5 of 26 neighbours.
-        rz [B,N,2], f [B,N,dc], pair_token [P] flat index into B*N, pair_off [P,3], pair_f [P,dc]."""
+        rz [B,N,2], az [B,N], f [B,N,dc], pair_token [P] flat index into B*N, pair_off [P,3], pair_f [P,dc]."""
         b, n = rz.shape[:2]
         c = F.relu(self.c1(torch.cat([pair_off, pair_f], -1)))
         idx = pair_token.unsqueeze(-1).expand(-1, c.shape[1])
         ctx = torch.zeros(b * n, c.shape[1]).scatter_reduce(0, idx, c, "amax", include_self=True)
-        return torch.cat([self.position(rz), f, ctx.view(b, n, -1)], -1)
+        return torch.cat([self.position(rz, az), f, ctx.view(b, n, -1)], -1)
 
     def forward(self, x, mask):
         """x [B, N, din] token inputs, mask [B, N] -> [B, out] unit descriptors."""
