@@ -309,7 +309,7 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   const float desc_diff = MaxAbsDiff(desc.data(), g_desc.data(), g_desc.size());
   EXPECT_LE(desc_diff, 1e-4f);
   const RowMatrixXf g_tok_m = Eigen::Map<const RowMatrixXf>(g_tok.data(), tok.rows(), tok.cols());
-  const Eigen::VectorXf desc_g = RetrieverDescriptorFromTokens(model, g_tok_m);
+  const Eigen::VectorXf desc_g = RetrieverDescriptorFromTokens(model, g_tok_m, RetrieverTokenPositions(model, latent));
   const float desc_g_diff = MaxAbsDiff(desc_g.data(), g_desc.data(), g_desc.size());
   EXPECT_LE(desc_g_diff, 1e-4f);
   // A model with a rotation search: the query descriptor at the second yaw.
@@ -398,7 +398,7 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
     std::printf("yaw 90: %zu of %zu cells are tokens; exact check needs all\n", tokens, cells);
     return;
   }
-  if (model.config.az_freqs == 0) {
+  if (!model.config.yaw_search()) {
     // Yaw-invariant tokens: the descriptors agree for any weights.
     ASSERT_EQ(qa.size(), 1u);
     EXPECT_LT((da - db).cwiseAbs().maxCoeff(), 1e-4f);

@@ -206,8 +206,8 @@ def encoded(features, xyz, voxel_m, visible_bin_deg):
 def describe(ret, items, max_tokens, chunk=32, yaws=None):
     out = []
     for i in range(0, len(items), chunk):
-        x, m = batch_tokens_pairs(ret, items[i:i + chunk], max_tokens, yaws=None if yaws is None else yaws[i:i + chunk])
-        out.append(ret(x, m))
+        x, m, xy = batch_tokens_pairs(ret, items[i:i + chunk], max_tokens, yaws=None if yaws is None else yaws[i:i + chunk])
+        out.append(ret(x, m, xy))
     return torch.cat(out)
 
 
@@ -241,7 +241,7 @@ def train_retriever(a, db, queries, rng, probe=None):
     """db: (Submap, TokenSource) of every session's submaps; queries: (Submap, clean, augmented TokenSource,
     the augmentation's yaw) of training sessions."""
     ret = Retriever(dc=a.dc, latents=a.latents, width=a.width, self_blocks=a.self_blocks, pos_freqs=a.pos_freqs,
-                    az_freqs=a.az_freqs)
+                    az_freqs=a.az_freqs, anchor_rings=a.anchor_rings, anchor_sectors=a.anchor_sectors)
     db_pos = np.array([s.position for s, _ in db])
     db_sess = np.array([s.session for s, _ in db])
     q_pos = np.array([s.position for s, *_ in queries])
@@ -299,8 +299,8 @@ def train_retriever(a, db, queries, rng, probe=None):
             q = queries[i][2] if aug else queries[i][1]
             items += [q] + [db_items[j] for j in pos] + [db_items[j] for j in neg] + [db_items[other]]
             yaws += [align(i, aug) + rng.uniform(-half_step, half_step)] + [0.0] * (a.n_pos + a.n_neg + 1)
-        x, m = batch_tokens_pairs(ret, items, a.train_tokens, rng, yaws)
-        d = ret(x, m)
+        x, m, xy = batch_tokens_pairs(ret, items, a.train_tokens, rng, yaws)
+        d = ret(x, m, xy)
         k = 1 + a.n_pos + a.n_neg + 1
         d = d.view(a.ret_batch, k, -1)
         loss = lazy_quadruplet(d[:, 0], d[:, 1:1 + a.n_pos], d[:, 1 + a.n_pos:1 + a.n_pos + a.n_neg], d[:, -1],
@@ -346,8 +346,12 @@ def main():
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=250)
     p.add_argument("--pos-freqs", type=int, default=4, help="Retriever tokens: sin/cos frequencies of r and z")
-    p.add_argument("--az-freqs", type=int, default=4,
+    p.add_argument("--az-freqs", type=int, default=0,
                    help="Retriever tokens: azimuth harmonics sin/cos(k a), k = 1..az_freqs (0: a yaw-invariant bag of rings)")
+    p.add_argument("--anchor-sectors", type=int, default=8,
+                   help="anchored latents: sectors of the polar grid (0: free latents, --latents of them)")
+    p.add_argument("--anchor-rings", type=lambda v: tuple(float(x) for x in v.split(",")), default=(2.5, 7.5, 13.0, 20.0, 30.0),
+                   help="anchored latents: ring radii [m], comma-separated")
     p.add_argument("--yaw-hypotheses", type=int, default=12,
                    help="query yaws of the rotation search (1 with --az-freqs 0)")
     p.add_argument("--visible-bin-deg", type=float, default=2.0,
@@ -436,10 +440,11 @@ def main():
     # 4. export
     os.makedirs(a.out, exist_ok=True)
     meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
-                ctx=32, tnet="64,128,64", token="64,64", latents=a.latents, width=a.width, self_blocks=a.self_blocks,
+                ctx=32, tnet="64,128,64", token="64,64", latents=ret.latents.shape[0], width=a.width, self_blocks=a.self_blocks,
                 rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=RADIUS_SCALE_M, z_scale=Z_SCALE_M,
                 visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs, az_freqs=a.az_freqs,
-                yaw_hypotheses=a.yaw_hypotheses)
+                yaw_hypotheses=a.yaw_hypotheses, anchor_sectors=a.anchor_sectors,
+                anchor_rings=",".join(f"{r:g}" for r in a.anchor_rings) if a.anchor_sectors else "")
     sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:
         sd.update({"encoder." + k: v for k, v in enc.state_dict().items()})

@@ -165,6 +165,10 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
   if (c.pos_freqs > 16) return MakeError("metadata key \"pos_freqs\" = " + std::to_string(c.pos_freqs) + ": expected at most 16");
   if (metadata.count("az_freqs")) r.Int("az_freqs", 0, &c.az_freqs);  // optional: newer keys
   if (metadata.count("yaw_hypotheses")) r.Int("yaw_hypotheses", 1, &c.yaw_hypotheses);
+  if (metadata.count("anchor_sectors")) r.Int("anchor_sectors", 0, &c.anchor_sectors);
+  if (c.anchor_sectors > 0 && c.latents % c.anchor_sectors != 0)
+    return MakeError("metadata key \"anchor_sectors\" = " + std::to_string(c.anchor_sectors) +
+                     ": expected a divisor of latents (" + std::to_string(c.latents) + ")");
   if (c.az_freqs > 16) return MakeError("metadata key \"az_freqs\" = " + std::to_string(c.az_freqs) + ": expected at most 16");
   if (c.yaw_hypotheses > 360)
     return MakeError("metadata key \"yaw_hypotheses\" = " + std::to_string(c.yaw_hypotheses) + ": expected at most 360");
@@ -200,6 +204,11 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
   AddLinear("retriever.m2", dtok, c.token[0], &t);
   AddNorm("retriever.m_ln", dtok, &t);
   t.emplace_back("retriever.latents", Shape{c.latents, d});
+  if (c.anchor_sectors > 0) {
+    t.emplace_back("retriever.anchors", Shape{c.latents, 2});
+    t.emplace_back("retriever.anchor_inv2s2", Shape{c.latents});
+    t.emplace_back("retriever.mass", Shape{d});
+  }
   const int blocks = c.rounds * (1 + c.self_blocks);
   for (int i = 0; i < blocks; ++i) {
     const std::string b = "retriever.blocks." + std::to_string(i) + ".";
@@ -283,6 +292,11 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
   r.m2 = w.Linear("retriever.m2");
   r.m_ln = w.Norm("retriever.m_ln");
   r.latents = w.Matrix("retriever.latents").transpose();
+  if (c.anchor_sectors > 0) {
+    r.anchors = w.Matrix("retriever.anchors").transpose();
+    r.anchor_inv2s2 = w.Vector("retriever.anchor_inv2s2");
+    r.mass = w.Vector("retriever.mass");
+  }
   const int blocks = c.rounds * (1 + c.self_blocks);
   for (int i = 0; i < blocks; ++i) {
     const std::string b = "retriever.blocks." + std::to_string(i) + ".";

@@ -58,6 +58,15 @@ struct LearnedConfig {
   // Scan Context searches column shifts. 0: a yaw-invariant bag of rings.
   int az_freqs = 0;
   int yaw_hypotheses = 1;
+  // > 0: anchored latents (model.py): latent l sits at a fixed point a_l of a
+  // polar grid with this many sectors and attends to tokens near it (logit
+  // bias -|xy - a_l|^2 inv2s2_l); it starts from latents_l + log1p(sum of
+  // exp(bias)) x mass. The anchors are tensors of the file. Not yaw
+  // invariant: queries use the rotation search, as with az_freqs.
+  int anchor_sectors = 0;
+
+  // Whether queries are described at yaw_hypotheses yaws.
+  bool yaw_search() const { return az_freqs > 0 || anchor_sectors > 0; }
 
   int pos_width() const { return 2 + 4 * pos_freqs + 2 * az_freqs; }
   int din() const { return pos_width() + dc + ctx; }  // retriever token input width
@@ -90,6 +99,8 @@ struct LearnedModel {
     LinearLayer c1, t1, t2, t3, t4, m1, m2;
     LayerNormLayer m_ln;
     Eigen::MatrixXf latents;  // width x latents: column l is latent l
+    Eigen::MatrixXf anchors;  // 2 x latents (anchored latents only)
+    Eigen::VectorXf anchor_inv2s2, mass;
     std::vector<Block> blocks;  // rounds x (cross, self_blocks x self)
     LinearLayer head;
   };
@@ -150,8 +161,12 @@ double YawHypothesis(const LearnedConfig& config, int j);
 // The visible shell (data.py visible_cells): ascending indices of the cells
 // nearest the origin per azimuth x elevation bin of bin_deg degrees.
 std::vector<size_t> VisibleCells(const LatentCloud& latent, double voxel_m, double bin_deg);
-// Unit-norm descriptor [out] from token inputs; all-zero for no tokens.
-Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens);
+// The tokens' (x, y) turned by yaw_rad, 2 x T (what anchored latents attend by).
+Eigen::Matrix2Xf RetrieverTokenPositions(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
+// Unit-norm descriptor [out] from token inputs (and, for anchored latents,
+// their positions); all-zero for no tokens or positions that do not fit.
+Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens,
+                                              const Eigen::Matrix2Xf& positions = Eigen::Matrix2Xf());
 // The stored (map-side) descriptor: the cloud as it lies (yaw 0).
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
 // A query's descriptors, one per yaw hypothesis (one without az_freqs); the

@@ -17,7 +17,7 @@ namespace {
 // columns sum to one. Cross blocks see ~1000 tokens but only 16 latents, so
 // this turns the two [width x dkv] projections of every token into two thin
 // products: about 4x fewer flops for the whole descriptor's cross blocks.
-void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, Eigen::MatrixXf* lat) {
+void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, const Eigen::MatrixXf* bias, Eigen::MatrixXf* lat) {
   Eigen::MatrixXf h, ctx, q, kq, s, cs, a, o, f1, f2;
   nn::LayerNormCols(b.ln_x, *lat, &h);
   const Eigen::MatrixXf* c = &h;
@@ -30,6 +30,7 @@ void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, Eigen
   s.noalias() = c->transpose() * kq;  // [context x latents]: softmax runs down columns
   s.rowwise() += b.k.b.transpose() * q;
   s *= static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
+  if (b.cross && bias) s += *bias;  // anchored latents: [context x latents]
   nn::SoftmaxCols(&s);
   cs.noalias() = *c * s;
   nn::Dense(b.v, cs, &a);
@@ -86,6 +87,7 @@ namespace {
 // The azimuth terms of every token at one yaw (model.py Retriever.position:
 // float64, rounded to float32).
 void SetTokenYaw(const LearnedConfig& cfg, const std::vector<double>& azimuth, double yaw_rad, RowMatrixXf* tokens) {
+  if (cfg.az_freqs == 0) return;
   const int first = 2 + 4 * cfg.pos_freqs;
   for (Eigen::Index t = 0; t < tokens->rows(); ++t) {
     const double a = azimuth[static_cast<size_t>(t)] + yaw_rad;
@@ -96,7 +98,18 @@ void SetTokenYaw(const LearnedConfig& cfg, const std::vector<double>& azimuth, d
   }
 }
 
-RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std::vector<double>* token_azimuth) {
+// Token (x, y) turned by yaw (export.py TokenSource.positions: float64, rounded).
+Eigen::Matrix2Xf TurnedPositions(const std::vector<Eigen::Vector2d>& xy, double yaw_rad) {
+  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  Eigen::Matrix2Xf out(2, static_cast<Eigen::Index>(xy.size()));
+  for (size_t i = 0; i < xy.size(); ++i)
+    out.col(static_cast<Eigen::Index>(i)) << static_cast<float>(c * xy[i].x() - s * xy[i].y()),
+        static_cast<float>(s * xy[i].x() + c * xy[i].y());
+  return out;
+}
+
+RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std::vector<double>* token_azimuth,
+                        std::vector<Eigen::Vector2d>* token_xy) {
   const LearnedConfig& cfg = model.config;
   // Token cells: the visible shell, as a latent of its own (index order keeps keys sorted).
   LatentCloud shell;
@@ -123,6 +136,7 @@ RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std:
   const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
   RowMatrixXf tokens(static_cast<Eigen::Index>(t_count), cfg.din());
   token_azimuth->assign(t_count, 0.0);
+  token_xy->assign(t_count, Eigen::Vector2d::Zero());
   if (t_count == 0) return tokens;
   // Row-major [T, din] is column-major [din, T]: one column per token.
   Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.din(), static_cast<Eigen::Index>(t_count));
@@ -192,6 +206,7 @@ RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std:
     }
     col.tail(cfg.ctx) = acc;
     (*token_azimuth)[t] = std::atan2(fr.centre.y(), fr.centre.x());
+    (*token_xy)[t] = fr.centre.head<2>();
   }
   return tokens;
 }
@@ -204,16 +219,27 @@ double YawHypothesis(const LearnedConfig& config, int j) {
 
 RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
   std::vector<double> azimuth;
-  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth);
+  std::vector<Eigen::Vector2d> xy;
+  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
   SetTokenYaw(model.config, azimuth, yaw_rad, &tokens);
   return tokens;
 }
 
-Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens) {
+Eigen::Matrix2Xf RetrieverTokenPositions(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
+  std::vector<double> azimuth;
+  std::vector<Eigen::Vector2d> xy;
+  BuildTokens(model, latent, &azimuth, &xy);
+  return TurnedPositions(xy, yaw_rad);
+}
+
+Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens,
+                                              const Eigen::Matrix2Xf& positions) {
   const LearnedConfig& cfg = model.config;
   const auto& r = model.retriever;
   const int din = cfg.din();
-  if (tokens.rows() == 0 || tokens.cols() != din) return Eigen::VectorXf::Zero(cfg.out);
+  const bool anchored = cfg.anchor_sectors > 0;
+  if (tokens.rows() == 0 || tokens.cols() != din || (anchored && positions.cols() != tokens.rows()))
+    return Eigen::VectorXf::Zero(cfg.out);
   const Eigen::Map<const Eigen::MatrixXf> x(tokens.data(), din, tokens.rows());
 
   // T-Net: x' = x (I + T), i.e. per column x + T^T x. t4's output viewed as a
@@ -236,7 +262,23 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
   nn::LayerNormCols(r.m_ln, m2, &tok);
 
   Eigen::MatrixXf lat = r.latents;  // width x latents
-  for (const auto& b : r.blocks) RunBlock(b, tok, &lat);
+  Eigen::MatrixXf bias;
+  if (anchored) {
+    // model.py Retriever.anchor_bias, float32: bias [tokens x latents], mass per latent.
+    const Eigen::Index n = tokens.rows(), l_count = r.anchors.cols();
+    bias.resize(n, l_count);
+    for (Eigen::Index l = 0; l < l_count; ++l) {
+      float sum = 0.f;
+      for (Eigen::Index t = 0; t < n; ++t) {
+        const float dx = positions(0, t) - r.anchors(0, l), dy = positions(1, t) - r.anchors(1, l);
+        const float b = -(dx * dx + dy * dy) * r.anchor_inv2s2(l);
+        bias(t, l) = b;
+        sum += std::exp(b);
+      }
+      lat.col(l) += std::log1p(sum) * r.mass;
+    }
+  }
+  for (const auto& b : r.blocks) RunBlock(b, tok, anchored ? &bias : nullptr, &lat);
 
   // Flattened row-major [latents, width] is lat's column-major memory.
   Eigen::VectorXf d = r.head.b;
@@ -245,18 +287,24 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
 }
 
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
-  return RetrieverDescriptorFromTokens(model, RetrieverTokens(model, latent, yaw_rad));
+  std::vector<double> azimuth;
+  std::vector<Eigen::Vector2d> xy;
+  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
+  SetTokenYaw(model.config, azimuth, yaw_rad, &tokens);
+  return RetrieverDescriptorFromTokens(model, tokens, TurnedPositions(xy, yaw_rad));
 }
 
 std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent) {
   std::vector<double> azimuth;
-  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth);
-  const int hypotheses = model.config.az_freqs > 0 ? model.config.yaw_hypotheses : 1;
+  std::vector<Eigen::Vector2d> xy;
+  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
+  const int hypotheses = model.config.yaw_search() ? model.config.yaw_hypotheses : 1;
   std::vector<Eigen::VectorXf> out;
   out.reserve(static_cast<size_t>(hypotheses));
   for (int j = 0; j < hypotheses; ++j) {
-    SetTokenYaw(model.config, azimuth, YawHypothesis(model.config, j), &tokens);
-    out.push_back(RetrieverDescriptorFromTokens(model, tokens));
+    const double yaw = YawHypothesis(model.config, j);
+    SetTokenYaw(model.config, azimuth, yaw, &tokens);
+    out.push_back(RetrieverDescriptorFromTokens(model, tokens, TurnedPositions(xy, yaw)));
   }
   return out;
 }

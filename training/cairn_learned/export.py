@@ -87,6 +87,7 @@ class TokenSource:
         centres = cells.centres
         self.rz = torch.from_numpy(np.stack([np.hypot(centres[:, 0], centres[:, 1]) / RADIUS_SCALE_M, centres[:, 2] / Z_SCALE_M], -1).astype(np.float32))
         self.az = torch.from_numpy(cells.azimuth.astype(np.float64))  # float64: rotated by yaw hypotheses before sin/cos
+        self.xy = centres[:, :2].astype(np.float64)  # anchored latents: positions, turned by the yaw in float64
 
     def pick(self, max_tokens, rng=None):
         """Token indices: all, or max_tokens by a fixed stride (inference) or at random (training, rng given)."""
@@ -98,6 +99,12 @@ class TokenSource:
     def parts(self, keep, yaw=0.0):
         return self.rz[keep], self.az[keep] + yaw, self.f[keep], self.off[keep], self.f[self.nbi[keep]], self.valid[keep]
 
+    def positions(self, keep, yaw=0.0):
+        """Token (x, y) turned by yaw [float32, N x 2], as C++ computes them (float64, rounded)."""
+        c, s = np.cos(yaw), np.sin(yaw)
+        x, y = self.xy[keep, 0], self.xy[keep, 1]
+        return torch.from_numpy(np.stack([c * x - s * y, s * x + c * y], -1).astype(np.float32))
+
 
 def yaw_hypothesis(j, count):
     """The j-th of `count` query yaws [rad], as C++ computes them (float64)."""
@@ -105,37 +112,42 @@ def yaw_hypothesis(j, count):
 
 
 def batch_tokens_pairs(retriever, sources, max_tokens, rng=None, yaws=None):
-    """Padded token inputs [B, T, din] and mask [B, T] of several clouds, through
-    Retriever.tokens_input_pairs (the values of tokens_input, a fifth of the memory).
-    yaws: per cloud, the yaw [rad] added to its token azimuths (default 0)."""
+    """Padded token inputs [B, T, din], mask [B, T] and token positions [B, T, 2] of
+    several clouds, through Retriever.tokens_input_pairs (the values of
+    tokens_input, a fifth of the memory).
+    yaws: per cloud, the yaw [rad] the cloud is turned by (default 0)."""
     picks = [s.pick(max_tokens, rng) for s in sources]
     t = max(max(len(k) for k in picks), 1)
     b = len(sources)
     dc = sources[0].f.shape[-1]
     rz, f, mask = torch.zeros(b, t, 2), torch.zeros(b, t, dc), torch.zeros(b, t)
     az = torch.zeros(b, t, dtype=torch.float64)
+    xy = torch.zeros(b, t, 2)
     ptok, poff, pf = [], [], []
     for i, (s, keep) in enumerate(zip(sources, picks)):
         k = len(keep)
         rz[i, :k], f[i, :k] = s.rz[keep], s.f[keep]
-        az[i, :k] = s.az[keep] + (0.0 if yaws is None else float(yaws[i]))
+        yaw = 0.0 if yaws is None else float(yaws[i])
+        az[i, :k] = s.az[keep] + yaw
+        xy[i, :k] = s.positions(keep, yaw)
         mask[i, :k] = 1
         tok, j = torch.nonzero(s.valid[keep] > 0, as_tuple=True)
         ptok.append(i * t + tok)
         poff.append(s.off[keep][tok, j])
         pf.append(s.f[s.nbi[keep][tok, j]])
-    return retriever.tokens_input_pairs(rz, az, f, torch.cat(ptok), torch.cat(poff), torch.cat(pf)), mask
+    return retriever.tokens_input_pairs(rz, az, f, torch.cat(ptok), torch.cat(poff), torch.cat(pf)), mask, xy
 
 
 def retriever_inputs(retriever, cells, codes, max_tokens, rng=None, visible_bin_deg=0.0, yaw=0.0):
-    """Token inputs [1, T, din] of one cloud from its cells and 8-bit codes, as the C++ side builds them.
+    """Token inputs [1, T, din] and positions [1, T, 2] of one cloud from its cells and 8-bit codes, as the C++ side builds them.
 
     Token cells are the visible shell (visible_bin_deg > 0) or all cells;
     context is over the token cells; beyond max_tokens they are dropped by a
     fixed stride (inference) or at random (training, rng given).
     """
     src = TokenSource(cells, codes, visible_bin_deg)
-    return retriever.tokens_input(*[p[None] for p in src.parts(src.pick(max_tokens, rng), yaw)])
+    keep = src.pick(max_tokens, rng)
+    return retriever.tokens_input(*[p[None] for p in src.parts(keep, yaw)]), src.positions(keep, yaw)[None]
 
 
 @torch.no_grad()
@@ -147,8 +159,8 @@ def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible
     cells = Cells(xyz, voxel_m)
     feats = features(cells)
     codes = quantize(feats).to(torch.uint8).numpy()
-    x = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg)
-    desc = retriever(x, torch.ones(x.shape[:2]))[0]
+    x, xy = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg)
+    desc = retriever(x, torch.ones(x.shape[:2]), xy)[0]
     t = {
         "input.points": xyz.astype(np.float32),
         "encoder.keys": cells.keys.astype(np.int32),
@@ -158,9 +170,9 @@ def golden(path, features, decoder, retriever, xyz, voxel_m, max_tokens, visible
         "retriever.descriptor": desc,
     }
     if yaw_hypotheses > 1:
-        xr = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg,
-                              yaw=yaw_hypothesis(1, yaw_hypotheses))
-        t["retriever.descriptor_yaw1"] = retriever(xr, torch.ones(xr.shape[:2]))[0]
+        xr, xyr = retriever_inputs(retriever, cells, codes, max_tokens, visible_bin_deg=visible_bin_deg,
+                                   yaw=yaw_hypothesis(1, yaw_hypotheses))
+        t["retriever.descriptor_yaw1"] = retriever(xr, torch.ones(xr.shape[:2]), xyr)[0]
     if decoder is not None:
         offs = decoder(dequantize(torch.from_numpy(codes.astype(np.float32))))
         t["decoder.points"] = cells.to_world(np.arange(len(cells))[:, None], offs.numpy().astype(np.float64)).reshape(-1, 3).astype(np.float32)

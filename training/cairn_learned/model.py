@@ -89,9 +89,11 @@ class Attention(nn.Module):
         self.q, self.k, self.v, self.o = nn.Linear(dq, d), nn.Linear(dkv, d), nn.Linear(dkv, d), nn.Linear(d, d)
         self.scale = 1.0 / math.sqrt(d)
 
-    def forward(self, x, ctx, mask=None):
-        """x [B, L, dq], ctx [B, N, dkv], mask [B, N] (1 = real)."""
+    def forward(self, x, ctx, mask=None, bias=None):
+        """x [B, L, dq], ctx [B, N, dkv], mask [B, N] (1 = real), bias [B, L, N] added to the logits."""
         w = torch.einsum("bld,bnd->bln", self.q(x), self.k(ctx)) * self.scale
+        if bias is not None:
+            w = w + bias
         if mask is not None:
             w = w.masked_fill(mask.unsqueeze(1) == 0, float("-inf"))
         return self.o(torch.einsum("bln,bnd->bld", torch.softmax(w, dim=-1), self.v(ctx)))
@@ -110,15 +112,15 @@ class Block(nn.Module):
         self.ln_ff = nn.LayerNorm(d)
         self.ff1, self.ff2 = nn.Linear(d, ff * d), nn.Linear(ff * d, d)
 
-    def forward(self, x, ctx=None, mask=None):
+    def forward(self, x, ctx=None, mask=None, bias=None):
         h = self.ln_x(x)
-        x = x + (self.attn(h, self.ln_ctx(ctx), mask) if self.cross else self.attn(h, h))
+        x = x + (self.attn(h, self.ln_ctx(ctx), mask, bias) if self.cross else self.attn(h, h))
         return x + self.ff2(F.gelu(self.ff1(self.ln_ff(x))))
 
 
 class Retriever(nn.Module):
     def __init__(self, dc=8, ctx=32, tnet=(64, 128, 64), token=(64, 64), latents=16, width=64,
-                 self_blocks=2, rounds=2, out=256, pos_freqs=0, az_freqs=0):
+                 self_blocks=2, rounds=2, out=256, pos_freqs=0, az_freqs=0, anchor_rings=(), anchor_sectors=0):
         super().__init__()
         self.dc, self.ctx, self.pos_freqs, self.az_freqs = dc, ctx, pos_freqs, az_freqs
         self.din = 2 + 4 * pos_freqs + 2 * az_freqs + dc + ctx
@@ -133,6 +135,24 @@ class Retriever(nn.Module):
         nn.init.zeros_(self.t4.bias)
         self.m1, self.m2 = nn.Linear(d, token[0]), nn.Linear(token[0], token[1])
         self.m_ln = nn.LayerNorm(token[1])
+        # Anchored latents: latent l has a fixed place a_l on a polar grid
+        # (anchor_rings radii x anchor_sectors azimuths) and attends to the
+        # tokens near it (logit bias -|xy - a_l|^2 / (2 sigma_l^2), sigma_l
+        # half the arc between anchors of its ring, at least 2 m); it also
+        # starts from how much is there (log1p of the summed bias weights,
+        # times a learned vector). The flattened latents are then a learned
+        # polar grid of the scene: its layout survives (a bag of rings loses
+        # it: 0.17 against 0.86 Recall@1 training-free on Boreas OS1-64 scans,
+        # README), and a query yaw turns the token positions.
+        if anchor_sectors:
+            ring = torch.tensor(anchor_rings, dtype=torch.float64).repeat_interleave(anchor_sectors)
+            az = (torch.arange(anchor_sectors, dtype=torch.float64) * (2 * math.pi / anchor_sectors)).repeat(len(anchor_rings))
+            sigma = torch.clamp(ring * (math.pi / anchor_sectors), min=2.0)
+            self.register_buffer("anchors", torch.stack([ring * az.cos(), ring * az.sin()], 1).float())
+            self.register_buffer("anchor_inv2s2", (1.0 / (2.0 * sigma * sigma)).float())
+            self.mass = nn.Parameter(torch.randn(width) * 0.2)
+            latents = len(anchor_rings) * anchor_sectors
+        self.anchored = bool(anchor_sectors)
         self.latents = nn.Parameter(torch.randn(latents, width) * 0.2)
         blocks = []
         for _ in range(rounds):
@@ -180,16 +200,28 @@ class Retriever(nn.Module):
         ctx = torch.zeros(b * n, c.shape[1]).scatter_reduce(0, idx, c, "amax", include_self=True)
         return torch.cat([self.position(rz, az), f, ctx.view(b, n, -1)], -1)
 
-    def forward(self, x, mask):
-        """x [B, N, din] token inputs, mask [B, N] -> [B, out] unit descriptors."""
+    def anchor_bias(self, xy, mask):
+        """xy [B, N, 2] token positions (at the query yaw) -> logit bias [B, L, N], mass [B, L]."""
+        d = xy.unsqueeze(1) - self.anchors[None, :, None, :]
+        bias = -(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1]) * self.anchor_inv2s2[None, :, None]
+        mass = torch.log1p((bias.exp() * mask.unsqueeze(1)).sum(-1))
+        return bias, mass
+
+    def forward(self, x, mask, xy=None):
+        """x [B, N, din] token inputs, mask [B, N], xy [B, N, 2] token positions
+        (anchored latents only) -> [B, out] unit descriptors."""
         m = mask.unsqueeze(-1)
         h = F.relu(self.t2(F.relu(self.t1(x)))) * m
         t = self.t4(F.relu(self.t3(h.amax(dim=1)))).view(-1, self.din, self.din)
         x = x + torch.bmm(x, t)  # x (I + T)
         tok = self.m_ln(self.m2(F.relu(self.m1(x))))
         lat = self.latents.unsqueeze(0).expand(x.shape[0], -1, -1)
+        bias = None
+        if self.anchored:
+            bias, mass = self.anchor_bias(xy, mask)
+            lat = lat + mass.unsqueeze(-1) * self.mass
         for blk in self.blocks:
-            lat = blk(lat, tok, mask) if blk.cross else blk(lat)
+            lat = blk(lat, tok, mask, bias) if blk.cross else blk(lat)
         return F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1)
 
     @torch.no_grad()
