@@ -7,7 +7,12 @@
 Describes every cloud by an L2-normalised histogram of its 1 m cells over
 (r, z) (2 m x 1 m bins) and prints Recall@1 at 25 m and the mean cell count
 of every 4th query cloud against the database: with all cells, and with only
-the visible shell (data.py visible_cells) for each bin size given.
+the visible shell (data.py visible_cells) for each bin size given. With
+--polar, also a histogram over (r, sector, z) with 12 sectors of 30 degrees
+and a rotation search over the 12 sector shifts (the query's best): the same
+cells with their layout kept, which is what the Retriever's anchored latents
+learn from (a ring histogram cannot tell apart two streets that differ only
+in where things stand around the sensor).
 Default: the datasets train.py wrote in --work, the validation town's
 revisits (v1, v2: scans and submaps) against its base session v0. With
 --database / --query: any `cairn-map dataset` files, for example the
@@ -31,6 +36,21 @@ def histogram(centres):
     return h / max(1.0, np.linalg.norm(h))
 
 
+SECTORS = 12
+
+
+def polar_histograms(centres):
+    """[SECTORS, 240 * SECTORS]: the (r, z, sector) histogram at every sector shift."""
+    r = np.clip((np.hypot(centres[:, 0], centres[:, 1]) / 2.0).astype(int), 0, 19)
+    z = np.clip((centres[:, 2] + 3.0).astype(int), 0, 11)
+    sector = np.floor((np.arctan2(centres[:, 1], centres[:, 0]) + np.pi) / (2 * np.pi / SECTORS)).astype(int)
+    out = np.zeros((SECTORS, 240 * SECTORS))
+    for j in range(SECTORS):
+        h = np.bincount((r * 12 + z) * SECTORS + (sector + j) % SECTORS, minlength=240 * SECTORS).astype(float)
+        out[j] = h / max(1.0, np.linalg.norm(h))
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--work", default="/tmp/cairn-train")
@@ -38,6 +58,7 @@ def main():
     p.add_argument("--database", action="append", default=[],
                    help="`cairn-map dataset` file of database submaps (repeatable; instead of --work)")
     p.add_argument("--query", action="append", default=[], help="`cairn-map dataset` file of queries (repeatable)")
+    p.add_argument("--polar", action="store_true", help="also the (r, sector, z) histogram with a rotation search")
     a = p.parse_args()
     if a.database:
         if not a.query:
@@ -67,6 +88,19 @@ def main():
             size = np.mean([len(pick(c)) for c in cells])
             print(f"{label:28s} {kind:14s} Recall@1 (25 m) {ok.mean():.3f} ({len(ok)} queries, "
                   f"{size:.0f} cells each)", flush=True)
+        if not a.polar:
+            continue
+        dp = np.array([polar_histograms(pick(c))[0] for c in db])
+        for kind, (cells, qpos) in queries.items():
+            qp = [polar_histograms(pick(c)) for c in cells]
+            dist = np.min([np.linalg.norm(np.array([h[j] for h in qp])[:, None] - dp[None], axis=2)
+                           for j in range(SECTORS)], axis=0)
+            true = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= 25
+            has = true.any(1)
+            ok = true[np.arange(len(dist)), dist.argmin(1)][has]
+            label = "polar, all cells" if bin_deg == 0 else f"polar, shell {bin_deg:g} deg"
+            print(f"{label:28s} {kind:14s} Recall@1 (25 m) {ok.mean():.3f} ({len(ok)} queries, "
+                  f"rotation search over {SECTORS} shifts)", flush=True)
 
 
 if __name__ == "__main__":

@@ -274,7 +274,7 @@ def train_retriever(a, db, queries, rng, probe=None):
     for step in range(a.ret_steps):
         if a.mine_every and step % a.mine_every == 0 and step > 0:
             ret.eval()  # the probe and mining use running statistics, as deployed
-            if probe is not None:
+            if probe is not None and a.probe_every and step % a.probe_every == 0:
                 log(f"retriever step {step}: {probe(ret)}")
             log(f"retriever: mining hard negatives with the current model")
             ddesc = describe(ret, db_items, a.train_tokens)
@@ -345,6 +345,8 @@ def main():
     p.add_argument("--margin1", type=float, default=0.5)
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=250)
+    p.add_argument("--probe-every", type=int, default=500,
+                   help="log the validation town's clean Recall@1 every this many steps (a multiple of --mine-every; 0: never)")
     p.add_argument("--pos-freqs", type=int, default=4, help="Retriever tokens: sin/cos frequencies of r and z")
     p.add_argument("--az-freqs", type=int, default=0,
                    help="Retriever tokens: azimuth harmonics sin/cos(k a), k = 1..az_freqs (0: a yaw-invariant bag of rings)")
@@ -427,13 +429,14 @@ def main():
     log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented); validation town: "
         f"{len(vdb)} submaps, {len(vq)} scans")
 
-    def heldout(ret):  # ret in eval mode
+    def heldout(ret, perturbed=True):  # ret in eval mode
         ddesc = describe(ret, vdb, a.max_tokens)
         r_clean, n_q = recall_at_1(query_distances(ret, v_clean, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)
-        r_pert, _ = recall_at_1(query_distances(ret, v_pert, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)
+        r_pert = recall_at_1(query_distances(ret, v_pert, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)[0] if perturbed else None
         return r_clean, r_pert, n_q
 
-    ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean, %.3f perturbed" % heldout(r)[:2])
+    # Probes only watch (eval mode, no random draws): their schedule does not change the weights.
+    ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean" % heldout(r, False)[0])
     r_clean, r_pert, n_q = heldout(ret)
     log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_pert:.3f} perturbed, {n_q} queries")
 
