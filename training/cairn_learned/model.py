@@ -26,7 +26,9 @@ Retriever descriptor (per cloud):
            aligns query and positive to within half a step); T-Net: per-token MLP, max pool,
            MLP to a (d x d) residual T, x' = x (I + T); shared MLP with
            LayerNorm to token features.
-  Perceiver: L learned latents of width D; (cross-attention, FF, then S x
+  Perceiver: L learned latents of width D (anchored: each on a polar grid,
+           attending to the tokens near it, see Retriever.__init__);
+           (cross-attention, FF, then S x
            (self-attention, FF)) twice with separate weights, pre-norm
            residual blocks, one head, GELU feed-forward; flatten; Linear to
            the descriptor (batch-normalised in training, folded at export);
