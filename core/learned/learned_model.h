@@ -169,8 +169,9 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
                                               const Eigen::Matrix2Xf& positions = Eigen::Matrix2Xf());
 // The stored (map-side) descriptor: the cloud as it lies (yaw 0).
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
-// A query's descriptors, one per yaw hypothesis (one without az_freqs); the
-// tokens are built once and only their azimuth terms change per yaw.
+// A query's descriptors, one per yaw hypothesis (one when !yaw_search()).
+// Tokens are built once; without az_freqs their features are computed once
+// too, and only the anchored latents' bias turns with the yaw.
 std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent);
 
 }  // namespace cairn

@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <numeric>
+#include <utility>
 
 #include "learned/learned_internal.h"
 #include "learned/nn.h"
@@ -88,7 +89,7 @@ namespace {
 // float64, rounded to float32).
 void SetTokenYaw(const LearnedConfig& cfg, const std::vector<double>& azimuth, double yaw_rad, RowMatrixXf* tokens) {
   if (cfg.az_freqs == 0) return;
-  const int first = 2 + 4 * cfg.pos_freqs;
+  const int first = cfg.pos_width() - 2 * cfg.az_freqs;
   for (Eigen::Index t = 0; t < tokens->rows(); ++t) {
     const double a = azimuth[static_cast<size_t>(t)] + yaw_rad;
     for (int k = 1; k <= cfg.az_freqs; ++k) {
@@ -108,8 +109,15 @@ Eigen::Matrix2Xf TurnedPositions(const std::vector<Eigen::Vector2d>& xy, double 
   return out;
 }
 
-RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std::vector<double>* token_azimuth,
-                        std::vector<Eigen::Vector2d>* token_xy) {
+// Token inputs and each token cell's azimuth and (x, y), before any yaw.
+struct TokenSet {
+  RowMatrixXf tokens;
+  std::vector<double> azimuth;
+  std::vector<Eigen::Vector2d> xy;
+};
+
+TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
+  TokenSet out;
   const LearnedConfig& cfg = model.config;
   // Token cells: the visible shell, as a latent of its own (index order keeps keys sorted).
   LatentCloud shell;
@@ -134,10 +142,11 @@ RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std:
   const int dc = cfg.dc;
   const size_t n = UsableCells(model, latent);
   const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
-  RowMatrixXf tokens(static_cast<Eigen::Index>(t_count), cfg.din());
-  token_azimuth->assign(t_count, 0.0);
-  token_xy->assign(t_count, Eigen::Vector2d::Zero());
-  if (t_count == 0) return tokens;
+  RowMatrixXf& tokens = out.tokens;
+  tokens.resize(static_cast<Eigen::Index>(t_count), cfg.din());
+  out.azimuth.assign(t_count, 0.0);
+  out.xy.assign(t_count, Eigen::Vector2d::Zero());
+  if (t_count == 0) return out;
   // Row-major [T, din] is column-major [din, T]: one column per token.
   Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.din(), static_cast<Eigen::Index>(t_count));
   const double v = LatentVoxel(model, latent);
@@ -205,43 +214,17 @@ RowMatrixXf BuildTokens(const LearnedModel& model, const LatentCloud& full, std:
       }
     }
     col.tail(cfg.ctx) = acc;
-    (*token_azimuth)[t] = std::atan2(fr.centre.y(), fr.centre.x());
-    (*token_xy)[t] = fr.centre.head<2>();
+    out.azimuth[t] = std::atan2(fr.centre.y(), fr.centre.x());
+    out.xy[t] = fr.centre.head<2>();
   }
-  return tokens;
+  return out;
 }
 
-}  // namespace
-
-double YawHypothesis(const LearnedConfig& config, int j) {
-  return 2.0 * M_PI * j / config.yaw_hypotheses;  // export.py yaw_hypothesis
-}
-
-RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
-  std::vector<double> azimuth;
-  std::vector<Eigen::Vector2d> xy;
-  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
-  SetTokenYaw(model.config, azimuth, yaw_rad, &tokens);
-  return tokens;
-}
-
-Eigen::Matrix2Xf RetrieverTokenPositions(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
-  std::vector<double> azimuth;
-  std::vector<Eigen::Vector2d> xy;
-  BuildTokens(model, latent, &azimuth, &xy);
-  return TurnedPositions(xy, yaw_rad);
-}
-
-Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens,
-                                              const Eigen::Matrix2Xf& positions) {
-  const LearnedConfig& cfg = model.config;
+// T-Net, token MLP and LayerNorm: token features [token width x T].
+Eigen::MatrixXf TokenFeatures(const LearnedModel& model, const RowMatrixXf& tokens) {
   const auto& r = model.retriever;
-  const int din = cfg.din();
-  const bool anchored = cfg.anchor_sectors > 0;
-  if (tokens.rows() == 0 || tokens.cols() != din || (anchored && positions.cols() != tokens.rows()))
-    return Eigen::VectorXf::Zero(cfg.out);
+  const int din = model.config.din();
   const Eigen::Map<const Eigen::MatrixXf> x(tokens.data(), din, tokens.rows());
-
   // T-Net: x' = x (I + T), i.e. per column x + T^T x. t4's output viewed as a
   // row-major [din, din] T is, read column-major, T^T.
   Eigen::MatrixXf h1, h2, g, t, xt, m1, m2, tok;
@@ -255,17 +238,22 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
   const Eigen::Map<const Eigen::MatrixXf> t_transposed(t.data(), din, din);
   xt = x;
   xt.noalias() += t_transposed * x;
-
   nn::Dense(r.m1, xt, &m1);
   nn::Relu(&m1);
   nn::Dense(r.m2, m1, &m2);
   nn::LayerNormCols(r.m_ln, m2, &tok);
+  return tok;
+}
 
+// The Perceiver on token features (positions: anchored latents only) to the unit descriptor.
+Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::MatrixXf& tok, const Eigen::Matrix2Xf& positions) {
+  const auto& r = model.retriever;
+  const bool anchored = model.config.anchor_sectors > 0;
   Eigen::MatrixXf lat = r.latents;  // width x latents
   Eigen::MatrixXf bias;
   if (anchored) {
     // model.py Retriever.anchor_bias, float32: bias [tokens x latents], mass per latent.
-    const Eigen::Index n = tokens.rows(), l_count = r.anchors.cols();
+    const Eigen::Index n = tok.cols(), l_count = r.anchors.cols();
     bias.resize(n, l_count);
     for (Eigen::Index l = 0; l < l_count; ++l) {
       float sum = 0.f;
@@ -286,25 +274,59 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
   return d / std::max(d.norm(), 1e-12f);  // F.normalize
 }
 
+}  // namespace
+
+double YawHypothesis(const LearnedConfig& config, int j) {
+  return 2.0 * M_PI * j / config.yaw_hypotheses;  // export.py yaw_hypothesis
+}
+
+RowMatrixXf RetrieverTokens(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
+  TokenSet ts = BuildTokens(model, latent);
+  SetTokenYaw(model.config, ts.azimuth, yaw_rad, &ts.tokens);
+  return std::move(ts.tokens);
+}
+
+Eigen::Matrix2Xf RetrieverTokenPositions(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
+  return TurnedPositions(BuildTokens(model, latent).xy, yaw_rad);
+}
+
+Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens,
+                                              const Eigen::Matrix2Xf& positions) {
+  const LearnedConfig& cfg = model.config;
+  const bool anchored = cfg.anchor_sectors > 0;
+  if (tokens.rows() == 0 || tokens.cols() != cfg.din() || (anchored && positions.cols() != tokens.rows()))
+    return Eigen::VectorXf::Zero(cfg.out);
+  return PerceiverDescriptor(model, TokenFeatures(model, tokens), positions);
+}
+
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
-  std::vector<double> azimuth;
-  std::vector<Eigen::Vector2d> xy;
-  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
-  SetTokenYaw(model.config, azimuth, yaw_rad, &tokens);
-  return RetrieverDescriptorFromTokens(model, tokens, TurnedPositions(xy, yaw_rad));
+  TokenSet ts = BuildTokens(model, latent);
+  SetTokenYaw(model.config, ts.azimuth, yaw_rad, &ts.tokens);
+  return RetrieverDescriptorFromTokens(model, ts.tokens, TurnedPositions(ts.xy, yaw_rad));
 }
 
 std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent) {
-  std::vector<double> azimuth;
-  std::vector<Eigen::Vector2d> xy;
-  RowMatrixXf tokens = BuildTokens(model, latent, &azimuth, &xy);
-  const int hypotheses = model.config.yaw_search() ? model.config.yaw_hypotheses : 1;
+  const LearnedConfig& cfg = model.config;
+  TokenSet ts = BuildTokens(model, latent);
+  const int hypotheses = cfg.yaw_search() ? cfg.yaw_hypotheses : 1;
   std::vector<Eigen::VectorXf> out;
   out.reserve(static_cast<size_t>(hypotheses));
+  if (ts.tokens.rows() == 0) {
+    out.assign(static_cast<size_t>(hypotheses), Eigen::VectorXf::Zero(cfg.out));
+    return out;
+  }
+  // Without azimuth inputs the token features do not depend on the yaw (only
+  // the anchored latents' bias does): the T-Net and token MLP, most of the
+  // cost, run once for all hypotheses.
+  Eigen::MatrixXf tok;
+  if (cfg.az_freqs == 0) tok = TokenFeatures(model, ts.tokens);
   for (int j = 0; j < hypotheses; ++j) {
-    const double yaw = YawHypothesis(model.config, j);
-    SetTokenYaw(model.config, azimuth, yaw, &tokens);
-    out.push_back(RetrieverDescriptorFromTokens(model, tokens, TurnedPositions(xy, yaw)));
+    const double yaw = YawHypothesis(cfg, j);
+    if (cfg.az_freqs > 0) {
+      SetTokenYaw(cfg, ts.azimuth, yaw, &ts.tokens);
+      tok = TokenFeatures(model, ts.tokens);
+    }
+    out.push_back(PerceiverDescriptor(model, tok, TurnedPositions(ts.xy, yaw)));
   }
   return out;
 }
