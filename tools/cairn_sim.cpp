@@ -140,6 +140,10 @@ int main(int argc, char** argv) {
   gen->add_option("--max-distance-m", sel.max_distance_m, "simulate only this much travel (0: all)");
   gen->add_option("--max-scans", sel.max_scans, "stop after this many scans (0: all)");
   gen->add_option("--mount-height", wc.mount_height_m, "sensor height above the ground [m]")->capture_default_str();
+  gen->add_option("--block-templates", wc.block_templates,
+                  "distinct block layouts the world repeats (fewer: more look-alike places per km)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
   gen->add_option("--weather", weather, "spurious near returns per ray (rain/snow), default 0 / 0.002 for revisits");
   gen->add_option("--cars-moved", cars_moved, "fraction of parked cars moved (default by session)");
   gen->add_option("--cars-removed", cars_removed, "fraction of parked cars removed");
