@@ -9,7 +9,7 @@ ROOT=$(cd "$(dirname "$0")/.." && pwd)
 WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 /usr/bin/python3 "$ROOT/training/train.py" --build "$BUILD" --work "$WORK" --out "$WORK/models" --threads 1 \
-  --route-m 240 --limit-clouds 30 --cells-per-cloud 40 --ae-steps 3 --ae-batch 32 \
+  --route-m 240 --train-route-m 240 --limit-clouds 30 --cells-per-cloud 40 --ae-steps 3 --ae-batch 32 \
   --ret-steps 3 --ret-batch 2 --n-neg 4 --mine-every 2 --probe-every 2 --train-tokens 128 --max-tokens 256
 for f in cairn-learned.safetensors cairn-learned-golden.safetensors manifest.json; do
   [ -s "$WORK/models/$f" ] || { echo "training_smoke: $f was not exported"; exit 1; }

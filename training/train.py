@@ -3,10 +3,10 @@
 
   /usr/bin/python3 training/train.py [--out models] [--work /tmp/cairn-train]
 
-1. simulates three sessions in each of three generated towns (cairn-sim,
+1. simulates three sessions in each of four generated towns (cairn-sim,
    worlds no evaluation uses; revisits in other lanes, one backwards) and
    writes their submaps and single scans as the server sees them
-   (cairn-map dataset); towns a and b train, town v validates;
+   (cairn-map dataset); towns a, b and c train, town v validates;
 2. trains the compression autoencoder on keypoint cells of sessions 0-1 of
    the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
@@ -56,17 +56,25 @@ def run(cmd):
 # a match that did not carry over to another drive (a training-free shell
 # histogram drops from 0.77 to 0.63 Recall@1 at a 1 m offset; README).
 # Within a world the index is the session index: 0 base world, >0 revisits with changes.
+# Three training towns of 1 km with 12 block layouts each, not two of
+# 1.5 km with 6: the same simulated distance, with 36 distinct layouts
+# instead of 12. The previous weights reached 0.91 on the validation town
+# and 0.505 on sim-boreas (mostly residential blocks); they had seen 12
+# layouts, so they could learn those streets rather than what tells
+# streets apart.
 TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 1.2, False),
                   ("a2", 0, "hdl64", 0.7, -0.9, False),
                   ("b0", 1, "os1-64", 0.0, 0.0, False), ("b1", 1, "hdl64", 0.6, -1.1, False),
-                  ("b2", 1, "hdl64", 1.5, 0.7, True)]
+                  ("b2", 1, "hdl64", 1.5, 0.7, True),
+                  ("c0", 3, "hdl64", 0.0, 0.0, False), ("c1", 3, "os1-64", 0.9, -1.0, False),
+                  ("c2", 3, "os1-64", 1.1, 0.8, True)]
 # A third town never trained on, laid out like the sim-boreas benchmark (an
 # HDL-64 database, OS1-64 and HDL-64 revisits): the held-out probe, and where
 # the fusion weight is chosen (cairn-eval --database v0 --query v1 --query v2).
 VALIDATION_SESSIONS = [("v0", 2, "hdl64", 0.0, 0.0, False), ("v1", 2, "os1-64", 1.1, 0.8, False),
                        ("v2", 2, "hdl64", 0.4, -0.6, False)]
 WORLD_STRIDE_M = 100000.0  # every town starts at the origin; positions are moved apart so towns never match
-TOWNS = 3
+TOWNS = 4  # world index 2 is the validation town, as before
 
 
 def town_seed(a, world):
@@ -88,10 +96,14 @@ def make_data(a):
     files = {}
     for name, world, preset, start, lateral, reverse in TRAIN_SESSIONS + VALIDATION_SESSIONS:
         d = os.path.join(a.work, name)
+        training = any(n == name for n, *_ in TRAIN_SESSIONS)
+        route_m = a.train_route_m if training else a.route_m
+        # The validation town keeps the simulator's 6 layouts, as sim-boreas.
+        templates = ["--block-templates", str(a.train_block_templates)] if training else []
         if not os.path.exists(os.path.join(d, "poses.txt")):
-            log(f"simulating session {name} (town {world}, {preset}, {a.route_m:.0f} m, lane {lateral:+.1f} m"
+            log(f"simulating session {name} (town {world}, {preset}, {route_m:.0f} m, lane {lateral:+.1f} m"
                 f"{', reversed' if reverse else ''})")
-            run([sim, "generate", "--generate-route", str(a.route_m), "--seed", str(town_seed(a, world)),
+            run([sim, "generate", "--generate-route", str(route_m), "--seed", str(town_seed(a, world))] + templates + [
                  "--session-index", str(session_index(name)), "--preset", preset, "--every-m", "2", "--start-m", str(start),
                  "--lateral-offset-m", str(lateral), "--threads", str(a.threads), "--out", d]
                 + (["--reverse"] if reverse else []))
@@ -322,7 +334,10 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--world-seed", type=int, default=101)
-    p.add_argument("--route-m", type=float, default=1500, help="length of each town's generated route")
+    p.add_argument("--route-m", type=float, default=1500, help="length of the validation town's generated route")
+    p.add_argument("--train-route-m", type=float, default=1000, help="length of each training town's generated route")
+    p.add_argument("--train-block-templates", type=int, default=12,
+                   help="distinct block layouts of each training town (the simulator's default is 6)")
     p.add_argument("--voxel", type=float, default=1.0, help="keypoint cell size [m]")
     p.add_argument("--dc", type=int, default=8)
     p.add_argument("--fold", type=int, default=8)
@@ -355,7 +370,11 @@ def main():
     p.add_argument("--anchor-rings", type=lambda v: tuple(float(x) for x in v.split(",")), default=(2.5, 7.5, 13.0, 20.0, 30.0),
                    help="anchored latents: ring radii [m], comma-separated")
     p.add_argument("--yaw-hypotheses", type=int, default=12,
-                   help="query yaws of the rotation search (1 with --az-freqs 0)")
+                   help="training: queries are shown aligned to within half of 360 / this many degrees; the probes search this many yaws")
+    p.add_argument("--query-yaws", type=int, default=24,
+                   help="the exported rotation search: query yaws C++ tries (weights metadata yaw_hypotheses); the final "
+                        "validation figures use it. More than --yaw-hypotheses leaves a query at most half a step from the "
+                        "yaws it was trained at")
     p.add_argument("--visible-bin-deg", type=float, default=2.0,
                    help="Retriever tokens: the cells seen first from the origin per bin of this many degrees (0: all cells)")
     p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
@@ -429,15 +448,16 @@ def main():
     log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented); validation town: "
         f"{len(vdb)} submaps, {len(vq)} scans")
 
-    def heldout(ret, perturbed=True):  # ret in eval mode
+    def heldout(ret, perturbed=True, yaws=None):  # ret in eval mode
+        yaws = yaws or a.yaw_hypotheses
         ddesc = describe(ret, vdb, a.max_tokens)
-        r_clean, n_q = recall_at_1(query_distances(ret, v_clean, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)
-        r_pert = recall_at_1(query_distances(ret, v_pert, ddesc, a.max_tokens, a.yaw_hypotheses), vpos, dpos)[0] if perturbed else None
+        r_clean, n_q = recall_at_1(query_distances(ret, v_clean, ddesc, a.max_tokens, yaws), vpos, dpos)
+        r_pert = recall_at_1(query_distances(ret, v_pert, ddesc, a.max_tokens, yaws), vpos, dpos)[0] if perturbed else None
         return r_clean, r_pert, n_q
 
     # Probes only watch (eval mode, no random draws): their schedule does not change the weights.
     ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean" % heldout(r, False)[0])
-    r_clean, r_pert, n_q = heldout(ret)
+    r_clean, r_pert, n_q = heldout(ret, yaws=a.query_yaws)
     log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_pert:.3f} perturbed, {n_q} queries")
 
     # 4. export
@@ -446,7 +466,7 @@ def main():
                 ctx=32, tnet="64,128,64", token="64,64", latents=ret.latents.shape[0], width=a.width, self_blocks=a.self_blocks,
                 rounds=2, out=256, ff=2, max_tokens=a.max_tokens, radius_scale=RADIUS_SCALE_M, z_scale=Z_SCALE_M,
                 visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs, az_freqs=a.az_freqs,
-                yaw_hypotheses=a.yaw_hypotheses, anchor_sectors=a.anchor_sectors,
+                yaw_hypotheses=a.query_yaws, anchor_sectors=a.anchor_sectors,
                 anchor_rings=",".join(f"{r:g}" for r in a.anchor_rings) if a.anchor_sectors else "")
     sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:
@@ -456,7 +476,7 @@ def main():
     g = vq[0].xyz
     g = g[np.hypot(g[:, 0], g[:, 1]) < 25]  # a small golden cloud keeps models/ small
     golden(os.path.join(a.out, a.name + "-golden.safetensors"), features, dec, ret, g, a.voxel, a.max_tokens,
-           a.visible_bin_deg, a.yaw_hypotheses)
+           a.visible_bin_deg, a.query_yaws)
     manifest = {
         "format": "cairn-learned-1: safetensors (u64 LE header length, JSON header, raw LE tensors); "
                   "names are PyTorch state_dict names with encoder./decoder./retriever. prefixes; "
@@ -466,7 +486,8 @@ def main():
                        (("encoder", enc), ("decoder", dec), ("retriever", ret)) if m is not None},
         "training": {k: v for k, v in vars(a).items() if k not in ("out", "work", "build")},
         "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [town_seed(a, w) for w in range(TOWNS)],
-                 "route_m": a.route_m,
+                 "route_m": {"train": a.train_route_m, "validation": a.route_m},
+                 "block_templates": {"train": a.train_block_templates, "validation": 6},
                  "sessions": [{"name": n, "town": w, "preset": pr, "start_m": st, "lateral_offset_m": lat, "reverse": rev,
                                "role": role, "submaps": len(data[n][0]), "scans": len(data[n][1])}
                               for sessions, role in ((TRAIN_SESSIONS, "train"), (VALIDATION_SESSIONS, "validation"))

@@ -150,6 +150,20 @@ class RobustnessTest : public ::testing::Test {
   // Opens `n` Localize streams at once and gets one inline-error result on
   // each for a tiny scan: every stream was admitted. Returns the first
   // non-OK stream status, OK if all were served.
+  // Waits (up to 20 s) until all kStreamLimit slots are free: a closed
+  // stream's slot is released when its server-side handler returns, which
+  // can be just after the client has moved on.
+  static grpc::Status WaitForFreeSlots() {
+    grpc::Status st;
+    const auto until = Clock::now() + std::chrono::seconds(20);
+    do {
+      st = OpenStreamsAtOnce(kStreamLimit);
+      if (st.ok() || st.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    } while (Clock::now() < until);
+    return st;
+  }
+
   static grpc::Status OpenStreamsAtOnce(int n) {
     PointCloud tiny;
     for (int i = 0; i < 10; ++i) tiny.push_back(Eigen::Vector3f(i, 0, 0), 0.f);
@@ -263,13 +277,7 @@ TEST_F(RobustnessTest, CancelledAndVanishedStreamsLeaveTheServerHealthyAndFreeTh
   ExpectHealthy();
   // Every slot of the stream limit is free again once the abandoned work
   // drains: all kStreamLimit streams are admitted at once.
-  grpc::Status st;
-  const auto until = Clock::now() + std::chrono::seconds(20);
-  do {
-    st = OpenStreamsAtOnce(kStreamLimit);
-    if (st.ok() || st.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(250));
-  } while (Clock::now() < until);
+  const grpc::Status st = WaitForFreeSlots();
   EXPECT_TRUE(st.ok()) << "abandoned streams still hold slots: " << st.error_message();
   // And one more than the limit is refused, so the check above means something.
   EXPECT_EQ(OpenStreamsAtOnce(kStreamLimit + 1).error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
@@ -316,6 +324,9 @@ TEST_F(RobustnessTest, SixteenConcurrentStreamsGiveTheSerialResults) {
   EXPECT_EQ(serial[0].ids[0], kMatch);
   EXPECT_EQ(serial[1].ids[0], kMatch);
 
+  // Earlier tests' streams may still be draining on the server.
+  const grpc::Status free_slots = WaitForFreeSlots();
+  ASSERT_TRUE(free_slots.ok()) << "slots still held before the test: " << free_slots.error_message();
   constexpr int kStreams = 16, kPerStream = 2;
   std::vector<std::vector<std::pair<size_t, Summary>>> got(kStreams);
   std::vector<grpc::Status> status(kStreams);
