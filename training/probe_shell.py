@@ -39,13 +39,14 @@ def histogram(centres):
 SECTORS = 12
 
 
-def polar_histograms(centres):
-    """[SECTORS, 240 * SECTORS]: the (r, z, sector) histogram at every sector shift."""
+def polar_histograms(centres, shifts=SECTORS):
+    """[shifts, 240 * SECTORS]: the (r, z, sector) histogram at the first `shifts` sector shifts
+    (a database cloud needs only shift 0; a query every shift, for the rotation search)."""
     r = np.clip((np.hypot(centres[:, 0], centres[:, 1]) / 2.0).astype(int), 0, 19)
     z = np.clip((centres[:, 2] + 3.0).astype(int), 0, 11)
     sector = np.floor((np.arctan2(centres[:, 1], centres[:, 0]) + np.pi) / (2 * np.pi / SECTORS)).astype(int)
-    out = np.zeros((SECTORS, 240 * SECTORS))
-    for j in range(SECTORS):
+    out = np.zeros((shifts, 240 * SECTORS))
+    for j in range(shifts):
         h = np.bincount((r * 12 + z) * SECTORS + (sector + j) % SECTORS, minlength=240 * SECTORS).astype(float)
         out[j] = h / max(1.0, np.linalg.norm(h))
     return out
@@ -90,7 +91,7 @@ def main():
                   f"{size:.0f} cells each)", flush=True)
         if not a.polar:
             continue
-        dp = np.array([polar_histograms(pick(c))[0] for c in db])
+        dp = np.array([polar_histograms(pick(c), 1)[0] for c in db])
         for kind, (cells, qpos) in queries.items():
             qp = [polar_histograms(pick(c)) for c in cells]
             dist = np.min([np.linalg.norm(np.array([h[j] for h in qp])[:, None] - dp[None], axis=2)

@@ -68,7 +68,7 @@ TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 
                   ("b2", 1, "hdl64", 1.5, 0.7, True),
                   ("c0", 3, "hdl64", 0.0, 0.0, False), ("c1", 3, "os1-64", 0.9, -1.0, False),
                   ("c2", 3, "os1-64", 1.1, 0.8, True)]
-# A third town never trained on, laid out like the sim-boreas benchmark (an
+# A town never trained on, laid out like the sim-boreas benchmark (an
 # HDL-64 database, OS1-64 and HDL-64 revisits): the held-out probe, and where
 # the fusion weight is chosen (cairn-eval --database v0 --query v1 --query v2).
 VALIDATION_SESSIONS = [("v0", 2, "hdl64", 0.0, 0.0, False), ("v1", 2, "os1-64", 1.1, 0.8, False),
@@ -94,9 +94,10 @@ def make_data(a):
             sys.exit(f"train.py: {t} is missing; run scripts/build.sh --target cairn-sim cairn-map first")
     os.makedirs(a.work, exist_ok=True)
     files = {}
+    train_names = {n for n, *_ in TRAIN_SESSIONS}
     for name, world, preset, start, lateral, reverse in TRAIN_SESSIONS + VALIDATION_SESSIONS:
         d = os.path.join(a.work, name)
-        training = any(n == name for n, *_ in TRAIN_SESSIONS)
+        training = name in train_names
         route_m = a.train_route_m if training else a.route_m
         # The validation town keeps the simulator's 6 layouts, as sim-boreas.
         templates = ["--block-templates", str(a.train_block_templates)] if training else []

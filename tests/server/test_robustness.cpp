@@ -147,9 +147,6 @@ class RobustnessTest : public ::testing::Test {
     EXPECT_EQ(r.candidates(0).submap_id(), kMatch);
   }
 
-  // Opens `n` Localize streams at once and gets one inline-error result on
-  // each for a tiny scan: every stream was admitted. Returns the first
-  // non-OK stream status, OK if all were served.
   // Waits (up to 20 s) until all kStreamLimit slots are free: a closed
   // stream's slot is released when its server-side handler returns, which
   // can be just after the client has moved on.
@@ -164,6 +161,9 @@ class RobustnessTest : public ::testing::Test {
     return st;
   }
 
+  // Opens `n` Localize streams at once and gets one inline-error result on
+  // each for a tiny scan: every stream was admitted. Returns the first
+  // non-OK stream status, OK if all were served.
   static grpc::Status OpenStreamsAtOnce(int n) {
     PointCloud tiny;
     for (int i = 0; i < 10; ++i) tiny.push_back(Eigen::Vector3f(i, 0, 0), 0.f);
