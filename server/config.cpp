@@ -85,8 +85,10 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "weights of the learned path (models/cairn-learned.safetensors): ingest stores latent clouds and "
                  "Retriever descriptors; queries may use them")
       ->check(CLI::ExistingFile);
-  app.add_option("--default-descriptor", c->default_descriptor, "retrieval descriptor when a query names none")
-      ->capture_default_str()->check(CLI::IsMember({"scan_context", "retriever", "fusion"}));
+  app.add_option("--default-descriptor", c->default_descriptor,
+                 "retrieval descriptor when a query names none (auto: fusion with a learned model and a map "
+                 "described by it, else scan_context)")
+      ->capture_default_str()->check(CLI::IsMember({"auto", "scan_context", "retriever", "fusion"}));
   std::vector<std::string> args;
   if (const std::string path = ConfigPath(argc, argv); !path.empty()) {
     auto tokens = ConfigTokens(path, app);

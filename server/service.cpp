@@ -1,6 +1,8 @@
 #include "server/service.h"
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <optional>
 #include <set>
 
@@ -71,6 +73,36 @@ Status CheckOpenSession(MapStore& store, const std::string& id, const std::strin
 
 bool SamePose(const Pose& a, const Pose& b) {
   return (a.translation() - b.translation()).norm() < 1e-9 && RotationAngle(a, b) < 1e-9;
+}
+
+// Direction of travel in each submap's frame, for submaps sent without
+// travel_yaw_rad: the chord between its neighbours in time among the same
+// session's submaps of the message (one neighbour at the ends); 0 alone or
+// where they lie under 1 m apart. Submaps with bad origins get 0 (the
+// caller refuses them).
+std::vector<double> EstimateTravelYaws(const v1::IngestSubmapsRequest& req) {
+  std::vector<double> yaw(req.submaps_size(), 0.0);
+  std::map<std::string, std::vector<std::pair<int64_t, int>>> by_session;
+  std::vector<std::optional<Pose>> origin(req.submaps_size());
+  for (int i = 0; i < req.submaps_size(); ++i) {
+    const v1::Submap& s = req.submaps(i);
+    if (!s.has_origin()) continue;
+    if (auto o = api::ToPose(s.origin(), "origin"); o.ok()) {
+      origin[i] = *o;
+      by_session[s.session_id()].push_back({s.time_ns(), i});
+    }
+  }
+  for (auto& [session, order] : by_session) {
+    std::sort(order.begin(), order.end());
+    for (size_t k = 0; k < order.size(); ++k) {
+      const int i = order[k].second;
+      const int prev = order[k > 0 ? k - 1 : k].second, next = order[k + 1 < order.size() ? k + 1 : k].second;
+      const Eigen::Vector3d chord =
+          origin[i]->linear().transpose() * (origin[next]->translation() - origin[prev]->translation());
+      if (chord.head<2>().norm() >= 1.0) yaw[i] = std::atan2(chord.y(), chord.x());
+    }
+  }
+  return yaw;
 }
 
 void FillSubmap(const SubmapRecord& r, v1::Submap* out) {
@@ -419,7 +451,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
 
 MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work)
     : config_(config), state_(state), work_(work) {
-  if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) localizer_.descriptor = *k;
+  if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
 }
 
 void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ctx, const Status& status,
@@ -549,6 +581,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
   std::vector<SubmapRecord> batch;
   std::vector<std::string> present;
   std::set<std::string> ids, open_sessions;
+  const std::vector<double> estimated_yaw = EstimateTravelYaws(req);
   for (int i = 0; i < req.submaps_size(); ++i) {
     const v1::Submap& s = req.submaps(i);
     const std::string field = "submaps[" + std::to_string(i) + "]";
@@ -564,6 +597,9 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
     auto origin = api::ToPose(s.origin(), field + ".origin");
     if (!origin) return Invalid(origin.error());
     if (!s.has_geometry()) return Invalid(field + ".geometry is missing");
+    if (s.has_travel_yaw_rad() && !std::isfinite(s.travel_yaw_rad()))
+      return Invalid(field + ".travel_yaw_rad must be a finite angle in radians");
+    const double travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad() : estimated_yaw[i];
 
     // The blob to store: Draco bytes as sent, or raw points encoded here.
     std::string blob;
@@ -599,7 +635,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
     if (cloud->size() < kMinScanPoints)
       return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
                      std::to_string(kMinScanPoints) + " are needed");
-    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config());
+    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw);
     if (!desc) return Invalid(field + ".geometry: " + desc.error());
 
     SubmapRecord r;
@@ -687,7 +723,8 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     case v1::DESCRIPTOR_KIND_FUSION: q.options.descriptor = DescriptorKind::kFusion; break;
     default: return Invalid("scan.descriptor_kind " + std::to_string(scan.descriptor_kind()) + " is not a known DescriptorKind");
   }
-  const bool wants_learned = q.options.descriptor.value_or(localizer_.descriptor) != DescriptorKind::kScanContext;
+  if (!q.options.descriptor) q.options.descriptor = default_descriptor_;  // still unset: auto, chosen with the map
+  const bool wants_learned = q.options.descriptor && *q.options.descriptor != DescriptorKind::kScanContext;
   if ((wants_learned || scan.has_learned_features()) && !state_.place_config().learned)
     return Precondition("the query needs the learned path, but this server runs without a learned model; "
                         "start it with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
@@ -743,6 +780,10 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
   if ((wants_learned || q.latent) && map->retriever_index().size() == 0)
     return Precondition("the map has no Retriever descriptors: its submaps were ingested without a learned model; "
                         "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
+  if (!q.options.descriptor)
+    q.options.descriptor = state_.place_config().learned && map->retriever_index().size() == map->size()
+                               ? DescriptorKind::kFusion
+                               : DescriptorKind::kScanContext;
   auto r = cairn::Localize(*map, q, localizer_);
   if (!r) return Internal(r.error());
 
@@ -773,6 +814,11 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
   prior->set_submap_id(p.submap_id);
   out->set_trigger_fired(r->trigger_fired);
   out->set_reranked(r->reranked);
+  switch (*q.options.descriptor) {
+    case DescriptorKind::kScanContext: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_SCAN_CONTEXT); break;
+    case DescriptorKind::kRetriever: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER); break;
+    case DescriptorKind::kFusion: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_FUSION); break;
+  }
   auto* t = out->mutable_timing();
   t->set_decode_ms(decode_ms);
   t->set_descriptor_ms(r->times.descriptor_ms);

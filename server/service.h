@@ -4,6 +4,7 @@
 // line (method, peer, status, duration) when it finishes.
 #include <atomic>
 #include <chrono>
+#include <optional>
 #include <grpcpp/grpcpp.h>
 
 #include "cairn/v1/cairn.grpc.pb.h"
@@ -68,6 +69,7 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   MapState& state_;
   WorkQueue& work_;
   LocalizerConfig localizer_;
+  std::optional<DescriptorKind> default_descriptor_;  // unset: auto (see ServerConfig)
   std::atomic<int> streams_{0};
 };
 

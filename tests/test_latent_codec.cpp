@@ -8,6 +8,8 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
+#include <limits>
 #include <random>
 #include <set>
 
@@ -44,6 +46,7 @@ void ExpectSame(const LatentCloud& a, const LatentCloud& b) {
   for (size_t i = 0; i < a.keys.size(); ++i) ASSERT_EQ(a.keys[i], b.keys[i]) << "cell " << i;
   EXPECT_EQ(a.codes, b.codes);
   EXPECT_EQ(a.model, b.model);
+  EXPECT_EQ(a.travel_yaw_rad, b.travel_yaw_rad);
 }
 
 TEST(LatentCodec, RandomRoundTripIsExact) {
@@ -112,24 +115,47 @@ TEST(LatentCodec, RefusesBadInput) {
   EXPECT_FALSE(EncodeLatentBlob(l).ok());
 }
 
-TEST(LatentCodec, ModelFingerprintTravelsAndVersion1StillDecodes) {
+TEST(LatentCodec, ModelAndTravelYawTravelAndOlderVersionsStillDecode) {
   LatentCloud l = RandomLatent(500, 8, 5);
   l.model = 0x9e3779b9u;
+  l.travel_yaw_rad = 0.8165f;
   const std::string blob = EncodeLatentBlob(l).value();
   ExpectSame(l, DecodeLatentBlob(blob).value());
+  // A version-2 blob (written before the travel yaw): the yaw reads as 0.
+  std::string v2 = blob.substr(0, 28) + blob.substr(kLatentHeaderBytes);
+  v2[4] = 2;
+  v2[5] = 0;
+  auto back = DecodeLatentBlob(v2);
+  ASSERT_TRUE(back.ok()) << back.error();
+  l.travel_yaw_rad = 0.f;
+  ExpectSame(l, *back);
   // A version-1 blob (written before the model field): same fields, no model.
   std::string v1 = blob.substr(0, 24) + blob.substr(kLatentHeaderBytes);
   v1[4] = 1;
   v1[5] = 0;
-  auto back = DecodeLatentBlob(v1);
+  back = DecodeLatentBlob(v1);
   ASSERT_TRUE(back.ok()) << back.error();
   l.model = 0;
   ExpectSame(l, *back);
-  std::string v3 = blob;
-  v3[4] = 3;
-  auto r = DecodeLatentBlob(v3);
+  std::string v4 = blob;
+  v4[4] = 4;
+  auto r = DecodeLatentBlob(v4);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.error().find("version 3"), std::string::npos) << r.error();
+  EXPECT_NE(r.error().find("version 4"), std::string::npos) << r.error();
+}
+
+TEST(LatentCodec, RefusesANonFiniteTravelYaw) {
+  LatentCloud l = RandomLatent(50, 8, 6);
+  l.travel_yaw_rad = std::numeric_limits<float>::quiet_NaN();
+  auto r = EncodeLatentBlob(l);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("travel_yaw_rad"), std::string::npos) << r.error();
+  // A stored blob whose yaw is not a number is corrupt, not an angle.
+  l.travel_yaw_rad = 0.f;
+  std::string blob = EncodeLatentBlob(l).value();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::memcpy(blob.data() + 28, &nan, 4);
+  EXPECT_FALSE(DecodeLatentBlob(blob).ok());
 }
 
 TEST(LatentCodec, CorruptTruncatedForeignBlobsFail) {

@@ -3,6 +3,8 @@
 // decoding), and never mixed with descriptors of other weights.
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "codec/latent_codec.h"
@@ -83,6 +85,45 @@ TEST(PlaceMapLearned, DescriptorFromTheStoredLatentAloneEqualsTheIngestedOne) {
   ASSERT_TRUE(map.Add(Meta("a"), without, f->blobs.local_features).ok());
   ASSERT_EQ(map.submap(0).retriever.size(), stored->v.size());
   EXPECT_LT((map.submap(0).retriever - stored->v).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+Eigen::VectorXf StoredRetriever(const SubmapDescriptors& d) {
+  return DeserializeDescriptorVector(d.descriptors.at(kRetrieverKind)).value().v;
+}
+
+TEST(PlaceMapLearned, SubmapsAreDescribedInTheirTravelFrame) {
+  // The same place mapped by a sensor mounted 47 degrees to the left (as
+  // Boreas'): its points lie turned by -47 degrees and travel shows at
+  // -47 degrees. Described in the travel frame, it looks like the forward
+  // sensor's submap to the Retriever; described as it lies, it does not.
+  REQUIRE_DATA();
+  auto f = MakeFixture();
+  ASSERT_TRUE(f.ok()) << f.error();
+  const double mount = 0.82;
+  const Eigen::Matrix3f turn = Eigen::AngleAxisf(-mount, Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  PointCloud mounted = f->submap;
+  for (auto& p : mounted.xyz) p = turn * p;
+  auto travel = ComputeSubmapDescriptors(mounted, f->place, -mount);
+  auto as_lies = ComputeSubmapDescriptors(mounted, f->place, 0.0);
+  ASSERT_TRUE(travel.ok() && as_lies.ok());
+  const Eigen::VectorXf forward = StoredRetriever(f->blobs);
+  const float d_travel = (StoredRetriever(*travel) - forward).norm();
+  const float d_as_lies = (StoredRetriever(*as_lies) - forward).norm();
+  std::printf("descriptor distance to the forward sensor's submap: %.3f in the travel frame, %.3f as it lies\n",
+              d_travel, d_as_lies);
+  EXPECT_LT(d_travel, 0.5f * d_as_lies);
+  // Scan Context stays in the submap frame (its yaw seeds registration).
+  EXPECT_EQ(travel->descriptors.at(kScanContextKind), as_lies->descriptors.at(kScanContextKind));
+  // The stored latent carries the yaw, so the map re-describes it alike.
+  auto latent = DecodeLatentBlob(travel->local_features.at(kLatentKind));
+  ASSERT_TRUE(latent.ok()) << latent.error();
+  EXPECT_NEAR(latent->travel_yaw_rad, -mount, 1e-6);
+  auto without = travel->descriptors;
+  without.erase(kRetrieverKind);
+  PlaceMap map(f->place);
+  ASSERT_TRUE(map.Add(Meta("a"), without, travel->local_features).ok());
+  EXPECT_LT((map.submap(0).retriever - StoredRetriever(*travel)).cwiseAbs().maxCoeff(), 1e-6f);
+  EXPECT_FALSE(ComputeSubmapDescriptors(mounted, f->place, std::nan("")).ok());
 }
 
 TEST(PlaceMapLearned, DescriptorsOfOtherWeightsAreNeverSearched) {

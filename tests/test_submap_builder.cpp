@@ -30,14 +30,15 @@ PointCloud ScanAt(const Pose& pose, const std::vector<Eigen::Vector3d>& posts) {
   return scan;
 }
 
-std::vector<BuiltSubmap> Drive(const SubmapBuilderConfig& config, double yaw_wobble) {
+// mount_yaw: the sensor's yaw on the vehicle (the vehicle drives along +x).
+std::vector<BuiltSubmap> Drive(const SubmapBuilderConfig& config, double yaw_wobble, double mount_yaw = 0.0) {
   const auto posts = WorldPosts();
   SubmapBuilder builder(config);
   std::vector<BuiltSubmap> out;
   for (int i = 0; i <= 100; ++i) {  // 0.5 m steps: 50 m of travel
     const double x = 0.5 * i;
     const Pose pose = PoseFromQuaternion(
-        Eigen::Quaterniond(Eigen::AngleAxisd(yaw_wobble * std::sin(0.2 * i), Eigen::Vector3d::UnitZ())),
+        Eigen::Quaterniond(Eigen::AngleAxisd(mount_yaw + yaw_wobble * std::sin(0.2 * i), Eigen::Vector3d::UnitZ())),
         Eigen::Vector3d(x, 0.1 * std::sin(0.1 * i), 1.8));
     for (auto& s : builder.Add(ScanAt(pose, posts), pose, i * 100'000'000LL)) out.push_back(std::move(s));
   }
@@ -107,6 +108,30 @@ TEST(SubmapBuilder, WindowControlsCoverage) {
   // (crop is 40 m, so it is equal) but behind it merges nothing extra:
   // wider windows can only add points.
   for (size_t k = 0; k < a.size(); ++k) EXPECT_GE(b[k].cloud.size(), a[k].cloud.size());
+}
+
+TEST(SubmapBuilder, TravelYawIsTheDirectionOfTravelInTheSubmapFrame) {
+  // A sensor along the road sees travel along x; one mounted 47 degrees to
+  // the left (as Boreas') sees it 47 degrees to the right, in every submap.
+  for (double mount : {0.0, 0.82, -2.5}) {
+    const auto submaps = Drive(SubmapBuilderConfig{}, 0.0, mount);
+    ASSERT_GE(submaps.size(), 10u);
+    for (const BuiltSubmap& s : submaps)
+      EXPECT_NEAR(std::remainder(s.travel_yaw_rad + mount, 2 * M_PI), 0.0, 0.03) << "mount " << mount << ", submap " << s.sequence;
+  }
+}
+
+TEST(SubmapBuilder, StandingStillGivesTravelYawZero) {
+  const auto posts = WorldPosts();
+  SubmapBuilder builder;
+  const Pose pose = PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ())),
+                                       Eigen::Vector3d(3, 0, 1.8));
+  std::vector<BuiltSubmap> out;
+  for (int i = 0; i < 10; ++i)
+    for (auto& s : builder.Add(ScanAt(pose, posts), pose, i * 100'000'000LL)) out.push_back(std::move(s));
+  for (auto& s : builder.Finish()) out.push_back(std::move(s));
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].travel_yaw_rad, 0.0);
 }
 
 }  // namespace

@@ -18,6 +18,9 @@ as eval.sh). Encodings are cached next to --cache (per model and --level).
                  mounting yaw matter? Boreas' LiDAR x axis is ~47 degrees off
                  the direction of travel; the training towns' is along it)
   --level        removes each cloud's roll and pitch (from its pose) first
+  --travel-frame describes each submap turned so that its direction of travel
+                 (the chord between its neighbours' positions) points along x,
+                 as the server does (BuiltSubmap::travel_yaw_rad)
 """
 import argparse
 import hashlib
@@ -65,6 +68,16 @@ def levelled(s):
     return (s.xyz.astype(np.float64) @ lev.T).astype(np.float32)
 
 
+def travel_yaws(poses):
+    """Direction of travel in each submap's frame [rad]: the chord between its neighbours, 0 under 1 m."""
+    out = []
+    for i in range(len(poses)):
+        a, b = poses[max(i - 1, 0)], poses[min(i + 1, len(poses) - 1)]
+        d = poses[i][:3, :3].T @ (b[:3, 3] - a[:3, 3])
+        out.append(float(np.arctan2(d[1], d[0])) if np.hypot(d[0], d[1]) >= 1.0 else 0.0)
+    return np.array(out)
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", required=True)
@@ -76,6 +89,7 @@ def main():
     p.add_argument("--db-yaw", type=float, default=0.0)
     p.add_argument("--yaws", type=int, default=0, help="query yaws (0: the weights' yaw_hypotheses)")
     p.add_argument("--level", action="store_true")
+    p.add_argument("--travel-frame", action="store_true")
     p.add_argument("--threads", type=int, default=2)
     a = p.parse_args()
     torch.set_num_threads(a.threads)
@@ -92,18 +106,28 @@ def main():
         clouds = read_dataset(path, session)[::every]
         with torch.no_grad():
             out = (np.array([s.position for s in clouds]),
-                   [T.encoded(lambda c: encode_cells(enc, c), levelled(s) if a.level else s.xyz, 1.0, vb) for s in clouds])
+                   [T.encoded(lambda c: encode_cells(enc, c), levelled(s) if a.level else s.xyz, 1.0, vb) for s in clouds],
+                   travel_yaws([s.pose for s in clouds]))
         pickle.dump(out, open(f, "wb"), protocol=4)
         return out
 
-    dpos, db = encoded(a.database, 0, 1)
+    def cached(path, session, every):  # caches written before travel yaws hold two entries
+        out = encoded(path, session, every)
+        if len(out) == 2:
+            out = out + (travel_yaws([s.pose for s in read_dataset(path, session)[::every]]),)
+        return out
+
+    dpos, db, dtravel = cached(a.database, 0, 1)
     if a.db_extent:
-        dpos, db = dpos[:a.db_extent], db[:a.db_extent]
+        dpos, db, dtravel = dpos[:a.db_extent], db[:a.db_extent], dtravel[:a.db_extent]
+    turn = np.radians(a.db_yaw) - (dtravel if a.travel_frame else 0.0)
     with torch.no_grad():
-        ddesc = T.describe(ret, db, int(meta["max_tokens"]), yaws=[np.radians(a.db_yaw)] * len(db))
-        print(f"{len(db)} submaps, {yaws} query yaws, submaps turned by {a.db_yaw:g} deg{', levelled' if a.level else ''}")
+        ddesc = T.describe(ret, db, int(meta["max_tokens"]), yaws=list(np.broadcast_to(turn, (len(db),))))
+        print(f"{len(db)} submaps, {yaws} query yaws, submaps turned by {a.db_yaw:g} deg"
+              f"{' from their travel frame' if a.travel_frame else ''}{', levelled' if a.level else ''}"
+              f"; travel yaw median {np.degrees(np.median(dtravel)):.1f} deg")
         for qf in a.query:
-            qpos, qs = encoded(qf, 1, a.query_every)
+            qpos, qs, _ = cached(qf, 1, a.query_every)
             near = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= 25
             keep = np.flatnonzero(near.any(1))
             d = T.query_distances(ret, [qs[i] for i in keep], ddesc, int(meta["max_tokens"]), yaws).numpy()

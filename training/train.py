@@ -343,7 +343,7 @@ def main():
     p.add_argument("--dc", type=int, default=8)
     p.add_argument("--fold", type=int, default=8)
     p.add_argument("--cells-per-cloud", type=int, default=400)
-    p.add_argument("--ae-steps", type=int, default=3000)
+    p.add_argument("--ae-steps", type=int, default=2500)
     p.add_argument("--ae-batch", type=int, default=256)
     p.add_argument("--ae-lr", type=float, default=3e-3)
     p.add_argument("--latents", type=int, default=16)
@@ -351,7 +351,7 @@ def main():
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
     p.add_argument("--train-tokens", type=int, default=384)
-    p.add_argument("--ret-steps", type=int, default=2000)
+    p.add_argument("--ret-steps", type=int, default=1800)
     p.add_argument("--ret-batch", type=int, default=8)
     p.add_argument("--ret-lr", type=float, default=5e-4)
     p.add_argument("--n-pos", type=int, default=2)
@@ -361,7 +361,7 @@ def main():
     p.add_argument("--margin1", type=float, default=0.5)
     p.add_argument("--margin2", type=float, default=0.2)
     p.add_argument("--mine-every", type=int, default=250)
-    p.add_argument("--probe-every", type=int, default=500,
+    p.add_argument("--probe-every", type=int, default=750,
                    help="log the validation town's clean Recall@1 every this many steps (a multiple of --mine-every; 0: never)")
     p.add_argument("--pos-freqs", type=int, default=4, help="Retriever tokens: sin/cos frequencies of r and z")
     p.add_argument("--az-freqs", type=int, default=0,

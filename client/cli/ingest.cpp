@@ -25,6 +25,7 @@ Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, 
   s.set_session_id(session);
   *s.mutable_origin() = api::FromPose(b.origin);
   s.set_time_ns(b.time_ns);
+  s.set_travel_yaw_rad(static_cast<float>(b.travel_yaw_rad));  // the builder saw the whole window
   auto geometry = api::DracoCloud(b.cloud, codec);
   if (!geometry) return MakeError("submap " + s.id() + ": " + geometry.error());
   *s.mutable_geometry() = std::move(geometry).value();

@@ -17,8 +17,9 @@ namespace cairn {
 namespace {
 
 constexpr char kMagic[4] = {'C', 'R', 'N', 'L'};
-constexpr uint16_t kVersion = 2;
+constexpr uint16_t kVersion = 3;
 constexpr size_t kV1HeaderBytes = 24;  // version 1: no model field
+constexpr size_t kV2HeaderBytes = 28;  // version 2: no travel yaw
 constexpr int kMaxDc = 127;          // Draco stores component counts as int8
 // Keys within +-2^23 keep every key, the extent and the quantization range
 // below 2^24, where float holds integers exactly.
@@ -42,6 +43,8 @@ Status CheckLatent(const LatentCloud& latent) {
   if (latent.codes.size() != latent.keys.size() * static_cast<size_t>(latent.dc))
     return MakeError("EncodeLatentBlob: codes hold " + std::to_string(latent.codes.size()) + " bytes, expected cells x dc = " +
                      std::to_string(latent.keys.size()) + " x " + std::to_string(latent.dc));
+  if (!std::isfinite(latent.travel_yaw_rad))
+    return MakeError("EncodeLatentBlob: travel_yaw_rad must be a finite angle in radians");
   if (!latent.keys.empty() && latent.dc == 0)
     return MakeError("EncodeLatentBlob: a non-empty latent needs dc >= 1 code bytes per cell");
   for (size_t i = 0; i < latent.keys.size(); ++i) {
@@ -103,6 +106,7 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
   Put<uint32_t>(&blob, 16, Crc32(payload));
   Put<float>(&blob, 20, latent.voxel_m);
   Put<uint32_t>(&blob, 24, latent.model);
+  Put<float>(&blob, 28, latent.travel_yaw_rad);
   blob += payload;
   return blob;
 }
@@ -114,9 +118,9 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
   if (std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("DecodeLatentBlob: bad magic at byte 0 (expected 'CRNL'); not a Cairn latent blob");
   const auto version = Get<uint16_t>(blob, 4);
-  if (version != 1 && version != kVersion)
-    return MakeError("DecodeLatentBlob: unsupported version " + std::to_string(version) + " (this build reads 1 and 2)");
-  const size_t header = version == 1 ? kV1HeaderBytes : kLatentHeaderBytes;
+  if (version < 1 || version > kVersion)
+    return MakeError("DecodeLatentBlob: unsupported version " + std::to_string(version) + " (this build reads 1 to 3)");
+  const size_t header = version == 1 ? kV1HeaderBytes : version == 2 ? kV2HeaderBytes : kLatentHeaderBytes;
   if (blob.size() < header)
     return MakeError("DecodeLatentBlob: blob is " + std::to_string(blob.size()) + " bytes, shorter than the " +
                      std::to_string(header) + "-byte header; truncated?");
@@ -135,10 +139,13 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
   LatentCloud latent;
   latent.voxel_m = Get<float>(blob, 20);
   latent.model = version == 1 ? 0 : Get<uint32_t>(blob, 24);
+  latent.travel_yaw_rad = version < 3 ? 0.f : Get<float>(blob, 28);
   latent.dc = dc;
-  if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m) || dc > kMaxDc || (n > 0 && dc == 0))
+  if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m) || dc > kMaxDc || (n > 0 && dc == 0) ||
+      !std::isfinite(latent.travel_yaw_rad))
     return MakeError("DecodeLatentBlob: header has voxel_m " + std::to_string(latent.voxel_m) + ", dc " +
-                     std::to_string(dc) + ", which no encoder writes; corrupt blob");
+                     std::to_string(dc) + ", travel yaw " + std::to_string(latent.travel_yaw_rad) +
+                     ", which no encoder writes; corrupt blob");
   if (n == 0) {
     if (size != 0) return MakeError("DecodeLatentBlob: header says no cells but carries a payload; corrupt blob");
     return latent;

@@ -10,14 +10,16 @@
 // Blob layout (little-endian), like draco_codec.h's, so that a stored blob
 // can be validated before Draco parses a byte of it:
 //   0  char[4]  magic "CRNL"
-//   4  u16      version (2; version 1 blobs, without the model field, still decode)
+//   4  u16      version (3; versions 1 and 2 still decode: no model field in
+//               1, no travel yaw in 1 and 2, which then read as 0)
 //   6  u16      dc (code bytes per cell)
 //   8  u32      cell count
 //  12  u32      payload size in bytes
 //  16  u32      CRC-32 (IEEE) of the payload
 //  20  f32      voxel_m
 //  24  u32      model: fingerprint of the weights that made the codes (0: not recorded)
-//  28  ...      Draco point cloud bitstream (empty when there are no cells)
+//  28  f32      travel_yaw_rad: direction of travel in the cloud's frame
+//  32  ...      Draco point cloud bitstream (empty when there are no cells)
 // Codes only mean something to the networks that made them, so readers
 // compare `model` with their weights' fingerprint before using the codes.
 #include <cstdint>
@@ -39,7 +41,7 @@ struct LatentDecodeConfig {
   uint32_t max_cells = 20'000'000;  // refuse blobs that claim more
 };
 
-inline constexpr size_t kLatentHeaderBytes = 28;  // version 2
+inline constexpr size_t kLatentHeaderBytes = 32;  // version 3
 
 // Keys must be strictly increasing lexicographically (as EncodeCloud makes
 // them), |key| < 2^23 on every axis (exact in float), and dc in 1..127

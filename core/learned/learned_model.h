@@ -129,6 +129,12 @@ struct LatentCloud {
   std::vector<uint8_t> codes;         // keys.size() x dc, row-major
   int dc = 0;
   uint32_t model = 0;                 // fingerprint of the weights that made the codes (0: unknown)
+  // Direction of travel in this cloud's frame [rad about z] (0: along x, or
+  // unknown). A map's submaps are described in the travel frame: the
+  // Retriever learnt from sensors that look along travel, and a sensor
+  // mounted at another yaw (Boreas': 47 degrees) otherwise shows it streets
+  // at angles it never saw. Queries search every yaw and ignore it.
+  float travel_yaw_rad = 0.f;
   size_t size() const { return keys.size(); }
 };
 
@@ -167,8 +173,11 @@ Eigen::Matrix2Xf RetrieverTokenPositions(const LearnedModel& model, const Latent
 // their positions); all-zero for no tokens or positions that do not fit.
 Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const RowMatrixXf& tokens,
                                               const Eigen::Matrix2Xf& positions = Eigen::Matrix2Xf());
-// The stored (map-side) descriptor: the cloud as it lies (yaw 0).
+// The descriptor of the cloud turned by yaw_rad about z.
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad = 0.0);
+// The stored (map-side) descriptor: the cloud in its travel frame, turned by
+// -latent.travel_yaw_rad so that travel points along x.
+Eigen::VectorXf MapRetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent);
 // A query's descriptors, one per yaw hypothesis (one when !yaw_search()).
 // Tokens are built once; without az_freqs their features are computed once
 // too, and only the anchored latents' bias turns with the yaw.

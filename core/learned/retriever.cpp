@@ -305,6 +305,10 @@ Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud
   return RetrieverDescriptorFromTokens(model, ts.tokens, TurnedPositions(ts.xy, yaw_rad));
 }
 
+Eigen::VectorXf MapRetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent) {
+  return RetrieverDescriptor(model, latent, -static_cast<double>(latent.travel_yaw_rad));
+}
+
 std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent) {
   const LearnedConfig& cfg = model.config;
   TokenSet ts = BuildTokens(model, latent);

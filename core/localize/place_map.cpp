@@ -1,5 +1,6 @@
 #include "localize/place_map.h"
 
+#include <cmath>
 #include <cstring>
 
 #include "codec/latent_codec.h"
@@ -63,7 +64,9 @@ PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config
   return levelled;
 }
 
-Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config) {
+Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
+                                                   double travel_yaw_rad) {
+  if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
   const PointCloud levelled = LevelledPlaceCloud(cloud, config);
@@ -74,12 +77,14 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
-    const EncodedCloud enc = EncodeCloud(*config.learned, levelled.xyz);
+    EncodedCloud enc = EncodeCloud(*config.learned, levelled.xyz);
+    // Levelling tilts the frame by a few degrees at most: the heading carries over.
+    enc.latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
     auto blob = EncodeLatentBlob(enc.latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
     out.local_features[kLatentKind] = std::move(blob).value();
     out.descriptors[kRetrieverKind] =
-        SerializeDescriptorVector({RetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
+        SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
   }
   return out;
 }
@@ -112,7 +117,7 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   } else if (auto lb = local_features.find(kLatentKind); lb != local_features.end() && config_.learned) {
     auto latent = DecodeLatentBlob(lb->second);
     if (!latent) return MakeError("submap '" + meta.id + "': " + latent.error());
-    if (CheckLatentModel(*latent, *config_.learned)) retriever = RetrieverDescriptor(*config_.learned, *latent);
+    if (CheckLatentModel(*latent, *config_.learned)) retriever = MapRetrieverDescriptor(*config_.learned, *latent);
     else ++stale_learned_;  // codes of other weights
   }
   if (retriever.size() > 0 && retriever.size() != retriever_index_.dim())

@@ -70,12 +70,17 @@ struct PlaceConfig {
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
-// computed at ingest and stored with the submap.
+// computed at ingest and stored with the submap. travel_yaw_rad is the
+// direction of travel in that frame (BuiltSubmap::travel_yaw_rad): the
+// Retriever describes the submap turned so that travel points along x, as
+// in its training data (LatentCloud::travel_yaw_rad); Scan Context and the
+// local features stay in the submap's frame, where registration needs them.
 struct SubmapDescriptors {
   std::map<std::string, std::string> descriptors;
   std::map<std::string, std::string> local_features;
 };
-Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {});
+Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {},
+                                                   double travel_yaw_rad = 0.0);
 
 struct MapSubmap {
   Submap meta;

@@ -53,8 +53,12 @@ BuiltSubmap SubmapBuilder::Build(size_t reference) const {
   const double half = config_.window_m / 2;
   const float crop2 = config_.crop_radius_m * config_.crop_radius_m;
   PointCloud merged;
+  const Scan* first = nullptr;
+  const Scan* last = nullptr;
   for (const Scan& s : scans_) {
     if (std::abs(s.travel_m - r.travel_m) > half) continue;
+    if (!first) first = &s;
+    last = &s;
     const Eigen::Isometry3f t = (to_ref * s.pose).cast<float>();
     for (size_t i = 0; i < s.cloud.size(); ++i) {
       const Eigen::Vector3f p = t * s.cloud.xyz[i];
@@ -65,6 +69,8 @@ BuiltSubmap SubmapBuilder::Build(size_t reference) const {
   b.origin = r.pose;
   b.time_ns = r.time_ns;
   b.travel_m = r.travel_m;
+  const Eigen::Vector3d chord = to_ref.linear() * (last->pose.translation() - first->pose.translation());
+  if (chord.head<2>().norm() >= config_.min_travel_chord_m) b.travel_yaw_rad = std::atan2(chord.y(), chord.x());
   b.cloud = VoxelDownsample(merged, config_.voxel_m);
   return b;
 }

@@ -18,6 +18,7 @@ struct SubmapBuilderConfig {
   float crop_radius_m = 40.f; // horizontal radius around the origin
   float voxel_m = 0.2f;       // output voxel size
   float min_range_m = 2.0f;   // drops returns from the vehicle itself
+  double min_travel_chord_m = 1.0;  // shorter windows (standing still) get travel_yaw_rad 0
 };
 
 struct BuiltSubmap {
@@ -25,6 +26,11 @@ struct BuiltSubmap {
   Pose origin = Pose::Identity();  // submap frame -> map frame (the reference scan's pose)
   int64_t time_ns = 0;     // time of the reference scan
   double travel_m = 0.0;   // distance travelled at the reference scan
+  // Direction of travel in the submap frame [rad about z]: the chord from the
+  // window's first scan to its last (parallel to the tangent at the
+  // reference on an arc). 0 where the window spans under min_travel_chord_m.
+  // The sensor's mounting yaw shows here (Boreas' LiDAR: about 47 degrees).
+  double travel_yaw_rad = 0.0;
   PointCloud cloud;        // in the submap frame
 };
 

@@ -80,7 +80,7 @@ set_tests_properties(test_server_config PROPERTIES LABELS integration TIMEOUT 90
 
 # The learned path over the service: Retriever / fusion queries, client-side latent queries.
 add_executable(test_learned_service test_learned_service.cpp server_process.cpp)
-target_link_libraries(test_learned_service PRIVATE cairn_client cairn_base GTest::gtest_main)
+target_link_libraries(test_learned_service PRIVATE cairn_client cairn_base cairn_store GTest::gtest_main)
 target_compile_definitions(test_learned_service PRIVATE
   CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
   CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"

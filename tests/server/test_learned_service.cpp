@@ -6,6 +6,9 @@
 
 #include <cmath>
 #include <filesystem>
+#include <limits>
+
+#include <unistd.h>
 
 #include "client/cairn_client.h"
 #include "client/convert.h"
@@ -13,6 +16,7 @@
 #include "io/kitti.h"
 #include "kitti_fixtures.h"
 #include "server_process.h"
+#include "store/map_store.h"
 
 namespace cairn {
 namespace {
@@ -123,6 +127,7 @@ TEST_F(LearnedServiceTest, RetrieverAndFusionFindTheTurnedScan) {
     ASSERT_TRUE(st.ok()) << st.error_message();
     ASSERT_GE(r.candidates_size(), 1);
     EXPECT_EQ(r.candidates(0).submap_id(), kMatch) << v1::DescriptorKind_Name(kind);
+    EXPECT_EQ(r.descriptor_kind(), kind);
     for (const auto& c : r.candidates()) {
       EXPECT_GE(c.retriever_distance(), 0.f) << c.submap_id();
       std::printf("  %s rank %d %s retriever %.3f scan context %.3f\n", v1::DescriptorKind_Name(kind).c_str(),
@@ -134,6 +139,19 @@ TEST_F(LearnedServiceTest, RetrieverAndFusionFindTheTurnedScan) {
     EXPECT_LT(pose->translation().norm(), 0.2);
     EXPECT_NEAR(WrapDeg(Yaw(*pose) * 180 / M_PI), -90, 1.0);  // the query is the submap turned by +90 deg
   }
+}
+
+TEST_F(LearnedServiceTest, AQueryNamingNoDescriptorGetsFusion) {
+  // The default (auto): fusion, as the server has a model and the map its descriptors.
+  v1::Scan q;
+  *q.mutable_cloud() = api::RawCloud(TurnedScan());
+  v1::LocalizationResult r;
+  auto st = client_->QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(r.descriptor_kind(), v1::DESCRIPTOR_KIND_FUSION);
+  ASSERT_GE(r.candidates_size(), 1);
+  EXPECT_EQ(r.candidates(0).submap_id(), kMatch);
+  EXPECT_GE(r.candidates(0).retriever_distance(), 0.f);
 }
 
 TEST_F(LearnedServiceTest, ClientEncodedLatentQueryIsSmallAndLocalizes) {
@@ -179,7 +197,7 @@ TEST_F(LearnedServiceTest, BadLearnedInputNamesTheField) {
   expect_invalid(q, "scan.learned_features.kind");
   q = {};
   *q.mutable_learned_features() = *lf;
-  q.mutable_learned_features()->mutable_data()->at(30) ^= 0x5a;  // corrupt payload: CRC mismatch
+  q.mutable_learned_features()->mutable_data()->at(kLatentHeaderBytes + 2) ^= 0x5a;  // corrupt payload: CRC mismatch
   expect_invalid(q, "scan.learned_features.data");
   q = {};
   *q.mutable_learned_features() = *lf;
@@ -202,6 +220,68 @@ TEST_F(LearnedServiceTest, BadLearnedInputNamesTheField) {
   *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
   q.set_descriptor_kind(static_cast<v1::DescriptorKind>(42));
   expect_invalid(q, "scan.descriptor_kind");
+}
+
+TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel) {
+  // A drive along +x by a sensor mounted 47 degrees to the left: travel lies
+  // at -47 degrees in every submap frame. Sent without travel_yaw_rad, the
+  // server estimates it from the session's neighbouring submaps; a given
+  // value is kept. The stored latent records the yaw it was described in.
+  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  const auto dir = std::filesystem::temp_directory_path() / ("cairn-travel-" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string store_path = (dir / "map.db").string();
+  const double mount = 0.82;
+  {
+    testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
+    ASSERT_TRUE(server.started()) << server.error();
+    ClientConfig cc;
+    cc.target = server.target();
+    Client c(cc);
+    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    ASSERT_TRUE(c.CreateSession("mounted", "drive", "Velodyne Alpha Prime").ok());
+    ASSERT_TRUE(c.CreateSession("given", "one submap", "HDL-64E").ok());
+    const v1::Submap base = WireSubmap("unused", Scan("000720.bin"), 0);
+    std::vector<v1::Submap> submaps;
+    for (int i = 0; i < 3; ++i) {
+      v1::Submap s = base;
+      s.set_id("mounted/" + std::to_string(i));
+      s.set_session_id("mounted");
+      s.set_time_ns(1'000'000'000LL * (3 - i));  // sent out of time order: the server sorts by time
+      *s.mutable_origin() = api::FromPose(PoseFromQuaternion(
+          Eigen::Quaterniond(Eigen::AngleAxisd(mount, Eigen::Vector3d::UnitZ())), {-5.0 * i, 0, 0}));
+      submaps.push_back(s);
+    }
+    v1::Submap given = base;
+    given.set_id("given/0");
+    given.set_session_id("given");
+    given.set_travel_yaw_rad(0.3f);
+    submaps.push_back(given);
+    v1::Submap bad = given;
+    bad.set_travel_yaw_rad(std::numeric_limits<float>::infinity());
+    auto st = c.IngestSubmaps({bad});
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+    EXPECT_NE(st.error_message().find("submaps[0].travel_yaw_rad"), std::string::npos) << st.error_message();
+    st = c.IngestSubmaps(submaps);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    EXPECT_EQ(server.Stop(), 0);
+  }
+  auto store = OpenSqliteStore({store_path});
+  ASSERT_TRUE(store.ok()) << store.error();
+  auto yaw_of = [&](const std::string& id) {
+    auto r = (*store)->GetSubmap(id, /*include_uncommitted=*/true);
+    EXPECT_TRUE(r.ok()) << id << ": " << r.error();
+    if (!r.ok() || !r->local_features.count("latent")) return NAN;
+    auto latent = DecodeLatentBlob(r->local_features.at("latent"));
+    EXPECT_TRUE(latent.ok()) << latent.error();
+    return latent.ok() ? latent->travel_yaw_rad : NAN;
+  };
+  // The drive goes from submap 2 (earliest, x = -10) to submap 0 (x = 0).
+  for (int i = 0; i < 3; ++i) EXPECT_NEAR(yaw_of("mounted/" + std::to_string(i)), -mount, 1e-4) << "submap " << i;
+  EXPECT_NEAR(yaw_of("given/0"), 0.3, 1e-6);
+  store->reset();
+  std::filesystem::remove_all(dir);
 }
 
 TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {

@@ -214,6 +214,7 @@ TEST_F(ServerTest, QueryPlaceFindsTheMatchingSubmapWithAnAccuratePosePrior) {
   auto st = client_->QueryPlace(q, &r);
   ASSERT_TRUE(st.ok()) << st.error_message();
   EXPECT_EQ(r.sequence(), 42u);
+  EXPECT_EQ(r.descriptor_kind(), v1::DESCRIPTOR_KIND_SCAN_CONTEXT);  // auto, on a server without a model
   // All three submaps compete; the decoys must rank below the real match.
   ASSERT_EQ(r.candidates_size(), 3);
   EXPECT_EQ(r.candidates(0).submap_id(), kMatch);
