@@ -781,9 +781,7 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     return Precondition("the map has no Retriever descriptors: its submaps were ingested without a learned model; "
                         "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
   if (!q.options.descriptor)
-    q.options.descriptor = state_.place_config().learned && map->retriever_index().size() == map->size()
-                               ? DescriptorKind::kFusion
-                               : DescriptorKind::kScanContext;
+    q.options.descriptor = map->retriever_complete() ? DescriptorKind::kFusion : DescriptorKind::kScanContext;
   auto r = cairn::Localize(*map, q, localizer_);
   if (!r) return Internal(r.error());
 

@@ -100,7 +100,7 @@ def main():
     os.makedirs(a.cache, exist_ok=True)
 
     def encoded(path, session, every):
-        f = os.path.join(a.cache, f"{os.path.basename(path)}-{every}-{key}.pkl")
+        f = os.path.join(a.cache, f"{os.path.basename(path)}-{every}-{key}-v2.pkl")  # v2: with travel yaws
         if os.path.exists(f):
             return pickle.load(open(f, "rb"))
         clouds = read_dataset(path, session)[::every]
@@ -111,13 +111,7 @@ def main():
         pickle.dump(out, open(f, "wb"), protocol=4)
         return out
 
-    def cached(path, session, every):  # caches written before travel yaws hold two entries
-        out = encoded(path, session, every)
-        if len(out) == 2:
-            out = out + (travel_yaws([s.pose for s in read_dataset(path, session)[::every]]),)
-        return out
-
-    dpos, db, dtravel = cached(a.database, 0, 1)
+    dpos, db, dtravel = encoded(a.database, 0, 1)
     if a.db_extent:
         dpos, db, dtravel = dpos[:a.db_extent], db[:a.db_extent], dtravel[:a.db_extent]
     turn = np.radians(a.db_yaw) - (dtravel if a.travel_frame else 0.0)
@@ -127,7 +121,7 @@ def main():
               f"{' from their travel frame' if a.travel_frame else ''}{', levelled' if a.level else ''}"
               f"; travel yaw median {np.degrees(np.median(dtravel)):.1f} deg")
         for qf in a.query:
-            qpos, qs, _ = cached(qf, 1, a.query_every)
+            qpos, qs, _ = encoded(qf, 1, a.query_every)
             near = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= 25
             keep = np.flatnonzero(near.any(1))
             d = T.query_distances(ret, [qs[i] for i in keep], ddesc, int(meta["max_tokens"]), yaws).numpy()

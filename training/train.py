@@ -50,7 +50,7 @@ def run(cmd):
 
 
 # (name, world, preset, start offset along the route [m], lateral offset [m], reverse).
-# Two training towns; revisits drive other lanes (+ left) and one drives the
+# Revisits drive other lanes (+ left) and one drives the
 # route backwards, as real revisits do: with every session on the same line,
 # queries sat exactly where the database scans were, and the Retriever learnt
 # a match that did not carry over to another drive (a training-free shell

@@ -133,7 +133,7 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
 std::vector<std::string> PlaceMap::descriptor_kinds() const {
   std::vector<std::string> kinds;
   if (!submaps_.empty()) kinds.push_back(kScanContextKind);
-  if (!submaps_.empty() && retriever_index_.size() == submaps_.size()) kinds.push_back(kRetrieverKind);
+  if (retriever_complete()) kinds.push_back(kRetrieverKind);
   return kinds;
 }
 

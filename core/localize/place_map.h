@@ -121,6 +121,8 @@ class PlaceMap {
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it).
   std::vector<std::string> descriptor_kinds() const;
+  // Whether every submap (at least one) has a Retriever descriptor of the configured weights.
+  bool retriever_complete() const { return !submaps_.empty() && retriever_index_.size() == submaps_.size(); }
   size_t stale_learned() const { return stale_learned_; }
   const PlaceConfig& config() const { return config_; }
   // Labels of submaps whose origin lies within radius_m of (x, y).

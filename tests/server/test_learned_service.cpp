@@ -8,8 +8,6 @@
 #include <filesystem>
 #include <limits>
 
-#include <unistd.h>
-
 #include "client/cairn_client.h"
 #include "client/convert.h"
 #include "codec/latent_codec.h"
@@ -228,14 +226,11 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   // server estimates it from the session's neighbouring submaps; a given
   // value is kept. The stored latent records the yaw it was described in.
   if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
-  const auto dir = std::filesystem::temp_directory_path() / ("cairn-travel-" + std::to_string(getpid()));
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  const std::string store_path = (dir / "map.db").string();
   const double mount = 0.82;
+  // The store outlives the server process (read below after Stop()) and goes with `server`.
+  testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
+  ASSERT_TRUE(server.started()) << server.error();
   {
-    testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
-    ASSERT_TRUE(server.started()) << server.error();
     ClientConfig cc;
     cc.target = server.target();
     Client c(cc);
@@ -267,7 +262,7 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
     ASSERT_TRUE(st.ok()) << st.error_message();
     EXPECT_EQ(server.Stop(), 0);
   }
-  auto store = OpenSqliteStore({store_path});
+  auto store = OpenSqliteStore({(server.dir() / "map.db").string()});
   ASSERT_TRUE(store.ok()) << store.error();
   auto yaw_of = [&](const std::string& id) {
     auto r = (*store)->GetSubmap(id, /*include_uncommitted=*/true);
@@ -280,8 +275,6 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   // The drive goes from submap 2 (earliest, x = -10) to submap 0 (x = 0).
   for (int i = 0; i < 3; ++i) EXPECT_NEAR(yaw_of("mounted/" + std::to_string(i)), -mount, 1e-4) << "submap " << i;
   EXPECT_NEAR(yaw_of("given/0"), 0.3, 1e-6);
-  store->reset();
-  std::filesystem::remove_all(dir);
 }
 
 TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
