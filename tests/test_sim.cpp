@@ -113,6 +113,45 @@ TEST(SimRoute, GeneratedRouteAndSelection) {
   EXPECT_FALSE(SelectScans(f.route, sel).ok());
 }
 
+// Heading change [deg] over each `every` poses of a route.
+std::vector<double> HeadingSteps(const std::vector<StampedPose>& route, size_t every) {
+  std::vector<double> out;
+  for (size_t i = every; i < route.size(); i += every) {
+    const Eigen::Matrix3d r = route[i - every].pose.linear().transpose() * route[i].pose.linear();
+    out.push_back(std::abs(std::atan2(r(1, 0), r(0, 0))) * 180.0 / M_PI);
+  }
+  return out;
+}
+
+TEST(SimRoute, BentStreetsCurveGentlyAndKeepTheirLength) {
+  GeneratedRouteConfig g;
+  g.seed = 3;
+  g.length_m = 600;
+  const auto grid = GenerateRoute(g);
+  g.bend_deg = 8.0;
+  const auto bent = GenerateRoute(g);
+  EXPECT_NEAR(TravelledDistance(bent).back(), 600.0, 2.0);
+  // 5 m stretches (poses are 1 m apart at 10 m/s and 10 Hz): a straight grid
+  // only turns at intersections; bent streets turn almost everywhere, but
+  // never more sharply than an intersection's 10 m radius arc (28.6 deg per
+  // 5 m) plus a bend's share (8 deg per 25 m: 1.6 deg per 5 m) plus what the
+  // 0.25 m centreline sampling adds to a pose's heading (1.4 deg).
+  const auto steps_grid = HeadingSteps(grid, 5), steps_bent = HeadingSteps(bent, 5);
+  auto straight_share = [](const std::vector<double>& s) {
+    return std::count_if(s.begin(), s.end(), [](double d) { return d < 0.01; }) / static_cast<double>(s.size());
+  };
+  EXPECT_GT(straight_share(steps_grid), 0.6);
+  EXPECT_LT(straight_share(steps_bent), 0.1);
+  EXPECT_LE(*std::max_element(steps_grid.begin(), steps_grid.end()), 28.6 + 1.4 + 0.1);
+  EXPECT_LE(*std::max_element(steps_bent.begin(), steps_bent.end()), 28.6 + 1.6 + 1.4 + 0.1);
+  // The sensor still looks along the travel direction.
+  for (size_t i = 1; i + 1 < bent.size(); i += 37) {
+    const Eigen::Vector3d d = bent[i + 1].pose.translation() - bent[i - 1].pose.translation();
+    const Eigen::Vector3d x = bent[i].pose.linear().col(0);
+    EXPECT_GT(d.head<2>().normalized().dot(x.head<2>().normalized()), std::cos(2.0 * M_PI / 180.0)) << i;
+  }
+}
+
 TEST(SimRoute, BoreasSessionsShareOrigin) {
   const std::string a = "boreas_2session_poses/boreas-2021-08-05-13-34/applanix/lidar_poses.csv";
   const std::string b = "boreas_2session_poses/boreas-2021-09-02-11-42/applanix/lidar_poses.csv";

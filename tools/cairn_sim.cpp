@@ -52,6 +52,7 @@ struct RouteArgs {
   std::string origin_csv;    // map origin (first pose); default: route
   std::string world_csv;     // route the world is built around; default: origin csv
   double generate_m = 0.0;   // > 0: generated route of this length instead of a CSV
+  double bend_deg = 0.0;     // generated route: streets bend up to this much per ~25 m
   double lateral_m = 0.0;    // drive this far left (+) or right (-) of the route: another lane
   bool reverse = false;      // drive the route in the opposite direction
 };
@@ -74,6 +75,7 @@ Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
     GeneratedRouteConfig g;
     g.seed = seed;
     g.length_m = a.generate_m;
+    g.bend_deg = a.bend_deg;
     out.route = GenerateRoute(g);
     out.world_line = ResampleByDistance(out.route, 2.0);
     out.route = Drive(std::move(out.route), a);
@@ -106,6 +108,9 @@ void AddRouteOptions(CLI::App* app, RouteArgs& a) {
                   "CSV the world is built around (default: --origin-from), so every session sees one world")
       ->check(CLI::ExistingFile);
   app->add_option("--generate-route", a.generate_m, "drive a generated street-grid route of this many metres");
+  app->add_option("--bend-deg", a.bend_deg,
+                  "generated route: streets bend, each ~25 m piece by up to this many degrees (0: straight grid)")
+      ->check(CLI::Range(0.0, 45.0));
   app->add_option("--lateral-offset-m", a.lateral_m,
                   "drive this far left (+) or right (-) of the route, another lane (road half width 5.5 m)");
   app->add_flag("--reverse", a.reverse, "drive the route in the opposite direction");

@@ -101,6 +101,9 @@ def make_data(a):
         route_m = a.train_route_m if training else a.route_m
         # The validation town keeps the simulator's 6 layouts, as sim-boreas.
         templates = ["--block-templates", str(a.train_block_templates)] if training else []
+        # Training streets bend (sim-boreas' real route does); the validation
+        # town keeps the straight grid, so its figure compares across rounds.
+        templates += ["--bend-deg", str(a.train_bend_deg)] if training and a.train_bend_deg > 0 else []
         if not os.path.exists(os.path.join(d, "poses.txt")):
             log(f"simulating session {name} (town {world}, {preset}, {route_m:.0f} m, lane {lateral:+.1f} m"
                 f"{', reversed' if reverse else ''})")
@@ -339,6 +342,8 @@ def main():
     p.add_argument("--train-route-m", type=float, default=1000, help="length of each training town's generated route")
     p.add_argument("--train-block-templates", type=int, default=12,
                    help="distinct block layouts of each training town (the simulator's default is 6)")
+    p.add_argument("--train-bend-deg", type=float, default=0.0,
+                   help="training towns' streets bend, each ~25 m piece by up to this many degrees (0: straight grid; 8 was tried, README)")
     p.add_argument("--voxel", type=float, default=1.0, help="keypoint cell size [m]")
     p.add_argument("--dc", type=int, default=8)
     p.add_argument("--fold", type=int, default=8)
@@ -489,6 +494,7 @@ def main():
         "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [town_seed(a, w) for w in range(TOWNS)],
                  "route_m": {"train": a.train_route_m, "validation": a.route_m},
                  "block_templates": {"train": a.train_block_templates, "validation": 6},
+                 "bend_deg_per_25m": {"train": a.train_bend_deg, "validation": 0.0},
                  "sessions": [{"name": n, "town": w, "preset": pr, "start_m": st, "lateral_offset_m": lat, "reverse": rev,
                                "role": role, "submaps": len(data[n][0]), "scans": len(data[n][1])}
                               for sessions, role in ((TRAIN_SESSIONS, "train"), (VALIDATION_SESSIONS, "validation"))

@@ -30,7 +30,23 @@ std::vector<StampedPose> GenerateRoute(const GeneratedRouteConfig& c) {
   Eigen::Vector2d p = Eigen::Vector2d::Zero();
   double heading = 0.0;
   double length = 0.0;
+  uint64_t piece = 0;
   auto straight = [&](double len) {
+    if (c.bend_deg > 0) {  // pieces of ~25 m, each turning evenly by its own angle
+      const int pieces = std::max(1, static_cast<int>(std::round(len / 25.0)));
+      for (int k = 0; k < pieces; ++k) {
+        const double turn = Uniform(Hash(c.seed, 0xbe9dull, piece++), -c.bend_deg, c.bend_deg) * M_PI / 180.0;
+        const double plen = len / pieces;
+        const int n = std::max(1, static_cast<int>(std::round(plen / step)));
+        for (int i = 0; i < n; ++i) {
+          const double h = heading + turn * (i + 0.5) / n;
+          line.push_back(p += Eigen::Vector2d(std::cos(h), std::sin(h)) * (plen / n));
+        }
+        heading += turn;
+      }
+      length += len;
+      return;
+    }
     const int n = std::max(1, static_cast<int>(std::round(len / step)));
     const Eigen::Vector2d d(std::cos(heading), std::sin(heading));
     for (int i = 0; i < n; ++i) line.push_back(p += d * (len / n));

@@ -29,9 +29,13 @@ struct GeneratedRouteConfig {
   double speed_mps = 10.0;
   double rate_hz = 10.0;      // pose rate, as a real INS log
   double grade = 0.03;        // peak road grade of the gentle hills
+  // > 0: streets between intersections bend, every ~25 m piece turning by a
+  // random angle up to this many degrees, as real roads do (a straight grid
+  // teaches nothing about curves). 0: a straight grid.
+  double bend_deg = 0.0;
 };
 
-// A drive on a street grid: straight segments, rounded turns at
+// A drive on a street grid: straight (or bent) segments, rounded turns at
 // intersections (chosen from the seed), slow hills. The sensor stays
 // upright; yaw follows the travel direction.
 std::vector<StampedPose> GenerateRoute(const GeneratedRouteConfig& config);
