@@ -100,14 +100,14 @@ def make_data(a):
         training = name in train_names
         route_m = a.train_route_m if training else a.route_m
         # The validation town keeps the simulator's 6 layouts, as sim-boreas.
-        templates = ["--block-templates", str(a.train_block_templates)] if training else []
+        town_args = ["--block-templates", str(a.train_block_templates)] if training else []
         # Training streets bend (sim-boreas' real route does); the validation
         # town keeps the straight grid, so its figure compares across rounds.
-        templates += ["--bend-deg", str(a.train_bend_deg)] if training and a.train_bend_deg > 0 else []
+        town_args += ["--bend-deg", str(a.train_bend_deg)] if training and a.train_bend_deg > 0 else []
         if not os.path.exists(os.path.join(d, "poses.txt")):
             log(f"simulating session {name} (town {world}, {preset}, {route_m:.0f} m, lane {lateral:+.1f} m"
                 f"{', reversed' if reverse else ''})")
-            run([sim, "generate", "--generate-route", str(route_m), "--seed", str(town_seed(a, world))] + templates + [
+            run([sim, "generate", "--generate-route", str(route_m), "--seed", str(town_seed(a, world))] + town_args + [
                  "--session-index", str(session_index(name)), "--preset", preset, "--every-m", "2", "--start-m", str(start),
                  "--lateral-offset-m", str(lateral), "--threads", str(a.threads), "--out", d]
                 + (["--reverse"] if reverse else []))

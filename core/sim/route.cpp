@@ -30,27 +30,22 @@ std::vector<StampedPose> GenerateRoute(const GeneratedRouteConfig& c) {
   Eigen::Vector2d p = Eigen::Vector2d::Zero();
   double heading = 0.0;
   double length = 0.0;
+  // A stretch of road turning evenly by `turn` [rad] (0: straight).
+  auto stretch = [&](double len, double turn) {
+    const int n = std::max(1, static_cast<int>(std::round(len / step)));
+    for (int i = 0; i < n; ++i) {
+      const double h = heading + turn * (i + 0.5) / n;
+      line.push_back(p += Eigen::Vector2d(std::cos(h), std::sin(h)) * (len / n));
+    }
+    heading += turn;
+    length += len;
+  };
   uint64_t piece = 0;
   auto straight = [&](double len) {
-    if (c.bend_deg > 0) {  // pieces of ~25 m, each turning evenly by its own angle
-      const int pieces = std::max(1, static_cast<int>(std::round(len / 25.0)));
-      for (int k = 0; k < pieces; ++k) {
-        const double turn = Uniform(Hash(c.seed, 0xbe9dull, piece++), -c.bend_deg, c.bend_deg) * M_PI / 180.0;
-        const double plen = len / pieces;
-        const int n = std::max(1, static_cast<int>(std::round(plen / step)));
-        for (int i = 0; i < n; ++i) {
-          const double h = heading + turn * (i + 0.5) / n;
-          line.push_back(p += Eigen::Vector2d(std::cos(h), std::sin(h)) * (plen / n));
-        }
-        heading += turn;
-      }
-      length += len;
-      return;
-    }
-    const int n = std::max(1, static_cast<int>(std::round(len / step)));
-    const Eigen::Vector2d d(std::cos(heading), std::sin(heading));
-    for (int i = 0; i < n; ++i) line.push_back(p += d * (len / n));
-    length += len;
+    if (c.bend_deg <= 0) return stretch(len, 0.0);
+    const int pieces = std::max(1, static_cast<int>(std::round(len / 25.0)));  // ~25 m, each its own bend
+    for (int k = 0; k < pieces; ++k)
+      stretch(len / pieces, Uniform(Hash(c.seed, 0xbe9dull, piece++), -c.bend_deg, c.bend_deg) * M_PI / 180.0);
   };
   auto arc = [&](double turn) {  // turn = +-pi/2
     const double len = std::abs(turn) * r;
