@@ -240,10 +240,12 @@ std::unique_ptr<LocalizeStream> Client::OpenLocalize() {
   return std::make_unique<LocalizeStream>(*stub_, config_.deadline);
 }
 
-grpc::Status Client::GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out) {
+grpc::Status Client::GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out,
+                                v1::SubmapEncoding encoding) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx);
   v1::GetSubmapsRequest req;
+  req.set_encoding(encoding);
   for (const auto& id : ids) req.add_ids(id);
   auto reader = stub_->GetSubmaps(&ctx, req);
   v1::GetSubmapsResponse resp;
@@ -290,6 +292,7 @@ grpc::Status RegionCache::UpdateCircle(double x_m, double y_m, double radius_m, 
   req.mutable_circle()->set_center_x_m(x_m);
   req.mutable_circle()->set_center_y_m(y_m);
   req.mutable_circle()->set_radius_m(radius_m);
+  req.set_encoding(encoding_);
   for (const auto& [id, submap] : held_) req.add_held_ids(id);
   std::vector<std::string> drop;
   std::vector<v1::Submap> added;

@@ -96,7 +96,8 @@ class Client {
   grpc::Status QueryPlace(const v1::Scan& scan, v1::LocalizationResult* out);
   std::unique_ptr<LocalizeStream> OpenLocalize();
 
-  grpc::Status GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out);
+  grpc::Status GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out,
+                          v1::SubmapEncoding encoding = v1::SUBMAP_ENCODING_DRACO);
   grpc::Status GetMapInfo(v1::GetMapInfoResponse* out);
 
   // Raw region call: the server sends the submaps not in `held_ids` and the
@@ -131,13 +132,17 @@ class RegionCache {
   struct Update {
     std::vector<std::string> added, dropped;
   };
-  explicit RegionCache(Client& client) : client_(client) {}
+  // encoding: what each held submap carries (SUBMAP_ENCODING_LEARNED: the
+  // light latent cloud only; decode it with api::DecodeLatentFeatures).
+  explicit RegionCache(Client& client, v1::SubmapEncoding encoding = v1::SUBMAP_ENCODING_DRACO)
+      : client_(client), encoding_(encoding) {}
 
   grpc::Status UpdateCircle(double x_m, double y_m, double radius_m, Update* update = nullptr);
   const std::map<std::string, v1::Submap>& submaps() const { return held_; }
 
  private:
   Client& client_;
+  v1::SubmapEncoding encoding_;
   std::map<std::string, v1::Submap> held_;
 };
 

@@ -146,4 +146,39 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
   return f;
 }
 
+Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field) {
+  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  if (features.leveling_size() == 0) return r;
+  if (features.leveling_size() != 9)
+    return MakeError(field + ".leveling has " + std::to_string(features.leveling_size()) +
+                     " values; give 9 (row-major 3x3) or none");
+  for (int i = 0; i < 9; ++i) {
+    if (!Finite(features.leveling(i))) return MakeError(field + ".leveling has a NaN or infinite value");
+    r(i / 3, i % 3) = features.leveling(i);
+  }
+  if ((r * r.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 || r.determinant() < 0)
+    return MakeError(field + ".leveling is not a rotation matrix");
+  return r;
+}
+
+Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
+                                        uint32_t max_points, const std::string& field) {
+  if (features.kind() != kLatentFeaturesKind)
+    return MakeError(field + ".kind is '" + features.kind() + "'; this decoder reads '" + kLatentFeaturesKind + "'");
+  auto leveling = ToLeveling(features, field);
+  if (!leveling) return MakeError(leveling.error());
+  auto latent = DecodeLatentBlob(features.data());
+  if (!latent) return MakeError(field + ".data: " + latent.error());
+  if (auto st = CheckLatentModel(*latent, model); !st)
+    return MakeError(field + ".data was " + st.error() + "; decode with the weights that encoded it");
+  if (latent->size() * model.config.fold * model.config.fold > max_points)
+    return MakeError(field + ".data decodes to more than " + std::to_string(max_points) + " points");
+  const Eigen::Matrix3f back = leveling->transpose().cast<float>();  // levelled frame -> cloud frame
+  PointCloud out;
+  const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, *latent);
+  out.reserve(pts.size());
+  for (const auto& p : pts) out.push_back(back * p, 0.f);
+  return out;
+}
+
 }  // namespace cairn::api

@@ -43,6 +43,17 @@ inline constexpr const char* kLatentFeaturesKind = "cairn-latent-1";
 Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const PointCloud& scan,
                                               const QueryCloudConfig& config = {});
 
+// LearnedFeatures.leveling as a rotation: 9 finite values (row-major) that
+// form a rotation, or none (identity). `field` names it in errors.
+Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field);
+
+// A latent cloud as served (GetSubmaps with SUBMAP_ENCODING_LEARNED) decoded
+// by the weights that made it, back in the cloud's own frame (the leveling
+// undone). Intensity is not coded: it reads 0. Refuses a blob of other
+// weights or one that would decode to more than max_points points.
+Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
+                                        uint32_t max_points, const std::string& field);
+
 v1::Box FromAabb(const Aabb& box);
 v1::Session FromSession(const Session& s);
 

@@ -105,14 +105,47 @@ std::vector<double> EstimateTravelYaws(const v1::IngestSubmapsRequest& req) {
   return yaw;
 }
 
-void FillSubmap(const SubmapRecord& r, v1::Submap* out) {
+Status CheckEncoding(int encoding, const std::string& field) {
+  if (!v1::SubmapEncoding_IsValid(encoding))
+    return Invalid(field + " is " + std::to_string(encoding) + ", not a SubmapEncoding value");
+  return Status::OK;
+}
+
+// The submap as `encoding` asks: the Draco bytes as stored (never
+// recompressed), and/or the stored latent cloud with its leveling.
+Status FillSubmap(const SubmapRecord& r, v1::SubmapEncoding encoding, const PlaceConfig& place, v1::Submap* out) {
   out->set_id(r.meta.id);
   out->set_session_id(r.meta.session_id);
   *out->mutable_origin() = api::FromPose(r.meta.origin);
   out->set_time_ns(r.meta.time_ns);
-  out->mutable_geometry()->mutable_draco()->set_blob(r.geometry);  // as stored, never recompressed
+  if (encoding != v1::SUBMAP_ENCODING_LEARNED) out->mutable_geometry()->mutable_draco()->set_blob(r.geometry);
   *out->mutable_bounds_map() = api::FromAabb(r.meta.bounds_map);
   out->set_point_count(r.meta.point_count);
+  if (encoding != v1::SUBMAP_ENCODING_LEARNED && encoding != v1::SUBMAP_ENCODING_BOTH) return Status::OK;
+  const auto latent = r.local_features.find(kLatentKind);
+  if (latent == r.local_features.end()) {
+    if (encoding == v1::SUBMAP_ENCODING_BOTH) return Status::OK;
+    return Precondition("submap '" + r.meta.id +
+                        "' has no learned features (stored by a server without --learned-model); "
+                        "ask for SUBMAP_ENCODING_DRACO");
+  }
+  Eigen::Matrix3f leveling;
+  if (auto lb = r.local_features.find(kLatentLevelingKind); lb != r.local_features.end()) {
+    auto l = DeserializeLeveling(lb->second);
+    if (!l) return Internal("submap '" + r.meta.id + "': " + l.error());
+    leveling = *l;
+  } else {
+    // Stored before the leveling was kept: recompute it as ingest did.
+    auto cloud = DecodeDraco(r.geometry);
+    if (!cloud) return Internal("submap '" + r.meta.id + "': " + cloud.error());
+    leveling = PlaceLeveling(*cloud, place);
+  }
+  v1::LearnedFeatures* f = out->add_learned_features();
+  f->set_kind(api::kLatentFeaturesKind);
+  f->set_data(latent->second);
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) f->add_leveling(leveling(i, j));
+  return Status::OK;
 }
 
 bool Finite(double v) { return std::isfinite(v); }
@@ -158,8 +191,13 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   // otherwise they are skipped (a region's submap deleted meanwhile).
   SubmapWriter(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method,
                std::vector<std::string> ids, std::optional<Resp> first, bool missing_is_error,
-               std::optional<Status> fail = std::nullopt)
-      : svc_(svc), ctx_(ctx), method_(method), ids_(std::move(ids)), missing_is_error_(missing_is_error) {
+               v1::SubmapEncoding encoding, std::optional<Status> fail = std::nullopt)
+      : svc_(svc),
+        ctx_(ctx),
+        method_(method),
+        ids_(std::move(ids)),
+        missing_is_error_(missing_is_error),
+        encoding_(encoding) {
     if (fail) {
       Done(*fail);
       return;
@@ -197,7 +235,8 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
         continue;
       }
       resp_.Clear();
-      FillSubmap(*r, resp_.mutable_submap());
+      if (auto st = FillSubmap(*r, encoding_, svc_->state().place_config(), resp_.mutable_submap()); !st.ok())
+        return Done(st);
       ++sent_;
       this->StartWrite(&resp_);
       return;
@@ -214,6 +253,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   const char* method_;
   std::vector<std::string> ids_;
   bool missing_is_error_;
+  v1::SubmapEncoding encoding_;
   StreamSlot slot_;  // released when the reactor is deleted
   size_t next_ = 0, sent_ = 0;
   Resp resp_;
@@ -742,9 +782,8 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     if (scan.has_cloud()) return Invalid("scan: give cloud or learned_features, not both");
     if (lf.kind() != api::kLatentFeaturesKind)
       return Invalid("scan.learned_features.kind is '" + lf.kind() + "'; this server reads '" + api::kLatentFeaturesKind + "'");
-    if (lf.leveling_size() != 0 && lf.leveling_size() != 9)
-      return Invalid("scan.learned_features.leveling has " + std::to_string(lf.leveling_size()) +
-                     " values; give 9 (row-major 3x3) or none");
+    auto leveling = api::ToLeveling(lf, "scan.learned_features");
+    if (!leveling) return Invalid(leveling.error());
     auto latent = DecodeLatentBlob(lf.data());
     if (!latent) return Invalid("scan.learned_features.data: " + latent.error());
     const LearnedModel& learned = *state_.place_config().learned;
@@ -755,14 +794,7 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
       return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
     LatentQuery lq;
     lq.latent = std::move(latent).value();
-    if (lf.leveling_size() == 9) {
-      for (int i = 0; i < 9; ++i) {
-        if (!Finite(lf.leveling(i))) return Invalid("scan.learned_features.leveling has a NaN or infinite value");
-        lq.leveling(i / 3, i % 3) = lf.leveling(i);
-      }
-      if ((lq.leveling * lq.leveling.transpose() - Eigen::Matrix3d::Identity()).norm() > 1e-3 || lq.leveling.determinant() < 0)
-        return Invalid("scan.learned_features.leveling is not a rotation matrix");
-    }
+    lq.leveling = *leveling;
     q.latent = std::move(lq);
   } else {
     auto cloud = api::DecodeCloud(scan.cloud(), config_.max_points_per_cloud, "scan.cloud");
@@ -849,15 +881,18 @@ grpc::ServerWriteReactor<v1::GetSubmapsResponse>* MapServiceImpl::GetSubmaps(grp
                    std::to_string(config_.max_ids_per_request));
   for (int i = 0; !fail && i < req->ids_size(); ++i)
     if (auto st = CheckId(req->ids(i), "ids[" + std::to_string(i) + "]"); !st.ok()) fail = st;
+  if (auto st = CheckEncoding(req->encoding(), "encoding"); !fail && !st.ok()) fail = st;
   return new SubmapWriter<v1::GetSubmapsResponse>(this, ctx, "GetSubmaps", {req->ids().begin(), req->ids().end()},
-                                                  std::nullopt, /*missing_is_error=*/true, fail);
+                                                  std::nullopt, /*missing_is_error=*/true, req->encoding(), fail);
 }
 
 grpc::ServerWriteReactor<v1::GetRegionResponse>* MapServiceImpl::GetRegion(grpc::CallbackServerContext* ctx,
                                                                            const v1::GetRegionRequest* req) {
   auto fail = [&](const Status& st) {
-    return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", {}, std::nullopt, false, st);
+    return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", {}, std::nullopt, false,
+                                                   v1::SUBMAP_ENCODING_DRACO, st);
   };
+  if (auto st = CheckEncoding(req->encoding(), "encoding"); !st.ok()) return fail(st);
   if (req->held_ids_size() > config_.max_ids_per_request)
     return fail(Invalid("held_ids has " + std::to_string(req->held_ids_size()) + " entries, over the limit of " +
                         std::to_string(config_.max_ids_per_request)));
@@ -901,7 +936,8 @@ grpc::ServerWriteReactor<v1::GetRegionResponse>* MapServiceImpl::GetRegion(grpc:
   for (const auto& id : region)
     if (!held.count(id)) fresh.push_back(id);
   first.set_new_count(static_cast<uint32_t>(fresh.size()));
-  return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", std::move(fresh), std::move(first), false);
+  return new SubmapWriter<v1::GetRegionResponse>(this, ctx, "GetRegion", std::move(fresh), std::move(first), false,
+                                                 req->encoding());
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext* ctx, const v1::GetMapInfoRequest*,

@@ -67,6 +67,15 @@ TEST(PlaceMapLearned, IngestStoresLatentAndDescriptorAndTheMapRecordsTheKind) {
   std::printf("latent: %zu cells, %zu bytes for %zu points (%.2f bits/point)\n", latent->size(),
               f->blobs.local_features.at(kLatentKind).size(), f->submap.size(),
               8.0 * f->blobs.local_features.at(kLatentKind).size() / f->submap.size());
+  // The leveling the latent was encoded in is kept beside it, and is what
+  // PlaceLeveling recomputes from the geometry (the server's fallback for
+  // submaps stored before it was kept).
+  ASSERT_TRUE(f->blobs.local_features.count(kLatentLevelingKind));
+  auto leveling = DeserializeLeveling(f->blobs.local_features.at(kLatentLevelingKind));
+  ASSERT_TRUE(leveling.ok()) << leveling.error();
+  EXPECT_LT((*leveling * leveling->transpose() - Eigen::Matrix3f::Identity()).norm(), 1e-5);
+  EXPECT_LT((*leveling - PlaceLeveling(f->submap, f->place)).norm(), 1e-6);
+  EXPECT_FALSE(DeserializeLeveling(f->blobs.local_features.at(kLatentLevelingKind).substr(0, 30)).ok());
   PlaceMap map(f->place);
   ASSERT_TRUE(map.Add(Meta("a"), f->blobs.descriptors, f->blobs.local_features).ok());
   EXPECT_EQ(map.retriever_index().size(), 1u);

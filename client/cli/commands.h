@@ -46,6 +46,8 @@ struct FetchOptions {
   std::string out_dir;
   std::string frame = "map";  // "map": placed by the submap origin; "submap": as stored
   std::string format = "ply";  // "ply" or "pcd"
+  std::string encoding = "draco";  // "draco" (exact) or "learned" (the latent cloud, decoded here)
+  std::string model;               // the learned weights, for --encoding learned
 };
 int RunFetch(const GlobalOptions& g, const FetchOptions& o);
 

@@ -3,7 +3,7 @@
 //   cairn [--server HOST:PORT] [--deadline-s S] sessions | info
 //   cairn ingest DIR --session NAME [--sensor S] [--no-commit]
 //   cairn localize DIR [--every N] [--csv out.csv] [--raw]
-//   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap]
+//   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap] [--encoding learned --model W]
 //
 // Exit codes: 0 ok, 1 the server refused or failed, 2 bad arguments or
 // input files, 3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED).
@@ -113,6 +113,13 @@ void AddFetch(CLI::App& app, FetchOptions& o) {
       ->capture_default_str()->check(CLI::IsMember({"map", "submap"}));
   cmd->add_option("--format", o.format, "File format: ply (binary) or pcd (binary)")
       ->capture_default_str()->check(CLI::IsMember({"ply", "pcd"}));
+  cmd->add_option("--encoding", o.encoding,
+                  "What to download: 'draco' (default; the exact stored geometry) or 'learned' (the latent "
+                  "cloud, a fraction of the bytes, decoded here with --model; cropped to the server's "
+                  "query radius, intensity 0)")
+      ->capture_default_str()->check(CLI::IsMember({"draco", "learned"}));
+  cmd->add_option("--model", o.model, "Learned weights for --encoding learned (the server's, e.g. "
+                                      "models/cairn-learned.safetensors)");
 }
 
 }  // namespace

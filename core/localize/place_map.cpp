@@ -51,17 +51,48 @@ Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob) {
   return d;
 }
 
-PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
+std::string SerializeLeveling(const Eigen::Matrix3f& r) {
+  std::string out(4 + 9 * 4, '\0');
+  std::memcpy(out.data(), "LEV1", 4);
+  const Eigen::Matrix<float, 3, 3, Eigen::RowMajor> rm = r;
+  std::memcpy(out.data() + 4, rm.data(), 9 * 4);
+  return out;
+}
+
+Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob) {
+  if (blob.size() != 4 + 9 * 4 || std::memcmp(blob.data(), "LEV1", 4) != 0)
+    return MakeError("leveling blob is not a LEV1 blob of 40 bytes (" + std::to_string(blob.size()) + " bytes)");
+  Eigen::Matrix<float, 3, 3, Eigen::RowMajor> rm;
+  std::memcpy(rm.data(), blob.data() + 4, 9 * 4);
+  if (!rm.allFinite()) return MakeError("leveling blob holds non-finite values");
+  return Eigen::Matrix3f(rm);
+}
+
+namespace {
+struct Levelled {
+  PointCloud cloud;          // levelled and cropped
+  Eigen::Matrix3f rotation;  // input frame -> levelled frame
+};
+Levelled LevelForPlace(const PointCloud& cloud, const PlaceConfig& config) {
   const PointCloud clean = RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points);
-  const Eigen::Matrix3f level = EstimateLeveling(clean).cast<float>();
-  PointCloud levelled;
-  levelled.reserve(clean.size());
+  Levelled out{{}, EstimateLeveling(clean).cast<float>()};
+  out.cloud.reserve(clean.size());
   const float r2 = config.query_radius_m * config.query_radius_m;
   for (size_t i = 0; i < clean.size(); ++i) {
-    const Eigen::Vector3f p = level * clean.xyz[i];
-    if (p.head<2>().squaredNorm() <= r2) levelled.push_back(p, clean.intensity[i]);
+    const Eigen::Vector3f p = out.rotation * clean.xyz[i];
+    if (p.head<2>().squaredNorm() <= r2) out.cloud.push_back(p, clean.intensity[i]);
   }
-  return levelled;
+  return out;
+}
+}  // namespace
+
+Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config) {
+  return EstimateLeveling(RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points))
+      .cast<float>();
+}
+
+PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
+  return LevelForPlace(cloud, config).cloud;
 }
 
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
@@ -69,7 +100,8 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
-  const PointCloud levelled = LevelledPlaceCloud(cloud, config);
+  const Levelled place = LevelForPlace(cloud, config);
+  const PointCloud& levelled = place.cloud;
   const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);
@@ -83,6 +115,7 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
     auto blob = EncodeLatentBlob(enc.latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
     out.local_features[kLatentKind] = std::move(blob).value();
+    out.local_features[kLatentLevelingKind] = SerializeLeveling(place.rotation);
     out.descriptors[kRetrieverKind] =
         SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
   }

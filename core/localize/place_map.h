@@ -27,6 +27,9 @@ inline constexpr const char* kFpfhKind = "fpfh";
 // codec/latent_codec.h) and the Retriever descriptor computed from it.
 inline constexpr const char* kLatentKind = "latent";
 inline constexpr const char* kRetrieverKind = "retriever";
+// The rotation submap frame -> the levelled frame the latent cloud was
+// encoded in, so that a client can place the decoded points (GetSubmaps).
+inline constexpr const char* kLatentLevelingKind = "latent_leveling";
 
 // Which global descriptor retrieves candidates.
 enum class DescriptorKind { kScanContext, kRetriever, kFusion };
@@ -68,6 +71,8 @@ struct PlaceConfig {
 // A cloud as place descriptors see it: isolated returns removed, levelled to
 // gravity, cropped to query_radius_m. Submaps at ingest and queries alike.
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
+// The rotation LevelledPlaceCloud applies (cloud frame -> levelled frame).
+Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config);
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
 // computed at ingest and stored with the submap. travel_yaw_rad is the
@@ -97,6 +102,10 @@ struct DescriptorVector {
 };
 std::string SerializeDescriptorVector(const DescriptorVector& d);
 Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob);
+
+// Blob of a levelling rotation: magic "LEV1", 9 x f32 row-major.
+std::string SerializeLeveling(const Eigen::Matrix3f& r);
+Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob);
 
 // Returns the decoded geometry of a submap (in its frame), e.g. from the store.
 using GeometryLoader = std::function<Result<PointCloud>(const std::string& submap_id)>;

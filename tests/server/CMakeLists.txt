@@ -16,7 +16,8 @@ target_link_libraries(test_cli PRIVATE cairn_base GTest::gtest_main)
 target_compile_definitions(test_cli PRIVATE
   CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
   CAIRN_CLI_BIN="$<TARGET_FILE:cairn>"
-  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+  CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors")
 add_dependencies(test_cli cairn-server cairn)
 add_test(NAME test_cli COMMAND test_cli)
 set_tests_properties(test_cli PROPERTIES LABELS integration TIMEOUT 60)

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <string>
 
+#include "geometry/cloud_distance.h"
 #include "io/kitti.h"
 #include "io/ply.h"
 #include "server_process.h"
@@ -20,6 +21,7 @@ namespace fs = std::filesystem;
 namespace {
 
 const std::string kData = CAIRN_SHARED_DATA;
+const std::string kModel = CAIRN_LEARNED_MODEL;
 const std::string kCli = CAIRN_CLI_BIN;
 
 struct CliRun {
@@ -106,12 +108,57 @@ TEST(CairnCli, IngestResumeLocalizeFetchAndExitCodes) {
 
   CliRun bad = Cairn(srv + "fetch --around nowhere --out '" + (dir / "x").string() + "'");
   EXPECT_EQ(bad.code, 2) << bad.output;
+  CliRun no_model = Cairn(srv + "fetch --around 0,0 --encoding learned --out '" + (dir / "x").string() + "'");
+  EXPECT_EQ(no_model.code, 2) << no_model.output;
+  EXPECT_NE(no_model.output.find("--model"), std::string::npos) << no_model.output;
+  // This server stores no latent clouds: the light download is refused, not faked.
+  CliRun no_latent = Cairn(srv + "fetch --around 0,0 --encoding learned --model '" + kModel + "' --out '" +
+                           (dir / "x").string() + "'");
+  EXPECT_EQ(no_latent.code, 1) << no_latent.output;
+  EXPECT_NE(no_latent.output.find("no learned features"), std::string::npos) << no_latent.output;
   CliRun unknown = Cairn(srv + "frobnicate");
   EXPECT_EQ(unknown.code, 2) << unknown.output;
 
   CliRun down = Cairn("--server 127.0.0.1:1 info");
   EXPECT_EQ(down.code, 3) << down.output;
   EXPECT_NE(down.output.find("cannot reach cairn-server"), std::string::npos) << down.output;
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+// The count in "N submaps, B bytes of ENC geometry", the fetch summary line.
+size_t FetchedBytes(const std::string& output, const std::string& encoding) {
+  const auto end = output.find(" bytes of " + encoding + " geometry");
+  if (end == std::string::npos) return 0;
+  const auto start = output.rfind(' ', end - 1);
+  return std::stoul(output.substr(start + 1, end - start - 1));
+}
+
+TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
+  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  cairn::testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
+  ASSERT_TRUE(server.started()) << server.error();
+  const fs::path dir = server.dir();
+  WriteKittiFolder(dir / "map", "000720.bin");
+  const std::string srv = "--server " + server.target() + " ";
+  CliRun ing = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E");
+  ASSERT_EQ(ing.code, 0) << ing.output;
+  CliRun draco = Cairn(srv + "fetch --around 0,0 --radius 50 --out '" + (dir / "draco").string() + "'");
+  ASSERT_EQ(draco.code, 0) << draco.output;
+  CliRun learned = Cairn(srv + "fetch --around 0,0 --radius 50 --encoding learned --model '" + kModel +
+                         "' --out '" + (dir / "learned").string() + "'");
+  ASSERT_EQ(learned.code, 0) << learned.output;
+  std::printf("%s%s", draco.output.c_str(), learned.output.c_str());
+  const size_t draco_bytes = FetchedBytes(draco.output, "draco"), latent_bytes = FetchedBytes(learned.output, "learned");
+  ASSERT_GT(draco_bytes, 0u) << draco.output;
+  ASSERT_GT(latent_bytes, 0u) << learned.output;
+  EXPECT_LT(latent_bytes * 2, draco_bytes);
+  auto exact = cairn::ReadPly((dir / "draco" / "kitti_000000.ply").string());
+  auto decoded = cairn::ReadPly((dir / "learned" / "kitti_000000.ply").string());
+  ASSERT_TRUE(exact.ok()) << exact.error();
+  ASSERT_TRUE(decoded.ok()) << decoded.error();
+  EXPECT_GT(decoded->size(), exact->size() / 4);
+  // Both in the map frame: the decoded points lie on the exact ones.
+  EXPECT_LT(cairn::Summarize(cairn::NearestDistances(*decoded, *exact, 2.f)).mean, 0.12);
   EXPECT_EQ(server.Stop(), 0);
 }
 

@@ -1,19 +1,24 @@
 // The learned path through the real cairn-server: a server started with the
 // committed weights stores latent clouds and Retriever descriptors at
-// ingest, answers Retriever and fusion queries, and accepts latent queries
-// encoded by the client; bad learned input is refused naming the field.
+// ingest, answers Retriever and fusion queries, accepts latent queries
+// encoded by the client, and serves the latent clouds as light map data;
+// bad learned input is refused naming the field.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 #include <limits>
 
+#include <unistd.h>
+
 #include "client/cairn_client.h"
 #include "client/convert.h"
 #include "codec/latent_codec.h"
+#include "geometry/cloud_distance.h"
 #include "io/kitti.h"
 #include "kitti_fixtures.h"
 #include "server_process.h"
+#include "localize/place_map.h"
 #include "store/map_store.h"
 
 namespace cairn {
@@ -180,6 +185,85 @@ TEST_F(LearnedServiceTest, ClientEncodedLatentQueryIsSmallAndLocalizes) {
   EXPECT_NEAR(WrapDeg(Yaw(*pose) * 180 / M_PI), -90, 2.0);
 }
 
+TEST_F(LearnedServiceTest, LearnedSubmapsAreLightAndDecodeOntoTheGeometry) {
+  std::vector<v1::Submap> both, learned;
+  auto st = client_->GetSubmaps({kMatch}, &both, v1::SUBMAP_ENCODING_BOTH);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  st = client_->GetSubmaps({kMatch}, &learned, v1::SUBMAP_ENCODING_LEARNED);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(both.size(), 1u);
+  ASSERT_EQ(learned.size(), 1u);
+  ASSERT_TRUE(both[0].geometry().has_draco());
+  EXPECT_FALSE(learned[0].has_geometry());  // the light encoding carries the latent only
+  ASSERT_EQ(learned[0].learned_features_size(), 1);
+  ASSERT_EQ(both[0].learned_features_size(), 1);
+  EXPECT_EQ(learned[0].learned_features(0).data(), both[0].learned_features(0).data());
+  EXPECT_EQ(learned[0].point_count(), both[0].point_count());
+  const size_t draco_bytes = both[0].geometry().draco().blob().size();
+  const size_t latent_bytes = learned[0].learned_features(0).data().size();
+  std::printf("submap %s: Draco %zu bytes, latent cloud %zu bytes (%.2fx)\n", kMatch.c_str(), draco_bytes,
+              latent_bytes, double(latent_bytes) / draco_bytes);
+  EXPECT_LT(latent_bytes, draco_bytes);
+
+  // Decoded on the client, back in the submap frame, it lies on the stored geometry.
+  auto decoded = api::DecodeLatentFeatures(*model_, learned[0].learned_features(0), 10'000'000, "submap");
+  ASSERT_TRUE(decoded.ok()) << decoded.error();
+  auto exact = api::DecodeCloud(both[0].geometry(), 10'000'000, "geometry");
+  ASSERT_TRUE(exact.ok()) << exact.error();
+  ASSERT_GT(decoded->size(), exact->size() / 4);
+  const DistanceStats to_exact = Summarize(NearestDistances(*decoded, *exact, 2.f));
+  // And covers it, inside the disc the latent keeps (the server's 40 m query radius).
+  PointCloud inner;
+  for (size_t i = 0; i < exact->size(); ++i)
+    if (exact->xyz[i].head<2>().norm() < 35.f) inner.push_back(exact->xyz[i], 0.f);
+  const DistanceStats to_decoded = Summarize(NearestDistances(inner, *decoded, 2.f));
+  std::printf("decoded %zu points: to the geometry mean %.3f m p95 %.3f m; geometry within 35 m to them mean %.3f m\n",
+              decoded->size(), to_exact.mean, to_exact.p95, to_decoded.mean);
+  EXPECT_LT(to_exact.mean, 0.12);
+  EXPECT_LT(to_exact.p95, 0.35);
+  EXPECT_LT(to_decoded.mean, 0.15);
+  // A wrong leveling would tilt it off: the leveling is the one ingest used.
+  v1::LearnedFeatures unlevelled = learned[0].learned_features(0);
+  unlevelled.clear_leveling();
+  auto tilted = api::DecodeLatentFeatures(*model_, unlevelled, 10'000'000, "submap");
+  ASSERT_TRUE(tilted.ok()) << tilted.error();
+  const double tilted_mean = Summarize(NearestDistances(*tilted, *exact, 2.f)).mean;
+  std::printf("without the leveling: mean %.3f m\n", tilted_mean);
+  EXPECT_LT(to_exact.mean + 0.01, tilted_mean);
+
+  // A region streamed in the light encoding.
+  client::RegionCache region(*client_, v1::SUBMAP_ENCODING_LEARNED);
+  st = region.UpdateCircle(0, 0, 60);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(region.submaps().count(kMatch), 1u);
+  EXPECT_FALSE(region.submaps().at(kMatch).has_geometry());
+  EXPECT_EQ(region.submaps().at(kMatch).learned_features(0).data(), learned[0].learned_features(0).data());
+
+  // The client refuses codes of other weights rather than decoding noise.
+  auto foreign = DecodeLatentBlob(learned[0].learned_features(0).data());
+  ASSERT_TRUE(foreign.ok()) << foreign.error();
+  foreign->model ^= 0x1u;
+  v1::LearnedFeatures other = learned[0].learned_features(0);
+  other.set_data(EncodeLatentBlob(*foreign).value());
+  auto refused = api::DecodeLatentFeatures(*model_, other, 10'000'000, "submap");
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().find("other weights"), std::string::npos) << refused.error();
+}
+
+TEST_F(LearnedServiceTest, BadEncodingIsRefused) {
+  v1::GetSubmapsRequest req;
+  req.add_ids(kMatch);
+  req.set_encoding(static_cast<v1::SubmapEncoding>(9));
+  grpc::ClientContext ctx;
+  auto stub = v1::MapService::NewStub(client_->channel());
+  auto reader = stub->GetSubmaps(&ctx, req);
+  v1::GetSubmapsResponse resp;
+  EXPECT_FALSE(reader->Read(&resp));
+  auto st = reader->Finish();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_NE(st.error_message().find("encoding"), std::string::npos) << st.error_message();
+}
+
 TEST_F(LearnedServiceTest, BadLearnedInputNamesTheField) {
   auto lf = api::EncodeLatentQuery(*model_, TurnedScan());
   ASSERT_TRUE(lf.ok()) << lf.error();
@@ -277,6 +361,69 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   EXPECT_NEAR(yaw_of("given/0"), 0.3, 1e-6);
 }
 
+TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed) {
+  // Records written before the leveling was kept beside the latent: the
+  // server recomputes it from the geometry, as ingest computed it.
+  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  const auto dir = std::filesystem::temp_directory_path() / ("cairn-old-records-" + std::to_string(getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  const std::string store_path = (dir / "map.db").string();
+  std::vector<v1::Submap> fresh;
+  {
+    testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
+    ASSERT_TRUE(server.started()) << server.error();
+    ClientConfig cc;
+    cc.target = server.target();
+    Client c(cc);
+    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    ASSERT_TRUE(c.CreateSession("new", "now", "HDL-64E").ok());
+    v1::Submap s = WireSubmap("new/0", Scan("000720.bin"), 0);
+    s.set_session_id("new");
+    ASSERT_TRUE(c.IngestSubmaps({s}).ok());
+    v1::CommitSessionResponse commit;
+    ASSERT_TRUE(c.CommitSession("new", &commit).ok());
+    auto st = c.GetSubmaps({"new/0"}, &fresh, v1::SUBMAP_ENCODING_LEARNED);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    ASSERT_EQ(fresh.size(), 1u);
+    ASSERT_EQ(fresh[0].learned_features(0).leveling_size(), 9);
+    EXPECT_EQ(server.Stop(), 0);
+  }
+  {
+    // The same record as an older server stored it, in a session of its own.
+    auto store = OpenSqliteStore({store_path});
+    ASSERT_TRUE(store.ok()) << store.error();
+    auto r = (*store)->GetSubmap("new/0");
+    ASSERT_TRUE(r.ok()) << r.error();
+    ASSERT_EQ(r->local_features.erase(kLatentLevelingKind), 1u);
+    r->meta.id = "old/0";
+    r->meta.session_id = "old";
+    Session old;
+    old.id = "old";
+    ASSERT_TRUE((*store)->CreateSession(old).ok());
+    ASSERT_TRUE((*store)->PutSubmaps({*r}).ok());
+    ASSERT_TRUE((*store)->CommitSession("old").ok());
+  }
+  {
+    testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
+    ASSERT_TRUE(server.started()) << server.error();
+    ClientConfig cc;
+    cc.target = server.target();
+    Client c(cc);
+    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    std::vector<v1::Submap> old;
+    auto st = c.GetSubmaps({"old/0"}, &old, v1::SUBMAP_ENCODING_LEARNED);
+    ASSERT_TRUE(st.ok()) << st.error_message();
+    ASSERT_EQ(old.size(), 1u);
+    ASSERT_EQ(old[0].learned_features(0).leveling_size(), 9);
+    EXPECT_EQ(old[0].learned_features(0).data(), fresh[0].learned_features(0).data());
+    for (int i = 0; i < 9; ++i)
+      EXPECT_NEAR(old[0].learned_features(0).leveling(i), fresh[0].learned_features(0).leveling(i), 1e-6) << i;
+    EXPECT_EQ(server.Stop(), 0);
+  }
+  std::filesystem::remove_all(dir);
+}
+
 TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
   if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
   testing::ServerProcess server({"--log-level", "warn"});
@@ -292,6 +439,23 @@ TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
   auto st = c.QueryPlace(q, &r);
   EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
   EXPECT_NE(st.error_message().find("--learned-model"), std::string::npos) << st.error_message();
+
+  // Its submaps have no latent cloud to serve: the light encoding is refused, BOTH gives the geometry.
+  ASSERT_TRUE(c.CreateSession("plain", "no model", "HDL-64E").ok());
+  v1::Submap s = WireSubmap("plain/0", Scan("000720.bin"), 0);
+  s.set_session_id("plain");
+  ASSERT_TRUE(c.IngestSubmaps({s}).ok());
+  v1::CommitSessionResponse commit;
+  ASSERT_TRUE(c.CommitSession("plain", &commit).ok());
+  std::vector<v1::Submap> got;
+  st = c.GetSubmaps({"plain/0"}, &got, v1::SUBMAP_ENCODING_LEARNED);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
+  EXPECT_NE(st.error_message().find("SUBMAP_ENCODING_DRACO"), std::string::npos) << st.error_message();
+  st = c.GetSubmaps({"plain/0"}, &got, v1::SUBMAP_ENCODING_BOTH);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(got.size(), 1u);
+  EXPECT_TRUE(got[0].geometry().has_draco());
+  EXPECT_EQ(got[0].learned_features_size(), 0);
 }
 
 }  // namespace
