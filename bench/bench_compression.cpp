@@ -2,7 +2,8 @@
 // the Draco geometry codec, on the same levelled clouds.
 //
 //   bench_compression [--model M] [--dataset FILE]... [--every K]... [--max M]...
-//                     [--kitti-bin SCAN.bin]... [--code-bits 8,6,5,4] [--png plot.png]
+//                     [--kitti-bin SCAN.bin]... [--code-bits 8,6,5,4] [--grid-sides 8,12,16]
+//                     [--png plot.png]
 //
 // --every / --max: once for all datasets, or once per --dataset in order.
 //
@@ -23,6 +24,13 @@
 // 2^b alphabet) and the decoder feeds DecodeLatent the centre of q's bin,
 // (q << (8 - b)) + (1 << (7 - b)) (the code itself for b = 8). The encode
 // time of every b includes the one shared EncodeCloud.
+//
+// --grid-sides: the decoder's sampling density (DecodeConfig::grid_side;
+// side^2 points per cell; default: the trained fold). The blob is the same
+// for every side; only the decoded cloud changes. Rows report decoded points
+// per original point, since a denser reconstruction lowers NN(orig -> rec),
+// and both halves of the Chamfer distance, so that one sees whether the
+// added points lie on the surface (rec -> orig does not grow).
 //
 // Per learned point, learned bytes / Draco bytes at equal Chamfer: the Draco
 // sweep linearly interpolated in (Chamfer, log bytes); n/a outside its range.
@@ -127,12 +135,15 @@ double Mean(const std::vector<float>& v) {
 
 struct Quality {
   double chamfer = 0, p95 = 0;
+  double orig_to_rec = 0, rec_to_orig = 0;  // the two halves: coverage of the original, accuracy of the decoded
 };
 Quality Compare(const Points& original, const Points& reconstruction) {
   std::vector<float> fwd = NnDistances(original, reconstruction);
   const std::vector<float> back = NnDistances(reconstruction, original);
   Quality q;
-  q.chamfer = 0.5 * (Mean(fwd) + (back.empty() ? std::numeric_limits<double>::infinity() : Mean(back)));
+  q.orig_to_rec = Mean(fwd);
+  q.rec_to_orig = back.empty() ? std::numeric_limits<double>::infinity() : Mean(back);
+  q.chamfer = 0.5 * (q.orig_to_rec + q.rec_to_orig);
   if (!fwd.empty()) {
     const size_t k = std::min(fwd.size() - 1, static_cast<size_t>(std::ceil(0.95 * fwd.size())) - 1);
     std::nth_element(fwd.begin(), fwd.begin() + static_cast<std::ptrdiff_t>(k), fwd.end());
@@ -144,10 +155,13 @@ Quality Compare(const Points& original, const Points& reconstruction) {
 // Sums over the clouds of a set for one method.
 struct Row {
   std::string name;
-  double bytes = 0, points = 0, chamfer = 0, p95 = 0, enc_ms = 0, dec_ms = 0, cells = 0;
+  int side = 0;  // learned: decoder grid side
+  double bytes = 0, points = 0, chamfer = 0, p95 = 0, enc_ms = 0, dec_ms = 0, cells = 0, decoded = 0;
+  double orig_to_rec = 0, rec_to_orig = 0;
   int clouds = 0;
   void Add(size_t blob_bytes, size_t n, const Quality& q, double enc, double dec) {
     bytes += blob_bytes, points += n, chamfer += q.chamfer, p95 += q.p95, enc_ms += enc, dec_ms += dec, ++clouds;
+    orig_to_rec += q.orig_to_rec, rec_to_orig += q.rec_to_orig;
   }
   double bpp() const { return points > 0 ? 8 * bytes / points : 0; }
   double mean_chamfer() const { return clouds ? chamfer / clouds : 0; }
@@ -155,7 +169,7 @@ struct Row {
 
 struct SetResult {
   std::string name;
-  std::vector<Row> learned;  // one per --code-bits value, in that order
+  std::vector<Row> learned;  // per --grid-sides value, per --code-bits value, in that order
   std::vector<Row> draco;
 };
 
@@ -171,10 +185,14 @@ void DequantizeCodes(LatentCloud& latent, int bits) {
   for (uint8_t& c : latent.codes) c = static_cast<uint8_t>((c << (8 - bits)) + (1 << (7 - bits)));
 }
 
-Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const std::vector<int>& code_bits) {
+Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const std::vector<int>& code_bits,
+                         const std::vector<int>& sides) {
   SetResult r;
   r.name = set.name;
-  for (int b : code_bits) r.learned.push_back({"learned " + std::to_string(b) + "b"});
+  for (int g : sides)
+    for (int b : code_bits)
+      r.learned.push_back({"learned " + std::to_string(b) + "b" + (sides.size() > 1 ? " g" + std::to_string(g) : ""),
+                           g});
   for (double e : kDracoErrors) {
     char name[32];
     std::snprintf(name, sizeof name, "draco %.2f m", e);
@@ -188,8 +206,8 @@ Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const s
     const LatentCloud latent = EncodeCloud(model, pts).latent;
     const double encode_cloud_ms = NowMs() - t0;
     double t1, t2;
-    for (size_t k = 0; k < code_bits.size(); ++k) {
-      const int b = code_bits[k];
+    for (size_t k = 0; k < r.learned.size(); ++k) {
+      const int b = code_bits[k % code_bits.size()];
       const std::string where = set.name + " cloud " + std::to_string(c) + " " + r.learned[k].name + ": ";
       t0 = NowMs();
       const LatentCloud stored = RequantizeCodes(latent, b);
@@ -201,10 +219,11 @@ Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const s
       if (back->codes != stored.codes || back->keys != stored.keys)
         return MakeError(where + "latent blob did not round-trip the requantized codes");
       DequantizeCodes(*back, b);
-      const Points rec = DecodeLatent(model, *back);
+      const Points rec = DecodeLatent(model, *back, DecodeConfig{r.learned[k].side});
       t2 = NowMs();
       r.learned[k].Add(blob->size(), pts.size(), Compare(pts, rec), encode_cloud_ms + (t1 - t0), t2 - t1);
       r.learned[k].cells += latent.size();
+      r.learned[k].decoded += rec.size();
     }
 
     PointCloud cloud;
@@ -266,9 +285,11 @@ void PrintSet(const InputSet& set, const SetResult& r, const LearnedModel& model
               "bytes/cloud");
   for (const Row& l : r.learned) {
     PrintRow(l);
-    std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded)\n",
-                l.cells / std::max(1, l.clouds), l.cells > 0 ? 8 * l.bytes / l.cells : 0.0, model.config.voxel_m,
-                model.config.dc, model.config.fold * model.config.fold);
+    const double n = std::max(1, l.clouds);
+    std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded: %.2f per original;"
+                " orig->rec %.4f, rec->orig %.4f m)\n",
+                l.cells / n, l.cells > 0 ? 8 * l.bytes / l.cells : 0.0, model.config.voxel_m, model.config.dc,
+                l.side * l.side, l.points > 0 ? l.decoded / l.points : 0.0, l.orig_to_rec / n, l.rec_to_orig / n);
   }
   for (const Row& d : r.draco) {
     PrintRow(d);
@@ -308,11 +329,15 @@ Status WritePlot(const std::vector<SetResult>& results, const std::string& path)
     eval::Series d{r.name + " draco", {}, {}, eval::SeriesColor(color++)};
     for (const Row& row : r.draco) d.x.push_back(std::log10(row.bpp())), d.y.push_back(row.mean_chamfer());
     series.push_back(std::move(d));
-    std::string widths;  // "8/6/5/4b"
-    for (const Row& row : r.learned) widths += (widths.empty() ? "" : "/") + row.name.substr(row.name.rfind(' ') + 1);
-    eval::Series l{r.name + " learned " + widths, {}, {}, eval::SeriesColor(color++)};
-    for (const Row& row : r.learned) l.x.push_back(std::log10(row.bpp())), l.y.push_back(row.mean_chamfer());
-    series.push_back(std::move(l));
+    // One learned curve per decoder grid side, over the code widths.
+    for (size_t first = 0; first < r.learned.size();) {
+      const int side = r.learned[first].side;
+      eval::Series l{r.name + " learned, " + std::to_string(side * side) + " pts/cell", {}, {},
+                     eval::SeriesColor(color++)};
+      for (; first < r.learned.size() && r.learned[first].side == side; ++first)
+        l.x.push_back(std::log10(r.learned[first].bpp())), l.y.push_back(r.learned[first].mean_chamfer());
+      series.push_back(std::move(l));
+    }
   }
   eval::Series anchor{"Deep Compression (KITTI)", {}, {}, eval::Rgb{0, 0, 0}};
   for (const auto& a : kAnchor) anchor.x.push_back(std::log10(a[0])), anchor.y.push_back(a[1]);
@@ -352,6 +377,11 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->check(CLI::Range(1, 8))
       ->capture_default_str();
+  std::vector<int> sides;
+  app.add_option("--grid-sides", sides,
+                 "decoder grid sides to evaluate, comma separated (side^2 points per cell; default: the trained fold)")
+      ->delimiter(',')
+      ->check(CLI::Range(1, 64));
   app.add_option("--png", png, "write a Chamfer vs bits/point plot");
   CLI11_PARSE(app, argc, argv);
   if (code_bits.empty()) {
@@ -374,6 +404,7 @@ int main(int argc, char** argv) {
   }
   std::printf("model %s: voxel %.2f m, dc %d, fold %d\n", model_path.c_str(), model->config.voxel_m, model->config.dc,
               model->config.fold);
+  if (sides.empty()) sides.push_back(model->config.fold);
 
   std::vector<InputSet> sets;
   for (size_t i = 0; i < datasets.size(); ++i) {
@@ -403,7 +434,7 @@ int main(int argc, char** argv) {
 
   std::vector<SetResult> results;
   for (const InputSet& set : sets) {
-    auto r = RunSet(set, *model, code_bits);
+    auto r = RunSet(set, *model, code_bits, sides);
     if (!r) {
       std::fprintf(stderr, "\nbench_compression: %s\n", r.error().c_str());
       return 1;

@@ -162,7 +162,7 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
 }
 
 Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
-                                        uint32_t max_points, const std::string& field) {
+                                        uint32_t max_points, const std::string& field, const DecodeConfig& decode) {
   if (features.kind() != kLatentFeaturesKind)
     return MakeError(field + ".kind is '" + features.kind() + "'; this decoder reads '" + kLatentFeaturesKind + "'");
   auto leveling = ToLeveling(features, field);
@@ -171,11 +171,12 @@ Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::Lea
   if (!latent) return MakeError(field + ".data: " + latent.error());
   if (auto st = CheckLatentModel(*latent, model); !st)
     return MakeError(field + ".data was " + st.error() + "; decode with the weights that encoded it");
-  if (latent->size() * model.config.fold * model.config.fold > max_points)
+  const size_t side = decode.grid_side > 0 ? decode.grid_side : model.config.fold;
+  if (latent->size() * side * side > max_points)
     return MakeError(field + ".data decodes to more than " + std::to_string(max_points) + " points");
   const Eigen::Matrix3f back = leveling->transpose().cast<float>();  // levelled frame -> cloud frame
   PointCloud out;
-  const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, *latent);
+  const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, *latent, decode);
   out.reserve(pts.size());
   for (const auto& p : pts) out.push_back(back * p, 0.f);
   return out;

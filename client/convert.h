@@ -51,8 +51,10 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
 // by the weights that made it, back in the cloud's own frame (the leveling
 // undone). Intensity is not coded: it reads 0. Refuses a blob of other
 // weights or one that would decode to more than max_points points.
+// decode.grid_side draws each cell's surface with more points (learned_model.h).
 Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
-                                        uint32_t max_points, const std::string& field);
+                                        uint32_t max_points, const std::string& field,
+                                        const DecodeConfig& decode = {});
 
 v1::Box FromAabb(const Aabb& box);
 v1::Session FromSession(const Session& s);

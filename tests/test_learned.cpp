@@ -297,6 +297,24 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   ASSERT_EQ(dec.size() * 3, g_dec.size());
   const float dec_diff = dec.empty() ? 0.f : MaxAbsDiff(dec.data()->data(), g_dec.data(), g_dec.size());
   EXPECT_LE(dec_diff, 1e-4f);
+  // A denser decoding grid samples the same folding map: side 2 fold - 1
+  // contains the trained lattice at its even nodes, where it gives the
+  // trained points.
+  {
+    const int f = c.fold, side = 2 * c.fold - 1;
+    const std::vector<Eigen::Vector3f> dense = DecodeLatent(model, latent, DecodeConfig{side});
+    ASSERT_EQ(dense.size(), n * static_cast<size_t>(side * side));
+    float worst = 0.f;
+    for (size_t cell = 0; cell < n; ++cell)
+      for (int gy = 0; gy < f; ++gy)
+        for (int gx = 0; gx < f; ++gx) {
+          const Eigen::Vector3f& a = dec[cell * f * f + static_cast<size_t>(gy * f + gx)];
+          const Eigen::Vector3f& b = dense[cell * side * side + static_cast<size_t>(2 * gy * side + 2 * gx)];
+          worst = std::max(worst, (a - b).cwiseAbs().maxCoeff());
+        }
+    EXPECT_LE(worst, 1e-5f);
+    EXPECT_EQ(DecodeLatent(model, latent, DecodeConfig{f}), dec);
+  }
 
   // Retriever: token inputs, then the descriptor from our tokens and from the golden ones.
   const RowMatrixXf tok = RetrieverTokens(model, latent);

@@ -48,6 +48,7 @@ struct FetchOptions {
   std::string format = "ply";  // "ply" or "pcd"
   std::string encoding = "draco";  // "draco" (exact) or "learned" (the latent cloud, decoded here)
   std::string model;               // the learned weights, for --encoding learned
+  int decode_grid = 0;             // points per cell = decode_grid^2; 0: the trained fold
 };
 int RunFetch(const GlobalOptions& g, const FetchOptions& o);
 

@@ -35,12 +35,12 @@ std::string FileName(const std::string& id, const std::string& format) {
 }
 
 // The submap's points from its geometry, or (model given) from its latent cloud.
-Result<PointCloud> SubmapPoints(const v1::Submap& s, bool map_frame, const LearnedModel* model) {
+Result<PointCloud> SubmapPoints(const v1::Submap& s, bool map_frame, const LearnedModel* model, int grid_side) {
   Result<PointCloud> cloud = MakeError("submap " + s.id() + " came without learned features");
   if (!model) cloud = api::DecodeCloud(s.geometry(), kMaxPointsPerSubmap, "submap " + s.id() + " geometry");
   else if (s.learned_features_size() > 0)
     cloud = api::DecodeLatentFeatures(*model, s.learned_features(0), kMaxPointsPerSubmap,
-                                      "submap " + s.id() + " learned_features[0]");
+                                      "submap " + s.id() + " learned_features[0]", DecodeConfig{grid_side});
   if (!cloud || !map_frame) return cloud;
   auto origin = api::ToPose(s.origin(), "submap " + s.id() + " origin");
   if (!origin) return MakeError(origin.error());
@@ -75,7 +75,7 @@ int RunFetch(const GlobalOptions& g, const FetchOptions& o) {
   }
   size_t bytes = 0;
   for (const auto& [id, submap] : region.submaps()) {
-    auto cloud = SubmapPoints(submap, o.frame == "map", model ? &*model : nullptr);
+    auto cloud = SubmapPoints(submap, o.frame == "map", model ? &*model : nullptr, o.decode_grid);
     if (!cloud) {
       std::fprintf(stderr, "cairn fetch: %s\n", cloud.error().c_str());
       return kExitError;

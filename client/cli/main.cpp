@@ -120,6 +120,10 @@ void AddFetch(CLI::App& app, FetchOptions& o) {
       ->capture_default_str()->check(CLI::IsMember({"draco", "learned"}));
   cmd->add_option("--model", o.model, "Learned weights for --encoding learned (the server's, e.g. "
                                       "models/cairn-learned.safetensors)");
+  cmd->add_option("--decode-grid", o.decode_grid,
+                  "For --encoding learned: draw each 1 m cell with N x N points (default: the trained 8; 12 gives "
+                  "a closer surface, README 'Compression')")
+      ->check(CLI::Range(1, 32));
 }
 
 }  // namespace

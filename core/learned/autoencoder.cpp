@@ -157,11 +157,15 @@ Eigen::MatrixXf Dequantize(const LatentCloud& latent, size_t first, size_t count
   return f;
 }
 
-std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent) {
+std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent,
+                                          const DecodeConfig& config) {
   if (model.config.encoder != "pointnet") return {};  // raw cell statistics do not decode
   const auto& dec = model.decoder;
   const int dc = model.config.dc;
-  const Eigen::Index m = dec.grid.cols();
+  const bool trained = config.grid_side <= 0 || config.grid_side == model.config.fold;
+  const Eigen::MatrixXf dense = trained ? Eigen::MatrixXf() : FoldGrid(config.grid_side);
+  const Eigen::MatrixXf& grid = trained ? dec.grid : dense;
+  const Eigen::Index m = grid.cols();
   const size_t n_cells = UsableCells(model, latent);
   std::vector<Eigen::Vector3f> out;
   out.reserve(n_cells * static_cast<size_t>(m));
@@ -170,7 +174,7 @@ std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const Laten
   // Layers whose input is a concatenation [f, g] are split into per-cell and
   // per-grid-point parts, so each is multiplied once rather than fold^2 times.
   Eigen::MatrixXf grid_part;  // a1 on the grid + bias, hidden x fold^2
-  nn::Dense({dec.a1.w.rightCols(2), dec.a1.b}, dec.grid, &grid_part);
+  nn::Dense({dec.a1.w.rightCols(2), dec.a1.b}, grid, &grid_part);
   const LinearLayer b1_q{dec.b1.w.rightCols(3), dec.b1.b};  // b1 on q1 + bias
   Eigen::MatrixXf cell_a, cell_b, h1, h2, q1, h3, q2;
   for (size_t first = 0; first < n_cells; first += kCellChunk) {

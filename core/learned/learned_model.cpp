@@ -1,6 +1,7 @@
 // Config and weight loading; the networks are in autoencoder.cpp and retriever.cpp.
 #include "learned/learned_model.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <climits>
 #include <cmath>
@@ -227,6 +228,24 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
   return t;
 }
 
+Eigen::MatrixXf FoldGrid(int side) {
+  // torch.linspace(-0.4, 0.4, side) in float32, as its CPU kernel computes
+  // it: start + step * i for the first half, end - step * (side - 1 - i) for
+  // the second, each with one rounding (fused multiply-add).
+  const int f = std::max(side, 1);
+  std::vector<float> s(static_cast<size_t>(f), -0.4f);
+  if (f > 1) {
+    const float step = (0.4f - -0.4f) / static_cast<float>(f - 1);
+    for (int i = 0; i < f; ++i)
+      s[static_cast<size_t>(i)] = i < f / 2 ? std::fma(step, static_cast<float>(i), -0.4f)
+                                            : std::fma(-step, static_cast<float>(f - 1 - i), 0.4f);
+  }
+  Eigen::MatrixXf grid(2, f * f);
+  for (int gy = 0; gy < f; ++gy)
+    for (int gx = 0; gx < f; ++gx) grid.col(gy * f + gx) << s[static_cast<size_t>(gx)], s[static_cast<size_t>(gy)];
+  return grid;
+}
+
 Result<LearnedModel> LoadLearnedModel(const std::string& path) {
   auto st = ReadSafeTensors(path);
   if (!st.ok()) return MakeError(st.error());
@@ -267,20 +286,7 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
     dec.b1 = w.Linear("decoder.b1");
     dec.b2 = w.Linear("decoder.b2");
   }
-  // torch.linspace(-0.4, 0.4, fold) in float32, as its CPU kernel computes
-  // it: start + step * i for the first half, end - step * (fold - 1 - i) for
-  // the second, each with one rounding (fused multiply-add).
-  const int f = c.fold;
-  std::vector<float> s(static_cast<size_t>(f), -0.4f);
-  if (f > 1) {
-    const float step = (0.4f - -0.4f) / static_cast<float>(f - 1);
-    for (int i = 0; i < f; ++i)
-      s[static_cast<size_t>(i)] = i < f / 2 ? std::fma(step, static_cast<float>(i), -0.4f)
-                                            : std::fma(-step, static_cast<float>(f - 1 - i), 0.4f);
-  }
-  dec.grid.resize(2, f * f);
-  for (int gy = 0; gy < f; ++gy)
-    for (int gx = 0; gx < f; ++gx) dec.grid.col(gy * f + gx) << s[static_cast<size_t>(gx)], s[static_cast<size_t>(gy)];
+  dec.grid = FoldGrid(c.fold);
 
   auto& r = m.retriever;
   r.c1 = w.Linear("retriever.c1");

@@ -153,9 +153,22 @@ struct EncodedCloud {
 // key would not fit an int).
 EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vector3f>& levelled_points);
 
-// fold^2 points per cell, cell-major then grid order, in cloud coordinates.
-// A latent whose dc is not the model's decodes to nothing (as it gives no tokens).
-std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent);
+// The folding decoder maps a code and a point of the square [-0.4, 0.4]^2
+// to a point; it was trained on a fold x fold lattice of that square, but
+// it is a continuous map, so it can be sampled more densely when decoding:
+// the stored codes and their bits do not change, the surface is drawn with
+// more points (bench_compression measures the Chamfer distance per side).
+struct DecodeConfig {
+  int grid_side = 0;  // points per cell = grid_side^2; 0: the trained fold
+};
+// torch.linspace(-0.4, 0.4, side) squared, x fastest: 2 x side^2.
+Eigen::MatrixXf FoldGrid(int side);
+
+// grid_side^2 points per cell, cell-major then grid order, in cloud
+// coordinates. A latent whose dc is not the model's decodes to nothing (as
+// it gives no tokens).
+std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const LatentCloud& latent,
+                                          const DecodeConfig& config = {});
 
 using RowMatrixXf = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 // Retriever token inputs [T x din] (export.py retriever_inputs): the token

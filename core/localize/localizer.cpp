@@ -119,7 +119,12 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
 }
 
 QueryCloudConfig QueryCloud(const PlaceConfig& c) {
-  return {c.query_voxel_m, c.isolated_cell_m, c.isolated_min_points, c.query_radius_m};
+  QueryCloudConfig q;
+  q.voxel_m = c.query_voxel_m;
+  q.isolated_cell_m = c.isolated_cell_m;
+  q.isolated_min_points = c.isolated_min_points;
+  q.radius_m = c.query_radius_m;
+  return q;
 }
 
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q) {

@@ -7,7 +7,13 @@ namespace cairn {
 
 PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudConfig& config) {
   PreparedQueryCloud q;
-  q.thin = VoxelDownsample(RemoveIsolatedPoints(scan, config.isolated_cell_m, config.isolated_min_points), config.voxel_m);
+  PointCloud near_dropped;
+  near_dropped.reserve(scan.size());
+  const float r_min2 = config.min_range_m * config.min_range_m;
+  for (size_t i = 0; i < scan.size(); ++i)
+    if (scan.xyz[i].squaredNorm() >= r_min2) near_dropped.push_back(scan.xyz[i], scan.intensity[i]);
+  q.thin = RemoveIsolatedPoints(VoxelDownsample(near_dropped, config.voxel_m), config.isolated_cell_m,
+                                config.isolated_min_points);
   q.leveling = EstimateLeveling(q.thin);
   const Eigen::Matrix3f r = q.leveling.cast<float>();
   q.levelled.reserve(q.thin.size());

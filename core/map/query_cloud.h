@@ -1,7 +1,7 @@
 #pragma once
-// A query scan as place recognition sees it: isolated returns (rain, dust)
-// removed, thinned to the submaps' voxel size, levelled to gravity, and the
-// disc submaps keep. Shared by the server's query path and by vehicles that
+// A query scan as place recognition sees it: the vehicle's own returns
+// dropped, thinned to the submaps' voxel size, isolated returns (rain,
+// dust) removed, levelled to gravity, and the disc submaps keep. Shared by the server's query path and by vehicles that
 // encode their scans themselves (client-side latent queries), so both feed
 // the learned encoder the very same points.
 #include <Eigen/Core>
@@ -11,7 +11,12 @@
 
 namespace cairn {
 
+// The steps and their order are the submaps' (SubmapBuilder, then
+// LevelledPlaceCloud), so a scan and a submap of the same place give the
+// learned encoder the same cells: near returns dropped, voxel, isolated
+// returns, levelling, crop.
 struct QueryCloudConfig {
+  float min_range_m = 2.f;       // returns from the vehicle itself (SubmapBuilderConfig::min_range_m)
   float voxel_m = 0.2f;          // the submaps' voxel size
   float isolated_cell_m = 0.5f;  // a point alone in its cell (fewer than isolated_min_points) is dropped
   int isolated_min_points = 2;

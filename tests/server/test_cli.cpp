@@ -134,6 +134,7 @@ size_t FetchedBytes(const std::string& output, const std::string& encoding) {
 }
 
 TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
+  using cairn::PointCloud;
   if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
   cairn::testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
   ASSERT_TRUE(server.started()) << server.error();
@@ -159,6 +160,21 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   EXPECT_GT(decoded->size(), exact->size() / 4);
   // Both in the map frame: the decoded points lie on the exact ones.
   EXPECT_LT(cairn::Summarize(cairn::NearestDistances(*decoded, *exact, 2.f)).mean, 0.12);
+  // A denser decoding grid: the same bytes, a closer cover of the geometry.
+  CliRun dense = Cairn(srv + "fetch --around 0,0 --radius 50 --encoding learned --decode-grid 12 --model '" + kModel +
+                       "' --out '" + (dir / "dense").string() + "'");
+  ASSERT_EQ(dense.code, 0) << dense.output;
+  EXPECT_EQ(FetchedBytes(dense.output, "learned"), latent_bytes);
+  auto denser = cairn::ReadPly((dir / "dense" / "kitti_000000.ply").string());
+  ASSERT_TRUE(denser.ok()) << denser.error();
+  EXPECT_EQ(denser->size() * 64, decoded->size() * 144);
+  PointCloud inner;  // the latent covers the levelled 40 m disc
+  for (size_t i = 0; i < exact->size(); ++i)
+    if (exact->xyz[i].head<2>().norm() < 35.f) inner.push_back(exact->xyz[i], 0.f);
+  const double cover8 = cairn::Summarize(cairn::NearestDistances(inner, *decoded, 2.f)).mean;
+  const double cover12 = cairn::Summarize(cairn::NearestDistances(inner, *denser, 2.f)).mean;
+  std::printf("geometry to decoded: %.3f m (8 x 8 per cell), %.3f m (12 x 12)\n", cover8, cover12);
+  EXPECT_LT(cover12, cover8 - 0.005);
   EXPECT_EQ(server.Stop(), 0);
 }
 
