@@ -105,6 +105,22 @@ std::vector<double> EstimateTravelYaws(const v1::IngestSubmapsRequest& req) {
   return yaw;
 }
 
+// The retriever_scan descriptor blob from a client-encoded reference scan,
+// described in the submap's travel frame like the submap itself.
+Result<std::string> ReferenceScanDescriptor(const v1::LearnedFeatures& lf, const LearnedModel& model,
+                                            double travel_yaw_rad, const std::string& field) {
+  if (lf.kind() != api::kLatentFeaturesKind)
+    return MakeError(field + ".kind is '" + lf.kind() + "'; this server reads '" + api::kLatentFeaturesKind + "'");
+  if (auto leveling = api::ToLeveling(lf, field); !leveling) return MakeError(leveling.error());
+  auto latent = DecodeLatentBlob(lf.data());
+  if (!latent) return MakeError(field + ".data: " + latent.error());
+  if (auto st = CheckLatentModel(*latent, model); !st)
+    return MakeError(field + ".data was " + st.error() + "; encode with this server's model");
+  if (latent->size() == 0) return MakeError(field + ".data holds no cells; encode the reference scan's points");
+  latent->travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
+  return SerializeDescriptorVector({MapRetrieverDescriptor(model, *latent), model.fingerprint});
+}
+
 Status CheckEncoding(int encoding, const std::string& field) {
   if (!v1::SubmapEncoding_IsValid(encoding))
     return Invalid(field + " is " + std::to_string(encoding) + ", not a SubmapEncoding value");
@@ -677,6 +693,12 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
                      std::to_string(kMinScanPoints) + " are needed");
     auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw);
     if (!desc) return Invalid(field + ".geometry: " + desc.error());
+    if (s.has_reference_scan_features() && state_.place_config().learned) {
+      auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, travel_yaw,
+                                         field + ".reference_scan_features");
+      if (!ref) return Invalid(ref.error());
+      desc->descriptors[kRetrieverScanKind] = std::move(ref).value();
+    }
 
     SubmapRecord r;
     r.meta.id = s.id();

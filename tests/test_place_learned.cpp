@@ -96,6 +96,67 @@ TEST(PlaceMapLearned, DescriptorFromTheStoredLatentAloneEqualsTheIngestedOne) {
   EXPECT_LT((map.submap(0).retriever - stored->v).cwiseAbs().maxCoeff(), 1e-6f);
 }
 
+TEST(PlaceMapLearned, TheReferenceScanIsDescribedAsAQueryScanWouldBe) {
+  // A submap built from scans also stores the Retriever descriptor of its
+  // reference scan, prepared as the server prepares a query scan: the same
+  // scan sent as a query gives that very descriptor at the yaw hypothesis 0.
+  REQUIRE_DATA();
+  auto model = LoadLearnedModel(kModel);
+  ASSERT_TRUE(model.ok()) << model.error();
+  PlaceConfig place;
+  place.learned = std::make_shared<const LearnedModel>(std::move(model).value());
+  auto scan = ReadKittiBin(kData + "/kitti08_loop_pair/000720.bin");
+  ASSERT_TRUE(scan.ok()) << scan.error();
+  SubmapBuilder b;
+  auto built = b.Add(*scan, Pose::Identity(), 0);
+  auto rest = b.Finish();
+  built.insert(built.end(), rest.begin(), rest.end());
+  ASSERT_EQ(built.size(), 1u);
+  ASSERT_GT(built[0].reference_scan.size(), 1000u);
+  for (const auto& p : built[0].reference_scan.xyz) {
+    EXPECT_GE(p.norm(), SubmapBuilderConfig{}.min_range_m - 1e-3f);
+    EXPECT_LE(p.head<2>().norm(), SubmapBuilderConfig{}.crop_radius_m + 1e-3f);
+  }
+  auto d = ComputeSubmapDescriptors(built[0].cloud, place, 0.0, &built[0].reference_scan);
+  ASSERT_TRUE(d.ok()) << d.error();
+  ASSERT_TRUE(d->descriptors.count(kRetrieverScanKind));
+  auto stored = DeserializeDescriptorVector(d->descriptors.at(kRetrieverScanKind));
+  ASSERT_TRUE(stored.ok()) << stored.error();
+  auto q = ComputeQueryFeatures(*scan, place, /*with_local_features=*/false, /*with_retriever=*/true);
+  ASSERT_TRUE(q.ok()) << q.error();
+  ASSERT_FALSE(q->retriever.empty());
+  // (The builder voxels each scan and then the submap: a few 1e-5 apart.)
+  EXPECT_LT((q->retriever[0] - stored->v).cwiseAbs().maxCoeff(), 1e-4f);
+  // Without a reference scan (IngestSubmaps of client-built submaps) there is none.
+  auto plain = ComputeSubmapDescriptors(built[0].cloud, place, 0.0);
+  ASSERT_TRUE(plain.ok()) << plain.error();
+  EXPECT_FALSE(plain->descriptors.count(kRetrieverScanKind));
+
+  // The map indexes it beside the submap's own, and a query's Retriever
+  // distance to the submap is the smaller of the two: here the submap's own
+  // is of another place (the scan mirrored), its reference scan's of the query.
+  PointCloud mirrored = built[0].cloud;
+  for (auto& p : mirrored.xyz) p.y() = -p.y();
+  auto other = ComputeSubmapDescriptors(mirrored, place, 0.0);
+  ASSERT_TRUE(other.ok()) << other.error();
+  other->descriptors[kRetrieverScanKind] = d->descriptors.at(kRetrieverScanKind);
+  PlaceMap map(place);
+  ASSERT_TRUE(map.Add(Meta("a"), other->descriptors, other->local_features).ok());
+  EXPECT_EQ(map.retriever_scan_index().size(), 1u);
+  EXPECT_EQ(map.descriptor_kinds(), (std::vector<std::string>{kScanContextKind, kRetrieverKind, kRetrieverScanKind}));
+  PlaceQuery pq;
+  pq.scan = *scan;
+  pq.options.descriptor = DescriptorKind::kRetriever;
+  auto r = Localize(map, pq);
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_FALSE(r->candidates.empty());
+  const float to_submap = (q->retriever[0] - map.submap(0).retriever).norm();
+  std::printf("query to the submap's descriptor %.4f, to its reference scan's %.6f; candidate %.6f\n", to_submap,
+              (q->retriever[0] - stored->v).norm(), r->candidates[0].retriever_distance);
+  EXPECT_LT(r->candidates[0].retriever_distance, 1e-3f);
+  EXPECT_GT(to_submap, 0.1f);
+}
+
 Eigen::VectorXf StoredRetriever(const SubmapDescriptors& d) {
   return DeserializeDescriptorVector(d.descriptors.at(kRetrieverKind)).value().v;
 }

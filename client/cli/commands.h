@@ -19,6 +19,7 @@ struct IngestOptions {
   std::string sensor = "unknown";
   bool leave_open = false;   // --no-commit: do not commit (ingest a session in parts)
   size_t batch_submaps = 8;  // submaps per ingest stream; each acknowledged batch is durable
+  std::string model;         // learned weights: also send each submap's reference scan encoded
   SubmapBuilderConfig builder;
   DracoEncodeConfig codec;
 };

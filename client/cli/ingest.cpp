@@ -1,6 +1,7 @@
 // cairn ingest: submaps are built here, on the client, so only compressed
 // submaps cross the link; the server stores them and computes descriptors.
 #include <cinttypes>
+#include <optional>
 
 #include "client/convert.h"
 #include "commands.h"
@@ -19,7 +20,10 @@ std::string SubmapId(const std::string& session, uint64_t sequence) {
   return session + buf;
 }
 
-Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, const DracoEncodeConfig& codec) {
+// model: also the reference scan encoded as a query scan, so the server can
+// describe it (retriever_scan) as it does for submaps it builds itself.
+Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, const DracoEncodeConfig& codec,
+                              const LearnedModel* model) {
   v1::Submap s;
   s.set_id(SubmapId(session, b.sequence));
   s.set_session_id(session);
@@ -29,6 +33,11 @@ Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, 
   auto geometry = api::DracoCloud(b.cloud, codec);
   if (!geometry) return MakeError("submap " + s.id() + ": " + geometry.error());
   *s.mutable_geometry() = std::move(geometry).value();
+  if (model && b.reference_scan.size() > 0) {
+    auto ref = api::EncodeLatentQuery(*model, b.reference_scan);
+    if (!ref) return MakeError("submap " + s.id() + " reference scan: " + ref.error());
+    *s.mutable_reference_scan_features() = std::move(ref).value();
+  }
   return s;
 }
 
@@ -74,6 +83,12 @@ int ReportIngestError(const GlobalOptions& g, const IngestOptions& o, const grpc
 int RunIngest(const GlobalOptions& g, const IngestOptions& o) {
   auto folder = OpenScanFolder(o.dir, /*require_poses=*/true);
   if (!folder) return ReportBadInput(folder.error());
+  std::optional<LearnedModel> model;
+  if (!o.model.empty()) {
+    auto m = LoadLearnedModel(o.model);
+    if (!m) return ReportBadInput("--model: " + m.error());
+    model = std::move(m).value();
+  }
   client::ClientConfig cc = MakeClientConfig(g);
   cc.ingest_batch_submaps = o.batch_submaps;
   client::Client c(cc);
@@ -89,7 +104,7 @@ int RunIngest(const GlobalOptions& g, const IngestOptions& o) {
   BatchSender sender(c, o.batch_submaps);
   auto send_all = [&](const std::vector<BuiltSubmap>& built) -> Result<grpc::Status> {
     for (const auto& b : built) {
-      auto s = WireSubmap(b, o.session, o.codec);
+      auto s = WireSubmap(b, o.session, o.codec, model ? &*model : nullptr);
       if (!s) return MakeError(s.error());
       if (auto st = sender.Add(std::move(s).value()); !st.ok()) return st;
     }

@@ -1,7 +1,7 @@
 // cairn: command-line client of cairn-server.
 //
 //   cairn [--server HOST:PORT] [--deadline-s S] sessions | info
-//   cairn ingest DIR --session NAME [--sensor S] [--no-commit]
+//   cairn ingest DIR --session NAME [--sensor S] [--no-commit] [--model W]
 //   cairn localize DIR [--every N] [--csv out.csv] [--raw]
 //   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap] [--encoding learned --model W]
 //
@@ -72,6 +72,9 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
   cmd->add_option("--crop-radius-m", o.builder.crop_radius_m, "Horizontal crop radius")->capture_default_str();
   cmd->add_option("--voxel-m", o.builder.voxel_m, "Submap voxel size")->capture_default_str();
   cmd->add_option("--max-error-m", o.codec.max_error_m, "Draco bound on the 3D error per point")->capture_default_str();
+  cmd->add_option("--model", o.model,
+                  "The server's learned weights (models/cairn-learned.safetensors): also send each submap's "
+                  "reference scan encoded (about 20 kB), which the server describes for single-scan queries");
 }
 
 void AddLocalize(CLI::App& app, LocalizeOptions& o) {

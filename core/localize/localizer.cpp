@@ -192,26 +192,29 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     for (const Neighbor& n : shortlist) take(n.label);
   }
   if (use_ret) {
-    // Rotation search: every yaw hypothesis is searched, and the shortlist is
-    // the retriever_shortlist submaps nearest to any of them.
-    const DescriptorIndex& ri = map.retriever_index();
-    std::vector<uint32_t> rl;
-    if (query.approx_position)
-      for (uint32_t l : near)
-        if (auto r = ri.label(map.submap(l).meta.id); r >= 0) rl.push_back(static_cast<uint32_t>(r));
-    std::vector<Neighbor> nn;
-    for (const Eigen::VectorXf& d : qf.retriever) {
-      std::vector<Neighbor> part = query.approx_position ? ri.SearchAmong(d, config.retriever_shortlist, rl)
-                                                         : ri.Search(d, config.retriever_shortlist);
-      nn.insert(nn.end(), part.begin(), part.end());
+    // Rotation search: every yaw hypothesis is searched, in the submaps'
+    // descriptors and in their reference scans', and the shortlist is the
+    // retriever_shortlist submaps nearest to any of them.
+    std::vector<std::pair<float, std::string>> nn;  // distance, submap id
+    for (const DescriptorIndex* ri : {&map.retriever_index(), &map.retriever_scan_index()}) {
+      if (ri->size() == 0) continue;
+      std::vector<uint32_t> rl;
+      if (query.approx_position)
+        for (uint32_t l : near)
+          if (auto r = ri->label(map.submap(l).meta.id); r >= 0) rl.push_back(static_cast<uint32_t>(r));
+      for (const Eigen::VectorXf& d : qf.retriever)
+        for (const Neighbor& n : query.approx_position ? ri->SearchAmong(d, config.retriever_shortlist, rl)
+                                                       : ri->Search(d, config.retriever_shortlist))
+          nn.emplace_back(n.distance, ri->id(n.label));
     }
-    std::stable_sort(nn.begin(), nn.end(), [](const Neighbor& a, const Neighbor& b) { return a.distance < b.distance; });
-    std::vector<uint32_t> taken;
-    for (const Neighbor& n : nn) {
+    std::stable_sort(nn.begin(), nn.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    std::vector<int64_t> taken;
+    for (const auto& [dist, id] : nn) {
       if (taken.size() >= config.retriever_shortlist) break;
-      if (std::find(taken.begin(), taken.end(), n.label) != taken.end()) continue;
-      taken.push_back(n.label);
-      if (auto l = map.label(ri.id(n.label)); l >= 0) take(static_cast<uint32_t>(l));
+      const int64_t l = map.label(id);
+      if (l < 0 || std::find(taken.begin(), taken.end(), l) != taken.end()) continue;
+      taken.push_back(l);
+      take(static_cast<uint32_t>(l));
     }
   }
   for (uint32_t l : labels) {
@@ -220,11 +223,12 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
     Candidate c{l, s.meta.id, s.meta.session_id, m.distance, 0.f, 0, m.yaw_rad};
     c.scan_context_distance = m.distance;
     if (use_ret)
-      for (const Eigen::VectorXf& d : qf.retriever)  // the best yaw hypothesis
-        if (s.retriever.size() == d.size()) {
-          const float dist = (s.retriever - d).norm();
-          if (c.retriever_distance < 0 || dist < c.retriever_distance) c.retriever_distance = dist;
-        }
+      for (const Eigen::VectorXf& d : qf.retriever)  // the best yaw hypothesis, of the submap or its reference scan
+        for (const Eigen::VectorXf* v : {&s.retriever, &s.retriever_scan})
+          if (v->size() == d.size()) {
+            const float dist = (*v - d).norm();
+            if (c.retriever_distance < 0 || dist < c.retriever_distance) c.retriever_distance = dist;
+          }
     if (kind == DescriptorKind::kRetriever) c.descriptor_distance = c.retriever_distance;
     if (kind == DescriptorKind::kFusion)
       c.descriptor_distance = c.scan_context_distance + config.fusion_weight * std::max(0.f, c.retriever_distance);

@@ -96,7 +96,7 @@ PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config
 }
 
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
-                                                   double travel_yaw_rad) {
+                                                   double travel_yaw_rad, const PointCloud* reference_scan) {
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
@@ -118,6 +118,13 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
     out.local_features[kLatentLevelingKind] = SerializeLeveling(place.rotation);
     out.descriptors[kRetrieverKind] =
         SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
+    if (reference_scan && reference_scan->size() > 0) {
+      // Prepared as a query scan is after the vehicle's own returns and the voxel (query_cloud.h).
+      EncodedCloud scan = EncodeCloud(*config.learned, LevelledPlaceCloud(*reference_scan, config).xyz);
+      scan.latent.travel_yaw_rad = enc.latent.travel_yaw_rad;
+      out.descriptors[kRetrieverScanKind] = SerializeDescriptorVector(
+          {MapRetrieverDescriptor(*config.learned, scan.latent), config.learned->fingerprint});
+    }
   }
   return out;
 }
@@ -126,7 +133,8 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
     : config_(config),
       loader_(std::move(loader)),
       ring_index_(RingKeySize(config.scan_context), config.hnsw),
-      retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw) {}
+      retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
+      retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -156,10 +164,19 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   if (retriever.size() > 0 && retriever.size() != retriever_index_.dim())
     return MakeError("submap '" + meta.id + "': retriever descriptor has " + std::to_string(retriever.size()) +
                      " dimensions, the configured model " + std::to_string(retriever_index_.dim()));
+  Eigen::VectorXf retriever_scan;
+  if (auto rb = descriptors.find(kRetrieverScanKind); rb != descriptors.end() && retriever.size() > 0) {
+    auto d = DeserializeDescriptorVector(rb->second);
+    if (!d) return MakeError("submap '" + meta.id + "': " + kRetrieverScanKind + ": " + d.error());
+    if (d->model == config_.learned->fingerprint && d->v.size() == retriever.size()) retriever_scan = std::move(d->v);
+  }
   if (auto st = ring_index_.Add(meta.id, sc->ring_key); !st) return st;
   if (retriever.size() > 0)
     if (auto st = retriever_index_.Add(meta.id, retriever); !st) return st;
-  submaps_.push_back({meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever)});
+  if (retriever_scan.size() > 0)
+    if (auto st = retriever_scan_index_.Add(meta.id, retriever_scan); !st) return st;
+  submaps_.push_back(
+      {meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever), std::move(retriever_scan)});
   return Status::Ok();
 }
 
@@ -167,6 +184,7 @@ std::vector<std::string> PlaceMap::descriptor_kinds() const {
   std::vector<std::string> kinds;
   if (!submaps_.empty()) kinds.push_back(kScanContextKind);
   if (retriever_complete()) kinds.push_back(kRetrieverKind);
+  if (retriever_complete() && retriever_scan_index_.size() == submaps_.size()) kinds.push_back(kRetrieverScanKind);
   return kinds;
 }
 

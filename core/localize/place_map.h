@@ -27,6 +27,11 @@ inline constexpr const char* kFpfhKind = "fpfh";
 // codec/latent_codec.h) and the Retriever descriptor computed from it.
 inline constexpr const char* kLatentKind = "latent";
 inline constexpr const char* kRetrieverKind = "retriever";
+// The Retriever descriptor of the submap's reference scan alone, where the
+// ingest path has it (built from scans): queries are single scans, and a
+// scan is described more like a scan than like a 20 m aggregate. A query's
+// Retriever distance to a submap is the smaller of the two.
+inline constexpr const char* kRetrieverScanKind = "retriever_scan";
 // The rotation submap frame -> the levelled frame the latent cloud was
 // encoded in, so that a client can place the decoded points (GetSubmaps).
 inline constexpr const char* kLatentLevelingKind = "latent_leveling";
@@ -84,14 +89,18 @@ struct SubmapDescriptors {
   std::map<std::string, std::string> descriptors;
   std::map<std::string, std::string> local_features;
 };
+// reference_scan (optional, BuiltSubmap::reference_scan): adds its Retriever
+// descriptor (kRetrieverScanKind) when a learned model is configured.
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {},
-                                                   double travel_yaw_rad = 0.0);
+                                                   double travel_yaw_rad = 0.0,
+                                                   const PointCloud* reference_scan = nullptr);
 
 struct MapSubmap {
   Submap meta;
   ScanContext scan_context;
   LocalFeatures features;
   Eigen::VectorXf retriever;  // empty when the submap has no learned representation
+  Eigen::VectorXf retriever_scan;  // of its reference scan; empty when not stored
 };
 
 // Blob of a learned global descriptor: magic "GDV1", u32 dim, u32 model
@@ -127,6 +136,8 @@ class PlaceMap {
   const DescriptorIndex& ring_index() const { return ring_index_; }
   // Retriever descriptors by submap id (labels differ from ring_index's: map ids with label()).
   const DescriptorIndex& retriever_index() const { return retriever_index_; }
+  // Retriever descriptors of the submaps' reference scans, where stored.
+  const DescriptorIndex& retriever_scan_index() const { return retriever_scan_index_; }
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it).
   std::vector<std::string> descriptor_kinds() const;
@@ -146,6 +157,7 @@ class PlaceMap {
   std::vector<MapSubmap> submaps_;  // by label (same labels as ring_index_)
   DescriptorIndex ring_index_;
   DescriptorIndex retriever_index_;
+  DescriptorIndex retriever_scan_index_;
   size_t stale_learned_ = 0;
 
   mutable std::mutex cache_mu_;

@@ -23,7 +23,7 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
   r.meta.time_ns = built.time_ns;
   r.geometry = std::move(geometry).value();
   if (place) {
-    auto d = ComputeSubmapDescriptors(built.cloud, *place, built.travel_yaw_rad);
+    auto d = ComputeSubmapDescriptors(built.cloud, *place, built.travel_yaw_rad, &built.reference_scan);
     if (!d) return MakeError("submap " + r.meta.id + ": " + d.error());
     r.descriptors = std::move(d->descriptors);
     r.local_features = std::move(d->local_features);

@@ -32,6 +32,10 @@ struct BuiltSubmap {
   // The sensor's mounting yaw shows here (Boreas' LiDAR: about 47 degrees).
   double travel_yaw_rad = 0.0;
   PointCloud cloud;        // in the submap frame
+  // The reference scan alone (range-gated and voxelized like every scan, in
+  // the submap frame): what a vehicle's single scan at the origin holds.
+  // Place recognition also describes it, so that a query scan meets its like.
+  PointCloud reference_scan;
 };
 
 class SubmapBuilder {

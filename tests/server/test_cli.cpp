@@ -141,8 +141,13 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   const fs::path dir = server.dir();
   WriteKittiFolder(dir / "map", "000720.bin");
   const std::string srv = "--server " + server.target() + " ";
-  CliRun ing = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E");
+  // --model: each submap's reference scan goes along encoded, and the server describes it.
+  CliRun ing = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E --model '" +
+                     kModel + "'");
   ASSERT_EQ(ing.code, 0) << ing.output;
+  CliRun info = Cairn(srv + "info");
+  ASSERT_EQ(info.code, 0) << info.output;
+  EXPECT_NE(info.output.find("retriever_scan"), std::string::npos) << info.output;
   CliRun draco = Cairn(srv + "fetch --around 0,0 --radius 50 --out '" + (dir / "draco").string() + "'");
   ASSERT_EQ(draco.code, 0) << draco.output;
   CliRun learned = Cairn(srv + "fetch --around 0,0 --radius 50 --encoding learned --model '" + kModel +

@@ -361,6 +361,61 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   EXPECT_NEAR(yaw_of("given/0"), 0.3, 1e-6);
 }
 
+TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
+  // A client that builds submaps itself sends each one's reference scan
+  // encoded (cairn ingest --model): the server stores its descriptor, and a
+  // query of that scan finds the submap at (almost) no Retriever distance,
+  // even where the submap's own geometry looks different.
+  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  auto m = LoadLearnedModel(kModel);
+  ASSERT_TRUE(m.ok()) << m.error();
+  testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
+  ASSERT_TRUE(server.started()) << server.error();
+  ClientConfig cc;
+  cc.target = server.target();
+  Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(c.CreateSession("ref", "drive", "HDL-64E").ok());
+  const PointCloud reference = Scan("001500.bin");
+  v1::Submap with = WireSubmap("ref/0", testing::TransformedCloud(Scan("000720.bin"), 0, {0, 0, 0}, true), 0);
+  with.set_session_id("ref");
+  auto features = api::EncodeLatentQuery(*m, reference);
+  ASSERT_TRUE(features.ok()) << features.error();
+  *with.mutable_reference_scan_features() = *features;
+  v1::Submap without = WireSubmap("ref/1", testing::TransformedCloud(Scan("000720.bin"), 0, {0, 0, 0}, true), 500);
+  without.set_session_id("ref");
+
+  v1::Submap bad = with;
+  bad.mutable_reference_scan_features()->set_kind("pointnetvlad");
+  auto st = c.IngestSubmaps({bad});
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.kind"), std::string::npos) << st.error_message();
+  bad = with;
+  bad.mutable_reference_scan_features()->mutable_data()->at(kLatentHeaderBytes + 2) ^= 0x5a;
+  st = c.IngestSubmaps({bad});
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.data"), std::string::npos) << st.error_message();
+
+  st = c.IngestSubmaps({with, without});
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  v1::CommitSessionResponse commit;
+  ASSERT_TRUE(c.CommitSession("ref", &commit).ok());
+  v1::Scan q;
+  q.set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER);
+  *q.mutable_cloud() = api::RawCloud(reference);
+  v1::LocalizationResult r;
+  st = c.QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(r.candidates_size(), 2);
+  EXPECT_EQ(r.candidates(0).submap_id(), "ref/0");
+  std::printf("retriever distance: %s %.4f, %s %.4f\n", r.candidates(0).submap_id().c_str(),
+              r.candidates(0).retriever_distance(), r.candidates(1).submap_id().c_str(),
+              r.candidates(1).retriever_distance());
+  EXPECT_LT(r.candidates(0).retriever_distance(), 0.01f);
+  EXPECT_GT(r.candidates(1).retriever_distance(), 0.1f);
+  EXPECT_EQ(server.Stop(), 0);
+}
+
 TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed) {
   // Records written before the leveling was kept beside the latent: the
   // server recomputes it from the geometry, as ingest computed it.
