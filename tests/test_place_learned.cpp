@@ -10,6 +10,7 @@
 #include "codec/latent_codec.h"
 #include "io/kitti.h"
 #include "localize/localizer.h"
+#include "map/ingest.h"
 #include "map/submap_builder.h"
 
 namespace cairn {
@@ -127,6 +128,11 @@ TEST(PlaceMapLearned, TheReferenceScanIsDescribedAsAQueryScanWouldBe) {
   ASSERT_FALSE(q->retriever.empty());
   // (The builder voxels each scan and then the submap: a few 1e-5 apart.)
   EXPECT_LT((q->retriever[0] - stored->v).cwiseAbs().maxCoeff(), 1e-4f);
+  // The ingest path (cairn-map build, the server's IngestScans) stores the same.
+  auto record = MakeSubmapRecord(built[0], "s", DracoEncodeConfig{}, &place);
+  ASSERT_TRUE(record.ok()) << record.error();
+  ASSERT_TRUE(record->descriptors.count(kRetrieverScanKind));
+  EXPECT_EQ(record->descriptors.at(kRetrieverScanKind), d->descriptors.at(kRetrieverScanKind));
   // Without a reference scan (IngestSubmaps of client-built submaps) there is none.
   auto plain = ComputeSubmapDescriptors(built[0].cloud, place, 0.0);
   ASSERT_TRUE(plain.ok()) << plain.error();

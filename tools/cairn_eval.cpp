@@ -388,7 +388,9 @@ int main(int argc, char** argv) {
     rep.stage_latency_ms["retrieval"] = pct(ret);
     rep.stage_latency_ms["verification"] = pct(verif);
     rep.stage_latency_ms["pose"] = pct(pose);
-    rep.index_memory_bytes = static_cast<int64_t>((*map)->ring_index().MemoryBytes());
+    rep.index_memory_bytes = static_cast<int64_t>((*map)->ring_index().MemoryBytes() +
+                                                  (*map)->retriever_index().MemoryBytes() +
+                                                  (*map)->retriever_scan_index().MemoryBytes());
     if (summary.ok() && summary->submaps)
       rep.bytes_per_submap = static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes +
                                                  summary->local_feature_bytes) / summary->submaps;
