@@ -47,6 +47,12 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
 // form a rotation, or none (identity). `field` names it in errors.
 Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field);
 
+// A LearnedFeatures message checked against `model`: its kind, its leveling,
+// its blob (framing, CRC) and the weights that made the codes. Errors name
+// `field` and say what to do.
+Result<LatentCloud> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
+                                  const std::string& field);
+
 // A latent cloud as served (GetSubmaps with SUBMAP_ENCODING_LEARNED) decoded
 // by the weights that made it, back in the cloud's own frame (the leveling
 // undone). Intensity is not coded: it reads 0. Refuses a blob of other

@@ -109,13 +109,8 @@ std::vector<double> EstimateTravelYaws(const v1::IngestSubmapsRequest& req) {
 // described in the submap's travel frame like the submap itself.
 Result<std::string> ReferenceScanDescriptor(const v1::LearnedFeatures& lf, const LearnedModel& model,
                                             double travel_yaw_rad, const std::string& field) {
-  if (lf.kind() != api::kLatentFeaturesKind)
-    return MakeError(field + ".kind is '" + lf.kind() + "'; this server reads '" + api::kLatentFeaturesKind + "'");
-  if (auto leveling = api::ToLeveling(lf, field); !leveling) return MakeError(leveling.error());
-  auto latent = DecodeLatentBlob(lf.data());
-  if (!latent) return MakeError(field + ".data: " + latent.error());
-  if (auto st = CheckLatentModel(*latent, model); !st)
-    return MakeError(field + ".data was " + st.error() + "; encode with this server's model");
+  auto latent = api::CheckedLatent(lf, model, field);
+  if (!latent) return MakeError(latent.error());
   if (latent->size() == 0) return MakeError(field + ".data holds no cells; encode the reference scan's points");
   latent->travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
   return SerializeDescriptorVector({MapRetrieverDescriptor(model, *latent), model.fingerprint});
@@ -802,15 +797,10 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
   if (scan.has_learned_features()) {
     const auto& lf = scan.learned_features();
     if (scan.has_cloud()) return Invalid("scan: give cloud or learned_features, not both");
-    if (lf.kind() != api::kLatentFeaturesKind)
-      return Invalid("scan.learned_features.kind is '" + lf.kind() + "'; this server reads '" + api::kLatentFeaturesKind + "'");
-    auto leveling = api::ToLeveling(lf, "scan.learned_features");
-    if (!leveling) return Invalid(leveling.error());
-    auto latent = DecodeLatentBlob(lf.data());
-    if (!latent) return Invalid("scan.learned_features.data: " + latent.error());
     const LearnedModel& learned = *state_.place_config().learned;
-    if (auto st = CheckLatentModel(*latent, learned); !st)
-      return Invalid("scan.learned_features.data was " + st.error() + "; encode with this server's model");
+    auto latent = api::CheckedLatent(lf, learned, "scan.learned_features");
+    if (!latent) return Invalid(latent.error());
+    auto leveling = api::ToLeveling(lf, "scan.learned_features");
     const auto& model = learned.config;
     if (latent->size() * model.fold * model.fold > config_.max_points_per_cloud)
       return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
