@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <memory>
 
 #include <unistd.h>
 
@@ -58,6 +59,15 @@ v1::Submap WireSubmap(const std::string& id, const PointCloud& scan, double x_m)
 
 double WrapDeg(double d) { return std::remainder(d, 360.0); }
 
+// A client of `server`, connected (null if it does not connect in 10 s).
+std::unique_ptr<Client> Connect(const testing::ServerProcess& server) {
+  ClientConfig cc;
+  cc.target = server.target();
+  auto c = std::make_unique<Client>(cc);
+  if (!c->WaitConnected(std::chrono::seconds(10))) return nullptr;
+  return c;
+}
+
 class LearnedServiceTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -89,7 +99,9 @@ class LearnedServiceTest : public ::testing::Test {
   }
   static void TearDownTestSuite() {
     delete client_;
-    if (server_) EXPECT_EQ(server_->Stop(), 0);
+    if (server_) {
+      EXPECT_EQ(server_->Stop(), 0);
+    }
     delete server_;
     delete model_;
     client_ = nullptr;
@@ -315,10 +327,9 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
   ASSERT_TRUE(server.started()) << server.error();
   {
-    ClientConfig cc;
-    cc.target = server.target();
-    Client c(cc);
-    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    auto client = Connect(server);
+    ASSERT_TRUE(client);
+    Client& c = *client;
     ASSERT_TRUE(c.CreateSession("mounted", "drive", "Velodyne Alpha Prime").ok());
     ASSERT_TRUE(c.CreateSession("given", "one submap", "HDL-64E").ok());
     const v1::Submap base = WireSubmap("unused", Scan("000720.bin"), 0);
@@ -371,10 +382,9 @@ TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
   ASSERT_TRUE(m.ok()) << m.error();
   testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
   ASSERT_TRUE(server.started()) << server.error();
-  ClientConfig cc;
-  cc.target = server.target();
-  Client c(cc);
-  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  auto client = Connect(server);
+  ASSERT_TRUE(client);
+  Client& c = *client;
   ASSERT_TRUE(c.CreateSession("ref", "drive", "HDL-64E").ok());
   const PointCloud reference = Scan("001500.bin");
   v1::Submap with = WireSubmap("ref/0", testing::TransformedCloud(Scan("000720.bin"), 0, {0, 0, 0}, true), 0);
@@ -428,10 +438,9 @@ TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed
   {
     testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
     ASSERT_TRUE(server.started()) << server.error();
-    ClientConfig cc;
-    cc.target = server.target();
-    Client c(cc);
-    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    auto client = Connect(server);
+    ASSERT_TRUE(client);
+    Client& c = *client;
     ASSERT_TRUE(c.CreateSession("new", "now", "HDL-64E").ok());
     v1::Submap s = WireSubmap("new/0", Scan("000720.bin"), 0);
     s.set_session_id("new");
@@ -462,10 +471,9 @@ TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed
   {
     testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel}, store_path);
     ASSERT_TRUE(server.started()) << server.error();
-    ClientConfig cc;
-    cc.target = server.target();
-    Client c(cc);
-    ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+    auto client = Connect(server);
+    ASSERT_TRUE(client);
+    Client& c = *client;
     std::vector<v1::Submap> old;
     auto st = c.GetSubmaps({"old/0"}, &old, v1::SUBMAP_ENCODING_LEARNED);
     ASSERT_TRUE(st.ok()) << st.error_message();
@@ -483,10 +491,9 @@ TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
   if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
   testing::ServerProcess server({"--log-level", "warn"});
   ASSERT_TRUE(server.started()) << server.error();
-  ClientConfig cc;
-  cc.target = server.target();
-  Client c(cc);
-  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  auto client = Connect(server);
+  ASSERT_TRUE(client);
+  Client& c = *client;
   v1::Scan q;
   q.set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER);
   *q.mutable_cloud() = api::RawCloud(Scan("000720.bin"));
