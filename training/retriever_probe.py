@@ -21,6 +21,11 @@ as eval.sh). Encodings are cached next to --cache (per model and --level).
   --travel-frame describes each submap turned so that its direction of travel
                  (the chord between its neighbours' positions) points along x,
                  as the server does (BuiltSubmap::travel_yaw_rad)
+  --reference-scans FILE
+                 the same submaps' reference scans (`cairn-map dataset --kitti
+                 OUT/sim/db --window 0`), described too: a query's distance to a
+                 submap is the smaller of the two, as the server does with
+                 retriever_scan descriptors
 """
 import argparse
 import hashlib
@@ -90,6 +95,7 @@ def main():
     p.add_argument("--yaws", type=int, default=0, help="query yaws (0: the weights' yaw_hypotheses)")
     p.add_argument("--level", action="store_true")
     p.add_argument("--travel-frame", action="store_true")
+    p.add_argument("--reference-scans", default="")
     p.add_argument("--threads", type=int, default=2)
     a = p.parse_args()
     torch.set_num_threads(a.threads)
@@ -117,14 +123,24 @@ def main():
     turn = np.radians(a.db_yaw) - (dtravel if a.travel_frame else 0.0)
     with torch.no_grad():
         ddesc = T.describe(ret, db, int(meta["max_tokens"]), yaws=list(np.broadcast_to(turn, (len(db),))))
+        rdesc = None
+        if a.reference_scans:
+            rpos, rdb, _ = encoded(a.reference_scans, 0, 1)
+            rpos, rdb = rpos[:len(db)], rdb[:len(db)]
+            if len(rdb) != len(db) or not np.allclose(rpos[:, :2], dpos[:, :2], atol=1e-3):
+                sys.exit("retriever_probe: --reference-scans must hold one scan per submap, at the submaps' origins")
+            rdesc = T.describe(ret, rdb, int(meta["max_tokens"]), yaws=list(np.broadcast_to(turn, (len(db),))))
         print(f"{len(db)} submaps, {yaws} query yaws, submaps turned by {a.db_yaw:g} deg"
               f"{' from their travel frame' if a.travel_frame else ''}{', levelled' if a.level else ''}"
+              f"{', and their reference scans' if rdesc is not None else ''}"
               f"; travel yaw median {np.degrees(np.median(dtravel)):.1f} deg")
         for qf in a.query:
             qpos, qs, _ = encoded(qf, 1, a.query_every)
             near = np.linalg.norm(qpos[:, None, :2] - dpos[None, :, :2], axis=2) <= 25
             keep = np.flatnonzero(near.any(1))
             d = T.query_distances(ret, [qs[i] for i in keep], ddesc, int(meta["max_tokens"]), yaws).numpy()
+            if rdesc is not None:
+                d = np.minimum(d, T.query_distances(ret, [qs[i] for i in keep], rdesc, int(meta["max_tokens"]), yaws).numpy())
             order = np.argsort(d, axis=1)
             hit = near[keep][np.arange(len(keep))[:, None], order[:, :5]]
             err = np.linalg.norm(qpos[keep, :2] - dpos[order[:, 0], :2], axis=1)
