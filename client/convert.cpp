@@ -161,29 +161,29 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
   return r;
 }
 
-Result<LatentCloud> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
-                                  const std::string& field) {
+Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
+                                            const std::string& field) {
   if (features.kind() != kLatentFeaturesKind)
     return MakeError(field + ".kind is '" + features.kind() + "'; expected '" + kLatentFeaturesKind + "'");
-  if (auto leveling = ToLeveling(features, field); !leveling) return MakeError(leveling.error());
+  auto leveling = ToLeveling(features, field);
+  if (!leveling) return MakeError(leveling.error());
   auto latent = DecodeLatentBlob(features.data());
   if (!latent) return MakeError(field + ".data: " + latent.error());
   if (auto st = CheckLatentModel(*latent, model); !st)
     return MakeError(field + ".data was " + st.error() + "; both sides must use the same learned weights");
-  return latent;
+  return CheckedLatentFeatures{std::move(latent).value(), *leveling};
 }
 
 Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
                                         uint32_t max_points, const std::string& field, const DecodeConfig& decode) {
-  auto latent = CheckedLatent(features, model, field);
-  if (!latent) return MakeError(latent.error());
-  auto leveling = ToLeveling(features, field);
+  auto checked = CheckedLatent(features, model, field);
+  if (!checked) return MakeError(checked.error());
   const size_t side = decode.grid_side > 0 ? decode.grid_side : model.config.fold;
-  if (latent->size() * side * side > max_points)
+  if (checked->latent.size() * side * side > max_points)
     return MakeError(field + ".data decodes to more than " + std::to_string(max_points) + " points");
-  const Eigen::Matrix3f back = leveling->transpose().cast<float>();  // levelled frame -> cloud frame
+  const Eigen::Matrix3f back = checked->leveling.transpose().cast<float>();  // levelled frame -> cloud frame
   PointCloud out;
-  const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, *latent, decode);
+  const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, checked->latent, decode);
   out.reserve(pts.size());
   for (const auto& p : pts) out.push_back(back * p, 0.f);
   return out;

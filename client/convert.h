@@ -50,8 +50,12 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
 // A LearnedFeatures message checked against `model`: its kind, its leveling,
 // its blob (framing, CRC) and the weights that made the codes. Errors name
 // `field` and say what to do.
-Result<LatentCloud> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
-                                  const std::string& field);
+struct CheckedLatentFeatures {
+  LatentCloud latent;
+  Eigen::Matrix3d leveling;  // cloud frame -> the levelled frame of the codes
+};
+Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
+                                            const std::string& field);
 
 // A latent cloud as served (GetSubmaps with SUBMAP_ENCODING_LEARNED) decoded
 // by the weights that made it, back in the cloud's own frame (the leveling

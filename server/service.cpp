@@ -109,11 +109,12 @@ std::vector<double> EstimateTravelYaws(const v1::IngestSubmapsRequest& req) {
 // described in the submap's travel frame like the submap itself.
 Result<std::string> ReferenceScanDescriptor(const v1::LearnedFeatures& lf, const LearnedModel& model,
                                             double travel_yaw_rad, const std::string& field) {
-  auto latent = api::CheckedLatent(lf, model, field);
-  if (!latent) return MakeError(latent.error());
-  if (latent->size() == 0) return MakeError(field + ".data holds no cells; encode the reference scan's points");
-  latent->travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
-  return SerializeDescriptorVector({MapRetrieverDescriptor(model, *latent), model.fingerprint});
+  auto checked = api::CheckedLatent(lf, model, field);
+  if (!checked) return MakeError(checked.error());
+  LatentCloud& latent = checked->latent;
+  if (latent.size() == 0) return MakeError(field + ".data holds no cells; encode the reference scan's points");
+  latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
+  return SerializeDescriptorVector({MapRetrieverDescriptor(model, latent), model.fingerprint});
 }
 
 Status CheckEncoding(int encoding, const std::string& field) {
@@ -798,15 +799,14 @@ Status MapServiceImpl::RunQuery(const v1::Scan& scan, grpc::CallbackServerContex
     const auto& lf = scan.learned_features();
     if (scan.has_cloud()) return Invalid("scan: give cloud or learned_features, not both");
     const LearnedModel& learned = *state_.place_config().learned;
-    auto latent = api::CheckedLatent(lf, learned, "scan.learned_features");
-    if (!latent) return Invalid(latent.error());
-    auto leveling = api::ToLeveling(lf, "scan.learned_features");
+    auto checked = api::CheckedLatent(lf, learned, "scan.learned_features");
+    if (!checked) return Invalid(checked.error());
     const auto& model = learned.config;
-    if (latent->size() * model.fold * model.fold > config_.max_points_per_cloud)
+    if (checked->latent.size() * model.fold * model.fold > config_.max_points_per_cloud)
       return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
     LatentQuery lq;
-    lq.latent = std::move(latent).value();
-    lq.leveling = *leveling;
+    lq.latent = std::move(checked->latent);
+    lq.leveling = checked->leveling;
     q.latent = std::move(lq);
   } else {
     auto cloud = api::DecodeCloud(scan.cloud(), config_.max_points_per_cloud, "scan.cloud");

@@ -421,6 +421,31 @@ int main(int argc, char** argv) {
       std::printf("| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
                   vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN,
                   n ? sum / n : NAN, n ? double(within) / n : NAN, n);
+      // Clean Recall@1 (25 m) per query session, and where the wrong top-1
+      // answers lie: a neighbouring stretch, or another street that looks alike.
+      std::vector<size_t> correct(a.queries.size()), judged(a.queries.size());
+      size_t wrong_near = 0, wrong_far = 0;
+      for (size_t i = 0; cl.ok() && i < qs.size(); ++i) {
+        const auto& o = outcomes[0][v][i];
+        if (!(*cl)[i].has_true_match) continue;  // Recall counts queries with a true match only
+        ++judged[o.session];
+        if ((*cl)[i].top1_correct()) {
+          ++correct[o.session];
+        } else if (!o.ranked.empty()) {
+          const double d = (db_positions[o.ranked[0]] - o.truth.translation()).head<2>().norm();
+          ++(d < 100.0 ? wrong_near : wrong_far);
+        }
+      }
+      std::string per;
+      for (size_t q = 0; q < a.queries.size(); ++q) {
+        char buf[160];
+        std::snprintf(buf, sizeof buf, "%s%s %.3f (%zu/%zu)", per.empty() ? "" : ", ",
+                      fs::path(a.queries[q]).filename().c_str(), judged[q] ? double(correct[q]) / judged[q] : NAN,
+                      correct[q], judged[q]);
+        per += buf;
+      }
+      std::printf("| %s | clean R@1 (25 m) per query session | %s; wrong top-1: %zu within 100 m, %zu beyond |\n",
+                  vname.c_str(), per.c_str(), wrong_near, wrong_far);
     }
     reports.push_back(std::move(rep));
   }

@@ -11,7 +11,7 @@ namespace cairn {
 namespace {
 
 constexpr int kPointChunk = 4096;  // points per encoder pass: activations stay cache-sized
-constexpr int kCellChunk = 16;     // cells per decoder pass (x fold^2 columns)
+constexpr int kCellChunk = 16;     // cells per decoder pass (x grid_side^2 columns)
 
 }  // namespace
 

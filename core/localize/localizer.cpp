@@ -118,15 +118,6 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   return q;
 }
 
-QueryCloudConfig QueryCloud(const PlaceConfig& c) {
-  QueryCloudConfig q;
-  q.voxel_m = c.query_voxel_m;
-  q.isolated_cell_m = c.isolated_cell_m;
-  q.isolated_min_points = c.isolated_min_points;
-  q.radius_m = c.query_radius_m;
-  return q;
-}
-
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q) {
   const Eigen::Matrix3f back = q.leveling.transpose().cast<float>();
   PointCloud out;

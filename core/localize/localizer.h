@@ -127,9 +127,6 @@ struct QueryFeatures {
 // with_retriever is set and a learned model is configured.
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
                                            bool with_local_features = true, bool with_retriever = false);
-// The query preprocessing of a place config (what a client must replicate to
-// encode its own scans).
-QueryCloudConfig QueryCloud(const PlaceConfig& config);
 // The sensor-frame cloud a latent query stands for: its decoded cells,
 // rotated back from the levelled frame.
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q);

@@ -87,8 +87,16 @@ Levelled LevelForPlace(const PointCloud& cloud, const PlaceConfig& config) {
 }  // namespace
 
 Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config) {
-  return EstimateLeveling(RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points))
-      .cast<float>();
+  return LevelForPlace(cloud, config).rotation;
+}
+
+QueryCloudConfig QueryCloud(const PlaceConfig& c) {
+  QueryCloudConfig q;
+  q.voxel_m = c.query_voxel_m;
+  q.isolated_cell_m = c.isolated_cell_m;
+  q.isolated_min_points = c.isolated_min_points;
+  q.radius_m = c.query_radius_m;
+  return q;
 }
 
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
@@ -119,8 +127,8 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
     out.descriptors[kRetrieverKind] =
         SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
     if (reference_scan && reference_scan->size() > 0) {
-      // Prepared as a query scan is after the vehicle's own returns and the voxel (query_cloud.h).
-      EncodedCloud scan = EncodeCloud(*config.learned, LevelledPlaceCloud(*reference_scan, config).xyz);
+      // Prepared exactly as a query scan is.
+      EncodedCloud scan = EncodeCloud(*config.learned, PrepareQueryCloud(*reference_scan, QueryCloud(config)).disc);
       scan.latent.travel_yaw_rad = enc.latent.travel_yaw_rad;
       out.descriptors[kRetrieverScanKind] = SerializeDescriptorVector(
           {MapRetrieverDescriptor(*config.learned, scan.latent), config.learned->fingerprint});

@@ -15,6 +15,7 @@
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
 #include "learned/learned_model.h"
+#include "map/query_cloud.h"
 #include "map/types.h"
 #include "registration/gicp.h"
 
@@ -78,6 +79,9 @@ struct PlaceConfig {
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
 // The rotation LevelledPlaceCloud applies (cloud frame -> levelled frame).
 Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config);
+// The query preprocessing of a place config (what a client must replicate to
+// encode its own scans; a submap's reference scan is prepared so too).
+QueryCloudConfig QueryCloud(const PlaceConfig& config);
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
 // computed at ingest and stored with the submap. travel_yaw_rad is the
