@@ -146,6 +146,21 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
   return f;
 }
 
+Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const PointCloud& submap,
+                                               float travel_yaw_rad, const QueryCloudConfig& config) {
+  const PreparedSubmapCloud p = PrepareSubmapCloud(submap, config);
+  LatentCloud latent = EncodeCloud(model, p.disc.xyz).latent;
+  latent.travel_yaw_rad = travel_yaw_rad;
+  auto blob = EncodeLatentBlob(latent);
+  if (!blob) return MakeError(blob.error());
+  v1::LearnedFeatures f;
+  f.set_kind(kLatentFeaturesKind);
+  f.set_data(std::move(blob).value());
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) f.add_leveling(p.leveling(r, c));
+  return f;
+}
+
 Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field) {
   Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
   if (features.leveling_size() == 0) return r;

@@ -45,6 +45,13 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
 
 // LearnedFeatures.leveling as a rotation: 9 finite values (row-major) that
 // form a rotation, or none (identity). `field` names it in errors.
+// A submap encoded by the learned encoder as a server encodes it at ingest
+// (PrepareSubmapCloud), as Submap.learned_features[0]: a server with the same
+// weights checks it against the geometry and stores it instead of encoding
+// the submap itself. travel_yaw_rad: as Submap.travel_yaw_rad.
+Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const PointCloud& submap,
+                                               float travel_yaw_rad, const QueryCloudConfig& config = {});
+
 Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field);
 
 // A LearnedFeatures message checked against `model`: its kind, its leveling,

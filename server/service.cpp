@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <optional>
 #include <set>
@@ -643,15 +644,31 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
       if (auto st = CheckOpenSession(store, s.session_id(), field + ".session_id"); !st.ok()) return st;
       open_sessions.insert(s.session_id());
     }
-    if (s.images_size() > 0 || s.learned_features_size() > 0)
-      return {StatusCode::UNIMPLEMENTED, field + ": images and learned_features are not supported yet"};
+    if (s.images_size() > 0) return {StatusCode::UNIMPLEMENTED, field + ".images: camera images are not supported yet"};
     if (!s.has_origin()) return Invalid(field + ".origin is missing");
     auto origin = api::ToPose(s.origin(), field + ".origin");
     if (!origin) return Invalid(origin.error());
     if (!s.has_geometry()) return Invalid(field + ".geometry is missing");
     if (s.has_travel_yaw_rad() && !std::isfinite(s.travel_yaw_rad()))
       return Invalid(field + ".travel_yaw_rad must be a finite angle in radians");
-    const double travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad() : estimated_yaw[i];
+    // The sender's own latent cloud: stored instead of encoding the geometry
+    // here, once checked against it (ComputeSubmapDescriptors). Like
+    // reference_scan_features, ignored by a server without a learned model.
+    std::optional<GivenLatent> given;
+    if (s.learned_features_size() > 1)
+      return Invalid(field + ".learned_features has " + std::to_string(s.learned_features_size()) +
+                     " entries; send one (kind '" + api::kLatentFeaturesKind + "') or none");
+    if (s.learned_features_size() == 1 && state_.place_config().learned) {
+      auto checked = api::CheckedLatent(s.learned_features(0), *state_.place_config().learned,
+                                        field + ".learned_features[0]");
+      if (!checked) return Invalid(checked.error());
+      given = GivenLatent{std::move(checked->latent), checked->leveling.cast<float>()};
+    }
+    // Travel yaw: as sent, else the one the sent latent carries (a submap
+    // copied from another server), else estimated from the batch.
+    const double travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad()
+                              : given                ? given->latent.travel_yaw_rad
+                                                     : estimated_yaw[i];
 
     // The blob to store: Draco bytes as sent, or raw points encoded here.
     std::string blob;
@@ -687,8 +704,12 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, v1::Inge
     if (cloud->size() < kMinScanPoints)
       return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
                      std::to_string(kMinScanPoints) + " are needed");
-    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw);
-    if (!desc) return Invalid(field + ".geometry: " + desc.error());
+    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw, nullptr, given ? &*given : nullptr);
+    if (!desc) {
+      const bool latent = desc.error().rfind(kGivenLatentError, 0) == 0;
+      return Invalid(field + (latent ? ".learned_features[0]: " + desc.error().substr(std::strlen(kGivenLatentError))
+                                     : ".geometry: " + desc.error()));
+    }
     if (s.has_reference_scan_features() && state_.place_config().learned) {
       auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, travel_yaw,
                                          field + ".reference_scan_features");

@@ -10,9 +10,9 @@
 2. trains the compression autoencoder on keypoint cells of sessions 0-1 of
    the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
-   descriptor with the lazy quadruplet loss on scan -> submap tuples across
-   sessions, with yaw / downsampling / outlier augmentation and periodic
-   hard-negative mining;
+   descriptor with the lazy quadruplet loss on scan -> submap and
+   scan -> reference scan tuples across sessions, with yaw / downsampling /
+   outlier augmentation and periodic hard-negative mining;
 4. exports weights (safetensors), a golden parity file and manifest.json
    with the hyperparameters, data, seeds and the metrics reached on the
    validation town.
@@ -356,9 +356,12 @@ def main():
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
     p.add_argument("--train-tokens", type=int, default=384)
-    p.add_argument("--ret-steps", type=int, default=1800)
+    p.add_argument("--ret-steps", type=int, default=1750)
     p.add_argument("--ret-batch", type=int, default=8)
     p.add_argument("--ret-lr", type=float, default=5e-4)
+    p.add_argument("--scan-database", type=int, default=1,
+                   help="1: the database also holds every session's scans, as the server holds each submap's reference "
+                        "scan (retriever_scan); 0: submaps only (the weights before)")
     p.add_argument("--n-pos", type=int, default=2)
     p.add_argument("--n-neg", type=int, default=4)
     p.add_argument("--pos-m", type=float, default=10.0)
@@ -438,21 +441,29 @@ def main():
     log("encoding clouds with the frozen encoder")
     enc_cloud = lambda xyz: encoded(features, xyz, a.voxel, a.visible_bin_deg)  # noqa: E731
     db = [(s, enc_cloud(s.xyz)) for n in train_names for s in data[n][0]]
+    # As served: a submap is also described by its reference scan alone (the
+    # server's retriever_scan descriptors), and a query's distance to it is the
+    # smaller of the two. The database holds both kinds, so that training ranks
+    # a query scan against the other sessions' scans as well as their submaps.
+    scan_src = {n: [enc_cloud(s.xyz) for s in data[n][1]] for n in train_names} if a.scan_database else {}
+    db += [(s, e) for n in scan_src for s, e in zip(data[n][1], scan_src[n])]
     queries = []
-    for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' submaps
+    for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' database entries
         sess, scans = data[n]
-        for s in scans[::2] + sess[::4]:
+        for k, s in enumerate(scans[::2] + sess[::4]):
             xyz_aug, yaw_aug = perturb(s.xyz, rng)
-            queries.append((s, enc_cloud(s.xyz), enc_cloud(xyz_aug), yaw_aug))
+            clean = scan_src[n][2 * k] if n in scan_src and k < len(scans[::2]) else enc_cloud(s.xyz)
+            queries.append((s, clean, enc_cloud(xyz_aug), yaw_aug))
     # held-out: the validation town's revisits (scans) against its base session's submaps
-    vdb = [enc_cloud(s.xyz) for s in data["v0"][0]]
-    dpos = np.array([s.position for s in data["v0"][0]])
+    vdb_clouds = data["v0"][0] + (data["v0"][1] if a.scan_database else [])
+    vdb = [enc_cloud(s.xyz) for s in vdb_clouds]
+    dpos = np.array([s.position for s in vdb_clouds])
     vq = [s for n in ("v1", "v2") for s in data[n][1][::2]]
     vpos = np.array([s.position for s in vq])
     v_clean = [enc_cloud(s.xyz) for s in vq]
     v_pert = [enc_cloud(perturb(s.xyz, rng)[0]) for s in vq]
-    log(f"encoded {len(db)} submaps, {len(queries)} training queries (clean + augmented); validation town: "
-        f"{len(vdb)} submaps, {len(vq)} scans")
+    log(f"encoded {len(db)} database entries ({len(db) - sum(map(len, scan_src.values()))} submaps), {len(queries)} "
+        f"training queries (clean + augmented); validation town: {len(vdb)} database entries, {len(vq)} query scans")
 
     def heldout(ret, perturbed=True, yaws=None):  # ret in eval mode
         yaws = yaws or a.yaw_hypotheses
@@ -499,7 +510,8 @@ def main():
                                "role": role, "submaps": len(data[n][0]), "scans": len(data[n][1])}
                               for sessions, role in ((TRAIN_SESSIONS, "train"), (VALIDATION_SESSIONS, "validation"))
                               for n, w, pr, st, lat, rev in sessions],
-                 "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"},
+                 "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"
+                            + (" and their reference scans" if a.scan_database else "")},
         "metrics": {"autoencoder": ae_metrics,
                     "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_pert, "queries": n_q}},
         "torch": torch.__version__, "threads": a.threads,

@@ -20,8 +20,10 @@ std::string SubmapId(const std::string& session, uint64_t sequence) {
   return session + buf;
 }
 
-// model: also the reference scan encoded as a query scan, so the server can
-// describe it (retriever_scan) as it does for submaps it builds itself.
+// model: also the submap's latent cloud, so the server stores it instead of
+// encoding the submap itself, and the reference scan encoded as a query scan,
+// so the server can describe it (retriever_scan) as it does for submaps it
+// builds itself.
 Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, const DracoEncodeConfig& codec,
                               const LearnedModel* model) {
   v1::Submap s;
@@ -33,6 +35,15 @@ Result<v1::Submap> WireSubmap(const BuiltSubmap& b, const std::string& session, 
   auto geometry = api::DracoCloud(b.cloud, codec);
   if (!geometry) return MakeError("submap " + s.id() + ": " + geometry.error());
   *s.mutable_geometry() = std::move(geometry).value();
+  if (model) {
+    // From the geometry as the server will decode it: Draco moves points by
+    // up to max_error_m, and the server checks the latent's cells against it.
+    auto stored = DecodeDraco(s.geometry().draco().blob());
+    if (!stored) return MakeError("submap " + s.id() + ": " + stored.error());
+    auto latent = api::EncodeLatentSubmap(*model, *stored, static_cast<float>(b.travel_yaw_rad));
+    if (!latent) return MakeError("submap " + s.id() + " latent cloud: " + latent.error());
+    *s.add_learned_features() = std::move(latent).value();
+  }
   if (model && b.reference_scan.size() > 0) {
     auto ref = api::EncodeLatentQuery(*model, b.reference_scan);
     if (!ref) return MakeError("submap " + s.id() + " reference scan: " + ref.error());

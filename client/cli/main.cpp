@@ -74,7 +74,8 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
   cmd->add_option("--max-error-m", o.codec.max_error_m, "Draco bound on the 3D error per point")->capture_default_str();
   cmd->add_option("--model", o.model,
                   "The server's learned weights (models/cairn-learned.safetensors): also send each submap's "
-                  "reference scan encoded (about 20 kB), which the server describes for single-scan queries");
+                  "latent cloud, which the server stores instead of encoding the submap itself, and its "
+                  "reference scan encoded, which the server describes for single-scan queries (about 20 kB each)");
 }
 
 void AddLocalize(CLI::App& app, LocalizeOptions& o) {

@@ -1,7 +1,10 @@
 #include "localize/place_map.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
+#include <iterator>
 
 #include "codec/latent_codec.h"
 #include "geometry/ground.h"
@@ -74,15 +77,8 @@ struct Levelled {
   Eigen::Matrix3f rotation;  // input frame -> levelled frame
 };
 Levelled LevelForPlace(const PointCloud& cloud, const PlaceConfig& config) {
-  const PointCloud clean = RemoveIsolatedPoints(cloud, config.isolated_cell_m, config.isolated_min_points);
-  Levelled out{{}, EstimateLeveling(clean).cast<float>()};
-  out.cloud.reserve(clean.size());
-  const float r2 = config.query_radius_m * config.query_radius_m;
-  for (size_t i = 0; i < clean.size(); ++i) {
-    const Eigen::Vector3f p = out.rotation * clean.xyz[i];
-    if (p.head<2>().squaredNorm() <= r2) out.cloud.push_back(p, clean.intensity[i]);
-  }
-  return out;
+  PreparedSubmapCloud p = PrepareSubmapCloud(cloud, QueryCloud(config));
+  return {std::move(p.disc), p.leveling};
 }
 }  // namespace
 
@@ -103,8 +99,62 @@ PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config
   return LevelForPlace(cloud, config).cloud;
 }
 
+namespace {
+
+// The occupied cells of a cloud, keyed as EncodeCloud keys them.
+std::vector<Eigen::Vector3i> OccupiedCells(const std::vector<Eigen::Vector3f>& points, float voxel_m) {
+  std::vector<Eigen::Vector3i> keys;
+  keys.reserve(points.size());
+  for (const auto& p : points)
+    if (p.allFinite())
+      keys.emplace_back(static_cast<int>(std::floor(p.x() / voxel_m)), static_cast<int>(std::floor(p.y() / voxel_m)),
+                        static_cast<int>(std::floor(p.z() / voxel_m)));
+  const auto less = [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  };
+  std::sort(keys.begin(), keys.end(), less);
+  keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
+  return keys;
+}
+
+// A latent made elsewhere must be this model's codes of this very cloud:
+// codes of another cloud, frame or model would be stored and searched as if
+// they were, and nothing downstream could tell.
+Status CheckGivenLatent(const GivenLatent& given, const Levelled& place, const LearnedModel& model,
+                        const GivenLatentCheck& check) {
+  if (auto st = CheckLatentModel(given.latent, model); !st) return MakeError("the latent cloud was " + st.error());
+  if (!given.leveling.allFinite()) return MakeError("its leveling is not finite");
+  const Eigen::Matrix3d d = given.leveling.cast<double>() * place.rotation.cast<double>().transpose();
+  const double deg = std::acos(std::clamp((d.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
+  if (!(deg <= check.max_leveling_deg)) {
+    char buf[160];
+    std::snprintf(buf, sizeof buf, "its leveling is %.2f degrees from the geometry's own (at most %.2f)", deg,
+                  check.max_leveling_deg);
+    return MakeError(std::string(buf) + "; encode the geometry as the server does (api::EncodeLatentSubmap)");
+  }
+  const std::vector<Eigen::Vector3i> cells = OccupiedCells(place.cloud.xyz, given.latent.voxel_m);
+  std::vector<Eigen::Vector3i> sent = given.latent.keys;
+  const auto less = [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+  };
+  std::sort(sent.begin(), sent.end(), less);
+  std::vector<Eigen::Vector3i> common;
+  std::set_intersection(sent.begin(), sent.end(), cells.begin(), cells.end(), std::back_inserter(common), less);
+  const double of_sent = sent.empty() ? 0.0 : double(common.size()) / sent.size();
+  const double of_cells = cells.empty() ? 0.0 : double(common.size()) / cells.size();
+  if (of_sent < check.min_cell_overlap || of_cells < check.min_cell_overlap)
+    return MakeError(std::to_string(common.size()) + " of its " + std::to_string(sent.size()) +
+                     " cells hold the geometry's points, which occupy " + std::to_string(cells.size()) +
+                     " (at least " + std::to_string(int(check.min_cell_overlap * 100)) +
+                     "% both ways): it encodes another cloud; send this submap's own features or none");
+  return Status::Ok();
+}
+
+}  // namespace
+
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
-                                                   double travel_yaw_rad, const PointCloud* reference_scan) {
+                                                   double travel_yaw_rad, const PointCloud* reference_scan,
+                                                   const GivenLatent* given, const GivenLatentCheck& check) {
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
@@ -117,19 +167,27 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
-    EncodedCloud enc = EncodeCloud(*config.learned, levelled.xyz);
+    LatentCloud latent;
+    if (given) {
+      if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
+        return MakeError(kGivenLatentError + st.error());
+      latent = given->latent;
+    } else {
+      latent = EncodeCloud(*config.learned, levelled.xyz).latent;
+    }
     // Levelling tilts the frame by a few degrees at most: the heading carries over.
-    enc.latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
-    auto blob = EncodeLatentBlob(enc.latent);
+    latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
+    auto blob = EncodeLatentBlob(latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
     out.local_features[kLatentKind] = std::move(blob).value();
-    out.local_features[kLatentLevelingKind] = SerializeLeveling(place.rotation);
+    // A given latent keeps its own leveling: its codes live in that frame.
+    out.local_features[kLatentLevelingKind] = SerializeLeveling(given ? given->leveling : place.rotation);
     out.descriptors[kRetrieverKind] =
-        SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, enc.latent), config.learned->fingerprint});
+        SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, latent), config.learned->fingerprint});
     if (reference_scan && reference_scan->size() > 0) {
       // Prepared exactly as a query scan is.
       EncodedCloud scan = EncodeCloud(*config.learned, PrepareQueryCloud(*reference_scan, QueryCloud(config)).disc);
-      scan.latent.travel_yaw_rad = enc.latent.travel_yaw_rad;
+      scan.latent.travel_yaw_rad = latent.travel_yaw_rad;
       out.descriptors[kRetrieverScanKind] = SerializeDescriptorVector(
           {MapRetrieverDescriptor(*config.learned, scan.latent), config.learned->fingerprint});
     }

@@ -93,11 +93,34 @@ struct SubmapDescriptors {
   std::map<std::string, std::string> descriptors;
   std::map<std::string, std::string> local_features;
 };
+// A submap's latent cloud made elsewhere (Submap.learned_features on
+// ingest: a vehicle's own encoding, or a submap copied from another server)
+// with its leveling: submap frame -> the levelled frame of the codes.
+struct GivenLatent {
+  LatentCloud latent;
+  Eigen::Matrix3f leveling = Eigen::Matrix3f::Identity();
+};
+// How closely a given latent must match the cloud it is stored with: its
+// leveling to the cloud's own, and its cells to the cloud's occupied cells
+// (both ways; Draco's quantization moves a few points across cell borders).
+struct GivenLatentCheck {
+  double max_leveling_deg = 1.0;
+  double min_cell_overlap = 0.9;
+};
+
+// Errors about a given latent start with this.
+inline constexpr const char* kGivenLatentError = "given latent cloud: ";
+
 // reference_scan (optional, BuiltSubmap::reference_scan): adds its Retriever
 // descriptor (kRetrieverScanKind) when a learned model is configured.
+// given (optional): stored instead of encoding the cloud here, once checked
+// against the model and the cloud (GivenLatentCheck); an error says which
+// check failed. The descriptor is computed from it, as from a latent made here.
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {},
                                                    double travel_yaw_rad = 0.0,
-                                                   const PointCloud* reference_scan = nullptr);
+                                                   const PointCloud* reference_scan = nullptr,
+                                                   const GivenLatent* given = nullptr,
+                                                   const GivenLatentCheck& check = {});
 
 struct MapSubmap {
   Submap meta;

@@ -26,4 +26,17 @@ PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudCon
   return q;
 }
 
+PreparedSubmapCloud PrepareSubmapCloud(const PointCloud& submap, const QueryCloudConfig& config) {
+  const PointCloud clean = RemoveIsolatedPoints(submap, config.isolated_cell_m, config.isolated_min_points);
+  PreparedSubmapCloud out;
+  out.leveling = EstimateLeveling(clean).cast<float>();
+  out.disc.reserve(clean.size());
+  const float r2 = config.radius_m * config.radius_m;
+  for (size_t i = 0; i < clean.size(); ++i) {
+    const Eigen::Vector3f p = out.leveling * clean.xyz[i];
+    if (p.head<2>().squaredNorm() <= r2) out.disc.push_back(p, clean.intensity[i]);
+  }
+  return out;
+}
+
 }  // namespace cairn

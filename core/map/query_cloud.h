@@ -32,4 +32,14 @@ struct PreparedQueryCloud {
 
 PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudConfig& config = {});
 
+// A submap as place recognition sees it at ingest (the builder already
+// dropped near returns and voxelized): isolated returns removed, levelled,
+// cropped to radius_m. The server's ingest and a client that encodes its
+// own submaps (Submap.learned_features) share it.
+struct PreparedSubmapCloud {
+  Eigen::Matrix3f leveling = Eigen::Matrix3f::Identity();  // submap frame -> levelled
+  PointCloud disc;                                         // levelled, within radius_m horizontally
+};
+PreparedSubmapCloud PrepareSubmapCloud(const PointCloud& submap, const QueryCloudConfig& config = {});
+
 }  // namespace cairn

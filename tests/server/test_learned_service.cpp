@@ -372,6 +372,97 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   EXPECT_NEAR(yaw_of("given/0"), 0.3, 1e-6);
 }
 
+TEST_F(LearnedServiceTest, ASentLatentCloudIsCheckedAgainstItsGeometryAndStoredAsSent) {
+  // A submap copied from this server to another (GetSubmaps BOTH, then
+  // IngestSubmaps with learned_features): the second server stores the
+  // latent as sent and describes it as the first did. A latent that does
+  // not encode the geometry it comes with is refused, naming the field.
+  std::vector<v1::Submap> served, shifted;
+  ASSERT_TRUE(client_->GetSubmaps({kMatch}, &served, v1::SUBMAP_ENCODING_BOTH).ok());
+  ASSERT_TRUE(client_->GetSubmaps({kShifted}, &shifted, v1::SUBMAP_ENCODING_BOTH).ok());
+  ASSERT_EQ(served.size(), 1u);
+  ASSERT_EQ(served[0].learned_features_size(), 1);
+  const v1::LearnedFeatures& latent = served[0].learned_features(0);
+
+  // The client-side encoder gives the very bytes and leveling the server stored.
+  auto geometry = api::DecodeCloud(served[0].geometry(), 10'000'000, "geometry");
+  ASSERT_TRUE(geometry.ok()) << geometry.error();
+  auto stored = DecodeLatentBlob(latent.data());
+  ASSERT_TRUE(stored.ok()) << stored.error();
+  auto own = api::EncodeLatentSubmap(*model_, *geometry, stored->travel_yaw_rad);
+  ASSERT_TRUE(own.ok()) << own.error();
+  EXPECT_EQ(own->data(), latent.data());
+  ASSERT_EQ(own->leveling_size(), 9);
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(own->leveling(i), latent.leveling(i), 1e-6) << i;
+
+  testing::ServerProcess second({"--log-level", "warn", "--learned-model", kModel});
+  ASSERT_TRUE(second.started()) << second.error();
+  auto client = Connect(second);
+  ASSERT_TRUE(client);
+  ASSERT_TRUE(client->CreateSession("copy", "copied", "HDL-64E").ok());
+  v1::Submap copy = served[0];
+  copy.set_id("copy/0");
+  copy.set_session_id("copy");
+  copy.clear_bounds_map();
+  copy.clear_point_count();
+  auto expect_invalid = [&](const v1::Submap& s, const std::string& what) {
+    auto st = client->IngestSubmaps({s});
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << what << ": " << st.error_message();
+    EXPECT_NE(st.error_message().find("submaps[0].learned_features"), std::string::npos) << st.error_message();
+    EXPECT_NE(st.error_message().find(what), std::string::npos) << st.error_message();
+  };
+  v1::Submap bad = copy;  // the latent of the shifted submap with this geometry
+  *bad.mutable_learned_features(0) = shifted[0].learned_features(0);
+  expect_invalid(bad, "encodes another cloud");
+  bad = copy;  // the leveling tilted by 5 degrees
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(5.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  Eigen::Matrix3d l;
+  for (int i = 0; i < 9; ++i) l(i / 3, i % 3) = latent.leveling(i);
+  l = tilt * l;
+  for (int i = 0; i < 9; ++i) bad.mutable_learned_features(0)->set_leveling(i, l(i / 3, i % 3));
+  expect_invalid(bad, "leveling is");
+  bad = copy;
+  *bad.add_learned_features() = latent;
+  expect_invalid(bad, "send one");
+  bad = copy;
+  auto foreign = *stored;
+  foreign.model ^= 0x1u;
+  bad.mutable_learned_features(0)->set_data(EncodeLatentBlob(foreign).value());
+  expect_invalid(bad, "other weights");
+
+  // Nothing of the refused batches was stored; the good copy is.
+  client::IngestReport report;
+  auto st = client->IngestSubmaps({copy}, &report);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_EQ(report.stored_ids.size(), 1u);
+  v1::CommitSessionResponse commit;
+  ASSERT_TRUE(client->CommitSession("copy", &commit).ok());
+  EXPECT_EQ(commit.submap_count(), 1u);
+  std::vector<v1::Submap> again;
+  ASSERT_TRUE(client->GetSubmaps({"copy/0"}, &again, v1::SUBMAP_ENCODING_BOTH).ok());
+  ASSERT_EQ(again.size(), 1u);
+  ASSERT_EQ(again[0].learned_features_size(), 1);
+  EXPECT_EQ(again[0].learned_features(0).data(), latent.data());  // travel yaw included: taken from the latent
+  for (int i = 0; i < 9; ++i) EXPECT_NEAR(again[0].learned_features(0).leveling(i), latent.leveling(i), 1e-6) << i;
+  EXPECT_EQ(again[0].geometry().draco().blob(), served[0].geometry().draco().blob());
+
+  // Both servers describe it alike: a Retriever query finds it at the same distance.
+  v1::Scan q;
+  q.set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER);
+  *q.mutable_cloud() = api::RawCloud(TurnedScan());
+  v1::LocalizationResult here, there;
+  ASSERT_TRUE(client_->QueryPlace(q, &here).ok());
+  ASSERT_TRUE(client->QueryPlace(q, &there).ok());
+  ASSERT_GE(here.candidates_size(), 1);
+  ASSERT_EQ(there.candidates_size(), 1);
+  EXPECT_EQ(here.candidates(0).submap_id(), kMatch);
+  EXPECT_EQ(there.candidates(0).submap_id(), "copy/0");
+  std::printf("retriever distance to the submap: %.5f here, %.5f on the copy\n", here.candidates(0).retriever_distance(),
+              there.candidates(0).retriever_distance());
+  EXPECT_NEAR(here.candidates(0).retriever_distance(), there.candidates(0).retriever_distance(), 1e-5);
+  EXPECT_EQ(second.Stop(), 0);
+}
+
 TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
   // A client that builds submaps itself sends each one's reference scan
   // encoded (cairn ingest --model): the server stores its descriptor, and a
