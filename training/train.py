@@ -10,8 +10,8 @@
 2. trains the compression autoencoder on keypoint cells of sessions 0-1 of
    the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
-   descriptor with the lazy quadruplet loss on scan -> submap and
-   scan -> reference scan tuples across sessions, with yaw / downsampling /
+   descriptor with the lazy quadruplet loss on scan -> submap tuples across
+   sessions (--scan-database 1: also scan -> scan), with yaw / downsampling /
    outlier augmentation and periodic hard-negative mining;
 4. exports weights (safetensors), a golden parity file and manifest.json
    with the hyperparameters, data, seeds and the metrics reached on the
@@ -356,12 +356,14 @@ def main():
     p.add_argument("--self-blocks", type=int, default=2)
     p.add_argument("--max-tokens", type=int, default=1024)
     p.add_argument("--train-tokens", type=int, default=384)
-    p.add_argument("--ret-steps", type=int, default=1750)
+    p.add_argument("--ret-steps", type=int, default=1800)
     p.add_argument("--ret-batch", type=int, default=8)
     p.add_argument("--ret-lr", type=float, default=5e-4)
-    p.add_argument("--scan-database", type=int, default=1,
+    p.add_argument("--scan-database", type=int, default=0,
                    help="1: the database also holds every session's scans, as the server holds each submap's reference "
-                        "scan (retriever_scan); 0: submaps only (the weights before)")
+                        "scan (retriever_scan); 0: submaps only (the committed weights). 1 was tried with --ret-steps "
+                        "1750 (57 min 36 s): validation town 0.947 with scans in its database, but sim-boreas "
+                        "Retriever/none 0.839 against 0.873 (the OS1-64 revisit 0.772 against 0.847); README")
     p.add_argument("--n-pos", type=int, default=2)
     p.add_argument("--n-neg", type=int, default=4)
     p.add_argument("--pos-m", type=float, default=10.0)
