@@ -27,5 +27,6 @@ target_include_directories(bench_service PRIVATE ${CMAKE_SOURCE_DIR}/tests/serve
 target_link_libraries(bench_service PRIVATE cairn_client cairn_ingest CLI11::CLI11)
 target_compile_definitions(bench_service PRIVATE
   CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
-  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
+  CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
+  CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors")
 add_dependencies(bench_service cairn-server)

@@ -9,6 +9,8 @@
 // at 1000 m), ingested into a real cairn-server on a loopback port and
 // committed; the in-process PlaceMap is LoadPlaceMap on the same store file.
 // Queries: scans 001500 and 000720 and rotated/shifted copies of them.
+// Then, with --learned-model, ingest into a learned server: the server
+// encoding each submap against the client sending its latent cloud.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <atomic>
@@ -18,6 +20,7 @@
 
 #include "client/cairn_client.h"
 #include "client/convert.h"
+#include "codec/draco_codec.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"
 #include "localize/localizer.h"
@@ -84,6 +87,9 @@ int main(int argc, char** argv) {
   app.add_option("--streams", stream_counts, "concurrent stream counts")->delimiter(',')->capture_default_str();
   app.add_option("--voxel-m", voxel_m, "client-side downsampling voxel")->capture_default_str();
   int ingest_submaps = 60;
+  std::string learned_model = CAIRN_LEARNED_MODEL;
+  app.add_option("--learned-model", learned_model,
+                 "weights for the learned ingest comparison ('': skip)")->capture_default_str();
   app.add_option("--ingest-submaps", ingest_submaps, "submaps in the ingest throughput run (0: skip)")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
@@ -248,5 +254,62 @@ int main(int argc, char** argv) {
                 ingest_submaps, match.size(), s_total, ingest_submaps / s_total);
   }
   server.Stop();
+
+  // Ingest into a server with the learned model, which encodes each submap
+  // itself, against the same submaps sent with their latent clouds
+  // (Submap.learned_features, encoded on the client: cairn ingest --model).
+  if (ingest_submaps > 0 && !learned_model.empty()) {
+    auto model = LoadLearnedModel(learned_model);
+    if (!model) Die(model.error());
+    testing::ServerProcess learned({"--log-level", "warn", "--shutdown-grace-s", "2", "--learned-model", learned_model});
+    if (!learned.started()) Die(learned.error());
+    client::ClientConfig lc;
+    lc.target = learned.target();
+    client::Client lclient(lc);
+    if (!lclient.WaitConnected(std::chrono::seconds(10))) Die("learned server unreachable");
+    double encode_ms = 0;
+    auto batch = [&](const std::string& session, bool with_latent) {
+      std::vector<v1::Submap> out;
+      for (int i = 0; i < ingest_submaps; ++i) {
+        v1::Submap sm = WireSubmap(session + "/" + std::to_string(i), match, 2000.0 + 100.0 * i);
+        sm.set_session_id(session);
+        sm.set_travel_yaw_rad(0.f);
+        if (with_latent) {
+          const auto t0 = Clock::now();
+          auto stored = DecodeDraco(sm.geometry().draco().blob());
+          if (!stored) Die(stored.error());
+          auto lf = api::EncodeLatentSubmap(*model, *stored, 0.f);
+          if (!lf) Die(lf.error());
+          encode_ms += Ms(Clock::now() - t0);
+          *sm.add_learned_features() = std::move(lf).value();
+        }
+        out.push_back(std::move(sm));
+      }
+      return out;
+    };
+    std::printf("\nIngest into a learned server (%s), %d submaps per way, one message each:\n", learned_model.c_str(),
+                ingest_submaps);
+    std::printf("%-34s %10s %12s %12s\n", "way", "ingest_s", "submaps/s", "commit_s");
+    double server_encodes_s = 0;
+    for (bool with_latent : {false, true}) {
+      const std::string session = with_latent ? "sent" : "encoded";
+      const auto submaps = batch(session, with_latent);
+      if (auto st = lclient.CreateSession(session, "ingest benchmark", "HDL-64E"); !st.ok()) Die(st.error_message());
+      const auto t0 = Clock::now();
+      if (auto st = lclient.IngestSubmaps(submaps); !st.ok()) Die(st.error_message());
+      const double ingest_s = Ms(Clock::now() - t0) / 1000.0;
+      const auto t1 = Clock::now();
+      if (auto st = lclient.CommitSession(session); !st.ok()) Die(st.error_message());
+      const double commit_s = Ms(Clock::now() - t1) / 1000.0;
+      if (!with_latent) server_encodes_s = ingest_s;
+      std::printf("%-34s %10.2f %12.1f %12.2f\n", with_latent ? "latent sent (learned_features)" : "server encodes",
+                  ingest_s, ingest_submaps / ingest_s, commit_s);
+      if (with_latent)
+        std::printf("sent latents: ingest %.2fx the time of server encoding; the client spent %.1f ms per submap "
+                    "encoding (Draco decode + EncodeLatentSubmap)\n",
+                    ingest_s / server_encodes_s, encode_ms / ingest_submaps);
+    }
+    learned.Stop();
+  }
   return 0;
 }
