@@ -160,6 +160,10 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
   const Levelled place = LevelForPlace(cloud, config);
   const PointCloud& levelled = place.cloud;
+  // A given latent is checked first: a wrong one fails before the costly features.
+  if (given && config.learned)
+    if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
+      return MakeError(kGivenLatentError + st.error());
   const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);
@@ -169,9 +173,7 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
     // The compressed representation and the descriptor computed from it.
     LatentCloud latent;
     if (given) {
-      if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
-        return MakeError(kGivenLatentError + st.error());
-      latent = given->latent;
+      latent = given->latent;  // checked above
     } else {
       latent = EncodeCloud(*config.learned, levelled.xyz).latent;
     }

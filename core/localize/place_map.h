@@ -113,9 +113,10 @@ inline constexpr const char* kGivenLatentError = "given latent cloud: ";
 
 // reference_scan (optional, BuiltSubmap::reference_scan): adds its Retriever
 // descriptor (kRetrieverScanKind) when a learned model is configured.
-// given (optional): stored instead of encoding the cloud here, once checked
-// against the model and the cloud (GivenLatentCheck); an error says which
-// check failed. The descriptor is computed from it, as from a latent made here.
+// given (optional, used only with a learned model): stored instead of
+// encoding the cloud here, once checked against the model and the cloud
+// (GivenLatentCheck); an error says which check failed. The descriptor is
+// computed from it, as from a latent made here.
 Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {},
                                                    double travel_yaw_rad = 0.0,
                                                    const PointCloud* reference_scan = nullptr,
