@@ -101,7 +101,11 @@ PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config
 
 namespace {
 
-// The occupied cells of a cloud, keyed as EncodeCloud keys them.
+bool CellLess(const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
+  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+}
+
+// The occupied cells of a cloud, keyed as EncodeCloud keys them, sorted.
 std::vector<Eigen::Vector3i> OccupiedCells(const std::vector<Eigen::Vector3f>& points, float voxel_m) {
   std::vector<Eigen::Vector3i> keys;
   keys.reserve(points.size());
@@ -109,10 +113,7 @@ std::vector<Eigen::Vector3i> OccupiedCells(const std::vector<Eigen::Vector3f>& p
     if (p.allFinite())
       keys.emplace_back(static_cast<int>(std::floor(p.x() / voxel_m)), static_cast<int>(std::floor(p.y() / voxel_m)),
                         static_cast<int>(std::floor(p.z() / voxel_m)));
-  const auto less = [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
-    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-  };
-  std::sort(keys.begin(), keys.end(), less);
+  std::sort(keys.begin(), keys.end(), CellLess);
   keys.erase(std::unique(keys.begin(), keys.end()), keys.end());
   return keys;
 }
@@ -134,12 +135,9 @@ Status CheckGivenLatent(const GivenLatent& given, const Levelled& place, const L
   }
   const std::vector<Eigen::Vector3i> cells = OccupiedCells(place.cloud.xyz, given.latent.voxel_m);
   std::vector<Eigen::Vector3i> sent = given.latent.keys;
-  const auto less = [](const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
-    return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-  };
-  std::sort(sent.begin(), sent.end(), less);
+  std::sort(sent.begin(), sent.end(), CellLess);  // a decoded blob's keys are sorted; a hand-made one may not be
   std::vector<Eigen::Vector3i> common;
-  std::set_intersection(sent.begin(), sent.end(), cells.begin(), cells.end(), std::back_inserter(common), less);
+  std::set_intersection(sent.begin(), sent.end(), cells.begin(), cells.end(), std::back_inserter(common), CellLess);
   const double of_sent = sent.empty() ? 0.0 : double(common.size()) / sent.size();
   const double of_cells = cells.empty() ? 0.0 : double(common.size()) / cells.size();
   if (of_sent < check.min_cell_overlap || of_cells < check.min_cell_overlap)
