@@ -138,12 +138,7 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
   const PreparedQueryCloud q = PrepareQueryCloud(scan, config);
   auto blob = EncodeLatentBlob(EncodeCloud(model, q.disc).latent);
   if (!blob) return MakeError(blob.error());
-  v1::LearnedFeatures f;
-  f.set_kind(kLatentFeaturesKind);
-  f.set_data(std::move(blob).value());
-  for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) f.add_leveling(q.leveling(r, c));
-  return f;
+  return LatentFeatures(std::move(blob).value(), q.leveling);
 }
 
 Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const PointCloud& submap,
@@ -153,11 +148,15 @@ Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const 
   latent.travel_yaw_rad = travel_yaw_rad;
   auto blob = EncodeLatentBlob(latent);
   if (!blob) return MakeError(blob.error());
+  return LatentFeatures(std::move(blob).value(), p.leveling.cast<double>());
+}
+
+v1::LearnedFeatures LatentFeatures(std::string blob, const Eigen::Matrix3d& leveling) {
   v1::LearnedFeatures f;
   f.set_kind(kLatentFeaturesKind);
-  f.set_data(std::move(blob).value());
+  f.set_data(std::move(blob));
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) f.add_leveling(p.leveling(r, c));
+    for (int c = 0; c < 3; ++c) f.add_leveling(leveling(r, c));
   return f;
 }
 

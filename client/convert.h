@@ -43,8 +43,6 @@ inline constexpr const char* kLatentFeaturesKind = "cairn-latent-1";
 Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const PointCloud& scan,
                                               const QueryCloudConfig& config = {});
 
-// LearnedFeatures.leveling as a rotation: 9 finite values (row-major) that
-// form a rotation, or none (identity). `field` names it in errors.
 // A submap encoded by the learned encoder as a server encodes it at ingest
 // (PrepareSubmapCloud), as Submap.learned_features[0]: a server with the same
 // weights checks it against the geometry and stores it instead of encoding
@@ -52,6 +50,12 @@ Result<v1::LearnedFeatures> EncodeLatentQuery(const LearnedModel& model, const P
 Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const PointCloud& submap,
                                                float travel_yaw_rad, const QueryCloudConfig& config = {});
 
+// A latent blob (codec/latent_codec.h) and its leveling (cloud frame -> the
+// levelled frame of the codes) as a LearnedFeatures message.
+v1::LearnedFeatures LatentFeatures(std::string blob, const Eigen::Matrix3d& leveling);
+
+// LearnedFeatures.leveling as a rotation: 9 finite values (row-major) that
+// form a rotation, or none (identity). `field` names it in errors.
 Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field);
 
 // A LearnedFeatures message checked against `model`: its kind, its leveling,

@@ -114,8 +114,8 @@ Result<std::string> ReferenceScanDescriptor(const v1::LearnedFeatures& lf, const
   if (!checked) return MakeError(checked.error());
   LatentCloud& latent = checked->latent;
   if (latent.size() == 0) return MakeError(field + ".data holds no cells; encode the reference scan's points");
-  latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
-  return SerializeDescriptorVector({MapRetrieverDescriptor(model, latent), model.fingerprint});
+  latent.travel_yaw_rad = TravelYaw(travel_yaw_rad);
+  return RetrieverDescriptorBlob(model, latent);
 }
 
 Status CheckEncoding(int encoding, const std::string& field) {
@@ -153,11 +153,7 @@ Status FillSubmap(const SubmapRecord& r, v1::SubmapEncoding encoding, const Plac
     if (!cloud) return Internal("submap '" + r.meta.id + "': " + cloud.error());
     leveling = PlaceLeveling(*cloud, place);
   }
-  v1::LearnedFeatures* f = out->add_learned_features();
-  f->set_kind(api::kLatentFeaturesKind);
-  f->set_data(latent->second);
-  for (int i = 0; i < 3; ++i)
-    for (int j = 0; j < 3; ++j) f->add_leveling(leveling(i, j));
+  *out->add_learned_features() = api::LatentFeatures(latent->second, leveling.cast<double>());
   return Status::OK;
 }
 

@@ -71,19 +71,8 @@ Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob) {
   return Eigen::Matrix3f(rm);
 }
 
-namespace {
-struct Levelled {
-  PointCloud cloud;          // levelled and cropped
-  Eigen::Matrix3f rotation;  // input frame -> levelled frame
-};
-Levelled LevelForPlace(const PointCloud& cloud, const PlaceConfig& config) {
-  PreparedSubmapCloud p = PrepareSubmapCloud(cloud, QueryCloud(config));
-  return {std::move(p.disc), p.leveling};
-}
-}  // namespace
-
 Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config) {
-  return LevelForPlace(cloud, config).rotation;
+  return PrepareSubmapCloud(cloud, QueryCloud(config)).leveling;
 }
 
 QueryCloudConfig QueryCloud(const PlaceConfig& c) {
@@ -96,7 +85,13 @@ QueryCloudConfig QueryCloud(const PlaceConfig& c) {
 }
 
 PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
-  return LevelForPlace(cloud, config).cloud;
+  return PrepareSubmapCloud(cloud, QueryCloud(config)).disc;
+}
+
+float TravelYaw(double travel_yaw_rad) { return static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI)); }
+
+std::string RetrieverDescriptorBlob(const LearnedModel& model, const LatentCloud& latent) {
+  return SerializeDescriptorVector({MapRetrieverDescriptor(model, latent), model.fingerprint});
 }
 
 namespace {
@@ -121,11 +116,11 @@ std::vector<Eigen::Vector3i> OccupiedCells(const std::vector<Eigen::Vector3f>& p
 // A latent made elsewhere must be this model's codes of this very cloud:
 // codes of another cloud, frame or model would be stored and searched as if
 // they were, and nothing downstream could tell.
-Status CheckGivenLatent(const GivenLatent& given, const Levelled& place, const LearnedModel& model,
+Status CheckGivenLatent(const GivenLatent& given, const PreparedSubmapCloud& place, const LearnedModel& model,
                         const GivenLatentCheck& check) {
   if (auto st = CheckLatentModel(given.latent, model); !st) return MakeError("the latent cloud was " + st.error());
   if (!given.leveling.allFinite()) return MakeError("its leveling is not finite");
-  const Eigen::Matrix3d d = given.leveling.cast<double>() * place.rotation.cast<double>().transpose();
+  const Eigen::Matrix3d d = given.leveling.cast<double>() * place.leveling.cast<double>().transpose();
   const double deg = std::acos(std::clamp((d.trace() - 1.0) / 2.0, -1.0, 1.0)) * 180.0 / M_PI;
   if (!(deg <= check.max_leveling_deg)) {
     char buf[160];
@@ -133,7 +128,7 @@ Status CheckGivenLatent(const GivenLatent& given, const Levelled& place, const L
                   check.max_leveling_deg);
     return MakeError(std::string(buf) + "; encode the geometry as the server does (api::EncodeLatentSubmap)");
   }
-  const std::vector<Eigen::Vector3i> cells = OccupiedCells(place.cloud.xyz, given.latent.voxel_m);
+  const std::vector<Eigen::Vector3i> cells = OccupiedCells(place.disc.xyz, given.latent.voxel_m);
   std::vector<Eigen::Vector3i> sent = given.latent.keys;
   std::sort(sent.begin(), sent.end(), CellLess);  // a decoded blob's keys are sorted; a hand-made one may not be
   std::vector<Eigen::Vector3i> common;
@@ -156,8 +151,8 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
-  const Levelled place = LevelForPlace(cloud, config);
-  const PointCloud& levelled = place.cloud;
+  const PreparedSubmapCloud place = PrepareSubmapCloud(cloud, QueryCloud(config));
+  const PointCloud& levelled = place.disc;
   // A given latent is checked first: a wrong one fails before the costly features.
   if (given && config.learned)
     if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
@@ -169,27 +164,20 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
-    LatentCloud latent;
-    if (given) {
-      latent = given->latent;  // checked above
-    } else {
-      latent = EncodeCloud(*config.learned, levelled.xyz).latent;
-    }
+    LatentCloud latent = given ? given->latent : EncodeCloud(*config.learned, levelled.xyz).latent;  // given: checked above
     // Levelling tilts the frame by a few degrees at most: the heading carries over.
-    latent.travel_yaw_rad = static_cast<float>(std::remainder(travel_yaw_rad, 2 * M_PI));
+    latent.travel_yaw_rad = TravelYaw(travel_yaw_rad);
     auto blob = EncodeLatentBlob(latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
     out.local_features[kLatentKind] = std::move(blob).value();
     // A given latent keeps its own leveling: its codes live in that frame.
-    out.local_features[kLatentLevelingKind] = SerializeLeveling(given ? given->leveling : place.rotation);
-    out.descriptors[kRetrieverKind] =
-        SerializeDescriptorVector({MapRetrieverDescriptor(*config.learned, latent), config.learned->fingerprint});
+    out.local_features[kLatentLevelingKind] = SerializeLeveling(given ? given->leveling : place.leveling);
+    out.descriptors[kRetrieverKind] = RetrieverDescriptorBlob(*config.learned, latent);
     if (reference_scan && reference_scan->size() > 0) {
       // Prepared exactly as a query scan is.
       EncodedCloud scan = EncodeCloud(*config.learned, PrepareQueryCloud(*reference_scan, QueryCloud(config)).disc);
       scan.latent.travel_yaw_rad = latent.travel_yaw_rad;
-      out.descriptors[kRetrieverScanKind] = SerializeDescriptorVector(
-          {MapRetrieverDescriptor(*config.learned, scan.latent), config.learned->fingerprint});
+      out.descriptors[kRetrieverScanKind] = RetrieverDescriptorBlob(*config.learned, scan.latent);
     }
   }
   return out;

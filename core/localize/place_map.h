@@ -140,6 +140,12 @@ struct DescriptorVector {
 std::string SerializeDescriptorVector(const DescriptorVector& d);
 Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob);
 
+// A direction of travel as a latent cloud records it: float, in [-pi, pi].
+float TravelYaw(double travel_yaw_rad);
+// The stored Retriever descriptor blob (kRetrieverKind, kRetrieverScanKind)
+// of a latent cloud, described in its travel frame, with the weights' fingerprint.
+std::string RetrieverDescriptorBlob(const LearnedModel& model, const LatentCloud& latent);
+
 // Blob of a levelling rotation: magic "LEV1", 9 x f32 row-major.
 std::string SerializeLeveling(const Eigen::Matrix3f& r);
 Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob);
