@@ -230,7 +230,7 @@ TEST(LearnedModel, RejectsBadMetadata) {
   for (const auto& [key, value] : std::vector<std::pair<std::string, const char*>>{
            {"width", nullptr}, {"width", "64.5"}, {"format", "cairn-learned-2"}, {"tnet", "64,128"},
            {"voxel_m", "-1"}, {"dc", "x"}, {"self_blocks", "-1"}, {"az_freqs", "17"}, {"yaw_hypotheses", "0"},
-           {"yaw_hypotheses", "361"}}) {
+           {"yaw_hypotheses", "361"}, {"whiten", "2"}, {"whiten", "-1"}}) {
     const auto m = load_with(key, value);
     ASSERT_FALSE(m.ok()) << key;
     EXPECT_NE(m.error().find("\"" + key + "\""), std::string::npos) << m.error();
@@ -239,6 +239,10 @@ TEST(LearnedModel, RejectsBadMetadata) {
   const auto m = load_with("ctx", "16");
   ASSERT_FALSE(m.ok());
   EXPECT_NE(m.error().find("retriever.c1.weight"), std::string::npos) << m.error();
+  // Whitening announced, its tensors absent.
+  const auto w = load_with("whiten", "1");
+  ASSERT_FALSE(w.ok());
+  EXPECT_NE(w.error().find("retriever.whiten."), std::string::npos) << w.error();
 }
 
 // ---- parity with PyTorch ----
@@ -389,6 +393,39 @@ std::vector<Eigen::Vector3f> PlaneAndWall() {
   for (int i = 0; i < 80; ++i)
     for (int k = 0; k < 30; ++k) p.emplace_back(5.05f, 0.05f + 0.1f * i, 0.05f + 0.1f * k);
   return p;
+}
+
+TEST(LearnedModel, WhiteningMapsTheUnitDescriptorAndNormalizesAgain) {
+  // The same random networks without and with a whitening x -> W x + b (W a
+  // permutation, b one offset): the whitened descriptor is normalize(W d + b).
+  test::TempDir dir;
+  LearnedConfig c;
+  const std::vector<Tensor> plain = RandomModelTensors(c);
+  WriteFile(dir.file("plain.safetensors"), Serialize(plain, Metadata(c)));
+  const int n = c.out;
+  std::vector<float> w(static_cast<size_t>(n) * n, 0.f), b(static_cast<size_t>(n), 0.f);
+  for (int i = 0; i < n; ++i) w[static_cast<size_t>(i) * n + (i * 7 + 3) % n] = 1.f;  // row i picks (7i + 3) mod n
+  b[5] = 0.25f;
+  std::vector<Tensor> whitened = plain;
+  whitened.push_back({"retriever.whiten.weight", "F32", {n, n}, FloatBytes(w)});
+  whitened.push_back({"retriever.whiten.bias", "F32", {n}, FloatBytes(b)});
+  auto meta = Metadata(c);
+  meta["whiten"] = "1";
+  WriteFile(dir.file("whitened.safetensors"), Serialize(whitened, meta));
+  const auto mp = LoadLearnedModel(dir.file("plain.safetensors"));
+  const auto mw = LoadLearnedModel(dir.file("whitened.safetensors"));
+  ASSERT_TRUE(mp.ok()) << mp.error();
+  ASSERT_TRUE(mw.ok()) << mw.error();
+  EXPECT_NE(mp->fingerprint, mw->fingerprint) << "maps described without the whitening must not mix with it";
+  const std::vector<Eigen::Vector3f> cloud = PlaneAndWall();
+  const Eigen::VectorXf d = RetrieverDescriptor(*mp, EncodeCloud(*mp, cloud).latent);
+  const Eigen::VectorXf dw = RetrieverDescriptor(*mw, EncodeCloud(*mw, cloud).latent);
+  Eigen::VectorXf expected(n);
+  for (int i = 0; i < n; ++i) expected[i] = d[(i * 7 + 3) % n] + b[static_cast<size_t>(i)];
+  expected.normalize();
+  ASSERT_EQ(dw.size(), n);
+  EXPECT_LT((dw - expected).cwiseAbs().maxCoeff(), 1e-6f);
+  EXPECT_NEAR(dw.norm(), 1.f, 1e-6f);
 }
 
 TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {

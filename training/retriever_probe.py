@@ -39,29 +39,15 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import train as T  # noqa: E402
 from cairn_learned.data import encode_cells, read_dataset  # noqa: E402
-from cairn_learned.export import read_safetensors  # noqa: E402
-from cairn_learned.model import Encoder, Retriever  # noqa: E402
+from cairn_learned.export import load_exported  # noqa: E402
 
 
 def load(path):
-    sd, meta = read_safetensors(path)
-    enc = Encoder(dc=int(meta["dc"]))
-    enc.load_state_dict({k[8:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("encoder.")})
-    rings = tuple(float(x) for x in meta.get("anchor_rings", "").split(",") if x)
-    ret = Retriever(dc=int(meta["dc"]), latents=int(meta["latents"]), width=int(meta["width"]),
-                    self_blocks=int(meta["self_blocks"]), pos_freqs=int(meta.get("pos_freqs", 0)),
-                    az_freqs=int(meta.get("az_freqs", 0)), anchor_rings=rings,
-                    anchor_sectors=int(meta.get("anchor_sectors", 0)))
-    rs = {k[10:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("retriever.")}
-    # The export folds the descriptor batch norm into the head: an identity norm here.
-    ret.head_bn.eps = 0.0
-    out = ret.head.out_features
-    rs.update({"head_bn.running_mean": torch.zeros(out), "head_bn.running_var": torch.ones(out),
-               "head_bn.num_batches_tracked": torch.tensor(0)})
-    missing, unexpected = ret.load_state_dict(rs, strict=False)
-    if unexpected or any(not k.startswith("freqs") for k in missing):
-        sys.exit(f"retriever_probe: {path} does not match model.py (missing {missing}, unexpected {unexpected})")
-    return enc.eval(), ret.eval(), meta
+    try:
+        enc, _, ret, meta = load_exported(path)
+    except ValueError as e:
+        sys.exit(f"retriever_probe: {e}")
+    return enc, ret, meta
 
 
 def levelled(s):

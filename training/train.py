@@ -13,11 +13,19 @@
    descriptor with the lazy quadruplet loss on scan -> submap tuples across
    sessions (--scan-database 1: also scan -> scan), with yaw / downsampling /
    outlier augmentation and periodic hard-negative mining;
-4. exports weights (safetensors), a golden parity file and manifest.json
+4. fits a PCA whitening of the descriptor on the training sessions'
+   submaps and scans (no labels; --whiten-shrink) and installs it after
+   the descriptor;
+5. exports weights (safetensors), a golden parity file and manifest.json
    with the hyperparameters, data, seeds and the metrics reached on the
    validation town.
 Deterministic for a given seed and thread count. Needs the C++ tools built
 (scripts/build.sh --target cairn-sim cairn-map).
+
+  --whiten-only MODEL  takes MODEL's trained networks instead of training
+                       (steps 2-3), then fits and installs the whitening
+                       (step 4) and exports: how the committed weights got
+                       their whitening (README)
 """
 import argparse
 import json
@@ -32,8 +40,8 @@ import torch
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.data import Cells, cell_batches, cell_stats, encode_cells, read_dataset  # noqa: E402
 from cairn_learned.export import (RADIUS_SCALE_M, Z_SCALE_M, TokenSource, batch_tokens_pairs, golden,  # noqa: E402
-                                  write_safetensors, yaw_hypothesis)
-from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, quantize  # noqa: E402
+                                  load_exported, write_safetensors, yaw_hypothesis)
+from cairn_learned.model import Decoder, Encoder, Retriever, dequantize, fit_whitening, quantize  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 T0 = time.time()
@@ -228,14 +236,20 @@ def describe(ret, items, max_tokens, chunk=32, yaws=None):
 
 
 @torch.no_grad()
+def yaw_descriptors(ret, queries, max_tokens, hypotheses):
+    """[hypotheses, Q, out]: each query described at each yaw of the rotation search."""
+    return torch.stack([describe(ret, queries, max_tokens, yaws=[yaw_hypothesis(j, hypotheses)] * len(queries))
+                        for j in range(hypotheses)])
+
+
+def rotation_search(qdesc, ddesc):
+    """[Q, D] distances: per database entry the smallest over the yaw hypotheses of qdesc [H, Q, out] (as Localize)."""
+    return torch.stack([torch.cdist(q, ddesc) for q in qdesc]).amin(0)
+
+
+@torch.no_grad()
 def query_distances(ret, queries, ddesc, max_tokens, hypotheses):
-    """[Q, D] descriptor distances with the rotation search: each query described
-    at `hypotheses` yaws, the smallest distance per database entry (as Localize)."""
-    best = None
-    for j in range(hypotheses):
-        d = torch.cdist(describe(ret, queries, max_tokens, yaws=[yaw_hypothesis(j, hypotheses)] * len(queries)), ddesc)
-        best = d if best is None else torch.minimum(best, d)
-    return best
+    return rotation_search(yaw_descriptors(ret, queries, max_tokens, hypotheses), ddesc)
 
 
 def lazy_quadruplet(q, pos, neg, other, m1, m2):
@@ -330,6 +344,18 @@ def train_retriever(a, db, queries, rng, probe=None):
     return ret.eval()
 
 
+@torch.no_grad()
+def whitening_samples(a, ret, submaps, scans):
+    """The descriptors the whitening is fitted on: every training submap as
+    the database stores it, and the training scans at each of the
+    --query-yaws yaws, as queries are searched (the rotation search compares
+    every hypothesis, so the directions that change with yaw are noise too)."""
+    out = [describe(ret, submaps, a.max_tokens)]
+    for j in range(a.query_yaws):
+        out.append(describe(ret, scans, a.max_tokens, yaws=[yaw_hypothesis(j, a.query_yaws)] * len(scans)))
+    return torch.cat(out).double().numpy()
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default=os.path.join(ROOT, "models"))
@@ -390,6 +416,12 @@ def main():
                    help="Retriever tokens: the cells seen first from the origin per bin of this many degrees (0: all cells)")
     p.add_argument("--retriever-input", choices=("codes", "cell_stats"), default="codes",
                    help="codes: the trained encoder's features; cell_stats: the ablation on raw cell statistics")
+    p.add_argument("--whiten-shrink", type=float, default=0.03,
+                   help="whitening shrinkage: eigenvalues + this x their mean (0: no whitening). Chosen on the validation town")
+    p.add_argument("--whiten-scan-every", type=int, default=8,
+                   help="the whitening sees every this-many-th training scan (at every query yaw) and every training submap")
+    p.add_argument("--whiten-only", default="", metavar="MODEL",
+                   help="take MODEL's trained autoencoder and Retriever instead of training them; fit the whitening and export")
     p.add_argument("--name", default="cairn-learned", help="output file stem in --out")
     p.add_argument("--limit-clouds", type=int, default=0, help="use at most this many clouds per file (tests)")
     a = p.parse_args()
@@ -407,12 +439,20 @@ def main():
     log(f"data: {' '.join(f'{n}: {len(s)}/{len(q)}' for n, (s, q) in data.items())} submaps/scans, "
         f"{len(anchor)} anchor-protocol submaps")
 
+    loaded = load_exported(a.whiten_only) if a.whiten_only else None
+    if loaded and int(loaded[3].get("whiten", 0)):
+        sys.exit(f"train.py: {a.whiten_only} is whitened already; give the weights before whitening")
+    if loaded and (loaded[0] is None) != (a.retriever_input == "cell_stats"):
+        sys.exit(f"train.py: {a.whiten_only} has encoder {loaded[3].get('encoder')}; --retriever-input must match")
     if a.retriever_input == "codes":
         # 1. autoencoder on each training town's sessions 0-1: submaps, scans and the 0.1 m anchor-protocol submaps
         ae_train = [c for n in train_names if session_index(n) < 2 for c in data[n][0][::2] + data[n][1][::4]] + anchor[::2]
         key = f"ae-{a.seed}-{a.voxel}-{a.dc}-{a.fold}-{a.ae_steps}-{a.ae_batch}-{a.ae_lr}-{a.cells_per_cloud}-{a.limit_clouds}.pt"
         ckpt = os.path.join(a.work, key)
-        if os.path.exists(ckpt):  # a rerun in the same work folder reuses the trained autoencoder
+        if loaded:
+            enc, dec = loaded[0], loaded[1]
+            log(f"autoencoder: taken from {a.whiten_only}")
+        elif os.path.exists(ckpt):  # a rerun in the same work folder reuses the trained autoencoder
             enc, dec = Encoder(dc=a.dc), Decoder(dc=a.dc, fold=a.fold)
             state = torch.load(ckpt)
             enc.load_state_dict(state["encoder"])
@@ -449,13 +489,15 @@ def main():
     # a query scan against the other sessions' scans as well as their submaps.
     scan_src = {n: [enc_cloud(s.xyz) for s in data[n][1]] for n in train_names} if a.scan_database else {}
     db += [(s, e) for n in scan_src for s, e in zip(data[n][1], scan_src[n])]
-    queries = []
+    queries, whiten_scans = [], []
     for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' database entries
         sess, scans = data[n]
         for k, s in enumerate(scans[::2] + sess[::4]):
             xyz_aug, yaw_aug = perturb(s.xyz, rng)
             clean = scan_src[n][2 * k] if n in scan_src and k < len(scans[::2]) else enc_cloud(s.xyz)
             queries.append((s, clean, enc_cloud(xyz_aug), yaw_aug))
+            if k < len(scans[::2]) and k % max(1, a.whiten_scan_every // 2) == 0:
+                whiten_scans.append(clean)
     # held-out: the validation town's revisits (scans) against its base session's submaps
     vdb_clouds = data["v0"][0] + (data["v0"][1] if a.scan_database else [])
     vdb = [enc_cloud(s.xyz) for s in vdb_clouds]
@@ -475,9 +517,39 @@ def main():
         return r_clean, r_pert, n_q
 
     # Probes only watch (eval mode, no random draws): their schedule does not change the weights.
-    ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean" % heldout(r, False)[0])
-    r_clean, r_pert, n_q = heldout(ret, yaws=a.query_yaws)
+    if loaded:
+        ret = loaded[2]
+        log(f"retriever: taken from {a.whiten_only}")
+    else:
+        ret = train_retriever(a, db, queries, rng, probe=lambda r: "held-out Recall@1 (25 m) %.3f clean" % heldout(r, False)[0])
+    # The final validation figures, at the exported rotation search. The
+    # descriptors are kept: the whitening is a map of them, so its figures
+    # need no second pass through the network.
+    with torch.no_grad():
+        v_desc = (describe(ret, vdb, a.max_tokens), yaw_descriptors(ret, v_clean, a.max_tokens, a.query_yaws),
+                  yaw_descriptors(ret, v_pert, a.max_tokens, a.query_yaws))
+
+    def v_recall(t=lambda d: d):
+        r = [recall_at_1(rotation_search(t(q), t(v_desc[0])), vpos, dpos) for q in v_desc[1:]]
+        return r[0][0], r[1][0], r[0][1]
+    r_clean, r_pert, n_q = v_recall()
     log(f"retriever on the validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_pert:.3f} perturbed, {n_q} queries")
+
+    # 4. whitening: fitted, not trained; the validation town shows its effect
+    whitening = None
+    if a.whiten_shrink > 0:
+        t = time.time()
+        samples = whitening_samples(a, ret, [e for _, e in db], whiten_scans)
+        ret.set_whitening(*fit_whitening(samples, a.whiten_shrink))
+        with torch.no_grad():
+            w_clean, w_pert, _ = v_recall(lambda d: torch.nn.functional.normalize(ret.whiten(d), dim=-1))
+        whitening = {"samples": len(samples), "submaps": len(db), "scans": len(whiten_scans), "yaws": a.query_yaws,
+                     "shrink": a.whiten_shrink, "heldout_before": {"clean": r_clean, "perturbed": r_pert},
+                     "duration_s": round(time.time() - t, 1)}
+        r_clean, r_pert = w_clean, w_pert
+        log(f"whitening fitted on {len(samples)} descriptors ({len(db)} submaps, {len(whiten_scans)} scans x "
+            f"{a.query_yaws} yaws) in {time.time() - t:.0f} s; validation town: Recall@1 (25 m) {r_clean:.3f} clean, "
+            f"{r_pert:.3f} perturbed")
 
     # 4. export
     os.makedirs(a.out, exist_ok=True)
@@ -487,6 +559,11 @@ def main():
                 visible_bin_deg=a.visible_bin_deg, pos_freqs=a.pos_freqs, az_freqs=a.az_freqs,
                 yaw_hypotheses=a.query_yaws, anchor_sectors=a.anchor_sectors,
                 anchor_rings=",".join(f"{r:g}" for r in a.anchor_rings) if a.anchor_sectors else "")
+    if loaded:  # the arguments must describe the networks taken
+        diff = {k: (loaded[3].get(k), str(v)) for k, v in meta.items() if loaded[3].get(k) != str(v)}
+        if diff:
+            sys.exit(f"train.py: {a.whiten_only} was made with other settings (metadata, arguments): {diff}")
+    meta["whiten"] = int(ret.whiten is not None)
     sd = {"retriever." + k: v for k, v in ret.folded_state_dict().items()}
     if enc is not None:
         sd.update({"encoder." + k: v for k, v in enc.state_dict().items()})
@@ -516,9 +593,16 @@ def main():
                             + (" and their reference scans" if a.scan_database else "")},
         "metrics": {"autoencoder": ae_metrics,
                     "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_pert, "queries": n_q}},
+        "whitening": whitening,
         "torch": torch.__version__, "threads": a.threads,
         "duration_s": round(time.time() - T0, 1),
     }
+    if loaded:  # this run only whitened: say where the networks came from and what training them took
+        prev = os.path.join(os.path.dirname(a.whiten_only), "manifest.json" if a.name == "cairn-learned" else f"manifest-{a.name}.json")
+        prev = json.load(open(prev)) if os.path.exists(prev) else {}
+        manifest["networks_from"] = {"weights": os.path.basename(a.whiten_only),
+                                     "training_duration_s": prev.get("duration_s"),
+                                     "heldout_before_whitening": prev.get("metrics", {}).get("retriever_heldout_recall_at_1_25m")}
     with open(os.path.join(a.out, "manifest.json" if a.name == "cairn-learned" else f"manifest-{a.name}.json"), "w") as f:
         json.dump(manifest, f, indent=2)
     log(f"exported to {a.out} in {time.time() - T0:.0f} s")

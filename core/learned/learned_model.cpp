@@ -173,6 +173,8 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
   if (c.az_freqs > 16) return MakeError("metadata key \"az_freqs\" = " + std::to_string(c.az_freqs) + ": expected at most 16");
   if (c.yaw_hypotheses > 360)
     return MakeError("metadata key \"yaw_hypotheses\" = " + std::to_string(c.yaw_hypotheses) + ": expected at most 360");
+  if (metadata.count("whiten")) r.Int("whiten", 0, &c.whiten);  // optional: newer key
+  if (c.whiten > 1) return MakeError("metadata key \"whiten\" = " + std::to_string(c.whiten) + ": expected 0 or 1");
   if (metadata.count("visible_bin_deg")) r.NonNegativeReal("visible_bin_deg", &c.visible_bin_deg);  // optional: newer key
   if (c.visible_bin_deg > 90)
     return MakeError("metadata key \"visible_bin_deg\" = " + std::to_string(c.visible_bin_deg) + ": expected at most 90 degrees");
@@ -225,6 +227,7 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
     AddLinear(b + "ff2", d, int64_t{c.ff} * d, &t);
   }
   AddLinear("retriever.head", c.out, int64_t{c.latents} * d, &t);
+  if (c.whiten) AddLinear("retriever.whiten", c.out, c.out, &t);
   return t;
 }
 
@@ -320,6 +323,7 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
     r.blocks.push_back(std::move(blk));
   }
   r.head = w.Linear("retriever.head");
+  if (c.whiten) r.whiten = w.Linear("retriever.whiten");
   return m;
 }
 

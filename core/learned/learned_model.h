@@ -58,6 +58,11 @@ struct LearnedConfig {
   // Scan Context searches column shifts. 0: a yaw-invariant bag of rings.
   int az_freqs = 0;
   int yaw_hypotheses = 1;
+  // 1: the unit descriptor is whitened (retriever.whiten: x -> W x + b,
+  // PCA whitening fitted on the training sessions' descriptors) and
+  // normalized again. Near-duplicate directions of the raw descriptor stop
+  // dominating the distance (README: +x points on sim-boreas). 0: models exported before this key.
+  int whiten = 0;
   // > 0: anchored latents (model.py): latent l sits at a fixed point a_l of a
   // polar grid with this many sectors and attends to tokens near it (logit
   // bias -|xy - a_l|^2 inv2s2_l); it starts from latents_l + log1p(sum of
@@ -103,6 +108,7 @@ struct LearnedModel {
     Eigen::VectorXf anchor_inv2s2, mass;
     std::vector<Block> blocks;  // rounds x (cross, self_blocks x self)
     LinearLayer head;
+    LinearLayer whiten;  // out x out (config.whiten only)
   };
   LearnedConfig config;
   // FNV-1a of the tensor bytes: stored with each submap's descriptor, so a

@@ -271,7 +271,11 @@ Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::Matr
   // Flattened row-major [latents, width] is lat's column-major memory.
   Eigen::VectorXf d = r.head.b;
   d.noalias() += r.head.w * Eigen::Map<const Eigen::VectorXf>(lat.data(), lat.size());
-  return d / std::max(d.norm(), 1e-12f);  // F.normalize
+  d /= std::max(d.norm(), 1e-12f);  // F.normalize
+  if (!model.config.whiten) return d;
+  Eigen::VectorXf w = r.whiten.b;  // model.py Retriever.whitened
+  w.noalias() += r.whiten.w * d;
+  return w / std::max(w.norm(), 1e-12f);
 }
 
 }  // namespace

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 
 from .data import Cells, encode_cells, visible_cells
-from .model import dequantize, quantize
+from .model import Decoder, Encoder, Retriever, dequantize, quantize
 
 DTYPES = {np.dtype("float32"): "F32", np.dtype("int32"): "I32", np.dtype("uint8"): "U8"}
 
@@ -56,6 +56,39 @@ def read_safetensors(path):
         b, e = h["data_offsets"]
         out[name] = np.frombuffer(data[b:e], inv[h["dtype"]]).reshape(h["shape"])
     return out, header.get("__metadata__", {})
+
+
+def load_exported(path):
+    """Encoder, decoder (None for the cell_stats ablation), Retriever (eval
+    mode) and metadata of an exported weights file. The export folded the
+    descriptor batch norm into the head, so the norm here is the identity."""
+    sd, meta = read_safetensors(path)
+    dc = int(meta["dc"])
+    enc = dec = None
+    if meta.get("encoder", "pointnet") == "pointnet":
+        enc, dec = Encoder(dc=dc), Decoder(dc=dc, fold=int(meta["fold"]))
+        enc.load_state_dict({k[8:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("encoder.")})
+        dec.load_state_dict({k[8:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("decoder.")},
+                            strict=False)  # the fold grid is a buffer the export leaves out
+        enc.eval(), dec.eval()
+    rings = tuple(float(x) for x in meta.get("anchor_rings", "").split(",") if x)
+    ret = Retriever(dc=dc, latents=int(meta["latents"]), width=int(meta["width"]),
+                    self_blocks=int(meta["self_blocks"]), pos_freqs=int(meta.get("pos_freqs", 0)),
+                    az_freqs=int(meta.get("az_freqs", 0)), anchor_rings=rings,
+                    anchor_sectors=int(meta.get("anchor_sectors", 0)))
+    rs = {k[10:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("retriever.")}
+    if int(meta.get("whiten", 0)):
+        ret.set_whitening(rs.pop("whiten.weight"), rs.pop("whiten.bias"))
+    ret.head_bn.eps = 0.0
+    out = ret.head.out_features
+    rs.update({"head_bn.running_mean": torch.zeros(out), "head_bn.running_var": torch.ones(out),
+               "head_bn.num_batches_tracked": torch.tensor(0)})
+    if ret.whiten is not None:
+        rs.update({"whiten.weight": ret.whiten.weight.clone(), "whiten.bias": ret.whiten.bias.clone()})
+    missing, unexpected = ret.load_state_dict(rs, strict=False)
+    if unexpected or any(not k.startswith("freqs") for k in missing):
+        raise ValueError(f"{path} does not match model.py (missing {missing}, unexpected {unexpected})")
+    return enc, dec, ret.eval(), meta
 
 
 # Token position scales: r / RADIUS_SCALE_M and z / Z_SCALE_M. train.py writes

@@ -35,6 +35,7 @@ Retriever descriptor (per cloud):
            L2-normalised.
 """
 import math
+import numpy as np
 
 import torch
 import torch.nn as nn
@@ -169,6 +170,17 @@ class Retriever(nn.Module):
         # descriptors start spread over the sphere. In eval mode this is a
         # fixed affine map, folded into `head` at export (folded_state_dict).
         self.head_bn = nn.BatchNorm1d(out, affine=False)
+        self.whiten = None  # set_whitening: fitted after training, never trained
+
+    @torch.no_grad()
+    def set_whitening(self, weight, bias):
+        """Installs x -> normalize(weight x + bias) after the unit descriptor
+        (fit_whitening's output); C++ reads it as retriever.whiten."""
+        out = self.head.out_features
+        self.whiten = nn.Linear(out, out)
+        self.whiten.weight.copy_(torch.as_tensor(weight, dtype=torch.float32))
+        self.whiten.bias.copy_(torch.as_tensor(bias, dtype=torch.float32))
+        self.whiten.requires_grad_(False)
 
     def position(self, rz, az):
         """[r, z] and, with pos_freqs, sin and cos of pi 2^j r and of pi 2^j z
@@ -224,7 +236,8 @@ class Retriever(nn.Module):
             lat = lat + mass.unsqueeze(-1) * self.mass
         for blk in self.blocks:
             lat = blk(lat, tok, mask, bias) if blk.cross else blk(lat)
-        return F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1)
+        d = F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1)
+        return F.normalize(self.whiten(d), dim=-1) if self.whiten is not None else d
 
     @torch.no_grad()
     def folded_state_dict(self):
@@ -234,3 +247,18 @@ class Retriever(nn.Module):
         sd["head.weight"] = self.head.weight * inv[:, None]
         sd["head.bias"] = (self.head.bias - self.head_bn.running_mean) * inv
         return sd
+
+
+def fit_whitening(desc, shrink):
+    """PCA whitening of unit descriptors desc [N, out] (float64 numpy): the
+    weight and bias of x -> V^T (x - mean) / sqrt(eigenvalue + shrink x mean
+    eigenvalue). The shrinkage keeps the smallest directions (noise in a
+    few thousand samples) from being blown up. Why whiten: the raw
+    descriptors share a few dominant directions (the look of any street,
+    the sensor) that swamp what tells places apart (README)."""
+    x = np.asarray(desc, dtype=np.float64)
+    mu = x.mean(0)
+    e, v = np.linalg.eigh(np.cov((x - mu).T))
+    e = np.maximum(e, 0.0)
+    w = (v / np.sqrt(e + shrink * e.mean())).T  # rows: eigenvectors scaled
+    return w, -w @ mu
