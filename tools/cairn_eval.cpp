@@ -156,6 +156,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-keypoints", a.place.fpfh.max_keypoints, "keypoints per cloud (map rebuild)")->capture_default_str();
   app.add_option("--descriptor-weight", a.localizer.descriptor_weight, "rerank: weight of the descriptor distance")
       ->capture_default_str();
+  app.add_option("--top-k", a.localizer.top_k, "candidates kept per query (and verified, with a rerank)")->capture_default_str();
   app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")->capture_default_str();
   app.add_option("--descriptors", a.descriptors, "retrieval descriptors: scan_context, retriever, fusion")
       ->delimiter(',')->capture_default_str();
@@ -272,7 +273,8 @@ int main(int argc, char** argv) {
   Progress progress("queries", conditions.size() * queries.size());
   size_t done = 0;
   FILE* dump = a.dump_candidates.empty() ? nullptr : std::fopen(a.dump_candidates.c_str(), "w");
-  if (dump) std::fprintf(dump, "condition,variant,query,rank,label,sc_distance,verification,distance_m\n");
+  if (dump) std::fprintf(dump, "condition,variant,query,rank,label,descriptor_distance,verification,distance_m,"
+                               "scan_context_distance,retriever_distance\n");
   for (size_t c = 0; c < conditions.size(); ++c) {
     for (size_t qi = 0; qi < queries.size(); ++qi) {
       auto scan = ReadKittiBin(queries[qi].path);
@@ -302,9 +304,10 @@ int main(int argc, char** argv) {
         for (const auto& cand : r->candidates) {
           o.ranked.push_back(static_cast<int>(cand.label));
           if (dump)
-            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f\n", conditions[c].name.c_str(), variants[v].name.c_str(), qi,
-                         cand.rank, cand.label, cand.descriptor_distance, cand.verification_score,
-                         (db_positions[cand.label] - truth.translation()).head<2>().norm());
+            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f,%.5f,%.5f\n", conditions[c].name.c_str(),
+                         variants[v].name.c_str(), qi, cand.rank, cand.label, cand.descriptor_distance,
+                         cand.verification_score, (db_positions[cand.label] - truth.translation()).head<2>().norm(),
+                         cand.scan_context_distance, cand.retriever_distance);
         }
         if (!r->candidates.empty())
           o.similarity = variants[v].rerank == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance

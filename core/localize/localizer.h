@@ -49,8 +49,9 @@ struct LocalizerConfig {
   // Fusion ranks the union of both shortlists by
   // Scan Context distance + fusion_weight x Retriever distance (L2 of unit vectors).
   // Chosen on the validation town training/train.py simulates and never trains
-  // on (scripts/tune_fusion.sh): 0.25 beat 0, 0.1, 0.5 and 1 there.
-  float fusion_weight = 0.25f;
+  // on (scripts/tune_fusion.sh, clean, yaw180 and down80): with the whitened
+  // Retriever 2 beat 0, 0.25, 0.5, 1 and 4 there (0.25 before the whitening).
+  float fusion_weight = 2.0f;
   SpectralConfig spectral;
   PosePriorConfig pose;
   bool compute_pose = true;
