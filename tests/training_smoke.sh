@@ -23,6 +23,7 @@ assert m["architecture"]["format"] == "cairn-learned-1"
 assert 0.0 <= m["metrics"]["retriever_heldout_recall_at_1_25m"]["clean"] <= 1.0
 assert m["architecture"]["whiten"] == 1, "the whitening was not fitted"
 assert m["whitening"]["samples"] > 0 and 0.0 <= m["whitening"]["heldout_before"]["clean"] <= 1.0
+assert 1 <= m["whitening"]["directions_for_90pct_variance"] <= 256 and 0.0 < m["whitening"]["variance_share_top5"] <= 1.0
 print("manifest ok:", json.dumps(m["metrics"]))
 PY
 CAIRN_LEARNED_MODEL="$WORK/models/cairn-learned.safetensors" \

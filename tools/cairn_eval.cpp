@@ -72,6 +72,35 @@ Result<RerankMode> ParseVariant(const std::string& v) {
   return MakeError("unknown variant '" + v + "' (none, always, trigger)");
 }
 
+// --dump-descriptors: raw little-endian float32 rows (numpy: fromfile, reshape).
+//   PREFIX-submaps.f32: x, y, z, retriever[D], retriever_scan[D] (zeros when absent), one row per submap label;
+//   PREFIX-queries.f32: condition, query, session, true x, true y, yaw hypothesis, retriever[D] (QueryDescriptorRows).
+Status WriteSubmapDescriptors(const PlaceMap& map, size_t dim, const std::string& path) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f) return MakeError("cannot write --dump-descriptors file " + path);
+  std::vector<float> row(3 + 2 * dim);
+  for (uint32_t l = 0; l < map.size(); ++l) {
+    const MapSubmap& s = map.submap(l);
+    std::fill(row.begin(), row.end(), 0.f);
+    for (int i = 0; i < 3; ++i) row[i] = static_cast<float>(s.meta.origin.translation()[i]);
+    if (static_cast<size_t>(s.retriever.size()) == dim) std::copy_n(s.retriever.data(), dim, row.begin() + 3);
+    if (static_cast<size_t>(s.retriever_scan.size()) == dim) std::copy_n(s.retriever_scan.data(), dim, row.begin() + 3 + dim);
+    std::fwrite(row.data(), sizeof(float), row.size(), f);
+  }
+  return std::fclose(f) == 0 ? Status::Ok() : MakeError("writing --dump-descriptors file " + path + " failed");
+}
+
+void QueryDescriptorRows(FILE* f, size_t condition, size_t query, int session, const Pose& truth,
+                         const std::vector<Eigen::VectorXf>& retriever) {
+  for (size_t y = 0; y < retriever.size(); ++y) {
+    std::vector<float> row = {static_cast<float>(condition), static_cast<float>(query), static_cast<float>(session),
+                              static_cast<float>(truth.translation().x()), static_cast<float>(truth.translation().y()),
+                              static_cast<float>(y)};
+    row.insert(row.end(), retriever[y].data(), retriever[y].data() + retriever[y].size());
+    std::fwrite(row.data(), sizeof(float), row.size(), f);
+  }
+}
+
 // Scans one every `every_m` metres of travel.
 std::vector<QueryScan> SelectQueries(const KittiSequence& seq, double every_m, int session) {
   std::vector<QueryScan> out;
@@ -166,7 +195,7 @@ int main(int argc, char** argv) {
   app.add_option("--dump-descriptors", a.dump_descriptors,
                  "PREFIX: writes the Retriever descriptors of the map and of every query, raw float32 rows, to "
                  "PREFIX-submaps.f32 (x, y, z, submap's, reference scan's) and PREFIX-queries.f32 (condition, query, "
-                 "session, true x, y, yaw hypothesis, descriptor): analysis of retrieval scores");
+                 "session, true x, y, yaw hypothesis, descriptor): training/whitening_probe.py reads them");
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   CLI11_PARSE(app, argc, argv);
   if (a.quick) {
@@ -225,29 +254,13 @@ int main(int argc, char** argv) {
   std::vector<Eigen::Vector3d> db_positions;
   for (uint32_t l = 0; l < (*map)->size(); ++l) db_positions.push_back((*map)->submap(l).meta.origin.translation());
   auto summary = (**store).Summary();
-  // Descriptor dumps, raw little-endian float32 rows (numpy: fromfile, reshape):
-  //   -submaps.f32: x, y, z, retriever[D], retriever_scan[D] (zeros when absent), one row per submap label;
-  //   -queries.f32: condition, query, session, true x, true y, yaw hypothesis, retriever[D].
-  FILE* dump_sub = nullptr;
   FILE* dump_q = nullptr;
-  const size_t dump_dim = a.place.learned ? static_cast<size_t>(a.place.learned->config.out) : 0;
   if (!a.dump_descriptors.empty()) {
-    if (!dump_dim) return Fail("--dump-descriptors needs --learned-model");
-    dump_sub = std::fopen((a.dump_descriptors + "-submaps.f32").c_str(), "wb");
+    if (!a.place.learned) return Fail("--dump-descriptors needs --learned-model");
+    const size_t dim = static_cast<size_t>(a.place.learned->config.out);
+    if (auto st = WriteSubmapDescriptors(**map, dim, a.dump_descriptors + "-submaps.f32"); !st) return Fail(st.error());
     dump_q = std::fopen((a.dump_descriptors + "-queries.f32").c_str(), "wb");
-    if (!dump_sub || !dump_q) return Fail("cannot write --dump-descriptors " + a.dump_descriptors + "-*.f32");
-    std::vector<float> row(3 + 2 * dump_dim);
-    for (uint32_t l = 0; l < (*map)->size(); ++l) {
-      const MapSubmap& s = (*map)->submap(l);
-      std::fill(row.begin(), row.end(), 0.f);
-      for (int i = 0; i < 3; ++i) row[i] = static_cast<float>(s.meta.origin.translation()[i]);
-      if (static_cast<size_t>(s.retriever.size()) == dump_dim)
-        std::copy(s.retriever.data(), s.retriever.data() + dump_dim, row.begin() + 3);
-      if (static_cast<size_t>(s.retriever_scan.size()) == dump_dim)
-        std::copy(s.retriever_scan.data(), s.retriever_scan.data() + dump_dim, row.begin() + 3 + dump_dim);
-      std::fwrite(row.data(), sizeof(float), row.size(), dump_sub);
-    }
-    std::fclose(dump_sub);
+    if (!dump_q) return Fail("cannot write --dump-descriptors file " + a.dump_descriptors + "-queries.f32");
   }
 
   // Queries.
@@ -286,14 +299,7 @@ int main(int argc, char** argv) {
       if (!qf) return Fail(qf.error());
       const double dms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (c == 0) descriptor_ms.push_back(dms);
-      if (dump_q)
-        for (size_t y = 0; y < qf->retriever.size(); ++y) {
-          std::vector<float> row = {static_cast<float>(c), static_cast<float>(qi), static_cast<float>(queries[qi].session),
-                                    static_cast<float>(truth.translation().x()), static_cast<float>(truth.translation().y()),
-                                    static_cast<float>(y)};
-          row.insert(row.end(), qf->retriever[y].data(), qf->retriever[y].data() + qf->retriever[y].size());
-          std::fwrite(row.data(), sizeof(float), row.size(), dump_q);
-        }
+      if (dump_q) QueryDescriptorRows(dump_q, c, qi, queries[qi].session, truth, qf->retriever);
       for (size_t v = 0; v < variants.size(); ++v) {
         LocalizerConfig lc = a.localizer;
         lc.rerank = variants[v].rerank;

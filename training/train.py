@@ -350,10 +350,8 @@ def whitening_samples(a, ret, submaps, scans):
     the database stores it, and the training scans at each of the
     --query-yaws yaws, as queries are searched (the rotation search compares
     every hypothesis, so the directions that change with yaw are noise too)."""
-    out = [describe(ret, submaps, a.max_tokens)]
-    for j in range(a.query_yaws):
-        out.append(describe(ret, scans, a.max_tokens, yaws=[yaw_hypothesis(j, a.query_yaws)] * len(scans)))
-    return torch.cat(out).double().numpy()
+    at_yaws = yaw_descriptors(ret, scans, a.max_tokens, a.query_yaws)
+    return torch.cat([describe(ret, submaps, a.max_tokens), at_yaws.reshape(-1, at_yaws.shape[-1])]).double().numpy()
 
 
 def main():
@@ -540,18 +538,21 @@ def main():
     if a.whiten_shrink > 0:
         t = time.time()
         samples = whitening_samples(a, ret, [e for _, e in db], whiten_scans)
-        ret.set_whitening(*fit_whitening(samples, a.whiten_shrink))
+        weight, bias, eig = fit_whitening(samples, a.whiten_shrink)
+        ret.set_whitening(weight, bias)
         with torch.no_grad():
-            w_clean, w_pert, _ = v_recall(lambda d: torch.nn.functional.normalize(ret.whiten(d), dim=-1))
+            w_clean, w_pert, _ = v_recall(ret.whitened)
+        share = np.cumsum(eig) / eig.sum()  # why whiten: how few directions carry the raw descriptors' variance
         whitening = {"samples": len(samples), "submaps": len(db), "scans": len(whiten_scans), "yaws": a.query_yaws,
                      "shrink": a.whiten_shrink, "heldout_before": {"clean": r_clean, "perturbed": r_pert},
+                     "variance_share_top5": float(share[4]), "directions_for_90pct_variance": int(np.searchsorted(share, 0.9) + 1),
                      "duration_s": round(time.time() - t, 1)}
         r_clean, r_pert = w_clean, w_pert
         log(f"whitening fitted on {len(samples)} descriptors ({len(db)} submaps, {len(whiten_scans)} scans x "
-            f"{a.query_yaws} yaws) in {time.time() - t:.0f} s; validation town: Recall@1 (25 m) {r_clean:.3f} clean, "
-            f"{r_pert:.3f} perturbed")
+            f"{a.query_yaws} yaws) in {time.time() - t:.0f} s; before it 5 directions held {share[4]:.0%} of their variance; "
+            f"validation town: Recall@1 (25 m) {r_clean:.3f} clean, {r_pert:.3f} perturbed")
 
-    # 4. export
+    # 5. export
     os.makedirs(a.out, exist_ok=True)
     meta = dict(format="cairn-learned-1", encoder="pointnet" if enc else "cell_stats", voxel_m=a.voxel, dc=a.dc, enc_h1=32, enc_h2=64, dec_hidden=128, fold=a.fold,
                 ctx=32, tnet="64,128,64", token="64,64", latents=ret.latents.shape[0], width=a.width, self_blocks=a.self_blocks,

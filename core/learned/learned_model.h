@@ -60,8 +60,9 @@ struct LearnedConfig {
   int yaw_hypotheses = 1;
   // 1: the unit descriptor is whitened (retriever.whiten: x -> W x + b,
   // PCA whitening fitted on the training sessions' descriptors) and
-  // normalized again. Near-duplicate directions of the raw descriptor stop
-  // dominating the distance (README: +x points on sim-boreas). 0: models exported before this key.
+  // normalized again, so the few directions that carry most of the raw
+  // descriptor's variance stop deciding the distance (README, Whitening).
+  // 0: no whitening (models exported before this key).
   int whiten = 0;
   // > 0: anchored latents (model.py): latent l sits at a fixed point a_l of a
   // polar grid with this many sectors and attends to tokens near it (logit

@@ -273,7 +273,7 @@ Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::Matr
   d.noalias() += r.head.w * Eigen::Map<const Eigen::VectorXf>(lat.data(), lat.size());
   d /= std::max(d.norm(), 1e-12f);  // F.normalize
   if (!model.config.whiten) return d;
-  Eigen::VectorXf w = r.whiten.b;  // model.py Retriever.whitened
+  Eigen::VectorXf w = r.whiten.b;  // as model.py Retriever.whitened
   w.noalias() += r.whiten.w * d;
   return w / std::max(w.norm(), 1e-12f);
 }

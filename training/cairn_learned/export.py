@@ -77,14 +77,12 @@ def load_exported(path):
                     az_freqs=int(meta.get("az_freqs", 0)), anchor_rings=rings,
                     anchor_sectors=int(meta.get("anchor_sectors", 0)))
     rs = {k[10:]: torch.from_numpy(v.copy()) for k, v in sd.items() if k.startswith("retriever.")}
-    if int(meta.get("whiten", 0)):
-        ret.set_whitening(rs.pop("whiten.weight"), rs.pop("whiten.bias"))
+    if int(meta.get("whiten", 0)):  # creates the layer; load_state_dict fills it
+        ret.set_whitening(rs["whiten.weight"], rs["whiten.bias"])
     ret.head_bn.eps = 0.0
     out = ret.head.out_features
     rs.update({"head_bn.running_mean": torch.zeros(out), "head_bn.running_var": torch.ones(out),
                "head_bn.num_batches_tracked": torch.tensor(0)})
-    if ret.whiten is not None:
-        rs.update({"whiten.weight": ret.whiten.weight.clone(), "whiten.bias": ret.whiten.bias.clone()})
     missing, unexpected = ret.load_state_dict(rs, strict=False)
     if unexpected or any(not k.startswith("freqs") for k in missing):
         raise ValueError(f"{path} does not match model.py (missing {missing}, unexpected {unexpected})")

@@ -182,6 +182,10 @@ class Retriever(nn.Module):
         self.whiten.bias.copy_(torch.as_tensor(bias, dtype=torch.float32))
         self.whiten.requires_grad_(False)
 
+    def whitened(self, d):
+        """Unit descriptors d [B, out] after the whitening (d itself without one)."""
+        return F.normalize(self.whiten(d), dim=-1) if self.whiten is not None else d
+
     def position(self, rz, az):
         """[r, z] and, with pos_freqs, sin and cos of pi 2^j r and of pi 2^j z
         (r: sin j.., cos j..; then z): attention can pick out rings and heights;
@@ -236,8 +240,7 @@ class Retriever(nn.Module):
             lat = lat + mass.unsqueeze(-1) * self.mass
         for blk in self.blocks:
             lat = blk(lat, tok, mask, bias) if blk.cross else blk(lat)
-        d = F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1)
-        return F.normalize(self.whiten(d), dim=-1) if self.whiten is not None else d
+        return self.whitened(F.normalize(self.head_bn(self.head(lat.reshape(lat.shape[0], -1))), dim=-1))
 
     @torch.no_grad()
     def folded_state_dict(self):
@@ -261,4 +264,4 @@ def fit_whitening(desc, shrink):
     e, v = np.linalg.eigh(np.cov((x - mu).T))
     e = np.maximum(e, 0.0)
     w = (v / np.sqrt(e + shrink * e.mean())).T  # rows: eigenvectors scaled
-    return w, -w @ mu
+    return w, -w @ mu, e[::-1]  # and the eigenvalues, largest first
