@@ -14,7 +14,7 @@ target_compile_definitions(bench_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURC
 
 # Learned codec (latent blobs) vs Draco: bits/point, Chamfer, timings.
 add_executable(bench_compression bench_compression.cpp)
-target_link_libraries(bench_compression PRIVATE cairn_place cairn_codec cairn_eval CLI11::CLI11)
+target_link_libraries(bench_compression PRIVATE cairn_place cairn_codec nlohmann_json::nlohmann_json CLI11::CLI11)
 target_compile_definitions(bench_compression PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 add_executable(bench_localize bench_localize.cpp)
@@ -22,9 +22,8 @@ target_link_libraries(bench_localize PRIVATE cairn_ingest CLI11::CLI11)
 
 # Localize over loopback gRPC (the real cairn-server) vs the in-process core
 # call on the same store, per scan form; throughput at 1/4/16 streams.
-add_executable(bench_service bench_service.cpp ${CMAKE_SOURCE_DIR}/tests/server/server_process.cpp)
-target_include_directories(bench_service PRIVATE ${CMAKE_SOURCE_DIR}/tests/server)
-target_link_libraries(bench_service PRIVATE cairn_client cairn_ingest CLI11::CLI11)
+add_executable(bench_service bench_service.cpp)
+target_link_libraries(bench_service PRIVATE cairn_test_support cairn_client cairn_ingest CLI11::CLI11)
 target_compile_definitions(bench_service PRIVATE
   CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
   CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"

@@ -3,7 +3,7 @@
 //
 //   bench_compression [--model M] [--dataset FILE]... [--every K]... [--max M]...
 //                     [--kitti-bin SCAN.bin]... [--code-bits 8,6,5,4] [--grid-sides 8,12,16]
-//                     [--png plot.png]
+//                     [--curves curves.json]
 //
 // --every / --max: once for all datasets, or once per --dataset in order.
 //
@@ -34,6 +34,14 @@
 //
 // Per learned point, learned bytes / Draco bytes at equal Chamfer: the Draco
 // sweep linearly interpolated in (Chamfer, log bytes); n/a outside its range.
+//
+// --curves: the Chamfer vs bits/point curves as JSON, for
+// `tools/plot_eval.py --compression FILE` (NaN and infinity as null):
+//   {"format": "cairn-compression-curves", "version": 1,
+//    "sets": [{"name", "series": [{"label", "method": "draco" | "learned",
+//              "grid_side" (learned only), "rows": [row names],
+//              "bits_per_point": [...], "chamfer_m": [...], "p95_m": [...]}, ...]}, ...],
+//    "reference": {"label", "bits_per_point": [...], "chamfer_m": [...]}}
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
@@ -41,13 +49,13 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "codec/draco_codec.h"
 #include "codec/latent_codec.h"
-#include "eval/plot.h"
 #include "geometry/kdtree.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"
@@ -321,45 +329,73 @@ void PrintSet(const InputSet& set, const SetResult& r, const LearnedModel& model
   }
 }
 
-Status WritePlot(const std::vector<SetResult>& results, const std::string& path) {
-  // Rates span two decades: plot log10(bits/point).
-  std::vector<eval::Series> series;
-  size_t color = 0;
-  for (const SetResult& r : results) {
-    eval::Series d{r.name + " draco", {}, {}, eval::SeriesColor(color++)};
-    for (const Row& row : r.draco) d.x.push_back(std::log10(row.bpp())), d.y.push_back(row.mean_chamfer());
-    series.push_back(std::move(d));
-    // One learned curve per decoder grid side, over the code widths.
-    for (size_t first = 0; first < r.learned.size();) {
-      const int side = r.learned[first].side;
-      eval::Series l{r.name + " learned, " + std::to_string(side * side) + " pts/cell", {}, {},
-                     eval::SeriesColor(color++)};
-      for (; first < r.learned.size() && r.learned[first].side == side; ++first)
-        l.x.push_back(std::log10(r.learned[first].bpp())), l.y.push_back(r.learned[first].mean_chamfer());
-      series.push_back(std::move(l));
-    }
+using ojson = nlohmann::ordered_json;  // keeps the documented key order
+
+ojson Number(double v) { return std::isfinite(v) ? ojson(v) : ojson(nullptr); }
+
+// One plotted curve: rows of one method, in sweep order.
+ojson SeriesJson(const std::string& label, const char* method, const Row* first, const Row* last) {
+  ojson rows = ojson::array(), bpp = ojson::array(), chamfer = ojson::array(), p95 = ojson::array();
+  for (const Row* r = first; r != last; ++r) {
+    rows.push_back(r->name);
+    bpp.push_back(Number(r->bpp()));
+    chamfer.push_back(Number(r->mean_chamfer()));
+    p95.push_back(Number(r->p95 / std::max(1, r->clouds)));
   }
-  eval::Series anchor{"Deep Compression (KITTI)", {}, {}, eval::Rgb{0, 0, 0}};
-  for (const auto& a : kAnchor) anchor.x.push_back(std::log10(a[0])), anchor.y.push_back(a[1]);
-  series.push_back(std::move(anchor));
-  double y_max = 0;
-  for (const auto& s : series)
-    for (double y : s.y)
-      if (std::isfinite(y)) y_max = std::max(y_max, y);
-  eval::LinePlotConfig cfg;
-  cfg.y_range = eval::AxisRange{0.0, 2.0 * y_max};  // headroom for the legend above the data
-  cfg.title = "Geometry compression: Chamfer vs rate";
-  cfg.x_label = "log10(bits per point)";
-  cfg.y_label = "symmetric Chamfer [m]";
-  cfg.markers = true;
-  cfg.legend = eval::LegendCorner::kTopRight;
-  return eval::WriteLinePlot(series, cfg, path);
+  ojson j = ojson::object();
+  j["label"] = label;
+  j["method"] = method;
+  if (first != last && std::string(method) == "learned") j["grid_side"] = first->side;
+  j["rows"] = std::move(rows);
+  j["bits_per_point"] = std::move(bpp);
+  j["chamfer_m"] = std::move(chamfer);
+  j["p95_m"] = std::move(p95);
+  return j;
+}
+
+// Draco, then one learned curve per decoder grid side over the code widths.
+ojson SetJson(const SetResult& r) {
+  ojson series = ojson::array();
+  series.push_back(SeriesJson("draco", "draco", r.draco.data(), r.draco.data() + r.draco.size()));
+  for (size_t first = 0; first < r.learned.size();) {
+    const int side = r.learned[first].side;
+    size_t last = first;
+    while (last < r.learned.size() && r.learned[last].side == side) ++last;
+    series.push_back(SeriesJson("learned, " + std::to_string(side * side) + " pts/cell", "learned",
+                                r.learned.data() + first, r.learned.data() + last));
+    first = last;
+  }
+  ojson j = ojson::object();
+  j["name"] = r.name;
+  j["series"] = std::move(series);
+  return j;
+}
+
+Status WriteCurves(const std::vector<SetResult>& results, const std::string& path) {
+  ojson sets = ojson::array();
+  for (const SetResult& r : results) sets.push_back(SetJson(r));
+  ojson reference = ojson::object(), bpp = ojson::array(), chamfer = ojson::array();
+  for (const auto& a : kAnchor) bpp.push_back(a[0]), chamfer.push_back(a[1]);
+  reference["label"] = "Deep Compression (KITTI)";
+  reference["bits_per_point"] = std::move(bpp);
+  reference["chamfer_m"] = std::move(chamfer);
+  ojson j = ojson::object();
+  j["format"] = "cairn-compression-curves";  // lets tools/plot_eval.py reject other JSON files
+  j["version"] = 1;
+  j["sets"] = std::move(sets);
+  j["reference"] = std::move(reference);
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  if (!out) return MakeError("cannot open --curves file " + path + " for writing (does its folder exist?)");
+  out << j.dump(1) << "\n";
+  out.flush();
+  if (!out) return MakeError("error writing --curves file " + path);
+  return Status::Ok();
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string model_path = CAIRN_SOURCE_DIR "/models/cairn-learned.safetensors", png;
+  std::string model_path = CAIRN_SOURCE_DIR "/models/cairn-learned.safetensors", curves;
   std::vector<std::string> datasets, scans;
   std::vector<int> every{1}, max_clouds{0};  // one value for all datasets, or one per --dataset
   CLI::App app{"Learned codec vs Draco: bits per point and Chamfer distance"};
@@ -382,7 +418,8 @@ int main(int argc, char** argv) {
                  "decoder grid sides to evaluate, comma separated (side^2 points per cell; default: the trained fold)")
       ->delimiter(',')
       ->check(CLI::Range(1, 64));
-  app.add_option("--png", png, "write a Chamfer vs bits/point plot");
+  app.add_option("--curves", curves,
+                 "write the Chamfer vs bits/point curves as JSON (plot: tools/plot_eval.py --compression FILE)");
   CLI11_PARSE(app, argc, argv);
   if (code_bits.empty()) {
     std::fprintf(stderr, "bench_compression: --code-bits needs at least one width in 1..8\n");
@@ -443,12 +480,12 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
     results.push_back(std::move(r).value());
   }
-  if (!png.empty()) {
-    if (auto st = WritePlot(results, png); !st) {
+  if (!curves.empty()) {
+    if (auto st = WriteCurves(results, curves); !st) {
       std::fprintf(stderr, "bench_compression: %s\n", st.error().c_str());
       return 1;
     }
-    std::printf("\nplot: %s\n", png.c_str());
+    std::printf("\ncurves: %s (figure: tools/plot_eval.py --compression %s)\n", curves.c_str(), curves.c_str());
   }
   return 0;
 }

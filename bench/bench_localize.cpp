@@ -14,7 +14,7 @@
 
 #include "io/kitti.h"
 #include "localize/localizer.h"
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 
 using namespace cairn;
 

@@ -19,15 +19,15 @@
 #include <thread>
 
 #include "client/cairn_client.h"
-#include "client/convert.h"
+#include "api/convert.h"
 #include "codec/draco_codec.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"
 #include "localize/localizer.h"
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 #include "map/submap_builder.h"
-#include "kitti_fixtures.h"
-#include "server_process.h"
+#include "support/kitti_fixtures.h"
+#include "support/server_process.h"
 #include "store/map_store.h"
 
 using namespace cairn;

@@ -2,7 +2,7 @@
 
 #include <thread>
 
-#include "client/convert.h"
+#include "api/convert.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
 namespace cairn::client {
@@ -155,21 +155,36 @@ grpc::Status Client::WithRetries(IngestReport* report, Once once) {
   return st;
 }
 
-grpc::Status Client::IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report) {
+// IngestSubmapsAcked in lock step: a batch, its acknowledgement (the batch
+// is durable), the next. A broken stream resumes after the last
+// acknowledged batch instead of re-sending everything.
+grpc::Status Client::IngestFrom(const std::vector<v1::IngestSubmapsRequest>& batches, size_t* next,
+                                IngestReport* report) {
   grpc::ClientContext ctx;
   SetDeadline(&ctx);
-  v1::IngestSubmapsResponse resp;
-  auto writer = stub_->IngestSubmaps(&ctx, &resp);
-  for (const auto& batch : Batches(submaps, config_.ingest_batch_submaps, config_.ingest_batch_bytes))
-    if (!writer->Write(batch)) break;  // the server ended the call; Finish says why
-  writer->WritesDone();
-  auto st = writer->Finish();
-  if (st.ok()) FillReport(resp, report);
+  auto stream = stub_->IngestSubmapsAcked(&ctx);
+  v1::IngestSubmapsAck ack;
+  while (*next < batches.size()) {
+    if (!stream->Write(batches[*next])) break;  // the server ended the call; Finish says why
+    if (!stream->Read(&ack)) break;
+    report->stored_ids.insert(report->stored_ids.end(), ack.stored_ids().begin(), ack.stored_ids().end());
+    report->already_present_ids.insert(report->already_present_ids.end(), ack.already_present_ids().begin(),
+                                       ack.already_present_ids().end());
+    ++*next;
+  }
+  stream->WritesDone();
+  while (stream->Read(&ack)) {
+  }
+  auto st = stream->Finish();
+  if (st.ok() && *next < batches.size())
+    return {grpc::StatusCode::UNAVAILABLE, "the stream ended before every batch was acknowledged"};
   return st;
 }
 
 grpc::Status Client::IngestSubmaps(const std::vector<v1::Submap>& submaps, IngestReport* report) {
-  return WithRetries(report, [&](IngestReport* r) { return IngestOnce(submaps, r); });
+  const auto batches = Batches(submaps, config_.ingest_batch_submaps, config_.ingest_batch_bytes);
+  size_t next = 0;  // first batch not yet acknowledged; kept across attempts
+  return WithRetries(report, [&](IngestReport* r) { return IngestFrom(batches, &next, r); });
 }
 
 std::vector<v1::IngestScansRequest> Client::ScanMessages(const std::string& session_id, uint64_t sequence,

@@ -25,8 +25,9 @@ struct ClientConfig {
   // server) and a byte budget per message that stays under the server limit.
   size_t ingest_batch_submaps = 8;
   size_t ingest_batch_bytes = 8 << 20;
-  // Ingest is idempotent, so a stream that failed with UNAVAILABLE or
-  // DEADLINE_EXCEEDED is re-sent whole this many more times.
+  // Each batch is acknowledged once durable (IngestSubmapsAcked), so a
+  // stream that failed with UNAVAILABLE or DEADLINE_EXCEEDED resumes after
+  // the last acknowledged batch, this many more times.
   int ingest_retries = 2;
   // IngestScans: a scan is split into chunks of at most this many bytes of
   // points, so a full 126k-point raw scan (2 MB) fits any server limit.
@@ -116,7 +117,7 @@ class Client {
   // on transient errors, with exponential backoff.
   template <class Once>
   grpc::Status WithRetries(IngestReport* report, Once once);
-  grpc::Status IngestOnce(const std::vector<v1::Submap>& submaps, IngestReport* report);
+  grpc::Status IngestFrom(const std::vector<v1::IngestSubmapsRequest>& batches, size_t* next, IngestReport* report);
   grpc::Status IngestScansOnce(const std::string& session_id, const std::vector<PosedScan>& scans,
                                IngestReport* report);
 

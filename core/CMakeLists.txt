@@ -13,6 +13,7 @@ add_library(cairn_base STATIC
   map/types.cpp
   map/submap_builder.cpp
   map/query_cloud.cpp
+  map/travel_yaw.cpp
   io/kitti.cpp
   io/pcd.cpp
   io/ply.cpp
@@ -34,15 +35,12 @@ target_include_directories(cairn_learned PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_learned PUBLIC Eigen3::Eigen)
 
 # Draco codecs: geometry, and the learned latent (keys + codes) losslessly.
-add_library(cairn_codec STATIC codec/draco_codec.cpp codec/latent_codec.cpp)
+add_library(cairn_codec STATIC codec/draco_codec.cpp codec/draco_layout.cpp codec/latent_codec.cpp)
 target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco::draco)
 
 # Embedded map store (SQLite). Knows blobs, not algorithms.
 add_library(cairn_store STATIC store/sqlite_store.cpp)
 target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
-
-# LiDAR world simulator (Embree). A tool library: never linked into the server.
-add_subdirectory(sim)
 
 # Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,
 # spectral verification, registration, and the query pipeline.
@@ -61,9 +59,5 @@ target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})
 
 # Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
-add_library(cairn_ingest STATIC map/ingest.cpp)
+add_library(cairn_ingest STATIC ingest/ingest.cpp)
 target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store cairn_place)
-
-# Evaluation (a tool library: cairn-eval and benchmarks, never the server).
-add_subdirectory(eval)
-target_sources(cairn_eval PRIVATE eval/perturb.cpp)

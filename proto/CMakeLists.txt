@@ -23,3 +23,14 @@ protobuf_generate(TARGET cairn_health_proto LANGUAGE grpc
 target_include_directories(cairn_health_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(cairn_health_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_compile_options(cairn_health_proto PRIVATE -w)
+
+# cairn_reflection_proto: grpc.reflection.v1, served by cairn-server next to
+# gRPC's built-in v1alpha (server/reflection_v1.cpp).
+add_library(cairn_reflection_proto STATIC grpc/reflection/v1/reflection.proto)
+protobuf_generate(TARGET cairn_reflection_proto LANGUAGE cpp)
+protobuf_generate(TARGET cairn_reflection_proto LANGUAGE grpc
+  GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
+  PLUGIN protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>)
+target_include_directories(cairn_reflection_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+target_link_libraries(cairn_reflection_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
+target_compile_options(cairn_reflection_proto PRIVATE -w)

@@ -4,7 +4,8 @@
 # sim-boreas: the database is the simulated 2021-08-05 drive (HDL-64E); the
 # queries are two simulated revisits along the real 2021-09-02 drive with the
 # world changed (OS1-64, and HDL-64E with other changes and weather). Writes
-# OUTDIR/sim-boreas.json and PNG plots; --quick runs a short section.
+# OUTDIR/sim-boreas.json, the curve data OUTDIR/sim-boreas-curves.json and
+# PNG figures drawn from it by tools/plot_eval.py; --quick runs a short section.
 # (The real KITTI loop pair has no poses to build a database from; its
 # figures are printed by the KittiLoopPair test in scripts/test.sh.)
 set -euo pipefail
@@ -45,4 +46,6 @@ if [ -f "$ABLATION" ]; then
     --out "$OUT" --query-every-m "$EVERY" --learned-model "$ABLATION" --descriptors retriever --variants none "${ABL[@]}" \
     | tee "$OUT/sim-boreas-cellstats.md"
 fi
+# Figures (PR curves, Recall@N, route maps) of every benchmark run above.
+/usr/bin/python3 tools/plot_eval.py "$OUT"
 echo "eval.sh: done in $(( $(date +%s) - start )) s"

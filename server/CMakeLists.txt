@@ -1,9 +1,10 @@
 # The service implementation as a library (so tests and benchmarks can link
 # it) and the cairn-server binary around it.
 find_package(yaml-cpp REQUIRED CONFIG)  # --config files
-add_library(cairn_service STATIC config.cpp work_queue.cpp map_state.cpp service.cpp)
+add_library(cairn_service STATIC config.cpp work_queue.cpp map_state.cpp status.cpp service.cpp
+            ingest_service.cpp query_service.cpp fetch_service.cpp reflection_v1.cpp parse_status.cpp)
 target_include_directories(cairn_service PUBLIC ${CMAKE_SOURCE_DIR})
-target_link_libraries(cairn_service PUBLIC cairn_proto cairn_convert cairn_ingest gRPC::grpc++ spdlog::spdlog
+target_link_libraries(cairn_service PUBLIC cairn_proto cairn_reflection_proto cairn_api cairn_ingest gRPC::grpc++ spdlog::spdlog
                       PRIVATE CLI11::CLI11 yaml-cpp Threads::Threads)
 
 add_executable(cairn-server main.cpp)

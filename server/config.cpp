@@ -70,6 +70,12 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
       ->capture_default_str()->check(CLI::Range(1, 1000000));
   app.add_option("--max-points-per-cloud", c->max_points_per_cloud, "largest scan or submap accepted, points")
       ->capture_default_str()->check(CLI::Range(1, 50'000'000));
+  app.add_option("--max-coordinate-m", c->max_coordinate_m,
+                 "largest |x|, |y|, |z| of a point in its cloud's own frame (submap or sensor frame)")
+      ->capture_default_str()->check(CLI::Range(1.0, 1e9));
+  app.add_option("--max-translation-m", c->max_translation_m,
+                 "largest |x|, |y|, |z| of a pose's translation in the map frame")
+      ->capture_default_str()->check(CLI::Range(1.0, 1e12));
   app.add_option("--max-submaps-per-message", c->max_submaps_per_message, "submaps in one IngestSubmaps message")
       ->capture_default_str()->check(CLI::Range(1, 10000));
   app.add_option("--max-ids-per-request", c->max_ids_per_request, "ids in GetSubmaps / held ids in GetRegion")

@@ -17,6 +17,10 @@ struct ServerConfig {
   int workers = 0;                          // threads for heavy work (decode, descriptors, queries); 0 = cores
   size_t max_queued_jobs = 64;              // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
+  // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks
+  // quantization and the map's bounds (api::WireLimits).
+  double max_coordinate_m = 1e5;            // |x|, |y|, |z| of a point in its cloud's frame
+  double max_translation_m = 1e7;           // |x|, |y|, |z| of a pose in the map frame (UTM fits)
   int max_submaps_per_message = 64;         // one IngestSubmaps message is one store transaction
   int max_ids_per_request = 100'000;        // GetSubmaps ids, GetRegion held ids
   double max_region_radius_m = 5'000.0;

@@ -18,6 +18,8 @@
 
 #include "server/config.h"
 #include "server/map_state.h"
+#include "server/parse_status.h"
+#include "server/reflection_v1.h"
 #include "server/service.h"
 #include "server/work_queue.h"
 
@@ -58,6 +60,10 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   }
   cairn::server::WorkQueue work(config.workers, config.max_queued_jobs);
   cairn::server::MapServiceImpl service(config, **state, work);
+  // Reflection in both versions: gRPC 1.51 brings v1alpha, newer tools ask v1.
+  cairn::server::ReflectionV1 reflection_v1({"cairn.v1.MapService", "grpc.health.v1.Health",
+                                             "grpc.reflection.v1.ServerReflection",
+                                             "grpc.reflection.v1alpha.ServerReflection"});
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -74,13 +80,18 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
   builder.RegisterService(&service);
+  builder.RegisterService(&reflection_v1);
+  builder.experimental().SetInterceptorCreators(cairn::server::ParseStatusInterceptors());
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server || port == 0) {
     spdlog::error("cannot listen on {} (address in use or malformed?)", config.listen);
     return 1;
   }
   auto* health = server->GetHealthCheckService();
+  // Probes ask for the whole server ("") or per service; both answer.
+  constexpr const char* kService = "cairn.v1.MapService";
   health->SetServingStatus(false);  // NOT_SERVING until the index is built
+  health->SetServingStatus(kService, false);
   spdlog::info("listening on {} (port {}), store {}", config.listen, port, config.store_path);
 
   auto indexed = (*state)->Rebuild();
@@ -90,6 +101,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     return 1;
   }
   health->SetServingStatus(true);
+  health->SetServingStatus(kService, true);
   spdlog::info("serving: {} committed submaps indexed", *indexed);
   if (!config.port_file.empty() && !WritePortFile(config.port_file, port))
     spdlog::warn("cannot write the port file {}", config.port_file);
@@ -98,6 +110,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   sigwait(&signals, &sig);
   spdlog::info("signal {}: shutting down (grace {:.1f} s)", sig, config.shutdown_grace_s);
   health->SetServingStatus(false);
+  health->SetServingStatus(kService, false);
   const auto grace = std::chrono::system_clock::now() +
                      std::chrono::milliseconds(static_cast<int64_t>(config.shutdown_grace_s * 1000));
   server->Shutdown(grace);  // returns once every call has finished or was cancelled at the deadline

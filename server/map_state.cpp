@@ -2,7 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 
 namespace cairn::server {
 

@@ -2,19 +2,29 @@
 // cairn.v1.MapService on gRPC's callback API. Heavy work runs on a bounded
 // WorkQueue; streaming calls are capped by a counter; every call logs one
 // line (method, peer, status, duration) when it finishes.
+//
+// The RPCs live by concern: service.cpp (sessions, map info, logging),
+// ingest_service.cpp (IngestSubmaps, IngestSubmapsAcked, IngestScans),
+// query_service.cpp (QueryPlace, Localize), fetch_service.cpp (GetSubmaps,
+// GetRegion). Reactor scaffolding shared by the streams: reactors.h.
 #include <atomic>
 #include <chrono>
 #include <optional>
 #include <grpcpp/grpcpp.h>
 
+#include "api/convert.h"
 #include "cairn/v1/cairn.grpc.pb.h"
 #include "localize/localizer.h"
 #include "map/submap_builder.h"
 #include "server/config.h"
 #include "server/map_state.h"
+#include "server/status.h"
 #include "server/work_queue.h"
 
 namespace cairn::server {
+
+// The session must exist (NOT_FOUND) and be open (FAILED_PRECONDITION).
+grpc::Status CheckOpenSession(MapStore& store, const std::string& id, const std::string& field);
 
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
@@ -32,6 +42,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
                                           v1::DeleteSessionResponse* resp) override;
   grpc::ServerReadReactor<v1::IngestSubmapsRequest>* IngestSubmaps(grpc::CallbackServerContext* ctx,
                                                                    v1::IngestSubmapsResponse* resp) override;
+  grpc::ServerBidiReactor<v1::IngestSubmapsRequest, v1::IngestSubmapsAck>* IngestSubmapsAcked(
+      grpc::CallbackServerContext* ctx) override;
   grpc::ServerReadReactor<v1::IngestScansRequest>* IngestScans(grpc::CallbackServerContext* ctx,
                                                                v1::IngestScansResponse* resp) override;
   grpc::ServerUnaryReactor* QueryPlace(grpc::CallbackServerContext* ctx, const v1::QueryPlaceRequest* req,
@@ -45,25 +57,48 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   grpc::ServerUnaryReactor* GetMapInfo(grpc::CallbackServerContext* ctx, const v1::GetMapInfoRequest* req,
                                        v1::GetMapInfoResponse* resp) override;
 
-  // Used by the stream reactors (service.cpp).
+  // Used by the stream reactors.
   using Clock = std::chrono::steady_clock;
+  // One line per finished call. A call the client cancelled (or that lost
+  // its client) is logged CANCELLED whatever status it was finished with.
   void LogCall(const char* method, grpc::CallbackServerContext* ctx, const grpc::Status& status,
                Clock::time_point start, const std::string& detail = {}) const;
-  grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, v1::IngestSubmapsResponse* resp);
+  // One IngestSubmaps message: validated, described and stored as one
+  // transaction; ids land in `stored` / `present`.
+  grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, google::protobuf::RepeatedPtrField<std::string>* stored,
+                           google::protobuf::RepeatedPtrField<std::string>* present);
   // Stores submaps built from an IngestScans stream (one store transaction);
   // identical ones already stored are reported as present.
   grpc::Status StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, const std::string& session_id,
                                  v1::IngestScansResponse* resp);
-  grpc::Status RunQuery(const v1::Scan& scan, grpc::CallbackServerContext* ctx, v1::LocalizationResult* out);
+  // `scan` null: the request carried none (INVALID_ARGUMENT "scan is missing").
+  grpc::Status RunQuery(const v1::Scan* scan, uint64_t sequence, grpc::CallbackServerContext* ctx,
+                        v1::LocalizationResult* out);
   bool AcquireStream();
   void ReleaseStream() { streams_.fetch_sub(1); }
   WorkQueue& work() { return work_; }
   MapState& state() { return state_; }
   const ServerConfig& config() const { return config_; }
+  // What this server accepts from a peer (ServerConfig's limits).
+  api::WireLimits limits() const;
 
  private:
+  // Runs `fn` (returning grpc::Status) on a worker: store writes fsync and a
+  // commit rebuilds the index, neither of which may block a gRPC thread.
   template <class Fn>
-  grpc::ServerUnaryReactor* Unary(const char* method, grpc::CallbackServerContext* ctx, Fn fn);
+  grpc::ServerUnaryReactor* Unary(const char* method, grpc::CallbackServerContext* ctx, Fn fn) {
+    auto* reactor = ctx->DefaultReactor();
+    const auto start = Clock::now();
+    auto finish = [this, method, ctx, reactor, start](const grpc::Status& st) {
+      LogCall(method, ctx, st, start);
+      reactor->Finish(st);
+    };
+    const bool queued = work_.TrySubmit([finish, fn, ctx]() mutable {
+      finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn());
+    });
+    if (!queued) finish(Exhausted("server work queue is full; retry later"));
+    return reactor;
+  }
 
   const ServerConfig config_;
   MapState& state_;

@@ -1,11 +1,15 @@
 include(GoogleTest)
 
-# cairn_add_test(name source libs...)
+# A test that called GTEST_SKIP shows as skipped in ctest, never as passed.
+set(CAIRN_GTEST_SKIPPED "\\[  SKIPPED \\]" CACHE INTERNAL "")
+
+# cairn_add_test(name source libs...): one ctest entry per GoogleTest case.
 function(cairn_add_test name source)
   add_executable(${name} ${source})
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${ARGN} cairn_test_support GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS unit SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}")
 endfunction()
 
 cairn_add_test(test_geometry test_geometry.cpp cairn_base)
@@ -14,7 +18,7 @@ cairn_add_test(test_submap_builder test_submap_builder.cpp cairn_base)
 cairn_add_test(test_codec test_codec.cpp cairn_codec)
 cairn_add_test(test_store test_store.cpp cairn_store cairn_codec)
 cairn_add_test(test_sim test_sim.cpp cairn_sim)
-cairn_add_test(test_eval test_eval.cpp cairn_eval PNG::PNG nlohmann_json::nlohmann_json)
+cairn_add_test(test_eval test_eval.cpp cairn_eval nlohmann_json::nlohmann_json)
 cairn_add_test(test_place test_place.cpp cairn_place cairn_codec)
 cairn_add_test(test_place_learned test_place_learned.cpp cairn_ingest cairn_place cairn_codec)
 target_compile_definitions(test_place_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
@@ -34,11 +38,17 @@ target_compile_definitions(test_store_crash PRIVATE CAIRN_CRASH_CHILD="$<TARGET_
 add_dependencies(test_store_crash crash_ingest_child)
 
 # End to end through the real tools (simulator -> map -> cairn-eval).
+# Exit status 77 means skipped (no data); under CAIRN_REQUIRE_DATA=1 the script fails instead.
 add_test(NAME e2e_place COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_place.sh
          $<TARGET_FILE_DIR:cairn-eval> ${CMAKE_SOURCE_DIR}/../shared/data)
-set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT 600)
+set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT 600 SKIP_RETURN_CODE 77)
 
 # training/train.py end to end on tiny data (CI does not train), checked by
 # the C++ parity test against its own export.
 add_test(NAME training_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/training_smoke.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT 600)
+
+# tools/plot_eval.py on committed curve data (tests/data/): every figure is
+# written and is a PNG. Exit status 77 means skipped (no matplotlib).
+add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)

@@ -10,7 +10,11 @@ WORK=$(mktemp -d)
 trap 'rm -rf "$WORK"' EXIT
 S1=$SHARED/boreas_2session_poses/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$SHARED/boreas_2session_poses/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
-if [ ! -f "$S1" ]; then echo "shared data not found: $S1"; exit 0; fi
+if [ ! -f "$S1" ]; then
+  echo "shared data not found: $S1"
+  if [ "${CAIRN_REQUIRE_DATA:-0}" = 1 ]; then echo "CAIRN_REQUIRE_DATA=1: failing"; exit 1; fi
+  exit 77  # ctest: skipped
+fi
 "$BIN/cairn-sim" generate --route "$S1" --session-index 0 --preset hdl64 --every-m 1 --start-m 1000 \
   --max-distance-m 300 --out "$WORK/db" 2>/dev/null
 "$BIN/cairn-sim" generate --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 5 \
@@ -35,3 +39,22 @@ for variant in ("none", "trigger"):
 check("trigger ratio", rep["trigger"]["results"]["25m"]["clean"]["trigger_ratio"], "<=", 0.75)
 sys.exit(1 if fails else 0)
 PY
+# The curve data beside the report: one entry per variant, threshold and
+# condition, and tools/plot_eval.py draws every figure from it.
+/usr/bin/python3 - "$WORK/out/e2e-curves.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))
+got = sorted((e["variant"], e["match_threshold"], e["condition"]) for e in c["curves"])
+want = sorted((v, t, k) for v in ("none", "trigger") for t in ("25m", "4m") for k in ("clean", "yaw180"))
+print(f"curves: {len(got)} entries, {len(c['database']['x'])} database points")
+sys.exit(0 if got == want and c["database"]["x"] else f"curves: entries {got}, want {want}")
+PY
+if /usr/bin/python3 -c 'import matplotlib' 2>/dev/null; then
+  /usr/bin/python3 "$(dirname "$0")/../tools/plot_eval.py" "$WORK/out" --out "$WORK/png" >/dev/null
+  for f in none-pr none-recall-at-n none-route trigger-pr trigger-recall-at-n trigger-route pr recall-at-n; do
+    [ -s "$WORK/png/e2e-$f.png" ] || { echo "plot_eval.py wrote no $WORK/png/e2e-$f.png"; exit 1; }
+  done
+  echo "figures: ok"
+else
+  echo "figures: not drawn (no matplotlib; scripts/setup.sh installs python3-matplotlib)"
+fi

@@ -19,7 +19,7 @@ inline SubmapRecord MakeRecord(const std::string& session, int i, size_t points 
   r.meta.session_id = session;
   r.meta.origin = PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * i, Eigen::Vector3d::UnitZ())),
                                      Eigen::Vector3d(5.0 * i, 0.5 * i, 0.0));
-  r.meta.bounds_map = MapBounds(Bounds(cloud), r.meta.origin);
+  r.meta.bounds_map = MapBounds(cloud, r.meta.origin);
   r.meta.point_count = cloud.size();
   r.meta.time_ns = 1'000'000'000LL * i;
   r.geometry = EncodeDraco(cloud).value();

@@ -1,9 +1,14 @@
 #include <gtest/gtest.h>
 
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include <cstring>
 #include <random>
 
 #include "codec/draco_codec.h"
+#include "codec/latent_codec.h"
 #include "common/crc32.h"
 #include "geometry/cloud_distance.h"
 #include "io/kitti.h"
@@ -130,6 +135,150 @@ TEST(Draco, RejectsBadEncodeInput) {
   PointCloud bad = RandomCloud(10, 3);
   bad.intensity.pop_back();
   EXPECT_FALSE(EncodeDraco(bad).ok());
+}
+
+// The CRC covers the payload only: recompute it after a change, as an
+// attacker would, so the frame check passes and Draco's own parsing is hit.
+void Reseal(std::string* blob, size_t header) {
+  const uint32_t crc = Crc32(std::string_view(*blob).substr(header));
+  std::memcpy(blob->data() + 16, &crc, 4);
+}
+
+// The outside client's crash payload: a valid frame around a payload whose
+// Draco header claims 1.2e9 points made Draco allocate 24 GB.
+TEST(Draco, PayloadClaimingMorePointsThanItsFrameIsRefusedBeforeDecoding) {
+  auto blob = EncodeDraco(RandomCloud(3000, 4));
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  std::string b = *blob;
+  const uint32_t claim = 1'200'000'000u;
+  std::memcpy(b.data() + kDracoHeaderBytes + 11, &claim, 4);  // "DRACO" + 6 header bytes, then i32 points
+  Reseal(&b, kDracoHeaderBytes);
+  auto back = DecodeDraco(b);
+  ASSERT_FALSE(back.ok());
+  EXPECT_NE(back.error().find("claims 1200000000 points"), std::string::npos) << back.error();
+  // An attribute table other than Cairn's (here: 200 components) is refused too.
+  std::string c = *blob;
+  c[kDracoHeaderBytes + 11 + 4 + 1 + 1 + 2] = char(200);
+  Reseal(&c, kDracoHeaderBytes);
+  auto other = DecodeDraco(c);
+  ASSERT_FALSE(other.ok());
+  EXPECT_NE(other.error().find("components"), std::string::npos) << other.error();
+}
+
+TEST(Latent, PayloadClaimingMoreCellsThanItsFrameIsRefusedBeforeDecoding) {
+  LatentCloud l;
+  l.voxel_m = 1.f;
+  l.dc = 4;
+  for (int i = 0; i < 500; ++i) {
+    l.keys.push_back(Eigen::Vector3i(i / 100, (i / 10) % 10, i % 10));  // sorted, as EncodeCloud makes them
+    for (int k = 0; k < 4; ++k) l.codes.push_back(uint8_t(i * 7 + k));
+  }
+  auto blob = EncodeLatentBlob(l);
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  std::string b = *blob;
+  const uint32_t claim = 1'200'000'000u;
+  std::memcpy(b.data() + kLatentHeaderBytes + 11, &claim, 4);
+  Reseal(&b, kLatentHeaderBytes);
+  auto back = DecodeLatentBlob(b);
+  ASSERT_FALSE(back.ok());
+  EXPECT_NE(back.error().find("claims 1200000000 cells"), std::string::npos) << back.error();
+}
+
+// Random corruption of valid blobs (CRC resealed) under a 1.5 GB address
+// space limit in a child process: every decode returns, error or cloud,
+// and none asks for more memory than the limit. Bounded: 1,500 blobs.
+TEST(Draco, MutatedPayloadsNeverCrashTheDecoder) {
+  const pid_t pid = fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) try {
+    rlimit limit{1536ull << 20, 1536ull << 20};
+    setrlimit(RLIMIT_AS, &limit);
+    std::mt19937 rng(99);
+    const PointCloud cloud = RandomCloud(2000, 5);
+    DracoEncodeConfig ordered;
+    ordered.keep_order = true;
+    const std::string blobs[2] = {*EncodeDraco(cloud), *EncodeDraco(cloud, ordered)};
+    LatentCloud l;
+    l.voxel_m = 1.f;
+    l.dc = 8;
+    for (int i = 0; i < 400; ++i) {
+      l.keys.push_back(Eigen::Vector3i(i / 64, (i / 8) % 8, i % 8));
+      for (int k = 0; k < 8; ++k) l.codes.push_back(uint8_t(i + k));
+    }
+    const std::string latent = *EncodeLatentBlob(l);
+    int decoded = 0;
+    for (int round = 0; round < 1500; ++round) {
+      const bool is_latent = round % 3 == 2;
+      std::string b = is_latent ? latent : blobs[round % 2];
+      const size_t header = is_latent ? kLatentHeaderBytes : kDracoHeaderBytes;
+      const int flips = 1 + int(rng() % 4);
+      for (int f = 0; f < flips; ++f) {
+        // Mostly the first bytes of the payload, where Draco reads its sizes.
+        const size_t span = rng() % 2 ? std::min<size_t>(64, b.size() - header) : b.size() - header;
+        const size_t at = header + rng() % span;
+        b[at] = rng() % 2 ? char(rng()) : char(b[at] ^ (1 << (rng() % 8)));
+      }
+      Reseal(&b, header);
+      if (is_latent) decoded += DecodeLatentBlob(b).ok();
+      else decoded += DecodeDraco(b).ok();
+    }
+    std::printf("mutated blobs: %d of 1500 still decoded\n", decoded);
+    std::fflush(stdout);
+    _exit(0);
+  } catch (const std::exception& e) {
+    std::printf("the decoding child threw: %s\n", e.what());
+    std::fflush(stdout);
+    _exit(3);  // never return into gtest from the child
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(pid, &status, 0), pid);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "the decoding child died: " << (WIFSIGNALED(status) ? strsignal(WTERMSIG(status)) : "non-zero exit");
+}
+
+// The frame's bound must hold: a cloud the quantizer cannot cover at the
+// requested error is refused, never written with a bound it breaks.
+TEST(Draco, EncoderRefusesABoundItCannotKeep) {
+  PointCloud far = RandomCloud(3000, 6);
+  far.xyz[17].x() = 3e38f;
+  auto e = EncodeDraco(far);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().find("spans too much"), std::string::npos) << e.error();
+  // Far from the origin the bound is checked against the floats given (which
+  // float32 already rounded there); within a few km and at UTM offsets the
+  // decoded points keep it.
+  PointCloud utm = RandomCloud(3000, 7);
+  for (auto& p : utm.xyz) p += Eigen::Vector3f(500000.f, 5000000.f, 0.f);
+  DracoEncodeConfig keep;
+  keep.keep_order = true;
+  auto u = EncodeDraco(utm, keep);
+  ASSERT_TRUE(u.ok()) << u.error();
+  auto ub = DecodeDraco(*u);
+  ASSERT_TRUE(ub.ok()) << ub.error();
+  for (size_t i = 0; i < utm.size(); ++i) ASSERT_LE((ub->xyz[i] - utm.xyz[i]).norm(), 0.01f) << i;
+  PointCloud town = RandomCloud(3000, 8);
+  for (auto& p : town.xyz) p += Eigen::Vector3f(1500.f, -800.f, 30.f);
+  DracoEncodeConfig ordered;
+  ordered.keep_order = true;
+  auto ok = EncodeDraco(town, ordered);
+  ASSERT_TRUE(ok.ok()) << ok.error();
+  auto back = DecodeDraco(*ok);
+  ASSERT_TRUE(back.ok()) << back.error();
+  for (size_t i = 0; i < town.size(); ++i) ASSERT_LE((back->xyz[i] - town.xyz[i]).norm(), 0.01f) << i;
+}
+
+TEST(Draco, DecoderRefusesAFrameClaimingATighterBoundThanItsPayload) {
+  DracoEncodeConfig coarse;
+  coarse.max_error_m = 0.2;
+  auto blob = EncodeDraco(RandomCloud(2000, 9), coarse);
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  ASSERT_TRUE(DecodeDraco(*blob).ok());
+  std::string lie = *blob;
+  const float claimed = 0.01f;
+  std::memcpy(lie.data() + 20, &claimed, 4);
+  auto back = DecodeDraco(lie);
+  ASSERT_FALSE(back.ok());
+  EXPECT_NE(back.error().find("claims"), std::string::npos) << back.error();
 }
 
 }  // namespace

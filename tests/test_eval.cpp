@@ -1,7 +1,6 @@
-// Evaluation metrics against hand-computed cases, PNG plots read back with
-// libpng, and the JSON report read back with nlohmann_json.
+// Evaluation metrics against hand-computed cases, and the JSON report and
+// curve data read back with nlohmann_json.
 #include <gtest/gtest.h>
-#include <png.h>
 
 #include <cmath>
 #include <fstream>
@@ -12,7 +11,6 @@
 #include <sstream>
 
 #include "eval/metrics.h"
-#include "eval/plot.h"
 #include "eval/report.h"
 #include "test_util.h"
 
@@ -357,167 +355,6 @@ TEST(PoseErrors, ErrorAndSummary) {
   EXPECT_FALSE(SummarizePoseErrors(std::vector<Eigen::Isometry3d>{est}, std::vector<Eigen::Isometry3d>{}).ok());
 }
 
-// ---------------------------------------------------------------- PNG plots
-
-struct Image {
-  int width = 0, height = 0;
-  std::vector<std::uint8_t> rgb;
-  Rgb At(int x, int y) const {
-    const std::size_t i = (static_cast<std::size_t>(y) * width + x) * 3;
-    return {rgb[i], rgb[i + 1], rgb[i + 2]};
-  }
-};
-
-// Reads with libpng's own decoder, so a malformed file fails here.
-Image ReadPng(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  char sig[8] = {0};
-  f.read(sig, 8);
-  EXPECT_EQ(png_sig_cmp(reinterpret_cast<png_const_bytep>(sig), 0, 8), 0) << "not a PNG signature";
-  png_image img{};
-  img.version = PNG_IMAGE_VERSION;
-  Image out;
-  if (!png_image_begin_read_from_file(&img, path.c_str())) {
-    ADD_FAILURE() << "libpng: " << img.message;
-    return out;
-  }
-  img.format = PNG_FORMAT_RGB;
-  out.width = static_cast<int>(img.width);
-  out.height = static_cast<int>(img.height);
-  out.rgb.resize(PNG_IMAGE_SIZE(img));
-  if (!png_image_finish_read(&img, nullptr, out.rgb.data(), 0, nullptr)) ADD_FAILURE() << "libpng: " << img.message;
-  return out;
-}
-
-struct PixelBox {
-  int count = 0, x0 = 1 << 30, y0 = 1 << 30, x1 = -1, y1 = -1;
-};
-PixelBox FindColor(const Image& img, Rgb c) {
-  PixelBox b;
-  for (int y = 0; y < img.height; ++y)
-    for (int x = 0; x < img.width; ++x)
-      if (img.At(x, y) == c) {
-        ++b.count;
-        b.x0 = std::min(b.x0, x);
-        b.y0 = std::min(b.y0, y);
-        b.x1 = std::max(b.x1, x);
-        b.y1 = std::max(b.y1, y);
-      }
-  return b;
-}
-
-TEST(Plot, LinePlotIsAValidPngWithSeriesColors) {
-  test::TempDir dir;
-  const Rgb red{214, 39, 40}, blue{31, 119, 180};
-  Series flat;  // unnamed: not in the legend, so its pixels are the line alone
-  flat.x = {0.0, 1.0};
-  flat.y = {0.5, 0.5};
-  flat.color = red;
-  Series diag;
-  diag.name = "scan_context";
-  diag.x = {0.0, 0.5, 1.0};
-  diag.y = {0.0, 0.5, 1.0};
-  diag.color = blue;
-  LinePlotConfig cfg;
-  cfg.width = 640;
-  cfg.height = 480;
-  cfg.title = "Precision-recall (25 m)";
-  cfg.x_label = "Recall";
-  cfg.y_label = "Precision";
-  cfg.x_range = AxisRange{0.0, 1.0};
-  cfg.y_range = AxisRange{0.0, 1.0};
-  const std::string path = dir.file("pr.png");
-  const Status s = WriteLinePlot({flat, diag}, cfg, path);
-  ASSERT_TRUE(s.ok()) << s.error();
-
-  const Image img = ReadPng(path);
-  EXPECT_EQ(img.width, 640);
-  EXPECT_EQ(img.height, 480);
-  const PixelBox r = FindColor(img, red);
-  EXPECT_GT(r.count, 500);           // a 2-px line across the frame
-  EXPECT_LE(r.y1 - r.y0 + 1, 2);     // horizontal, line_width 2
-  EXPECT_GT(r.x1 - r.x0, 400);
-  const PixelBox b = FindColor(img, blue);
-  EXPECT_GT(b.count, 500);
-  EXPECT_GT(b.y1 - b.y0, 300);       // the diagonal spans the frame
-  // Title text sits above the frame, centred: black pixels in the top rows.
-  const PixelBox black = FindColor(img, Rgb{0, 0, 0});
-  EXPECT_LT(black.y0, 40);
-  // The diagonal sits above the flat line's x at the right half (y grows down).
-  EXPECT_LT(b.y0, r.y0);
-}
-
-TEST(Plot, RecallAtNSeriesAndErrors) {
-  test::TempDir dir;
-  RecallCurve c;
-  c.recall = {0.5, 0.7, 0.8, 0.85};
-  const Series s = RecallAtNSeries(c, "R@N", SeriesColor(1));
-  ASSERT_EQ(s.x.size(), 4u);
-  EXPECT_EQ(s.x.front(), 1.0);
-  EXPECT_EQ(s.y.back(), 0.85);
-  LinePlotConfig cfg;
-  cfg.markers = true;
-  cfg.title = "Recall@N";
-  ASSERT_TRUE(WriteLinePlot({s}, cfg, dir.file("rn.png")).ok());  // automatic ranges
-  EXPECT_GT(FindColor(ReadPng(dir.file("rn.png")), SeriesColor(1)).count, 100);
-
-  const Series pr = PrecisionRecallSeries(PrecisionRecallCurve(PrCase()), "pr", SeriesColor(0));
-  ASSERT_EQ(pr.x.size(), 5u);
-  EXPECT_DOUBLE_EQ(pr.x.front(), 0.25);
-  EXPECT_DOUBLE_EQ(pr.y.front(), 1.0);
-
-  Series bad;
-  bad.x = {1, 2};
-  bad.y = {1};
-  EXPECT_FALSE(WriteLinePlot({bad}, cfg, dir.file("bad.png")).ok());
-  LinePlotConfig tiny;
-  tiny.width = 10;
-  EXPECT_FALSE(WriteLinePlot({s}, tiny, dir.file("tiny.png")).ok());
-  EXPECT_FALSE(WriteLinePlot({s}, cfg, dir.file("no/such/dir/x.png")).ok());
-}
-
-TEST(Plot, RouteMapEqualScalingAndCategoryColors) {
-  test::TempDir dir;
-  // Correct queries at the corners of a 100 m x 50 m rectangle on an
-  // 800 x 400 canvas whose frame is not 2:1: equal scaling keeps it 2:1.
-  std::vector<MapPoint> pts;
-  for (Eigen::Vector2d xy : {Eigen::Vector2d(0, 0), Eigen::Vector2d(100, 0), Eigen::Vector2d(0, 50),
-                             Eigen::Vector2d(100, 50)})
-    pts.push_back({xy, PointCategory::kCorrect});
-  pts.push_back({Eigen::Vector2d(0, 0), PointCategory::kWrong});  // under a correct point: hidden
-  pts.push_back({Eigen::Vector2d(50, 25), PointCategory::kRejected});
-  pts.push_back({Eigen::Vector2d(30, 10), PointCategory::kDatabase});
-  MapPlotConfig cfg;
-  cfg.width = 800;
-  cfg.height = 400;
-  cfg.title = "sim-boreas clean";
-  cfg.point_radius = 3;
-  cfg.legend = LegendCorner::kNone;
-  ASSERT_TRUE(WriteRouteMap(pts, cfg, dir.file("map.png")).ok());
-  Image img = ReadPng(dir.file("map.png"));
-  ASSERT_EQ(img.width, 800);
-  ASSERT_EQ(img.height, 400);
-  const PixelBox g = FindColor(img, kCorrectColor);
-  ASSERT_GT(g.count, 0);
-  // Centre-to-centre extents: the bounding box less one disc diameter.
-  const double wx = g.x1 - g.x0 - 6, wy = g.y1 - g.y0 - 6;
-  EXPECT_NEAR(wx / wy, 2.0, 0.05);
-  EXPECT_EQ(FindColor(img, kWrongColor).count, 0);  // drawn before correct
-  EXPECT_GT(FindColor(img, kRejectedColor).count, 0);
-  EXPECT_GT(FindColor(img, kDatabaseColor).count, 0);
-
-  // Portrait canvas, with the legend: all four colours appear (the wrong one
-  // at least in the legend).
-  cfg.width = 400;
-  cfg.height = 800;
-  cfg.legend = LegendCorner::kTopRight;
-  ASSERT_TRUE(WriteRouteMap(pts, cfg, dir.file("map2.png")).ok());
-  img = ReadPng(dir.file("map2.png"));
-  EXPECT_EQ(img.width, 400);
-  EXPECT_GT(FindColor(img, kWrongColor).count, 0);
-  EXPECT_GT(FindColor(img, kCorrectColor).count, 0);
-}
-
 // ---------------------------------------------------------------- JSON report
 
 VariantReport SampleReport() {
@@ -623,6 +460,99 @@ TEST(Report, ReaderNamesWhatIsWrong) {
   auto empty = ReportFromJson("[]");
   ASSERT_TRUE(empty.ok());
   EXPECT_TRUE(empty->empty());
+}
+
+// ---------------------------------------------------------------- curve data
+
+std::vector<double> Doubles(const nlohmann::json& list) {
+  std::vector<double> out;
+  for (const auto& v : list) out.push_back(v.is_null() ? std::numeric_limits<double>::quiet_NaN() : v.get<double>());
+  return out;
+}
+
+TEST(Curves, WritesEveryColumnAndReadsBack) {
+  test::TempDir dir;
+  EvalCurves curves;
+  curves.benchmark = "sim-boreas";
+  curves.database = {Eigen::Vector2d(0.0, 0.0), Eigen::Vector2d(10.0, -2.5), Eigen::Vector2d(20.0, 4.0)};
+  CurveSet c;
+  c.variant = "retriever/trigger";
+  c.descriptor = "retriever";
+  c.rerank = "trigger";
+  c.match_threshold = "25m";
+  c.condition = "yaw180";
+  c.pr_curve = PrecisionRecallCurve(PrCase());  // thresholds 0.9 .. 0.5, hand-checked above
+  c.recall_at_n.recall = {0.5, 0.75, std::numeric_limits<double>::quiet_NaN()};
+  c.recall_at_n.num_evaluated = 4;
+  c.queries = {{Eigen::Vector2d(1.5, 2.0), RouteOutcome::kCorrect},
+               {Eigen::Vector2d(-3.0, 7.25), RouteOutcome::kWrong},
+               {Eigen::Vector2d(9.0, 0.5), RouteOutcome::kRejected}};
+  CurveSet empty;  // a condition where nothing was evaluated still writes every key
+  empty.variant = "none";
+  empty.match_threshold = "4m";
+  empty.condition = "clean";
+  curves.curves = {c, empty};
+  const std::string path = dir.file("sim-boreas-curves.json");
+  const Status s = WriteCurves(curves, path);
+  ASSERT_TRUE(s.ok()) << s.error();
+  EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
+
+  std::ifstream in(path);
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(Keys(j), (std::set<std::string>{"format", "version", "benchmark", "database", "curves"}));
+  EXPECT_EQ(j["format"], "cairn-eval-curves");
+  EXPECT_EQ(j["version"], 1);
+  EXPECT_EQ(j["benchmark"], "sim-boreas");
+  EXPECT_EQ(Doubles(j["database"]["x"]), (std::vector<double>{0.0, 10.0, 20.0}));
+  EXPECT_EQ(Doubles(j["database"]["y"]), (std::vector<double>{0.0, -2.5, 4.0}));
+  ASSERT_EQ(j["curves"].size(), 2u);
+
+  const auto& e = j["curves"][0];
+  EXPECT_EQ(Keys(e), (std::set<std::string>{"variant", "descriptor", "rerank", "match_threshold", "condition", "pr",
+                                            "recall_at_n", "queries"}));
+  EXPECT_EQ(e["variant"], "retriever/trigger");
+  EXPECT_EQ(e["descriptor"], "retriever");
+  EXPECT_EQ(e["rerank"], "trigger");
+  EXPECT_EQ(e["match_threshold"], "25m");
+  EXPECT_EQ(e["condition"], "yaw180");
+  EXPECT_EQ(Keys(e["pr"]), (std::set<std::string>{"threshold", "precision", "recall"}));
+  const std::vector<double> thr = Doubles(e["pr"]["threshold"]), p = Doubles(e["pr"]["precision"]),
+                            r = Doubles(e["pr"]["recall"]);
+  ASSERT_EQ(thr.size(), c.pr_curve.size());
+  ASSERT_EQ(p.size(), c.pr_curve.size());
+  ASSERT_EQ(r.size(), c.pr_curve.size());
+  for (std::size_t i = 0; i < c.pr_curve.size(); ++i) {
+    SCOPED_TRACE(i);
+    EXPECT_DOUBLE_EQ(thr[i], c.pr_curve[i].threshold);
+    EXPECT_DOUBLE_EQ(p[i], c.pr_curve[i].precision);
+    EXPECT_DOUBLE_EQ(r[i], c.pr_curve[i].recall);
+  }
+  EXPECT_DOUBLE_EQ(thr.front(), 0.9);  // strictest first
+  EXPECT_DOUBLE_EQ(r.back(), 1.0);
+
+  EXPECT_EQ(Keys(e["recall_at_n"]), (std::set<std::string>{"n", "recall", "num_evaluated"}));
+  EXPECT_EQ(e["recall_at_n"]["n"], (nlohmann::json{1, 2, 3}));
+  EXPECT_TRUE(e["recall_at_n"]["n"][0].is_number_integer());
+  EXPECT_DOUBLE_EQ(e["recall_at_n"]["recall"][1].get<double>(), 0.75);
+  EXPECT_TRUE(e["recall_at_n"]["recall"][2].is_null());  // NaN -> null
+  EXPECT_EQ(e["recall_at_n"]["num_evaluated"], 4);
+
+  EXPECT_EQ(Keys(e["queries"]), (std::set<std::string>{"x", "y", "outcome"}));
+  EXPECT_EQ(Doubles(e["queries"]["x"]), (std::vector<double>{1.5, -3.0, 9.0}));
+  EXPECT_EQ(Doubles(e["queries"]["y"]), (std::vector<double>{2.0, 7.25, 0.5}));
+  EXPECT_EQ(e["queries"]["outcome"], (nlohmann::json{"correct", "wrong", "rejected"}));
+
+  const auto& z = j["curves"][1];
+  EXPECT_EQ(z["variant"], "none");
+  EXPECT_EQ(z["match_threshold"], "4m");
+  EXPECT_TRUE(z["pr"]["recall"].is_array());
+  EXPECT_TRUE(z["pr"]["recall"].empty());
+  EXPECT_TRUE(z["recall_at_n"]["n"].empty());
+  EXPECT_EQ(z["recall_at_n"]["num_evaluated"], 0);
+  EXPECT_TRUE(z["queries"]["outcome"].is_array());
+  EXPECT_TRUE(z["queries"]["outcome"].empty());
+
+  EXPECT_FALSE(WriteCurves(curves, dir.file("no/such/dir/curves.json")).ok());
 }
 
 }  // namespace

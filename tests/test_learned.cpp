@@ -449,10 +449,9 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
   const size_t cells = model.config.visible_bin_deg > 0
                            ? VisibleCells(a.latent, model.config.voxel_m, model.config.visible_bin_deg).size()
                            : a.latent.size();
-  if (tokens < cells) {  // a small model (the training smoke test's): the stride keeps other cells
-    std::printf("yaw 90: %zu of %zu cells are tokens; exact check needs all\n", tokens, cells);
-    return;
-  }
+  if (tokens < cells)  // a small model (the training smoke test's): the stride keeps other cells
+    GTEST_SKIP() << "yaw 90: " << tokens << " of " << cells
+                 << " cells are tokens; the exact equivariance check needs every cell a token";
   if (!model.config.yaw_search()) {
     // Yaw-invariant tokens: the descriptors agree for any weights.
     ASSERT_EQ(qa.size(), 1u);

@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <map>
 #include <random>
 
 #include "codec/draco_codec.h"
@@ -276,25 +277,40 @@ TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
   EXPECT_NEAR(std::abs(WrapDeg(Yaw(reference) * 180 / M_PI)), 149, 4);
   EXPECT_GT(ref_fit, 0.4);
 
-  // The map: the one scan as a submap with its frame as the origin, plus
-  // decoys (the same scan far away would be an exact duplicate, so use the
-  // query-side scan shifted: a different place that shares nothing).
+  // The map: the scan as a submap with its frame as the origin, and decoys
+  // that share its statistics but are other places (the same scan far away
+  // would be an exact duplicate): the scan mirrored, and the scan seen from
+  // 19 m away (shifted in its frame, cropped again). Retrieval must pick the
+  // real one out of three.
   PlaceConfig pc;
   pc.scan_context.max_radius_m = 80.f;  // whole scans, not 40 m submaps
   pc.fpfh.max_radius_m = 80.f;
+  std::map<std::string, PointCloud> clouds;
+  clouds["kitti/000720"] = map_scan;
+  PointCloud mirror = map_scan, shifted;
+  for (auto& p : mirror.xyz) p.y() = -p.y();
+  clouds["kitti/mirror"] = mirror;
+  for (size_t i = 0; i < map_scan.size(); ++i) {
+    const Eigen::Vector3f p = map_scan.xyz[i] + Eigen::Vector3f(18.f, 6.f, 0.f);
+    if (p.head<2>().norm() < 80.f) shifted.push_back(p, map_scan.intensity[i]);
+  }
+  clouds["kitti/shifted"] = shifted;
   // Geometry goes through the Draco codec, as a stored map serves it.
   PlaceMap map(pc, [&](const std::string& id) -> Result<PointCloud> {
-    if (id != "kitti/000720") return MakeError("no geometry for " + id);
-    auto blob = EncodeDraco(map_scan);
+    auto it = clouds.find(id);
+    if (it == clouds.end()) return MakeError("no geometry for " + id);
+    auto blob = EncodeDraco(it->second);
     if (!blob) return MakeError(blob.error());
     return DecodeDraco(*blob);
   });
-  auto d = ComputeSubmapDescriptors(map_scan, pc);
-  ASSERT_TRUE(d.ok()) << d.error();
-  Submap meta;
-  meta.id = "kitti/000720";
-  meta.session_id = "kitti";
-  ASSERT_TRUE(map.Add(meta, d->descriptors, d->local_features).ok());
+  for (const auto& [id, cloud] : clouds) {
+    auto d = ComputeSubmapDescriptors(cloud, pc);
+    ASSERT_TRUE(d.ok()) << d.error();
+    Submap meta;
+    meta.id = id;
+    meta.session_id = "kitti";
+    ASSERT_TRUE(map.Add(meta, d->descriptors, d->local_features).ok());
+  }
 
   PlaceQuery q;
   q.scan = query_scan;
@@ -302,7 +318,7 @@ TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
   lc.rerank = RerankMode::kAlways;
   auto r = Localize(map, q, lc);
   ASSERT_TRUE(r.ok()) << r.error();
-  ASSERT_EQ(r->candidates.size(), 1u);
+  ASSERT_GE(r->candidates.size(), 2u) << "the decoys are candidates too";
   EXPECT_EQ(r->candidates[0].submap_id, "kitti/000720");
   EXPECT_NEAR(std::abs(WrapDeg(r->candidates[0].yaw_rad * 180 / M_PI)), 149, 12) << "Scan Context yaw";
   ASSERT_TRUE(r->prior.valid) << r->prior.reason;

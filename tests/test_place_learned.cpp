@@ -8,9 +8,10 @@
 #include <filesystem>
 
 #include "codec/latent_codec.h"
+#include "support/data.h"
 #include "io/kitti.h"
 #include "localize/localizer.h"
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 #include "map/submap_builder.h"
 
 namespace cairn {
@@ -20,8 +21,7 @@ const std::string kData = CAIRN_SHARED_DATA;
 const std::string kModel = std::string(CAIRN_SOURCE_DIR) + "/models/cairn-learned.safetensors";
 
 bool HaveData() { return std::filesystem::exists(kData + "/kitti08_loop_pair/000720.bin"); }
-#define REQUIRE_DATA() \
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair"
+#define REQUIRE_DATA() CAIRN_NEED_DATA(HaveData(), "../shared/data/kitti08_loop_pair")
 
 struct Fixture {
   PlaceConfig place;

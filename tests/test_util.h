@@ -6,17 +6,17 @@
 #include <random>
 #include <string>
 
+#include "support/data.h"
+
 namespace cairn::test {
 
 inline std::string SharedData(const std::string& rel) { return std::string(CAIRN_SHARED_DATA) + "/" + rel; }
 
-// Skips the calling test when the shared data folder is absent.
+// Skips the calling test when the shared data is absent (fails instead
+// under CAIRN_REQUIRE_DATA=1, see support/data.h).
 #define CAIRN_REQUIRE_SHARED(rel)                                                                  \
-  do {                                                                                              \
-    if (!std::filesystem::exists(::cairn::test::SharedData(rel)))                                  \
-      GTEST_SKIP() << "shared data not found: " << ::cairn::test::SharedData(rel)                  \
-                   << " (tests read ../shared/data beside the repository)";                        \
-  } while (0)
+  CAIRN_NEED_DATA(std::filesystem::exists(::cairn::test::SharedData(rel)),                         \
+                  ::cairn::test::SharedData(rel) << " (tests read ../shared/data beside the repository)")
 
 class TempDir {
  public:

@@ -1,3 +1,8 @@
+# Tool libraries: the simulator and the evaluator live here, beside the
+# tools that use them, because the server never links them.
+add_subdirectory(sim)
+add_subdirectory(eval)
+
 add_executable(cairn-sim cairn_sim.cpp)
 target_link_libraries(cairn-sim PRIVATE cairn_sim CLI11::CLI11)
 

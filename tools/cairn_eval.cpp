@@ -1,7 +1,8 @@
 // cairn-eval: builds a map from database sessions, queries it with other
 // sessions through the same Localize() the server runs, and reports place
 // recognition and pose-prior metrics, clean and under the robustness
-// protocol, as JSON plus PNG plots.
+// protocol, as JSON: the report <benchmark>.json and the curve data
+// <benchmark>-curves.json that tools/plot_eval.py turns into PNG figures.
 //
 //   cairn-eval --benchmark NAME --database DIR [--database DIR] --query DIR [--query DIR] --out OUTDIR
 //   cairn-eval --benchmark NAME --map map.db --query DIR --out OUTDIR     (a saved map)
@@ -14,12 +15,11 @@
 #include "common/progress.h"
 #include "eval/metrics.h"
 #include "eval/perturb.h"
-#include "eval/plot.h"
 #include "eval/report.h"
 #include "io/kitti.h"
 #include "learned/learned_model.h"
 #include "localize/localizer.h"
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 
 namespace fs = std::filesystem;
 using namespace cairn;
@@ -161,6 +161,22 @@ double Nees(const PosePrior& p, const Pose& truth) {
   return e.dot(p.covariance.ldlt().solve(e));
 }
 
+// Plot data of one variant under one threshold and condition. A query
+// without a reliable prior counts as rejected, whatever its top-1.
+eval::CurveSet MakeCurveSet(const eval::RetrievalMetrics& m, const std::vector<eval::QueryOutcome>& classified,
+                            const std::vector<Outcome>& outs) {
+  eval::CurveSet set;
+  set.pr_curve = m.pr_curve;
+  set.recall_at_n = m.recall_at_n;
+  for (size_t i = 0; i < outs.size(); ++i) {
+    const auto outcome = !outs[i].prior.reliable        ? eval::RouteOutcome::kRejected
+                         : classified[i].top1_correct() ? eval::RouteOutcome::kCorrect
+                                                        : eval::RouteOutcome::kWrong;
+    set.queries.push_back({outs[i].truth.translation().head<2>(), outcome});
+  }
+  return set;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -170,7 +186,8 @@ int main(int argc, char** argv) {
   app.add_option("--database", a.databases, "KITTI-layout session folder(s) the map is built from");
   app.add_option("--map", a.map, "store file: reused when it exists, otherwise built from --database and kept");
   app.add_option("--query", a.queries, "KITTI-layout query session folder(s)")->required();
-  app.add_option("--out", a.out, "output folder for <benchmark>.json and plots")->capture_default_str();
+  app.add_option("--out", a.out, "output folder for <benchmark>.json and <benchmark>-curves.json")
+      ->capture_default_str();
   app.add_option("--query-every-m", a.query_every_m, "one query per this many metres of travel")->capture_default_str();
   app.add_option("--max-queries", a.max_queries, "cap per query session (0: all)");
   app.add_option("--conditions", a.conditions, "robustness conditions")->delimiter(',')->capture_default_str();
@@ -334,6 +351,9 @@ int main(int argc, char** argv) {
   if (dump_q) std::fclose(dump_q);
   // Metrics.
   std::vector<eval::VariantReport> reports;
+  eval::EvalCurves curves;
+  curves.benchmark = a.benchmark;
+  for (const auto& p : db_positions) curves.database.push_back(p.head<2>());
   std::printf("\n%s: %zu submaps, %zu queries\n", a.benchmark.c_str(), (*map)->size(), queries.size());
   std::printf("| variant | threshold | condition | R@1 | R@5 | R@10 | R@1%% | maxF1 | EP | AwC-FT | pose m (med/p95) | pose deg (med/p95) | trigger |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
@@ -343,8 +363,6 @@ int main(int argc, char** argv) {
     rep.descriptor = ToString(variants[v].descriptor);
     rep.rerank = ToString(variants[v].rerank);
     const std::string vname = variants[v].name;
-    std::string fname = vname;
-    std::replace(fname.begin(), fname.end(), '/', '-');
     rep.database_size = static_cast<int64_t>((*map)->size());
     rep.queries = static_cast<int64_t>(queries.size());
     for (double thr : {25.0, 4.0}) {
@@ -387,35 +405,13 @@ int main(int argc, char** argv) {
                     cm.recall_at_10, cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft,
                     cm.pose_error_m_median, cm.pose_error_m_p95, cm.pose_error_deg_median, cm.pose_error_deg_p95,
                     cm.trigger_ratio);
-        if (thr == 25.0 && c == 0) {
-          const std::string stem = (fs::path(a.out) / (a.benchmark + "-" + fname)).string();
-          eval::LinePlotConfig pr;
-          pr.title = a.benchmark + " " + vname + ": precision-recall (25 m, clean)";
-          pr.x_label = "recall";
-          pr.y_label = "precision";
-          pr.x_range = eval::AxisRange{0, 1};
-          pr.y_range = eval::AxisRange{0, 1.02};
-          (void)eval::WriteLinePlot({eval::PrecisionRecallSeries(m.pr_curve, vname, eval::SeriesColor(v))}, pr,
-                                    stem + "-pr.png");
-          eval::LinePlotConfig rn;
-          rn.title = a.benchmark + " " + vname + ": Recall@N (25 m, clean)";
-          rn.x_label = "N";
-          rn.y_label = "recall";
-          rn.markers = true;
-          (void)eval::WriteLinePlot({eval::RecallAtNSeries(m.recall_at_n, vname, eval::SeriesColor(v))}, rn,
-                                    stem + "-recall-at-n.png");
-          std::vector<eval::MapPoint> pts;
-          for (const auto& p : db_positions) pts.push_back({p.head<2>(), eval::PointCategory::kDatabase});
-          for (size_t i = 0; i < outs.size(); ++i) {
-            const auto cat = !outs[i].prior.reliable ? eval::PointCategory::kRejected
-                             : (*classified)[i].top1_correct() ? eval::PointCategory::kCorrect
-                                                               : eval::PointCategory::kWrong;
-            pts.push_back({outs[i].truth.translation().head<2>(), cat});
-          }
-          eval::MapPlotConfig mp;
-          mp.title = a.benchmark + " " + vname + ": query outcomes (25 m)";
-          (void)eval::WriteRouteMap(pts, mp, stem + "-route.png");
-        }
+        eval::CurveSet set = MakeCurveSet(m, *classified, outs);
+        set.variant = vname;
+        set.descriptor = rep.descriptor;
+        set.rerank = rep.rerank;
+        set.match_threshold = tname;
+        set.condition = conditions[c].name;
+        curves.curves.push_back(std::move(set));
       }
     }
     // Latency over the clean condition.
@@ -501,5 +497,8 @@ int main(int argc, char** argv) {
   const std::string json = (fs::path(a.out) / (a.benchmark + ".json")).string();
   if (auto st = eval::WriteReport(reports, json); !st) return Fail(st.error());
   std::printf("report: %s\n", json.c_str());
+  const std::string curves_path = (fs::path(a.out) / (a.benchmark + "-curves.json")).string();
+  if (auto st = eval::WriteCurves(curves, curves_path); !st) return Fail(st.error());
+  std::printf("curves: %s (figures: tools/plot_eval.py %s)\n", curves_path.c_str(), a.out.c_str());
   return 0;
 }

@@ -13,7 +13,7 @@
 #include "io/kitti.h"
 #include "io/ply.h"
 #include "localize/place_map.h"
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 
 using namespace cairn;
 

@@ -11,7 +11,7 @@
    the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
    descriptor with the lazy quadruplet loss on scan -> submap tuples across
-   sessions (--scan-database 1: also scan -> scan), with yaw / downsampling /
+   sessions, with yaw / downsampling /
    outlier augmentation and periodic hard-negative mining;
 4. fits a PCA whitening of the descriptor on the training sessions'
    submaps and scans (no labels; --whiten-shrink) and installs it after
@@ -109,9 +109,6 @@ def make_data(a):
         route_m = a.train_route_m if training else a.route_m
         # The validation town keeps the simulator's 6 layouts, as sim-boreas.
         town_args = ["--block-templates", str(a.train_block_templates)] if training else []
-        # Training streets bend (sim-boreas' real route does); the validation
-        # town keeps the straight grid, so its figure compares across rounds.
-        town_args += ["--bend-deg", str(a.train_bend_deg)] if training and a.train_bend_deg > 0 else []
         if not os.path.exists(os.path.join(d, "poses.txt")):
             log(f"simulating session {name} (town {world}, {preset}, {route_m:.0f} m, lane {lateral:+.1f} m"
                 f"{', reversed' if reverse else ''})")
@@ -366,8 +363,6 @@ def main():
     p.add_argument("--train-route-m", type=float, default=1000, help="length of each training town's generated route")
     p.add_argument("--train-block-templates", type=int, default=12,
                    help="distinct block layouts of each training town (the simulator's default is 6)")
-    p.add_argument("--train-bend-deg", type=float, default=0.0,
-                   help="training towns' streets bend, each ~25 m piece by up to this many degrees (0: straight grid; 8 was tried, README)")
     p.add_argument("--voxel", type=float, default=1.0, help="keypoint cell size [m]")
     p.add_argument("--dc", type=int, default=8)
     p.add_argument("--fold", type=int, default=8)
@@ -383,11 +378,6 @@ def main():
     p.add_argument("--ret-steps", type=int, default=1800)
     p.add_argument("--ret-batch", type=int, default=8)
     p.add_argument("--ret-lr", type=float, default=5e-4)
-    p.add_argument("--scan-database", type=int, default=0,
-                   help="1: the database also holds every session's scans, as the server holds each submap's reference "
-                        "scan (retriever_scan); 0: submaps only (the committed weights). 1 was tried with --ret-steps "
-                        "1750 (57 min 36 s): validation town 0.947 with scans in its database, but sim-boreas "
-                        "Retriever/none 0.839 against 0.873 (the OS1-64 revisit 0.772 against 0.847); README")
     p.add_argument("--n-pos", type=int, default=2)
     p.add_argument("--n-neg", type=int, default=4)
     p.add_argument("--pos-m", type=float, default=10.0)
@@ -481,23 +471,17 @@ def main():
     log("encoding clouds with the frozen encoder")
     enc_cloud = lambda xyz: encoded(features, xyz, a.voxel, a.visible_bin_deg)  # noqa: E731
     db = [(s, enc_cloud(s.xyz)) for n in train_names for s in data[n][0]]
-    # As served: a submap is also described by its reference scan alone (the
-    # server's retriever_scan descriptors), and a query's distance to it is the
-    # smaller of the two. The database holds both kinds, so that training ranks
-    # a query scan against the other sessions' scans as well as their submaps.
-    scan_src = {n: [enc_cloud(s.xyz) for s in data[n][1]] for n in train_names} if a.scan_database else {}
-    db += [(s, e) for n in scan_src for s, e in zip(data[n][1], scan_src[n])]
     queries, whiten_scans = [], []
     for n in train_names:  # single scans (as vehicles query) and submaps, against the other sessions' database entries
         sess, scans = data[n]
         for k, s in enumerate(scans[::2] + sess[::4]):
             xyz_aug, yaw_aug = perturb(s.xyz, rng)
-            clean = scan_src[n][2 * k] if n in scan_src and k < len(scans[::2]) else enc_cloud(s.xyz)
+            clean = enc_cloud(s.xyz)
             queries.append((s, clean, enc_cloud(xyz_aug), yaw_aug))
             if k < len(scans[::2]) and k % max(1, a.whiten_scan_every // 2) == 0:
                 whiten_scans.append(clean)
     # held-out: the validation town's revisits (scans) against its base session's submaps
-    vdb_clouds = data["v0"][0] + (data["v0"][1] if a.scan_database else [])
+    vdb_clouds = data["v0"][0]
     vdb = [enc_cloud(s.xyz) for s in vdb_clouds]
     dpos = np.array([s.position for s in vdb_clouds])
     vq = [s for n in ("v1", "v2") for s in data[n][1][::2]]
@@ -585,13 +569,11 @@ def main():
         "data": {"simulator": "cairn-sim generate --generate-route", "world_seeds": [town_seed(a, w) for w in range(TOWNS)],
                  "route_m": {"train": a.train_route_m, "validation": a.route_m},
                  "block_templates": {"train": a.train_block_templates, "validation": 6},
-                 "bend_deg_per_25m": {"train": a.train_bend_deg, "validation": 0.0},
                  "sessions": [{"name": n, "town": w, "preset": pr, "start_m": st, "lateral_offset_m": lat, "reverse": rev,
                                "role": role, "submaps": len(data[n][0]), "scans": len(data[n][1])}
                               for sessions, role in ((TRAIN_SESSIONS, "train"), (VALIDATION_SESSIONS, "validation"))
                               for n, w, pr, st, lat, rev in sessions],
-                 "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"
-                            + (" and their reference scans" if a.scan_database else "")},
+                 "heldout": "validation town: every 2nd scan of v1 and v2 against the submaps of v0"},
         "metrics": {"autoencoder": ae_metrics,
                     "retriever_heldout_recall_at_1_25m": {"clean": r_clean, "perturbed": r_pert, "queries": n_q}},
         "whitening": whitening,

@@ -1,10 +1,11 @@
 // cairn fetch: the region's submaps as PLY files, one per submap.
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <optional>
 
-#include "client/convert.h"
+#include "api/convert.h"
 #include "commands.h"
 #include "io/ply.h"
 
@@ -26,27 +27,44 @@ Result<Eigen::Vector2d> ParseXY(const std::string& s) {
   return xy;
 }
 
-// Submap ids may contain '/', which would become folders.
+// One file per id that cannot collide with another id's or leave the
+// folder: every byte but [A-Za-z0-9_-] and a non-leading '.' is written as
+// %XX, so 's/a/b' -> 's%2Fa%2Fb' and 's_a/b' -> 's_a%2Fb' (reversible).
 std::string FileName(const std::string& id, const std::string& format) {
-  std::string f = id;
-  for (char& ch : f)
-    if (ch == '/' || ch == '\\') ch = '_';
+  static constexpr char kHex[] = "0123456789ABCDEF";
+  std::string f;
+  for (size_t i = 0; i < id.size(); ++i) {
+    const unsigned char ch = static_cast<unsigned char>(id[i]);
+    if (std::isalnum(ch) || ch == '_' || ch == '-' || (ch == '.' && i > 0)) {
+      f += static_cast<char>(ch);
+    } else {
+      f += '%';
+      f += kHex[ch >> 4];
+      f += kHex[ch & 15];
+    }
+  }
   return f + "." + format;
 }
 
-// The submap's points from its geometry, or (model given) from its latent cloud.
-Result<PointCloud> SubmapPoints(const v1::Submap& s, bool map_frame, const LearnedModel* model, int grid_side) {
+// The submap's points from its geometry, or (model given) from its latent
+// cloud, in the submap's own frame.
+Result<PointCloud> SubmapPoints(const v1::Submap& s, const LearnedModel* model, int grid_side) {
   Result<PointCloud> cloud = MakeError("submap " + s.id() + " came without learned features");
   if (!model) cloud = api::DecodeCloud(s.geometry(), kMaxPointsPerSubmap, "submap " + s.id() + " geometry");
   else if (s.learned_features_size() > 0)
     cloud = api::DecodeLatentFeatures(*model, s.learned_features(0), kMaxPointsPerSubmap,
                                       "submap " + s.id() + " learned_features[0]", DecodeConfig{grid_side});
-  if (!cloud || !map_frame) return cloud;
+  return cloud;
+}
+
+// Map frame: x y z as doubles, since map coordinates (UTM: 5e6 m) are
+// beyond float32's centimetres; the submap frame stays float32.
+Status WriteSubmapFile(const std::string& path, const std::string& format, const PointCloud& cloud,
+                       const v1::Submap& s, bool map_frame) {
+  if (!map_frame) return format == "pcd" ? WritePcd(path, cloud) : WritePly(path, cloud);
   auto origin = api::ToPose(s.origin(), "submap " + s.id() + " origin");
   if (!origin) return MakeError(origin.error());
-  const Eigen::Isometry3f to_map = origin->cast<float>();
-  for (auto& p : cloud->xyz) p = to_map * p;
-  return cloud;
+  return format == "pcd" ? WritePcdInFrame(path, cloud, *origin) : WritePlyInFrame(path, cloud, *origin);
 }
 
 }  // namespace
@@ -75,13 +93,13 @@ int RunFetch(const GlobalOptions& g, const FetchOptions& o) {
   }
   size_t bytes = 0;
   for (const auto& [id, submap] : region.submaps()) {
-    auto cloud = SubmapPoints(submap, o.frame == "map", model ? &*model : nullptr, o.decode_grid);
+    auto cloud = SubmapPoints(submap, model ? &*model : nullptr, o.decode_grid);
     if (!cloud) {
       std::fprintf(stderr, "cairn fetch: %s\n", cloud.error().c_str());
       return kExitError;
     }
     const std::string path = (std::filesystem::path(o.out_dir) / FileName(id, o.format)).string();
-    const Status st = o.format == "pcd" ? WritePcd(path, *cloud) : WritePly(path, *cloud);
+    const Status st = WriteSubmapFile(path, o.format, *cloud, submap, o.frame == "map");
     if (!st.ok()) return ReportBadInput(st.error());
     const size_t got = model ? submap.learned_features(0).data().size() : submap.geometry().draco().blob().size();
     bytes += got;

@@ -3,7 +3,7 @@
 #include <cinttypes>
 #include <optional>
 
-#include "client/convert.h"
+#include "api/convert.h"
 #include "commands.h"
 #include "common/progress.h"
 #include "io/kitti.h"

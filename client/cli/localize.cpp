@@ -9,7 +9,7 @@
 #include <set>
 #include <thread>
 
-#include "client/convert.h"
+#include "api/convert.h"
 #include "commands.h"
 #include "geometry/voxel.h"
 #include "io/kitti.h"

@@ -106,7 +106,9 @@ void AddLocalize(CLI::App& app, LocalizeOptions& o) {
 
 void AddFetch(CLI::App& app, FetchOptions& o) {
   auto* cmd = app.add_subcommand("fetch", "Write the committed submaps intersecting a circle as PLY or PCD files "
-                                          "(binary, float x y z intensity), one per submap, named by submap id.");
+                                          "(binary; map frame: double x y z, submap frame: float), one per submap, named by the "
+                                          "submap id percent-encoded (every byte but [A-Za-z0-9_-] and a non-leading "
+                                          "'.' as %XX: 's/a/b' -> s%2Fa%2Fb.ply).");
   cmd->add_option("--around", o.around, "Circle centre X,Y in the map frame, metres")->required();
   cmd->add_option("--radius", o.radius_m, "Circle radius, metres")->capture_default_str()->check(
       CLI::PositiveNumber);

@@ -24,8 +24,11 @@ def main():
     server_bin, cli_bin, data, example = sys.argv[1:5]
     pair = os.path.join(data, "kitti08_loop_pair")
     if not os.path.exists(os.path.join(pair, "000720.bin")):
-        print("no kitti08_loop_pair data: skipped")
-        return 0
+        print(f"no {pair}/000720.bin: skipped")
+        if os.environ.get("CAIRN_REQUIRE_DATA") == "1":
+            print("CAIRN_REQUIRE_DATA=1: failing")
+            return 1
+        return 77  # ctest: skipped
     tmp = tempfile.mkdtemp(prefix="cairn-pytest-")
     server = None
     try:

@@ -58,6 +58,57 @@ Status CheckLatent(const LatentCloud& latent) {
   return Status::Ok();
 }
 
+// The Draco payload of a latent blob whose frame and layout were checked.
+Result<LatentCloud> DecodeCells(std::string_view payload, uint32_t n, int dc, LatentCloud latent) {
+  draco::DecoderBuffer buffer;
+  buffer.Init(payload.data(), payload.size());
+  draco::Decoder decoder;
+  auto decoded = decoder.DecodePointCloudFromBuffer(&buffer);
+  if (!decoded.ok())
+    return MakeError(std::string("DecodeLatentBlob: Draco rejected the payload: ") + decoded.status().error_msg());
+  const std::unique_ptr<draco::PointCloud> pc = std::move(decoded).value();
+  if (pc->num_points() != n)
+    return MakeError("DecodeLatentBlob: payload has " + std::to_string(pc->num_points()) + " cells, header says " +
+                     std::to_string(n));
+  const draco::PointAttribute* pos = pc->GetNamedAttribute(draco::GeometryAttribute::POSITION);
+  if (!pos || pos->num_components() != 3) return MakeError("DecodeLatentBlob: payload lacks a 3-component position");
+  const draco::PointAttribute* codes = pc->GetNamedAttribute(draco::GeometryAttribute::GENERIC);
+  if (!codes || codes->num_components() != dc || codes->data_type() != draco::DT_UINT8)
+    return MakeError("DecodeLatentBlob: payload lacks the uint8 code attribute with " + std::to_string(dc) +
+                     " components the header names");
+
+  std::vector<Eigen::Vector3i> keys(n);
+  std::vector<uint8_t> raw(static_cast<size_t>(n) * dc);
+  for (uint32_t i = 0; i < n; ++i) {
+    const draco::PointIndex pi(i);
+    Eigen::Vector3f p;
+    if (!pos->ConvertValue<float, 3>(pos->mapped_index(pi), p.data()))
+      return MakeError("DecodeLatentBlob: key of cell " + std::to_string(i) + " cannot be read");
+    const Eigen::Vector3f r = p.array().round();
+    if (!p.allFinite() || ((p - r).array().abs() > kKeyTolerance).any() || (r.array().abs() >= kMaxKey).any())
+      return MakeError("DecodeLatentBlob: key of cell " + std::to_string(i) +
+                       " did not decode to an integer; the position quantization is not lossless (encoder bug?)");
+    keys[i] = r.cast<int>();
+    // GetValue copies the attribute's raw bytes: dc uint8 codes.
+    codes->GetValue(codes->mapped_index(pi), raw.data() + static_cast<size_t>(i) * dc);
+  }
+
+  // Kd-tree coding reorders cells: restore the lexicographic key order.
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return KeyLess(keys[a], keys[b]); });
+  latent.keys.resize(n);
+  latent.codes.resize(raw.size());
+  for (uint32_t i = 0; i < n; ++i) {
+    latent.keys[i] = keys[order[i]];
+    std::memcpy(latent.codes.data() + static_cast<size_t>(i) * dc, raw.data() + static_cast<size_t>(order[i]) * dc,
+                static_cast<size_t>(dc));
+    if (i > 0 && !KeyLess(latent.keys[i - 1], latent.keys[i]))
+      return MakeError("DecodeLatentBlob: two cells decoded to the same key; corrupt blob or lossy quantization");
+  }
+  return latent;
+}
+
 }  // namespace
 
 Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEncodeConfig& config) {
@@ -151,53 +202,16 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
     return latent;
   }
 
-  draco::DecoderBuffer buffer;
-  buffer.Init(payload.data(), payload.size());
-  draco::Decoder decoder;
-  auto decoded = decoder.DecodePointCloudFromBuffer(&buffer);
-  if (!decoded.ok())
-    return MakeError(std::string("DecodeLatentBlob: Draco rejected the payload: ") + decoded.status().error_msg());
-  const std::unique_ptr<draco::PointCloud> pc = std::move(decoded).value();
-  if (pc->num_points() != n)
-    return MakeError("DecodeLatentBlob: payload has " + std::to_string(pc->num_points()) + " cells, header says " +
-                     std::to_string(n));
-  const draco::PointAttribute* pos = pc->GetNamedAttribute(draco::GeometryAttribute::POSITION);
-  if (!pos || pos->num_components() != 3) return MakeError("DecodeLatentBlob: payload lacks a 3-component position");
-  const draco::PointAttribute* codes = pc->GetNamedAttribute(draco::GeometryAttribute::GENERIC);
-  if (!codes || codes->num_components() != dc || codes->data_type() != draco::DT_UINT8)
-    return MakeError("DecodeLatentBlob: payload lacks the uint8 code attribute with " + std::to_string(dc) +
-                     " components the header names");
-
-  std::vector<Eigen::Vector3i> keys(n);
-  std::vector<uint8_t> raw(static_cast<size_t>(n) * dc);
-  for (uint32_t i = 0; i < n; ++i) {
-    const draco::PointIndex pi(i);
-    Eigen::Vector3f p;
-    if (!pos->ConvertValue<float, 3>(pos->mapped_index(pi), p.data()))
-      return MakeError("DecodeLatentBlob: key of cell " + std::to_string(i) + " cannot be read");
-    const Eigen::Vector3f r = p.array().round();
-    if (!p.allFinite() || ((p - r).array().abs() > kKeyTolerance).any() || (r.array().abs() >= kMaxKey).any())
-      return MakeError("DecodeLatentBlob: key of cell " + std::to_string(i) +
-                       " did not decode to an integer; the position quantization is not lossless (encoder bug?)");
-    keys[i] = r.cast<int>();
-    // GetValue copies the attribute's raw bytes: dc uint8 codes.
-    codes->GetValue(codes->mapped_index(pi), raw.data() + static_cast<size_t>(i) * dc);
-  }
-
-  // Kd-tree coding reorders cells: restore the lexicographic key order.
-  std::vector<uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return KeyLess(keys[a], keys[b]); });
-  latent.keys.resize(n);
-  latent.codes.resize(raw.size());
-  for (uint32_t i = 0; i < n; ++i) {
-    latent.keys[i] = keys[order[i]];
-    std::memcpy(latent.codes.data() + static_cast<size_t>(i) * dc, raw.data() + static_cast<size_t>(order[i]) * dc,
-                static_cast<size_t>(dc));
-    if (i > 0 && !KeyLess(latent.keys[i - 1], latent.keys[i]))
-      return MakeError("DecodeLatentBlob: two cells decoded to the same key; corrupt blob or lossy quantization");
-  }
-  return latent;
+  // Draco sizes its buffers from counts inside the payload: check them
+  // against the frame (bounded above) before it allocates anything.
+  const codec_internal::DracoAttributeSpec layout[2] = {
+      {draco::GeometryAttribute::POSITION, draco::DT_FLOAT32, 3},
+      {draco::GeometryAttribute::GENERIC, draco::DT_UINT8, dc}};
+  if (auto st = codec_internal::CheckDracoLayout(payload, n, layout, "DecodeLatentBlob", "cells"); !st)
+    return MakeError(st.error());
+  return codec_internal::GuardAllocation("DecodeLatentBlob", [&]() -> Result<LatentCloud> {
+    return DecodeCells(payload, n, dc, std::move(latent));
+  });
 }
 
 }  // namespace cairn

@@ -2,6 +2,7 @@
 // Errors as values: every fallible function in core/ returns Result<T> or
 // Status. Messages say what was wrong and, where possible, what to do.
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <variant>
 
@@ -11,11 +12,16 @@ struct Error {
   std::string message;
 };
 
-template <class T>
+// E: the error type; a richer one than Error (e.g. one that says which
+// input was at fault) must be constructible from Error and carry `message`.
+template <class T, class E = Error>
 class [[nodiscard]] Result {
  public:
   Result(T value) : v_(std::move(value)) {}  // NOLINT: implicit by design
-  Result(Error error) : v_(std::move(error)) {}  // NOLINT
+  Result(E error) : v_(std::move(error)) {}  // NOLINT
+  template <class G = E>
+    requires(!std::is_same_v<G, Error>)
+  Result(Error error) : v_(E(std::move(error))) {}  // NOLINT
 
   bool ok() const { return v_.index() == 0; }
   explicit operator bool() const { return ok(); }
@@ -28,9 +34,10 @@ class [[nodiscard]] Result {
   const T& operator*() const& { return value(); }
   T&& operator*() && { return std::move(*this).value(); }
   const std::string& error() const { return std::get<1>(v_).message; }
+  const E& failure() const { return std::get<1>(v_); }
 
  private:
-  std::variant<T, Error> v_;
+  std::variant<T, E> v_;
 };
 
 class [[nodiscard]] Status {

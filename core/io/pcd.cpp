@@ -266,4 +266,22 @@ Status WritePcd(const std::string& path, const PointCloud& cloud) {
   return WriteFileBytes(path, out);
 }
 
+Status WritePcdInFrame(const std::string& path, const PointCloud& cloud, const Eigen::Isometry3d& to_map) {
+  if (!cloud.consistent()) return MakeError(path + ": cloud columns have different lengths");
+  const std::string n = std::to_string(cloud.size());
+  std::string out = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 8 8 8 4\n"
+                    "TYPE F F F F\nCOUNT 1 1 1 1\nWIDTH " + n + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + n +
+                    "\nDATA binary\n";
+  const size_t start = out.size();
+  constexpr size_t kRecord = 3 * 8 + 4;
+  out.resize(start + kRecord * cloud.size());
+  char* p = out.data() + start;
+  for (size_t i = 0; i < cloud.size(); ++i, p += kRecord) {
+    const Eigen::Vector3d m = to_map * cloud.xyz[i].cast<double>();
+    std::memcpy(p, m.data(), 24);
+    std::memcpy(p + 24, &cloud.intensity[i], 4);
+  }
+  return WriteFileBytes(path, out);
+}
+
 }  // namespace cairn

@@ -4,6 +4,8 @@
 #include <string>
 
 #include "common/result.h"
+#include <Eigen/Geometry>
+
 #include "geometry/point_cloud.h"
 
 namespace cairn {
@@ -16,5 +18,7 @@ struct CloudReadConfig {
 Result<PointCloud> ReadPcd(const std::string& path, const CloudReadConfig& config = {});
 // Writes DATA binary with fields x y z intensity (+ ring, time when present).
 Status WritePcd(const std::string& path, const PointCloud& cloud);
+// The cloud moved by `to_map`, with x y z as F 8 (double): see WritePlyInFrame.
+Status WritePcdInFrame(const std::string& path, const PointCloud& cloud, const Eigen::Isometry3d& to_map);
 
 }  // namespace cairn

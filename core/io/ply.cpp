@@ -164,6 +164,22 @@ Status WritePly(const std::string& path, const PointCloud& cloud) {
   return WriteFileBytes(path, out);
 }
 
+Status WritePlyInFrame(const std::string& path, const PointCloud& cloud, const Eigen::Isometry3d& to_map) {
+  if (!cloud.consistent()) return MakeError(path + ": cloud columns have different lengths");
+  std::string out = "ply\nformat binary_little_endian 1.0\ncomment written by cairn (map frame)\nelement vertex " +
+                    std::to_string(cloud.size()) +
+                    "\nproperty double x\nproperty double y\nproperty double z\nproperty float intensity\nend_header\n";
+  const size_t start = out.size();
+  constexpr size_t kRecord = 3 * 8 + 4;
+  out.resize(start + cloud.size() * kRecord);
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3d p = to_map * cloud.xyz[i].cast<double>();
+    std::memcpy(out.data() + start + i * kRecord, p.data(), 24);
+    std::memcpy(out.data() + start + i * kRecord + 24, &cloud.intensity[i], 4);
+  }
+  return WriteFileBytes(path, out);
+}
+
 Result<PointCloud> ReadPointCloud(const std::string& path, const CloudReadConfig& config) {
   if (EndsWith(path, ".bin")) return ReadKittiBin(path, KittiReadConfig{config.max_points});
   if (EndsWith(path, ".pcd")) return ReadPcd(path, config);

@@ -145,7 +145,8 @@ Status CheckGivenLatent(const GivenLatent& given, const PreparedSubmapCloud& pla
 
 }  // namespace
 
-Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
+Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud,
+                                                                    const PlaceConfig& config,
                                                    double travel_yaw_rad, const PointCloud* reference_scan,
                                                    const GivenLatent* given, const GivenLatentCheck& check) {
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
@@ -156,7 +157,7 @@ Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, cons
   // A given latent is checked first: a wrong one fails before the costly features.
   if (given && config.learned)
     if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
-      return MakeError(kGivenLatentError + st.error());
+      return DescriptorError("given latent cloud: " + st.error(), SubmapInput::kGivenLatent);
   const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);

@@ -108,8 +108,15 @@ struct GivenLatentCheck {
   double min_cell_overlap = 0.9;
 };
 
-// Errors about a given latent start with this.
-inline constexpr const char* kGivenLatentError = "given latent cloud: ";
+// Which input ComputeSubmapDescriptors refused, so a caller can name the
+// field the sender must fix.
+enum class SubmapInput { kGeometry, kGivenLatent };
+struct DescriptorError {
+  std::string message;
+  SubmapInput input = SubmapInput::kGeometry;
+  DescriptorError(Error e) : message(std::move(e.message)) {}  // NOLINT: any other error is about the geometry
+  DescriptorError(std::string m, SubmapInput in) : message(std::move(m)), input(in) {}
+};
 
 // reference_scan (optional, BuiltSubmap::reference_scan): adds its Retriever
 // descriptor (kRetrieverScanKind) when a learned model is configured.
@@ -117,7 +124,8 @@ inline constexpr const char* kGivenLatentError = "given latent cloud: ";
 // encoding the cloud here, once checked against the model and the cloud
 // (GivenLatentCheck); an error says which check failed. The descriptor is
 // computed from it, as from a latent made here.
-Result<SubmapDescriptors> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config = {},
+Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud,
+                                                                    const PlaceConfig& config = {},
                                                    double travel_yaw_rad = 0.0,
                                                    const PointCloud* reference_scan = nullptr,
                                                    const GivenLatent* given = nullptr,

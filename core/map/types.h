@@ -30,7 +30,10 @@ struct Submap {
   int64_t time_ns = 0;  // time of the reference scan
 };
 
-// Map-frame AABB of a cloud given in a local frame placed at `origin`.
+// Map-frame AABB of a box given in a local frame placed at `origin` (it
+// holds the rotated box, which for a rotated cloud is wider than its points).
 Aabb MapBounds(const Aabb& local, const Pose& origin);
+// Map-frame AABB of the cloud's points placed at `origin`: the tight box.
+Aabb MapBounds(const PointCloud& local, const Pose& origin);
 
 }  // namespace cairn

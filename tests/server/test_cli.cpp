@@ -11,10 +11,11 @@
 #include <fstream>
 #include <string>
 
+#include "support/data.h"
 #include "geometry/cloud_distance.h"
 #include "io/kitti.h"
 #include "io/ply.h"
-#include "server_process.h"
+#include "support/server_process.h"
 
 namespace fs = std::filesystem;
 
@@ -68,7 +69,7 @@ bool HasPly(const fs::path& dir) {
 }
 
 TEST(CairnCli, IngestResumeLocalizeFetchAndExitCodes) {
-  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(fs::exists(kData + "/kitti08_loop_pair/000720.bin"), "no ../shared/data/kitti08_loop_pair");
   cairn::testing::ServerProcess server;
   ASSERT_TRUE(server.started()) << server.error();
   const fs::path dir = server.dir();
@@ -135,7 +136,7 @@ size_t FetchedBytes(const std::string& output, const std::string& encoding) {
 
 TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   using cairn::PointCloud;
-  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(fs::exists(kData + "/kitti08_loop_pair/000720.bin"), "no ../shared/data/kitti08_loop_pair");
   cairn::testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
   ASSERT_TRUE(server.started()) << server.error();
   const fs::path dir = server.dir();
@@ -158,8 +159,8 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   ASSERT_GT(draco_bytes, 0u) << draco.output;
   ASSERT_GT(latent_bytes, 0u) << learned.output;
   EXPECT_LT(latent_bytes * 2, draco_bytes);
-  auto exact = cairn::ReadPly((dir / "draco" / "kitti_000000.ply").string());
-  auto decoded = cairn::ReadPly((dir / "learned" / "kitti_000000.ply").string());
+  auto exact = cairn::ReadPly((dir / "draco" / "kitti%2F000000.ply").string());
+  auto decoded = cairn::ReadPly((dir / "learned" / "kitti%2F000000.ply").string());
   ASSERT_TRUE(exact.ok()) << exact.error();
   ASSERT_TRUE(decoded.ok()) << decoded.error();
   EXPECT_GT(decoded->size(), exact->size() / 4);
@@ -170,7 +171,7 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
                        "' --out '" + (dir / "dense").string() + "'");
   ASSERT_EQ(dense.code, 0) << dense.output;
   EXPECT_EQ(FetchedBytes(dense.output, "learned"), latent_bytes);
-  auto denser = cairn::ReadPly((dir / "dense" / "kitti_000000.ply").string());
+  auto denser = cairn::ReadPly((dir / "dense" / "kitti%2F000000.ply").string());
   ASSERT_TRUE(denser.ok()) << denser.error();
   EXPECT_EQ(denser->size() * 64, decoded->size() * 144);
   PointCloud inner;  // the latent covers the levelled 40 m disc
@@ -193,7 +194,7 @@ TEST(CairnCli, PcdFolderWithTumTrajectoryRealtimeAndPcdFetch) {
   using cairn::ReadPcd;
   using cairn::WritePcd;
   using cairn::WritePly;
-  if (!fs::exists(kData + "/kitti08_loop_pair/000720.bin")) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(fs::exists(kData + "/kitti08_loop_pair/000720.bin"), "no ../shared/data/kitti08_loop_pair");
   cairn::testing::ServerProcess server({"--log-level", "warn", "--shutdown-grace-s", "2"});
   ASSERT_TRUE(server.started()) << server.error();
   const fs::path dir = server.dir() / "pcd";
@@ -223,7 +224,7 @@ TEST(CairnCli, PcdFolderWithTumTrajectoryRealtimeAndPcdFetch) {
 
   CliRun fetch = Cairn(srv + "fetch --around 0,0 --radius 10 --format pcd --out '" + (dir / "region").string() + "'");
   ASSERT_EQ(fetch.code, 0) << fetch.output;
-  auto back = ReadPcd((dir / "region" / "pcd_000000.pcd").string());
+  auto back = ReadPcd((dir / "region" / "pcd%2F000000.pcd").string());
   ASSERT_TRUE(back.ok()) << back.error() << "\n" << fetch.output;
   EXPECT_GT(back->size(), 1000u);
 

@@ -5,11 +5,12 @@
 
 #include <filesystem>
 
+#include "support/data.h"
 #include "client/cairn_client.h"
-#include "client/convert.h"
+#include "api/convert.h"
 #include "io/kitti.h"
-#include "map/ingest.h"
-#include "server_process.h"
+#include "ingest/ingest.h"
+#include "support/server_process.h"
 
 namespace cairn {
 namespace {
@@ -31,7 +32,7 @@ std::vector<client::PosedScan> Drive(const PointCloud& scan, int n, double step_
 class IngestScansTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (!std::filesystem::exists(kScan)) GTEST_SKIP() << "no " << kScan;
+    CAIRN_NEED_DATA(std::filesystem::exists(kScan), kScan);
     auto c = ReadKittiBin(kScan);
     ASSERT_TRUE(c.ok()) << c.error();
     scan_ = std::move(c).value();

@@ -12,13 +12,14 @@
 
 #include <unistd.h>
 
+#include "support/data.h"
 #include "client/cairn_client.h"
-#include "client/convert.h"
+#include "api/convert.h"
 #include "codec/latent_codec.h"
 #include "geometry/cloud_distance.h"
 #include "io/kitti.h"
-#include "kitti_fixtures.h"
-#include "server_process.h"
+#include "support/kitti_fixtures.h"
+#include "support/server_process.h"
 #include "localize/place_map.h"
 #include "store/map_store.h"
 
@@ -109,7 +110,7 @@ class LearnedServiceTest : public ::testing::Test {
     model_ = nullptr;
   }
   void SetUp() override {
-    if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+    CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
     ASSERT_NE(client_, nullptr);
   }
   // The scan turned by 90 degrees about the sensor: the same place seen with another heading.
@@ -321,7 +322,7 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
   // at -47 degrees in every submap frame. Sent without travel_yaw_rad, the
   // server estimates it from the session's neighbouring submaps; a given
   // value is kept. The stored latent records the yaw it was described in.
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   const double mount = 0.82;
   // The store outlives the server process (read below after Stop()) and goes with `server`.
   testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
@@ -468,7 +469,7 @@ TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
   // encoded (cairn ingest --model): the server stores its descriptor, and a
   // query of that scan finds the submap at (almost) no Retriever distance,
   // even where the submap's own geometry looks different.
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   auto m = LoadLearnedModel(kModel);
   ASSERT_TRUE(m.ok()) << m.error();
   testing::ServerProcess server({"--log-level", "warn", "--learned-model", kModel});
@@ -520,7 +521,7 @@ TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
 TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed) {
   // Records written before the leveling was kept beside the latent: the
   // server recomputes it from the geometry, as ingest computed it.
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   const auto dir = std::filesystem::temp_directory_path() / ("cairn-old-records-" + std::to_string(getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
@@ -579,7 +580,7 @@ TEST(LearnedServiceOlderRecords, ALatentStoredWithoutItsLevelingGetsItRecomputed
 }
 
 TEST(LearnedServiceWithoutModel, RetrieverQueriesAreAFailedPrecondition) {
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   testing::ServerProcess server({"--log-level", "warn"});
   ASSERT_TRUE(server.started()) << server.error();
   auto client = Connect(server);

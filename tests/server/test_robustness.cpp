@@ -16,12 +16,13 @@
 #include <set>
 #include <thread>
 
+#include "support/data.h"
 #include "client/cairn_client.h"
-#include "client/convert.h"
+#include "api/convert.h"
 #include "io/kitti.h"
 #include "map/submap_builder.h"
-#include "kitti_fixtures.h"
-#include "server_process.h"
+#include "support/kitti_fixtures.h"
+#include "support/server_process.h"
 
 namespace cairn {
 namespace {
@@ -130,7 +131,7 @@ class RobustnessTest : public ::testing::Test {
     server_ = nullptr;
   }
   void SetUp() override {
-    if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+    CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
     ASSERT_NE(client_, nullptr);
   }
 
@@ -390,7 +391,7 @@ pid_t ServerPid(const std::string& store) {
 }
 
 TEST(ServerCrash, SigkillDuringIngestLosesNothingAcknowledgedAndDuplicatesNothing) {
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   const auto dir = std::filesystem::temp_directory_path() / ("cairn-crash-" + std::to_string(getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);

@@ -9,14 +9,13 @@
 #include <set>
 #include <unistd.h>
 
-#include <grpcpp/generic/generic_stub.h>
-
+#include "support/data.h"
 #include "client/cairn_client.h"
-#include "client/convert.h"
+#include "api/convert.h"
 #include "io/kitti.h"
 #include "map/submap_builder.h"
-#include "kitti_fixtures.h"
-#include "server_process.h"
+#include "support/kitti_fixtures.h"
+#include "support/server_process.h"
 
 namespace cairn {
 namespace {
@@ -120,7 +119,7 @@ class ServerTest : public ::testing::Test {
     submaps_ = nullptr;
   }
   void SetUp() override {
-    if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+    CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
     ASSERT_NE(client_, nullptr);
   }
 
@@ -141,54 +140,7 @@ uint64_t ServerTest::indexed_after_commit_ = 0;
 
 std::set<std::string> Set(const std::vector<std::string>& v) { return {v.begin(), v.end()}; }
 
-TEST_F(ServerTest, HealthReportsServing) {
-  int status = -1;
-  auto st = client_->HealthCheck("", &status);
-  ASSERT_TRUE(st.ok()) << st.error_message();
-  EXPECT_EQ(status, 1) << "grpc.health.v1 SERVING";
-}
-
-// Debian ships no reflection .proto, so speak it as raw bytes on a generic
-// stream: ServerReflectionRequest{list_services: ""} is field 7, length 0.
-TEST_F(ServerTest, ReflectionListsTheMapService) {
-  grpc::GenericStub stub(client_->channel());
-  grpc::CompletionQueue cq;
-  grpc::ClientContext ctx;
-  ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-  auto call = stub.PrepareCall(&ctx, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &cq);
-  auto step = [&cq](intptr_t want) {
-    void* tag = nullptr;
-    bool ok = false;
-    return cq.Next(&tag, &ok) && reinterpret_cast<intptr_t>(tag) == want && ok;
-  };
-  call->StartCall(reinterpret_cast<void*>(1));
-  ASSERT_TRUE(step(1));
-  const char request[] = {0x3a, 0x00};
-  grpc::Slice slice(request, sizeof request);
-  grpc::ByteBuffer out(&slice, 1);
-  call->Write(out, reinterpret_cast<void*>(2));
-  ASSERT_TRUE(step(2));
-  grpc::ByteBuffer in;
-  call->Read(&in, reinterpret_cast<void*>(3));
-  ASSERT_TRUE(step(3));
-  std::vector<grpc::Slice> slices;
-  ASSERT_TRUE(in.Dump(&slices).ok());
-  std::string bytes;
-  for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
-  EXPECT_NE(bytes.find("cairn.v1.MapService"), std::string::npos);
-  EXPECT_NE(bytes.find("grpc.health.v1.Health"), std::string::npos);
-  call->WritesDone(reinterpret_cast<void*>(4));
-  ASSERT_TRUE(step(4));
-  grpc::Status st;
-  call->Finish(&st, reinterpret_cast<void*>(5));
-  ASSERT_TRUE(step(5));
-  EXPECT_TRUE(st.ok()) << st.error_message();
-  cq.Shutdown();
-  void* tag;
-  bool ok;
-  while (cq.Next(&tag, &ok)) {
-  }
-}
+// Health and reflection need no data: test_protocol.cpp.
 
 TEST_F(ServerTest, IngestIsIdempotentAndCommitMakesItQueryable) {
   EXPECT_EQ(Set(ingest_stored_), (std::set<std::string>{kMatch, kMirror, kShifted}));
@@ -422,7 +374,7 @@ TEST_F(ServerTest, RegionFetchSendsOnlyNewSubmapsAndDropsTheOnesLeft) {
 // a restart, an open session stays invisible, and a resumed ingest into it
 // stores only what is missing.
 TEST(ServerRestart, CommittedMapIsServedAgainAndOpenSessionResumes) {
-  if (!HaveData()) GTEST_SKIP() << "no ../shared/data/kitti08_loop_pair";
+  CAIRN_NEED_DATA(HaveData(), "no ../shared/data/kitti08_loop_pair");
   const auto dir = std::filesystem::temp_directory_path() / ("cairn-restart-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   const std::string store = (dir / "map.db").string();

@@ -11,7 +11,7 @@
 #include <memory>
 
 #include "client/cairn_client.h"
-#include "server_process.h"
+#include "support/server_process.h"
 
 namespace cairn {
 namespace {

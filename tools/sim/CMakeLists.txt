@@ -6,4 +6,5 @@ add_library(cairn_sim STATIC
   session.cpp
   realism.cpp
 )
+target_include_directories(cairn_sim PUBLIC ${CMAKE_SOURCE_DIR}/tools)
 target_link_libraries(cairn_sim PUBLIC cairn_base PRIVATE embree Threads::Threads)

@@ -1,4 +1,4 @@
-#include "client/convert.h"
+#include "api/convert.h"
 
 #include "codec/latent_codec.h"
 
@@ -13,7 +13,45 @@ static_assert(std::endian::native == std::endian::little, "raw clouds are packed
 
 bool Finite(double v) { return std::isfinite(v); }
 
+bool IdByte(unsigned char c) {
+  return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') || c == '.' || c == '_' ||
+         c == '-' || c == ':';
+}
+
+Status CheckCoordinates(const PointCloud& cloud, double max_m, const std::string& field) {
+  for (size_t i = 0; i < cloud.size(); ++i)
+    if ((cloud.xyz[i].array().abs() > max_m).any())
+      return MakeError(field + ": point " + std::to_string(i) + " lies more than " + std::to_string(max_m) +
+                       " m from the cloud's origin (max_coordinate_m); send clouds in a local frame and carry the "
+                       "offset in the pose");
+  return Status::Ok();
+}
+
 }  // namespace
+
+Status CheckId(const std::string& id, const std::string& field) {
+  if (id.empty()) return MakeError(field + " is empty");
+  if (id.size() > kMaxIdBytes)
+    return MakeError(field + " is " + std::to_string(id.size()) + " bytes, over the limit of " +
+                     std::to_string(kMaxIdBytes));
+  size_t segment = 0;  // start of the current segment
+  for (size_t i = 0; i <= id.size(); ++i) {
+    if (i == id.size() || id[i] == '/') {
+      const std::string_view seg(id.data() + segment, i - segment);
+      if (seg.empty() || seg == "." || seg == "..")
+        return MakeError(field + " has an empty, '.' or '..' segment at byte " + std::to_string(segment) +
+                         " (ids are segments of [A-Za-z0-9._:-] joined by '/')");
+      segment = i + 1;
+    } else if (!IdByte(static_cast<unsigned char>(id[i]))) {
+      return MakeError(field + " has byte 0x" + [](unsigned char c) {
+        static constexpr char kHex[] = "0123456789abcdef";
+        return std::string{kHex[c >> 4], kHex[c & 15]};
+      }(static_cast<unsigned char>(id[i])) + " at offset " + std::to_string(i) +
+                       "; ids are segments of [A-Za-z0-9._:-] joined by '/'");
+    }
+  }
+  return Status::Ok();
+}
 
 v1::Pose FromPose(const Pose& pose) {
   v1::Pose out;
@@ -29,13 +67,17 @@ v1::Pose FromPose(const Pose& pose) {
   return out;
 }
 
-Result<Pose> ToPose(const v1::Pose& pose, const std::string& field) {
+Result<Pose> ToPose(const v1::Pose& pose, const std::string& field, double max_translation_m) {
   if (!pose.has_translation_m()) return MakeError(field + ".translation_m is missing");
   if (!pose.has_rotation()) return MakeError(field + ".rotation is missing");
   const auto& t = pose.translation_m();
   const auto& r = pose.rotation();
   if (!Finite(t.x()) || !Finite(t.y()) || !Finite(t.z()))
     return MakeError(field + ".translation_m has a NaN or infinite component");
+  if (std::abs(t.x()) > max_translation_m || std::abs(t.y()) > max_translation_m ||
+      std::abs(t.z()) > max_translation_m)
+    return MakeError(field + ".translation_m is more than " + std::to_string(max_translation_m) +
+                     " m from the map origin on some axis (max_translation_m)");
   if (!Finite(r.x()) || !Finite(r.y()) || !Finite(r.z()) || !Finite(r.w()))
     return MakeError(field + ".rotation has a NaN or infinite component");
   Eigen::Quaterniond q(r.w(), r.x(), r.y(), r.z());
@@ -60,7 +102,8 @@ v1::RawPoints PackRaw(const PointCloud& cloud) {
   return out;
 }
 
-Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, uint32_t max_points, const std::string& field) {
+Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, const WireLimits& limits, const std::string& field) {
+  const uint32_t max_points = limits.max_points;
   const uint64_t n = raw.point_count();
   if (n > max_points)
     return MakeError(field + ".point_count is " + std::to_string(n) + ", over the limit of " +
@@ -76,20 +119,34 @@ Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, uint32_t max_points, cons
     std::memcpy(v, p, sizeof v);
     if (!std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]) || !std::isfinite(v[3]))
       return MakeError(field + ": point " + std::to_string(i) + " has a NaN or infinite value");
+    if (std::abs(v[0]) > limits.max_coordinate_m || std::abs(v[1]) > limits.max_coordinate_m ||
+        std::abs(v[2]) > limits.max_coordinate_m)
+      return MakeError(field + ": point " + std::to_string(i) + " lies more than " +
+                       std::to_string(limits.max_coordinate_m) +
+                       " m from the cloud's origin (max_coordinate_m); send clouds in a local frame and carry the "
+                       "offset in the pose");
     cloud.push_back(Eigen::Vector3f(v[0], v[1], v[2]), v[3]);
   }
   return cloud;
 }
 
 Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points, const std::string& field) {
+  WireLimits limits;
+  limits.max_points = max_points;
+  return DecodeCloud(cloud, limits, field);
+}
+
+Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& limits, const std::string& field) {
   switch (cloud.encoding_case()) {
     case v1::PointCloud::kRaw:
-      return UnpackRaw(cloud.raw(), max_points, field + ".raw");
+      return UnpackRaw(cloud.raw(), limits, field + ".raw");
     case v1::PointCloud::kDraco: {
       DracoDecodeConfig config;
-      config.max_points = max_points;
+      config.max_points = limits.max_points;
       auto decoded = DecodeDraco(cloud.draco().blob(), config);
       if (!decoded) return MakeError(field + ".draco.blob: " + decoded.error());
+      if (auto st = CheckCoordinates(*decoded, limits.max_coordinate_m, field + ".draco.blob"); !st)
+        return MakeError(st.error());
       return decoded;
     }
     case v1::PointCloud::ENCODING_NOT_SET:
@@ -176,12 +233,14 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
 }
 
 Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
-                                            const std::string& field) {
+                                            const std::string& field, uint32_t max_cells) {
   if (features.kind() != kLatentFeaturesKind)
     return MakeError(field + ".kind is '" + features.kind() + "'; expected '" + kLatentFeaturesKind + "'");
   auto leveling = ToLeveling(features, field);
   if (!leveling) return MakeError(leveling.error());
-  auto latent = DecodeLatentBlob(features.data());
+  LatentDecodeConfig decode;
+  decode.max_cells = max_cells;
+  auto latent = DecodeLatentBlob(features.data(), decode);
   if (!latent) return MakeError(field + ".data: " + latent.error());
   if (auto st = CheckLatentModel(*latent, model); !st)
     return MakeError(field + ".data was " + st.error() + "; both sides must use the same learned weights");
@@ -190,7 +249,7 @@ Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features,
 
 Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
                                         uint32_t max_points, const std::string& field, const DecodeConfig& decode) {
-  auto checked = CheckedLatent(features, model, field);
+  auto checked = CheckedLatent(features, model, field, max_points);
   if (!checked) return MakeError(checked.error());
   const size_t side = decode.grid_side > 0 ? decode.grid_side : model.config.fold;
   if (checked->latent.size() * side * side > max_points)

@@ -1,4 +1,4 @@
-#include "map/ingest.h"
+#include "ingest/ingest.h"
 
 #include <cstdio>
 
@@ -18,7 +18,7 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
   r.meta.id = SubmapId(session_id, built.sequence);
   r.meta.session_id = session_id;
   r.meta.origin = built.origin;
-  r.meta.bounds_map = MapBounds(Bounds(built.cloud), built.origin);
+  r.meta.bounds_map = MapBounds(built.cloud, built.origin);
   r.meta.point_count = built.cloud.size();
   r.meta.time_ns = built.time_ns;
   r.geometry = std::move(geometry).value();

@@ -20,16 +20,36 @@ namespace cairn::api {
 inline constexpr size_t kRawBytesPerPoint = 16;  // float32 x y z intensity
 inline constexpr double kQuaternionNormTolerance = 1e-3;
 
-// Poses. ToPose rejects a missing pose, NaN/Inf and non-unit quaternions.
+// What a peer may send: finite is not enough (a point at 3e38 m or a pose at
+// 1e300 m is finite and wrecks bounds and quantization).
+struct WireLimits {
+  uint32_t max_points = 2'000'000;   // per cloud
+  double max_coordinate_m = 1e5;     // |x|, |y|, |z| of a point in its cloud's own frame
+  double max_translation_m = 1e7;    // |x|, |y|, |z| of a pose's translation (map frame: UTM fits)
+};
+
+// Ids of sessions and submaps: 1 to 256 bytes, segments of [A-Za-z0-9._:-]
+// joined by '/', no segment empty, "." or "..". Ids become file names, log
+// fields and SQL values, so nothing else is accepted. `field` names it in
+// the error.
+inline constexpr size_t kMaxIdBytes = 256;
+Status CheckId(const std::string& id, const std::string& field);
+
+// Poses. ToPose rejects a missing pose, NaN/Inf, translations beyond
+// `max_translation_m` and non-unit quaternions.
 v1::Pose FromPose(const Pose& pose);
-Result<Pose> ToPose(const v1::Pose& pose, const std::string& field);
+Result<Pose> ToPose(const v1::Pose& pose, const std::string& field,
+                    double max_translation_m = WireLimits{}.max_translation_m);
 
 // Raw packed clouds (little-endian float32 x y z intensity).
 v1::RawPoints PackRaw(const PointCloud& cloud);
-Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, uint32_t max_points, const std::string& field);
+Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, const WireLimits& limits, const std::string& field);
 
 // Cloud of either encoding -> points. Draco blobs are validated by the
-// codec's frame check before Draco parses them; raw points must be finite.
+// codec's frame and layout checks before Draco allocates; every point must
+// be finite and within limits.max_coordinate_m.
+Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& limits, const std::string& field);
+// The same with the default coordinate limit.
 Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points, const std::string& field);
 
 // Wire clouds from core clouds.
@@ -59,14 +79,14 @@ v1::LearnedFeatures LatentFeatures(std::string blob, const Eigen::Matrix3d& leve
 Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const std::string& field);
 
 // A LearnedFeatures message checked against `model`: its kind, its leveling,
-// its blob (framing, CRC) and the weights that made the codes. Errors name
-// `field` and say what to do.
+// its blob (framing, CRC, at most `max_cells` cells) and the weights that
+// made the codes. Errors name `field` and say what to do.
 struct CheckedLatentFeatures {
   LatentCloud latent;
   Eigen::Matrix3d leveling;  // cloud frame -> the levelled frame of the codes
 };
 Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
-                                            const std::string& field);
+                                            const std::string& field, uint32_t max_cells = 2'000'000);
 
 // A latent cloud as served (GetSubmaps with SUBMAP_ENCODING_LEARNED) decoded
 // by the weights that made it, back in the cloud's own frame (the leveling

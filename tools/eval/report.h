@@ -10,12 +10,14 @@
 // "yaw30", "yaw180", "down50", "down80", "outliers256". Fractions are in
 // [0, 1]. A NaN (an undefined metric, e.g. pose error with no accepted
 // query) is written as null and read back as NaN.
+#include <Eigen/Core>
 #include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
 
 #include "common/result.h"
+#include "eval/metrics.h"
 
 namespace cairn::eval {
 
@@ -61,5 +63,43 @@ Result<std::vector<VariantReport>> ReportFromJson(const std::string& text);
 
 Status WriteReport(const std::vector<VariantReport>& reports, const std::string& path);
 Result<std::vector<VariantReport>> ReadReport(const std::string& path);
+
+// Curve data for the figures, written beside the report as
+// <benchmark>-curves.json; tools/plot_eval.py draws PR curves, Recall@N and
+// route maps from it. Columns are parallel lists; keys are fixed here:
+//   {"format": "cairn-eval-curves", "version": 1, "benchmark",
+//    "database": {"x": [...], "y": [...]},   (map submap origins, m)
+//    "curves": [{"variant", "descriptor", "rerank", "match_threshold", "condition",
+//                "pr": {"threshold": [...], "precision": [...], "recall": [...]},
+//                "recall_at_n": {"n": [1, 2, ...], "recall": [...], "num_evaluated"},
+//                "queries": {"x": [...], "y": [...],
+//                            "outcome": ["correct" | "wrong" | "rejected", ...]}}, ...]}
+// "match_threshold" is a report threshold name ("25m"); pr.threshold is the
+// similarity threshold of each PR point, strictest first. NaN is null.
+enum class RouteOutcome { kCorrect, kWrong, kRejected };  // rejected: no reliable pose prior
+
+struct RoutePoint {
+  Eigen::Vector2d xy = Eigen::Vector2d::Zero();  // the query's true position
+  RouteOutcome outcome = RouteOutcome::kRejected;
+};
+
+// One variant under one match threshold and condition.
+struct CurveSet {
+  std::string variant;  // cairn-eval's name, e.g. "trigger" or "retriever/none"
+  std::string descriptor, rerank, match_threshold, condition;
+  std::vector<PrPoint> pr_curve;
+  RecallCurve recall_at_n;
+  std::vector<RoutePoint> queries;
+};
+
+struct EvalCurves {
+  std::string benchmark;
+  std::vector<Eigen::Vector2d> database;
+  std::vector<CurveSet> curves;
+};
+
+const char* RouteOutcomeName(RouteOutcome outcome);  // "correct", "wrong", "rejected"
+std::string CurvesToJson(const EvalCurves& curves);
+Status WriteCurves(const EvalCurves& curves, const std::string& path);
 
 }  // namespace cairn::eval

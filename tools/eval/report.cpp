@@ -180,7 +180,113 @@ Result<VariantReport> ReadVariant(const json& j, const std::string& where) {
   return r;
 }
 
+// Write beside the target and rename, so a reader never sees half a file.
+Status WriteTextAtomically(const std::string& text, const std::string& path) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) return MakeError("cannot open " + tmp + " for writing (does its folder exist and is it writable?)");
+    out << text;
+    out.flush();
+    if (!out) return MakeError("error writing " + tmp + " (disk full?)");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, path, ec);
+  if (ec) return MakeError("cannot rename " + tmp + " to " + path + ": " + ec.message());
+  return Status::Ok();
+}
+
+// Curves are parallel columns: compact, and one list per axis for plotting.
+ojson PrColumns(const std::vector<PrPoint>& curve) {
+  ojson threshold = ojson::array(), precision = ojson::array(), recall = ojson::array();
+  for (const auto& p : curve) {
+    threshold.push_back(Number(p.threshold));
+    precision.push_back(Number(p.precision));
+    recall.push_back(Number(p.recall));
+  }
+  ojson j = ojson::object();
+  j["threshold"] = std::move(threshold);
+  j["precision"] = std::move(precision);
+  j["recall"] = std::move(recall);
+  return j;
+}
+
+ojson RecallColumns(const RecallCurve& curve) {
+  ojson n = ojson::array(), recall = ojson::array();
+  for (std::size_t i = 0; i < curve.recall.size(); ++i) {
+    n.push_back(i + 1);
+    recall.push_back(Number(curve.recall[i]));
+  }
+  ojson j = ojson::object();
+  j["n"] = std::move(n);
+  j["recall"] = std::move(recall);
+  j["num_evaluated"] = curve.num_evaluated;
+  return j;
+}
+
+ojson XyColumns(const std::vector<Eigen::Vector2d>& points) {
+  ojson x = ojson::array(), y = ojson::array();
+  for (const auto& p : points) {
+    x.push_back(Number(p.x()));
+    y.push_back(Number(p.y()));
+  }
+  ojson j = ojson::object();
+  j["x"] = std::move(x);
+  j["y"] = std::move(y);
+  return j;
+}
+
+ojson QueryColumns(const std::vector<RoutePoint>& queries) {
+  std::vector<Eigen::Vector2d> xy;
+  ojson outcome = ojson::array();
+  for (const auto& q : queries) {
+    xy.push_back(q.xy);
+    outcome.push_back(RouteOutcomeName(q.outcome));
+  }
+  ojson j = XyColumns(xy);
+  j["outcome"] = std::move(outcome);
+  return j;
+}
+
+ojson ToJson(const CurveSet& c) {
+  ojson j = ojson::object();
+  j["variant"] = c.variant;
+  j["descriptor"] = c.descriptor;
+  j["rerank"] = c.rerank;
+  j["match_threshold"] = c.match_threshold;
+  j["condition"] = c.condition;
+  j["pr"] = PrColumns(c.pr_curve);
+  j["recall_at_n"] = RecallColumns(c.recall_at_n);
+  j["queries"] = QueryColumns(c.queries);
+  return j;
+}
+
 }  // namespace
+
+const char* RouteOutcomeName(RouteOutcome outcome) {
+  switch (outcome) {
+    case RouteOutcome::kCorrect: return "correct";
+    case RouteOutcome::kWrong: return "wrong";
+    case RouteOutcome::kRejected: return "rejected";
+  }
+  return "rejected";
+}
+
+std::string CurvesToJson(const EvalCurves& curves) {
+  ojson j = ojson::object();
+  j["format"] = "cairn-eval-curves";  // lets tools/plot_eval.py reject other JSON files
+  j["version"] = 1;
+  j["benchmark"] = curves.benchmark;
+  j["database"] = XyColumns(curves.database);
+  ojson list = ojson::array();
+  for (const auto& c : curves.curves) list.push_back(ToJson(c));
+  j["curves"] = std::move(list);
+  return j.dump(1) + "\n";
+}
+
+Status WriteCurves(const EvalCurves& curves, const std::string& path) {
+  return WriteTextAtomically(CurvesToJson(curves), path);
+}
 
 std::string ReportToJson(const std::vector<VariantReport>& reports) {
   ojson list = ojson::array();
@@ -203,19 +309,7 @@ Result<std::vector<VariantReport>> ReportFromJson(const std::string& text) {
 }
 
 Status WriteReport(const std::vector<VariantReport>& reports, const std::string& path) {
-  // Write beside the target and rename, so a reader never sees half a file.
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) return MakeError("cannot open " + tmp + " for writing");
-    out << ReportToJson(reports);
-    out.flush();
-    if (!out) return MakeError("error writing " + tmp);
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) return MakeError("cannot rename " + tmp + " to " + path + ": " + ec.message());
-  return Status::Ok();
+  return WriteTextAtomically(ReportToJson(reports), path);
 }
 
 Result<std::vector<VariantReport>> ReadReport(const std::string& path) {

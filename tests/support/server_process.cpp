@@ -1,10 +1,12 @@
-#include "server_process.h"
+#include "support/server_process.h"
 
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <fstream>
+#include <iterator>
 #include <random>
 #include <thread>
 
@@ -20,8 +22,12 @@ ServerProcess::ServerProcess(std::vector<std::string> extra, std::string store) 
   std::vector<std::string> args = {CAIRN_SERVER_BIN, "--listen", "127.0.0.1:0", "--store", store,
                                    "--port-file", port_file};
   args.insert(args.end(), extra.begin(), extra.end());
+  const std::string log = (dir_ / "server.log").string();
   pid_ = fork();
   if (pid_ == 0) {
+    // The log goes to dir()/server.log, which tests read with Log().
+    const int fd = open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (fd >= 0) dup2(fd, 2);
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
@@ -64,6 +70,19 @@ int ServerProcess::Stop(std::chrono::milliseconds timeout) {
   waitpid(pid_, &status, 0);
   pid_ = -1;
   return -1;
+}
+
+void ServerProcess::Kill() {
+  if (pid_ <= 0) return;
+  kill(pid_, SIGKILL);
+  int status = 0;
+  waitpid(pid_, &status, 0);
+  pid_ = -1;
+}
+
+std::string ServerProcess::Log() const {
+  std::ifstream f(dir_ / "server.log");
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
 }
 
 ServerProcess::~ServerProcess() {

@@ -25,6 +25,10 @@ class ServerProcess {
   const std::string& error() const { return error_; }
   std::string target() const { return "127.0.0.1:" + std::to_string(port_); }
   const std::filesystem::path& dir() const { return dir_; }
+  // SIGKILL, as a crash: nothing is flushed or closed.
+  void Kill();
+  // What the server logged so far (its stderr goes to dir()/server.log).
+  std::string Log() const;
   // Sends SIGTERM and returns the exit status (-1 if it had to be killed).
   int Stop(std::chrono::milliseconds timeout = std::chrono::milliseconds(15'000));
 

@@ -1,0 +1,29 @@
+#pragma once
+// gRPC statuses as the service answers them, and log fields that a client
+// cannot forge (ids and messages come from the network).
+#include <grpcpp/support/status.h>
+
+#include <string>
+#include <string_view>
+
+#include "common/result.h"
+
+namespace cairn::server {
+
+inline grpc::Status Invalid(const std::string& m) { return {grpc::StatusCode::INVALID_ARGUMENT, m}; }
+inline grpc::Status NotFound(const std::string& m) { return {grpc::StatusCode::NOT_FOUND, m}; }
+inline grpc::Status Precondition(const std::string& m) { return {grpc::StatusCode::FAILED_PRECONDITION, m}; }
+inline grpc::Status Exhausted(const std::string& m) { return {grpc::StatusCode::RESOURCE_EXHAUSTED, m}; }
+inline grpc::Status Internal(const std::string& m) { return {grpc::StatusCode::INTERNAL, m}; }
+inline grpc::Status Cancelled(const std::string& m) { return {grpc::StatusCode::CANCELLED, m}; }
+
+const char* CodeName(grpc::StatusCode code);
+
+// Bytes below 0x20, 0x7f, '"' and '\\' escaped (\n, \t, \", \\, \xNN), so
+// a value with a newline cannot start a fake log line.
+std::string EscapeLogField(std::string_view value);
+
+// The id grammar of api::CheckId as INVALID_ARGUMENT naming `field`.
+grpc::Status CheckId(const std::string& id, const std::string& field);
+
+}  // namespace cairn::server
