@@ -22,6 +22,8 @@ option(CAIRN_BUILD_BENCH "Build benchmarks" ON)
 find_package(Eigen3 3.3 REQUIRED CONFIG)
 find_package(draco REQUIRED CONFIG)
 find_package(SQLite3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)  # the PostgreSQL store
 find_package(embree 3 REQUIRED CONFIG)
 find_package(CLI11 REQUIRED CONFIG)
 find_package(nlohmann_json REQUIRED CONFIG)

@@ -43,11 +43,12 @@ Status CheckId(const std::string& id, const std::string& field) {
                          " (ids are segments of [A-Za-z0-9._:-] joined by '/')");
       segment = i + 1;
     } else if (!IdByte(static_cast<unsigned char>(id[i]))) {
-      return MakeError(field + " has byte 0x" + [](unsigned char c) {
-        static constexpr char kHex[] = "0123456789abcdef";
-        return std::string{kHex[c >> 4], kHex[c & 15]};
-      }(static_cast<unsigned char>(id[i])) + " at offset " + std::to_string(i) +
-                       "; ids are segments of [A-Za-z0-9._:-] joined by '/'");
+      return MakeError(field + " has byte 0x" +
+                       [](unsigned char c) {
+                         static constexpr char kHex[] = "0123456789abcdef";
+                         return std::string{kHex[c >> 4], kHex[c & 15]};
+                       }(static_cast<unsigned char>(id[i])) +
+                       " at offset " + std::to_string(i) + "; ids are segments of [A-Za-z0-9._:-] joined by '/'");
     }
   }
   return Status::Ok();
@@ -74,8 +75,7 @@ Result<Pose> ToPose(const v1::Pose& pose, const std::string& field, double max_t
   const auto& r = pose.rotation();
   if (!Finite(t.x()) || !Finite(t.y()) || !Finite(t.z()))
     return MakeError(field + ".translation_m has a NaN or infinite component");
-  if (std::abs(t.x()) > max_translation_m || std::abs(t.y()) > max_translation_m ||
-      std::abs(t.z()) > max_translation_m)
+  if (std::abs(t.x()) > max_translation_m || std::abs(t.y()) > max_translation_m || std::abs(t.z()) > max_translation_m)
     return MakeError(field + ".translation_m is more than " + std::to_string(max_translation_m) +
                      " m from the map origin on some axis (max_translation_m)");
   if (!Finite(r.x()) || !Finite(r.y()) || !Finite(r.z()) || !Finite(r.w()))
@@ -138,8 +138,7 @@ Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points,
 
 Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& limits, const std::string& field) {
   switch (cloud.encoding_case()) {
-    case v1::PointCloud::kRaw:
-      return UnpackRaw(cloud.raw(), limits, field + ".raw");
+    case v1::PointCloud::kRaw: return UnpackRaw(cloud.raw(), limits, field + ".raw");
     case v1::PointCloud::kDraco: {
       DracoDecodeConfig config;
       config.max_points = limits.max_points;
@@ -149,8 +148,7 @@ Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& li
         return MakeError(st.error());
       return decoded;
     }
-    case v1::PointCloud::ENCODING_NOT_SET:
-      break;
+    case v1::PointCloud::ENCODING_NOT_SET: break;
   }
   return MakeError(field + " is missing (set raw or draco)");
 }
@@ -251,10 +249,10 @@ Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::Lea
                                         uint32_t max_points, const std::string& field, const DecodeConfig& decode) {
   auto checked = CheckedLatent(features, model, field, max_points);
   if (!checked) return MakeError(checked.error());
-  const size_t side = decode.grid_side > 0 ? decode.grid_side : model.config.fold;
+  const size_t side = decode.grid_side > 0 ? decode.grid_side : model.config.decoder_side;
   if (checked->latent.size() * side * side > max_points)
     return MakeError(field + ".data decodes to more than " + std::to_string(max_points) + " points");
-  const Eigen::Matrix3f back = checked->leveling.transpose().cast<float>();  // levelled frame -> cloud frame
+  const Eigen::Matrix3f back = checked->leveling.transpose().cast<float>();  // leveled frame -> cloud frame
   PointCloud out;
   const std::vector<Eigen::Vector3f> pts = DecodeLatent(model, checked->latent, decode);
   out.reserve(pts.size());

@@ -23,9 +23,9 @@ inline constexpr double kQuaternionNormTolerance = 1e-3;
 // What a peer may send: finite is not enough (a point at 3e38 m or a pose at
 // 1e300 m is finite and wrecks bounds and quantization).
 struct WireLimits {
-  uint32_t max_points = 2'000'000;   // per cloud
-  double max_coordinate_m = 1e5;     // |x|, |y|, |z| of a point in its cloud's own frame
-  double max_translation_m = 1e7;    // |x|, |y|, |z| of a pose's translation (map frame: UTM fits)
+  uint32_t max_points = 2'000'000;  // per cloud
+  double max_coordinate_m = 1e5;    // |x|, |y|, |z| of a point in its cloud's own frame
+  double max_translation_m = 1e7;   // |x|, |y|, |z| of a pose's translation (map frame: UTM fits)
 };
 
 // Ids of sessions and submaps: 1 to 256 bytes, segments of [A-Za-z0-9._:-]
@@ -71,7 +71,7 @@ Result<v1::LearnedFeatures> EncodeLatentSubmap(const LearnedModel& model, const 
                                                float travel_yaw_rad, const QueryCloudConfig& config = {});
 
 // A latent blob (codec/latent_codec.h) and its leveling (cloud frame -> the
-// levelled frame of the codes) as a LearnedFeatures message.
+// leveled frame of the codes) as a LearnedFeatures message.
 v1::LearnedFeatures LatentFeatures(std::string blob, const Eigen::Matrix3d& leveling);
 
 // LearnedFeatures.leveling as a rotation: 9 finite values (row-major) that
@@ -83,7 +83,7 @@ Result<Eigen::Matrix3d> ToLeveling(const v1::LearnedFeatures& features, const st
 // made the codes. Errors name `field` and say what to do.
 struct CheckedLatentFeatures {
   LatentCloud latent;
-  Eigen::Matrix3d leveling;  // cloud frame -> the levelled frame of the codes
+  Eigen::Matrix3d leveling;  // cloud frame -> the leveled frame of the codes
 };
 Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features, const LearnedModel& model,
                                             const std::string& field, uint32_t max_cells = 2'000'000);
@@ -94,8 +94,7 @@ Result<CheckedLatentFeatures> CheckedLatent(const v1::LearnedFeatures& features,
 // weights or one that would decode to more than max_points points.
 // decode.grid_side draws each cell's surface with more points (learned_model.h).
 Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::LearnedFeatures& features,
-                                        uint32_t max_points, const std::string& field,
-                                        const DecodeConfig& decode = {});
+                                        uint32_t max_points, const std::string& field, const DecodeConfig& decode = {});
 
 v1::Box FromAabb(const Aabb& box);
 v1::Session FromSession(const Session& s);

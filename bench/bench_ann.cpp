@@ -24,7 +24,8 @@ int main(int argc, char** argv) {
   app.add_option("--dims", dims, "dimensions")->delimiter(',');
   app.add_option("--ef", efs, "ef_search values")->delimiter(',');
   CLI11_PARSE(app, argc, argv);
-  std::printf("| dim | n | M | ef | recall@25 vs exact | ANN p50 ms | ANN p99 ms | exact p50 ms | build s | memory MiB |\n");
+  std::printf(
+      "| dim | n | M | ef | recall@25 vs exact | ANN p50 ms | ANN p99 ms | exact p50 ms | build s | memory MiB |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
   for (int dim : dims) {
     std::mt19937 rng(42);

@@ -130,8 +130,9 @@ int main(int argc, char** argv) {
 
   const fs::path tmp = fs::temp_directory_path() / ("cairn-bench-codec-" + std::to_string(::getpid()));
   fs::create_directories(tmp);
-  std::printf("| cloud | points | max err bound | codec | qp | bits/pt xyz | bits/pt xyz+i | ratio vs raw xyz+i | "
-              "max err mm | mean err mm | encode ms | decode ms |\n");
+  std::printf(
+      "| cloud | points | max err bound | codec | qp | bits/pt xyz | bits/pt xyz+i | ratio vs raw xyz+i | "
+      "max err mm | mean err mm | encode ms | decode ms |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   int worse = 0;
   for (const auto& file : files) {

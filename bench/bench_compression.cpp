@@ -1,5 +1,5 @@
 // Rate-distortion of the learned codec (EncodeCloud -> latent blob) against
-// the Draco geometry codec, on the same levelled clouds.
+// the Draco geometry codec, on the same leveled clouds.
 //
 //   bench_compression [--model M] [--dataset FILE]... [--every K]... [--max M]...
 //                     [--kitti-bin SCAN.bin]... [--code-bits 8,6,5,4] [--grid-sides 8,12,16]
@@ -7,9 +7,9 @@
 //
 // --every / --max: once for all datasets, or once per --dataset in order.
 //
-// --dataset: files written by `cairn-map dataset` (already levelled and
+// --dataset: files written by `cairn-map dataset` (already leveled and
 // cropped); each file is one input set. --kitti-bin: raw KITTI scans,
-// prepared as LevelledPlaceCloud does (isolated returns removed, levelled,
+// prepared as LeveledPlaceCloud does (isolated returns removed, leveled,
 // 40 m horizontal crop); all of them together are one input set.
 //
 // Per set and method: bits per original point (blob bytes x 8 / original
@@ -116,11 +116,11 @@ Result<InputSet> ReadDataset(const std::string& path, int every, int max_clouds)
   return set;
 }
 
-// The scan as the server's descriptors see a submap (LevelledPlaceCloud).
-Result<Points> ReadLevelledScan(const std::string& path) {
+// The scan as the server's descriptors see a submap (LeveledPlaceCloud).
+Result<Points> ReadLeveledScan(const std::string& path) {
   auto scan = ReadKittiBin(path);
   if (!scan) return MakeError(scan.error());
-  return LevelledPlaceCloud(*scan, PlaceConfig{}).xyz;
+  return LeveledPlaceCloud(*scan, PlaceConfig{}).xyz;
 }
 
 // Nearest-neighbour distances of every query point to `reference`.
@@ -199,8 +199,8 @@ Result<SetResult> RunSet(const InputSet& set, const LearnedModel& model, const s
   r.name = set.name;
   for (int g : sides)
     for (int b : code_bits)
-      r.learned.push_back({"learned " + std::to_string(b) + "b" + (sides.size() > 1 ? " g" + std::to_string(g) : ""),
-                           g});
+      r.learned.push_back(
+          {"learned " + std::to_string(b) + "b" + (sides.size() > 1 ? " g" + std::to_string(g) : ""), g});
   for (double e : kDracoErrors) {
     char name[32];
     std::snprintf(name, sizeof name, "draco %.2f m", e);
@@ -271,8 +271,7 @@ std::optional<Interpolated> DracoBytesAtChamfer(const std::vector<Row>& draco, d
   std::vector<const Row*> rows;
   for (const Row& d : draco)
     if (d.clouds > 0 && d.bytes > 0 && std::isfinite(d.mean_chamfer())) rows.push_back(&d);
-  std::sort(rows.begin(), rows.end(),
-            [](const Row* a, const Row* b) { return a->mean_chamfer() < b->mean_chamfer(); });
+  std::sort(rows.begin(), rows.end(), [](const Row* a, const Row* b) { return a->mean_chamfer() < b->mean_chamfer(); });
   if (!std::isfinite(chamfer)) return std::nullopt;
   for (size_t i = 0; i + 1 < rows.size(); ++i) {
     const double c0 = rows[i]->mean_chamfer(), c1 = rows[i + 1]->mean_chamfer();
@@ -294,10 +293,11 @@ void PrintSet(const InputSet& set, const SetResult& r, const LearnedModel& model
   for (const Row& l : r.learned) {
     PrintRow(l);
     const double n = std::max(1, l.clouds);
-    std::printf("   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded: %.2f per original;"
-                " orig->rec %.4f, rec->orig %.4f m)\n",
-                l.cells / n, l.cells > 0 ? 8 * l.bytes / l.cells : 0.0, model.config.voxel_m, model.config.dc,
-                l.side * l.side, l.points > 0 ? l.decoded / l.points : 0.0, l.orig_to_rec / n, l.rec_to_orig / n);
+    std::printf(
+        "   (%.0f cells/cloud, %.2f bits/cell, voxel %.2f m, dc %d, %d pts/cell decoded: %.2f per original;"
+        " orig->rec %.4f, rec->orig %.4f m)\n",
+        l.cells / n, l.cells > 0 ? 8 * l.bytes / l.cells : 0.0, model.config.voxel_m, model.config.code_bytes,
+        l.side * l.side, l.points > 0 ? l.decoded / l.points : 0.0, l.orig_to_rec / n, l.rec_to_orig / n);
   }
   for (const Row& d : r.draco) {
     PrintRow(d);
@@ -439,9 +439,9 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "bench_compression: %s\n(pass --model with trained weights)\n", model.error().c_str());
     return 2;
   }
-  std::printf("model %s: voxel %.2f m, dc %d, fold %d\n", model_path.c_str(), model->config.voxel_m, model->config.dc,
-              model->config.fold);
-  if (sides.empty()) sides.push_back(model->config.fold);
+  std::printf("model %s: voxel %.2f m, dc %d, fold %d\n", model_path.c_str(), model->config.voxel_m,
+              model->config.code_bytes, model->config.decoder_side);
+  if (sides.empty()) sides.push_back(model->config.decoder_side);
 
   std::vector<InputSet> sets;
   for (size_t i = 0; i < datasets.size(); ++i) {
@@ -456,9 +456,9 @@ int main(int argc, char** argv) {
   if (!scans.empty()) {
     InputSet s;
     s.name = "kitti scans";
-    s.note = "levelled, " + std::to_string(static_cast<int>(PlaceConfig{}.query_radius_m)) + " m crop:";
+    s.note = "leveled, " + std::to_string(static_cast<int>(PlaceConfig{}.query_radius_m)) + " m crop:";
     for (const auto& path : scans) {
-      auto p = ReadLevelledScan(path);
+      auto p = ReadLeveledScan(path);
       if (!p) {
         std::fprintf(stderr, "bench_compression: %s\n", p.error().c_str());
         return 2;

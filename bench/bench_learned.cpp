@@ -89,7 +89,8 @@ int main(int argc, char** argv) {
   if (synthetic > 0) clouds.emplace_back("synthetic", Synthetic(synthetic));
 
   std::printf("model %s: voxel %.2f m, dc %d, fold %d, max_tokens %d; %d reps, one thread\n", model_path.c_str(),
-              model->config.voxel_m, model->config.dc, model->config.fold, model->config.max_tokens, reps);
+              model->config.voxel_m, model->config.code_bytes, model->config.decoder_side, model->config.max_tokens,
+              reps);
   const int hyp = model->config.yaw_search() ? model->config.yaw_hypotheses : 1;
   std::printf("%-10s %8s %7s %7s %10s %14s %16s %18s %10s\n", "cloud", "points", "cells", "tokens", "encode_ms",
               "descriptor_ms", "(tokens_ms)", ("query_x" + std::to_string(hyp) + "_ms").c_str(), "decode_ms");

@@ -51,7 +51,8 @@ int main(int argc, char** argv) {
     return DecodeDraco(r->geometry);
   });
   for (const auto& r : *records)
-    if (auto st = map.Add(r.meta, r.descriptors, r.local_features); !st) return std::fprintf(stderr, "%s\n", st.error().c_str()), 2;
+    if (auto st = map.Add(r.meta, r.descriptors, r.local_features); !st)
+      return std::fprintf(stderr, "%s\n", st.error().c_str()), 2;
   std::mt19937 rng(1);
   std::uniform_real_distribution<float> jitter(-0.05f, 0.05f);
   for (size_t k = 1; map.size() < grow_to; ++k) {
@@ -89,13 +90,17 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "\rquery %zu/%zu", i + 1, n);
   }
   std::fprintf(stderr, "\n");
-  std::printf("map: %zu submaps (%zu stored + replicas), index %.1f MiB; %zu queries, rerank %s, trigger fired %.0f%%\n",
-              map.size(), records->size(), map.ring_index().MemoryBytes() / 1048576.0, n, rerank.c_str(),
-              100.0 * fired / std::max<size_t>(n, 1));
+  std::printf(
+      "map: %zu submaps (%zu stored + replicas), index %.1f MiB; %zu queries, rerank %s, trigger fired %.0f%%\n",
+      map.size(), records->size(), map.ring_index().MemoryBytes() / 1048576.0, n, rerank.c_str(),
+      100.0 * fired / std::max<size_t>(n, 1));
   std::printf("| stage | p50 ms | p95 ms | p99 ms |\n|---|---|---|---|\n");
-  const std::pair<const char*, std::vector<double>*> rows[] = {
-      {"descriptor (SC + FPFH + GICP source)", &desc}, {"retrieval (HNSW + SC distance)", &ret},
-      {"trigger + verification", &ver}, {"pose prior (Umeyama + GICP)", &pose}, {"total", &total}};
-  for (const auto& [name, v] : rows) std::printf("| %s | %.2f | %.2f | %.2f |\n", name, Pct(*v, 0.5), Pct(*v, 0.95), Pct(*v, 0.99));
+  const std::pair<const char*, std::vector<double>*> rows[] = {{"descriptor (SC + FPFH + GICP source)", &desc},
+                                                               {"retrieval (HNSW + SC distance)", &ret},
+                                                               {"trigger + verification", &ver},
+                                                               {"pose prior (Umeyama + GICP)", &pose},
+                                                               {"total", &total}};
+  for (const auto& [name, v] : rows)
+    std::printf("| %s | %.2f | %.2f | %.2f |\n", name, Pct(*v, 0.5), Pct(*v, 0.95), Pct(*v, 0.99));
   return 0;
 }

@@ -47,7 +47,6 @@ double Pct(std::vector<double> v, double p) {
   std::exit(2);
 }
 
-
 PointCloud SubmapCloud(const PointCloud& scan) {
   auto c = testing::SingleScanSubmap(scan);
   if (!c) Die(c.error());
@@ -88,9 +87,10 @@ int main(int argc, char** argv) {
   app.add_option("--voxel-m", voxel_m, "client-side downsampling voxel")->capture_default_str();
   int ingest_submaps = 60;
   std::string learned_model = CAIRN_LEARNED_MODEL;
-  app.add_option("--learned-model", learned_model,
-                 "weights for the learned ingest comparison ('': skip)")->capture_default_str();
-  app.add_option("--ingest-submaps", ingest_submaps, "submaps in the ingest throughput run (0: skip)")->capture_default_str();
+  app.add_option("--learned-model", learned_model, "weights for the learned ingest comparison ('': skip)")
+      ->capture_default_str();
+  app.add_option("--ingest-submaps", ingest_submaps, "submaps in the ingest throughput run (0: skip)")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   auto read = [&](const std::string& name) {
@@ -111,8 +111,8 @@ int main(int argc, char** argv) {
   for (auto& p : mirror.xyz) p.y() = -p.y();
   const PointCloud shifted = SubmapCloud(testing::TransformedCloud(s720, 0, {18.f, 6.f, 0.f}));
   if (auto st = client.CreateSession("kitti", "KITTI 08", "HDL-64E"); !st.ok()) Die(st.error_message());
-  if (auto st = client.IngestSubmaps(
-          {WireSubmap("kitti/000720", match, 0), WireSubmap("kitti/mirror", mirror, 500), WireSubmap("kitti/shifted", shifted, 1000)});
+  if (auto st = client.IngestSubmaps({WireSubmap("kitti/000720", match, 0), WireSubmap("kitti/mirror", mirror, 500),
+                                      WireSubmap("kitti/shifted", shifted, 1000)});
       !st.ok())
     Die(st.error_message());
   if (auto st = client.CommitSession("kitti"); !st.ok()) Die(st.error_message());
@@ -151,8 +151,10 @@ int main(int argc, char** argv) {
     forms[2].seen.push_back(*decoded);
   }
 
-  std::printf("\nLocalize round trip (one stream, one scan at a time) vs cairn::Localize in-process on the\n"
-              "cloud the server decodes; %zu queries x %d reps per form; ms\n", queries.size(), reps);
+  std::printf(
+      "\nLocalize round trip (one stream, one scan at a time) vs cairn::Localize in-process on the\n"
+      "cloud the server decodes; %zu queries x %d reps per form; ms\n",
+      queries.size(), reps);
   std::printf("%-18s %8s %10s %9s %9s %9s %9s %9s %9s %9s %7s\n", "form", "points", "bytes", "prep p50", "core p50",
               "core p99", "rpc p50", "rpc p99", "added p50", "added p99", "ratio");
   LocalizerConfig lc;
@@ -178,7 +180,8 @@ int main(int argc, char** argv) {
         *scan.mutable_cloud() = f.wire[i];
         t0 = Clock::now();
         v1::LocalizationResult res;
-        if (!stream->Send(scan) || !stream->Read(&res)) Die("Localize stream broke: " + stream->Finish().error_message());
+        if (!stream->Send(scan) || !stream->Read(&res))
+          Die("Localize stream broke: " + stream->Finish().error_message());
         const double rpc_ms = Ms(Clock::now() - t0);
         if (res.error_code() != 0) Die(res.error_message());
         if (rep < 0) continue;
@@ -192,12 +195,15 @@ int main(int argc, char** argv) {
                 points / queries.size(), bytes / queries.size(), Pct(f.prep_ms, 0.5), Pct(core, 0.5), Pct(core, 0.99),
                 Pct(rpc, 0.5), Pct(rpc, 0.99), Pct(added, 0.5), Pct(added, 0.99), Pct(rpc, 0.5) / Pct(core, 0.5));
   }
-  std::printf("(added = round trip - in-process core time of the same query, paired; ratio = rpc p50 / core p50;\n"
-              " prep = client-side downsampling/encoding, not included in rpc)\n");
+  std::printf(
+      "(added = round trip - in-process core time of the same query, paired; ratio = rpc p50 / core p50;\n"
+      " prep = client-side downsampling/encoding, not included in rpc)\n");
 
   const Form& def = forms[2];
-  std::printf("\nLocalize throughput, %s (the client default), %d scans per stream, streams pipelined\n"
-              "one scan at a time; latency per scan in ms\n", def.name.c_str(), per_stream);
+  std::printf(
+      "\nLocalize throughput, %s (the client default), %d scans per stream, streams pipelined\n"
+      "one scan at a time; latency per scan in ms\n",
+      def.name.c_str(), per_stream);
   std::printf("%8s %8s %10s %9s %9s\n", "streams", "scans", "scans/s", "p50", "p99");
   for (int n : stream_counts) {
     std::vector<std::vector<double>> lat(n);
@@ -250,8 +256,10 @@ int main(int argc, char** argv) {
     if (auto st = client.IngestSubmaps(bulk); !st.ok()) Die(st.error_message());
     if (auto st = client.CommitSession("bulk"); !st.ok()) Die(st.error_message());
     const double s_total = Ms(Clock::now() - t0) / 1000.0;
-    std::printf("\nIngest: %d submaps of %zu points (Draco, descriptors computed by the server, durable commits) in %.1f s: %.1f submaps/s\n",
-                ingest_submaps, match.size(), s_total, ingest_submaps / s_total);
+    std::printf(
+        "\nIngest: %d submaps of %zu points (Draco, descriptors computed by the server, durable commits) in %.1f s: "
+        "%.1f submaps/s\n",
+        ingest_submaps, match.size(), s_total, ingest_submaps / s_total);
   }
   server.Stop();
 
@@ -261,7 +269,8 @@ int main(int argc, char** argv) {
   if (ingest_submaps > 0 && !learned_model.empty()) {
     auto model = LoadLearnedModel(learned_model);
     if (!model) Die(model.error());
-    testing::ServerProcess learned({"--log-level", "warn", "--shutdown-grace-s", "2", "--learned-model", learned_model});
+    testing::ServerProcess learned(
+        {"--log-level", "warn", "--shutdown-grace-s", "2", "--learned-model", learned_model});
     if (!learned.started()) Die(learned.error());
     client::ClientConfig lc;
     lc.target = learned.target();
@@ -305,9 +314,10 @@ int main(int argc, char** argv) {
       std::printf("%-34s %10.2f %12.1f %12.2f\n", with_latent ? "latent sent (learned_features)" : "server encodes",
                   ingest_s, ingest_submaps / ingest_s, commit_s);
       if (with_latent)
-        std::printf("sent latents: ingest %.2fx the time of server encoding; the client spent %.1f ms per submap "
-                    "encoding (Draco decode + EncodeLatentSubmap)\n",
-                    ingest_s / server_encodes_s, encode_ms / ingest_submaps);
+        std::printf(
+            "sent latents: ingest %.2fx the time of server encoding; the client spent %.1f ms per submap "
+            "encoding (Draco decode + EncodeLatentSubmap)\n",
+            ingest_s / server_encodes_s, encode_ms / ingest_submaps);
     }
     learned.Stop();
   }

@@ -19,7 +19,7 @@ namespace cairn::client {
 
 struct ClientConfig {
   std::string target = "127.0.0.1:50051";
-  int max_message_bytes = 64 << 20;  // receive limit; a region stream sends one submap a message
+  int max_message_bytes = 64 << 20;            // receive limit; a region stream sends one submap a message
   std::chrono::milliseconds deadline{60'000};  // per unary call and per whole stream
   // Ingest: submaps per request message (one all-or-nothing batch on the
   // server) and a byte budget per message that stays under the server limit.

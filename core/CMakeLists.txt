@@ -39,8 +39,9 @@ add_library(cairn_codec STATIC codec/draco_codec.cpp codec/draco_layout.cpp code
 target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco::draco)
 
 # Embedded map store (SQLite). Knows blobs, not algorithms.
-add_library(cairn_store STATIC store/sqlite_store.cpp)
-target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3)
+# PostgreSQL (libpqxx) lives in one translation unit, postgres_store.cpp.
+add_library(cairn_store STATIC store/sqlite_store.cpp store/postgres_store.cpp store/open_store.cpp)
+target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3 PkgConfig::PQXX)
 
 # Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,
 # spectral verification, registration, and the query pipeline.

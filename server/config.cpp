@@ -14,8 +14,10 @@ std::string ConfigPath(int argc, char** argv) {
   std::string path;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--config" && i + 1 < argc) path = argv[++i];
-    else if (a.rfind("--config=", 0) == 0) path = a.substr(9);
+    if (a == "--config" && i + 1 < argc)
+      path = argv[++i];
+    else if (a.rfind("--config=", 0) == 0)
+      path = a.substr(9);
   }
   return path;
 }
@@ -41,8 +43,7 @@ Result<std::vector<std::string>> ConfigTokens(const std::string& path, const CLI
     std::replace(flag.begin(), flag.end(), '_', '-');
     if (key == "config" || key == "help" || flag.find('-') == 0 || !app.get_option_no_throw("--" + flag))
       return MakeError("config " + path + ": unknown key '" + key + "'");
-    if (!kv.second.IsScalar())
-      return MakeError("config " + path + ": key '" + key + "' must have a single value");
+    if (!kv.second.IsScalar()) return MakeError("config " + path + ": key '" + key + "' must have a single value");
     tokens.push_back("--" + flag);
     tokens.push_back(kv.second.Scalar());
   }
@@ -57,35 +58,53 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   // File values come first in the token list, so the last value (a flag's) wins.
   app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   std::string config_path;
-  app.add_option("--config", config_path, "YAML file with the same keys as these flags ('_' for '-'); flags override it");
-  app.add_option("--listen", c->listen, "address to listen on, host:port (port 0: any free port)")->capture_default_str();
-  app.add_option("--store", c->store_path, "SQLite map store file (created if missing)")->capture_default_str();
+  app.add_option("--config", config_path,
+                 "YAML file with the same keys as these flags ('_' for '-'); flags override it");
+  app.add_option("--listen", c->listen, "address to listen on, host:port (port 0: any free port)")
+      ->capture_default_str();
+  app.add_option("--store", c->store_path,
+                 "map store: a SQLite file (created if missing) or postgresql://user@host:port/database")
+      ->capture_default_str();
+  app.add_option("--store-schema", c->store_schema, "PostgreSQL schema holding the map's tables")
+      ->capture_default_str();
   app.add_option("--max-message-bytes", c->max_message_bytes, "largest message accepted or sent")
-      ->capture_default_str()->check(CLI::Range(1 << 16, 1 << 30));
+      ->capture_default_str()
+      ->check(CLI::Range(1 << 16, 1 << 30));
   app.add_option("--max-concurrent-streams", c->max_concurrent_streams, "streaming calls served at once")
-      ->capture_default_str()->check(CLI::Range(1, 100000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
   app.add_option("--workers", c->workers, "threads for heavy work (0: one per core)")
-      ->capture_default_str()->check(CLI::Range(0, 1024));
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
   app.add_option("--max-queued-jobs", c->max_queued_jobs, "heavy jobs waiting for a worker")
-      ->capture_default_str()->check(CLI::Range(1, 1000000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1000000));
   app.add_option("--max-points-per-cloud", c->max_points_per_cloud, "largest scan or submap accepted, points")
-      ->capture_default_str()->check(CLI::Range(1, 50'000'000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 50'000'000));
   app.add_option("--max-coordinate-m", c->max_coordinate_m,
                  "largest |x|, |y|, |z| of a point in its cloud's own frame (submap or sensor frame)")
-      ->capture_default_str()->check(CLI::Range(1.0, 1e9));
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 1e9));
   app.add_option("--max-translation-m", c->max_translation_m,
                  "largest |x|, |y|, |z| of a pose's translation in the map frame")
-      ->capture_default_str()->check(CLI::Range(1.0, 1e12));
+      ->capture_default_str()
+      ->check(CLI::Range(1.0, 1e12));
   app.add_option("--max-submaps-per-message", c->max_submaps_per_message, "submaps in one IngestSubmaps message")
-      ->capture_default_str()->check(CLI::Range(1, 10000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10000));
   app.add_option("--max-ids-per-request", c->max_ids_per_request, "ids in GetSubmaps / held ids in GetRegion")
-      ->capture_default_str()->check(CLI::Range(1, 10'000'000));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 10'000'000));
   app.add_option("--max-region-radius-m", c->max_region_radius_m, "largest GetRegion radius")
-      ->capture_default_str()->check(CLI::PositiveNumber);
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--shutdown-grace-s", c->shutdown_grace_s, "time in-flight calls get on SIGTERM/SIGINT")
-      ->capture_default_str()->check(CLI::NonNegativeNumber);
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--log-level", c->log_level, "trace, debug, info, warn, error or off")
-      ->capture_default_str()->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+      ->capture_default_str()
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--port-file", c->port_file, "write the bound port to this file once serving");
   app.add_option("--learned-model", c->learned_model,
                  "weights of the learned path (models/cairn-learned.safetensors): ingest stores latent clouds and "
@@ -94,7 +113,8 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   app.add_option("--default-descriptor", c->default_descriptor,
                  "retrieval descriptor when a query names none (auto: fusion with a learned model and a map "
                  "described by it, else scan_context)")
-      ->capture_default_str()->check(CLI::IsMember({"auto", "scan_context", "retriever", "fusion"}));
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "scan_context", "retriever", "fusion"}));
   std::vector<std::string> args;
   if (const std::string path = ConfigPath(argc, argv); !path.empty()) {
     auto tokens = ConfigTokens(path, app);

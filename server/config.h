@@ -1,6 +1,7 @@
 #pragma once
 // cairn-server configuration: one struct with the defaults, filled from an
-// optional YAML file (--config) and then from command-line flags, which win. Every limit here bounds memory or work per call.
+// optional YAML file (--config) and then from command-line flags, which win. Every limit here bounds memory or work per
+// call.
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -11,23 +12,27 @@ namespace cairn::server {
 
 struct ServerConfig {
   std::string listen = "127.0.0.1:50051";  // host:port; port 0 picks a free one (printed on start)
-  std::string store_path = "cairn.db";      // embedded SQLite map store, created if missing
-  int max_message_bytes = 16 << 20;         // per message, both directions
-  int max_concurrent_streams = 64;          // streaming calls at once; RESOURCE_EXHAUSTED past it
-  int workers = 0;                          // threads for heavy work (decode, descriptors, queries); 0 = cores
-  size_t max_queued_jobs = 64;              // waiting heavy jobs; RESOURCE_EXHAUSTED past it
+  // The map store: a SQLite file (created if missing; "sqlite:PATH" or a
+  // plain path) or a PostgreSQL database ("postgresql://user@host:port/db"),
+  // which several servers can share.
+  std::string store_path = "cairn.db";
+  std::string store_schema = "cairn";  // PostgreSQL schema of the map (several maps per database)
+  int max_message_bytes = 16 << 20;        // per message, both directions
+  int max_concurrent_streams = 64;         // streaming calls at once; RESOURCE_EXHAUSTED past it
+  int workers = 0;                         // threads for heavy work (decode, descriptors, queries); 0 = cores
+  size_t max_queued_jobs = 64;             // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
   // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks
   // quantization and the map's bounds (api::WireLimits).
-  double max_coordinate_m = 1e5;            // |x|, |y|, |z| of a point in its cloud's frame
-  double max_translation_m = 1e7;           // |x|, |y|, |z| of a pose in the map frame (UTM fits)
-  int max_submaps_per_message = 64;         // one IngestSubmaps message is one store transaction
-  int max_ids_per_request = 100'000;        // GetSubmaps ids, GetRegion held ids
+  double max_coordinate_m = 1e5;      // |x|, |y|, |z| of a point in its cloud's frame
+  double max_translation_m = 1e7;     // |x|, |y|, |z| of a pose in the map frame (UTM fits)
+  int max_submaps_per_message = 64;   // one IngestSubmaps message is one store transaction
+  int max_ids_per_request = 100'000;  // GetSubmaps ids, GetRegion held ids
   double max_region_radius_m = 5'000.0;
-  double shutdown_grace_s = 10.0;           // in-flight calls get this long after SIGTERM/SIGINT
-  std::string log_level = "info";           // spdlog level: trace debug info warn error off
-  std::string port_file;                    // if set, the bound port is written here once serving
-  std::string learned_model;                // models/cairn-learned.safetensors: enables the learned path
+  double shutdown_grace_s = 10.0;  // in-flight calls get this long after SIGTERM/SIGINT
+  std::string log_level = "info";  // spdlog level: trace debug info warn error off
+  std::string port_file;           // if set, the bound port is written here once serving
+  std::string learned_model;       // models/cairn-learned.safetensors: enables the learned path
   // scan_context, retriever, fusion, or auto: fusion where the server has a
   // learned model and every submap a Retriever descriptor (it measured best,
   // README), else scan_context.

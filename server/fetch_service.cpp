@@ -71,9 +71,9 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   // `first`: an extra message sent before the submaps (GetRegion's header).
   // `missing_is_error`: unknown ids end the call with NOT_FOUND (GetSubmaps);
   // otherwise they are skipped (a region's submap deleted meanwhile).
-  SubmapWriter(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method,
-               std::vector<std::string> ids, std::optional<Resp> first, bool missing_is_error,
-               v1::SubmapEncoding encoding, std::optional<Status> fail = std::nullopt)
+  SubmapWriter(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method, std::vector<std::string> ids,
+               std::optional<Resp> first, bool missing_is_error, v1::SubmapEncoding encoding,
+               std::optional<Status> fail = std::nullopt)
       : svc_(svc),
         ctx_(ctx),
         method_(method),
@@ -170,8 +170,7 @@ grpc::ServerWriteReactor<v1::GetRegionResponse>* MapServiceImpl::GetRegion(grpc:
   std::optional<Eigen::Vector3d> circle;  // x, y, radius
   if (req->has_circle()) {
     const auto& c = req->circle();
-    if (!Finite(c.center_x_m()) || !Finite(c.center_y_m()))
-      return fail(Invalid("circle has a NaN or infinite center"));
+    if (!Finite(c.center_x_m()) || !Finite(c.center_y_m())) return fail(Invalid("circle has a NaN or infinite center"));
     if (!Finite(c.radius_m()) || c.radius_m() <= 0 || c.radius_m() > config_.max_region_radius_m)
       return fail(Invalid("circle.radius_m must be in (0, " + std::to_string(config_.max_region_radius_m) + "]"));
     circle = Eigen::Vector3d(c.center_x_m(), c.center_y_m(), c.radius_m());

@@ -293,8 +293,8 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
                      std::to_string(kMinSubmapPoints) + " are needed");
     auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw, nullptr, given ? &*given : nullptr);
     if (!desc)
-      return Invalid(field + (desc.failure().input == SubmapInput::kGivenLatent ? ".learned_features[0]: "
-                                                                                  : ".geometry: ") +
+      return Invalid(field +
+                     (desc.failure().input == SubmapInput::kGivenLatent ? ".learned_features[0]: " : ".geometry: ") +
                      desc.error());
     if (s.has_reference_scan_features() && state_.place_config().learned) {
       auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, travel_yaw,

@@ -40,8 +40,9 @@ bool WritePortFile(const std::string& path, int port) {
 }
 
 int Serve(const ServerConfig& config, const sigset_t& signals) {
-  cairn::SqliteStoreConfig store_config;
-  store_config.path = config.store_path;
+  cairn::StoreConfig store_config;
+  store_config.spec = config.store_path;
+  store_config.pg_schema = config.store_schema;
   cairn::PlaceConfig place;
   if (!config.learned_model.empty()) {
     auto model = cairn::LoadLearnedModel(config.learned_model);
@@ -51,7 +52,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     }
     place.learned = std::make_shared<const cairn::LearnedModel>(std::move(model).value());
     spdlog::info("learned model {}: {} codes per {} m cell, {}-d Retriever descriptor", config.learned_model,
-                 place.learned->config.dc, place.learned->config.voxel_m, place.learned->config.out);
+                 place.learned->config.code_bytes, place.learned->config.voxel_m, place.learned->config.out);
   }
   auto state = cairn::server::MapState::Open(store_config, place);
   if (!state) {

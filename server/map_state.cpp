@@ -6,8 +6,8 @@
 
 namespace cairn::server {
 
-Result<std::unique_ptr<MapState>> MapState::Open(const SqliteStoreConfig& store, const PlaceConfig& place) {
-  auto s = OpenSqliteStore(store);
+Result<std::unique_ptr<MapState>> MapState::Open(const StoreConfig& store, const PlaceConfig& place) {
+  auto s = OpenStore(store);
   if (!s) return MakeError(s.error());
   return std::unique_ptr<MapState>(new MapState(std::move(s).value(), place));
 }
@@ -18,8 +18,10 @@ Result<size_t> MapState::Rebuild() {
   if (!map) return MakeError(map.error());
   const size_t n = (*map)->size();
   if ((*map)->stale_learned() > 0)
-    spdlog::warn("{} submaps were ingested with other learned weights than --learned-model; they are not in the "
-                 "Retriever index (re-ingest them to search them with this model)", (*map)->stale_learned());
+    spdlog::warn(
+        "{} submaps were ingested with other learned weights than --learned-model; they are not in the "
+        "Retriever index (re-ingest them to search them with this model)",
+        (*map)->stale_learned());
   std::shared_ptr<const PlaceMap> next(std::move(map).value());
   std::lock_guard lock(snapshot_mu_);
   map_ = std::move(next);

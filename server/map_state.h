@@ -12,7 +12,7 @@ namespace cairn::server {
 
 class MapState {
  public:
-  static Result<std::unique_ptr<MapState>> Open(const SqliteStoreConfig& store, const PlaceConfig& place);
+  static Result<std::unique_ptr<MapState>> Open(const StoreConfig& store, const PlaceConfig& place);
 
   MapStore& store() { return *store_; }
   const PlaceConfig& place_config() const { return place_; }

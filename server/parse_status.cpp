@@ -16,9 +16,9 @@ class ParseStatusInterceptor final : public ex::Interceptor {
     if (methods->QueryInterceptionHookPoint(ex::InterceptionHookPoints::PRE_SEND_STATUS)) {
       const grpc::Status st = methods->GetSendStatus();
       if (st.error_code() == grpc::StatusCode::UNIMPLEMENTED && st.error_message().empty())
-        methods->ModifySendStatus(grpc::Status(
-            grpc::StatusCode::INVALID_ARGUMENT,
-            "the request bytes do not parse as " + request_type_ + " (proto/cairn/v1/cairn.proto)"));
+        methods->ModifySendStatus(
+            grpc::Status(grpc::StatusCode::INVALID_ARGUMENT,
+                         "the request bytes do not parse as " + request_type_ + " (proto/cairn/v1/cairn.proto)"));
     }
     methods->Proceed();
   }

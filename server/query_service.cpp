@@ -90,13 +90,16 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     case v1::DESCRIPTOR_KIND_SCAN_CONTEXT: q.options.descriptor = DescriptorKind::kScanContext; break;
     case v1::DESCRIPTOR_KIND_RETRIEVER: q.options.descriptor = DescriptorKind::kRetriever; break;
     case v1::DESCRIPTOR_KIND_FUSION: q.options.descriptor = DescriptorKind::kFusion; break;
-    default: return Invalid("scan.descriptor_kind " + std::to_string(scan.descriptor_kind()) + " is not a known DescriptorKind");
+    default:
+      return Invalid("scan.descriptor_kind " + std::to_string(scan.descriptor_kind()) +
+                     " is not a known DescriptorKind");
   }
   if (!q.options.descriptor) q.options.descriptor = default_descriptor_;  // still unset: auto, chosen with the map
   const bool wants_learned = q.options.descriptor && *q.options.descriptor != DescriptorKind::kScanContext;
   if ((wants_learned || scan.has_learned_features()) && !state_.place_config().learned)
-    return Precondition("the query needs the learned path, but this server runs without a learned model; "
-                        "start it with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
+    return Precondition(
+        "the query needs the learned path, but this server runs without a learned model; "
+        "start it with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
   if (scan.has_approx_position()) {
     const auto& a = scan.approx_position();
     if (!Finite(a.x_m()) || !Finite(a.y_m())) return Invalid("scan.approx_position has a NaN or infinite coordinate");
@@ -113,7 +116,7 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     auto checked = api::CheckedLatent(lf, learned, "scan.learned_features", wire.max_points);
     if (!checked) return Invalid(checked.error());
     const auto& model = learned.config;
-    if (checked->latent.size() * model.fold * model.fold > config_.max_points_per_cloud)
+    if (checked->latent.size() * model.decoder_side * model.decoder_side > config_.max_points_per_cloud)
       return Invalid("scan.learned_features.data decodes to more than max_points_per_cloud points");
     LatentQuery lq;
     lq.latent = std::move(checked->latent);
@@ -133,8 +136,9 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   if (!map) return {StatusCode::UNAVAILABLE, "the index is still loading; retry when health reports SERVING"};
   if (map->size() == 0) return Precondition("the map has no committed submaps; ingest and commit a session first");
   if ((wants_learned || q.latent) && map->retriever_index().size() == 0)
-    return Precondition("the map has no Retriever descriptors: its submaps were ingested without a learned model; "
-                        "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
+    return Precondition(
+        "the map has no Retriever descriptors: its submaps were ingested without a learned model; "
+        "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
   if (!q.options.descriptor)
     q.options.descriptor = map->retriever_complete() ? DescriptorKind::kFusion : DescriptorKind::kScanContext;
   auto r = cairn::Localize(*map, q, localizer_);

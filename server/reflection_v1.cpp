@@ -31,8 +31,7 @@ void NotFound(const std::string& what, ServerReflectionResponse* resp) {
 }  // namespace
 
 grpc::Status ReflectionV1::ServerReflectionInfo(
-    grpc::ServerContext* ctx,
-    grpc::ServerReaderWriter<ServerReflectionResponse, ServerReflectionRequest>* stream) {
+    grpc::ServerContext* ctx, grpc::ServerReaderWriter<ServerReflectionResponse, ServerReflectionRequest>* stream) {
   const pb::DescriptorPool* pool = pb::DescriptorPool::generated_pool();
   std::set<std::string> sent;
   ServerReflectionRequest req;
@@ -45,19 +44,25 @@ grpc::Status ReflectionV1::ServerReflectionInfo(
         for (const auto& s : services_) resp.mutable_list_services_response()->add_service()->set_name(s);
         break;
       case ServerReflectionRequest::kFileByFilename:
-        if (const auto* f = pool->FindFileByName(req.file_by_filename())) AddFile(f, &sent, &resp);
-        else NotFound("file " + req.file_by_filename(), &resp);
+        if (const auto* f = pool->FindFileByName(req.file_by_filename()))
+          AddFile(f, &sent, &resp);
+        else
+          NotFound("file " + req.file_by_filename(), &resp);
         break;
       case ServerReflectionRequest::kFileContainingSymbol:
-        if (const auto* f = pool->FindFileContainingSymbol(req.file_containing_symbol())) AddFile(f, &sent, &resp);
-        else NotFound("symbol " + req.file_containing_symbol(), &resp);
+        if (const auto* f = pool->FindFileContainingSymbol(req.file_containing_symbol()))
+          AddFile(f, &sent, &resp);
+        else
+          NotFound("symbol " + req.file_containing_symbol(), &resp);
         break;
       case ServerReflectionRequest::kFileContainingExtension: {
         const auto& x = req.file_containing_extension();
         const pb::Descriptor* type = pool->FindMessageTypeByName(x.containing_type());
         const pb::FieldDescriptor* ext = type ? pool->FindExtensionByNumber(type, x.extension_number()) : nullptr;
-        if (ext) AddFile(ext->file(), &sent, &resp);
-        else NotFound("extension " + std::to_string(x.extension_number()) + " of " + x.containing_type(), &resp);
+        if (ext)
+          AddFile(ext->file(), &sent, &resp);
+        else
+          NotFound("extension " + std::to_string(x.extension_number()) + " of " + x.containing_type(), &resp);
         break;
       }
       case ServerReflectionRequest::kAllExtensionNumbersOfType: {

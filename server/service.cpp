@@ -109,8 +109,8 @@ grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerConte
   });
 }
 
-grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerContext* ctx,
-                                                       const v1::ListSessionsRequest*, v1::ListSessionsResponse* resp) {
+grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest*,
+                                                       v1::ListSessionsResponse* resp) {
   return Unary("ListSessions", ctx, [this, resp]() -> Status {
     auto sessions = state_.store().ListSessions();
     if (!sessions) return Internal(sessions.error());
@@ -120,7 +120,8 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerConte
 }
 
 grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
-                                                        const v1::DeleteSessionRequest* req, v1::DeleteSessionResponse*) {
+                                                        const v1::DeleteSessionRequest* req,
+                                                        v1::DeleteSessionResponse*) {
   return Unary("DeleteSession", ctx, [this, req]() -> Status {
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());

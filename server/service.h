@@ -93,9 +93,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
       LogCall(method, ctx, st, start);
       reactor->Finish(st);
     };
-    const bool queued = work_.TrySubmit([finish, fn, ctx]() mutable {
-      finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn());
-    });
+    const bool queued = work_.TrySubmit(
+        [finish, fn, ctx]() mutable { finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn()); });
     if (!queued) finish(Exhausted("server work queue is full; retry later"));
     return reactor;
   }

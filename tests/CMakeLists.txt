@@ -52,3 +52,8 @@ set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT 600)
 # written and is a PNG. Exit status 77 means skipped (no matplotlib).
 add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)
+
+# Dependencies point one way (docs/ARCHITECTURE.md): no folder cycles, core/
+# without gRPC or generated code, server/ and api/ without client/.
+add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.py ${CMAKE_SOURCE_DIR})
+set_tests_properties(layering PROPERTIES LABELS unit)

@@ -27,7 +27,7 @@ PointCloud RandomCloud(size_t n, uint32_t seed) {
 
 TEST(Draco, QuantizationBits) {
   EXPECT_EQ(DracoQuantizationBits(150.0, 0.005), 15);  // 150 m in 5.66 mm steps
-  EXPECT_EQ(DracoQuantizationBits(1.0, 0.5), 2);  // 0.57 m steps: 3 levels span 1 m
+  EXPECT_EQ(DracoQuantizationBits(1.0, 0.5), 2);       // 0.57 m steps: 3 levels span 1 m
   EXPECT_GE(DracoQuantizationBits(1e6, 1e-6), 30);
 }
 
@@ -168,7 +168,7 @@ TEST(Draco, PayloadClaimingMorePointsThanItsFrameIsRefusedBeforeDecoding) {
 TEST(Latent, PayloadClaimingMoreCellsThanItsFrameIsRefusedBeforeDecoding) {
   LatentCloud l;
   l.voxel_m = 1.f;
-  l.dc = 4;
+  l.code_bytes = 4;
   for (int i = 0; i < 500; ++i) {
     l.keys.push_back(Eigen::Vector3i(i / 100, (i / 10) % 10, i % 10));  // sorted, as EncodeCloud makes them
     for (int k = 0; k < 4; ++k) l.codes.push_back(uint8_t(i * 7 + k));
@@ -191,45 +191,47 @@ TEST(Draco, MutatedPayloadsNeverCrashTheDecoder) {
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) try {
-    rlimit limit{1536ull << 20, 1536ull << 20};
-    setrlimit(RLIMIT_AS, &limit);
-    std::mt19937 rng(99);
-    const PointCloud cloud = RandomCloud(2000, 5);
-    DracoEncodeConfig ordered;
-    ordered.keep_order = true;
-    const std::string blobs[2] = {*EncodeDraco(cloud), *EncodeDraco(cloud, ordered)};
-    LatentCloud l;
-    l.voxel_m = 1.f;
-    l.dc = 8;
-    for (int i = 0; i < 400; ++i) {
-      l.keys.push_back(Eigen::Vector3i(i / 64, (i / 8) % 8, i % 8));
-      for (int k = 0; k < 8; ++k) l.codes.push_back(uint8_t(i + k));
-    }
-    const std::string latent = *EncodeLatentBlob(l);
-    int decoded = 0;
-    for (int round = 0; round < 1500; ++round) {
-      const bool is_latent = round % 3 == 2;
-      std::string b = is_latent ? latent : blobs[round % 2];
-      const size_t header = is_latent ? kLatentHeaderBytes : kDracoHeaderBytes;
-      const int flips = 1 + int(rng() % 4);
-      for (int f = 0; f < flips; ++f) {
-        // Mostly the first bytes of the payload, where Draco reads its sizes.
-        const size_t span = rng() % 2 ? std::min<size_t>(64, b.size() - header) : b.size() - header;
-        const size_t at = header + rng() % span;
-        b[at] = rng() % 2 ? char(rng()) : char(b[at] ^ (1 << (rng() % 8)));
+      rlimit limit{1536ull << 20, 1536ull << 20};
+      setrlimit(RLIMIT_AS, &limit);
+      std::mt19937 rng(99);
+      const PointCloud cloud = RandomCloud(2000, 5);
+      DracoEncodeConfig ordered;
+      ordered.keep_order = true;
+      const std::string blobs[2] = {*EncodeDraco(cloud), *EncodeDraco(cloud, ordered)};
+      LatentCloud l;
+      l.voxel_m = 1.f;
+      l.code_bytes = 8;
+      for (int i = 0; i < 400; ++i) {
+        l.keys.push_back(Eigen::Vector3i(i / 64, (i / 8) % 8, i % 8));
+        for (int k = 0; k < 8; ++k) l.codes.push_back(uint8_t(i + k));
       }
-      Reseal(&b, header);
-      if (is_latent) decoded += DecodeLatentBlob(b).ok();
-      else decoded += DecodeDraco(b).ok();
+      const std::string latent = *EncodeLatentBlob(l);
+      int decoded = 0;
+      for (int round = 0; round < 1500; ++round) {
+        const bool is_latent = round % 3 == 2;
+        std::string b = is_latent ? latent : blobs[round % 2];
+        const size_t header = is_latent ? kLatentHeaderBytes : kDracoHeaderBytes;
+        const int flips = 1 + int(rng() % 4);
+        for (int f = 0; f < flips; ++f) {
+          // Mostly the first bytes of the payload, where Draco reads its sizes.
+          const size_t span = rng() % 2 ? std::min<size_t>(64, b.size() - header) : b.size() - header;
+          const size_t at = header + rng() % span;
+          b[at] = rng() % 2 ? char(rng()) : char(b[at] ^ (1 << (rng() % 8)));
+        }
+        Reseal(&b, header);
+        if (is_latent)
+          decoded += DecodeLatentBlob(b).ok();
+        else
+          decoded += DecodeDraco(b).ok();
+      }
+      std::printf("mutated blobs: %d of 1500 still decoded\n", decoded);
+      std::fflush(stdout);
+      _exit(0);
+    } catch (const std::exception& e) {
+      std::printf("the decoding child threw: %s\n", e.what());
+      std::fflush(stdout);
+      _exit(3);  // never return into gtest from the child
     }
-    std::printf("mutated blobs: %d of 1500 still decoded\n", decoded);
-    std::fflush(stdout);
-    _exit(0);
-  } catch (const std::exception& e) {
-    std::printf("the decoding child threw: %s\n", e.what());
-    std::fflush(stdout);
-    _exit(3);  // never return into gtest from the child
-  }
   int status = 0;
   ASSERT_EQ(waitpid(pid, &status, 0), pid);
   EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)

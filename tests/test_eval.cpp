@@ -57,8 +57,8 @@ TEST(ClassifyQueries, PlanarAnd3dTruthAndBoundary) {
   full.planar = false;
   auto f = ClassifyQueries(q, db, full);
   ASSERT_TRUE(f.ok()) << f.error();
-  EXPECT_TRUE((*f)[1].has_true_match);          // db0 is 0 m away
-  EXPECT_EQ((*f)[1].first_correct_rank, -1);    // but neither db3 (30 m) nor db1 (10 m) is
+  EXPECT_TRUE((*f)[1].has_true_match);        // db0 is 0 m away
+  EXPECT_EQ((*f)[1].first_correct_rank, -1);  // but neither db3 (30 m) nor db1 (10 m) is
 }
 
 TEST(ClassifyQueries, EmptyRankedListIsAlwaysRejected) {
@@ -103,11 +103,11 @@ TEST(ClassifyQueries, RejectsBadInput) {
 
 std::vector<QueryOutcome> RecallCase() {
   return {
-      Outcome(0.9, 0, true),   // q0: hit at rank 0
-      Outcome(0.8, 2, true),   // q1: hit at rank 2
-      Outcome(0.7, -1, true),  // q2: has a match, not retrieved
-      Outcome(0.6, -1, false), // q3: no match in the database: not counted
-      Outcome(0.5, 1, true),   // q4: hit at rank 1
+      Outcome(0.9, 0, true),    // q0: hit at rank 0
+      Outcome(0.8, 2, true),    // q1: hit at rank 2
+      Outcome(0.7, -1, true),   // q2: has a match, not retrieved
+      Outcome(0.6, -1, false),  // q3: no match in the database: not counted
+      Outcome(0.5, 1, true),    // q4: hit at rank 1
   };
 }
 
@@ -410,9 +410,9 @@ TEST(Report, ExactKeysAndRoundTrip) {
   const nlohmann::json j = nlohmann::json::parse(in);
   ASSERT_TRUE(j.is_array());
   ASSERT_EQ(j.size(), 2u);
-  EXPECT_EQ(Keys(j[0]), (std::set<std::string>{"benchmark", "descriptor", "rerank", "database_size", "queries",
-                                               "results", "latency_ms", "stage_latency_ms", "index_memory_bytes",
-                                               "bytes_per_submap"}));
+  EXPECT_EQ(Keys(j[0]),
+            (std::set<std::string>{"benchmark", "descriptor", "rerank", "database_size", "queries", "results",
+                                   "latency_ms", "stage_latency_ms", "index_memory_bytes", "bytes_per_submap"}));
   EXPECT_EQ(j[0]["benchmark"], "sim-boreas");
   EXPECT_EQ(j[0]["descriptor"], "scan_context");
   EXPECT_EQ(j[0]["rerank"], "trigger");
@@ -425,10 +425,10 @@ TEST(Report, ExactKeysAndRoundTrip) {
   EXPECT_EQ(Keys(j[0]["results"]["4m"]),
             (std::set<std::string>{"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"}));
   const auto& clean = j[0]["results"]["25m"]["clean"];
-  EXPECT_EQ(Keys(clean), (std::set<std::string>{"recall_at_1", "recall_at_5", "recall_at_10", "recall_at_1pct",
-                                                "max_f1", "extended_precision", "awc_ft", "pose_error_m_median",
-                                                "pose_error_deg_median", "pose_error_m_p95", "pose_error_deg_p95",
-                                                "trigger_ratio"}));
+  EXPECT_EQ(Keys(clean),
+            (std::set<std::string>{"recall_at_1", "recall_at_5", "recall_at_10", "recall_at_1pct", "max_f1",
+                                   "extended_precision", "awc_ft", "pose_error_m_median", "pose_error_deg_median",
+                                   "pose_error_m_p95", "pose_error_deg_p95", "trigger_ratio"}));
   EXPECT_DOUBLE_EQ(clean["recall_at_1"].get<double>(), 0.9);
   EXPECT_DOUBLE_EQ(clean["trigger_ratio"].get<double>(), 0.33);
   EXPECT_DOUBLE_EQ(j[0]["results"]["4m"]["yaw180"]["recall_at_1"].get<double>(), 0.4);

@@ -16,9 +16,7 @@ namespace {
 using test::SharedData;
 using test::TempDir;
 
-void WriteText(const std::string& path, const std::string& text) {
-  ASSERT_TRUE(WriteFileBytes(path, text).ok());
-}
+void WriteText(const std::string& path, const std::string& text) { ASSERT_TRUE(WriteFileBytes(path, text).ok()); }
 
 PointCloud SmallCloud() {
   PointCloud c;
@@ -214,9 +212,10 @@ TEST(Pcd, BinaryRoundTripAndAscii) {
   EXPECT_EQ(back->ring[3], 7);
   EXPECT_FLOAT_EQ(back->time_s[3], 0.05f);
 
-  WriteText(dir.file("b.pcd"),
-            "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
-            "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n1 2 3 0.5\nnan nan nan nan\n4 5 6 0.25\n");
+  WriteText(
+      dir.file("b.pcd"),
+      "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 4 4 4 4\nTYPE F F F F\nCOUNT 1 1 1 1\n"
+      "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n1 2 3 0.5\nnan nan nan nan\n4 5 6 0.25\n");
   auto b = ReadPcd(dir.file("b.pcd"));
   ASSERT_TRUE(b.ok()) << b.error();
   ASSERT_EQ(b->size(), 2u);  // the NaN (invalid) point of an organized cloud is dropped
@@ -263,7 +262,9 @@ TEST(Pcd, BinaryCompressedLzf) {
   // Compress each 4-byte-periodic column: literal 4 bytes then references.
   std::string comp;
   for (int c = 0; c < 3; ++c) comp += LzfRepeat(raw.substr(c * n * 4, 4), n);
-  std::string header = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 64\nHEIGHT 1\nPOINTS 64\nDATA binary_compressed\n";
+  std::string header =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 64\nHEIGHT 1\nPOINTS 64\nDATA "
+      "binary_compressed\n";
   std::string file = header;
   const uint32_t cs = static_cast<uint32_t>(comp.size()), us = static_cast<uint32_t>(raw.size());
   file.append(reinterpret_cast<const char*>(&cs), 4).append(reinterpret_cast<const char*>(&us), 4).append(comp);
@@ -309,16 +310,18 @@ TEST(Ply, BinaryAndAsciiAndBigEndian) {
   ASSERT_TRUE(back.ok()) << back.error();
   ExpectSame(c, *back);
 
-  WriteText(dir.file("b.ply"),
-            "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
-            "property uchar red\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n1 2 3 255\n4 5 6 0\n");
+  WriteText(
+      dir.file("b.ply"),
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+      "property uchar red\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n1 2 3 255\n4 5 6 0\n");
   auto b = ReadPly(dir.file("b.ply"));
   ASSERT_TRUE(b.ok()) << b.error();
   ASSERT_EQ(b->size(), 2u);
   EXPECT_EQ(b->xyz[1], Eigen::Vector3f(4, 5, 6));
 
-  std::string be = "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
-                   "property double z\nend_header\n";
+  std::string be =
+      "ply\nformat binary_big_endian 1.0\nelement vertex 1\nproperty double x\nproperty double y\n"
+      "property double z\nend_header\n";
   for (double v : {1.25, -3.5, 8.0}) {
     unsigned char bytes[8];
     std::memcpy(bytes, &v, 8);
@@ -329,13 +332,16 @@ TEST(Ply, BinaryAndAsciiAndBigEndian) {
   ASSERT_TRUE(e.ok()) << e.error();
   EXPECT_EQ(e->xyz[0], Eigen::Vector3f(1.25f, -3.5f, 8.0f));
 
-  WriteText(dir.file("t.ply"), "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
-                               "property float y\nproperty float z\nend_header\n" + std::string(13, '\0'));
+  WriteText(dir.file("t.ply"),
+            "ply\nformat binary_little_endian 1.0\nelement vertex 5\nproperty float x\n"
+            "property float y\nproperty float z\nend_header\n" +
+                std::string(13, '\0'));
   auto t = ReadPly(dir.file("t.ply"));
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.error().find("truncated"), std::string::npos);
-  WriteText(dir.file("n.ply"), "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
-                               "property float z\nend_header\n1 nan 3\n");
+  WriteText(dir.file("n.ply"),
+            "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+            "property float z\nend_header\n1 nan 3\n");
   auto n = ReadPly(dir.file("n.ply"));
   ASSERT_FALSE(n.ok());
   EXPECT_NE(n.error().find("n.ply:8:"), std::string::npos) << n.error();

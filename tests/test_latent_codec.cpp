@@ -33,7 +33,7 @@ LatentCloud RandomLatent(size_t n, int dc, uint32_t seed) {
   while (cells.size() < n) cells.insert({k(rng), k(rng), k(rng) / 4});
   LatentCloud l;
   l.voxel_m = 0.75f;
-  l.dc = dc;
+  l.code_bytes = dc;
   l.keys.assign(cells.begin(), cells.end());
   for (size_t i = 0; i < n * static_cast<size_t>(dc); ++i) l.codes.push_back(static_cast<uint8_t>(c(rng)));
   return l;
@@ -41,7 +41,7 @@ LatentCloud RandomLatent(size_t n, int dc, uint32_t seed) {
 
 void ExpectSame(const LatentCloud& a, const LatentCloud& b) {
   EXPECT_EQ(a.voxel_m, b.voxel_m);
-  EXPECT_EQ(a.dc, b.dc);
+  EXPECT_EQ(a.code_bytes, b.code_bytes);
   ASSERT_EQ(a.keys.size(), b.keys.size());
   for (size_t i = 0; i < a.keys.size(); ++i) ASSERT_EQ(a.keys[i], b.keys[i]) << "cell " << i;
   EXPECT_EQ(a.codes, b.codes);
@@ -75,7 +75,7 @@ TEST(LatentCodec, SequentialAndFastSettingsRoundTripToo) {
 
 TEST(LatentCodec, SingleCellAndFarKeys) {
   LatentCloud l;
-  l.dc = 8;
+  l.code_bytes = 8;
   l.keys = {{-4000000, 12, 8000000}};
   l.codes = {0, 1, 2, 3, 252, 253, 254, 255};
   auto back = DecodeLatentBlob(EncodeLatentBlob(l).value());
@@ -91,7 +91,7 @@ TEST(LatentCodec, SingleCellAndFarKeys) {
 TEST(LatentCodec, EmptyRoundTrips) {
   LatentCloud l;
   l.voxel_m = 2.f;
-  l.dc = 8;
+  l.code_bytes = 8;
   auto blob = EncodeLatentBlob(l);
   ASSERT_TRUE(blob.ok()) << blob.error();
   EXPECT_EQ(blob->size(), kLatentHeaderBytes);
@@ -197,7 +197,7 @@ TEST(LatentCodec, RealScanRoundTripDecodesIdentically) {
   ASSERT_TRUE(model.ok()) << "learned model unavailable: " << model.error()
                           << "\n(set CAIRN_LEARNED_MODEL, or place the trained weights at models/)";
   const PointCloud scan = ReadKittiBin(test::SharedData("kitti08_loop_pair/000720.bin")).value();
-  // Levelled and cropped to 40 m, as the learned path sees scans.
+  // Leveled and cropped to 40 m, as the learned path sees scans.
   const Eigen::Matrix3f level = EstimateLeveling(scan).cast<float>();
   std::vector<Eigen::Vector3f> pts;
   for (const auto& p : scan.xyz) {
@@ -216,10 +216,11 @@ TEST(LatentCodec, RealScanRoundTripDecodesIdentically) {
   ASSERT_GT(a.size(), 0u);
   for (size_t i = 0; i < a.size(); ++i) ASSERT_EQ(a[i], b[i]) << "point " << i;
   const double raw = static_cast<double>(latent.codes.size() + 3 * sizeof(int) * latent.size());
-  std::printf("KITTI 000720: %zu points -> %zu cells (voxel %.2f m, dc %d): %zu bytes, %.2f bits/cell, "
-              "%.4f bits/point; %.1fx smaller than raw int keys + codes\n",
-              pts.size(), latent.size(), latent.voxel_m, latent.dc, blob->size(), 8.0 * blob->size() / latent.size(),
-              8.0 * blob->size() / pts.size(), raw / blob->size());
+  std::printf(
+      "KITTI 000720: %zu points -> %zu cells (voxel %.2f m, dc %d): %zu bytes, %.2f bits/cell, "
+      "%.4f bits/point; %.1fx smaller than raw int keys + codes\n",
+      pts.size(), latent.size(), latent.voxel_m, latent.code_bytes, blob->size(), 8.0 * blob->size() / latent.size(),
+      8.0 * blob->size() / pts.size(), raw / blob->size());
 }
 
 }  // namespace

@@ -35,8 +35,8 @@ const Result<LearnedModel>& Model() {
   return m;
 }
 
-#define REQUIRE_MODEL(name)                                                                              \
-  ASSERT_TRUE(Model().ok()) << "learned model unavailable: " << Model().error()                         \
+#define REQUIRE_MODEL(name)                                                                            \
+  ASSERT_TRUE(Model().ok()) << "learned model unavailable: " << Model().error()                        \
                             << "\n(set CAIRN_LEARNED_MODEL, or place the trained weights at models/)"; \
   const LearnedModel& name = *Model()
 
@@ -82,14 +82,25 @@ void WriteFile(const std::string& path, const std::string& bytes) {
 }
 
 std::map<std::string, std::string> Metadata(const LearnedConfig& c) {
-  return {{"format", "cairn-learned-1"}, {"voxel_m", "1.0"}, {"dc", std::to_string(c.dc)},
-          {"enc_h1", std::to_string(c.enc_h1)}, {"enc_h2", std::to_string(c.enc_h2)},
-          {"dec_hidden", std::to_string(c.dec_hidden)}, {"fold", std::to_string(c.fold)},
-          {"ctx", std::to_string(c.ctx)}, {"tnet", "64,128,64"}, {"token", "64,128"},
-          {"latents", std::to_string(c.latents)}, {"width", std::to_string(c.width)},
-          {"self_blocks", std::to_string(c.self_blocks)}, {"rounds", std::to_string(c.rounds)},
-          {"out", std::to_string(c.out)}, {"ff", std::to_string(c.ff)},
-          {"max_tokens", std::to_string(c.max_tokens)}, {"radius_scale", "40.0"}, {"z_scale", "5.0"}};
+  return {{"format", "cairn-learned-1"},
+          {"voxel_m", "1.0"},
+          {"dc", std::to_string(c.code_bytes)},
+          {"enc_h1", std::to_string(c.enc_h1)},
+          {"enc_h2", std::to_string(c.enc_h2)},
+          {"dec_hidden", std::to_string(c.dec_hidden)},
+          {"fold", std::to_string(c.decoder_side)},
+          {"ctx", std::to_string(c.context_width)},
+          {"tnet", "64,128,64"},
+          {"token", "64,128"},
+          {"latents", std::to_string(c.latents)},
+          {"width", std::to_string(c.width)},
+          {"self_blocks", std::to_string(c.self_blocks)},
+          {"rounds", std::to_string(c.cross_rounds)},
+          {"out", std::to_string(c.out)},
+          {"ff", std::to_string(c.ff_expansion)},
+          {"max_tokens", std::to_string(c.max_tokens)},
+          {"radius_scale", "40.0"},
+          {"z_scale", "5.0"}};
 }
 
 // A complete random model file for the default config.
@@ -222,15 +233,25 @@ TEST(LearnedModel, RejectsBadMetadata) {
   const std::vector<Tensor> tensors = RandomModelTensors(c);
   const auto load_with = [&](const std::string& key, const char* value) {
     auto meta = Metadata(c);
-    if (value) meta[key] = value;
-    else meta.erase(key);
+    if (value)
+      meta[key] = value;
+    else
+      meta.erase(key);
     WriteFile(dir.file("m.safetensors"), Serialize(tensors, meta));
     return LoadLearnedModel(dir.file("m.safetensors"));
   };
-  for (const auto& [key, value] : std::vector<std::pair<std::string, const char*>>{
-           {"width", nullptr}, {"width", "64.5"}, {"format", "cairn-learned-2"}, {"tnet", "64,128"},
-           {"voxel_m", "-1"}, {"dc", "x"}, {"self_blocks", "-1"}, {"az_freqs", "17"}, {"yaw_hypotheses", "0"},
-           {"yaw_hypotheses", "361"}, {"whiten", "2"}, {"whiten", "-1"}}) {
+  for (const auto& [key, value] : std::vector<std::pair<std::string, const char*>>{{"width", nullptr},
+                                                                                   {"width", "64.5"},
+                                                                                   {"format", "cairn-learned-2"},
+                                                                                   {"tnet", "64,128"},
+                                                                                   {"voxel_m", "-1"},
+                                                                                   {"dc", "x"},
+                                                                                   {"self_blocks", "-1"},
+                                                                                   {"az_freqs", "17"},
+                                                                                   {"yaw_hypotheses", "0"},
+                                                                                   {"yaw_hypotheses", "361"},
+                                                                                   {"whiten", "2"},
+                                                                                   {"whiten", "-1"}}) {
     const auto m = load_with(key, value);
     ASSERT_FALSE(m.ok()) << key;
     EXPECT_NE(m.error().find("\"" + key + "\""), std::string::npos) << m.error();
@@ -278,7 +299,7 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   for (size_t i = 0; i < n; ++i)
     ASSERT_EQ(enc.latent.keys[i], Eigen::Vector3i(g_keys[3 * i], g_keys[3 * i + 1], g_keys[3 * i + 2])) << "cell " << i;
   ASSERT_EQ(enc.features.rows(), static_cast<Eigen::Index>(n));
-  ASSERT_EQ(enc.features.cols(), c.dc);
+  ASSERT_EQ(enc.features.cols(), c.code_bytes);
   const RowMatrixXf feat = enc.features;
   const float feat_diff = MaxAbsDiff(feat.data(), g_feat.data(), g_feat.size());
   EXPECT_LE(feat_diff, 1e-4f);
@@ -286,15 +307,17 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   for (size_t i = 0; i < g_codes.size(); ++i) {
     if (enc.latent.codes[i] == g_codes[i]) continue;
     // Only a feature within float noise of a rounding boundary may round the other way.
-    if (std::abs(g_feat[i] * 127.5f + 127.5f - (std::min(enc.latent.codes[i], g_codes[i]) + 0.5f)) < 1e-3f) ++code_ties;
-    else ++code_mismatch;
+    if (std::abs(g_feat[i] * 127.5f + 127.5f - (std::min(enc.latent.codes[i], g_codes[i]) + 0.5f)) < 1e-3f)
+      ++code_ties;
+    else
+      ++code_mismatch;
   }
   EXPECT_EQ(code_mismatch, 0);
 
   // Decoder, from the golden codes.
   LatentCloud latent;
   latent.voxel_m = static_cast<float>(c.voxel_m);
-  latent.dc = c.dc;
+  latent.code_bytes = c.code_bytes;
   latent.codes = g_codes;
   for (size_t i = 0; i < n; ++i) latent.keys.emplace_back(g_keys[3 * i], g_keys[3 * i + 1], g_keys[3 * i + 2]);
   const std::vector<Eigen::Vector3f> dec = DecodeLatent(model, latent);
@@ -305,7 +328,7 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   // contains the trained lattice at its even nodes, where it gives the
   // trained points.
   {
-    const int f = c.fold, side = 2 * c.fold - 1;
+    const int f = c.decoder_side, side = 2 * c.decoder_side - 1;
     const std::vector<Eigen::Vector3f> dense = DecodeLatent(model, latent, DecodeConfig{side});
     ASSERT_EQ(dense.size(), n * static_cast<size_t>(side * side));
     float worst = 0.f;
@@ -323,7 +346,7 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
   // Retriever: token inputs, then the descriptor from our tokens and from the golden ones.
   const RowMatrixXf tok = RetrieverTokens(model, latent);
   ASSERT_EQ(static_cast<size_t>(tok.size()), g_tok.size());
-  ASSERT_EQ(tok.cols(), c.din());
+  ASSERT_EQ(tok.cols(), c.token_input_width());
   const float tok_diff = MaxAbsDiff(tok.data(), g_tok.data(), g_tok.size());
   EXPECT_LE(tok_diff, 1e-4f);
   const Eigen::VectorXf desc = RetrieverDescriptor(model, latent);
@@ -345,10 +368,11 @@ TEST(LearnedParity, MatchesPyTorchGolden) {
     std::printf("parity: descriptor at yaw hypothesis 1 %.3g\n", yaw_diff);
   }
 
-  std::printf("parity: %zu points, %zu cells, %lld tokens\n  features %.3g, codes %d ties, decoder %.3g, tokens %.3g, "
-              "descriptor %.3g (from golden tokens %.3g)\n",
-              points.size(), n, static_cast<long long>(tok.rows()), feat_diff, code_ties, dec_diff, tok_diff, desc_diff,
-              desc_g_diff);
+  std::printf(
+      "parity: %zu points, %zu cells, %lld tokens\n  features %.3g, codes %d ties, decoder %.3g, tokens %.3g, "
+      "descriptor %.3g (from golden tokens %.3g)\n",
+      points.size(), n, static_cast<long long>(tok.rows()), feat_diff, code_ties, dec_diff, tok_diff, desc_diff,
+      desc_g_diff);
   RecordProperty("features_max_abs", std::to_string(feat_diff));
   RecordProperty("decoder_max_abs", std::to_string(dec_diff));
   RecordProperty("tokens_max_abs", std::to_string(tok_diff));
@@ -372,7 +396,7 @@ TEST(LearnedGeometry, PlaneRoundTripStaysNearTheInput) {
   const EncodedCloud enc = EncodeCloud(model, Plane());
   ASSERT_GT(enc.latent.size(), 0u);
   const std::vector<Eigen::Vector3f> dec = DecodeLatent(model, enc.latent);
-  ASSERT_EQ(dec.size(), enc.latent.size() * static_cast<size_t>(model.config.fold * model.config.fold));
+  ASSERT_EQ(dec.size(), enc.latent.size() * static_cast<size_t>(model.config.decoder_side * model.config.decoder_side));
   float worst = 0;
   for (const Eigen::Vector3f& p : dec) {
     // Nearest input point of the regular grid, in closed form.
@@ -477,12 +501,12 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
 TEST(LearnedGeometry, VisibleShellKeepsTheNearestCellPerDirection) {
   // Cells on one ray from the origin share a bin: only the nearest is seen.
   LatentCloud l;
-  l.dc = 1;
+  l.code_bytes = 1;
   l.keys = {{-5, 3, 0}, {2, 2, 2}, {5, 5, 5}, {9, 9, 9}, {12, -30, 4}};  // sorted
   l.codes.assign(l.keys.size(), 128);
   EXPECT_EQ(VisibleCells(l, 1.0, 2.0), (std::vector<size_t>{0, 1, 4}));
   EXPECT_EQ(VisibleCells(l, 0.5, 2.0), (std::vector<size_t>{0, 1, 4}));  // scale-free
-  EXPECT_TRUE(VisibleCells(l, 1.0, 0.0).empty());                          // off
+  EXPECT_TRUE(VisibleCells(l, 1.0, 0.0).empty());                        // off
   // Order-free: reversed keys give the same cells.
   LatentCloud rev = l;
   std::reverse(rev.keys.begin(), rev.keys.end());
@@ -513,7 +537,7 @@ TEST(LearnedGeometry, EmptyAndUnsortedInputs) {
   // At most max_tokens cells, so no stride subsampling picks other cells.
   LatentCloud sorted = EncodeCloud(model, Plane()).latent;
   const size_t n = std::min(sorted.size(), static_cast<size_t>(model.config.max_tokens));
-  const size_t dc = static_cast<size_t>(sorted.dc);
+  const size_t dc = static_cast<size_t>(sorted.code_bytes);
   sorted.keys.resize(n);
   sorted.codes.resize(n * dc);
   LatentCloud rev = sorted;

@@ -40,7 +40,8 @@ double WrapDeg(double a) {
 const PointCloud& Kitti(const char* name) {
   static std::map<std::string, PointCloud> cache;
   auto it = cache.find(name);
-  if (it == cache.end()) it = cache.emplace(name, ReadKittiBin(test::SharedData(std::string("kitti08_loop_pair/") + name)).value()).first;
+  if (it == cache.end())
+    it = cache.emplace(name, ReadKittiBin(test::SharedData(std::string("kitti08_loop_pair/") + name)).value()).first;
   return it->second;
 }
 
@@ -162,9 +163,9 @@ TEST(Umeyama, RecoversKnownTransforms) {
 TEST(Gicp, RecoversAKnownPoseOnARealScan) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
   const PointCloud& scan = Kitti("000720.bin");
-  const Pose truth = PoseFromQuaternion(
-      Eigen::Quaterniond(Eigen::AngleAxisd(0.12, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX())),
-      {0.8, -0.5, 0.1});
+  const Pose truth = PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(0.12, Eigen::Vector3d::UnitZ()) *
+                                                           Eigen::AngleAxisd(0.02, Eigen::Vector3d::UnitX())),
+                                        {0.8, -0.5, 0.1});
   // source = scan seen from a frame displaced by truth^-1: aligning it back gives truth.
   const GicpConfig cfg;
   const GicpCloud target = PrepareGicpCloud(scan, cfg);
@@ -327,9 +328,11 @@ TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
   const double dr = RotationAngle(r->prior.pose, reference) * 180 / M_PI;
   EXPECT_LT(dt, 0.3) << "pose prior vs reference, metres";
   EXPECT_LT(dr, 2.0) << "pose prior vs reference, degrees";
-  std::printf("KITTI loop pair: reference |t| %.2f m yaw %.1f deg; prior off by %.3f m %.3f deg; fitness %.2f, %d inliers, SC distance %.3f\n",
-              reference.translation().head<2>().norm(), WrapDeg(Yaw(reference) * 180 / M_PI), dt, dr, r->prior.fitness,
-              r->prior.inliers, r->candidates[0].descriptor_distance);
+  std::printf(
+      "KITTI loop pair: reference |t| %.2f m yaw %.1f deg; prior off by %.3f m %.3f deg; fitness %.2f, %d inliers, SC "
+      "distance %.3f\n",
+      reference.translation().head<2>().norm(), WrapDeg(Yaw(reference) * 180 / M_PI), dt, dr, r->prior.fitness,
+      r->prior.inliers, r->candidates[0].descriptor_distance);
 }
 
 }  // namespace

@@ -397,9 +397,9 @@ TEST(SimSession, KittiLayoutReadsBackAndIsReproducible) {
 
 TEST(SimRealism, StatsOfAKnownCloud) {
   PointCloud c;
-  c.push_back({3, 0, -1.7f}, 0.05f);   // ground, 0-5 m
-  c.push_back({15, 0, 1}, 0.35f);      // 10-20 m
-  c.push_back({0, 50, 0}, 0.95f);      // 40-60 m
+  c.push_back({3, 0, -1.7f}, 0.05f);  // ground, 0-5 m
+  c.push_back({15, 0, 1}, 0.35f);     // 10-20 m
+  c.push_back({0, 50, 0}, 0.95f);     // 40-60 m
   StatsConfig sc;
   sc.elevation_deg = {2, 0, -30};
   const ScanStats s = ComputeStats(c, sc);

@@ -1,6 +1,9 @@
 #include <gtest/gtest.h>
 
+#include <thread>
+
 #include "store_fixture.h"
+#include "support/store_backends.h"
 #include "test_util.h"
 
 namespace cairn {
@@ -8,17 +11,34 @@ namespace {
 
 using test::MakeRecord;
 
-std::unique_ptr<MapStore> Open(const std::string& path) {
-  auto s = OpenSqliteStore({path});
-  EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error());
-  return std::move(s).value();
-}
+// One suite, every backend: the same semantics on SQLite and PostgreSQL.
+class StoreTest : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    CAIRN_NEED_BACKEND(GetParam());
+    if (GetParam() == "postgresql") {
+      config_.spec = ::cairn::testing::PostgresUrl();
+      config_.pg_schema = ::cairn::testing::FreshSchema();
+    } else {
+      config_.spec = dir_.file("map.db");
+    }
+  }
+  // The test's store; reopening gives the same one (as after a restart).
+  std::unique_ptr<MapStore> Open() {
+    auto s = OpenStore(config_);
+    EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.error());
+    return s.ok() ? std::move(s).value() : nullptr;
+  }
+
+  test::TempDir dir_;
+  StoreConfig config_;
+};
 
 Session MakeSession(const std::string& id) { return Session{id, "drive " + id, "HDL-64E"}; }
 
-TEST(SqliteStore, SessionLifecycleAndVisibility) {
-  test::TempDir dir;
-  auto store = Open(dir.file("map.db"));
+TEST_P(StoreTest, SessionLifecycleAndVisibility) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   auto s = store->CreateSession(MakeSession("s1"));
   ASSERT_TRUE(s.ok()) << s.error();
   EXPECT_EQ(s->state, SessionState::kOpen);
@@ -68,9 +88,9 @@ TEST(SqliteStore, SessionLifecycleAndVisibility) {
   EXPECT_EQ(store->IntegrityCheck().value(), "ok");
 }
 
-TEST(SqliteStore, IdempotentPutsAndConflicts) {
-  test::TempDir dir;
-  auto store = Open(dir.file("map.db"));
+TEST_P(StoreTest, IdempotentPutsAndConflicts) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->CreateSession(MakeSession("s")).ok());
   ASSERT_TRUE(store->PutSubmaps({MakeRecord("s", 0), MakeRecord("s", 1)}).ok());
   auto again = store->PutSubmaps({MakeRecord("s", 1), MakeRecord("s", 2)});
@@ -101,17 +121,17 @@ TEST(SqliteStore, IdempotentPutsAndConflicts) {
   EXPECT_FALSE(store->PutSubmaps({empty}).ok());
 }
 
-TEST(SqliteStore, ResumeAbortDeleteAndReopen) {
-  test::TempDir dir;
-  const std::string path = dir.file("map.db");
+TEST_P(StoreTest, ResumeAbortDeleteAndReopen) {
   {
-    auto store = Open(path);
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->CreateSession(MakeSession("a")).ok());
     ASSERT_TRUE(store->PutSubmaps({MakeRecord("a", 0)}).ok());
     ASSERT_TRUE(store->CreateSession(MakeSession("b")).ok());
     ASSERT_TRUE(store->PutSubmaps({MakeRecord("b", 0)}).ok());
   }
-  auto store = Open(path);  // as after a restart
+  auto store = Open();  // as after a restart
+  ASSERT_NE(store, nullptr);
   // Resume needs the same fields.
   Session other = MakeSession("a");
   other.sensor = "OS1-64";
@@ -131,9 +151,9 @@ TEST(SqliteStore, ResumeAbortDeleteAndReopen) {
   EXPECT_FALSE(store->DeleteSession("a").ok());
 }
 
-TEST(SqliteStore, RegionFilterAndDescriptorUpdate) {
-  test::TempDir dir;
-  auto store = Open(dir.file("map.db"));
+TEST_P(StoreTest, RegionFilterAndDescriptorUpdate) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->CreateSession(MakeSession("r")).ok());
   std::vector<SubmapRecord> batch;
   for (int i = 0; i < 20; ++i) batch.push_back(MakeRecord("r", i));  // origins at x = 5 i, extent +-20 m
@@ -157,10 +177,77 @@ TEST(SqliteStore, RegionFilterAndDescriptorUpdate) {
   EXPECT_FALSE(store->PutDescriptor("r/404", "scan_context", "xyz").ok());
 }
 
+// Two handles on one store are two servers on one map: each sees what the
+// other committed, batches of different sessions interleave, and the
+// handle survives its database connection being cut.
+TEST_P(StoreTest, TwoHandlesShareOneMap) {
+  auto a = Open(), b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(a->CreateSession(MakeSession("x")).ok());
+  ASSERT_TRUE(b->CreateSession(MakeSession("y")).ok());
+  Status sa, sb;
+  std::thread ta([&] {
+    for (int i = 0; i < 6 && sa.ok(); i += 2) {
+      auto p = a->PutSubmaps({MakeRecord("x", i), MakeRecord("x", i + 1)});
+      if (!p) sa = MakeError(p.error());
+    }
+  });
+  std::thread tb([&] {
+    for (int i = 0; i < 6 && sb.ok(); i += 2) {
+      auto p = b->PutSubmaps({MakeRecord("y", i), MakeRecord("y", i + 1)});
+      if (!p) sb = MakeError(p.error());
+    }
+  });
+  ta.join();
+  tb.join();
+  ASSERT_TRUE(sa.ok()) << sa.error();
+  ASSERT_TRUE(sb.ok()) << sb.error();
+  EXPECT_EQ(b->ListSubmaps()->size(), 0u);
+  ASSERT_TRUE(a->CommitSession("x").ok());
+  EXPECT_EQ(b->ListSubmaps()->size(), 6u) << "a commit through one handle is visible through the other";
+  ASSERT_TRUE(b->CommitSession("y").ok());
+  auto all = a->ListSubmapBlobs();
+  ASSERT_TRUE(all.ok()) << all.error();
+  ASSERT_EQ(all->size(), 12u);
+  for (const auto& r : *all) {
+    const auto dash = r.meta.id.find('/');
+    const SubmapRecord expect = MakeRecord(r.meta.id.substr(0, dash), std::stoi(r.meta.id.substr(dash + 1)));
+    EXPECT_EQ(r.descriptors, expect.descriptors) << r.meta.id;
+  }
+  EXPECT_EQ(a->IntegrityCheck().value(), "ok");
+}
+
+// An embedded SQLite store has no connection to lose: PostgreSQL only.
+TEST(PostgresStore, RecoversAfterItsDatabaseConnectionIsCut) {
+  CAIRN_NEED_BACKEND(std::string("postgresql"));
+  auto opened = OpenStore({::cairn::testing::PostgresUrl(), ::cairn::testing::FreshSchema()});
+  ASSERT_TRUE(opened.ok()) << opened.error();
+  auto& store = *opened;
+  ASSERT_TRUE(store->CreateSession(MakeSession("c")).ok());
+  // Cut every other connection to the database, as a PostgreSQL restart does.
+  const std::string cmd = std::string("/usr/lib/postgresql/15/bin/psql -q '") + ::cairn::testing::PostgresUrl() +
+                          "' -c 'SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE pid <> "
+                          "pg_backend_pid() AND datname = current_database()' > /dev/null";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  auto first = store->GetSession("c");
+  if (!first.ok()) {
+    EXPECT_NE(first.error().find("connection"), std::string::npos) << first.error();
+  }
+  auto again = store->GetSession("c");  // reconnected
+  ASSERT_TRUE(again.ok()) << again.error();
+  EXPECT_EQ(again->id, "c");
+}
+
+INSTANTIATE_TEST_SUITE_P(Backends, StoreTest, ::testing::Values("sqlite", "postgresql"),
+                         ::cairn::testing::BackendName);
+
 TEST(SqliteStore, RejectsNewerSchemaAndBadPath) {
   test::TempDir dir;
   EXPECT_FALSE(OpenSqliteStore({dir.file("no/such/dir/map.db")}).ok());
   EXPECT_FALSE(OpenSqliteStore({""}).ok());
+  EXPECT_FALSE(OpenStore({"postgresql://nobody@127.0.0.1:1/none"}).ok()) << "no server on port 1";
+  EXPECT_FALSE(OpenPostgresStore({"postgresql://x@127.0.0.1:1/y", "Bad-Schema"}).ok());
 }
 
 }  // namespace

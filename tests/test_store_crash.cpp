@@ -1,7 +1,7 @@
 // Crash test: a child ingests a session and is killed with SIGKILL at random
 // points, repeatedly. After each kill, every submap it was told was stored
 // is present and intact, no uncommitted session is visible to queries, and
-// SQLite's integrity check passes.
+// the store's integrity check passes; on SQLite and on PostgreSQL.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "store_fixture.h"
+#include "support/store_backends.h"
 #include "test_util.h"
 
 namespace cairn {
@@ -25,7 +26,7 @@ struct ChildRun {
 };
 
 // Runs the child; kills it after `kill_after_us` (0: let it finish).
-ChildRun RunChild(const std::string& db, bool commit, useconds_t kill_after_us) {
+ChildRun RunChild(const StoreConfig& db, bool commit, useconds_t kill_after_us) {
   int fds[2];
   EXPECT_EQ(pipe(fds), 0);
   const pid_t pid = fork();
@@ -34,7 +35,8 @@ ChildRun RunChild(const std::string& db, bool commit, useconds_t kill_after_us) 
     close(fds[0]);
     close(fds[1]);
     const std::string count = std::to_string(kCount), batch = std::to_string(kBatch);
-    std::vector<const char*> args = {CAIRN_CRASH_CHILD, db.c_str(), "crash", count.c_str(), batch.c_str()};
+    std::vector<const char*> args = {CAIRN_CRASH_CHILD, db.spec.c_str(), db.pg_schema.c_str(), "crash",
+                                     count.c_str(), batch.c_str()};
     if (commit) args.push_back("commit");
     args.push_back(nullptr);
     execv(CAIRN_CRASH_CHILD, const_cast<char* const*>(args.data()));
@@ -73,8 +75,8 @@ void ParseAcks(const std::string& out, std::set<int>* acked) {
   }
 }
 
-void VerifyStore(const std::string& db, const std::set<int>& acked, bool committed) {
-  auto store = OpenSqliteStore({db});
+void VerifyStore(const StoreConfig& db, const std::set<int>& acked, bool committed) {
+  auto store = OpenStore(db);
   ASSERT_TRUE(store.ok()) << store.error();
   ASSERT_EQ((*store)->IntegrityCheck().value(), "ok");
   for (int i : acked) {
@@ -96,9 +98,18 @@ void VerifyStore(const std::string& db, const std::set<int>& acked, bool committ
   }
 }
 
-TEST(StoreCrash, SigkillDuringIngestLosesNothingAcknowledged) {
+class StoreCrash : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(StoreCrash, SigkillDuringIngestLosesNothingAcknowledged) {
+  CAIRN_NEED_BACKEND(GetParam());
   test::TempDir dir;
-  const std::string db = dir.file("crash.db");
+  StoreConfig db;
+  if (GetParam() == "postgresql") {
+    db.spec = ::cairn::testing::PostgresUrl();
+    db.pg_schema = ::cairn::testing::FreshSchema();
+  } else {
+    db.spec = dir.file("crash.db");
+  }
   std::mt19937 rng(20261213);
   std::set<int> acked;
   int killed_mid_ingest = 0;
@@ -121,6 +132,9 @@ TEST(StoreCrash, SigkillDuringIngestLosesNothingAcknowledged) {
   EXPECT_EQ(acked.size(), static_cast<size_t>(kCount));
   VerifyStore(db, acked, /*committed=*/true);
 }
+
+INSTANTIATE_TEST_SUITE_P(Backends, StoreCrash, ::testing::Values("sqlite", "postgresql"),
+                         ::cairn::testing::BackendName);
 
 }  // namespace
 }  // namespace cairn

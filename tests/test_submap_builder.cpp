@@ -117,7 +117,8 @@ TEST(SubmapBuilder, TravelYawIsTheDirectionOfTravelInTheSubmapFrame) {
     const auto submaps = Drive(SubmapBuilderConfig{}, 0.0, mount);
     ASSERT_GE(submaps.size(), 10u);
     for (const BuiltSubmap& s : submaps)
-      EXPECT_NEAR(std::remainder(s.travel_yaw_rad + mount, 2 * M_PI), 0.0, 0.03) << "mount " << mount << ", submap " << s.sequence;
+      EXPECT_NEAR(std::remainder(s.travel_yaw_rad + mount, 2 * M_PI), 0.0, 0.03)
+          << "mount " << mount << ", submap " << s.sequence;
   }
 }
 

@@ -14,8 +14,8 @@ inline std::string SharedData(const std::string& rel) { return std::string(CAIRN
 
 // Skips the calling test when the shared data is absent (fails instead
 // under CAIRN_REQUIRE_DATA=1, see support/data.h).
-#define CAIRN_REQUIRE_SHARED(rel)                                                                  \
-  CAIRN_NEED_DATA(std::filesystem::exists(::cairn::test::SharedData(rel)),                         \
+#define CAIRN_REQUIRE_SHARED(rel)                                          \
+  CAIRN_NEED_DATA(std::filesystem::exists(::cairn::test::SharedData(rel)), \
                   ::cairn::test::SharedData(rel) << " (tests read ../shared/data beside the repository)")
 
 class TempDir {

@@ -84,7 +84,8 @@ Status WriteSubmapDescriptors(const PlaceMap& map, size_t dim, const std::string
     std::fill(row.begin(), row.end(), 0.f);
     for (int i = 0; i < 3; ++i) row[i] = static_cast<float>(s.meta.origin.translation()[i]);
     if (static_cast<size_t>(s.retriever.size()) == dim) std::copy_n(s.retriever.data(), dim, row.begin() + 3);
-    if (static_cast<size_t>(s.retriever_scan.size()) == dim) std::copy_n(s.retriever_scan.data(), dim, row.begin() + 3 + dim);
+    if (static_cast<size_t>(s.retriever_scan.size()) == dim)
+      std::copy_n(s.retriever_scan.data(), dim, row.begin() + 3 + dim);
     std::fwrite(row.data(), sizeof(float), row.size(), f);
   }
   return std::fclose(f) == 0 ? Status::Ok() : MakeError("writing --dump-descriptors file " + path + " failed");
@@ -93,8 +94,11 @@ Status WriteSubmapDescriptors(const PlaceMap& map, size_t dim, const std::string
 void QueryDescriptorRows(FILE* f, size_t condition, size_t query, int session, const Pose& truth,
                          const std::vector<Eigen::VectorXf>& retriever) {
   for (size_t y = 0; y < retriever.size(); ++y) {
-    std::vector<float> row = {static_cast<float>(condition), static_cast<float>(query), static_cast<float>(session),
-                              static_cast<float>(truth.translation().x()), static_cast<float>(truth.translation().y()),
+    std::vector<float> row = {static_cast<float>(condition),
+                              static_cast<float>(query),
+                              static_cast<float>(session),
+                              static_cast<float>(truth.translation().x()),
+                              static_cast<float>(truth.translation().y()),
                               static_cast<float>(y)};
     row.insert(row.end(), retriever[y].data(), retriever[y].data() + retriever[y].size());
     std::fwrite(row.data(), sizeof(float), row.size(), f);
@@ -198,16 +202,22 @@ int main(int argc, char** argv) {
   app.add_option("--trigger-correspondences", a.localizer.trigger_correspondences, "correspondences the trigger scores")
       ->capture_default_str();
   app.add_option("--fpfh-radius", a.place.fpfh.feature_radius_m, "FPFH radius, m (map rebuild)")->capture_default_str();
-  app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")->capture_default_str();
-  app.add_option("--max-keypoints", a.place.fpfh.max_keypoints, "keypoints per cloud (map rebuild)")->capture_default_str();
+  app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")
+      ->capture_default_str();
+  app.add_option("--max-keypoints", a.place.fpfh.max_keypoints, "keypoints per cloud (map rebuild)")
+      ->capture_default_str();
   app.add_option("--descriptor-weight", a.localizer.descriptor_weight, "rerank: weight of the descriptor distance")
       ->capture_default_str();
-  app.add_option("--top-k", a.localizer.top_k, "candidates kept per query (and verified, with a rerank)")->capture_default_str();
-  app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")->capture_default_str();
+  app.add_option("--top-k", a.localizer.top_k, "candidates kept per query (and verified, with a rerank)")
+      ->capture_default_str();
+  app.add_option("--shortlist", a.localizer.shortlist, "ring-key neighbours ranked by the full distance")
+      ->capture_default_str();
   app.add_option("--descriptors", a.descriptors, "retrieval descriptors: scan_context, retriever, fusion")
-      ->delimiter(',')->capture_default_str();
+      ->delimiter(',')
+      ->capture_default_str();
   app.add_option("--learned-model", a.learned_model, "weights of the learned path (models/cairn-learned.safetensors)");
-  app.add_option("--fusion-weight", a.localizer.fusion_weight, "fusion: weight of the Retriever distance")->capture_default_str();
+  app.add_option("--fusion-weight", a.localizer.fusion_weight, "fusion: weight of the Retriever distance")
+      ->capture_default_str();
   app.add_option("--dump-candidates", a.dump_candidates, "CSV of every candidate (analysis of rerank scores)");
   app.add_option("--dump-descriptors", a.dump_descriptors,
                  "PREFIX: writes the Retriever descriptors of the map and of every query, raw float32 rows, to "
@@ -303,8 +313,10 @@ int main(int argc, char** argv) {
   Progress progress("queries", conditions.size() * queries.size());
   size_t done = 0;
   FILE* dump = a.dump_candidates.empty() ? nullptr : std::fopen(a.dump_candidates.c_str(), "w");
-  if (dump) std::fprintf(dump, "condition,variant,query,rank,label,descriptor_distance,verification,distance_m,"
-                               "scan_context_distance,retriever_distance\n");
+  if (dump)
+    std::fprintf(dump,
+                 "condition,variant,query,rank,label,descriptor_distance,verification,distance_m,"
+                 "scan_context_distance,retriever_distance\n");
   for (size_t c = 0; c < conditions.size(); ++c) {
     for (size_t qi = 0; qi < queries.size(); ++qi) {
       auto scan = ReadKittiBin(queries[qi].path);
@@ -333,8 +345,9 @@ int main(int argc, char** argv) {
                          cand.scan_context_distance, cand.retriever_distance);
         }
         if (!r->candidates.empty())
-          o.similarity = variants[v].rerank == RerankMode::kNever ? 1.0 - r->candidates[0].descriptor_distance
-                                                           : std::clamp<double>(r->candidates[0].verification_score, 0, 1);
+          o.similarity = variants[v].rerank == RerankMode::kNever
+                             ? 1.0 - r->candidates[0].descriptor_distance
+                             : std::clamp<double>(r->candidates[0].verification_score, 0, 1);
         o.fired = r->trigger_fired;
         o.prior = r->prior;
         o.truth = truth;
@@ -355,7 +368,9 @@ int main(int argc, char** argv) {
   curves.benchmark = a.benchmark;
   for (const auto& p : db_positions) curves.database.push_back(p.head<2>());
   std::printf("\n%s: %zu submaps, %zu queries\n", a.benchmark.c_str(), (*map)->size(), queries.size());
-  std::printf("| variant | threshold | condition | R@1 | R@5 | R@10 | R@1%% | maxF1 | EP | AwC-FT | pose m (med/p95) | pose deg (med/p95) | trigger |\n");
+  std::printf(
+      "| variant | threshold | condition | R@1 | R@5 | R@10 | R@1%% | maxF1 | EP | AwC-FT | pose m (med/p95) | pose "
+      "deg (med/p95) | trigger |\n");
   std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (size_t v = 0; v < variants.size(); ++v) {
     eval::VariantReport rep;
@@ -375,7 +390,9 @@ int main(int argc, char** argv) {
         if (!classified) return Fail(classified.error());
         const auto m = eval::EvaluateRetrieval(*classified, db_positions.size());
         eval::ConditionMetrics cm;
-        auto at = [&](int n) { return m.recall_at_n.recall.size() >= static_cast<size_t>(n) ? m.recall_at_n.recall[n - 1] : NAN; };
+        auto at = [&](int n) {
+          return m.recall_at_n.recall.size() >= static_cast<size_t>(n) ? m.recall_at_n.recall[n - 1] : NAN;
+        };
         cm.recall_at_1 = at(1);
         cm.recall_at_5 = at(5);
         cm.recall_at_10 = at(10);
@@ -400,11 +417,11 @@ int main(int argc, char** argv) {
         cm.pose_error_deg_p95 = pe.ok() ? pe->rotation_p95_deg : NAN;
         cm.trigger_ratio = outs.empty() ? 0 : static_cast<double>(fired) / outs.size();
         rep.results[tname][conditions[c].name] = cm;
-        std::printf("| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f |\n",
-                    vname.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5,
-                    cm.recall_at_10, cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft,
-                    cm.pose_error_m_median, cm.pose_error_m_p95, cm.pose_error_deg_median, cm.pose_error_deg_p95,
-                    cm.trigger_ratio);
+        std::printf(
+            "| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f |\n",
+            vname.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5, cm.recall_at_10,
+            cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft, cm.pose_error_m_median, cm.pose_error_m_p95,
+            cm.pose_error_deg_median, cm.pose_error_deg_p95, cm.trigger_ratio);
         eval::CurveSet set = MakeCurveSet(m, *classified, outs);
         set.variant = vname;
         set.descriptor = rep.descriptor;
@@ -431,16 +448,19 @@ int main(int argc, char** argv) {
     rep.stage_latency_ms["retrieval"] = pct(ret);
     rep.stage_latency_ms["verification"] = pct(verif);
     rep.stage_latency_ms["pose"] = pct(pose);
-    rep.index_memory_bytes = static_cast<int64_t>((*map)->ring_index().MemoryBytes() +
-                                                  (*map)->retriever_index().MemoryBytes() +
-                                                  (*map)->retriever_scan_index().MemoryBytes());
+    rep.index_memory_bytes =
+        static_cast<int64_t>((*map)->ring_index().MemoryBytes() + (*map)->retriever_index().MemoryBytes() +
+                             (*map)->retriever_scan_index().MemoryBytes());
     if (summary.ok() && summary->submaps)
-      rep.bytes_per_submap = static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes +
-                                                 summary->local_feature_bytes) / summary->submaps;
-    std::printf("| %s | latency ms p50/p95/p99 | %.1f / %.1f / %.1f (descriptor %.1f, retrieval %.2f, verification %.1f, pose %.1f at p50) |\n",
-                vname.c_str(), rep.latency_ms.p50, rep.latency_ms.p95, rep.latency_ms.p99,
-                rep.stage_latency_ms["descriptor"].p50, rep.stage_latency_ms["retrieval"].p50,
-                rep.stage_latency_ms["verification"].p50, rep.stage_latency_ms["pose"].p50);
+      rep.bytes_per_submap =
+          static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes + summary->local_feature_bytes) /
+          summary->submaps;
+    std::printf(
+        "| %s | latency ms p50/p95/p99 | %.1f / %.1f / %.1f (descriptor %.1f, retrieval %.2f, verification %.1f, pose "
+        "%.1f at p50) |\n",
+        vname.c_str(), rep.latency_ms.p50, rep.latency_ms.p95, rep.latency_ms.p99,
+        rep.stage_latency_ms["descriptor"].p50, rep.stage_latency_ms["retrieval"].p50,
+        rep.stage_latency_ms["verification"].p50, rep.stage_latency_ms["pose"].p50);
     // Covariance consistency: mean NEES of reliable priors on correct
     // retrievals (6 for an honest 6-DoF covariance; chi2(6) 95% bound 12.59).
     {
@@ -461,9 +481,11 @@ int main(int argc, char** argv) {
         within += e <= 12.59;
       }
       auto med = eval::Percentile(all, 50);
-      std::printf("| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
-                  vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN,
-                  n ? sum / n : NAN, n ? double(within) / n : NAN, n);
+      std::printf(
+          "| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within "
+          "chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
+          vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN, n ? sum / n : NAN,
+          n ? double(within) / n : NAN, n);
       // Clean Recall@1 (25 m) per query session, and where the wrong top-1
       // answers lie: a neighbouring stretch, or another street that looks alike.
       std::vector<size_t> correct(a.queries.size()), judged(a.queries.size());

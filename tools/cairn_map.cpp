@@ -35,7 +35,7 @@ int Build(const BuildArgs& a) {
     std::fprintf(stderr, "cairn-map: %s\n", seq.error().c_str());
     return 2;
   }
-  auto store = OpenSqliteStore({a.store});
+  auto store = OpenStore({a.store});
   if (!store) {
     std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
     return 2;
@@ -96,7 +96,7 @@ int Build(const BuildArgs& a) {
 }
 
 int Summary(const std::string& path) {
-  auto store = OpenSqliteStore({path});
+  auto store = OpenStore({path});
   if (!store) {
     std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
     return 2;
@@ -130,7 +130,7 @@ int Summary(const std::string& path) {
 }
 
 int Export(const std::string& path, const std::string& id, const std::string& out) {
-  auto store = OpenSqliteStore({path});
+  auto store = OpenStore({path});
   if (!store) {
     std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
     return 2;
@@ -157,9 +157,9 @@ int Export(const std::string& path, const std::string& id, const std::string& ou
 
 // Training data for training/: the submaps of a session exactly as the
 // learned descriptor sees them in the server (isolated returns removed,
-// levelled, cropped; see LevelledPlaceCloud). Little-endian layout:
+// leveled, cropped; see LeveledPlaceCloud). Little-endian layout:
 //   "CRNDSET1", u32 count, then per submap: f64 pose[12] (3x4 row-major,
-//   submap -> map), f64 travel_m, u32 n, f32 xyz[n][3] (levelled submap frame).
+//   submap -> map), f64 travel_m, u32 n, f32 xyz[n][3] (leveled submap frame).
 int Dataset(const BuildArgs& a, const std::string& out) {
   auto seq = OpenKittiSequence(a.kitti);
   if (!seq) {
@@ -177,7 +177,7 @@ int Dataset(const BuildArgs& a, const std::string& out) {
   SubmapBuilder builder(a.builder);
   auto take = [&](const std::vector<BuiltSubmap>& built) {
     for (const auto& b : built) {
-      const PointCloud c = LevelledPlaceCloud(b.cloud, a.place);
+      const PointCloud c = LeveledPlaceCloud(b.cloud, a.place);
       double pose[13];
       const Eigen::Matrix<double, 3, 4> m = b.origin.matrix().topRows<3>();
       for (int r = 0; r < 3; ++r)
@@ -239,11 +239,12 @@ int main(int argc, char** argv) {
   exp->add_option("--out", export_out, "output .ply or .pcd")->required();
   BuildArgs d;
   std::string dataset_out;
-  auto* ds = app.add_subcommand("dataset", "write a session's levelled submaps for training/");
+  auto* ds = app.add_subcommand("dataset", "write a session's leveled submaps for training/");
   ds->add_option("--kitti", d.kitti, "folder with velodyne/, poses.txt")->required()->check(CLI::ExistingDirectory);
   ds->add_option("--out", dataset_out, "output file")->required();
   ds->add_option("--spacing", d.builder.spacing_m, "metres of travel between submaps")->capture_default_str();
-  ds->add_option("--window", d.builder.window_m, "metres of travel merged per submap (0: single scans)")->capture_default_str();
+  ds->add_option("--window", d.builder.window_m, "metres of travel merged per submap (0: single scans)")
+      ->capture_default_str();
   ds->add_option("--radius", d.builder.crop_radius_m, "crop radius, metres")->capture_default_str();
   ds->add_option("--voxel", d.builder.voxel_m, "voxel size, metres")->capture_default_str();
   CLI11_PARSE(app, argc, argv);

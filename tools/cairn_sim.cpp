@@ -48,13 +48,13 @@ class Progress {
 };
 
 struct RouteArgs {
-  std::string route_csv;     // Boreas CSV of the drive
-  std::string origin_csv;    // map origin (first pose); default: route
-  std::string world_csv;     // route the world is built around; default: origin csv
-  double generate_m = 0.0;   // > 0: generated route of this length instead of a CSV
-  double bend_deg = 0.0;     // generated route: streets bend up to this much per ~25 m
-  double lateral_m = 0.0;    // drive this far left (+) or right (-) of the route: another lane
-  bool reverse = false;      // drive the route in the opposite direction
+  std::string route_csv;    // Boreas CSV of the drive
+  std::string origin_csv;   // map origin (first pose); default: route
+  std::string world_csv;    // route the world is built around; default: origin csv
+  double generate_m = 0.0;  // > 0: generated route of this length instead of a CSV
+  double bend_deg = 0.0;    // generated route: streets bend up to this much per ~25 m
+  double lateral_m = 0.0;   // drive this far left (+) or right (-) of the route: another lane
+  bool reverse = false;     // drive the route in the opposite direction
 };
 
 // The driven route from the loaded one; the world stays built around the original line.
@@ -166,7 +166,9 @@ int main(int argc, char** argv) {
   std::string kitti_dir;
   int n_scans = 8;
   double spacing_m = 60.0;
-  real->add_option("--kitti", kitti_dir, "folder with KITTI 000720.bin and 001500.bin")->required()->check(CLI::ExistingDirectory);
+  real->add_option("--kitti", kitti_dir, "folder with KITTI 000720.bin and 001500.bin")
+      ->required()
+      ->check(CLI::ExistingDirectory);
   real->add_option("--seed", seed, "world seed")->capture_default_str();
   real->add_option("--scans", n_scans, "simulated scans to average")->capture_default_str();
   real->add_option("--spacing-m", spacing_m, "travel between simulated scans")->capture_default_str();
@@ -191,7 +193,9 @@ int main(int argc, char** argv) {
     auto base = BuildWorld(loaded->world_line, wc);
     if (!base) return Fail(base.error());
     SessionChanges ch = DefaultChanges(session_index);
-    auto over = [](double v, double& dst) { if (v >= 0) dst = v; };
+    auto over = [](double v, double& dst) {
+      if (v >= 0) dst = v;
+    };
     over(cars_moved, ch.cars_moved);
     over(cars_removed, ch.cars_removed);
     over(cars_added, ch.cars_added);
@@ -208,11 +212,11 @@ int main(int argc, char** argv) {
                  "cairn-sim: world %.0f m of route, %zu buildings, %zu trees, %zu cars, %zu objects; "
                  "session %d, %s, %zu scans -> %s\n",
                  world.route.length(), world.Count(ObjectKind::kBuilding), world.Count(ObjectKind::kTree),
-                 world.Count(ObjectKind::kCar), world.objects.size(), session_index, preset.c_str(),
-                 selected->size(), out_dir.c_str());
+                 world.Count(ObjectKind::kCar), world.objects.size(), session_index, preset.c_str(), selected->size(),
+                 out_dir.c_str());
     Progress progress("scans");
-    Status st = WriteKittiSequence(world, loaded->route, *selected, sc, out_dir,
-                                   [&](size_t d, size_t t) { progress(d, t); });
+    Status st =
+        WriteKittiSequence(world, loaded->route, *selected, sc, out_dir, [&](size_t d, size_t t) { progress(d, t); });
     if (!st.ok()) return Fail(st.error());
     return 0;
   }

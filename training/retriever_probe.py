@@ -50,7 +50,7 @@ def load(path):
     return enc, ret, meta
 
 
-def levelled(s):
+def leveled(s):
     """The cloud with its pose's roll and pitch removed (yaw kept)."""
     r = s.pose[:3, :3].astype(np.float64)
     y = np.arctan2(r[1, 0], r[0, 0])
@@ -98,7 +98,7 @@ def main():
         clouds = read_dataset(path, session)[::every]
         with torch.no_grad():
             out = (np.array([s.position for s in clouds]),
-                   [T.encoded(lambda c: encode_cells(enc, c), levelled(s) if a.level else s.xyz, 1.0, vb) for s in clouds],
+                   [T.encoded(lambda c: encode_cells(enc, c), leveled(s) if a.level else s.xyz, 1.0, vb) for s in clouds],
                    travel_yaws([s.pose for s in clouds]))
         pickle.dump(out, open(f, "wb"), protocol=4)
         return out
@@ -117,7 +117,7 @@ def main():
                 sys.exit("retriever_probe: --reference-scans must hold one scan per submap, at the submaps' origins")
             rdesc = T.describe(ret, rdb, int(meta["max_tokens"]), yaws=list(np.broadcast_to(turn, (len(db),))))
         print(f"{len(db)} submaps, {yaws} query yaws, submaps turned by {a.db_yaw:g} deg"
-              f"{' from their travel frame' if a.travel_frame else ''}{', levelled' if a.level else ''}"
+              f"{' from their travel frame' if a.travel_frame else ''}{', leveled' if a.level else ''}"
               f"{', and their reference scans' if rdesc is not None else ''}"
               f"; travel yaw median {np.degrees(np.median(dtravel)):.1f} deg")
         for qf in a.query:

@@ -488,7 +488,7 @@ def main():
     vpos = np.array([s.position for s in vq])
     v_clean = [enc_cloud(s.xyz) for s in vq]
     v_pert = [enc_cloud(perturb(s.xyz, rng)[0]) for s in vq]
-    log(f"encoded {len(db)} database entries ({len(db) - sum(map(len, scan_src.values()))} submaps), {len(queries)} "
+    log(f"encoded {len(db)} database submaps, {len(queries)} "
         f"training queries (clean + augmented); validation town: {len(vdb)} database entries, {len(vq)} query scans")
 
     def heldout(ret, perturbed=True, yaws=None):  # ret in eval mode

@@ -43,11 +43,13 @@ bool Unreachable(grpc::StatusCode code) {
 
 int ReportRpcError(const GlobalOptions& g, const std::string& what, const grpc::Status& st) {
   if (st.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-    std::fprintf(stderr, "cairn %s: no answer from %s within %.0f s (DEADLINE_EXCEEDED: %s); "
+    std::fprintf(stderr,
+                 "cairn %s: no answer from %s within %.0f s (DEADLINE_EXCEEDED: %s); "
                  "the server may be overloaded or the link slow; raise --deadline-s\n",
                  what.c_str(), g.server.c_str(), g.deadline_s, st.error_message().c_str());
   } else if (Unreachable(st.error_code())) {
-    std::fprintf(stderr, "cairn %s: cannot reach cairn-server at %s (UNAVAILABLE: %s); "
+    std::fprintf(stderr,
+                 "cairn %s: cannot reach cairn-server at %s (UNAVAILABLE: %s); "
                  "is it running, and is --server right?\n",
                  what.c_str(), g.server.c_str(), st.error_message().c_str());
   } else {
@@ -117,8 +119,9 @@ Result<ScanFolder> OpenScanFolder(const std::string& dir, bool require_poses) {
   }
   // No ground truth: the scans alone, in file-name order, at KITTI's 10 Hz.
   if (!fs::is_directory(velodyne))
-    return MakeError(dir + ": neither a KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt) nor a folder of "
-                           ".pcd/.ply clouds with poses.txt or groundtruth.txt");
+    return MakeError(dir +
+                     ": neither a KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt) nor a folder of "
+                     ".pcd/.ply clouds with poses.txt or groundtruth.txt");
   for (const auto& e : fs::directory_iterator(velodyne))
     if (e.path().extension() == ".bin") out.scan_paths.push_back(e.path().string());
   std::sort(out.scan_paths.begin(), out.scan_paths.end());

@@ -14,7 +14,7 @@ int RunInfo(const GlobalOptions& g);
 
 struct IngestOptions {
   std::string dir;
-  std::string session;       // session id (also its name unless --name)
+  std::string session;  // session id (also its name unless --name)
   std::string name;
   std::string sensor = "unknown";
   bool leave_open = false;   // --no-commit: do not commit (ingest a session in parts)
@@ -27,17 +27,17 @@ int RunIngest(const GlobalOptions& g, const IngestOptions& o);
 
 struct LocalizeOptions {
   std::string dir;
-  size_t every = 1;            // send every N-th scan
-  std::string csv;             // empty: no CSV
-  bool raw = false;            // raw float32 instead of downsampled + Draco
-  float voxel_m = 0.2f;        // client-side downsampling before Draco (0: none)
+  size_t every = 1;      // send every N-th scan
+  std::string csv;       // empty: no CSV
+  bool raw = false;      // raw float32 instead of downsampled + Draco
+  float voxel_m = 0.2f;  // client-side downsampling before Draco (0: none)
   double scan_max_error_m = 0.01;
-  uint32_t top_k = 0;          // 0: the server's default
+  uint32_t top_k = 0;  // 0: the server's default
   double recall_radius_m = 25.0;
   double per_scan_deadline_s = 5.0;  // added to --deadline-s per scan for the whole stream
-  bool realtime = false;       // send each scan at its recorded time (times.txt) instead of as fast as possible
-  std::string descriptor;      // scan_context, retriever, fusion; empty: the server's default
-  std::string encode_model;    // client-side encoding: send the learned latent of each scan instead of points
+  bool realtime = false;             // send each scan at its recorded time (times.txt) instead of as fast as possible
+  std::string descriptor;            // scan_context, retriever, fusion; empty: the server's default
+  std::string encode_model;          // client-side encoding: send the learned latent of each scan instead of points
 };
 int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);
 
@@ -45,8 +45,8 @@ struct FetchOptions {
   std::string around;  // "X,Y" in the map frame, metres
   double radius_m = 50.0;
   std::string out_dir;
-  std::string frame = "map";  // "map": placed by the submap origin; "submap": as stored
-  std::string format = "ply";  // "ply" or "pcd"
+  std::string frame = "map";       // "map": placed by the submap origin; "submap": as stored
+  std::string format = "ply";      // "ply" or "pcd"
   std::string encoding = "draco";  // "draco" (exact) or "learned" (the latent cloud, decoded here)
   std::string model;               // the learned weights, for --encoding learned
   int decode_grid = 0;             // points per cell = decode_grid^2; 0: the trained fold

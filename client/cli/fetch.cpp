@@ -50,7 +50,8 @@ std::string FileName(const std::string& id, const std::string& format) {
 // cloud, in the submap's own frame.
 Result<PointCloud> SubmapPoints(const v1::Submap& s, const LearnedModel* model, int grid_side) {
   Result<PointCloud> cloud = MakeError("submap " + s.id() + " came without learned features");
-  if (!model) cloud = api::DecodeCloud(s.geometry(), kMaxPointsPerSubmap, "submap " + s.id() + " geometry");
+  if (!model)
+    cloud = api::DecodeCloud(s.geometry(), kMaxPointsPerSubmap, "submap " + s.id() + " geometry");
   else if (s.learned_features_size() > 0)
     cloud = api::DecodeLatentFeatures(*model, s.learned_features(0), kMaxPointsPerSubmap,
                                       "submap " + s.id() + " learned_features[0]", DecodeConfig{grid_side});
@@ -59,8 +60,8 @@ Result<PointCloud> SubmapPoints(const v1::Submap& s, const LearnedModel* model, 
 
 // Map frame: x y z as doubles, since map coordinates (UTM: 5e6 m) are
 // beyond float32's centimetres; the submap frame stays float32.
-Status WriteSubmapFile(const std::string& path, const std::string& format, const PointCloud& cloud,
-                       const v1::Submap& s, bool map_frame) {
+Status WriteSubmapFile(const std::string& path, const std::string& format, const PointCloud& cloud, const v1::Submap& s,
+                       bool map_frame) {
   if (!map_frame) return format == "pcd" ? WritePcd(path, cloud) : WritePly(path, cloud);
   auto origin = api::ToPose(s.origin(), "submap " + s.id() + " origin");
   if (!origin) return MakeError(origin.error());

@@ -40,8 +40,8 @@ std::string TopSubmap(const v1::LocalizationResult& r) {
 void PrintLine(const Outcome& out) {
   const auto& r = out.result;
   if (r.error_code() != 0) {
-    std::printf("seq %6llu  error %d: %s  rtt %.1f ms\n", static_cast<unsigned long long>(r.sequence()),
-                r.error_code(), r.error_message().c_str(), out.rtt_ms);
+    std::printf("seq %6llu  error %d: %s  rtt %.1f ms\n", static_cast<unsigned long long>(r.sequence()), r.error_code(),
+                r.error_message().c_str(), out.rtt_ms);
     return;
   }
   const float score = r.candidates_size() > 0 ? r.candidates(0).verification_score() : 0.f;
@@ -67,8 +67,8 @@ void WriteCsvRow(std::ofstream& csv, const Outcome& out, double time_s) {
   const auto& r = out.result;
   const auto& p = r.pose_prior();
   const float score = r.candidates_size() > 0 ? r.candidates(0).verification_score() : 0.f;
-  csv << r.sequence() << ',' << time_s << ',' << CsvQuote(TopSubmap(r)) << ',' << score << ','
-      << (out.pose ? 1 : 0) << ',' << (p.reliable() ? 1 : 0) << ',';
+  csv << r.sequence() << ',' << time_s << ',' << CsvQuote(TopSubmap(r)) << ',' << score << ',' << (out.pose ? 1 : 0)
+      << ',' << (p.reliable() ? 1 : 0) << ',';
   if (out.pose)
     csv << out.pose->translation().x() << ',' << out.pose->translation().y() << ',' << out.pose->translation().z()
         << ',' << Yaw(*out.pose) << ',' << p.fitness();
@@ -97,8 +97,7 @@ int PrintEvaluation(const GlobalOptions& g, client::Client& c, const std::vector
       return ReportRpcError(g, "localize (submap origins)", st);
   }
   std::map<std::string, Eigen::Vector2d> origin;
-  for (const auto& s : submaps)
-    origin[s.id()] = {s.origin().translation_m().x(), s.origin().translation_m().y()};
+  for (const auto& s : submaps) origin[s.id()] = {s.origin().translation_m().x(), s.origin().translation_m().y()};
   size_t hits = 0;
   std::vector<double> trans_err, yaw_err;
   for (const auto& out : outcomes) {
@@ -155,8 +154,9 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
   const double first_time_s = indices.empty() ? 0.0 : folder->times_s[indices.front()];
   for (size_t i : indices) {
     if (o.realtime)  // the scan's recorded offset from the first one sent
-      std::this_thread::sleep_until(replay_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                       std::chrono::duration<double>(folder->times_s[i] - first_time_s)));
+      std::this_thread::sleep_until(replay_start +
+                                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                        std::chrono::duration<double>(folder->times_s[i] - first_time_s)));
     auto scan = ReadPointCloud(folder->scan_paths[i]);
     if (!scan) return ReportBadInput(scan.error());
     v1::Scan msg;
@@ -192,7 +192,10 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
   if (auto st = stream->Finish(); !st.ok()) return ReportRpcError(g, "localize", st);
   if (!outcomes.empty())
     std::printf("sent %.1f kB per scan (%s); raw float32 xyz+intensity would be %.1f kB (%.0fx)\n",
-                sent_bytes / outcomes.size() / 1e3, model ? "learned latent" : o.raw ? "raw" : "voxel + Draco",
+                sent_bytes / outcomes.size() / 1e3,
+                model   ? "learned latent"
+                : o.raw ? "raw"
+                        : "voxel + Draco",
                 raw_bytes / outcomes.size() / 1e3, raw_bytes / std::max(1.0, sent_bytes));
   if (csv.is_open()) {
     csv.close();

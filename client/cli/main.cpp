@@ -54,19 +54,23 @@ int RunInfo(const GlobalOptions& g) {
 namespace {
 
 void AddIngest(CLI::App& app, IngestOptions& o) {
-  auto* cmd = app.add_subcommand("ingest", "Build submaps from a KITTI-layout folder and ingest them into a session. "
-                                           "Rerunning an interrupted ingest resumes it: submaps the server already "
-                                           "holds are reported as already present and not stored again.");
-  cmd->add_option("DIR", o.dir, "KITTI-layout folder (velodyne/NNNNNN.bin, poses.txt, optional calib.txt, times.txt) "
-                                "or a folder of PCD/PLY clouds with poses.txt (KITTI rows) or groundtruth.txt (TUM)")
-      ->required()->check(CLI::ExistingDirectory);
+  auto* cmd = app.add_subcommand("ingest",
+                                 "Build submaps from a KITTI-layout folder and ingest them into a session. "
+                                 "Rerunning an interrupted ingest resumes it: submaps the server already "
+                                 "holds are reported as already present and not stored again.");
+  cmd->add_option("DIR", o.dir,
+                  "KITTI-layout folder (velodyne/NNNNNN.bin, poses.txt, optional calib.txt, times.txt) "
+                  "or a folder of PCD/PLY clouds with poses.txt (KITTI rows) or groundtruth.txt (TUM)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--session", o.session, "Session id (also its name unless --name); submap ids are SESSION/NNNNNN")
       ->required();
   cmd->add_option("--name", o.name, "Human-readable session name (default: the session id)");
   cmd->add_option("--sensor", o.sensor, "Sensor model, free-form (e.g. HDL-64E)")->capture_default_str();
   cmd->add_flag("--no-commit", o.leave_open, "Leave the session open after ingesting (ingest it in parts)");
   cmd->add_option("--batch", o.batch_submaps, "Submaps per ingest stream; each acknowledged batch is durable")
-      ->capture_default_str()->check(CLI::Range(1, 64));
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   cmd->add_option("--spacing-m", o.builder.spacing_m, "Travel between submap origins")->capture_default_str();
   cmd->add_option("--window-m", o.builder.window_m, "Travel span of scans merged into a submap")->capture_default_str();
   cmd->add_option("--crop-radius-m", o.builder.crop_radius_m, "Horizontal crop radius")->capture_default_str();
@@ -79,53 +83,63 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
 }
 
 void AddLocalize(CLI::App& app, LocalizeOptions& o) {
-  auto* cmd = app.add_subcommand("localize", "Stream the scans of a folder over the Localize stream, as fast as the "
-                                             "server answers (or at the recorded rate with --realtime), and print one "
-                                             "line per result. With ground truth in DIR, print Recall@1 and the median "
-                                             "pose error at the end.");
-  cmd->add_option("DIR", o.dir, "KITTI-layout folder (velodyne/NNNNNN.bin, optional poses.txt) or a folder of "
-                                "PCD/PLY clouds with optional poses.txt / groundtruth.txt")
-      ->required()->check(CLI::ExistingDirectory);
+  auto* cmd = app.add_subcommand("localize",
+                                 "Stream the scans of a folder over the Localize stream, as fast as the "
+                                 "server answers (or at the recorded rate with --realtime), and print one "
+                                 "line per result. With ground truth in DIR, print Recall@1 and the median "
+                                 "pose error at the end.");
+  cmd->add_option("DIR", o.dir,
+                  "KITTI-layout folder (velodyne/NNNNNN.bin, optional poses.txt) or a folder of "
+                  "PCD/PLY clouds with optional poses.txt / groundtruth.txt")
+      ->required()
+      ->check(CLI::ExistingDirectory);
   cmd->add_option("--every", o.every, "Send every N-th scan")->capture_default_str()->check(CLI::PositiveNumber);
-  cmd->add_flag("--realtime", o.realtime, "Send scans at their recorded rate (times.txt) instead of as fast as possible");
+  cmd->add_flag("--realtime", o.realtime,
+                "Send scans at their recorded rate (times.txt) instead of as fast as possible");
   cmd->add_option("--csv", o.csv, "Write one CSV row per result (sequence, submap, pose, timing) to this file");
   cmd->add_flag("--raw", o.raw, "Send full scans as raw float32 instead of voxel-downsampled, Draco-encoded scans");
   cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before Draco (0: none)")
       ->capture_default_str();
   cmd->add_option("--top-k", o.top_k, "Candidates per result (0: the server's default)")->capture_default_str();
-  cmd->add_option("--descriptor", o.descriptor, "Retrieval descriptor: scan_context, retriever or fusion "
-                                                "(default: the server's)")
+  cmd->add_option("--descriptor", o.descriptor,
+                  "Retrieval descriptor: scan_context, retriever or fusion "
+                  "(default: the server's)")
       ->check(CLI::IsMember({"scan_context", "retriever", "fusion"}));
-  cmd->add_option("--client-encode", o.encode_model, "Encode each scan here with these learned weights "
-                                                     "(models/cairn-learned.safetensors) and send only the latent "
-                                                     "cloud, a few kB per scan")
+  cmd->add_option("--client-encode", o.encode_model,
+                  "Encode each scan here with these learned weights "
+                  "(models/cairn-learned.safetensors) and send only the latent "
+                  "cloud, a few kB per scan")
       ->check(CLI::ExistingFile);
   cmd->add_option("--recall-radius-m", o.recall_radius_m, "A top-1 submap this close to the true position is a hit")
       ->capture_default_str();
 }
 
 void AddFetch(CLI::App& app, FetchOptions& o) {
-  auto* cmd = app.add_subcommand("fetch", "Write the committed submaps intersecting a circle as PLY or PCD files "
-                                          "(binary; map frame: double x y z, submap frame: float), one per submap, named by the "
-                                          "submap id percent-encoded (every byte but [A-Za-z0-9_-] and a non-leading "
-                                          "'.' as %XX: 's/a/b' -> s%2Fa%2Fb.ply).");
+  auto* cmd = app.add_subcommand("fetch",
+                                 "Write the committed submaps intersecting a circle as PLY or PCD files "
+                                 "(binary; map frame: double x y z, submap frame: float), one per submap, named by the "
+                                 "submap id percent-encoded (every byte but [A-Za-z0-9_-] and a non-leading "
+                                 "'.' as %XX: 's/a/b' -> s%2Fa%2Fb.ply).");
   cmd->add_option("--around", o.around, "Circle centre X,Y in the map frame, metres")->required();
-  cmd->add_option("--radius", o.radius_m, "Circle radius, metres")->capture_default_str()->check(
-      CLI::PositiveNumber);
+  cmd->add_option("--radius", o.radius_m, "Circle radius, metres")->capture_default_str()->check(CLI::PositiveNumber);
   cmd->add_option("--out", o.out_dir, "Output folder (created if missing)")->required();
   cmd->add_option("--frame", o.frame,
                   "Frame of the written points: 'map' (default; points placed by the submap's origin, so the "
                   "files overlay each other) or 'submap' (as stored, in the submap's own frame)")
-      ->capture_default_str()->check(CLI::IsMember({"map", "submap"}));
+      ->capture_default_str()
+      ->check(CLI::IsMember({"map", "submap"}));
   cmd->add_option("--format", o.format, "File format: ply (binary) or pcd (binary)")
-      ->capture_default_str()->check(CLI::IsMember({"ply", "pcd"}));
+      ->capture_default_str()
+      ->check(CLI::IsMember({"ply", "pcd"}));
   cmd->add_option("--encoding", o.encoding,
                   "What to download: 'draco' (default; the exact stored geometry) or 'learned' (the latent "
                   "cloud, a fraction of the bytes, decoded here with --model; cropped to the server's "
                   "query radius, intensity 0)")
-      ->capture_default_str()->check(CLI::IsMember({"draco", "learned"}));
-  cmd->add_option("--model", o.model, "Learned weights for --encoding learned (the server's, e.g. "
-                                      "models/cairn-learned.safetensors)");
+      ->capture_default_str()
+      ->check(CLI::IsMember({"draco", "learned"}));
+  cmd->add_option("--model", o.model,
+                  "Learned weights for --encoding learned (the server's, e.g. "
+                  "models/cairn-learned.safetensors)");
   cmd->add_option("--decode-grid", o.decode_grid,
                   "For --encoding learned: draw each 1 m cell with N x N points (default: the trained 8; 12 gives "
                   "a closer surface, README 'Compression')")
@@ -137,14 +151,16 @@ void AddFetch(CLI::App& app, FetchOptions& o) {
 
 int main(int argc, char** argv) {
   using namespace cairn::cli;
-  CLI::App app{"cairn: command-line client of cairn-server.\n"
-               "Exit codes: 0 ok, 1 the server refused or failed the request, 2 bad arguments or input, "
-               "3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED)."};
+  CLI::App app{
+      "cairn: command-line client of cairn-server.\n"
+      "Exit codes: 0 ok, 1 the server refused or failed the request, 2 bad arguments or input, "
+      "3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED)."};
   app.require_subcommand(1);
   GlobalOptions g;
   app.add_option("--server", g.server, "cairn-server address HOST:PORT")->capture_default_str();
   app.add_option("--deadline-s", g.deadline_s, "Deadline per call (localize: plus 5 s per scan for the stream)")
-      ->capture_default_str()->check(CLI::PositiveNumber);
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_subcommand("sessions", "List the map's sessions");
   app.add_subcommand("info", "Show the map: sessions, submaps, extent, descriptor kinds, store size");
   IngestOptions ingest;

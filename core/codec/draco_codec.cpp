@@ -123,8 +123,7 @@ Result<std::string> EncodeDraco(const PointCloud& cloud, const DracoEncodeConfig
     const float range = static_cast<float>(std::max(step * ((1 << bits) - 1), extent));
     // The bound written into the frame must hold for every point: check it
     // with Draco's own arithmetic before encoding.
-    if (auto v = VerifyBound(cloud, Quantization{lo, range, bits}, config.max_error_m); !v)
-      return MakeError(v.error());
+    if (auto v = VerifyBound(cloud, Quantization{lo, range, bits}, config.max_error_m); !v) return MakeError(v.error());
     draco::ExpertEncoder enc(*pc);
     enc.SetAttributeExplicitQuantization(pos, bits, 3, lo.data(), range);
     if (with_intensity)
@@ -165,7 +164,8 @@ Result<PointCloud> DecodeDraco(std::string_view blob, const DracoDecodeConfig& c
     return MakeError("DecodeDraco: payload is " + std::to_string(blob.size() - kDracoHeaderBytes) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
   const std::string_view payload = blob.substr(kDracoHeaderBytes);
-  if (Crc32(payload) != Get<uint32_t>(blob, 16)) return MakeError("DecodeDraco: payload checksum mismatch; corrupt blob");
+  if (Crc32(payload) != Get<uint32_t>(blob, 16))
+    return MakeError("DecodeDraco: payload checksum mismatch; corrupt blob");
   PointCloud cloud;
   if (n == 0) return cloud;
 
@@ -174,7 +174,9 @@ Result<PointCloud> DecodeDraco(std::string_view blob, const DracoDecodeConfig& c
   const codec_internal::DracoAttributeSpec position{draco::GeometryAttribute::POSITION, draco::DT_FLOAT32, 3};
   const codec_internal::DracoAttributeSpec intensity{draco::GeometryAttribute::GENERIC, draco::DT_FLOAT32, 1};
   const codec_internal::DracoAttributeSpec layout[2] = {position, intensity};
-  if (auto st = codec_internal::CheckDracoLayout(payload, n, std::span(layout, (flags & 1) ? 2 : 1), "DecodeDraco", "points"); !st)
+  if (auto st =
+          codec_internal::CheckDracoLayout(payload, n, std::span(layout, (flags & 1) ? 2 : 1), "DecodeDraco", "points");
+      !st)
     return MakeError(st.error());
 
   return codec_internal::GuardAllocation("DecodeDraco", [&]() -> Result<PointCloud> {

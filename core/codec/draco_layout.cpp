@@ -58,7 +58,8 @@ Status CheckDracoLayout(std::string_view payload, uint32_t points, std::span<con
                         const char* who, const char* unit) {
   const std::string w(who);
   auto bad = [&](const std::string& what) {
-    return Status(MakeError(w + ": Draco payload " + what + "; Cairn's encoders never write that (corrupt or foreign blob)"));
+    return Status(
+        MakeError(w + ": Draco payload " + what + "; Cairn's encoders never write that (corrupt or foreign blob)"));
   };
   Reader r(payload);
   char magic[5];

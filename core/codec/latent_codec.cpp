@@ -20,7 +20,7 @@ constexpr char kMagic[4] = {'C', 'R', 'N', 'L'};
 constexpr uint16_t kVersion = 3;
 constexpr size_t kV1HeaderBytes = 24;  // version 1: no model field
 constexpr size_t kV2HeaderBytes = 28;  // version 2: no travel yaw
-constexpr int kMaxDc = 127;          // Draco stores component counts as int8
+constexpr int kMaxDc = 127;            // Draco stores component counts as int8
 // Keys within +-2^23 keep every key, the extent and the quantization range
 // below 2^24, where float holds integers exactly.
 constexpr int kMaxKey = 1 << 23;
@@ -38,14 +38,15 @@ bool KeyLess(const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
 Status CheckLatent(const LatentCloud& latent) {
   if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m))
     return MakeError("EncodeLatentBlob: voxel_m must be a positive finite number of metres");
-  if (latent.dc < 0 || latent.dc > kMaxDc) return MakeError("EncodeLatentBlob: dc must be in 0..127");
+  if (latent.code_bytes < 0 || latent.code_bytes > kMaxDc) return MakeError("EncodeLatentBlob: dc must be in 0..127");
   if (latent.keys.size() > UINT32_MAX) return MakeError("EncodeLatentBlob: too many cells for one blob");
-  if (latent.codes.size() != latent.keys.size() * static_cast<size_t>(latent.dc))
-    return MakeError("EncodeLatentBlob: codes hold " + std::to_string(latent.codes.size()) + " bytes, expected cells x dc = " +
-                     std::to_string(latent.keys.size()) + " x " + std::to_string(latent.dc));
+  if (latent.codes.size() != latent.keys.size() * static_cast<size_t>(latent.code_bytes))
+    return MakeError("EncodeLatentBlob: codes hold " + std::to_string(latent.codes.size()) +
+                     " bytes, expected cells x dc = " + std::to_string(latent.keys.size()) + " x " +
+                     std::to_string(latent.code_bytes));
   if (!std::isfinite(latent.travel_yaw_rad))
     return MakeError("EncodeLatentBlob: travel_yaw_rad must be a finite angle in radians");
-  if (!latent.keys.empty() && latent.dc == 0)
+  if (!latent.keys.empty() && latent.code_bytes == 0)
     return MakeError("EncodeLatentBlob: a non-empty latent needs dc >= 1 code bytes per cell");
   for (size_t i = 0; i < latent.keys.size(); ++i) {
     if ((latent.keys[i].array().abs() >= kMaxKey).any())
@@ -128,9 +129,9 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
     builder.Start(n);
     const int pos_att = builder.AddAttribute(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32);
     builder.SetAttributeValuesForAllPoints(pos_att, pos.data(), sizeof(Eigen::Vector3f));
-    const int code_att =
-        builder.AddAttribute(draco::GeometryAttribute::GENERIC, static_cast<int8_t>(latent.dc), draco::DT_UINT8);
-    builder.SetAttributeValuesForAllPoints(code_att, latent.codes.data(), static_cast<int>(latent.dc));
+    const int code_att = builder.AddAttribute(draco::GeometryAttribute::GENERIC, static_cast<int8_t>(latent.code_bytes),
+                                              draco::DT_UINT8);
+    builder.SetAttributeValuesForAllPoints(code_att, latent.codes.data(), static_cast<int>(latent.code_bytes));
     std::unique_ptr<draco::PointCloud> pc = builder.Finalize(false);  // no dedup: every cell stays a point
     if (!pc) return MakeError("EncodeLatentBlob: Draco could not build the point cloud");
 
@@ -151,7 +152,7 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
   std::string blob(kLatentHeaderBytes, '\0');
   std::memcpy(blob.data(), kMagic, 4);
   Put<uint16_t>(&blob, 4, kVersion);
-  Put<uint16_t>(&blob, 6, static_cast<uint16_t>(latent.dc));
+  Put<uint16_t>(&blob, 6, static_cast<uint16_t>(latent.code_bytes));
   Put<uint32_t>(&blob, 8, n);
   Put<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
   Put<uint32_t>(&blob, 16, Crc32(payload));
@@ -191,7 +192,7 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
   latent.voxel_m = Get<float>(blob, 20);
   latent.model = version == 1 ? 0 : Get<uint32_t>(blob, 24);
   latent.travel_yaw_rad = version < 3 ? 0.f : Get<float>(blob, 28);
-  latent.dc = dc;
+  latent.code_bytes = dc;
   if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m) || dc > kMaxDc || (n > 0 && dc == 0) ||
       !std::isfinite(latent.travel_yaw_rad))
     return MakeError("DecodeLatentBlob: header has voxel_m " + std::to_string(latent.voxel_m) + ", dc " +
@@ -204,14 +205,12 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
 
   // Draco sizes its buffers from counts inside the payload: check them
   // against the frame (bounded above) before it allocates anything.
-  const codec_internal::DracoAttributeSpec layout[2] = {
-      {draco::GeometryAttribute::POSITION, draco::DT_FLOAT32, 3},
-      {draco::GeometryAttribute::GENERIC, draco::DT_UINT8, dc}};
+  const codec_internal::DracoAttributeSpec layout[2] = {{draco::GeometryAttribute::POSITION, draco::DT_FLOAT32, 3},
+                                                        {draco::GeometryAttribute::GENERIC, draco::DT_UINT8, dc}};
   if (auto st = codec_internal::CheckDracoLayout(payload, n, layout, "DecodeLatentBlob", "cells"); !st)
     return MakeError(st.error());
-  return codec_internal::GuardAllocation("DecodeLatentBlob", [&]() -> Result<LatentCloud> {
-    return DecodeCells(payload, n, dc, std::move(latent));
-  });
+  return codec_internal::GuardAllocation(
+      "DecodeLatentBlob", [&]() -> Result<LatentCloud> { return DecodeCells(payload, n, dc, std::move(latent)); });
 }
 
 }  // namespace cairn

@@ -33,8 +33,8 @@ namespace cairn {
 struct LatentEncodeConfig {
   // Defaults measured smallest on real latents (see EncodeLatentBlob):
   // kd-tree coding at Draco speed 0.
-  int speed = 0;         // Draco speed 0 (best compression) .. 10 (fastest)
-  bool kd_tree = true;   // false: sequential coding (keeps order, usually larger)
+  int speed = 0;        // Draco speed 0 (best compression) .. 10 (fastest)
+  bool kd_tree = true;  // false: sequential coding (keeps order, usually larger)
 };
 
 struct LatentDecodeConfig {

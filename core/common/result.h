@@ -20,8 +20,7 @@ class [[nodiscard]] Result {
   Result(T value) : v_(std::move(value)) {}  // NOLINT: implicit by design
   Result(E error) : v_(std::move(error)) {}  // NOLINT
   template <class G = E>
-    requires(!std::is_same_v<G, Error>)
-  Result(Error error) : v_(E(std::move(error))) {}  // NOLINT
+  requires(!std::is_same_v<G, Error>) Result(Error error) : v_(E(std::move(error))) {}  // NOLINT
 
   bool ok() const { return v_.index() == 0; }
   explicit operator bool() const { return ok(); }

@@ -20,14 +20,17 @@ struct CellKey {
   bool operator==(const CellKey& o) const { return x == o.x && y == o.y; }
 };
 struct CellHash {
-  size_t operator()(const CellKey& c) const { return static_cast<size_t>(c.x) * 73856093u ^ static_cast<size_t>(c.y) * 19349663u; }
+  size_t operator()(const CellKey& c) const {
+    return static_cast<size_t>(c.x) * 73856093u ^ static_cast<size_t>(c.y) * 19349663u;
+  }
 };
 
 // Points clear of the local ground: keypoints on structure, not on road.
 PointCloud NonGround(const PointCloud& cloud, const FpfhConfig& c) {
   std::unordered_map<CellKey, float, CellHash> lowest;
   auto key = [&](const Eigen::Vector3f& p) {
-    return CellKey{static_cast<int>(std::floor(p.x() / c.ground_cell_m)), static_cast<int>(std::floor(p.y() / c.ground_cell_m))};
+    return CellKey{static_cast<int>(std::floor(p.x() / c.ground_cell_m)),
+                   static_cast<int>(std::floor(p.y() / c.ground_cell_m))};
   };
   for (const auto& p : cloud.xyz) {
     auto [it, fresh] = lowest.try_emplace(key(p), p.z());

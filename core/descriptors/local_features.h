@@ -19,14 +19,14 @@ struct LocalFeatures {
 };
 
 struct FpfhConfig {
-  float surface_voxel_m = 0.6f;    // the cloud is thinned to this before normals and FPFH
+  float surface_voxel_m = 0.6f;  // the cloud is thinned to this before normals and FPFH
   float normal_radius_m = 1.2f;
-  float feature_radius_m = 2.5f;   // smaller radii were faster but matched far worse
-  float keypoint_voxel_m = 2.5f;   // one keypoint candidate per voxel of non-ground points
-  float ground_cell_m = 4.0f;      // a point is ground when within ground_clearance_m of its cell's lowest point
+  float feature_radius_m = 2.5f;  // smaller radii were faster but matched far worse
+  float keypoint_voxel_m = 2.5f;  // one keypoint candidate per voxel of non-ground points
+  float ground_cell_m = 4.0f;     // a point is ground when within ground_clearance_m of its cell's lowest point
   float ground_clearance_m = 0.4f;
-  float max_radius_m = 40.f;       // horizontal: match what submaps keep
-  int max_keypoints = 128;         // farthest-point subset when there are more
+  float max_radius_m = 40.f;  // horizontal: match what submaps keep
+  int max_keypoints = 128;    // farthest-point subset when there are more
 };
 
 Result<LocalFeatures> ComputeFpfh(const PointCloud& cloud, const FpfhConfig& config = {});

@@ -36,9 +36,9 @@ struct ScanContextConfig {
 };
 
 struct ScanContext {
-  Eigen::MatrixXf bins;     // rings x sectors, metres above ground (0 = empty)
-  Eigen::VectorXf ring_key;   // rings x harmonics, yaw-invariant; harmonic 0 = row means
-  Eigen::VectorXf sector_key; // sectors: mean of each column
+  Eigen::MatrixXf bins;        // rings x sectors, metres above ground (0 = empty)
+  Eigen::VectorXf ring_key;    // rings x harmonics, yaw-invariant; harmonic 0 = row means
+  Eigen::VectorXf sector_key;  // sectors: mean of each column
 };
 
 ScanContext ComputeScanContext(const PointCloud& cloud, const ScanContextConfig& config = {});

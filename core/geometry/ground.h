@@ -9,9 +9,9 @@
 namespace cairn {
 
 struct LevelingConfig {
-  float cell_m = 2.0f;        // ground candidates: the lowest point per cell
-  float radius_m = 30.f;      // only cells within this horizontal radius
-  float inlier_m = 0.25f;     // plane fit keeps cells within this of the plane
+  float cell_m = 2.0f;     // ground candidates: the lowest point per cell
+  float radius_m = 30.f;   // only cells within this horizontal radius
+  float inlier_m = 0.25f;  // plane fit keeps cells within this of the plane
   int iterations = 4;
   float max_tilt_deg = 15.f;  // a steeper "ground" is not trusted: identity
 };

@@ -26,8 +26,7 @@ Result<Pose> PoseFromMatrix(const Eigen::Matrix4d& m, double tol) {
   const double ortho = (r * r.transpose() - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (ortho > tol || r.determinant() <= 0) {
     char buf[160];
-    std::snprintf(buf, sizeof buf,
-                  "rotation part is not a proper rotation (|R R^T - I|max = %.3g, det = %.3g)", ortho,
+    std::snprintf(buf, sizeof buf, "rotation part is not a proper rotation (|R R^T - I|max = %.3g, det = %.3g)", ortho,
                   r.determinant());
     return MakeError(buf);
   }
@@ -69,8 +68,8 @@ std::string FormatTumLine(double timestamp_s, const Pose& pose) {
   const Eigen::Quaterniond q(pose.linear());
   const Eigen::Vector3d t = pose.translation();
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%.6f %.9g %.9g %.9g %.9g %.9g %.9g %.9g", timestamp_s, t.x(), t.y(),
-                t.z(), q.x(), q.y(), q.z(), q.w());
+  std::snprintf(buf, sizeof buf, "%.6f %.9g %.9g %.9g %.9g %.9g %.9g %.9g", timestamp_s, t.x(), t.y(), t.z(), q.x(),
+                q.y(), q.z(), q.w());
   return buf;
 }
 

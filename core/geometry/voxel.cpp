@@ -45,7 +45,8 @@ PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size_m) {
   std::sort(ordered.begin(), ordered.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
   PointCloud out;
   out.reserve(ordered.size());
-  for (const auto& [k, a] : ordered) out.push_back((a->sum / a->n).cast<float>(), static_cast<float>(a->intensity / a->n));
+  for (const auto& [k, a] : ordered)
+    out.push_back((a->sum / a->n).cast<float>(), static_cast<float>(a->intensity / a->n));
   return out;
 }
 
@@ -56,7 +57,9 @@ namespace cairn {
 PointCloud RemoveIsolatedPoints(const PointCloud& cloud, float cell_m, int min_points) {
   const float inv = 1.0f / cell_m;
   auto key = [inv](const Eigen::Vector3f& p) {
-    const auto q = [inv](float v) { return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF; };
+    const auto q = [inv](float v) {
+      return static_cast<uint64_t>(static_cast<int64_t>(std::floor(v * inv)) + (1 << 20)) & 0x1FFFFF;
+    };
     return (q(p.x()) << 42) | (q(p.y()) << 21) | q(p.z());
   };
   std::unordered_map<uint64_t, int> count;

@@ -16,10 +16,10 @@ struct DescriptorIndex::Impl {
   HnswConfig config;
   hnswlib::L2Space space;
   std::unique_ptr<hnswlib::HierarchicalNSW<float>> hnsw;
-  std::vector<std::string> ids;    // by label; empty string = deleted
-  std::vector<float> vectors;      // by label, dim floats each
+  std::vector<std::string> ids;  // by label; empty string = deleted
+  std::vector<float> vectors;    // by label, dim floats each
   std::unordered_map<std::string, uint32_t> labels;
-  mutable std::shared_mutex mu;    // hnswlib search is safe concurrently; writes are not
+  mutable std::shared_mutex mu;  // hnswlib search is safe concurrently; writes are not
 
   Impl(int d, const HnswConfig& c) : dim(d), config(c), space(d) {
     hnsw = std::make_unique<hnswlib::HierarchicalNSW<float>>(&space, 1024, c.m, c.ef_construction, c.seed);
@@ -178,7 +178,9 @@ Result<DescriptorIndex> DescriptorIndex::Load(const std::string& path, const Hns
   std::ifstream in(path, std::ios::binary);
   if (!in) return MakeError(path + ": cannot open index file");
   uint32_t magic = 0, dim = 0, n = 0;
-  in.read(reinterpret_cast<char*>(&magic), 4).read(reinterpret_cast<char*>(&dim), 4).read(reinterpret_cast<char*>(&n), 4);
+  in.read(reinterpret_cast<char*>(&magic), 4)
+      .read(reinterpret_cast<char*>(&dim), 4)
+      .read(reinterpret_cast<char*>(&n), 4);
   if (!in || magic != 0x31584449 || dim == 0 || dim > 65536) return MakeError(path + ": not a Cairn index file");
   DescriptorIndex index(static_cast<int>(dim), config);
   auto& impl = *index.impl_;
@@ -192,7 +194,8 @@ Result<DescriptorIndex> DescriptorIndex::Load(const std::string& path, const Hns
     if (!impl.ids[i].empty()) impl.labels.emplace(impl.ids[i], i);
   }
   impl.vectors.resize(static_cast<size_t>(n) * dim);
-  in.read(reinterpret_cast<char*>(impl.vectors.data()), static_cast<std::streamsize>(impl.vectors.size() * sizeof(float)));
+  in.read(reinterpret_cast<char*>(impl.vectors.data()),
+          static_cast<std::streamsize>(impl.vectors.size() * sizeof(float)));
   if (!in) return MakeError(path + ": truncated vectors");
   try {
     impl.hnsw = std::make_unique<hnswlib::HierarchicalNSW<float>>(&impl.space, path + ".hnsw", false,

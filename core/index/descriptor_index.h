@@ -12,15 +12,15 @@
 namespace cairn {
 
 struct HnswConfig {
-  int m = 16;                // graph degree
+  int m = 16;  // graph degree
   int ef_construction = 200;
-  int ef_search = 128;       // raised to k when k is larger
-  uint64_t seed = 100;       // level generator: a fixed seed keeps builds reproducible
+  int ef_search = 128;  // raised to k when k is larger
+  uint64_t seed = 100;  // level generator: a fixed seed keeps builds reproducible
 };
 
 struct Neighbor {
-  uint32_t label = 0;     // index slot; id via DescriptorIndex::id(label)
-  float distance = 0.f;   // squared L2
+  uint32_t label = 0;    // index slot; id via DescriptorIndex::id(label)
+  float distance = 0.f;  // squared L2
 };
 
 class DescriptorIndex {

@@ -63,8 +63,7 @@ Result<std::vector<Pose>> ReadKittiPoses(const std::string& path) {
     for (size_t i = 0; i < 12; ++i)
       if (!ParseFiniteDouble(fields[i], &row[i]))
         return LineError(path, lines.line_number(),
-                         "field " + std::to_string(i + 1) + " '" + std::string(fields[i]) +
-                             "' is not a finite number");
+                         "field " + std::to_string(i + 1) + " '" + std::string(fields[i]) + "' is not a finite number");
     auto pose = PoseFromKittiRow(row);
     if (!pose) return LineError(path, lines.line_number(), pose.error());
     poses.push_back(*pose);
@@ -111,7 +110,8 @@ Result<KittiSequence> OpenKittiSequence(const std::string& dir) {
   namespace fs = std::filesystem;
   const fs::path root(dir);
   if (!fs::is_directory(root / "velodyne"))
-    return MakeError(dir + ": no velodyne/ folder; expected the KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt)");
+    return MakeError(dir +
+                     ": no velodyne/ folder; expected the KITTI odometry layout (velodyne/NNNNNN.bin, poses.txt)");
   auto poses = ReadKittiPoses((root / "poses.txt").string());
   if (!poses) return MakeError(poses.error());
   Pose tr = Pose::Identity();

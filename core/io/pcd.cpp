@@ -208,8 +208,7 @@ Result<PointCloud> ReadPcd(const std::string& path, const CloudReadConfig& confi
       ++row;
     }
     if (row < n)
-      return MakeError(path + ": ascii data truncated: " + std::to_string(row) + " of " + std::to_string(n) +
-                       " rows");
+      return MakeError(path + ": ascii data truncated: " + std::to_string(row) + " of " + std::to_string(n) + " rows");
   } else {
     return MakeError(path + ": unsupported DATA '" + h.data + "' (expected ascii, binary or binary_compressed)");
   }
@@ -218,7 +217,8 @@ Result<PointCloud> ReadPcd(const std::string& path, const CloudReadConfig& confi
   for (size_t i = 0, c = 0; i < h.names.size(); c += h.counts[i], ++i) ascii_col[i] = c;
   const size_t ascii_stride = ascii_col.empty() ? 0 : ascii_col.back() + h.counts.back();
   auto value = [&](size_t p, int field) -> double {
-    if (records) return detail::LoadScalar(records + p * h.record_bytes + h.fields[field].offset, h.fields[field], false);
+    if (records)
+      return detail::LoadScalar(records + p * h.record_bytes + h.fields[field].offset, h.fields[field], false);
     if (columns)
       return detail::LoadScalar(columns + column_offset[field] + p * h.fields[field].size * h.counts[field],
                                 h.fields[field], false);
@@ -251,8 +251,8 @@ Status WritePcd(const std::string& path, const PointCloud& cloud) {
   if (cloud.has_time()) fields += " t", size += " 4", type += " F", count += " 1", rec += 4;
   const std::string n = std::to_string(cloud.size());
   std::string out = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS " + fields + "\nSIZE " + size +
-                    "\nTYPE " + type + "\nCOUNT " + count + "\nWIDTH " + n + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " +
-                    n + "\nDATA binary\n";
+                    "\nTYPE " + type + "\nCOUNT " + count + "\nWIDTH " + n +
+                    "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + n + "\nDATA binary\n";
   const size_t start = out.size();
   out.resize(start + rec * cloud.size());
   char* p = out.data() + start;
@@ -269,9 +269,10 @@ Status WritePcd(const std::string& path, const PointCloud& cloud) {
 Status WritePcdInFrame(const std::string& path, const PointCloud& cloud, const Eigen::Isometry3d& to_map) {
   if (!cloud.consistent()) return MakeError(path + ": cloud columns have different lengths");
   const std::string n = std::to_string(cloud.size());
-  std::string out = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 8 8 8 4\n"
-                    "TYPE F F F F\nCOUNT 1 1 1 1\nWIDTH " + n + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + n +
-                    "\nDATA binary\n";
+  std::string out =
+      "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS x y z intensity\nSIZE 8 8 8 4\n"
+      "TYPE F F F F\nCOUNT 1 1 1 1\nWIDTH " +
+      n + "\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS " + n + "\nDATA binary\n";
   const size_t start = out.size();
   constexpr size_t kRecord = 3 * 8 + 4;
   out.resize(start + kRecord * cloud.size());

@@ -14,11 +14,16 @@ using detail::Field;
 using detail::ScalarType;
 
 bool ParsePlyType(std::string_view t, Field* f) {
-  struct Entry { const char* a; const char* b; ScalarType type; int size; };
+  struct Entry {
+    const char* a;
+    const char* b;
+    ScalarType type;
+    int size;
+  };
   static constexpr Entry kTypes[] = {
-      {"char", "int8", ScalarType::kInt, 1},     {"uchar", "uint8", ScalarType::kUint, 1},
-      {"short", "int16", ScalarType::kInt, 2},   {"ushort", "uint16", ScalarType::kUint, 2},
-      {"int", "int32", ScalarType::kInt, 4},     {"uint", "uint32", ScalarType::kUint, 4},
+      {"char", "int8", ScalarType::kInt, 1},       {"uchar", "uint8", ScalarType::kUint, 1},
+      {"short", "int16", ScalarType::kInt, 2},     {"ushort", "uint16", ScalarType::kUint, 2},
+      {"int", "int32", ScalarType::kInt, 4},       {"uint", "uint32", ScalarType::kUint, 4},
       {"float", "float32", ScalarType::kFloat, 4}, {"double", "float64", ScalarType::kFloat, 8}};
   for (const auto& e : kTypes)
     if (t == e.a || t == e.b) {
@@ -113,8 +118,9 @@ Result<PointCloud> ReadPly(const std::string& path, const CloudReadConfig& confi
       const auto f = SplitFields(line, false);
       if (f.empty()) continue;
       if (f.size() != names.size())
-        return LineError(path, lines.line_number(),
-                         "vertex has " + std::to_string(f.size()) + " values, expected " + std::to_string(names.size()));
+        return LineError(
+            path, lines.line_number(),
+            "vertex has " + std::to_string(f.size()) + " values, expected " + std::to_string(names.size()));
       double v[4] = {0, 0, 0, 0};
       const int idx[4] = {ix, iy, iz, ii};
       for (int k = 0; k < 4; ++k) {
@@ -143,8 +149,8 @@ Result<PointCloud> ReadPly(const std::string& path, const CloudReadConfig& confi
     const double z = detail::LoadScalar(r + fields[iz].offset, fields[iz], swap);
     const double i = ii >= 0 ? detail::LoadScalar(r + fields[ii].offset, fields[ii], swap) : 0.0;
     if (!std::isfinite(x) || !std::isfinite(y) || !std::isfinite(z) || !std::isfinite(i))
-      return MakeError(path + ": vertex " + std::to_string(p) + " at byte offset " + std::to_string(start + p * record) +
-                       " has a NaN or Inf value");
+      return MakeError(path + ": vertex " + std::to_string(p) + " at byte offset " +
+                       std::to_string(start + p * record) + " has a NaN or Inf value");
     cloud.push_back(Eigen::Vector3d(x, y, z).cast<float>(), static_cast<float>(i));
   }
   return cloud;

@@ -83,10 +83,10 @@ Result<std::vector<StampedPose>> ReadBoreasCsv(const std::string& path) {
     // Rz(-heading) (active rotations). Checked on the shared drives: with C the
     // travel direction seen from the LiDAR frame stays fixed (~47 deg off x);
     // with C^T it wanders with the heading.
-    const Eigen::Matrix3d c = (Eigen::AngleAxisd(-roll, Eigen::Vector3d::UnitX()) *
-                               Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitY()) *
-                               Eigen::AngleAxisd(-heading, Eigen::Vector3d::UnitZ()))
-                                  .toRotationMatrix();
+    const Eigen::Matrix3d c =
+        (Eigen::AngleAxisd(-roll, Eigen::Vector3d::UnitX()) * Eigen::AngleAxisd(-pitch, Eigen::Vector3d::UnitY()) *
+         Eigen::AngleAxisd(-heading, Eigen::Vector3d::UnitZ()))
+            .toRotationMatrix();
     StampedPose sp;
     sp.time_ns = static_cast<int64_t>(std::llround(v[0] * 1e3));  // GPSTime is in microseconds
     sp.pose = Pose::Identity();

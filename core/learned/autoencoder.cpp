@@ -19,7 +19,7 @@ double LatentVoxel(const LearnedModel& model, const LatentCloud& latent) {
   // The float in the latent is the model's double rounded; use the exact
   // value whenever it is that, as the Python side does.
   return static_cast<float>(model.config.voxel_m) == latent.voxel_m ? model.config.voxel_m
-                                                                     : static_cast<double>(latent.voxel_m);
+                                                                    : static_cast<double>(latent.voxel_m);
 }
 
 CellFrame CellFrameOf(const Eigen::Vector3i& key, double voxel_m) {
@@ -60,7 +60,7 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
   EncodedCloud out;
   LatentCloud& lat = out.latent;
   lat.voxel_m = vf;
-  lat.dc = cfg.dc;
+  lat.code_bytes = cfg.code_bytes;
   lat.model = model.fingerprint;
   std::vector<int> cell_of(entries.size());
   std::vector<CellFrame> frames;
@@ -81,15 +81,16 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
     for (size_t j = 0; j < entries.size(); ++j) {
       const CellFrame& f = frames[static_cast<size_t>(cell_of[j])];
       const Eigen::Vector3d d = (points[static_cast<size_t>(entries[j].index)].cast<double>() - f.centre) / v;
-      offs[j] = Eigen::Vector3f(static_cast<float>(f.c * d.x() + f.s * d.y()), static_cast<float>(-f.s * d.x() + f.c * d.y()),
-                                static_cast<float>(d.z())).cast<double>();
+      offs[j] = Eigen::Vector3f(static_cast<float>(f.c * d.x() + f.s * d.y()),
+                                static_cast<float>(-f.s * d.x() + f.c * d.y()), static_cast<float>(d.z()))
+                    .cast<double>();
       sum.col(cell_of[j]) += offs[j];
       count(cell_of[j]) += 1;
     }
     const Eigen::MatrixXd mean = sum.array().rowwise() / count.transpose().array();
     for (size_t j = 0; j < entries.size(); ++j) sq.col(cell_of[j]) += (offs[j] - mean.col(cell_of[j])).cwiseAbs2();
     const Eigen::MatrixXd stdev = (sq.array().rowwise() / count.transpose().array()).sqrt();
-    out.features.resize(n_cells, cfg.dc);
+    out.features.resize(n_cells, cfg.code_bytes);
     out.features.setZero();
     for (Eigen::Index i = 0; i < n_cells; ++i) {
       for (int k = 0; k < 3; ++k) {
@@ -100,9 +101,9 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
     }
     lat.codes.resize(static_cast<size_t>(out.features.size()));
     for (Eigen::Index i = 0; i < n_cells; ++i)
-      for (int k = 0; k < cfg.dc; ++k) {
+      for (int k = 0; k < cfg.code_bytes; ++k) {
         const float q = std::nearbyint((out.features(i, k) + 1.f) * 127.5f);
-        lat.codes[static_cast<size_t>(i * cfg.dc + k)] = static_cast<uint8_t>(std::clamp(q, 0.f, 255.f));
+        lat.codes[static_cast<size_t>(i * cfg.code_bytes + k)] = static_cast<uint8_t>(std::clamp(q, 0.f, 255.f));
       }
     return out;
   }
@@ -146,13 +147,13 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
 }
 
 size_t UsableCells(const LearnedModel& model, const LatentCloud& latent) {
-  const size_t dc = static_cast<size_t>(model.config.dc);
-  return latent.dc == model.config.dc ? std::min(latent.keys.size(), latent.codes.size() / dc) : 0;
+  const size_t dc = static_cast<size_t>(model.config.code_bytes);
+  return latent.code_bytes == model.config.code_bytes ? std::min(latent.keys.size(), latent.codes.size() / dc) : 0;
 }
 
 Eigen::MatrixXf Dequantize(const LatentCloud& latent, size_t first, size_t count) {
-  Eigen::MatrixXf f(latent.dc, static_cast<Eigen::Index>(count));
-  const uint8_t* c = latent.codes.data() + first * static_cast<size_t>(latent.dc);
+  Eigen::MatrixXf f(latent.code_bytes, static_cast<Eigen::Index>(count));
+  const uint8_t* c = latent.codes.data() + first * static_cast<size_t>(latent.code_bytes);
   for (Eigen::Index i = 0; i < f.size(); ++i) f.data()[i] = static_cast<float>(c[i]) / 127.5f - 1.f;
   return f;
 }
@@ -161,8 +162,8 @@ std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const Laten
                                           const DecodeConfig& config) {
   if (model.config.encoder != "pointnet") return {};  // raw cell statistics do not decode
   const auto& dec = model.decoder;
-  const int dc = model.config.dc;
-  const bool trained = config.grid_side <= 0 || config.grid_side == model.config.fold;
+  const int dc = model.config.code_bytes;
+  const bool trained = config.grid_side <= 0 || config.grid_side == model.config.decoder_side;
   const Eigen::MatrixXf dense = trained ? Eigen::MatrixXf() : FoldGrid(config.grid_side);
   const Eigen::MatrixXf& grid = trained ? dec.grid : dense;
   const Eigen::Index m = grid.cols();

@@ -145,60 +145,66 @@ Result<LearnedConfig> ParseLearnedConfig(const std::map<std::string, std::string
     c.encoder = it->second;
   }
   r.PositiveReal("voxel_m", &c.voxel_m);
-  r.Int("dc", 1, &c.dc);
+  r.Int("dc", 1, &c.code_bytes);
   r.Int("enc_h1", 1, &c.enc_h1);
   r.Int("enc_h2", 1, &c.enc_h2);
   r.Int("dec_hidden", 1, &c.dec_hidden);
-  r.Int("fold", 1, &c.fold);
-  r.Int("ctx", 1, &c.ctx);
+  r.Int("fold", 1, &c.decoder_side);
+  r.Int("ctx", 1, &c.context_width);
   r.IntList("tnet", 3, &c.tnet);
   r.IntList("token", 2, &c.token);
   r.Int("latents", 1, &c.latents);
   r.Int("width", 1, &c.width);
   r.Int("self_blocks", 0, &c.self_blocks);
-  r.Int("rounds", 1, &c.rounds);
+  r.Int("rounds", 1, &c.cross_rounds);
   r.Int("out", 1, &c.out);
-  r.Int("ff", 1, &c.ff);
+  r.Int("ff", 1, &c.ff_expansion);
   r.Int("max_tokens", 1, &c.max_tokens);
   r.PositiveReal("radius_scale", &c.radius_scale);
   r.PositiveReal("z_scale", &c.z_scale);
   if (metadata.count("pos_freqs")) r.Int("pos_freqs", 0, &c.pos_freqs);  // optional: newer key
-  if (c.pos_freqs > 16) return MakeError("metadata key \"pos_freqs\" = " + std::to_string(c.pos_freqs) + ": expected at most 16");
+  if (c.pos_freqs > 16)
+    return MakeError("metadata key \"pos_freqs\" = " + std::to_string(c.pos_freqs) + ": expected at most 16");
   if (metadata.count("az_freqs")) r.Int("az_freqs", 0, &c.az_freqs);  // optional: newer keys
   if (metadata.count("yaw_hypotheses")) r.Int("yaw_hypotheses", 1, &c.yaw_hypotheses);
   if (metadata.count("anchor_sectors")) r.Int("anchor_sectors", 0, &c.anchor_sectors);
   if (c.anchor_sectors > 0 && c.latents % c.anchor_sectors != 0)
     return MakeError("metadata key \"anchor_sectors\" = " + std::to_string(c.anchor_sectors) +
                      ": expected a divisor of latents (" + std::to_string(c.latents) + ")");
-  if (c.az_freqs > 16) return MakeError("metadata key \"az_freqs\" = " + std::to_string(c.az_freqs) + ": expected at most 16");
+  if (c.az_freqs > 16)
+    return MakeError("metadata key \"az_freqs\" = " + std::to_string(c.az_freqs) + ": expected at most 16");
   if (c.yaw_hypotheses > 360)
-    return MakeError("metadata key \"yaw_hypotheses\" = " + std::to_string(c.yaw_hypotheses) + ": expected at most 360");
+    return MakeError("metadata key \"yaw_hypotheses\" = " + std::to_string(c.yaw_hypotheses) +
+                     ": expected at most 360");
   if (metadata.count("whiten")) r.Int("whiten", 0, &c.whiten);  // optional: newer key
   if (c.whiten > 1) return MakeError("metadata key \"whiten\" = " + std::to_string(c.whiten) + ": expected 0 or 1");
-  if (metadata.count("visible_bin_deg")) r.NonNegativeReal("visible_bin_deg", &c.visible_bin_deg);  // optional: newer key
+  if (metadata.count("visible_bin_deg"))
+    r.NonNegativeReal("visible_bin_deg", &c.visible_bin_deg);  // optional: newer key
   if (c.visible_bin_deg > 90)
-    return MakeError("metadata key \"visible_bin_deg\" = " + std::to_string(c.visible_bin_deg) + ": expected at most 90 degrees");
+    return MakeError("metadata key \"visible_bin_deg\" = " + std::to_string(c.visible_bin_deg) +
+                     ": expected at most 90 degrees");
   if (!r.error().empty()) return MakeError(r.error());
-  if (c.encoder == "cell_stats" && c.dc < 7)
-    return MakeError("metadata: encoder \"cell_stats\" needs dc >= 7 (centroid, spread, count), got " + std::to_string(c.dc));
+  if (c.encoder == "cell_stats" && c.code_bytes < 7)
+    return MakeError("metadata: encoder \"cell_stats\" needs dc >= 7 (centroid, spread, count), got " +
+                     std::to_string(c.code_bytes));
   return c;
 }
 
 std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors(const LearnedConfig& c) {
   std::vector<std::pair<std::string, Shape>> t;
   if (c.encoder == "pointnet") {
-  AddLinear("encoder.l1", c.enc_h1, 3, &t);
-  AddLinear("encoder.l2", c.enc_h2, c.enc_h1, &t);
-  AddLinear("encoder.l3", c.enc_h2, c.enc_h2, &t);
-  AddLinear("encoder.l4", c.dc, c.enc_h2, &t);
-  AddLinear("decoder.a1", c.dec_hidden, c.dc + 2, &t);
-  AddLinear("decoder.a2", c.dec_hidden, c.dec_hidden, &t);
-  AddLinear("decoder.a3", 3, c.dec_hidden, &t);
-  AddLinear("decoder.b1", c.dec_hidden, c.dc + 3, &t);
-  AddLinear("decoder.b2", 3, c.dec_hidden, &t);
+    AddLinear("encoder.l1", c.enc_h1, 3, &t);
+    AddLinear("encoder.l2", c.enc_h2, c.enc_h1, &t);
+    AddLinear("encoder.l3", c.enc_h2, c.enc_h2, &t);
+    AddLinear("encoder.l4", c.code_bytes, c.enc_h2, &t);
+    AddLinear("decoder.a1", c.dec_hidden, c.code_bytes + 2, &t);
+    AddLinear("decoder.a2", c.dec_hidden, c.dec_hidden, &t);
+    AddLinear("decoder.a3", 3, c.dec_hidden, &t);
+    AddLinear("decoder.b1", c.dec_hidden, c.code_bytes + 3, &t);
+    AddLinear("decoder.b2", 3, c.dec_hidden, &t);
   }
-  const int64_t din = c.din(), d = c.width, dtok = c.token[1];
-  AddLinear("retriever.c1", c.ctx, 3 + c.dc, &t);
+  const int64_t din = c.token_input_width(), d = c.width, dtok = c.token[1];
+  AddLinear("retriever.c1", c.context_width, 3 + c.code_bytes, &t);
   AddLinear("retriever.t1", c.tnet[0], din, &t);
   AddLinear("retriever.t2", c.tnet[1], c.tnet[0], &t);
   AddLinear("retriever.t3", c.tnet[2], c.tnet[1], &t);
@@ -212,7 +218,7 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
     t.emplace_back("retriever.anchor_inv2s2", Shape{c.latents});
     t.emplace_back("retriever.mass", Shape{d});
   }
-  const int blocks = c.rounds * (1 + c.self_blocks);
+  const int blocks = c.cross_rounds * (1 + c.self_blocks);
   for (int i = 0; i < blocks; ++i) {
     const std::string b = "retriever.blocks." + std::to_string(i) + ".";
     const bool cross = IsCross(c, i);
@@ -223,8 +229,8 @@ std::vector<std::pair<std::string, std::vector<int64_t>>> ExpectedLearnedTensors
     AddLinear(b + "attn.v", d, cross ? dtok : d, &t);
     AddLinear(b + "attn.o", d, d, &t);
     AddNorm(b + "ln_ff", d, &t);
-    AddLinear(b + "ff1", int64_t{c.ff} * d, d, &t);
-    AddLinear(b + "ff2", d, int64_t{c.ff} * d, &t);
+    AddLinear(b + "ff1", int64_t{c.ff_expansion} * d, d, &t);
+    AddLinear(b + "ff2", d, int64_t{c.ff_expansion} * d, &t);
   }
   AddLinear("retriever.head", c.out, int64_t{c.latents} * d, &t);
   if (c.whiten) AddLinear("retriever.whiten", c.out, c.out, &t);
@@ -289,7 +295,7 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
     dec.b1 = w.Linear("decoder.b1");
     dec.b2 = w.Linear("decoder.b2");
   }
-  dec.grid = FoldGrid(c.fold);
+  dec.grid = FoldGrid(c.decoder_side);
 
   auto& r = m.retriever;
   r.c1 = w.Linear("retriever.c1");
@@ -306,7 +312,7 @@ Result<LearnedModel> LoadLearnedModel(const std::string& path) {
     r.anchor_inv2s2 = w.Vector("retriever.anchor_inv2s2");
     r.mass = w.Vector("retriever.mass");
   }
-  const int blocks = c.rounds * (1 + c.self_blocks);
+  const int blocks = c.cross_rounds * (1 + c.self_blocks);
   for (int i = 0; i < blocks; ++i) {
     const std::string b = "retriever.blocks." + std::to_string(i) + ".";
     LearnedModel::Block blk;
@@ -334,9 +340,9 @@ Status CheckLatentModel(const LatentCloud& latent, const LearnedModel& model) {
                   model.fingerprint);
     return MakeError(why);
   }
-  if (latent.dc != model.config.dc || std::abs(latent.voxel_m - model.config.voxel_m) > 1e-6) {
+  if (latent.code_bytes != model.config.code_bytes || std::abs(latent.voxel_m - model.config.voxel_m) > 1e-6) {
     std::snprintf(why, sizeof why, "encoded with another model (%d codes per %.3f m cell; this model: %d per %.3f m)",
-                  latent.dc, latent.voxel_m, model.config.dc, model.config.voxel_m);
+                  latent.code_bytes, latent.voxel_m, model.config.code_bytes, model.config.voxel_m);
     return MakeError(why);
   }
   return Status::Ok();

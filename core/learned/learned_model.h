@@ -6,7 +6,7 @@
 // from the codes alone, so a stored latent cloud can be searched without
 // decoding it.
 //
-// Keypoints are the occupied cells (edge voxel_m) of a levelled cloud; local
+// Keypoints are the occupied cells (edge voxel_m) of a leveled cloud; local
 // geometry lives in each cell's radial frame (offsets from the cell centre in
 // voxel units, rotated by minus the azimuth of the centre about the sensor).
 // The preprocessing matches training/cairn_learned/data.py and export.py
@@ -30,17 +30,17 @@ struct LearnedConfig {
   // codes: centroid, spread, log count), which has no encoder/decoder weights.
   std::string encoder = "pointnet";
   double voxel_m = 1.0;
-  int dc = 8;           // code (feature) size per keypoint
+  int code_bytes = 8;  // learned 8-bit codes per keypoint (metadata key "dc")
   int enc_h1 = 32, enc_h2 = 64;
   int dec_hidden = 128;
-  int fold = 8;         // decoder emits fold x fold points per keypoint
-  int ctx = 32;         // neighbourhood context width
+  int decoder_side = 8;    // the decoder emits side x side points per keypoint ("fold")
+  int context_width = 32;  // neighbourhood context features per token ("ctx")
   std::vector<int> tnet = {64, 128, 64};
   std::vector<int> token = {64, 128};
   int latents = 16, width = 64;
-  int self_blocks = 2, rounds = 2;
-  int out = 256;        // descriptor size
-  int ff = 2;           // feed-forward expansion
+  int self_blocks = 2, cross_rounds = 2;  // cross-attention rounds, each followed by self_blocks ("rounds")
+  int out = 256;                          // descriptor size
+  int ff_expansion = 2;                   // feed-forward width / model width ("ff")
   int max_tokens = 1024;
   double radius_scale = 40.0, z_scale = 5.0;  // token inputs r / radius_scale, z / z_scale
   // > 0: Retriever tokens are the cloud's visible shell, the cell nearest the
@@ -75,7 +75,7 @@ struct LearnedConfig {
   bool yaw_search() const { return az_freqs > 0 || anchor_sectors > 0; }
 
   int pos_width() const { return 2 + 4 * pos_freqs + 2 * az_freqs; }
-  int din() const { return pos_width() + dc + ctx; }  // retriever token input width
+  int token_input_width() const { return pos_width() + code_bytes + context_width; }  // Retriever token input
 };
 
 // Linear layers keep PyTorch's [out, in] weight layout: y = w x + b.
@@ -134,8 +134,8 @@ struct LatentCloud {
   float voxel_m = 1.f;
   std::vector<Eigen::Vector3i> keys;  // floor(p / voxel_m), sorted lexicographically (kx, ky, kz)
   std::vector<uint8_t> codes;         // keys.size() x dc, row-major
-  int dc = 0;
-  uint32_t model = 0;                 // fingerprint of the weights that made the codes (0: unknown)
+  int code_bytes = 0;
+  uint32_t model = 0;  // fingerprint of the weights that made the codes (0: unknown)
   // Direction of travel in this cloud's frame [rad about z] (0: along x, or
   // unknown). A map's submaps are described in the travel frame: the
   // Retriever learnt from sensors that look along travel, and a sensor
@@ -158,7 +158,7 @@ struct EncodedCloud {
 
 // Non-finite points and points beyond +-2^30 cells are dropped (their cell
 // key would not fit an int).
-EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vector3f>& levelled_points);
+EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vector3f>& leveled_points);
 
 // The folding decoder maps a code and a point of the square [-0.4, 0.4]^2
 // to a point; it was trained on a fold x fold lattice of that square, but

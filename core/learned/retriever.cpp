@@ -18,7 +18,8 @@ namespace {
 // columns sum to one. Cross blocks see ~1000 tokens but only 16 latents, so
 // this turns the two [width x dkv] projections of every token into two thin
 // products: about 4x fewer flops for the whole descriptor's cross blocks.
-void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, const Eigen::MatrixXf* bias, Eigen::MatrixXf* lat) {
+void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, const Eigen::MatrixXf* bias,
+              Eigen::MatrixXf* lat) {
   Eigen::MatrixXf h, ctx, q, kq, s, cs, a, o, f1, f2;
   nn::LayerNormCols(b.ln_x, *lat, &h);
   const Eigen::MatrixXf* c = &h;
@@ -126,8 +127,8 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
     const std::vector<size_t> vis =
         VisibleOf(full.keys, UsableCells(model, full), LatentVoxel(model, full), cfg.visible_bin_deg);
     shell.voxel_m = full.voxel_m;
-    shell.dc = full.dc;
-    const size_t dc = static_cast<size_t>(full.dc);
+    shell.code_bytes = full.code_bytes;
+    const size_t dc = static_cast<size_t>(full.code_bytes);
     shell.keys.reserve(vis.size());
     shell.codes.reserve(vis.size() * dc);
     for (size_t i : vis) {
@@ -139,16 +140,16 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
   }
   const LatentCloud& latent = *token_cells;
   const auto& r = model.retriever;
-  const int dc = cfg.dc;
+  const int dc = cfg.code_bytes;
   const size_t n = UsableCells(model, latent);
   const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
   RowMatrixXf& tokens = out.tokens;
-  tokens.resize(static_cast<Eigen::Index>(t_count), cfg.din());
+  tokens.resize(static_cast<Eigen::Index>(t_count), cfg.token_input_width());
   out.azimuth.assign(t_count, 0.0);
   out.xy.assign(t_count, Eigen::Vector2d::Zero());
   if (t_count == 0) return out;
   // Row-major [T, din] is column-major [din, T]: one column per token.
-  Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.din(), static_cast<Eigen::Index>(t_count));
+  Eigen::Map<Eigen::MatrixXf> x(tokens.data(), cfg.token_input_width(), static_cast<Eigen::Index>(t_count));
   const double v = LatentVoxel(model, latent);
 
   // Neighbour lookup needs keys in sorted order; encoded latents already are.
@@ -168,7 +169,7 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
   nn::Dense({r.c1.w.rightCols(dc), r.c1.b}, f, &cell_term);
   const Eigen::MatrixXf w_off = r.c1.w.leftCols(3);
 
-  Eigen::VectorXf acc(cfg.ctx);
+  Eigen::VectorXf acc(cfg.context_width);
   for (size_t t = 0; t < t_count; ++t) {
     // Fixed stride (integer arithmetic, as numpy's (arange(T) * N) // T).
     const size_t i = n > t_count ? static_cast<size_t>((static_cast<uint64_t>(t) * n) / t_count) : t;
@@ -197,8 +198,10 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
         size_t a = 0, b = n;  // lower_bound of lo
         while (a < b) {
           const size_t mid = (a + b) / 2;
-          if (KeyLess(sorted_key(mid), lo)) a = mid + 1;
-          else b = mid;
+          if (KeyLess(sorted_key(mid), lo))
+            a = mid + 1;
+          else
+            b = mid;
         }
         for (; a < n; ++a) {
           const Eigen::Vector3i& k = sorted_key(a);
@@ -213,7 +216,7 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
         }
       }
     }
-    col.tail(cfg.ctx) = acc;
+    col.tail(cfg.context_width) = acc;
     out.azimuth[t] = std::atan2(fr.centre.y(), fr.centre.x());
     out.xy[t] = fr.centre.head<2>();
   }
@@ -223,7 +226,7 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
 // T-Net, token MLP and LayerNorm: token features [token width x T].
 Eigen::MatrixXf TokenFeatures(const LearnedModel& model, const RowMatrixXf& tokens) {
   const auto& r = model.retriever;
-  const int din = model.config.din();
+  const int din = model.config.token_input_width();
   const Eigen::Map<const Eigen::MatrixXf> x(tokens.data(), din, tokens.rows());
   // T-Net: x' = x (I + T), i.e. per column x + T^T x. t4's output viewed as a
   // row-major [din, din] T is, read column-major, T^T.
@@ -246,7 +249,8 @@ Eigen::MatrixXf TokenFeatures(const LearnedModel& model, const RowMatrixXf& toke
 }
 
 // The Perceiver on token features (positions: anchored latents only) to the unit descriptor.
-Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::MatrixXf& tok, const Eigen::Matrix2Xf& positions) {
+Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::MatrixXf& tok,
+                                    const Eigen::Matrix2Xf& positions) {
   const auto& r = model.retriever;
   const bool anchored = model.config.anchor_sectors > 0;
   Eigen::MatrixXf lat = r.latents;  // width x latents
@@ -298,7 +302,7 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
                                               const Eigen::Matrix2Xf& positions) {
   const LearnedConfig& cfg = model.config;
   const bool anchored = cfg.anchor_sectors > 0;
-  if (tokens.rows() == 0 || tokens.cols() != cfg.din() || (anchored && positions.cols() != tokens.rows()))
+  if (tokens.rows() == 0 || tokens.cols() != cfg.token_input_width() || (anchored && positions.cols() != tokens.rows()))
     return Eigen::VectorXf::Zero(cfg.out);
   return PerceiverDescriptor(model, TokenFeatures(model, tokens), positions);
 }

@@ -14,7 +14,7 @@ struct Json {
   enum Kind { kObject, kArray, kString, kInt } kind = kInt;
   std::string str;
   int64_t num = 0;
-  std::vector<Json> items;                          // kArray
+  std::vector<Json> items;                           // kArray
   std::vector<std::pair<std::string, Json>> fields;  // kObject, in file order
 };
 
@@ -133,10 +133,14 @@ class JsonParser {
     for (int i = 0; i < 4; ++i) {
       const char h = s_[pos_++];
       v <<= 4;
-      if (h >= '0' && h <= '9') v |= static_cast<uint32_t>(h - '0');
-      else if (h >= 'a' && h <= 'f') v |= static_cast<uint32_t>(h - 'a' + 10);
-      else if (h >= 'A' && h <= 'F') v |= static_cast<uint32_t>(h - 'A' + 10);
-      else return Fail("bad \\u escape");
+      if (h >= '0' && h <= '9')
+        v |= static_cast<uint32_t>(h - '0');
+      else if (h >= 'a' && h <= 'f')
+        v |= static_cast<uint32_t>(h - 'a' + 10);
+      else if (h >= 'A' && h <= 'F')
+        v |= static_cast<uint32_t>(h - 'A' + 10);
+      else
+        return Fail("bad \\u escape");
     }
     *cp = v;
     return true;
@@ -207,10 +211,14 @@ Result<TensorInfo> ParseEntry(const std::string& name, const Json& v, size_t pay
   if (!offsets || offsets->kind != Json::kArray || offsets->items.size() != 2)
     return MakeError(where + "\"data_offsets\" must be [begin, end]");
   TensorInfo t;
-  if (dtype->str == "F32") t.dtype = TensorDType::kF32;
-  else if (dtype->str == "I32") t.dtype = TensorDType::kI32;
-  else if (dtype->str == "U8") t.dtype = TensorDType::kU8;
-  else return MakeError(where + "unsupported dtype \"" + dtype->str + "\" (expected F32, I32 or U8)");
+  if (dtype->str == "F32")
+    t.dtype = TensorDType::kF32;
+  else if (dtype->str == "I32")
+    t.dtype = TensorDType::kI32;
+  else if (dtype->str == "U8")
+    t.dtype = TensorDType::kU8;
+  else
+    return MakeError(where + "unsupported dtype \"" + dtype->str + "\" (expected F32, I32 or U8)");
   // Element count with overflow checks: a hostile shape must not wrap.
   uint64_t numel = 1;
   for (const Json& d : shape->items) {

@@ -23,8 +23,8 @@ Pose YawPose(double yaw) {
   return p;
 }
 
-PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candidate& cand,
-                       const Verification& ver, const LocalizerConfig& config) {
+PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candidate& cand, const Verification& ver,
+                       const LocalizerConfig& config) {
   PosePrior prior;
   prior.submap_id = cand.submap_id;
   const MapSubmap& sub = map.submap(cand.label);
@@ -48,7 +48,7 @@ PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candid
     }
     if (auto t = WeightedUmeyama(src, dst, w); t.ok()) starts.push_back(*t);
   }
-  // The Scan Context yaw relates the levelled frames: sensor -> levelled -> submap.
+  // The Scan Context yaw relates the leveled frames: sensor -> leveled -> submap.
   Pose sc_start = YawPose(cand.yaw_rad);
   sc_start.linear() = sc_start.linear() * q.leveling;
   starts.push_back(sc_start);
@@ -96,13 +96,13 @@ const char* ToString(RerankMode m) {
   return "unknown";
 }
 
-Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
-                                           bool with_local_features, bool with_retriever) {
+Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config, bool with_local_features,
+                                           bool with_retriever) {
   QueryFeatures q;
   const PreparedQueryCloud prepared = PrepareQueryCloud(scan, QueryCloud(config));
   const PointCloud& thin = prepared.thin;
   q.leveling = prepared.leveling;
-  q.scan_context = ComputeScanContext(prepared.levelled, config.scan_context);
+  q.scan_context = ComputeScanContext(prepared.leveled, config.scan_context);
   if (with_retriever && config.learned)
     q.retriever = RetrieverQueryDescriptors(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
   if (with_local_features) {
@@ -130,7 +130,8 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   const auto t0 = std::chrono::steady_clock::now();
   const bool learned = kind != DescriptorKind::kScanContext;
   if ((learned || query.latent) && !map.config().learned)
-    return MakeError("this map has no learned model: the query needs the Retriever; start the server with learned_model set");
+    return MakeError(
+        "this map has no learned model: the query needs the Retriever; start the server with learned_model set");
   PointCloud decoded;
   if (query.latent) {
     if (auto st = CheckLatentModel(query.latent->latent, *map.config().learned); !st)
@@ -152,8 +153,8 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   return res;
 }
 
-Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& qf,
-                                            const QueryOptions& query, const LocalizerConfig& config) {
+Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& qf, const QueryOptions& query,
+                                            const LocalizerConfig& config) {
   using Clock = std::chrono::steady_clock;
   LocalizationResult res;
   if (map.size() == 0) return MakeError("the map has no committed submaps with descriptors");
@@ -166,20 +167,21 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   const DescriptorKind kind = query.descriptor.value_or(config.descriptor);
   const bool use_sc = kind != DescriptorKind::kRetriever, use_ret = kind != DescriptorKind::kScanContext;
   if (use_ret && (qf.retriever.empty() || map.retriever_index().size() == 0))
-    return MakeError(std::string("descriptor '") + ToString(kind) +
-                     "' needs Retriever descriptors, but the " + (qf.retriever.empty() ? "query" : "map") +
+    return MakeError(std::string("descriptor '") + ToString(kind) + "' needs Retriever descriptors, but the " +
+                     (qf.retriever.empty() ? "query" : "map") +
                      " has none; ingest the map with a learned model (learned_model)");
   std::vector<uint32_t> near;
-  if (query.approx_position) near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
+  if (query.approx_position)
+    near = map.Near(query.approx_position->x(), query.approx_position->y(), query.approx_radius_m);
   std::vector<uint32_t> labels;
   std::vector<char> seen(map.size(), 0);
   auto take = [&](uint32_t l) {
     if (!seen[l]) seen[l] = 1, labels.push_back(l);
   };
   if (use_sc) {
-    std::vector<Neighbor> shortlist = query.approx_position
-                                          ? map.ring_index().SearchAmong(qf.scan_context.ring_key, config.shortlist, near)
-                                          : map.ring_index().Search(qf.scan_context.ring_key, config.shortlist);
+    std::vector<Neighbor> shortlist =
+        query.approx_position ? map.ring_index().SearchAmong(qf.scan_context.ring_key, config.shortlist, near)
+                              : map.ring_index().Search(qf.scan_context.ring_key, config.shortlist);
     for (const Neighbor& n : shortlist) take(n.label);
   }
   if (use_ret) {
@@ -225,8 +227,9 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
       c.descriptor_distance = c.scan_context_distance + config.fusion_weight * std::max(0.f, c.retriever_distance);
     res.candidates.push_back(c);
   }
-  std::stable_sort(res.candidates.begin(), res.candidates.end(),
-                   [](const Candidate& a, const Candidate& b) { return a.descriptor_distance < b.descriptor_distance; });
+  std::stable_sort(res.candidates.begin(), res.candidates.end(), [](const Candidate& a, const Candidate& b) {
+    return a.descriptor_distance < b.descriptor_distance;
+  });
   const size_t k = std::min(query.top_k ? query.top_k : config.top_k, res.candidates.size());
   res.candidates.resize(k);
   const auto t2 = Clock::now();
@@ -261,8 +264,9 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   auto score_places = [&]() {
     place_score.assign(seeds.size(), -std::numeric_limits<float>::max());
     for (size_t i = 0; i < k; ++i)
-      place_score[place[i]] = std::max(place_score[place[i]], res.candidates[i].verification_score -
-                                                                  config.descriptor_weight * res.candidates[i].descriptor_distance);
+      place_score[place[i]] =
+          std::max(place_score[place[i]], res.candidates[i].verification_score -
+                                              config.descriptor_weight * res.candidates[i].descriptor_distance);
   };
   auto top_is_best = [&]() {
     score_places();

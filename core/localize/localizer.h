@@ -16,15 +16,15 @@ enum class RerankMode { kNever, kTrigger, kAlways };
 const char* ToString(RerankMode m);
 
 struct PosePriorConfig {
-  int min_inliers = 6;             // below this, start registration from the Scan Context yaw
-  double min_fitness = 0.45;       // fraction of query points within fitness_inlier_m after GICP
+  int min_inliers = 6;        // below this, start registration from the Scan Context yaw
+  double min_fitness = 0.45;  // fraction of query points within fitness_inlier_m after GICP
   double max_position_sigma_m = 1.0;
   // Hessian covariances ignore correlated errors between neighbouring
   // points and come out overconfident; this inflation was calibrated on the
   // simulator so that normalized errors match (see cairn-eval's NEES).
   double covariance_scale = 1.0;
-  Eigen::Matrix<double, 6, 1> covariance_floor = (Eigen::Matrix<double, 6, 1>() << 0.005 * 0.005, 0.005 * 0.005,
-                                                  0.005 * 0.005, 1e-7, 1e-7, 1e-7).finished();
+  Eigen::Matrix<double, 6, 1> covariance_floor =
+      (Eigen::Matrix<double, 6, 1>() << 0.005 * 0.005, 0.005 * 0.005, 0.005 * 0.005, 1e-7, 1e-7, 1e-7).finished();
 };
 
 struct LocalizerConfig {
@@ -60,19 +60,19 @@ struct LocalizerConfig {
 struct QueryOptions {
   std::optional<Eigen::Vector2d> approx_position;  // map frame, e.g. from GNSS
   double approx_radius_m = 50.0;
-  size_t top_k = 0;  // 0: the configured top_k
+  size_t top_k = 0;                          // 0: the configured top_k
   std::optional<DescriptorKind> descriptor;  // unset: the configured one
 };
 
 // A query the vehicle encoded itself (client-side encoding): the latent
-// cloud of its levelled scan and the levelling rotation it used.
+// cloud of its leveled scan and the leveling rotation it used.
 struct LatentQuery {
   LatentCloud latent;
-  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> levelled frame of the latent
+  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> leveled frame of the latent
 };
 
 struct PlaceQuery {
-  PointCloud scan;  // sensor frame
+  PointCloud scan;                    // sensor frame
   std::optional<LatentQuery> latent;  // instead of scan: decoded for geometry, searched as is
   QueryOptions options;
 };
@@ -80,24 +80,25 @@ struct PlaceQuery {
 struct Candidate {
   uint32_t label = 0;
   std::string submap_id, session_id;
-  float descriptor_distance = 1.f;  // of the retrieval descriptor kind (Scan Context, Retriever or fused), lower is better
-  float verification_score = 0.f;   // spectral score, higher is better (0 when not verified)
-  int rank = 0;                     // final rank, 0 = best
-  double yaw_rad = 0.0;             // Scan Context yaw of the query in the submap frame
+  float descriptor_distance =
+      1.f;  // of the retrieval descriptor kind (Scan Context, Retriever or fused), lower is better
+  float verification_score = 0.f;  // spectral score, higher is better (0 when not verified)
+  int rank = 0;                    // final rank, 0 = best
+  double yaw_rad = 0.0;            // Scan Context yaw of the query in the submap frame
   float scan_context_distance = 1.f;
   float retriever_distance = -1.f;  // -1 when not computed
 };
 
 struct PosePrior {
-  bool valid = false;      // a pose was computed at all
-  Pose pose = Pose::Identity();  // query sensor in the map frame
+  bool valid = false;                                                                // a pose was computed at all
+  Pose pose = Pose::Identity();                                                      // query sensor in the map frame
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  // x y z roll pitch yaw
   double fitness = 0;
   double rmse_m = 0;
-  int inliers = 0;         // spectral inlier correspondences used for the initial guess
+  int inliers = 0;  // spectral inlier correspondences used for the initial guess
   bool reliable = false;
-  std::string reason;      // why not reliable
-  std::string submap_id;   // the submap it was registered against
+  std::string reason;     // why not reliable
+  std::string submap_id;  // the submap it was registered against
 };
 
 struct StageTimes {
@@ -117,7 +118,7 @@ struct LocalizationResult {
 // and benchmarks can time stages.
 struct QueryFeatures {
   Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> gravity-aligned, for Scan Context
-  ScanContext scan_context;  // of the levelled cloud
+  ScanContext scan_context;                                // of the leveled cloud
   // Retriever descriptors, one per yaw hypothesis of the model (empty unless asked for).
   std::vector<Eigen::VectorXf> retriever;
   LocalFeatures features;
@@ -129,7 +130,7 @@ struct QueryFeatures {
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
                                            bool with_local_features = true, bool with_retriever = false);
 // The sensor-frame cloud a latent query stands for: its decoded cells,
-// rotated back from the levelled frame.
+// rotated back from the leveled frame.
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});

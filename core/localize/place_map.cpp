@@ -84,7 +84,7 @@ QueryCloudConfig QueryCloud(const PlaceConfig& c) {
   return q;
 }
 
-PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
+PointCloud LeveledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config) {
   return PrepareSubmapCloud(cloud, QueryCloud(config)).disc;
 }
 
@@ -137,36 +137,38 @@ Status CheckGivenLatent(const GivenLatent& given, const PreparedSubmapCloud& pla
   const double of_cells = cells.empty() ? 0.0 : double(common.size()) / cells.size();
   if (of_sent < check.min_cell_overlap || of_cells < check.min_cell_overlap)
     return MakeError(std::to_string(common.size()) + " of its " + std::to_string(sent.size()) +
-                     " cells hold the geometry's points, which occupy " + std::to_string(cells.size()) +
-                     " (at least " + std::to_string(int(check.min_cell_overlap * 100)) +
+                     " cells hold the geometry's points, which occupy " + std::to_string(cells.size()) + " (at least " +
+                     std::to_string(int(check.min_cell_overlap * 100)) +
                      "% both ways): it encodes another cloud; send this submap's own features or none");
   return Status::Ok();
 }
 
 }  // namespace
 
-Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud,
-                                                                    const PlaceConfig& config,
-                                                   double travel_yaw_rad, const PointCloud* reference_scan,
-                                                   const GivenLatent* given, const GivenLatentCheck& check) {
+Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
+                                                                    double travel_yaw_rad,
+                                                                    const PointCloud* reference_scan,
+                                                                    const GivenLatent* given,
+                                                                    const GivenLatentCheck& check) {
   if (!std::isfinite(travel_yaw_rad)) return MakeError("travel_yaw_rad must be a finite angle in radians");
   SubmapDescriptors out;
   // Scan Context of the gravity-aligned cloud without isolated returns, as for queries.
   const PreparedSubmapCloud place = PrepareSubmapCloud(cloud, QueryCloud(config));
-  const PointCloud& levelled = place.disc;
+  const PointCloud& leveled = place.disc;
   // A given latent is checked first: a wrong one fails before the costly features.
   if (given && config.learned)
     if (auto st = CheckGivenLatent(*given, place, *config.learned, check); !st)
       return DescriptorError("given latent cloud: " + st.error(), SubmapInput::kGivenLatent);
-  const ScanContext sc = ComputeScanContext(levelled, config.scan_context);
+  const ScanContext sc = ComputeScanContext(leveled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   auto f = ComputeFpfh(cloud, config.fpfh);
   if (!f) return MakeError(f.error());
   out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
-    LatentCloud latent = given ? given->latent : EncodeCloud(*config.learned, levelled.xyz).latent;  // given: checked above
-    // Levelling tilts the frame by a few degrees at most: the heading carries over.
+    LatentCloud latent =
+        given ? given->latent : EncodeCloud(*config.learned, leveled.xyz).latent;  // given: checked above
+    // Leveling tilts the frame by a few degrees at most: the heading carries over.
     latent.travel_yaw_rad = TravelYaw(travel_yaw_rad);
     auto blob = EncodeLatentBlob(latent);
     if (!blob) return MakeError("latent encoding: " + blob.error());
@@ -208,13 +210,17 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   if (auto rb = descriptors.find(kRetrieverKind); rb != descriptors.end() && config_.learned) {
     auto d = DeserializeDescriptorVector(rb->second);
     if (!d) return MakeError("submap '" + meta.id + "': " + d.error());
-    if (d->model == config_.learned->fingerprint) retriever = std::move(d->v);
-    else ++stale_learned_;  // ingested with other weights: its codes mean something else
+    if (d->model == config_.learned->fingerprint)
+      retriever = std::move(d->v);
+    else
+      ++stale_learned_;  // ingested with other weights: its codes mean something else
   } else if (auto lb = local_features.find(kLatentKind); lb != local_features.end() && config_.learned) {
     auto latent = DecodeLatentBlob(lb->second);
     if (!latent) return MakeError("submap '" + meta.id + "': " + latent.error());
-    if (CheckLatentModel(*latent, *config_.learned)) retriever = MapRetrieverDescriptor(*config_.learned, *latent);
-    else ++stale_learned_;  // codes of other weights
+    if (CheckLatentModel(*latent, *config_.learned))
+      retriever = MapRetrieverDescriptor(*config_.learned, *latent);
+    else
+      ++stale_learned_;  // codes of other weights
   }
   if (retriever.size() > 0 && retriever.size() != retriever_index_.dim())
     return MakeError("submap '" + meta.id + "': retriever descriptor has " + std::to_string(retriever.size()) +

@@ -33,7 +33,7 @@ inline constexpr const char* kRetrieverKind = "retriever";
 // scan is described more like a scan than like a 20 m aggregate. A query's
 // Retriever distance to a submap is the smaller of the two.
 inline constexpr const char* kRetrieverScanKind = "retriever_scan";
-// The rotation submap frame -> the levelled frame the latent cloud was
+// The rotation submap frame -> the leveled frame the latent cloud was
 // encoded in, so that a client can place the decoded points (GetSubmaps).
 inline constexpr const char* kLatentLevelingKind = "latent_leveling";
 
@@ -74,10 +74,10 @@ struct PlaceConfig {
   std::shared_ptr<const LearnedModel> learned;
 };
 
-// A cloud as place descriptors see it: isolated returns removed, levelled to
+// A cloud as place descriptors see it: isolated returns removed, leveled to
 // gravity, cropped to query_radius_m. Submaps at ingest and queries alike.
-PointCloud LevelledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
-// The rotation LevelledPlaceCloud applies (cloud frame -> levelled frame).
+PointCloud LeveledPlaceCloud(const PointCloud& cloud, const PlaceConfig& config);
+// The rotation LeveledPlaceCloud applies (cloud frame -> leveled frame).
 Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config);
 // The query preprocessing of a place config (what a client must replicate to
 // encode its own scans; a submap's reference scan is prepared so too).
@@ -95,7 +95,7 @@ struct SubmapDescriptors {
 };
 // A submap's latent cloud made elsewhere (Submap.learned_features on
 // ingest: a vehicle's own encoding, or a submap copied from another server)
-// with its leveling: submap frame -> the levelled frame of the codes.
+// with its leveling: submap frame -> the leveled frame of the codes.
 struct GivenLatent {
   LatentCloud latent;
   Eigen::Matrix3f leveling = Eigen::Matrix3f::Identity();
@@ -124,18 +124,15 @@ struct DescriptorError {
 // encoding the cloud here, once checked against the model and the cloud
 // (GivenLatentCheck); an error says which check failed. The descriptor is
 // computed from it, as from a latent made here.
-Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud,
-                                                                    const PlaceConfig& config = {},
-                                                   double travel_yaw_rad = 0.0,
-                                                   const PointCloud* reference_scan = nullptr,
-                                                   const GivenLatent* given = nullptr,
-                                                   const GivenLatentCheck& check = {});
+Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(
+    const PointCloud& cloud, const PlaceConfig& config = {}, double travel_yaw_rad = 0.0,
+    const PointCloud* reference_scan = nullptr, const GivenLatent* given = nullptr, const GivenLatentCheck& check = {});
 
 struct MapSubmap {
   Submap meta;
   ScanContext scan_context;
   LocalFeatures features;
-  Eigen::VectorXf retriever;  // empty when the submap has no learned representation
+  Eigen::VectorXf retriever;       // empty when the submap has no learned representation
   Eigen::VectorXf retriever_scan;  // of its reference scan; empty when not stored
 };
 
@@ -154,7 +151,7 @@ float TravelYaw(double travel_yaw_rad);
 // of a latent cloud, described in its travel frame, with the weights' fingerprint.
 std::string RetrieverDescriptorBlob(const LearnedModel& model, const LatentCloud& latent);
 
-// Blob of a levelling rotation: magic "LEV1", 9 x f32 row-major.
+// Blob of a leveling rotation: magic "LEV1", 9 x f32 row-major.
 std::string SerializeLeveling(const Eigen::Matrix3f& r);
 Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob);
 
@@ -204,7 +201,8 @@ class PlaceMap {
 
   mutable std::mutex cache_mu_;
   mutable std::list<uint32_t> lru_;
-  mutable std::unordered_map<uint32_t, std::pair<std::shared_ptr<const GicpCloud>, std::list<uint32_t>::iterator>> cache_;
+  mutable std::unordered_map<uint32_t, std::pair<std::shared_ptr<const GicpCloud>, std::list<uint32_t>::iterator>>
+      cache_;
 };
 
 }  // namespace cairn

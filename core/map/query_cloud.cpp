@@ -16,11 +16,11 @@ PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudCon
                                 config.isolated_min_points);
   q.leveling = EstimateLeveling(q.thin);
   const Eigen::Matrix3f r = q.leveling.cast<float>();
-  q.levelled.reserve(q.thin.size());
+  q.leveled.reserve(q.thin.size());
   const float r2 = config.radius_m * config.radius_m;
   for (size_t i = 0; i < q.thin.size(); ++i) {
     const Eigen::Vector3f p = r * q.thin.xyz[i];
-    q.levelled.push_back(p, q.thin.intensity[i]);
+    q.leveled.push_back(p, q.thin.intensity[i]);
     if (p.head<2>().squaredNorm() <= r2) q.disc.push_back(p);
   }
   return q;

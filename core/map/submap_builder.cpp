@@ -73,7 +73,8 @@ BuiltSubmap SubmapBuilder::Build(size_t reference) const {
   if (chord.head<2>().norm() >= config_.min_travel_chord_m) b.travel_yaw_rad = std::atan2(chord.y(), chord.x());
   b.cloud = VoxelDownsample(merged, config_.voxel_m);
   for (size_t i = 0; i < r.cloud.size(); ++i)
-    if (r.cloud.xyz[i].head<2>().squaredNorm() <= crop2) b.reference_scan.push_back(r.cloud.xyz[i], r.cloud.intensity[i]);
+    if (r.cloud.xyz[i].head<2>().squaredNorm() <= crop2)
+      b.reference_scan.push_back(r.cloud.xyz[i], r.cloud.intensity[i]);
   return b;
 }
 

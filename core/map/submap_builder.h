@@ -13,25 +13,25 @@
 namespace cairn {
 
 struct SubmapBuilderConfig {
-  double spacing_m = 5.0;     // travel between submap origins
-  double window_m = 20.0;     // travel span of scans merged into one submap
-  float crop_radius_m = 40.f; // horizontal radius around the origin
-  float voxel_m = 0.2f;       // output voxel size
-  float min_range_m = 2.0f;   // drops returns from the vehicle itself
+  double spacing_m = 5.0;           // travel between submap origins
+  double window_m = 20.0;           // travel span of scans merged into one submap
+  float crop_radius_m = 40.f;       // horizontal radius around the origin
+  float voxel_m = 0.2f;             // output voxel size
+  float min_range_m = 2.0f;         // drops returns from the vehicle itself
   double min_travel_chord_m = 1.0;  // shorter windows (standing still) get travel_yaw_rad 0
 };
 
 struct BuiltSubmap {
-  uint64_t sequence = 0;   // 0, 1, 2, ... in travel order
+  uint64_t sequence = 0;           // 0, 1, 2, ... in travel order
   Pose origin = Pose::Identity();  // submap frame -> map frame (the reference scan's pose)
-  int64_t time_ns = 0;     // time of the reference scan
-  double travel_m = 0.0;   // distance travelled at the reference scan
+  int64_t time_ns = 0;             // time of the reference scan
+  double travel_m = 0.0;           // distance travelled at the reference scan
   // Direction of travel in the submap frame [rad about z]: the chord from the
   // window's first scan to its last (parallel to the tangent at the
   // reference on an arc). 0 where the window spans under min_travel_chord_m.
   // The sensor's mounting yaw shows here (Boreas' LiDAR: about 47 degrees).
   double travel_yaw_rad = 0.0;
-  PointCloud cloud;        // in the submap frame
+  PointCloud cloud;  // in the submap frame
   // The reference scan alone (range-gated and voxelized like every scan, in
   // the submap frame): what a vehicle's single scan at the origin holds.
   // Place recognition also describes it, so that a query scan meets its like.

@@ -16,8 +16,8 @@ std::vector<double> EstimateTravelYaws(const std::vector<TravelSample>& samples,
     for (size_t k = 0; k < order.size(); ++k) {
       const size_t i = order[k].second;
       const size_t prev = order[k > 0 ? k - 1 : k].second, next = order[k + 1 < order.size() ? k + 1 : k].second;
-      const Eigen::Vector3d chord =
-          samples[i].origin->linear().transpose() * (samples[next].origin->translation() - samples[prev].origin->translation());
+      const Eigen::Vector3d chord = samples[i].origin->linear().transpose() *
+                                    (samples[next].origin->translation() - samples[prev].origin->translation());
       if (chord.head<2>().norm() >= min_chord_m) yaw[i] = std::atan2(chord.y(), chord.x());
     }
   }

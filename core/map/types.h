@@ -22,10 +22,10 @@ struct Session {
 };
 
 struct Submap {
-  std::string id;          // client-given, unique in the map
+  std::string id;  // client-given, unique in the map
   std::string session_id;
   Pose origin = Pose::Identity();  // submap frame -> map frame
-  Aabb bounds_map;                  // axis-aligned bounds in the map frame
+  Aabb bounds_map;                 // axis-aligned bounds in the map frame
   uint64_t point_count = 0;
   int64_t time_ns = 0;  // time of the reference scan
 };

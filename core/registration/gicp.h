@@ -14,7 +14,7 @@
 namespace cairn {
 
 struct GicpConfig {
-  float voxel_m = 0.8f;            // both clouds are thinned to this first
+  float voxel_m = 0.8f;  // both clouds are thinned to this first
   int covariance_neighbors = 10;
   float max_correspondence_m = 2.0f;
   int max_iterations = 30;
@@ -22,7 +22,7 @@ struct GicpConfig {
   // needs; tighter bounds let nearest-neighbour switching on quantized
   // (Draco-decoded) clouds cycle around the optimum without "converging".
   double min_step_rad = 5e-4, min_step_m = 3e-3;
-  float fitness_inlier_m = 0.5f;   // fitness counts source points within this of the target
+  float fitness_inlier_m = 0.5f;  // fitness counts source points within this of the target
 };
 
 // A cloud ready for GICP: thinned points, their covariances and a kd-tree.
@@ -34,12 +34,12 @@ struct GicpCloud {
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});
 
 struct GicpResult {
-  Pose pose = Pose::Identity();  // source -> target
+  Pose pose = Pose::Identity();                                               // source -> target
   Eigen::Matrix<double, 6, 6> hessian = Eigen::Matrix<double, 6, 6>::Zero();  // [rot, trans] order
-  double residual_mean = 0;      // mean Mahalanobis squared residual over correspondences
+  double residual_mean = 0;  // mean Mahalanobis squared residual over correspondences
   int correspondences = 0;
-  double fitness = 0;            // fraction of source points within fitness_inlier_m of the target
-  double rmse_m = 0;             // Euclidean RMSE over those points
+  double fitness = 0;  // fraction of source points within fitness_inlier_m of the target
+  double rmse_m = 0;   // Euclidean RMSE over those points
   int iterations = 0;
   bool converged = false;
 };

@@ -13,7 +13,7 @@ namespace cairn {
 struct SpectralConfig {
   float length_threshold_m = 1.0f;  // d_thr: keypoints are voxel centroids, repeatable to ~0.5 m
   int power_iterations = 10;
-  int max_correspondences = 0;      // 0: every query keypoint
+  int max_correspondences = 0;  // 0: every query keypoint
 };
 
 struct Correspondence {

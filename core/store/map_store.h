@@ -1,7 +1,8 @@
 #pragma once
 // The map store keeps sessions, submap records and their blobs. It knows no
 // algorithms: geometry, descriptors and local features are opaque bytes
-// tagged by kind. Backends: SQLite (embedded, default); PostgreSQL later.
+// tagged by kind. Backends: SQLite (embedded, one machine, the default) and
+// PostgreSQL + PostGIS (shared by several servers); both pass one suite.
 //
 // Ingest semantics:
 //  - a session is created open, receives submaps, and becomes visible to
@@ -24,17 +25,17 @@ namespace cairn {
 
 struct SubmapRecord {
   Submap meta;
-  std::string geometry;                              // Draco blob (codec/draco_codec.h)
-  std::map<std::string, std::string> descriptors;    // kind -> blob, e.g. "scan_context"
-  std::map<std::string, std::string> local_features; // kind -> blob, e.g. "fpfh"
+  std::string geometry;                               // Draco blob (codec/draco_codec.h)
+  std::map<std::string, std::string> descriptors;     // kind -> blob, e.g. "scan_context"
+  std::map<std::string, std::string> local_features;  // kind -> blob, e.g. "fpfh"
 };
 
 enum class PutOutcome { kStored, kAlreadyPresent };
 
 struct SubmapFilter {
   std::optional<std::string> session_id;
-  std::optional<Aabb> intersects;  // map-frame box; only x and y are tested
-  bool include_uncommitted = false; // ingest tools see open sessions; queries never do
+  std::optional<Aabb> intersects;    // map-frame box; only x and y are tested
+  bool include_uncommitted = false;  // ingest tools see open sessions; queries never do
 };
 
 struct StoreSummary {
@@ -81,12 +82,33 @@ class MapStore {
 };
 
 struct SqliteStoreConfig {
-  std::string path;                 // database file; created if missing
-  bool durable = true;              // synchronous=FULL: an acknowledged write survives power loss
-  int busy_timeout_ms = 5000;       // wait this long for another process's lock
+  std::string path;            // database file; created if missing
+  bool durable = true;         // synchronous=FULL: an acknowledged write survives power loss
+  int busy_timeout_ms = 5000;  // wait this long for another process's lock
 };
 
 // Opens (and creates or migrates) an embedded store.
 Result<std::unique_ptr<MapStore>> OpenSqliteStore(const SqliteStoreConfig& config);
+
+struct PostgresStoreConfig {
+  std::string url;               // libpq URL: postgresql://user[:password]@host:port/database[?options]
+  std::string schema = "cairn";  // tables live in this schema (created if missing): several maps per database
+};
+
+// Connects to PostgreSQL (PostGIS installed, or creatable by this user) and
+// creates or migrates the schema. A lost connection is re-established by the
+// next call.
+Result<std::unique_ptr<MapStore>> OpenPostgresStore(const PostgresStoreConfig& config);
+
+// A store named by one string, as the server and tools take it:
+// "postgresql://..." or "postgres://..." -> PostgreSQL (in `pg_schema`);
+// "sqlite:PATH" or a plain PATH -> SQLite.
+struct StoreConfig {
+  std::string spec;
+  std::string pg_schema = "cairn";
+  bool durable = true;  // SQLite only; PostgreSQL keeps the server's synchronous_commit
+};
+Result<std::unique_ptr<MapStore>> OpenStore(const StoreConfig& config);
+bool IsPostgresSpec(const std::string& spec);
 
 }  // namespace cairn

@@ -128,8 +128,7 @@ class SqliteStore final : public MapStore {
     for (int i = version; i < kSchemaVersion; ++i) {
       // Each migration and its version bump commit together.
       if (!(st = Exec("BEGIN IMMEDIATE"))) return st;
-      if (!(st = Exec(kMigrations[i])) ||
-          !(st = Exec(("PRAGMA user_version=" + std::to_string(i + 1)).c_str()))) {
+      if (!(st = Exec(kMigrations[i])) || !(st = Exec(("PRAGMA user_version=" + std::to_string(i + 1)).c_str()))) {
         (void)Exec("ROLLBACK");  // best effort; the error above is what matters
         return MakeError(path_ + ": migration to schema " + std::to_string(i + 1) + " failed: " + st.error());
       }
@@ -224,9 +223,14 @@ class SqliteStore final : public MapStore {
   Status PutDescriptor(const std::string& submap_id, const std::string& kind, const std::string& blob) override {
     if (kind.empty()) return MakeError("PutDescriptor: kind is empty");
     std::lock_guard lock(mu_);
-    Stmt st(db_, "INSERT OR REPLACE INTO submap_blobs(submap_id, role, kind, data, crc) "
-                 "SELECT id, ?, ?, ?, ? FROM submaps WHERE id = ?");
-    st.Bind(1, int64_t{kDescriptorRole}).Bind(2, kind).BindBlob(3, blob).Bind(4, int64_t{Crc32(blob)}).Bind(5, submap_id);
+    Stmt st(db_,
+            "INSERT OR REPLACE INTO submap_blobs(submap_id, role, kind, data, crc) "
+            "SELECT id, ?, ?, ?, ? FROM submaps WHERE id = ?");
+    st.Bind(1, int64_t{kDescriptorRole})
+        .Bind(2, kind)
+        .BindBlob(3, blob)
+        .Bind(4, int64_t{Crc32(blob)})
+        .Bind(5, submap_id);
     if (st.Step() != SQLITE_DONE) return MakeError("PutDescriptor: " + st.Error());
     if (sqlite3_changes(db_) == 0) return MakeError("PutDescriptor: no submap '" + submap_id + "'");
     return Status::Ok();
@@ -246,13 +250,14 @@ class SqliteStore final : public MapStore {
 
   Result<std::vector<Submap>> ListSubmaps(const SubmapFilter& f) override {
     std::lock_guard lock(mu_);
-    std::string sql = std::string("SELECT ") + kSubmapColumns +
-                      " FROM submaps m JOIN sessions s ON s.id = m.session_id WHERE 1";
+    std::string sql =
+        std::string("SELECT ") + kSubmapColumns + " FROM submaps m JOIN sessions s ON s.id = m.session_id WHERE 1";
     if (!f.include_uncommitted) sql += " AND s.state = 1";
     if (f.session_id) sql += " AND m.session_id = ?1";
     if (f.intersects)
-      sql += " AND m.rowid IN (SELECT rid FROM submap_extent WHERE max_x >= ?2 AND min_x <= ?3 AND max_y >= ?4 AND "
-             "min_y <= ?5)";
+      sql +=
+          " AND m.rowid IN (SELECT rid FROM submap_extent WHERE max_x >= ?2 AND min_x <= ?3 AND max_y >= ?4 AND "
+          "min_y <= ?5)";
     sql += " ORDER BY m.session_id, m.time_ns, m.id";
     Stmt st(db_, sql.c_str());
     if (!st.ok()) return MakeError("ListSubmaps: " + std::string(sqlite3_errmsg(db_)));
@@ -298,12 +303,15 @@ class SqliteStore final : public MapStore {
     StoreSummary s;
     Stmt a(db_, "SELECT SUM(state = 1), SUM(state = 0) FROM sessions");
     if (a.Step() == SQLITE_ROW) s.sessions_committed = a.Int(0), s.sessions_open = a.Int(1);
-    Stmt b(db_, "SELECT COUNT(*), TOTAL(point_count), TOTAL(LENGTH(geometry)) FROM submaps m JOIN sessions s "
-                "ON s.id = m.session_id WHERE s.state = 1");
+    Stmt b(db_,
+           "SELECT COUNT(*), TOTAL(point_count), TOTAL(LENGTH(geometry)) FROM submaps m JOIN sessions s "
+           "ON s.id = m.session_id WHERE s.state = 1");
     if (b.Step() == SQLITE_ROW)
-      s.submaps = b.Int(0), s.points = static_cast<uint64_t>(b.Real(1)), s.geometry_bytes = static_cast<uint64_t>(b.Real(2));
-    Stmt c(db_, "SELECT b.role, b.kind, TOTAL(LENGTH(b.data)) FROM submap_blobs b JOIN submaps m ON m.id = b.submap_id "
-                "JOIN sessions s ON s.id = m.session_id WHERE s.state = 1 GROUP BY b.role, b.kind ORDER BY b.kind");
+      s.submaps = b.Int(0), s.points = static_cast<uint64_t>(b.Real(1)),
+      s.geometry_bytes = static_cast<uint64_t>(b.Real(2));
+    Stmt c(db_,
+           "SELECT b.role, b.kind, TOTAL(LENGTH(b.data)) FROM submap_blobs b JOIN submaps m ON m.id = b.submap_id "
+           "JOIN sessions s ON s.id = m.session_id WHERE s.state = 1 GROUP BY b.role, b.kind ORDER BY b.kind");
     while (c.Step() == SQLITE_ROW) {
       const auto bytes = static_cast<uint64_t>(c.Real(2));
       if (c.Int(0) == kDescriptorRole) {
@@ -384,7 +392,9 @@ class SqliteStore final : public MapStore {
   }
 
   Result<SubmapRecord> GetSubmapLocked(const std::string& id) {
-    Stmt st(db_, (std::string("SELECT ") + kSubmapColumns + ", m.geometry, m.geometry_crc FROM submaps m WHERE m.id = ?").c_str());
+    Stmt st(db_,
+            (std::string("SELECT ") + kSubmapColumns + ", m.geometry, m.geometry_crc FROM submaps m WHERE m.id = ?")
+                .c_str());
     st.Bind(1, id);
     const int rc = st.Step();
     if (rc == SQLITE_DONE) return MakeError("no submap '" + id + "'");
@@ -433,8 +443,9 @@ class SqliteStore final : public MapStore {
     }
     const Eigen::Quaterniond q(m.origin.linear());
     const Eigen::Vector3d t = m.origin.translation();
-    Stmt st(db_, "INSERT INTO submaps(id, session_id, tx, ty, tz, qx, qy, qz, qw, min_x, min_y, min_z, max_x, max_y, "
-                 "max_z, point_count, time_ns, geometry, geometry_crc) VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
+    Stmt st(db_,
+            "INSERT INTO submaps(id, session_id, tx, ty, tz, qx, qy, qz, qw, min_x, min_y, min_z, max_x, max_y, "
+            "max_z, point_count, time_ns, geometry, geometry_crc) VALUES(?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?,?)");
     st.Bind(1, m.id).Bind(2, m.session_id).Bind(3, t.x()).Bind(4, t.y()).Bind(5, t.z());
     st.Bind(6, q.x()).Bind(7, q.y()).Bind(8, q.z()).Bind(9, q.w());
     for (int k = 0; k < 3; ++k) st.Bind(10 + k, double{m.bounds_map.min[k]}).Bind(13 + k, double{m.bounds_map.max[k]});

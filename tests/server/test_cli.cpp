@@ -143,19 +143,20 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   WriteKittiFolder(dir / "map", "000720.bin");
   const std::string srv = "--server " + server.target() + " ";
   // --model: each submap's reference scan goes along encoded, and the server describes it.
-  CliRun ing = Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E --model '" +
-                     kModel + "'");
+  CliRun ing =
+      Cairn(srv + "ingest '" + (dir / "map").string() + "' --session kitti --sensor HDL-64E --model '" + kModel + "'");
   ASSERT_EQ(ing.code, 0) << ing.output;
   CliRun info = Cairn(srv + "info");
   ASSERT_EQ(info.code, 0) << info.output;
   EXPECT_NE(info.output.find("retriever_scan"), std::string::npos) << info.output;
   CliRun draco = Cairn(srv + "fetch --around 0,0 --radius 50 --out '" + (dir / "draco").string() + "'");
   ASSERT_EQ(draco.code, 0) << draco.output;
-  CliRun learned = Cairn(srv + "fetch --around 0,0 --radius 50 --encoding learned --model '" + kModel +
-                         "' --out '" + (dir / "learned").string() + "'");
+  CliRun learned = Cairn(srv + "fetch --around 0,0 --radius 50 --encoding learned --model '" + kModel + "' --out '" +
+                         (dir / "learned").string() + "'");
   ASSERT_EQ(learned.code, 0) << learned.output;
   std::printf("%s%s", draco.output.c_str(), learned.output.c_str());
-  const size_t draco_bytes = FetchedBytes(draco.output, "draco"), latent_bytes = FetchedBytes(learned.output, "learned");
+  const size_t draco_bytes = FetchedBytes(draco.output, "draco"),
+               latent_bytes = FetchedBytes(learned.output, "learned");
   ASSERT_GT(draco_bytes, 0u) << draco.output;
   ASSERT_GT(latent_bytes, 0u) << learned.output;
   EXPECT_LT(latent_bytes * 2, draco_bytes);
@@ -174,7 +175,7 @@ TEST(CairnCli, FetchDownloadsLatentCloudsAndDecodesThemHere) {
   auto denser = cairn::ReadPly((dir / "dense" / "kitti%2F000000.ply").string());
   ASSERT_TRUE(denser.ok()) << denser.error();
   EXPECT_EQ(denser->size() * 64, decoded->size() * 144);
-  PointCloud inner;  // the latent covers the levelled 40 m disc
+  PointCloud inner;  // the latent covers the leveled 40 m disc
   for (size_t i = 0; i < exact->size(); ++i)
     if (exact->xyz[i].head<2>().norm() < 35.f) inner.push_back(exact->xyz[i], 0.f);
   const double cover8 = cairn::Summarize(cairn::NearestDistances(inner, *decoded, 2.f)).mean;

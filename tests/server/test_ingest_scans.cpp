@@ -168,9 +168,9 @@ TEST_F(IngestScansTest, ScanOverThePointLimitIsRejected) {
   // Restart with a point limit below one scan: the limit applies over all chunks.
   client_.reset();
   ASSERT_EQ(server_->Stop(), 0);
-  server_ = std::make_unique<testing::ServerProcess>(std::vector<std::string>{
-      "--max-message-bytes", std::to_string(kMessageLimit), "--max-points-per-cloud",
-      std::to_string(scan_.size() - 1)});
+  server_ = std::make_unique<testing::ServerProcess>(
+      std::vector<std::string>{"--max-message-bytes", std::to_string(kMessageLimit), "--max-points-per-cloud",
+                               std::to_string(scan_.size() - 1)});
   ASSERT_TRUE(server_->started()) << server_->error();
   client::ClientConfig cc;
   cc.target = server_->target();

@@ -146,8 +146,8 @@ TEST_F(LearnedServiceTest, RetrieverAndFusionFindTheTurnedScan) {
     EXPECT_EQ(r.descriptor_kind(), kind);
     for (const auto& c : r.candidates()) {
       EXPECT_GE(c.retriever_distance(), 0.f) << c.submap_id();
-      std::printf("  %s rank %d %s retriever %.3f scan context %.3f\n", v1::DescriptorKind_Name(kind).c_str(),
-                  c.rank(), c.submap_id().c_str(), c.retriever_distance(), c.scan_context_distance());
+      std::printf("  %s rank %d %s retriever %.3f scan context %.3f\n", v1::DescriptorKind_Name(kind).c_str(), c.rank(),
+                  c.submap_id().c_str(), c.retriever_distance(), c.scan_context_distance());
     }
     ASSERT_TRUE(r.pose_prior().valid());
     auto pose = api::ToPose(r.pose_prior().pose(), "pose");
@@ -214,8 +214,8 @@ TEST_F(LearnedServiceTest, LearnedSubmapsAreLightAndDecodeOntoTheGeometry) {
   EXPECT_EQ(learned[0].point_count(), both[0].point_count());
   const size_t draco_bytes = both[0].geometry().draco().blob().size();
   const size_t latent_bytes = learned[0].learned_features(0).data().size();
-  std::printf("submap %s: Draco %zu bytes, latent cloud %zu bytes (%.2fx)\n", kMatch.c_str(), draco_bytes,
-              latent_bytes, double(latent_bytes) / draco_bytes);
+  std::printf("submap %s: Draco %zu bytes, latent cloud %zu bytes (%.2fx)\n", kMatch.c_str(), draco_bytes, latent_bytes,
+              double(latent_bytes) / draco_bytes);
   EXPECT_LT(latent_bytes, draco_bytes);
 
   // Decoded on the client, back in the submap frame, it lies on the stored geometry.
@@ -236,9 +236,9 @@ TEST_F(LearnedServiceTest, LearnedSubmapsAreLightAndDecodeOntoTheGeometry) {
   EXPECT_LT(to_exact.p95, 0.35);
   EXPECT_LT(to_decoded.mean, 0.15);
   // A wrong leveling would tilt it off: the leveling is the one ingest used.
-  v1::LearnedFeatures unlevelled = learned[0].learned_features(0);
-  unlevelled.clear_leveling();
-  auto tilted = api::DecodeLatentFeatures(*model_, unlevelled, 10'000'000, "submap");
+  v1::LearnedFeatures unleveled = learned[0].learned_features(0);
+  unleveled.clear_leveling();
+  auto tilted = api::DecodeLatentFeatures(*model_, unleveled, 10'000'000, "submap");
   ASSERT_TRUE(tilted.ok()) << tilted.error();
   const double tilted_mean = Summarize(NearestDistances(*tilted, *exact, 2.f)).mean;
   std::printf("without the leveling: mean %.3f m\n", tilted_mean);
@@ -340,8 +340,8 @@ TEST(LearnedServiceTravelFrame, IngestSubmapsStoresEachSubmapsDirectionOfTravel)
       s.set_id("mounted/" + std::to_string(i));
       s.set_session_id("mounted");
       s.set_time_ns(1'000'000'000LL * (3 - i));  // sent out of time order: the server sorts by time
-      *s.mutable_origin() = api::FromPose(PoseFromQuaternion(
-          Eigen::Quaterniond(Eigen::AngleAxisd(mount, Eigen::Vector3d::UnitZ())), {-5.0 * i, 0, 0}));
+      *s.mutable_origin() = api::FromPose(
+          PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(mount, Eigen::Vector3d::UnitZ())), {-5.0 * i, 0, 0}));
       submaps.push_back(s);
     }
     v1::Submap given = base;
@@ -458,8 +458,8 @@ TEST_F(LearnedServiceTest, ASentLatentCloudIsCheckedAgainstItsGeometryAndStoredA
   ASSERT_EQ(there.candidates_size(), 1);
   EXPECT_EQ(here.candidates(0).submap_id(), kMatch);
   EXPECT_EQ(there.candidates(0).submap_id(), "copy/0");
-  std::printf("retriever distance to the submap: %.5f here, %.5f on the copy\n", here.candidates(0).retriever_distance(),
-              there.candidates(0).retriever_distance());
+  std::printf("retriever distance to the submap: %.5f here, %.5f on the copy\n",
+              here.candidates(0).retriever_distance(), there.candidates(0).retriever_distance());
   EXPECT_NEAR(here.candidates(0).retriever_distance(), there.candidates(0).retriever_distance(), 1e-5);
   EXPECT_EQ(second.Stop(), 0);
 }
@@ -491,12 +491,14 @@ TEST(LearnedServiceReferenceScan, IngestSubmapsDescribesTheSentReferenceScan) {
   bad.mutable_reference_scan_features()->set_kind("pointnetvlad");
   auto st = c.IngestSubmaps({bad});
   EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
-  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.kind"), std::string::npos) << st.error_message();
+  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.kind"), std::string::npos)
+      << st.error_message();
   bad = with;
   bad.mutable_reference_scan_features()->mutable_data()->at(kLatentHeaderBytes + 2) ^= 0x5a;
   st = c.IngestSubmaps({bad});
   EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
-  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.data"), std::string::npos) << st.error_message();
+  EXPECT_NE(st.error_message().find("submaps[0].reference_scan_features.data"), std::string::npos)
+      << st.error_message();
 
   st = c.IngestSubmaps({with, without});
   ASSERT_TRUE(st.ok()) << st.error_message();

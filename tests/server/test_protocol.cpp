@@ -43,9 +43,9 @@ PointCloud Street(size_t n = 3000, uint32_t seed = 7) {
   for (size_t i = 0; i < n; ++i) {
     Eigen::Vector3f p;
     switch (i % 4) {
-      case 0: p = {u(rng), u(rng), -1.8f}; break;                      // ground
-      case 1: p = {u(rng), 9.f, h(rng) - 1.8f}; break;                 // facade along x
-      case 2: p = {-12.f, u(rng) * 0.5f, h(rng) - 1.8f}; break;        // facade along y
+      case 0: p = {u(rng), u(rng), -1.8f}; break;                          // ground
+      case 1: p = {u(rng), 9.f, h(rng) - 1.8f}; break;                     // facade along x
+      case 2: p = {-12.f, u(rng) * 0.5f, h(rng) - 1.8f}; break;            // facade along y
       default: p = {float(int(i) % 5) * 6.f - 12.f, -6.f, h(rng) - 1.8f};  // poles
     }
     c.push_back(p, float(i % 100));
@@ -322,8 +322,9 @@ TEST_F(ProtocolTest, AbsurdCoordinatesAndTranslationsAreRefusedNamingTheField) {
 
 // Issue item 4: ids become file names, log fields and SQL values.
 TEST_F(ProtocolTest, IdsOutsideTheGrammarAreRefused) {
-  const std::vector<std::string> bad = {"..", "a/../b", std::string("nul\0id", 6), "new\nline", "tab\tid",
-                                        "a//b", "/lead", "trail/", ".", "sp ace", std::string(257, 'a'), "é"};
+  const std::vector<std::string> bad = {
+      "..", "a/../b", std::string("nul\0id", 6), "new\nline", "tab\tid", "a//b", "/lead", "trail/",
+      ".",  "sp ace", std::string(257, 'a'),     "é"};
   for (const auto& id : bad) {
     auto st = client_->CreateSession(id, "n", "s");
     EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << "id " << ::testing::PrintToString(id);
@@ -484,7 +485,8 @@ TEST_F(ProtocolTest, AcknowledgedBatchesSurviveACrashAndAResumeSendsOnlyTheRest)
     ctx.TryCancel();
     stream->Finish();
     for (const char* ext : {"", "-wal", "-shm"})
-      if (fs::exists(store + ext)) fs::copy_file(store + ext, keep.string() + ext, fs::copy_options::overwrite_existing);
+      if (fs::exists(store + ext))
+        fs::copy_file(store + ext, keep.string() + ext, fs::copy_options::overwrite_existing);
     server_ = std::make_unique<testing::ServerProcess>(std::vector<std::string>{}, keep.string());
     ASSERT_TRUE(server_->started()) << server_->error();
     Connect();
@@ -535,8 +537,9 @@ TEST_F(ProtocolTest, FetchWritesOneFilePerIdInsideTheFolderAtFullPrecision) {
   ASSERT_TRUE(client_->CreateSession("s_a", "s_a", "none").ok());
   const Pose utm = At(500000, 5000000, 100, 0.3);
   const PointCloud cloud = Street();
-  ASSERT_TRUE(client_->IngestSubmaps({WireSubmap("s/a/b", "s", cloud, utm), WireSubmap("s/.x", "s", cloud, utm),
-                                      WireSubmap("s_a/b", "s_a", cloud, utm)})
+  ASSERT_TRUE(client_
+                  ->IngestSubmaps({WireSubmap("s/a/b", "s", cloud, utm), WireSubmap("s/.x", "s", cloud, utm),
+                                   WireSubmap("s_a/b", "s_a", cloud, utm)})
                   .ok());
   ASSERT_TRUE(client_->CommitSession("s").ok());
   ASSERT_TRUE(client_->CommitSession("s_a").ok());
@@ -546,8 +549,8 @@ TEST_F(ProtocolTest, FetchWritesOneFilePerIdInsideTheFolderAtFullPrecision) {
   beside.insert("fetched");
   for (const std::string format : {"ply", "pcd"}) {
     fs::remove_all(out);
-    ASSERT_EQ(Cli({"fetch", "--around", "500000,5000000", "--radius", "100", "--out", out.string(), "--format", format}),
-              0);
+    ASSERT_EQ(
+        Cli({"fetch", "--around", "500000,5000000", "--radius", "100", "--out", out.string(), "--format", format}), 0);
     std::set<std::string> files;
     for (const auto& e : fs::directory_iterator(out)) files.insert(e.path().filename().string());
     EXPECT_EQ(files, (std::set<std::string>{"s%2Fa%2Fb." + format, "s%2F.x." + format, "s_a%2Fb." + format}));

@@ -48,7 +48,6 @@ PointCloud Scan(const std::string& name) {
   return c.ok() ? *c : PointCloud{};
 }
 
-
 PointCloud SubmapCloud(const PointCloud& scan) {
   auto c = SingleScanSubmap(scan);
   EXPECT_TRUE(c.ok()) << c.error();
@@ -114,9 +113,8 @@ class RobustnessTest : public ::testing::Test {
 
     // Queries: the loop pair and rotated / shifted copies, Draco as the client sends by default.
     const PointCloud q = Scan("001500.bin");
-    queries_ = new std::vector<v1::PointCloud>{
-        Draco(q), Draco(scan), Draco(TransformedCloud(q, 0.5, {1.f, -2.f, 0.f})),
-        Draco(TransformedCloud(scan, -1.0, {0.5f, 0.5f, 0.f}))};
+    queries_ = new std::vector<v1::PointCloud>{Draco(q), Draco(scan), Draco(TransformedCloud(q, 0.5, {1.f, -2.f, 0.f})),
+                                               Draco(TransformedCloud(scan, -1.0, {0.5f, 0.5f, 0.f}))};
     full_raw_ = new v1::PointCloud(api::RawCloud(q));
   }
   static void TearDownTestSuite() {

@@ -18,10 +18,10 @@ inline bool DataRequired() {
 
 // Use in a test body or SetUp: skips (or fails under CAIRN_REQUIRE_DATA=1)
 // when `have` is false.
-#define CAIRN_NEED_DATA(have, what)                                                          \
-  do {                                                                                       \
-    if (!(have)) {                                                                           \
+#define CAIRN_NEED_DATA(have, what)                                                                         \
+  do {                                                                                                      \
+    if (!(have)) {                                                                                          \
       if (::cairn::testing::DataRequired()) FAIL() << "missing test data (CAIRN_REQUIRE_DATA=1): " << what; \
-      GTEST_SKIP() << "missing test data: " << what;                                         \
-    }                                                                                        \
+      GTEST_SKIP() << "missing test data: " << what;                                                        \
+    }                                                                                                       \
   } while (0)

@@ -13,8 +13,7 @@ namespace cairn::testing {
 // first, which makes a decoy that shares no place with the original.
 inline PointCloud TransformedCloud(const PointCloud& in, double yaw_rad, const Eigen::Vector3f& t,
                                    bool mirror = false) {
-  const Eigen::Matrix3f r =
-      Eigen::AngleAxisf(static_cast<float>(yaw_rad), Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3f r = Eigen::AngleAxisf(static_cast<float>(yaw_rad), Eigen::Vector3f::UnitZ()).toRotationMatrix();
   PointCloud out;
   out.reserve(in.size());
   for (size_t i = 0; i < in.size(); ++i) {

@@ -20,7 +20,7 @@ ServerProcess::ServerProcess(std::vector<std::string> extra, std::string store) 
   const std::string port_file = (dir_ / "port").string();
   if (store.empty()) store = (dir_ / "map.db").string();
   std::vector<std::string> args = {CAIRN_SERVER_BIN, "--listen", "127.0.0.1:0", "--store", store,
-                                   "--port-file", port_file};
+                                   "--port-file",    port_file};
   args.insert(args.end(), extra.begin(), extra.end());
   const std::string log = (dir_ / "server.log").string();
   pid_ = fork();

@@ -66,7 +66,7 @@ class ThresholdCounter {
   const std::vector<double>& similarities() const { return sims_; }
 
  private:
-  std::vector<double> sims_;  // ascending
+  std::vector<double> sims_;                  // ascending
   std::vector<std::size_t> tp_, fp_, match_;  // counts over [i, n)
 };
 

@@ -40,8 +40,8 @@ namespace cairn::eval {
 // One query's retrieval as produced by a place-recognition pipeline.
 struct Query {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  // ground truth
-  std::vector<int> ranked;                               // database indices, best first
-  double similarity = 0.0;                               // of ranked[0]; in [0, 1], higher = more similar
+  std::vector<int> ranked;                             // database indices, best first
+  double similarity = 0.0;                             // of ranked[0]; in [0, 1], higher = more similar
 };
 
 struct MatchConfig {
@@ -67,7 +67,7 @@ Result<std::vector<QueryOutcome>> ClassifyQueries(const std::vector<Query>& quer
                                                   const MatchConfig& config = {});
 
 struct RecallCurve {
-  std::vector<double> recall;  // recall[n - 1] = Recall@n, n = 1..max_n; 0 when no query has a true match
+  std::vector<double> recall;     // recall[n - 1] = Recall@n, n = 1..max_n; 0 when no query has a true match
   std::size_t num_evaluated = 0;  // queries with a true match (the denominator)
 };
 
@@ -110,12 +110,10 @@ double ExtendedPrecision(const std::vector<PrPoint>& curve);
 // is negligible at the default 3000 thresholds.) When a == b the spread at
 // that one threshold. 0 for one session. Fails on no sessions, an empty
 // session or num_thresholds < 2.
-Result<double> NormalizedAwcFt(const std::vector<std::vector<QueryOutcome>>& sessions,
-                               int num_thresholds = 3000);
+Result<double> NormalizedAwcFt(const std::vector<std::vector<QueryOutcome>>& sessions, int num_thresholds = 3000);
 
 // The F1 curve of one session at given thresholds (for FT-curve plots).
-std::vector<double> F1AtThresholds(const std::vector<QueryOutcome>& outcomes,
-                                   const std::vector<double>& thresholds);
+std::vector<double> F1AtThresholds(const std::vector<QueryOutcome>& outcomes, const std::vector<double>& thresholds);
 
 // Everything that derives from one outcome list, for reports.
 struct RetrievalMetrics {

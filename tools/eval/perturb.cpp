@@ -27,14 +27,15 @@ Perturbed Perturb(const PointCloud& cloud, const Perturbation& p, uint64_t seed)
   const double d2r = M_PI / 180.0;
   const double yaw = p.max_yaw_deg * d2r * u(rng), roll = p.max_tilt_deg * d2r * u(rng),
                pitch = p.max_tilt_deg * d2r * u(rng);
-  out.applied.linear() = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
-                          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
-                          Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
-                             .toRotationMatrix();
+  out.applied.linear() =
+      (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
   const Eigen::Matrix3f r = out.applied.linear().cast<float>();
   std::uniform_real_distribution<double> keep(0.0, 1.0);
   for (size_t i = 0; i < cloud.size(); ++i)
-    if (p.keep_fraction >= 1.0 || keep(rng) < p.keep_fraction) out.cloud.push_back(r * cloud.xyz[i], cloud.intensity[i]);
+    if (p.keep_fraction >= 1.0 || keep(rng) < p.keep_fraction)
+      out.cloud.push_back(r * cloud.xyz[i], cloud.intensity[i]);
   // Outliers "near structure": jittered copies of random points above the
   // lowest ground, within outlier_radius_m of a real surface.
   if (p.outliers > 0 && !out.cloud.empty()) {

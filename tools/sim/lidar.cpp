@@ -35,7 +35,7 @@ Result<LidarConfig> LidarPreset(const std::string& name) {
     c.elevation_deg.insert(c.elevation_deg.end(), lower.begin(), lower.end());
     c.azimuth_steps = 2083;  // 0.173 deg at 10 Hz
     c.max_range_m = 120.0;
-    c.crop_range_m = 80.0;   // as the KITTI odometry clouds
+    c.crop_range_m = 80.0;  // as the KITTI odometry clouds
     c.range_noise_m = 0.02;
     c.min_range_m = 2.0;
     // KITTI's car roof and bonnet hide the lowest beams to front and back.
@@ -319,8 +319,9 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
     ce[r] = static_cast<float>(std::cos(e));
     se[r] = static_cast<float>(std::sin(e));
   }
-  const float tfar = static_cast<float>(lidar.crop_range_m > 0 ? std::min(lidar.crop_range_m, lidar.max_range_m)
-                                                               : lidar.max_range_m) + 1.f;
+  const float tfar =
+      static_cast<float>(lidar.crop_range_m > 0 ? std::min(lidar.crop_range_m, lidar.max_range_m) : lidar.max_range_m) +
+      1.f;
   const float tnear = static_cast<float>(lidar.min_range_m);
   const int packet = cfg.packet == 4 || cfg.packet == 8 || cfg.packet == 16 ? cfg.packet : 1;
 
@@ -331,9 +332,9 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
     for (int bounce = 0; h.hit && !cfg.ideal && bounce < 3; ++bounce) {
       const TriangleInfo& info = m.slots[h.geom]->info[h.prim];
       const double pass = info.surface == Surface::kFoliage ? 0.25
-                          : info.surface == Surface::kHedge  ? 0.12
-                          : (info.flags & kPorous)           ? 0.65
-                                                             : 0.0;
+                          : info.surface == Surface::kHedge ? 0.12
+                          : (info.flags & kPorous)          ? 0.65
+                                                            : 0.0;
       if (pass == 0.0 || Unit(Hash(key, kPass, bounce)) >= pass) break;
       t_start = h.t + 0.05f;
       Intersect1(m.scene, org, dir_map, t_start, tfar, &h);
@@ -409,10 +410,14 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
       }
       for (int i = 0; i < n; i += packet) {
         const int k = std::min(packet, n - i);
-        if (packet == 4) IntersectPacket<4>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
-        else if (packet == 8) IntersectPacket<8>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
-        else if (packet == 16) IntersectPacket<16>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
-        else Intersect1(m.scene, org, dm[i], tnear, tfar, &hits[i]);
+        if (packet == 4)
+          IntersectPacket<4>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
+        else if (packet == 8)
+          IntersectPacket<8>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
+        else if (packet == 16)
+          IntersectPacket<16>(m.scene, org, &dm[i], k, tnear, tfar, &hits[i]);
+        else
+          Intersect1(m.scene, org, dm[i], tnear, tfar, &hits[i]);
       }
       for (int i = 0; i < n; ++i) {
         const int r = live[i];
@@ -448,7 +453,8 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
       const RayOut& o = rays[static_cast<size_t>(r) * cols + col];
       if (o.range <= 0.f) continue;
       const double az = 2.0 * M_PI * col / cols - M_PI;
-      const Eigen::Vector3f d(ce[r] * static_cast<float>(std::cos(az)), ce[r] * static_cast<float>(std::sin(az)), se[r]);
+      const Eigen::Vector3f d(ce[r] * static_cast<float>(std::cos(az)), ce[r] * static_cast<float>(std::sin(az)),
+                              se[r]);
       scan.cloud.push_back(d * o.range, o.intensity);
       scan.cloud.ring.push_back(static_cast<uint16_t>(r));
       scan.cloud.time_s.push_back(static_cast<float>(col / (cols * lidar.rotation_hz)));

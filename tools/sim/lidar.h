@@ -21,12 +21,12 @@ struct LidarConfig {
   int azimuth_steps = 2048;          // columns per revolution
   double rotation_hz = 10.0;
   double min_range_m = 0.9;
-  double max_range_m = 120.0;        // for a bright target; dark/grazing ones reach less
-  double crop_range_m = 0.0;         // drop returns beyond (0: none); KITTI crops at ~80 m
-  double range_noise_m = 0.02;       // 1-sigma
-  double dropout = 0.01;             // random loss per ray
-  double grazing_dropout = 0.03;     // extra loss, scaled by (1 - cos incidence)^4
-  double intensity_noise = 0.13;     // log-normal sigma on intensity
+  double max_range_m = 120.0;     // for a bright target; dark/grazing ones reach less
+  double crop_range_m = 0.0;      // drop returns beyond (0: none); KITTI crops at ~80 m
+  double range_noise_m = 0.02;    // 1-sigma
+  double dropout = 0.01;          // random loss per ray
+  double grazing_dropout = 0.03;  // extra loss, scaled by (1 - cos incidence)^4
+  double intensity_noise = 0.13;  // log-normal sigma on intensity
   float intensity_max = 0.99f;
   // Ego vehicle in the sensor frame: rays into it give no return.
   bool ego_mask = false;
@@ -44,18 +44,18 @@ struct WeatherConfig {
 };
 
 struct ScanConfig {
-  uint64_t seed = 1;         // noise seed of the session
-  uint64_t scan_index = 0;   // keys all per-ray randomness together with the seed
+  uint64_t seed = 1;        // noise seed of the session
+  uint64_t scan_index = 0;  // keys all per-ray randomness together with the seed
   WeatherConfig weather;
-  bool ideal = false;        // no noise, dropout or pass-through (for geometry checks)
-  int threads = 1;           // results do not depend on it
-  int packet = 16;           // rays per Embree packet: 1, 4, 8 or 16 (16 fastest here)
+  bool ideal = false;  // no noise, dropout or pass-through (for geometry checks)
+  int threads = 1;     // results do not depend on it
+  int packet = 16;     // rays per Embree packet: 1, 4, 8 or 16 (16 fastest here)
 };
 
 struct Scan {
-  PointCloud cloud;                // sensor frame, ring and time_s filled
-  std::vector<Surface> surface;    // per point
-  std::vector<uint32_t> object_id; // per point (0: ground, curb, marking, weather)
+  PointCloud cloud;                 // sensor frame, ring and time_s filled
+  std::vector<Surface> surface;     // per point
+  std::vector<uint32_t> object_id;  // per point (0: ground, curb, marking, weather)
 };
 
 class SimScene {
@@ -93,7 +93,6 @@ class SimScene {
 
 // One revolution from `sensor_pose` (map frame; the scene must be focused
 // around it). Points are ring-major, columns counter-clockwise from -x.
-Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarConfig& lidar,
-                  const ScanConfig& config);
+Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarConfig& lidar, const ScanConfig& config);
 
 }  // namespace cairn::sim

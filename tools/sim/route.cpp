@@ -13,8 +13,7 @@ Result<Eigen::Vector3d> OriginFromBoreasCsv(const std::string& path) {
   return Eigen::Vector3d(poses->front().pose.translation());
 }
 
-Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path,
-                                                 const Eigen::Vector3d& origin) {
+Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path, const Eigen::Vector3d& origin) {
   auto poses = ReadBoreasCsv(path);
   if (!poses) return MakeError(poses.error());
   if (poses->size() < 2) return MakeError(path + ": a route needs at least 2 poses");
@@ -103,17 +102,15 @@ std::vector<double> TravelledDistance(const std::vector<StampedPose>& route) {
   return d;
 }
 
-Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
-                                        const ScanSelectConfig& c) {
+Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route, const ScanSelectConfig& c) {
   if (route.empty()) return MakeError("route is empty");
   if (c.every_m < 0 || c.every_s < 0 || c.start_m < 0 || c.max_distance_m < 0)
     return MakeError("scan selection: every-m, every-s, start-m and max-distance-m must be >= 0");
-  if (c.every_m == 0 && c.every_s == 0)
-    return MakeError("scan selection: set every-m or every-s to a positive value");
+  if (c.every_m == 0 && c.every_s == 0) return MakeError("scan selection: set every-m or every-s to a positive value");
   const std::vector<double> d = TravelledDistance(route);
   if (c.start_m > d.back())
-    return MakeError("scan selection: start-m " + std::to_string(c.start_m) +
-                     " is past the end of the route (" + std::to_string(d.back()) + " m)");
+    return MakeError("scan selection: start-m " + std::to_string(c.start_m) + " is past the end of the route (" +
+                     std::to_string(d.back()) + " m)");
   std::vector<size_t> out;
   size_t first = 0;
   while (d[first] < c.start_m) ++first;
@@ -121,9 +118,8 @@ Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
     if (c.max_distance_m > 0 && d[i] - d[first] > c.max_distance_m) break;
     if (!out.empty()) {
       const size_t last = out.back();
-      const bool due = c.every_m > 0
-                           ? d[i] - d[last] >= c.every_m
-                           : (route[i].time_ns - route[last].time_ns) * 1e-9 >= c.every_s;
+      const bool due =
+          c.every_m > 0 ? d[i] - d[last] >= c.every_m : (route[i].time_ns - route[last].time_ns) * 1e-9 >= c.every_s;
       if (!due) continue;
     }
     out.push_back(i);

@@ -18,17 +18,16 @@ namespace cairn::sim {
 Result<Eigen::Vector3d> OriginFromBoreasCsv(const std::string& path);
 
 // Boreas CSV poses with `origin` subtracted from the translations.
-Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path,
-                                                 const Eigen::Vector3d& origin);
+Result<std::vector<StampedPose>> LoadBoreasRoute(const std::string& path, const Eigen::Vector3d& origin);
 
 struct GeneratedRouteConfig {
   uint64_t seed = 1;
-  double length_m = 1500.0;   // total driven distance
-  double block_m = 110.0;     // street grid spacing
+  double length_m = 1500.0;  // total driven distance
+  double block_m = 110.0;    // street grid spacing
   double turn_radius_m = 10.0;
   double speed_mps = 10.0;
-  double rate_hz = 10.0;      // pose rate, as a real INS log
-  double grade = 0.03;        // peak road grade of the gentle hills
+  double rate_hz = 10.0;  // pose rate, as a real INS log
+  double grade = 0.03;    // peak road grade of the gentle hills
   // > 0: streets between intersections bend, every ~25 m piece turning by a
   // random angle up to this many degrees, as real roads do (a straight grid
   // teaches nothing about curves). 0: a straight grid.
@@ -58,8 +57,7 @@ std::vector<StampedPose> ShiftLaterally(std::vector<StampedPose> route, double o
 std::vector<StampedPose> Reversed(const std::vector<StampedPose>& route);
 
 // Indices into `route` of the scan poses.
-Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route,
-                                        const ScanSelectConfig& config);
+Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route, const ScanSelectConfig& config);
 
 // Cumulative travelled distance (xy+z) at every pose.
 std::vector<double> TravelledDistance(const std::vector<StampedPose>& route);

@@ -85,8 +85,7 @@ World ApplyChanges(const World& base, const SessionChanges& ch, uint64_t seed) {
           added.push_back(a);
         }
         break;
-      default:
-        break;
+      default: break;
     }
     w.objects.push_back(n);
   }
@@ -120,8 +119,8 @@ Status WriteLabels(const std::string& path, const Scan& scan) {
 }  // namespace
 
 Status WriteKittiSequence(const World& world, const std::vector<StampedPose>& route,
-                          const std::vector<size_t>& selected, const SessionConfig& config,
-                          const std::string& out_dir, const ProgressFn& progress) {
+                          const std::vector<size_t>& selected, const SessionConfig& config, const std::string& out_dir,
+                          const ProgressFn& progress) {
   namespace fs = std::filesystem;
   if (selected.empty()) return MakeError("no scans selected: check the distance/time window");
   for (size_t i : selected)
@@ -166,9 +165,10 @@ Status WriteKittiSequence(const World& world, const std::vector<StampedPose>& ro
   if (!st.ok()) return st;
   // KITTI calib.txt: camera projections are meaningless here; Tr (velodyne
   // to camera 0) is the identity so poses.txt is the LiDAR pose.
-  const std::string id = "1.000000000000e+00 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 "
-                         "0.000000000000e+00 1.000000000000e+00 0.000000000000e+00 0.000000000000e+00 "
-                         "0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 0.000000000000e+00\n";
+  const std::string id =
+      "1.000000000000e+00 0.000000000000e+00 0.000000000000e+00 0.000000000000e+00 "
+      "0.000000000000e+00 1.000000000000e+00 0.000000000000e+00 0.000000000000e+00 "
+      "0.000000000000e+00 0.000000000000e+00 1.000000000000e+00 0.000000000000e+00\n";
   return WriteText((fs::path(out_dir) / "calib.txt").string(),
                    "P0: " + id + "P1: " + id + "P2: " + id + "P3: " + id + "Tr: " + id);
 }

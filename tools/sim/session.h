@@ -42,7 +42,7 @@ using ProgressFn = std::function<void(size_t done, size_t total)>;
 // (seconds since the route's first pose). Each scan's noise is keyed by its
 // route index, so a window of a route reproduces the same scans.
 Status WriteKittiSequence(const World& world, const std::vector<StampedPose>& route,
-                          const std::vector<size_t>& selected, const SessionConfig& config,
-                          const std::string& out_dir, const ProgressFn& progress = {});
+                          const std::vector<size_t>& selected, const SessionConfig& config, const std::string& out_dir,
+                          const ProgressFn& progress = {});
 
 }  // namespace cairn::sim

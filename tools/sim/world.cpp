@@ -11,10 +11,9 @@ namespace cairn::sim {
 // ---------------------------------------------------------------- surfaces
 
 const char* SurfaceName(Surface s) {
-  static const char* names[] = {"road",  "lane-marking", "parking", "sidewalk", "curb",
-                                "terrain", "building",   "roof",    "trunk",    "foliage",
-                                "pole",  "sign",         "fence",   "wall",     "hedge",
-                                "car",   "car-glass",    "clutter", "weather"};
+  static const char* names[] = {"road",  "lane-marking", "parking",   "sidewalk", "curb",   "terrain", "building",
+                                "roof",  "trunk",        "foliage",   "pole",     "sign",   "fence",   "wall",
+                                "hedge", "car",          "car-glass", "clutter",  "weather"};
   const auto i = static_cast<size_t>(s);
   return i < std::size(names) ? names[i] : "unknown";
 }
@@ -129,8 +128,7 @@ RouteIndex::Nearest RouteIndex::Query(const Eigen::Vector2d& q, double max_dista
   return best;
 }
 
-void RouteIndex::Frame(double s, Eigen::Vector3d* pos, Eigen::Vector2d* tangent,
-                       Eigen::Vector2d* left) const {
+void RouteIndex::Frame(double s, Eigen::Vector3d* pos, Eigen::Vector2d* tangent, Eigen::Vector2d* left) const {
   size_t i = std::upper_bound(s_.begin(), s_.end(), s) - s_.begin();
   i = std::clamp<size_t>(i, 1, pts_.size() - 1) - 1;
   const double len = std::max(1e-9, s_[i + 1] - s_[i]);
@@ -186,8 +184,7 @@ GroundSample SampleGround(const World& w, const Eigen::Vector2d& xy) {
 double World::GroundHeight(const Eigen::Vector2d& xy) const { return SampleGround(*this, xy).z; }
 
 const Block& World::BlockAt(double s) const {
-  auto it = std::upper_bound(blocks.begin(), blocks.end(), s,
-                             [](double v, const Block& b) { return v < b.s1; });
+  auto it = std::upper_bound(blocks.begin(), blocks.end(), s, [](double v, const Block& b) { return v < b.s1; });
   if (it == blocks.end()) return blocks.back();
   return *it;
 }
@@ -381,7 +378,8 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
   for (double s = s0 + lay.Uniform(2, p.pole_spacing); s < s1; s += p.pole_spacing * lay.Uniform(0.8, 1.2)) {
     WorldObject o = Along(w, s, side, road + 0.5, ObjectKind::kPole);
     o.variant = static_cast<uint8_t>(lay.Chance(0.7) ? 0 : 1);  // light with arm, sign post
-    o.size = Eigen::Vector3f(0.25f, 0.25f, static_cast<float>(o.variant == 0 ? lay.Uniform(7, 9.5) : lay.Uniform(2.5, 3.5)));
+    o.size =
+        Eigen::Vector3f(0.25f, 0.25f, static_cast<float>(o.variant == 0 ? lay.Uniform(7, 9.5) : lay.Uniform(2.5, 3.5)));
     o.extra = static_cast<float>(side);  // arm points over the road
     o.reflectivity = static_cast<float>(lay.Uniform(0.8, 1.2));
     placer.TryPlace(o, road + 0.2);
@@ -395,14 +393,15 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
   }
   // Property line: hedge, fence or wall pieces with driveway gaps.
   const double u = lay.Unit();
-  const ObjectKind line = u < p.hedge_p ? ObjectKind::kHedge
-                          : u < p.hedge_p + p.fence_p ? ObjectKind::kFence
+  const ObjectKind line = u < p.hedge_p                          ? ObjectKind::kHedge
+                          : u < p.hedge_p + p.fence_p            ? ObjectKind::kFence
                           : u < p.hedge_p + p.fence_p + p.wall_p ? ObjectKind::kWall
                                                                  : ObjectKind::kBuilding;  // none
   if (line != ObjectKind::kBuilding) {
     const double piece = line == ObjectKind::kWall ? 3.0 : 2.5;
-    const double height = line == ObjectKind::kHedge ? lay.Uniform(1.0, 2.2)
-                          : line == ObjectKind::kFence ? lay.Uniform(1.0, 1.8) : lay.Uniform(1.2, 2.6);
+    const double height = line == ObjectKind::kHedge   ? lay.Uniform(1.0, 2.2)
+                          : line == ObjectKind::kFence ? lay.Uniform(1.0, 1.8)
+                                                       : lay.Uniform(1.2, 2.6);
     const double thick = line == ObjectKind::kHedge ? lay.Uniform(0.6, 1.2) : line == ObjectKind::kWall ? 0.3 : 0.06;
     const uint8_t variant = static_cast<uint8_t>(lay.Int(0, 1));  // fence: 0 chain-link, 1 wooden
     double next_gap = s0 + lay.Uniform(8, 25);
@@ -439,7 +438,8 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
         if (!var.Chance(0.55)) continue;
         WorldObject car = Along(w, ls, side, property + 2.5 + 2.4, ObjectKind::kCar);
         car.yaw += static_cast<float>(M_PI / 2 + var.Uniform(-0.05, 0.05));
-        car.size = Eigen::Vector3f(static_cast<float>(var.Uniform(4.0, 4.9)), 1.8f, static_cast<float>(var.Uniform(1.4, 1.7)));
+        car.size =
+            Eigen::Vector3f(static_cast<float>(var.Uniform(4.0, 4.9)), 1.8f, static_cast<float>(var.Uniform(1.4, 1.7)));
         car.variant = static_cast<uint8_t>(var.Int(0, 2));
         car.reflectivity = static_cast<float>(var.Uniform(0.3, 1.8));
         placer.TryPlace(car, property);
@@ -451,7 +451,8 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
   const int yard = static_cast<int>(std::round(p.yard_trees_per_100m * (s1 - s0) / 100.0));
   for (int i = 0; i < yard; ++i) {
     const double s = lay.Uniform(s0, s1);
-    WorldObject o = MakeTree(lay, Along(w, s, side, property + lay.Uniform(1.5, 35), ObjectKind::kTree), lay.Chance(0.6));
+    WorldObject o =
+        MakeTree(lay, Along(w, s, side, property + lay.Uniform(1.5, 35), ObjectKind::kTree), lay.Chance(0.6));
     placer.TryPlace(o, property + 0.5);
   }
   // Clutter: bins, boxes, benches on the sidewalk.
@@ -459,7 +460,8 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
   for (int i = 0; i < clutter; ++i) {
     WorldObject o = Along(w, var.Uniform(s0, s1), side, road + var.Uniform(0.8, 1.7), ObjectKind::kClutter);
     o.variant = static_cast<uint8_t>(var.Int(0, 2));  // bin, box, bench
-    o.size = o.variant == 2 ? Eigen::Vector3f(1.8f, 0.5f, 0.8f) : Eigen::Vector3f(0.6f, 0.6f, static_cast<float>(var.Uniform(0.8, 1.3)));
+    o.size = o.variant == 2 ? Eigen::Vector3f(1.8f, 0.5f, 0.8f)
+                            : Eigen::Vector3f(0.6f, 0.6f, static_cast<float>(var.Uniform(0.8, 1.3)));
     o.reflectivity = static_cast<float>(var.Uniform(0.6, 1.6));
     placer.TryPlace(o, road + 0.3);
   }
@@ -516,8 +518,8 @@ class MeshBuilder {
     Tri(a, c, d, info);
   }
   // Oriented box; `top` may differ from the sides (roof, car paint).
-  void Box(const Eigen::Vector2f& c, float yaw, float len, float wid, float z0, float z1,
-           const TriangleInfo& sides, const TriangleInfo& top) {
+  void Box(const Eigen::Vector2f& c, float yaw, float len, float wid, float z0, float z1, const TriangleInfo& sides,
+           const TriangleInfo& top) {
     const Eigen::Vector2f u(std::cos(yaw), std::sin(yaw)), v(-u.y(), u.x());
     uint32_t b[4], t[4];
     const float su[4] = {-1, 1, 1, -1}, sv[4] = {-1, -1, 1, 1};
@@ -572,12 +574,12 @@ struct Icosphere {
 Icosphere MakeIcosphere() {
   const float t = (1.f + std::sqrt(5.f)) / 2.f;
   Icosphere s;
-  s.v = {{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
-         {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
-  std::vector<std::array<uint32_t, 3>> f = {
-      {0, 11, 5}, {0, 5, 1}, {0, 1, 7}, {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-      {11, 10, 2}, {10, 7, 6}, {7, 1, 8}, {3, 9, 4}, {3, 4, 2}, {3, 2, 6}, {3, 6, 8},
-      {3, 8, 9}, {4, 9, 5}, {2, 4, 11}, {6, 2, 10}, {8, 6, 7}, {9, 8, 1}};
+  s.v = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
+         {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<std::array<uint32_t, 3>> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
+                                            {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
+                                            {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
+                                            {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
   std::unordered_map<uint64_t, uint32_t> mid;
   auto midpoint = [&](uint32_t a, uint32_t b) {
     const uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
@@ -597,12 +599,10 @@ Icosphere MakeIcosphere() {
   return s;
 }
 
-void MeshBuilder::Blob(const Eigen::Vector3f& c, const Eigen::Vector3f& radii, Stream& r,
-                       const TriangleInfo& info) {
+void MeshBuilder::Blob(const Eigen::Vector3f& c, const Eigen::Vector3f& radii, Stream& r, const TriangleInfo& info) {
   static const Icosphere kSphere = MakeIcosphere();  // immutable table
   const auto base = static_cast<uint32_t>(m_.vertices.size());
-  for (const auto& p : kSphere.v)
-    V(c + (p.cwiseProduct(radii) * static_cast<float>(r.Uniform(0.8, 1.15))));
+  for (const auto& p : kSphere.v) V(c + (p.cwiseProduct(radii) * static_cast<float>(r.Uniform(0.8, 1.15))));
   for (const auto& f : kSphere.f) Tri(base + f[0], base + f[1], base + f[2], info);
 }
 
@@ -627,7 +627,7 @@ void MeshObject(MeshBuilder& mb, const WorldObject& o) {
       const TriangleInfo wall = Info(Surface::kBuilding, o.reflectivity, o.id, kHasWindows, o.extra);
       const TriangleInfo roof = Info(Surface::kRoof, o.reflectivity, o.id);
       const float top = z + 0.3f + H;  // base is sunk 0.3 m
-      if (o.variant == 2) {  // L shape: front bar plus a wing at one end
+      if (o.variant == 2) {            // L shape: front bar plus a wing at one end
         const float side = r.Chance(0.5) ? 1.f : -1.f;
         mb.Box(c - v * (0.225f * W), o.yaw, L, 0.55f * W, z, top, wall, roof);
         mb.Box(c + u * (side * 0.3f * L), o.yaw, 0.4f * L, W, z, top, wall, roof);
@@ -679,7 +679,7 @@ void MeshObject(MeshBuilder& mb, const WorldObject& o) {
     case ObjectKind::kPole: {
       const TriangleInfo pole = Info(Surface::kPole, o.reflectivity, o.id);
       mb.Prism(c, 0.12f, z - 0.2f, z + H, 8, pole);
-      if (o.variant == 0) {  // arm over the road with a lamp head
+      if (o.variant == 0) {                        // arm over the road with a lamp head
         const Eigen::Vector2f dir = -v * o.extra;  // towards the road
         mb.Box(c + dir * 1.2f, o.yaw + static_cast<float>(M_PI / 2), 2.4f, 0.12f, z + H - 0.15f, z + H, pole, pole);
         mb.Box(c + dir * 2.3f, o.yaw, 0.5f, 0.3f, z + H - 0.35f, z + H - 0.1f, pole, pole);
@@ -702,8 +702,8 @@ void MeshObject(MeshBuilder& mb, const WorldObject& o) {
       const TriangleInfo hedge = Info(Surface::kHedge, o.reflectivity, o.id);
       mb.Box(c, o.yaw, L, W, z - 0.1f, z + 0.8f * H, hedge, hedge);
       for (int i = -1; i <= 1; ++i)
-        mb.Blob({c.x() + u.x() * i * L / 3, c.y() + u.y() * i * L / 3, z + 0.8f * H},
-                {L / 3, 0.5f * W, 0.2f * H}, r, hedge);
+        mb.Blob({c.x() + u.x() * i * L / 3, c.y() + u.y() * i * L / 3, z + 0.8f * H}, {L / 3, 0.5f * W, 0.2f * H}, r,
+                hedge);
       break;
     }
     case ObjectKind::kCar: {
@@ -806,13 +806,17 @@ void MeshCurbs(MeshBuilder& mb, const World& w, TileKey key) {
       const uint32_t a0 = mb.V(P(a, za - 0.05f)), b0 = mb.V(P(b, zb - 0.05f));
       const uint32_t a1 = mb.V(P(a, za + h)), b1 = mb.V(P(b, zb + h));
       mb.Quad(a0, b0, b1, a1, curb);
-      const Eigen::Vector2d ao = pts[i].head<2>() + side * (rw + cap) * n0, bo = pts[i + 1].head<2>() + side * (rw + cap) * n1;
+      const Eigen::Vector2d ao = pts[i].head<2>() + side * (rw + cap) * n0,
+                            bo = pts[i + 1].head<2>() + side * (rw + cap) * n1;
       mb.Quad(a1, b1, mb.V(P(bo, zb + h)), mb.V(P(ao, za + h)), walk);
       // Edge line 0.3..0.45 m inside the curb.
       const TriangleInfo paint = Info(Surface::kLaneMarking, 1.f, 0);
-      const Eigen::Vector2d la = pts[i].head<2>() + side * (rw - 0.3) * n0, lb = pts[i + 1].head<2>() + side * (rw - 0.3) * n1;
-      const Eigen::Vector2d li = pts[i].head<2>() + side * (rw - 0.45) * n0, lj = pts[i + 1].head<2>() + side * (rw - 0.45) * n1;
-      mb.Quad(mb.V(P(li, za + 0.01f)), mb.V(P(lj, zb + 0.01f)), mb.V(P(lb, zb + 0.01f)), mb.V(P(la, za + 0.01f)), paint);
+      const Eigen::Vector2d la = pts[i].head<2>() + side * (rw - 0.3) * n0,
+                            lb = pts[i + 1].head<2>() + side * (rw - 0.3) * n1;
+      const Eigen::Vector2d li = pts[i].head<2>() + side * (rw - 0.45) * n0,
+                            lj = pts[i + 1].head<2>() + side * (rw - 0.45) * n1;
+      mb.Quad(mb.V(P(li, za + 0.01f)), mb.V(P(lj, zb + 0.01f)), mb.V(P(lb, zb + 0.01f)), mb.V(P(la, za + 0.01f)),
+              paint);
     }
   }
 }

@@ -17,8 +17,26 @@
 namespace cairn::sim {
 
 enum class Surface : uint8_t {
-  kRoad, kLaneMarking, kParking, kSidewalk, kCurb, kTerrain, kBuilding, kRoof, kTrunk,
-  kFoliage, kPole, kSign, kFence, kWall, kHedge, kCar, kCarGlass, kClutter, kWeather, kCount
+  kRoad,
+  kLaneMarking,
+  kParking,
+  kSidewalk,
+  kCurb,
+  kTerrain,
+  kBuilding,
+  kRoof,
+  kTrunk,
+  kFoliage,
+  kPole,
+  kSign,
+  kFence,
+  kWall,
+  kHedge,
+  kCar,
+  kCarGlass,
+  kClutter,
+  kWeather,
+  kCount
 };
 const char* SurfaceName(Surface s);
 // SemanticKITTI class id of a surface (road 40, building 50, car 10, ...).
@@ -30,30 +48,30 @@ const char* ObjectKindName(ObjectKind k);
 struct WorldObject {
   uint32_t id = 0;  // stable across sessions: changes keep ids of what they keep
   ObjectKind kind = ObjectKind::kBuilding;
-  uint8_t variant = 0;   // roof style, tree species, pole type, fence type...
+  uint8_t variant = 0;                             // roof style, tree species, pole type, fence type...
   Eigen::Vector3f base = Eigen::Vector3f::Zero();  // footprint centre on the ground
-  float yaw = 0.f;                                  // of the length axis
+  float yaw = 0.f;                                 // of the length axis
   Eigen::Vector3f size = Eigen::Vector3f::Ones();  // length, width, height
-  float reflectivity = 1.f;  // multiplies the surface's base reflectivity
-  float extra = 0.f;         // building: window spacing; tree: crown radius
+  float reflectivity = 1.f;                        // multiplies the surface's base reflectivity
+  float extra = 0.f;                               // building: window spacing; tree: crown radius
 
   bool operator==(const WorldObject&) const = default;
 };
 
 struct WorldConfig {
   uint64_t seed = 1;
-  double mount_height_m = 1.8;      // ground is built this far below the route
-  double road_half_width_m = 5.5;   // from the driven path to the curb
+  double mount_height_m = 1.8;     // ground is built this far below the route
+  double road_half_width_m = 5.5;  // from the driven path to the curb
   double sidewalk_m = 2.0;
   double curb_height_m = 0.14;
   double object_corridor_m = 60.0;  // objects only this close to the route
   double ground_corridor_m = 80.0;  // ground only this close to the route
   double tile_m = 64.0;
   double ground_cell_m = 1.0;
-  double route_step_m = 2.0;        // resampling of the route polyline
-  int block_templates = 6;          // distinct block layouts: repeats cause perceptual aliasing
+  double route_step_m = 2.0;  // resampling of the route polyline
+  int block_templates = 6;    // distinct block layouts: repeats cause perceptual aliasing
   double block_min_m = 70.0, block_max_m = 140.0;
-  double terrain_amplitude_m = 0.5; // undulation of lawns away from the road
+  double terrain_amplitude_m = 0.5;  // undulation of lawns away from the road
 };
 
 // Nearest-point queries on the route polyline (2D, with altitude).
@@ -124,10 +142,10 @@ void IndexTiles(World& world);
 
 struct TriangleInfo {
   Surface surface = Surface::kTerrain;
-  uint8_t flags = 0;        // kHasWindows...
+  uint8_t flags = 0;  // kHasWindows...
   float reflectivity = 0.3f;
-  float pattern = 0.f;      // window spacing for facades
-  uint32_t object_id = 0;   // 0 for ground, curbs and markings
+  float pattern = 0.f;     // window spacing for facades
+  uint32_t object_id = 0;  // 0 for ground, curbs and markings
 };
 constexpr uint8_t kHasWindows = 1;  // facade: glass where the window grid says so
 constexpr uint8_t kPorous = 2;      // chain-link fence: most rays pass through

@@ -1,7 +1,7 @@
 """The learned path's two networks, mirrored op for op by core/learned/ in C++.
 
 Keypoints are the occupied cells of a voxel grid (edge `voxel_m`) over a
-levelled cloud. Everything local is expressed in a keypoint's *radial
+leveled cloud. Everything local is expressed in a keypoint's *radial
 frame*: offsets from the cell centre, divided by voxel_m, rotated by minus
 the azimuth of the cell centre about the sensor. A yaw of the whole cloud
 about the sensor then leaves local inputs unchanged (up to re-gridding),

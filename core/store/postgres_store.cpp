@@ -1,0 +1,528 @@
+// MapStore on PostgreSQL 15 + PostGIS 3: the store several servers share.
+// Same semantics as the SQLite store (a session becomes visible atomically
+// on commit, a batch is all or nothing, an identical re-send is a no-op, an
+// Ok is durable: synchronous_commit stays on). Footprints are PostGIS boxes
+// with a GiST index for region queries; the schema is versioned in
+// schema_version with forward-only migrations. libpqxx stays in this file.
+#include <pqxx/pqxx>
+
+#include <cctype>
+#include <chrono>
+#include <cstdio>
+#include <optional>
+#include <mutex>
+#include <set>
+#include <unordered_map>
+
+#include "common/crc32.h"
+#include "store/map_store.h"
+
+namespace cairn {
+namespace {
+
+// Migration i brings the schema from version i to i + 1. Append only.
+// `@` stands for the store's schema name.
+const char* const kMigrations[] = {
+    R"sql(
+CREATE TABLE @.sessions(
+  id TEXT PRIMARY KEY,
+  name TEXT NOT NULL,
+  sensor TEXT NOT NULL,
+  state SMALLINT NOT NULL,          -- 0 open, 1 committed
+  created_ns BIGINT NOT NULL,
+  committed_ns BIGINT
+);
+CREATE TABLE @.submaps(
+  id TEXT PRIMARY KEY,
+  session_id TEXT NOT NULL REFERENCES @.sessions(id) ON DELETE CASCADE,
+  tx DOUBLE PRECISION NOT NULL, ty DOUBLE PRECISION NOT NULL, tz DOUBLE PRECISION NOT NULL,
+  qx DOUBLE PRECISION NOT NULL, qy DOUBLE PRECISION NOT NULL, qz DOUBLE PRECISION NOT NULL,
+  qw DOUBLE PRECISION NOT NULL,
+  min_x DOUBLE PRECISION NOT NULL, min_y DOUBLE PRECISION NOT NULL, min_z DOUBLE PRECISION NOT NULL,
+  max_x DOUBLE PRECISION NOT NULL, max_y DOUBLE PRECISION NOT NULL, max_z DOUBLE PRECISION NOT NULL,
+  point_count BIGINT NOT NULL,
+  time_ns BIGINT NOT NULL,
+  geometry BYTEA NOT NULL,
+  geometry_crc BIGINT NOT NULL,
+  footprint public.geometry(Polygon, 0) NOT NULL  -- map-frame x/y box
+);
+CREATE INDEX submaps_by_session ON @.submaps(session_id);
+CREATE INDEX submaps_footprint ON @.submaps USING GIST(footprint);
+-- role 1: descriptor, 2: local features.
+CREATE TABLE @.submap_blobs(
+  submap_id TEXT NOT NULL REFERENCES @.submaps(id) ON DELETE CASCADE,
+  role SMALLINT NOT NULL,
+  kind TEXT NOT NULL,
+  data BYTEA NOT NULL,
+  crc BIGINT NOT NULL,
+  PRIMARY KEY(submap_id, role, kind)
+);
+)sql",
+};
+constexpr int kSchemaVersion = sizeof(kMigrations) / sizeof(kMigrations[0]);
+constexpr int kDescriptorRole = 1, kLocalFeatureRole = 2;
+constexpr const char* kSubmapColumns =
+    "m.id, m.session_id, m.tx, m.ty, m.tz, m.qx, m.qy, m.qz, m.qw, m.min_x, m.min_y, m.min_z, m.max_x, m.max_y, "
+    "m.max_z, m.point_count, m.time_ns";
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+std::string Bytes(const pqxx::field& f) {
+  const pqxx::binarystring b(f);
+  return b.str();
+}
+
+std::string WithSchema(std::string sql, const std::string& schema) {
+  for (size_t at = sql.find('@'); at != std::string::npos; at = sql.find('@', at + schema.size()))
+    sql.replace(at, 1, schema);
+  return sql;
+}
+
+Session ReadSession(const pqxx::row& r) {
+  Session s;
+  s.id = r[0].as<std::string>();
+  s.name = r[1].as<std::string>();
+  s.sensor = r[2].as<std::string>();
+  s.state = r[3].as<int>() == 1 ? SessionState::kCommitted : SessionState::kOpen;
+  s.created_ns = r[4].as<int64_t>();
+  return s;
+}
+
+Submap ReadSubmap(const pqxx::row& r) {
+  Submap m;
+  m.id = r[0].as<std::string>();
+  m.session_id = r[1].as<std::string>();
+  const Eigen::Quaterniond q(r[8].as<double>(), r[5].as<double>(), r[6].as<double>(), r[7].as<double>());
+  m.origin = PoseFromQuaternion(q, Eigen::Vector3d(r[2].as<double>(), r[3].as<double>(), r[4].as<double>()));
+  m.bounds_map.min = Eigen::Vector3d(r[9].as<double>(), r[10].as<double>(), r[11].as<double>()).cast<float>();
+  m.bounds_map.max = Eigen::Vector3d(r[12].as<double>(), r[13].as<double>(), r[14].as<double>()).cast<float>();
+  m.point_count = r[15].as<uint64_t>();
+  m.time_ns = r[16].as<int64_t>();
+  return m;
+}
+
+bool SameRecord(const SubmapRecord& a, const SubmapRecord& b) {
+  const auto& x = a.meta;
+  const auto& y = b.meta;
+  const bool pose_same = (x.origin.matrix() - y.origin.matrix()).cwiseAbs().maxCoeff() < 1e-9;
+  return x.session_id == y.session_id && pose_same && x.point_count == y.point_count && x.time_ns == y.time_ns &&
+         (x.bounds_map.min - y.bounds_map.min).cwiseAbs().maxCoeff() < 1e-4f &&
+         (x.bounds_map.max - y.bounds_map.max).cwiseAbs().maxCoeff() < 1e-4f && a.geometry == b.geometry &&
+         a.descriptors == b.descriptors && a.local_features == b.local_features;
+}
+
+class PostgresStore final : public MapStore {
+ public:
+  PostgresStore(std::unique_ptr<pqxx::connection> conn, std::string url, std::string schema, std::string where)
+      : conn_(std::move(conn)), url_(std::move(url)), schema_(std::move(schema)), where_(std::move(where)) {}
+
+  Status Init() {
+    return Guard("opening the store", [&]() -> Status {
+      pqxx::work w(*conn_);
+      w.exec0("CREATE SCHEMA IF NOT EXISTS " + schema_);
+      if (w.exec1("SELECT count(*) FROM pg_extension WHERE extname = 'postgis'")[0].as<int>() == 0)
+        w.exec0("CREATE EXTENSION IF NOT EXISTS postgis");
+      w.exec0("CREATE TABLE IF NOT EXISTS " + schema_ + ".schema_version(version INTEGER NOT NULL)");
+      // Serialises migrations between servers starting at once.
+      w.exec0("LOCK TABLE " + schema_ + ".schema_version IN EXCLUSIVE MODE");
+      auto v = w.exec("SELECT version FROM " + schema_ + ".schema_version");
+      if (v.empty()) w.exec0("INSERT INTO " + schema_ + ".schema_version VALUES(0)");
+      const int version = v.empty() ? 0 : v[0][0].as<int>();
+      if (version > kSchemaVersion)
+        return MakeError(where_ + ": schema version " + std::to_string(version) + " is newer than this build (" +
+                         std::to_string(kSchemaVersion) + "); upgrade cairn");
+      for (int i = version; i < kSchemaVersion; ++i) {
+        w.exec0(WithSchema(kMigrations[i], schema_));
+        w.exec0("UPDATE " + schema_ + ".schema_version SET version = " + std::to_string(i + 1));
+      }
+      w.commit();
+      return Status::Ok();
+    });
+  }
+
+  Result<Session> CreateSession(const Session& s) override {
+    if (s.id.empty()) return MakeError("CreateSession: session id is empty");
+    return GuardResult<Session>("CreateSession", [&]() -> Result<Session> {
+      pqxx::work w(*conn_);
+      auto existing = w.exec_params(Sql("SELECT id, name, sensor, state, created_ns FROM @.sessions WHERE id = $1 "
+                                        "FOR UPDATE"),
+                                    s.id);
+      if (!existing.empty()) {
+        const Session e = ReadSession(existing[0]);
+        if (e.state == SessionState::kCommitted)
+          return MakeError("CreateSession: session '" + s.id + "' is already committed; use a new session id");
+        if (e.name != s.name || e.sensor != s.sensor)
+          return MakeError("CreateSession: open session '" + s.id + "' exists with a different name or sensor");
+        return e;  // resume
+      }
+      Session created = s;
+      created.state = SessionState::kOpen;
+      if (created.created_ns == 0) created.created_ns = NowNs();
+      // ON CONFLICT: another server created it between our read and write.
+      auto inserted =
+          w.exec_params(Sql("INSERT INTO @.sessions(id, name, sensor, state, created_ns) VALUES($1, $2, $3, 0, $4) "
+                            "ON CONFLICT (id) DO NOTHING"),
+                        created.id, created.name, created.sensor, created.created_ns);
+      if (inserted.affected_rows() == 0)
+        return MakeError("CreateSession: session '" + s.id + "' was created concurrently; retry to resume it");
+      w.commit();
+      return created;
+    });
+  }
+
+  Result<Session> GetSession(const std::string& id) override {
+    return GuardResult<Session>("GetSession", [&]() -> Result<Session> {
+      pqxx::read_transaction r(*conn_);
+      return GetSessionIn(r, id);
+    });
+  }
+
+  Result<std::vector<Session>> ListSessions() override {
+    return GuardResult<std::vector<Session>>("ListSessions", [&]() -> Result<std::vector<Session>> {
+      pqxx::read_transaction r(*conn_);
+      std::vector<Session> out;
+      for (const auto& row : r.exec(Sql("SELECT id, name, sensor, state, created_ns FROM @.sessions "
+                                        "ORDER BY created_ns, id")))
+        out.push_back(ReadSession(row));
+      return out;
+    });
+  }
+
+  Status CommitSession(const std::string& id) override {
+    return Guard("CommitSession", [&]() -> Status {
+      pqxx::work w(*conn_);
+      auto s = GetSessionIn(w, id, /*lock=*/true);
+      if (!s) return MakeError("CommitSession: " + s.error());
+      if (s->state == SessionState::kCommitted) return Status::Ok();  // idempotent
+      w.exec_params0(Sql("UPDATE @.sessions SET state = 1, committed_ns = $1 WHERE id = $2 AND state = 0"), NowNs(),
+                     id);
+      w.commit();
+      return Status::Ok();
+    });
+  }
+
+  Status AbortSession(const std::string& id) override {
+    return Guard("AbortSession", [&]() -> Status {
+      pqxx::work w(*conn_);
+      auto s = GetSessionIn(w, id, /*lock=*/true);
+      if (!s) return MakeError("AbortSession: " + s.error());
+      if (s->state == SessionState::kCommitted)
+        return MakeError("AbortSession: session '" + id + "' is committed; use DeleteSession to remove it");
+      w.exec_params0(Sql("DELETE FROM @.sessions WHERE id = $1"), id);  // cascades
+      w.commit();
+      return Status::Ok();
+    });
+  }
+
+  Status DeleteSession(const std::string& id) override {
+    return Guard("DeleteSession", [&]() -> Status {
+      pqxx::work w(*conn_);
+      auto s = GetSessionIn(w, id, /*lock=*/true);
+      if (!s) return MakeError("DeleteSession: " + s.error());
+      w.exec_params0(Sql("DELETE FROM @.sessions WHERE id = $1"), id);  // cascades to submaps and blobs
+      w.commit();
+      return Status::Ok();
+    });
+  }
+
+  Result<std::vector<PutOutcome>> PutSubmaps(const std::vector<SubmapRecord>& batch) override {
+    return GuardResult<std::vector<PutOutcome>>("PutSubmaps", [&]() -> Result<std::vector<PutOutcome>> {
+      pqxx::work w(*conn_);
+      std::vector<PutOutcome> outcomes;
+      std::set<std::string> open_checked;
+      for (const SubmapRecord& r : batch) {
+        auto outcome = PutOne(w, r, &open_checked);
+        if (!outcome) return MakeError("PutSubmaps: submap '" + r.meta.id + "': " + outcome.error());  // rolls back
+        outcomes.push_back(*outcome);
+      }
+      w.commit();
+      return outcomes;
+    });
+  }
+
+  Status PutDescriptor(const std::string& submap_id, const std::string& kind, const std::string& blob) override {
+    if (kind.empty()) return MakeError("PutDescriptor: kind is empty");
+    return Guard("PutDescriptor", [&]() -> Status {
+      pqxx::work w(*conn_);
+      auto r = w.exec_params(Sql("INSERT INTO @.submap_blobs(submap_id, role, kind, data, crc) "
+                                 "SELECT id, $1, $2, $3, $4 FROM @.submaps WHERE id = $5 "
+                                 "ON CONFLICT (submap_id, role, kind) DO UPDATE SET data = EXCLUDED.data, "
+                                 "crc = EXCLUDED.crc"),
+                             kDescriptorRole, kind, pqxx::binarystring(blob), int64_t{Crc32(blob)}, submap_id);
+      if (r.affected_rows() == 0) return MakeError("PutDescriptor: no submap '" + submap_id + "'");
+      w.commit();
+      return Status::Ok();
+    });
+  }
+
+  Result<SubmapRecord> GetSubmap(const std::string& id, bool include_uncommitted) override {
+    return GuardResult<SubmapRecord>("GetSubmap", [&]() -> Result<SubmapRecord> {
+      pqxx::read_transaction t(*conn_);
+      auto r = GetSubmapIn(t, id);
+      if (!r) return r;
+      if (!include_uncommitted) {
+        auto s = GetSessionIn(t, r->meta.session_id);
+        if (!s || s->state != SessionState::kCommitted)
+          return MakeError("GetSubmap: no submap '" + id + "' in a committed session");
+      }
+      return r;
+    });
+  }
+
+  Result<std::vector<Submap>> ListSubmaps(const SubmapFilter& f) override {
+    return GuardResult<std::vector<Submap>>("ListSubmaps", [&]() -> Result<std::vector<Submap>> {
+      pqxx::read_transaction t(*conn_);
+      return ListIn(t, f);
+    });
+  }
+
+  Result<std::vector<SubmapRecord>> ListSubmapBlobs(const SubmapFilter& f) override {
+    using Records = std::vector<SubmapRecord>;
+    return GuardResult<Records>("ListSubmapBlobs", [&]() -> Result<Records> {
+      // One snapshot for the records and their blobs.
+      pqxx::transaction<pqxx::repeatable_read, pqxx::read_only> t(*conn_);
+      auto metas = ListIn(t, f);
+      if (!metas) return MakeError(metas.error());
+      std::unordered_map<std::string, size_t> slot;
+      Records out(metas->size());
+      for (size_t i = 0; i < metas->size(); ++i) {
+        out[i].meta = (*metas)[i];
+        slot.emplace(out[i].meta.id, i);
+      }
+      for (const auto& row : t.exec(Sql("SELECT submap_id, role, kind, data, crc FROM @.submap_blobs"))) {
+        auto it = slot.find(row[0].as<std::string>());
+        if (it == slot.end()) continue;
+        std::string data = Bytes(row[3]);
+        if (Crc32(data) != static_cast<uint32_t>(row[4].as<int64_t>()))
+          return MakeError("submap '" + it->first + "': stored blob '" + row[2].as<std::string>() +
+                           "' fails its checksum");
+        (row[1].as<int>() == kDescriptorRole ? out[it->second].descriptors
+                                             : out[it->second].local_features)[row[2].as<std::string>()] =
+            std::move(data);
+      }
+      return out;
+    });
+  }
+
+  Result<StoreSummary> Summary() override {
+    return GuardResult<StoreSummary>("Summary", [&]() -> Result<StoreSummary> {
+      pqxx::read_transaction t(*conn_);
+      StoreSummary s;
+      auto a = t.exec1(Sql("SELECT count(*) FILTER (WHERE state = 1), count(*) FILTER (WHERE state = 0) "
+                           "FROM @.sessions"));
+      s.sessions_committed = a[0].as<size_t>();
+      s.sessions_open = a[1].as<size_t>();
+      auto b = t.exec1(Sql("SELECT count(*), coalesce(sum(point_count), 0), coalesce(sum(length(geometry)), 0) "
+                           "FROM @.submaps m JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1"));
+      s.submaps = b[0].as<size_t>();
+      s.points = b[1].as<uint64_t>();
+      s.geometry_bytes = b[2].as<uint64_t>();
+      for (const auto& row :
+           t.exec(Sql("SELECT b.role, b.kind, sum(length(b.data)) FROM @.submap_blobs b JOIN @.submaps m ON "
+                      "m.id = b.submap_id JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1 "
+                      "GROUP BY b.role, b.kind ORDER BY b.kind"))) {
+        const auto bytes = row[2].as<uint64_t>();
+        if (row[0].as<int>() == kDescriptorRole) {
+          s.descriptor_bytes += bytes;
+          s.descriptor_kinds.push_back(row[1].as<std::string>());
+        } else {
+          s.local_feature_bytes += bytes;
+        }
+      }
+      s.file_bytes = t.exec1(Sql("SELECT coalesce(sum(pg_total_relation_size(c.oid)), 0) FROM pg_class c "
+                                 "JOIN pg_namespace n ON n.oid = c.relnamespace WHERE n.nspname = '@' "
+                                 "AND c.relkind = 'r'"))[0]
+                         .as<uint64_t>();
+      return s;
+    });
+  }
+
+  Result<std::string> IntegrityCheck() override {
+    return GuardResult<std::string>("IntegrityCheck", [&]() -> Result<std::string> {
+      pqxx::read_transaction t(*conn_);
+      // Foreign keys are enforced by the server; what can go wrong is a
+      // blob that no longer matches its checksum (checked here: PostgreSQL
+      // has no CRC-32 of its own).
+      std::string out;
+      auto note = [&](const std::string& m) { out += (out.empty() ? "" : "\n") + m; };
+      for (const auto& row : t.exec(Sql("SELECT id, geometry, geometry_crc FROM @.submaps")))
+        if (Crc32(Bytes(row[1])) != static_cast<uint32_t>(row[2].as<int64_t>()))
+          note("geometry of " + row[0].as<std::string>() + " fails its checksum");
+      for (const auto& row : t.exec(Sql("SELECT submap_id, kind, data, crc FROM @.submap_blobs")))
+        if (Crc32(Bytes(row[2])) != static_cast<uint32_t>(row[3].as<int64_t>()))
+          note("blob " + row[1].as<std::string>() + " of " + row[0].as<std::string>() + " fails its checksum");
+      return out.empty() ? std::string("ok") : out;
+    });
+  }
+
+ private:
+  std::string Sql(const std::string& sql) const { return WithSchema(sql, schema_); }
+
+  // libpqxx reports failures as exceptions: turn them into errors naming
+  // the operation and the store, and mark a lost connection so the next call
+  // reconnects.
+  template <class Fn>
+  Status Guard(const char* what, Fn fn) {
+    std::lock_guard lock(mu_);
+    try {
+      if (auto st = EnsureConnected(); !st) return st;
+      return fn();
+    } catch (const pqxx::broken_connection& e) {
+      broken_ = true;
+      return MakeError(std::string(what) + ": " + where_ + ": the database connection is lost (" + e.what() +
+                       "); retry when PostgreSQL is back");
+    } catch (const std::exception& e) {
+      if (!conn_->is_open()) broken_ = true;
+      return MakeError(std::string(what) + ": " + where_ + ": " + e.what());
+    }
+  }
+  template <class T, class Fn>
+  Result<T> GuardResult(const char* what, Fn fn) {
+    std::optional<Result<T>> out;
+    const Status st = Guard(what, [&]() -> Status {
+      out.emplace(fn());
+      return Status::Ok();
+    });
+    if (!st) return MakeError(st.error());
+    return std::move(*out);
+  }
+
+  // After a lost connection (PostgreSQL restarted, a network cut) the next
+  // call connects again: servers recover on their own.
+  Status EnsureConnected() {
+    if (!broken_ && conn_->is_open()) return Status::Ok();
+    conn_ = std::make_unique<pqxx::connection>(url_);
+    broken_ = false;
+    return Status::Ok();
+  }
+
+  Result<Session> GetSessionIn(pqxx::transaction_base& t, const std::string& id, bool lock = false) {
+    auto r = t.exec_params(Sql(lock ? "SELECT id, name, sensor, state, created_ns FROM @.sessions WHERE id = $1 "
+                                      "FOR UPDATE"
+                                    : "SELECT id, name, sensor, state, created_ns FROM @.sessions WHERE id = $1"),
+                           id);
+    if (r.empty()) return MakeError("no session '" + id + "'");
+    return ReadSession(r[0]);
+  }
+
+  Result<SubmapRecord> GetSubmapIn(pqxx::transaction_base& t, const std::string& id) {
+    auto r = t.exec_params(
+        Sql(std::string("SELECT ") + kSubmapColumns + ", m.geometry, m.geometry_crc FROM @.submaps m WHERE m.id = $1"),
+        id);
+    if (r.empty()) return MakeError("no submap '" + id + "'");
+    SubmapRecord rec;
+    rec.meta = ReadSubmap(r[0]);
+    rec.geometry = Bytes(r[0][17]);
+    if (Crc32(rec.geometry) != static_cast<uint32_t>(r[0][18].as<int64_t>()))
+      return MakeError("submap '" + id + "': stored geometry fails its checksum; the database is damaged");
+    for (const auto& b : t.exec_params(Sql("SELECT role, kind, data, crc FROM @.submap_blobs WHERE submap_id = $1 "
+                                           "ORDER BY role, kind"),
+                                       id)) {
+      std::string data = Bytes(b[2]);
+      if (Crc32(data) != static_cast<uint32_t>(b[3].as<int64_t>()))
+        return MakeError("submap '" + id + "': stored blob '" + b[1].as<std::string>() + "' fails its checksum");
+      (b[0].as<int>() == kDescriptorRole ? rec.descriptors : rec.local_features)[b[1].as<std::string>()] =
+          std::move(data);
+    }
+    return rec;
+  }
+
+  Result<std::vector<Submap>> ListIn(pqxx::transaction_base& t, const SubmapFilter& f) {
+    std::string sql = std::string("SELECT ") + kSubmapColumns +
+                      " FROM @.submaps m JOIN @.sessions s ON s.id = m.session_id WHERE true";
+    if (!f.include_uncommitted) sql += " AND s.state = 1";
+    if (f.intersects) {
+      // Numbers, printed exactly; the only client string is bound as $1.
+      auto num = [](float v) {
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.9g", double{v});
+        return std::string(buf);
+      };
+      const Aabb& b = *f.intersects;
+      sql += " AND m.footprint && public.ST_MakeEnvelope(" + num(b.min.x()) + ", " + num(b.min.y()) + ", " +
+             num(b.max.x()) + ", " + num(b.max.y()) + ", 0)";
+    }
+    if (f.session_id) sql += " AND m.session_id = $1";
+    sql += " ORDER BY m.session_id, m.time_ns, m.id";
+    const pqxx::result rows = f.session_id ? t.exec_params(Sql(sql), *f.session_id) : t.exec(Sql(sql));
+    std::vector<Submap> out;
+    out.reserve(rows.size());
+    for (const auto& row : rows) out.push_back(ReadSubmap(row));
+    return out;
+  }
+
+  Result<PutOutcome> PutOne(pqxx::work& w, const SubmapRecord& r, std::set<std::string>* open_checked) {
+    const Submap& m = r.meta;
+    if (m.id.empty()) return MakeError("id is empty");
+    if (r.geometry.empty()) return MakeError("geometry blob is empty");
+    if (!open_checked->count(m.session_id)) {
+      // FOR SHARE: a concurrent commit of this session waits for this batch.
+      auto s = w.exec_params(Sql("SELECT state FROM @.sessions WHERE id = $1 FOR SHARE"), m.session_id);
+      if (s.empty()) return MakeError("no session '" + m.session_id + "'; create the session first");
+      if (s[0][0].as<int>() != 0)
+        return MakeError("session '" + m.session_id + "' is committed and cannot be written to");
+      open_checked->insert(m.session_id);
+    }
+    if (auto existing = GetSubmapIn(w, m.id); existing.ok()) {
+      if (SameRecord(*existing, r)) return PutOutcome::kAlreadyPresent;
+      return MakeError("a different submap is already stored under this id (ids are client-given and immutable)");
+    }
+    const Eigen::Quaterniond q(m.origin.linear());
+    const Eigen::Vector3d t = m.origin.translation();
+    const Aabb& b = m.bounds_map;
+    w.exec_params0(
+        Sql("INSERT INTO @.submaps(id, session_id, tx, ty, tz, qx, qy, qz, qw, min_x, min_y, min_z, max_x, max_y, "
+            "max_z, point_count, time_ns, geometry, geometry_crc, footprint) VALUES($1, $2, $3, $4, $5, $6, $7, $8, "
+            "$9, $10, $11, $12, $13, $14, $15, $16, $17, $18, $19, public.ST_MakeEnvelope($10, $11, $13, $14, 0))"),
+        m.id, m.session_id, t.x(), t.y(), t.z(), q.x(), q.y(), q.z(), q.w(), double{b.min.x()}, double{b.min.y()},
+        double{b.min.z()}, double{b.max.x()}, double{b.max.y()}, double{b.max.z()}, static_cast<int64_t>(m.point_count),
+        m.time_ns, pqxx::binarystring(r.geometry), int64_t{Crc32(r.geometry)});
+    for (int role : {kDescriptorRole, kLocalFeatureRole})
+      for (const auto& [kind, data] : role == kDescriptorRole ? r.descriptors : r.local_features)
+        w.exec_params0(Sql("INSERT INTO @.submap_blobs(submap_id, role, kind, data, crc) VALUES($1, $2, $3, $4, $5)"),
+                       m.id, role, kind, pqxx::binarystring(data), int64_t{Crc32(data)});
+    return PutOutcome::kStored;
+  }
+
+  std::mutex mu_;  // one connection, used by one call at a time
+  std::unique_ptr<pqxx::connection> conn_;
+  std::string url_;
+  bool broken_ = false;
+  std::string schema_;
+  std::string where_;  // the store in messages: host, port, database, schema (no password)
+};
+
+bool ValidSchemaName(const std::string& s) {
+  if (s.empty() || s.size() > 63 || !(std::islower(static_cast<unsigned char>(s[0])) || s[0] == '_')) return false;
+  for (char c : s)
+    if (!(std::islower(static_cast<unsigned char>(c)) || std::isdigit(static_cast<unsigned char>(c)) || c == '_'))
+      return false;
+  return true;
+}
+
+}  // namespace
+
+Result<std::unique_ptr<MapStore>> OpenPostgresStore(const PostgresStoreConfig& config) {
+  if (!ValidSchemaName(config.schema))
+    return MakeError("OpenPostgresStore: schema '" + config.schema +
+                     "' must be 1-63 characters of [a-z0-9_], starting with a letter or '_'");
+  std::unique_ptr<pqxx::connection> conn;
+  std::string where = "PostgreSQL";
+  try {
+    conn = std::make_unique<pqxx::connection>(config.url);
+    auto text = [](const char* s) { return std::string(s ? s : ""); };
+    where = "PostgreSQL " + text(conn->hostname()) + ":" + text(conn->port()) + "/" + text(conn->dbname()) +
+            " schema " + config.schema;
+  } catch (const std::exception& e) {
+    return MakeError("OpenPostgresStore: cannot connect (" + std::string(e.what()) +
+                     "); check the postgresql:// URL, that the server runs and accepts this user");
+  }
+  auto store = std::make_unique<PostgresStore>(std::move(conn), config.url, config.schema, where);
+  if (auto st = store->Init(); !st) return MakeError(st.error());
+  return std::unique_ptr<MapStore>(std::move(store));
+}
+
+}  // namespace cairn
