@@ -67,6 +67,9 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
       ->capture_default_str();
   app.add_option("--store-schema", c->store_schema, "PostgreSQL schema holding the map's tables")
       ->capture_default_str();
+  app.add_option("--follow-ms", c->follow_ms,
+                 "check the store for sessions other servers committed this often, milliseconds (0: never)")
+      ->capture_default_str()->check(CLI::Range(0, 3'600'000));
   app.add_option("--max-message-bytes", c->max_message_bytes, "largest message accepted or sent")
       ->capture_default_str()
       ->check(CLI::Range(1 << 16, 1 << 30));

@@ -16,6 +16,7 @@ struct ServerConfig {
   // plain path) or a PostgreSQL database ("postgresql://user@host:port/db"),
   // which several servers can share.
   std::string store_path = "cairn.db";
+  int follow_ms = 250;                 // poll the store for commits by other servers this often; 0: never
   std::string store_schema = "cairn";  // PostgreSQL schema of the map (several maps per database)
   int max_message_bytes = 16 << 20;        // per message, both directions
   int max_concurrent_streams = 64;         // streaming calls at once; RESOURCE_EXHAUSTED past it

@@ -101,6 +101,9 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     server->Shutdown();
     return 1;
   }
+  // Commits made through other servers on a shared store become queryable
+  // here within one period.
+  if (config.follow_ms > 0) (*state)->StartFollowing(std::chrono::milliseconds(config.follow_ms));
   health->SetServingStatus(true);
   health->SetServingStatus(kService, true);
   spdlog::info("serving: {} committed submaps indexed", *indexed);

@@ -2,9 +2,20 @@
 
 #include <spdlog/spdlog.h>
 
+#include "codec/draco_codec.h"
 #include "ingest/ingest.h"
 
 namespace cairn::server {
+
+UpdateFirstLock::UpdateFirstLock() {
+  pthread_rwlockattr_t attr;
+  pthread_rwlockattr_init(&attr);
+  pthread_rwlockattr_setkind_np(&attr, PTHREAD_RWLOCK_PREFER_WRITER_NONRECURSIVE_NP);
+  pthread_rwlock_init(&rw_, &attr);
+  pthread_rwlockattr_destroy(&attr);
+}
+
+UpdateFirstLock::~UpdateFirstLock() { pthread_rwlock_destroy(&rw_); }
 
 Result<std::unique_ptr<MapState>> MapState::Open(const StoreConfig& store, const PlaceConfig& place) {
   auto s = OpenStore(store);
@@ -12,8 +23,25 @@ Result<std::unique_ptr<MapState>> MapState::Open(const StoreConfig& store, const
   return std::unique_ptr<MapState>(new MapState(std::move(s).value(), place));
 }
 
+MapState::~MapState() {
+  {
+    std::lock_guard lock(follow_mu_);
+    stopping_ = true;
+  }
+  follow_cv_.notify_all();
+  if (follower_.joinable()) follower_.join();
+}
+
 Result<size_t> MapState::Rebuild() {
-  std::lock_guard rebuild(rebuild_mu_);
+  std::lock_guard update(update_mu_);
+  auto at = store_->Changes();
+  if (!at) return MakeError(at.error());
+  return RebuildLocked(*at);
+}
+
+Result<size_t> MapState::RebuildLocked(const ChangeCursor& at) {
+  // The cursor is read before the records: a commit in between is seen
+  // again by the next Refresh (adding a submap twice replaces it).
   auto map = LoadPlaceMap(*store_, place_);
   if (!map) return MakeError(map.error());
   const size_t n = (*map)->size();
@@ -22,15 +50,77 @@ Result<size_t> MapState::Rebuild() {
         "{} submaps were ingested with other learned weights than --learned-model; they are not in the "
         "Retriever index (re-ingest them to search them with this model)",
         (*map)->stale_learned());
-  std::shared_ptr<const PlaceMap> next(std::move(map).value());
+  std::shared_ptr<PlaceMap> next(std::move(map).value());
   std::lock_guard lock(snapshot_mu_);
   map_ = std::move(next);
+  cursor_ = at;
   return n;
 }
 
-std::shared_ptr<const PlaceMap> MapState::place_map() const {
+Result<size_t> MapState::Refresh() {
+  std::lock_guard update(update_mu_);
+  auto now = store_->Changes();
+  if (!now) return MakeError(now.error());
+  ChangeCursor had;
+  std::shared_ptr<PlaceMap> map;
+  {
+    std::lock_guard lock(snapshot_mu_);
+    had = cursor_;
+    map = map_;
+  }
+  if (!map || now->epoch != had.epoch) return RebuildLocked(*now);
+  if (now->commit_seq == had.commit_seq) return size_t{0};
+  auto sessions = store_->SessionsCommittedAfter(had.commit_seq);
+  if (!sessions) return MakeError(sessions.error());
+  size_t added = 0;
+  for (const std::string& id : *sessions) {
+    SubmapFilter f;
+    f.session_id = id;
+    auto records = store_->ListSubmapBlobs(f);  // read before taking the index: queries go on meanwhile
+    if (!records) return MakeError(records.error());
+    std::lock_guard write(index_lock_);
+    for (const auto& r : *records) {
+      if (map->label(r.meta.id) >= 0) continue;  // a rebuild already read it
+      if (auto st = map->Add(r.meta, r.descriptors, r.local_features); !st)
+        return MakeError("indexing submap '" + r.meta.id + "': " + st.error());
+      ++added;
+    }
+  }
   std::lock_guard lock(snapshot_mu_);
-  return map_;
+  cursor_.commit_seq = now->commit_seq;
+  return added;
+}
+
+void MapState::StartFollowing(std::chrono::milliseconds period) {
+  follower_ = std::thread([this, period] {
+    std::unique_lock lock(follow_mu_);
+    while (!follow_cv_.wait_for(lock, period, [this] { return stopping_; })) {
+      lock.unlock();
+      const auto t0 = std::chrono::steady_clock::now();
+      auto added = Refresh();
+      if (!added) {
+        spdlog::warn("following the store: {}", added.error());
+      } else if (*added > 0) {
+        spdlog::info("index updated from the store: {} submaps in {:.1f} ms", *added,
+                     std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      }
+      lock.lock();
+    }
+  });
+}
+
+MapLease MapState::place_map() const {
+  std::shared_ptr<PlaceMap> map;
+  {
+    std::lock_guard lock(snapshot_mu_);
+    map = map_;
+  }
+  return MapLease(std::move(map), map ? &index_lock_ : nullptr);
+}
+
+ChangeCursor MapState::cursor() const {
+  std::lock_guard lock(snapshot_mu_);
+  return cursor_;
 }
 
 }  // namespace cairn::server

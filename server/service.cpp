@@ -84,9 +84,11 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
     auto s = store.GetSession(req->session_id());
     if (!s) return NotFound("session_id: " + s.error());
     if (auto st = store.CommitSession(req->session_id()); !st) return Internal(st.error());
-    // Queryable before we answer: a client that saw the commit succeed can query it.
-    auto indexed = state_.Rebuild();
-    if (!indexed) return Internal("committed, but rebuilding the index failed: " + indexed.error());
+    // Queryable before we answer: a client that saw the commit succeed can
+    // query it. Only the new submaps are indexed (and any another server
+    // committed meanwhile).
+    if (auto added = state_.Refresh(); !added)
+      return Internal("committed, but updating the index failed: " + added.error());
     auto committed = store.GetSession(req->session_id());
     if (!committed) return Internal(committed.error());
     SubmapFilter f;
@@ -95,7 +97,10 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
     if (!submaps) return Internal(submaps.error());
     *resp->mutable_session() = api::FromSession(*committed);
     resp->set_submap_count(submaps->size());
-    resp->set_indexed_submaps(*indexed);
+    {
+      auto map = state_.place_map();
+      resp->set_indexed_submaps(map ? map->size() : 0);
+    }
     return Status::OK;
   });
 }
@@ -129,7 +134,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
     if (auto st = state_.store().DeleteSession(req->session_id()); !st) return Internal(st.error());
     // A committed session's submaps were in the index: drop them from it.
     if (s->state == SessionState::kCommitted)
-      if (auto indexed = state_.Rebuild(); !indexed)
+      if (auto indexed = state_.Refresh(); !indexed)
         return Internal("deleted, but rebuilding the index failed: " + indexed.error());
     return Status::OK;
   });

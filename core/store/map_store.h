@@ -50,6 +50,15 @@ struct StoreSummary {
   std::vector<std::string> descriptor_kinds;
 };
 
+// Where the map stands, for servers that follow changes made by others:
+// commit_seq grows with every commit (each committed session carries the
+// value its commit set), epoch with every removal of committed data.
+struct ChangeCursor {
+  uint64_t epoch = 0;
+  uint64_t commit_seq = 0;
+  bool operator==(const ChangeCursor&) const = default;
+};
+
 class MapStore {
  public:
   virtual ~MapStore() = default;
@@ -77,6 +86,10 @@ class MapStore {
   // geometry, in one pass: what an index rebuild at start-up needs.
   virtual Result<std::vector<SubmapRecord>> ListSubmapBlobs(const SubmapFilter& filter = {}) = 0;
   virtual Result<StoreSummary> Summary() = 0;
+  // The current cursor (one small read: servers poll it).
+  virtual Result<ChangeCursor> Changes() = 0;
+  // Sessions whose commit came after `commit_seq`, in commit order.
+  virtual Result<std::vector<std::string>> SessionsCommittedAfter(uint64_t commit_seq) = 0;
   // Backend self-check ("ok" when healthy), e.g. SQLite's integrity_check.
   virtual Result<std::string> IntegrityCheck() = 0;
 };

@@ -58,6 +58,12 @@ CREATE TABLE @.submap_blobs(
   PRIMARY KEY(submap_id, role, kind)
 );
 )sql",
+    // 2: the change cursor servers follow (commit_seq per commit, epoch per removal).
+    R"sql(
+ALTER TABLE @.sessions ADD COLUMN commit_seq BIGINT;
+CREATE TABLE @.map_changes(id INTEGER PRIMARY KEY CHECK(id = 0), epoch BIGINT NOT NULL, commit_seq BIGINT NOT NULL);
+INSERT INTO @.map_changes VALUES(0, 0, 0);
+)sql",
 };
 constexpr int kSchemaVersion = sizeof(kMigrations) / sizeof(kMigrations[0]);
 constexpr int kDescriptorRole = 1, kLocalFeatureRole = 2;
@@ -197,8 +203,11 @@ class PostgresStore final : public MapStore {
       auto s = GetSessionIn(w, id, /*lock=*/true);
       if (!s) return MakeError("CommitSession: " + s.error());
       if (s->state == SessionState::kCommitted) return Status::Ok();  // idempotent
-      w.exec_params0(Sql("UPDATE @.sessions SET state = 1, committed_ns = $1 WHERE id = $2 AND state = 0"), NowNs(),
-                     id);
+      // The cursor row serialises commits: commit_seq order is commit order.
+      const auto seq = w.exec1(Sql("UPDATE @.map_changes SET commit_seq = commit_seq + 1 RETURNING commit_seq"));
+      w.exec_params0(Sql("UPDATE @.sessions SET state = 1, committed_ns = $1, commit_seq = $2 WHERE id = $3 "
+                         "AND state = 0"),
+                     NowNs(), seq[0].as<int64_t>(), id);
       w.commit();
       return Status::Ok();
     });
@@ -222,6 +231,8 @@ class PostgresStore final : public MapStore {
       pqxx::work w(*conn_);
       auto s = GetSessionIn(w, id, /*lock=*/true);
       if (!s) return MakeError("DeleteSession: " + s.error());
+      // Removing committed data moves the epoch: followers rebuild their index.
+      if (s->state == SessionState::kCommitted) w.exec0(Sql("UPDATE @.map_changes SET epoch = epoch + 1"));
       w.exec_params0(Sql("DELETE FROM @.sessions WHERE id = $1"), id);  // cascades to submaps and blobs
       w.commit();
       return Status::Ok();
@@ -337,6 +348,27 @@ class PostgresStore final : public MapStore {
                                  "AND c.relkind = 'r'"))[0]
                          .as<uint64_t>();
       return s;
+    });
+  }
+
+  Result<ChangeCursor> Changes() override {
+    return GuardResult<ChangeCursor>("Changes", [&]() -> Result<ChangeCursor> {
+      pqxx::read_transaction t(*conn_);
+      const auto r = t.exec1(Sql("SELECT epoch, commit_seq FROM @.map_changes"));
+      return ChangeCursor{r[0].as<uint64_t>(), r[1].as<uint64_t>()};
+    });
+  }
+
+  Result<std::vector<std::string>> SessionsCommittedAfter(uint64_t commit_seq) override {
+    using Ids = std::vector<std::string>;
+    return GuardResult<Ids>("SessionsCommittedAfter", [&]() -> Result<Ids> {
+      pqxx::read_transaction t(*conn_);
+      Ids out;
+      for (const auto& row : t.exec_params(Sql("SELECT id FROM @.sessions WHERE state = 1 AND commit_seq > $1 "
+                                               "ORDER BY commit_seq"),
+                                           static_cast<int64_t>(commit_seq)))
+        out.push_back(row[0].as<std::string>());
+      return out;
     });
   }
 

@@ -55,6 +55,13 @@ CREATE TRIGGER submaps_extent_delete AFTER DELETE ON submaps BEGIN
   DELETE FROM submap_extent WHERE rid = old.rowid;
 END;
 )sql",
+    // 2: the change cursor servers follow (commit_seq per commit, epoch per removal).
+    R"sql(
+ALTER TABLE sessions ADD COLUMN commit_seq INTEGER;
+CREATE TABLE map_changes(id INTEGER PRIMARY KEY CHECK(id = 0), epoch INTEGER NOT NULL, commit_seq INTEGER NOT NULL);
+UPDATE sessions SET commit_seq = rowid WHERE state = 1;
+INSERT INTO map_changes VALUES(0, 0, (SELECT coalesce(max(commit_seq), 0) FROM sessions));
+)sql",
 };
 constexpr int kSchemaVersion = sizeof(kMigrations) / sizeof(kMigrations[0]);
 constexpr int kDescriptorRole = 1, kLocalFeatureRole = 2;
@@ -178,9 +185,21 @@ class SqliteStore final : public MapStore {
     auto s = GetSessionLocked(id);
     if (!s) return MakeError("CommitSession: " + s.error());
     if (s->state == SessionState::kCommitted) return Status::Ok();  // idempotent
-    Stmt st(db_, "UPDATE sessions SET state = 1, committed_ns = ? WHERE id = ? AND state = 0");
+    if (auto b = Exec("BEGIN IMMEDIATE"); !b) return MakeError("CommitSession: " + b.error());
+    Stmt seq(db_, "UPDATE map_changes SET commit_seq = commit_seq + 1");
+    Stmt st(db_,
+            "UPDATE sessions SET state = 1, committed_ns = ?, commit_seq = (SELECT commit_seq FROM map_changes) "
+            "WHERE id = ? AND state = 0");
     st.Bind(1, NowNs()).Bind(2, id);
-    if (st.Step() != SQLITE_DONE) return MakeError("CommitSession: " + st.Error());
+    if (seq.Step() != SQLITE_DONE || st.Step() != SQLITE_DONE) {
+      const std::string err = st.Error();
+      (void)Exec("ROLLBACK");
+      return MakeError("CommitSession: " + err);
+    }
+    if (auto c = Exec("COMMIT"); !c) {
+      (void)Exec("ROLLBACK");
+      return MakeError("CommitSession: " + c.error());
+    }
     return Status::Ok();
   }
 
@@ -326,6 +345,24 @@ class SqliteStore final : public MapStore {
     return s;
   }
 
+  Result<ChangeCursor> Changes() override {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "SELECT epoch, commit_seq FROM map_changes");
+    if (st.Step() != SQLITE_ROW) return MakeError("Changes: " + st.Error());
+    return ChangeCursor{static_cast<uint64_t>(st.Int(0)), static_cast<uint64_t>(st.Int(1))};
+  }
+
+  Result<std::vector<std::string>> SessionsCommittedAfter(uint64_t commit_seq) override {
+    std::lock_guard lock(mu_);
+    Stmt st(db_, "SELECT id FROM sessions WHERE state = 1 AND commit_seq > ? ORDER BY commit_seq");
+    st.Bind(1, static_cast<int64_t>(commit_seq));
+    std::vector<std::string> out;
+    int rc;
+    while ((rc = st.Step()) == SQLITE_ROW) out.push_back(st.Text(0));
+    if (rc != SQLITE_DONE) return MakeError("SessionsCommittedAfter: " + st.Error());
+    return out;
+  }
+
   Result<std::string> IntegrityCheck() override {
     std::lock_guard lock(mu_);
     Stmt st(db_, "PRAGMA integrity_check");
@@ -385,9 +422,22 @@ class SqliteStore final : public MapStore {
   }
 
   Status DeleteSessionLocked(const std::string& id) {
+    // Removing committed data moves the epoch: followers rebuild their index.
+    if (auto b = Exec("BEGIN IMMEDIATE"); !b) return MakeError("deleting session '" + id + "': " + b.error());
+    Stmt epoch(db_, "UPDATE map_changes SET epoch = epoch + 1 WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ? "
+                    "AND state = 1)");
+    epoch.Bind(1, id);
     Stmt st(db_, "DELETE FROM sessions WHERE id = ?");  // cascades to submaps and blobs
     st.Bind(1, id);
-    if (st.Step() != SQLITE_DONE) return MakeError("deleting session '" + id + "': " + st.Error());
+    if (epoch.Step() != SQLITE_DONE || st.Step() != SQLITE_DONE) {
+      const std::string err = st.Error();
+      (void)Exec("ROLLBACK");
+      return MakeError("deleting session '" + id + "': " + err);
+    }
+    if (auto c = Exec("COMMIT"); !c) {
+      (void)Exec("ROLLBACK");
+      return MakeError("deleting session '" + id + "': " + c.error());
+    }
     return Status::Ok();
   }
 

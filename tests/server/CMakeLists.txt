@@ -20,6 +20,8 @@ cairn_add_server_test(test_server test_server.cpp 120 cairn_health_proto cairn_r
 # The protocol as an outside client meets it, no data needed: health,
 # reflection, hostile payloads, limits, ids, statuses, acked ingest.
 cairn_add_server_test(test_protocol test_protocol.cpp 120 cairn_codec cairn_health_proto cairn_reflection_proto)
+# Two servers on one PostgreSQL map (run under scripts/with-postgres.sh).
+cairn_add_server_test(test_fleet test_fleet.cpp 120)
 # The `cairn` CLI run as a child process against the real server.
 cairn_add_server_test(test_cli test_cli.cpp 60)
 # Deadlines, cancelled/vanished clients, concurrent streams vs serial

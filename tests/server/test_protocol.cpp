@@ -26,6 +26,7 @@
 #include "common/crc32.h"
 #include "grpc/reflection/v1/reflection.grpc.pb.h"
 #include "support/server_process.h"
+#include "support/synthetic.h"
 
 namespace cairn {
 namespace {
@@ -33,46 +34,9 @@ namespace {
 namespace fs = std::filesystem;
 using client::Client;
 using client::ClientConfig;
-
-// A street corner: ground, two facades and poles, `n` points, in the
-// submap's own frame (metres). Deterministic.
-PointCloud Street(size_t n = 3000, uint32_t seed = 7) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(-20.f, 20.f), h(0.f, 8.f);
-  PointCloud c;
-  for (size_t i = 0; i < n; ++i) {
-    Eigen::Vector3f p;
-    switch (i % 4) {
-      case 0: p = {u(rng), u(rng), -1.8f}; break;                          // ground
-      case 1: p = {u(rng), 9.f, h(rng) - 1.8f}; break;                     // facade along x
-      case 2: p = {-12.f, u(rng) * 0.5f, h(rng) - 1.8f}; break;            // facade along y
-      default: p = {float(int(i) % 5) * 6.f - 12.f, -6.f, h(rng) - 1.8f};  // poles
-    }
-    c.push_back(p, float(i % 100));
-  }
-  return c;
-}
-
-v1::Submap WireSubmap(const std::string& id, const std::string& session, const PointCloud& cloud, const Pose& origin,
-                      bool draco = true) {
-  v1::Submap s;
-  s.set_id(id);
-  s.set_session_id(session);
-  *s.mutable_origin() = api::FromPose(origin);
-  s.set_time_ns(1'000'000'000);
-  if (draco) {
-    auto g = api::DracoCloud(cloud);
-    EXPECT_TRUE(g.ok()) << g.error();
-    if (g.ok()) *s.mutable_geometry() = *g;
-  } else {
-    *s.mutable_geometry() = api::RawCloud(cloud);
-  }
-  return s;
-}
-
-Pose At(double x, double y, double z, double yaw_rad = 0) {
-  return PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(yaw_rad, Eigen::Vector3d::UnitZ())), {x, y, z});
-}
+using testing::At;
+using testing::Street;
+using testing::WireSubmap;
 
 // A valid CRND frame around a valid Draco payload whose own header claims
 // `draco_points` points (the frame keeps the true count, CRC recomputed):

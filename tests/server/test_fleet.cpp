@@ -1,0 +1,171 @@
+// Several cairn-server processes on one PostgreSQL map (started by
+// scripts/with-postgres.sh): a commit through one server becomes queryable
+// on the other without a restart, concurrent ingest through both stores
+// every submap once and intact, and a server killed mid-ingest loses
+// nothing it acknowledged. Without PostgreSQL the cases skip visibly (fail
+// under CAIRN_REQUIRE_POSTGRES=1).
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <set>
+#include <thread>
+
+#include "api/convert.h"
+#include "client/cairn_client.h"
+#include "support/server_process.h"
+#include "support/store_backends.h"
+#include "support/synthetic.h"
+
+namespace cairn {
+namespace {
+
+using client::Client;
+using client::ClientConfig;
+using testing::At;
+using testing::Street;
+using testing::WireSubmap;
+using Clock = std::chrono::steady_clock;
+
+class FleetTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    CAIRN_NEED_BACKEND(std::string("postgresql"));
+    schema_ = ::cairn::testing::FreshSchema();
+    for (int i = 0; i < 2; ++i) StartServer(i);
+  }
+  void StartServer(int i) {
+    servers_[i] = std::make_unique<::cairn::testing::ServerProcess>(std::vector<std::string>{
+        "--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema_, "--follow-ms", "100"});
+    ASSERT_TRUE(servers_[i]->started()) << servers_[i]->error();
+    ClientConfig cc;
+    cc.target = servers_[i]->target();
+    clients_[i] = std::make_unique<Client>(cc);
+    ASSERT_TRUE(clients_[i]->WaitConnected(std::chrono::seconds(10)));
+  }
+  uint64_t Indexed(int i) {
+    v1::GetMapInfoResponse info;
+    auto st = clients_[i]->GetMapInfo(&info);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    return info.indexed_submaps();
+  }
+  // Seconds until server i indexes `want` submaps (functional bound of 20 s).
+  double WaitIndexed(int i, uint64_t want) {
+    const auto t0 = Clock::now();
+    while (Indexed(i) < want && Clock::now() - t0 < std::chrono::seconds(20))
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+  }
+
+  std::string schema_;
+  std::unique_ptr<::cairn::testing::ServerProcess> servers_[2];
+  std::unique_ptr<Client> clients_[2];
+};
+
+TEST_F(FleetTest, ACommitThroughOneServerIsQueryableOnTheOther) {
+  ASSERT_TRUE(clients_[0]->CreateSession("drive", "drive", "sim").ok());
+  std::vector<v1::Submap> submaps;
+  for (int i = 0; i < 4; ++i)
+    submaps.push_back(WireSubmap("drive/" + std::to_string(i), "drive", Street(3000, 20 + i), At(40.0 * i, 0, 0)));
+  ASSERT_TRUE(clients_[0]->IngestSubmaps(submaps).ok());
+  EXPECT_EQ(Indexed(1), 0u);
+  ASSERT_TRUE(clients_[0]->CommitSession("drive").ok());
+  EXPECT_EQ(Indexed(0), 4u) << "the committing server answers once it indexed";
+  const double seconds = WaitIndexed(1, 4);
+  ASSERT_EQ(Indexed(1), 4u) << "the other server never picked the commit up";
+  std::printf("commit through server 0 queryable on server 1 after %.3f s\n", seconds);
+  RecordProperty("commit_to_queryable_s", std::to_string(seconds));
+
+  // The other server answers a query with the right submap.
+  v1::Scan q;
+  *q.mutable_cloud() = api::RawCloud(Street(3000, 22));
+  v1::LocalizationResult r;
+  auto st = clients_[1]->QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_GT(r.candidates_size(), 0);
+  EXPECT_EQ(r.candidates(0).submap_id(), "drive/2");
+
+  // A removal through server 1 leaves server 0's index too.
+  ASSERT_TRUE(clients_[1]->DeleteSession("drive").ok());
+  const auto t0 = Clock::now();
+  while (Indexed(0) != 0 && Clock::now() - t0 < std::chrono::seconds(20))
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(Indexed(0), 0u);
+}
+
+TEST_F(FleetTest, EightSessionsIngestedAtOnceThroughTwoServersLandOnceAndIntact) {
+  constexpr int kSessions = 8, kPerSession = 6;
+  std::vector<std::vector<v1::Submap>> sent(kSessions);
+  for (int s = 0; s < kSessions; ++s)
+    for (int i = 0; i < kPerSession; ++i)
+      sent[s].push_back(WireSubmap("s" + std::to_string(s) + "/" + std::to_string(i), "s" + std::to_string(s),
+                                   Street(2000, 100 * s + i), At(50.0 * i, 300.0 * s, 0)));
+  std::atomic<int> failures{0};
+  const auto t0 = Clock::now();
+  std::vector<std::thread> mappers;
+  for (int s = 0; s < kSessions; ++s)
+    mappers.emplace_back([&, s] {
+      Client& c = *clients_[s % 2];  // half through each server
+      const std::string id = "s" + std::to_string(s);
+      if (!c.CreateSession(id, id, "sim").ok() || !c.IngestSubmaps(sent[s]).ok() || !c.CommitSession(id).ok())
+        ++failures;
+    });
+  for (auto& t : mappers) t.join();
+  const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  ASSERT_EQ(failures.load(), 0);
+  std::printf("8 sessions x %d submaps through 2 servers: %.2f s, %.1f submaps/s\n", kPerSession, seconds,
+              kSessions * kPerSession / seconds);
+  for (int i = 0; i < 2; ++i) {
+    WaitIndexed(i, kSessions * kPerSession);
+    EXPECT_EQ(Indexed(i), uint64_t(kSessions * kPerSession)) << "server " << i;
+  }
+  v1::GetMapInfoResponse info;
+  ASSERT_TRUE(clients_[1]->GetMapInfo(&info).ok());
+  EXPECT_EQ(info.submap_count(), uint64_t(kSessions * kPerSession));
+  EXPECT_EQ(info.sessions_size(), kSessions);
+  // Every stored blob is the one sent, byte for byte.
+  for (int s = 0; s < kSessions; ++s) {
+    std::vector<std::string> ids;
+    for (const auto& m : sent[s]) ids.push_back(m.id());
+    std::vector<v1::Submap> got;
+    ASSERT_TRUE(clients_[(s + 1) % 2]->GetSubmaps(ids, &got).ok());
+    ASSERT_EQ(got.size(), sent[s].size());
+    for (size_t i = 0; i < got.size(); ++i)
+      EXPECT_EQ(got[i].geometry().draco().blob(), sent[s][i].geometry().draco().blob()) << got[i].id();
+  }
+}
+
+TEST_F(FleetTest, AServerKilledMidIngestLosesNothingItAcknowledged) {
+  ASSERT_TRUE(clients_[0]->CreateSession("bulk", "bulk", "sim").ok());
+  std::vector<v1::Submap> submaps;
+  for (int i = 0; i < 6; ++i)
+    submaps.push_back(WireSubmap("bulk/" + std::to_string(i), "bulk", Street(2000, 300 + i), At(30.0 * i, 0, 0)));
+  {  // three acknowledged batches through server 0, then it dies
+    auto stub = v1::MapService::NewStub(clients_[0]->channel());
+    grpc::ClientContext ctx;
+    auto stream = stub->IngestSubmapsAcked(&ctx);
+    for (int m = 0; m < 3; ++m) {
+      v1::IngestSubmapsRequest req;
+      *req.add_submaps() = submaps[m];
+      ASSERT_TRUE(stream->Write(req));
+      v1::IngestSubmapsAck ack;
+      ASSERT_TRUE(stream->Read(&ack));
+    }
+    servers_[0]->Kill();
+    ctx.TryCancel();
+    stream->Finish();
+  }
+  // The mapper goes on through server 1: what server 0 acknowledged is there.
+  client::IngestReport report;
+  ASSERT_TRUE(clients_[1]->IngestSubmaps(submaps, &report).ok());
+  EXPECT_EQ(std::set<std::string>(report.already_present_ids.begin(), report.already_present_ids.end()),
+            (std::set<std::string>{"bulk/0", "bulk/1", "bulk/2"}));
+  EXPECT_EQ(report.stored_ids.size(), 3u);
+  v1::CommitSessionResponse commit;
+  ASSERT_TRUE(clients_[1]->CommitSession("bulk", &commit).ok());
+  EXPECT_EQ(commit.submap_count(), 6u);
+  EXPECT_EQ(commit.indexed_submaps(), 6u);
+}
+
+}  // namespace
+}  // namespace cairn
