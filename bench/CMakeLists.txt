@@ -29,3 +29,8 @@ target_compile_definitions(bench_service PRIVATE
   CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
   CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors")
 add_dependencies(bench_service cairn-server)
+
+# Commit-to-queryable with two servers on one store, against a full index build.
+add_executable(bench_fleet bench_fleet.cpp)
+target_link_libraries(bench_fleet PRIVATE cairn_test_support cairn_client cairn_ingest CLI11::CLI11)
+add_dependencies(bench_fleet cairn-server)

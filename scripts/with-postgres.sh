@@ -1,13 +1,16 @@
 #!/usr/bin/env bash
 # Runs CMD with a throwaway PostgreSQL 15 + PostGIS server on a free
 # loopback port, and removes it afterwards:
-#   scripts/with-postgres.sh CMD [ARGS...]
+#   scripts/with-postgres.sh [--standby] CMD [ARGS...]
 # CMD sees CAIRN_POSTGRES_URL=postgresql://postgres@127.0.0.1:PORT/cairn (a
-# database with PostGIS). No root service, no fixed port, nothing left
+# database with PostGIS); with --standby also CAIRN_POSTGRES_STANDBY_URL, a
+# hot standby streaming from it (pg_basebackup -R) on another free port. No root service, no fixed port, nothing left
 # behind. Installs the packages if missing. Runs as root (initdb then runs as
 # the `postgres` user, since PostgreSQL refuses root) or as any other user.
 set -euo pipefail
-[ $# -ge 1 ] || { echo "usage: scripts/with-postgres.sh CMD [ARGS...]" >&2; exit 2; }
+STANDBY=0
+if [ "${1:-}" = --standby ]; then STANDBY=1; shift; fi
+[ $# -ge 1 ] || { echo "usage: scripts/with-postgres.sh [--standby] CMD [ARGS...]" >&2; exit 2; }
 BIN=/usr/lib/postgresql/15/bin
 if [ ! -x "$BIN/initdb" ] || [ ! -d /usr/share/postgresql/15/extension ] ||
    ! ls /usr/share/postgresql/15/extension/postgis.control > /dev/null 2>&1; then
@@ -23,6 +26,7 @@ if [ "$(id -u)" -eq 0 ]; then
   AS=(runuser -u postgres --)
 fi
 stop() {
+  [ -d "$DIR/standby" ] && "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/standby" -m immediate -w stop > /dev/null 2>&1 || true
   "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/data" -m immediate -w stop > /dev/null 2>&1 || true
   rm -rf "$DIR"
 }
@@ -38,6 +42,16 @@ PORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0
 "${AS[@]}" "$BIN/psql" -q -h 127.0.0.1 -p "$PORT" -U postgres -d postgres -c "CREATE DATABASE cairn" > /dev/null
 "${AS[@]}" "$BIN/psql" -q -h 127.0.0.1 -p "$PORT" -U postgres -d cairn -c "CREATE EXTENSION postgis" > /dev/null
 export CAIRN_POSTGRES_URL="postgresql://postgres@127.0.0.1:$PORT/cairn"
+if [ "$STANDBY" = 1 ]; then
+  SPORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+  "${AS[@]}" "$BIN/pg_basebackup" -D "$DIR/standby" -R -h 127.0.0.1 -p "$PORT" -U postgres > "$DIR/basebackup.log" 2>&1 ||
+    { cat "$DIR/basebackup.log" >&2; exit 1; }
+  "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/standby" -l "$DIR/standby.log" -w -t 30 \
+    -o "-p $SPORT -c listen_addresses=127.0.0.1 -k $DIR -c fsync=off -c max_connections=200 -c hot_standby=on" start > /dev/null ||
+    { cat "$DIR/standby.log" >&2; exit 1; }
+  export CAIRN_POSTGRES_STANDBY_URL="postgresql://postgres@127.0.0.1:$SPORT/cairn"
+  echo "with-postgres: hot standby at $CAIRN_POSTGRES_STANDBY_URL" >&2
+fi
 export CAIRN_POSTGRES_DIR="$DIR" CAIRN_POSTGRES_BIN="$BIN"
 echo "with-postgres: PostgreSQL 15 + PostGIS at $CAIRN_POSTGRES_URL" >&2
 rc=0

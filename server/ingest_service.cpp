@@ -126,6 +126,7 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
  private:
   Status Handle(const v1::IngestScansRequest& m) override {
     if (session_.empty()) {
+      if (auto st = CheckWritable(svc_->state().store()); !st.ok()) return st;
       if (auto st = CheckOpenSession(svc_->state().store(), m.session_id(), "session_id"); !st.ok()) return st;
       session_ = m.session_id();
     } else if (m.session_id() != session_) {
@@ -217,6 +218,7 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
 Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
                                    google::protobuf::RepeatedPtrField<std::string>* stored,
                                    google::protobuf::RepeatedPtrField<std::string>* present_out) {
+  if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
   if (req.submaps_size() == 0) return Invalid("submaps is empty");
   if (req.submaps_size() > config_.max_submaps_per_message)
     return Invalid("submaps has " + std::to_string(req.submaps_size()) + " entries, over the limit of " +

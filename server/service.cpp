@@ -17,6 +17,13 @@ Status CheckOpenSession(MapStore& store, const std::string& id, const std::strin
   return Status::OK;
 }
 
+Status CheckWritable(const MapStore& store) {
+  if (!store.read_only()) return Status::OK;
+  return Precondition(
+      "this server's store is a read-only replica (PostgreSQL hot standby): it serves queries and fetches; send "
+      "sessions and ingest to a server on the primary");
+}
+
 MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work)
     : config_(config), state_(state), work_(work) {
   if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
@@ -54,6 +61,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerCont
                                                         const v1::CreateSessionRequest* req,
                                                         v1::CreateSessionResponse* resp) {
   return Unary("CreateSession", ctx, [this, req, resp]() -> Status {
+    if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->id(), "id"); !st.ok()) return st;
     auto existing = state_.store().GetSession(req->id());
     if (existing) {
@@ -79,6 +87,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
                                                         const v1::CommitSessionRequest* req,
                                                         v1::CommitSessionResponse* resp) {
   return Unary("CommitSession", ctx, [this, req, resp]() -> Status {
+    if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
     auto s = store.GetSession(req->session_id());
@@ -108,6 +117,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerContext* ctx,
                                                        const v1::AbortSessionRequest* req, v1::AbortSessionResponse*) {
   return Unary("AbortSession", ctx, [this, req]() -> Status {
+    if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = state_.store().AbortSession(req->session_id()); !st) return Internal(st.error());
     return Status::OK;
@@ -128,6 +138,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
                                                         const v1::DeleteSessionRequest* req,
                                                         v1::DeleteSessionResponse*) {
   return Unary("DeleteSession", ctx, [this, req]() -> Status {
+    if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
     if (!s) return NotFound("session_id: " + s.error());

@@ -25,6 +25,8 @@ namespace cairn::server {
 
 // The session must exist (NOT_FOUND) and be open (FAILED_PRECONDITION).
 grpc::Status CheckOpenSession(MapStore& store, const std::string& id, const std::string& field);
+// FAILED_PRECONDITION on a read replica: writes go to a server on the primary.
+grpc::Status CheckWritable(const MapStore& store);
 
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:

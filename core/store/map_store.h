@@ -92,6 +92,8 @@ class MapStore {
   virtual Result<std::vector<std::string>> SessionsCommittedAfter(uint64_t commit_seq) = 0;
   // Backend self-check ("ok" when healthy), e.g. SQLite's integrity_check.
   virtual Result<std::string> IntegrityCheck() = 0;
+  // A read replica (a PostgreSQL hot standby): reads work, writes fail.
+  virtual bool read_only() const { return false; }
 };
 
 struct SqliteStoreConfig {

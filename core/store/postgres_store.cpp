@@ -127,6 +127,11 @@ class PostgresStore final : public MapStore {
 
   Status Init() {
     return Guard("opening the store", [&]() -> Status {
+      {
+        pqxx::nontransaction n(*conn_);
+        read_only_ = n.exec1("SELECT pg_is_in_recovery()")[0].as<bool>();
+      }
+      if (read_only_) return CheckReplicaSchema();
       pqxx::work w(*conn_);
       w.exec0("CREATE SCHEMA IF NOT EXISTS " + schema_);
       if (w.exec1("SELECT count(*) FROM pg_extension WHERE extname = 'postgis'")[0].as<int>() == 0)
@@ -149,8 +154,11 @@ class PostgresStore final : public MapStore {
     });
   }
 
+  bool read_only() const override { return read_only_; }
+
   Result<Session> CreateSession(const Session& s) override {
     if (s.id.empty()) return MakeError("CreateSession: session id is empty");
+    if (read_only_) return ReadOnlyError("CreateSession");
     return GuardResult<Session>("CreateSession", [&]() -> Result<Session> {
       pqxx::work w(*conn_);
       auto existing = w.exec_params(Sql("SELECT id, name, sensor, state, created_ns FROM @.sessions WHERE id = $1 "
@@ -198,6 +206,7 @@ class PostgresStore final : public MapStore {
   }
 
   Status CommitSession(const std::string& id) override {
+    if (read_only_) return ReadOnlyError("CommitSession");
     return Guard("CommitSession", [&]() -> Status {
       pqxx::work w(*conn_);
       auto s = GetSessionIn(w, id, /*lock=*/true);
@@ -214,6 +223,7 @@ class PostgresStore final : public MapStore {
   }
 
   Status AbortSession(const std::string& id) override {
+    if (read_only_) return ReadOnlyError("AbortSession");
     return Guard("AbortSession", [&]() -> Status {
       pqxx::work w(*conn_);
       auto s = GetSessionIn(w, id, /*lock=*/true);
@@ -227,6 +237,7 @@ class PostgresStore final : public MapStore {
   }
 
   Status DeleteSession(const std::string& id) override {
+    if (read_only_) return ReadOnlyError("DeleteSession");
     return Guard("DeleteSession", [&]() -> Status {
       pqxx::work w(*conn_);
       auto s = GetSessionIn(w, id, /*lock=*/true);
@@ -240,6 +251,7 @@ class PostgresStore final : public MapStore {
   }
 
   Result<std::vector<PutOutcome>> PutSubmaps(const std::vector<SubmapRecord>& batch) override {
+    if (read_only_) return ReadOnlyError("PutSubmaps");
     return GuardResult<std::vector<PutOutcome>>("PutSubmaps", [&]() -> Result<std::vector<PutOutcome>> {
       pqxx::work w(*conn_);
       std::vector<PutOutcome> outcomes;
@@ -256,6 +268,7 @@ class PostgresStore final : public MapStore {
 
   Status PutDescriptor(const std::string& submap_id, const std::string& kind, const std::string& blob) override {
     if (kind.empty()) return MakeError("PutDescriptor: kind is empty");
+    if (read_only_) return ReadOnlyError("PutDescriptor");
     return Guard("PutDescriptor", [&]() -> Status {
       pqxx::work w(*conn_);
       auto r = w.exec_params(Sql("INSERT INTO @.submap_blobs(submap_id, role, kind, data, crc) "
@@ -393,6 +406,26 @@ class PostgresStore final : public MapStore {
  private:
   std::string Sql(const std::string& sql) const { return WithSchema(sql, schema_); }
 
+  Error ReadOnlyError(const char* what) const {
+    return MakeError(std::string(what) + ": " + where_ +
+                     " is a read-only replica (PostgreSQL in recovery); send writes to a server on the primary");
+  }
+
+  // A standby cannot migrate: its schema must already be this build's.
+  Status CheckReplicaSchema() {
+    pqxx::read_transaction r(*conn_);
+    const auto exists = r.exec_params1("SELECT to_regclass($1) IS NOT NULL", schema_ + ".schema_version");
+    if (!exists[0].as<bool>())
+      return MakeError(where_ + ": read-only replica without the map's schema; start a server on the primary "
+                                "first so it creates it");
+    const int version = r.exec1("SELECT version FROM " + schema_ + ".schema_version")[0].as<int>();
+    if (version != kSchemaVersion)
+      return MakeError(where_ + ": read-only replica with schema version " + std::to_string(version) +
+                       ", this build needs " + std::to_string(kSchemaVersion) +
+                       "; migrate by starting this build on the primary");
+    return Status::Ok();
+  }
+
   // libpqxx reports failures as exceptions: turn them into errors naming
   // the operation and the store, and mark a lost connection so the next call
   // reconnects.
@@ -521,6 +554,7 @@ class PostgresStore final : public MapStore {
 
   std::mutex mu_;  // one connection, used by one call at a time
   std::unique_ptr<pqxx::connection> conn_;
+  bool read_only_ = false;
   std::string url_;
   bool broken_ = false;
   std::string schema_;

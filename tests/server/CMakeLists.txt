@@ -10,7 +10,8 @@ function(cairn_add_server_test name source timeout)
     CAIRN_SERVER_BIN="$<TARGET_FILE:cairn-server>"
     CAIRN_CLI_BIN="$<TARGET_FILE:cairn>"
     CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data"
-    CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors")
+    CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors"
+    CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} cairn-server cairn)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS integration TIMEOUT ${timeout} SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}")

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cstdlib>
 #include <chrono>
 #include <set>
 #include <thread>
@@ -165,6 +166,81 @@ TEST_F(FleetTest, AServerKilledMidIngestLosesNothingItAcknowledged) {
   ASSERT_TRUE(clients_[1]->CommitSession("bulk", &commit).ok());
   EXPECT_EQ(commit.submap_count(), 6u);
   EXPECT_EQ(commit.indexed_submaps(), 6u);
+}
+
+// A cairn-server on a PostgreSQL hot standby (pg_basebackup -R, started by
+// scripts/with-postgres.sh --standby) serves the primary's map read-only.
+TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
+  CAIRN_NEED_BACKEND(std::string("postgresql"));
+  const char* standby = std::getenv("CAIRN_POSTGRES_STANDBY_URL");
+  if (!standby || !*standby) {
+    if (::cairn::testing::PostgresRequired()) FAIL() << "CAIRN_REQUIRE_POSTGRES=1 but no CAIRN_POSTGRES_STANDBY_URL";
+    GTEST_SKIP() << "no hot standby: run under scripts/with-postgres.sh --standby";
+  }
+  const std::string schema = ::cairn::testing::FreshSchema();
+  ::cairn::testing::ServerProcess primary(
+      {"--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema, "--follow-ms", "100"});
+  ASSERT_TRUE(primary.started()) << primary.error();
+  ClientConfig pc;
+  pc.target = primary.target();
+  Client p(pc);
+  ASSERT_TRUE(p.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(p.CreateSession("base", "base", "sim").ok());
+  std::vector<v1::Submap> submaps;
+  for (int i = 0; i < 4; ++i)
+    submaps.push_back(WireSubmap("base/" + std::to_string(i), "base", Street(3000, 40 + i), At(40.0 * i, 0, 0)));
+  ASSERT_TRUE(p.IngestSubmaps(submaps).ok());
+  ASSERT_TRUE(p.CommitSession("base").ok());
+
+  // The schema reaches the standby by replication: retry until it is there.
+  std::unique_ptr<::cairn::testing::ServerProcess> replica;
+  for (int attempt = 0; attempt < 50 && !(replica && replica->started()); ++attempt) {
+    replica = std::make_unique<::cairn::testing::ServerProcess>(
+        std::vector<std::string>{"--store", standby, "--store-schema", schema, "--follow-ms", "100"});
+    if (!replica->started()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(replica->started()) << replica->error() << "\n" << replica->Log();
+  ClientConfig rc;
+  rc.target = replica->target();
+  Client r(rc);
+  ASSERT_TRUE(r.WaitConnected(std::chrono::seconds(10)));
+  auto indexed = [&r] {
+    v1::GetMapInfoResponse info;
+    return r.GetMapInfo(&info).ok() ? info.indexed_submaps() : 0;
+  };
+  for (int i = 0; i < 200 && indexed() < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_EQ(indexed(), 4u);
+
+  // The same answers as the primary's.
+  v1::Scan q;
+  *q.mutable_cloud() = api::RawCloud(Street(3000, 41));
+  v1::LocalizationResult on_primary, on_replica;
+  ASSERT_TRUE(p.QueryPlace(q, &on_primary).ok());
+  ASSERT_TRUE(r.QueryPlace(q, &on_replica).ok());
+  ASSERT_EQ(on_primary.candidates_size(), on_replica.candidates_size());
+  for (int i = 0; i < on_primary.candidates_size(); ++i)
+    EXPECT_EQ(on_primary.candidates(i).submap_id(), on_replica.candidates(i).submap_id());
+  EXPECT_EQ(on_replica.candidates(0).submap_id(), "base/1");
+  std::vector<v1::Submap> fetched;
+  ASSERT_TRUE(r.GetSubmaps({"base/2"}, &fetched).ok());
+  EXPECT_EQ(fetched.at(0).geometry().draco().blob(), submaps[2].geometry().draco().blob());
+
+  // Writes are refused, naming the read-only store.
+  auto st = r.CreateSession("late", "late", "sim");
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
+  EXPECT_NE(st.error_message().find("read-only replica"), std::string::npos) << st.error_message();
+  EXPECT_EQ(r.IngestSubmaps(submaps).error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+
+  // A later commit on the primary reaches the replica's index.
+  ASSERT_TRUE(p.CreateSession("more", "more", "sim").ok());
+  ASSERT_TRUE(p.IngestSubmaps({WireSubmap("more/0", "more", Street(3000, 60), At(0, 500, 0))}).ok());
+  const auto t0 = Clock::now();
+  ASSERT_TRUE(p.CommitSession("more").ok());
+  while (indexed() < 5 && Clock::now() - t0 < std::chrono::seconds(20))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  EXPECT_EQ(indexed(), 5u);
+  std::printf("primary commit queryable on the replica's server after %.3f s (replay + one follow period)\n",
+              std::chrono::duration<double>(Clock::now() - t0).count());
 }
 
 }  // namespace

@@ -115,5 +115,19 @@ TEST(ServerConfig, FileValuesAreCheckedLikeFlags) {
   EXPECT_NE(out.find("missing.yaml"), std::string::npos) << out;
 }
 
+// The shipped example (deploy/config/cairn-server.yaml) is a config the
+// server takes: every key known, every value in range.
+TEST(ServerConfig, TheShippedExampleConfigStartsAServer) {
+  testing::ServerProcess server({"--config", std::string(CAIRN_SOURCE_DIR) + "/deploy/config/cairn-server.yaml"});
+  ASSERT_TRUE(server.started()) << server.error() << "\n" << server.Log();
+  client::ClientConfig cc;
+  cc.target = server.target();
+  client::Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  int status = -1;
+  ASSERT_TRUE(c.HealthCheck("cairn.v1.MapService", &status).ok());
+  EXPECT_EQ(status, 1);
+}
+
 }  // namespace
 }  // namespace cairn

@@ -1,8 +1,8 @@
 #pragma once
 // Synthetic submaps for service tests that need no recorded data: a street
 // corner (ground, facades, poles), deterministic from a seed.
-#include <gtest/gtest.h>
-
+#include <cstdio>
+#include <cstdlib>
 #include <random>
 #include <string>
 
@@ -44,8 +44,11 @@ inline v1::Submap WireSubmap(const std::string& id, const std::string& session, 
   s.set_time_ns(1'000'000'000);
   if (draco) {
     auto g = api::DracoCloud(cloud);
-    EXPECT_TRUE(g.ok()) << g.error();
-    if (g.ok()) *s.mutable_geometry() = *g;
+    if (!g.ok()) {  // a synthetic cloud that cannot be encoded is a bug in the caller
+      std::fprintf(stderr, "WireSubmap %s: %s\n", id.c_str(), g.error().c_str());
+      std::abort();
+    }
+    *s.mutable_geometry() = *g;
   } else {
     *s.mutable_geometry() = api::RawCloud(cloud);
   }
