@@ -79,8 +79,8 @@ int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) 
     t.blobs = std::move(d).value();
     templates.push_back(std::move(t));
   }
-  std::printf("| map submaps | full index build (B start-up) | commit of %d new, on A | queryable on B after commit |\n"
-              "|---|---|---|---|\n",
+  std::printf("| map submaps | full index build (B start-up) | commit of %d new, on A | queryable on B after commit "
+              "| B's index update |\n|---|---|---|---|---|\n",
               fresh);
   const auto dir = std::filesystem::temp_directory_path() / ("cairn-bench-fleet-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
@@ -104,7 +104,7 @@ int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) 
         return 1;
       }
     }
-    std::vector<std::string> flags = {"--follow-ms", "100", "--log-level", "warn"};
+    std::vector<std::string> flags = {"--follow-ms", "100", "--log-level", "info"};
     if (!store_url.empty()) flags.insert(flags.end(), {"--store-schema", sc.pg_schema});
     const std::string spec = store_url.empty() ? sc.spec : store_url;
     testing::ServerProcess a(flags, spec);
@@ -137,17 +137,24 @@ int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) 
     const double commit_ms = Ms(c0, Clock::now());
     const uint64_t want = uint64_t(n + fresh);
     while (Indexed(mb) < want && Clock::now() - c0 < std::chrono::seconds(60))
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      std::this_thread::sleep_for(std::chrono::milliseconds(25));  // GetMapInfo itself reads the store
     const double follow_ms = Ms(c0, Clock::now());
     if (Indexed(mb) < want) {
       std::fprintf(stderr, "bench_fleet: server B never indexed the commit\n");
       return 1;
     }
-    std::printf("| %d | %.0f ms | %.1f ms | %.0f ms |\n", n, build_ms, commit_ms, follow_ms);
+    // B's own account of the update: "index updated from the store: 5 submaps in X ms".
+    double b_update_ms = -1;
+    const std::string log = b.Log();
+    if (const size_t at = log.rfind("index updated from the store:"); at != std::string::npos)
+      if (const size_t in = log.find(" in ", at); in != std::string::npos) b_update_ms = std::atof(log.c_str() + in + 4);
+    std::printf("| %d | %.0f ms | %.1f ms | %.0f ms | %.1f ms |\n", n, build_ms, commit_ms, follow_ms, b_update_ms);
     std::fflush(stdout);
   }
   std::filesystem::remove_all(dir);
-  std::printf("\nB polls the store every 100 ms (--follow-ms), so its figure includes up to one period.\n");
+  std::printf("\nB polls the store every 100 ms (--follow-ms) and is probed with GetMapInfo every 25 ms, so "
+              "'queryable on B' includes up to one period and the probe; 'B's index update' is B's own time to "
+              "read and index the new submaps.\n");
   return 0;
 }
 

@@ -155,27 +155,20 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext
                                                      v1::GetMapInfoResponse* resp) {
   return Unary("GetMapInfo", ctx, [this, resp]() -> Status {
     auto& store = state_.store();
-    auto summary = store.Summary();
+    auto summary = store.Summary(/*with_blob_stats=*/false);
     if (!summary) return Internal(summary.error());
     auto sessions = store.ListSessions();
     if (!sessions) return Internal(sessions.error());
-    auto submaps = store.ListSubmaps();
-    if (!submaps) return Internal(submaps.error());
+
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
     resp->set_submap_count(summary->submaps);
-    if (!submaps->empty()) {
-      Aabb extent = submaps->front().bounds_map;
-      for (const auto& s : *submaps) {
-        extent.min = extent.min.cwiseMin(s.bounds_map.min);
-        extent.max = extent.max.cwiseMax(s.bounds_map.max);
-      }
-      *resp->mutable_extent() = api::FromAabb(extent);
-    }
-    for (const auto& k : summary->descriptor_kinds) resp->add_descriptor_kinds(k);
+    if (summary->extent) *resp->mutable_extent() = api::FromAabb(*summary->extent);
+    auto map = state_.place_map();
+    if (map)
+      for (const auto& k : map->descriptor_kinds()) resp->add_descriptor_kinds(k);
     resp->set_store_bytes(summary->file_bytes);
     resp->set_point_count(summary->points);
     resp->set_geometry_bytes(summary->geometry_bytes);
-    auto map = state_.place_map();
     resp->set_indexed_submaps(map ? map->size() : 0);
     return Status::OK;
   });

@@ -48,6 +48,7 @@ struct StoreSummary {
   uint64_t local_feature_bytes = 0;
   uint64_t file_bytes = 0;
   std::vector<std::string> descriptor_kinds;
+  std::optional<Aabb> extent;  // of committed submaps, map frame; unset when there are none
 };
 
 // Where the map stands, for servers that follow changes made by others:
@@ -85,7 +86,10 @@ class MapStore {
   // Records with their descriptor and local-feature blobs but without
   // geometry, in one pass: what an index rebuild at start-up needs.
   virtual Result<std::vector<SubmapRecord>> ListSubmapBlobs(const SubmapFilter& filter = {}) = 0;
-  virtual Result<StoreSummary> Summary() = 0;
+  // with_blob_stats false: leaves descriptor and local-feature bytes and
+  // kinds out (they read every blob row: O(map) work a frequent caller such
+  // as GetMapInfo does not need).
+  virtual Result<StoreSummary> Summary(bool with_blob_stats = true) = 0;
   // The current cursor (one small read: servers poll it).
   virtual Result<ChangeCursor> Changes() = 0;
   // Sessions whose commit came after `commit_seq`, in commit order.

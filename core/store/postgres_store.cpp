@@ -316,7 +316,14 @@ class PostgresStore final : public MapStore {
         out[i].meta = (*metas)[i];
         slot.emplace(out[i].meta.id, i);
       }
-      for (const auto& row : t.exec(Sql("SELECT submap_id, role, kind, data, crc FROM @.submap_blobs"))) {
+      // A session's blobs only, when asked for one session: what a server
+      // indexing a new commit reads, so it costs that session, not the map.
+      const pqxx::result blobs =
+          f.session_id ? t.exec_params(Sql("SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM @.submap_blobs b "
+                                           "JOIN @.submaps m ON m.id = b.submap_id WHERE m.session_id = $1"),
+                                       *f.session_id)
+                       : t.exec(Sql("SELECT submap_id, role, kind, data, crc FROM @.submap_blobs"));
+      for (const auto& row : blobs) {
         auto it = slot.find(row[0].as<std::string>());
         if (it == slot.end()) continue;
         std::string data = Bytes(row[3]);
@@ -331,35 +338,48 @@ class PostgresStore final : public MapStore {
     });
   }
 
-  Result<StoreSummary> Summary() override {
+  Result<StoreSummary> Summary(bool with_blob_stats) override {
     return GuardResult<StoreSummary>("Summary", [&]() -> Result<StoreSummary> {
       pqxx::read_transaction t(*conn_);
       StoreSummary s;
-      auto a = t.exec1(Sql("SELECT count(*) FILTER (WHERE state = 1), count(*) FILTER (WHERE state = 0) "
-                           "FROM @.sessions"));
+      auto a =
+          t.exec1(Sql("SELECT count(*) FILTER (WHERE state = 1), count(*) FILTER (WHERE state = 0) "
+                      "FROM @.sessions"));
       s.sessions_committed = a[0].as<size_t>();
       s.sessions_open = a[1].as<size_t>();
-      auto b = t.exec1(Sql("SELECT count(*), coalesce(sum(point_count), 0), coalesce(sum(length(geometry)), 0) "
-                           "FROM @.submaps m JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1"));
+      auto b =
+          t.exec1(Sql("SELECT count(*), coalesce(sum(point_count), 0), coalesce(sum(length(geometry)), 0) "
+                      "FROM @.submaps m JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1"));
       s.submaps = b[0].as<size_t>();
       s.points = b[1].as<uint64_t>();
       s.geometry_bytes = b[2].as<uint64_t>();
-      for (const auto& row :
-           t.exec(Sql("SELECT b.role, b.kind, sum(length(b.data)) FROM @.submap_blobs b JOIN @.submaps m ON "
-                      "m.id = b.submap_id JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1 "
-                      "GROUP BY b.role, b.kind ORDER BY b.kind"))) {
-        const auto bytes = row[2].as<uint64_t>();
-        if (row[0].as<int>() == kDescriptorRole) {
-          s.descriptor_bytes += bytes;
-          s.descriptor_kinds.push_back(row[1].as<std::string>());
-        } else {
-          s.local_feature_bytes += bytes;
+      if (with_blob_stats) {
+        for (const auto& row :
+             t.exec(Sql("SELECT b.role, b.kind, sum(length(b.data)) FROM @.submap_blobs b JOIN @.submaps m ON "
+                        "m.id = b.submap_id JOIN @.sessions s ON s.id = m.session_id WHERE s.state = 1 "
+                        "GROUP BY b.role, b.kind ORDER BY b.kind"))) {
+          const auto bytes = row[2].as<uint64_t>();
+          if (row[0].as<int>() == kDescriptorRole) {
+            s.descriptor_bytes += bytes;
+            s.descriptor_kinds.push_back(row[1].as<std::string>());
+          } else {
+            s.local_feature_bytes += bytes;
+          }
         }
       }
-      s.file_bytes = t.exec1(Sql("SELECT coalesce(sum(pg_total_relation_size(c.oid)), 0) FROM pg_class c "
-                                 "JOIN pg_namespace n ON n.oid = c.relnamespace WHERE n.nspname = '@' "
-                                 "AND c.relkind = 'r'"))[0]
-                         .as<uint64_t>();
+      if (s.submaps > 0) {
+        const auto e =
+            t.exec1(Sql("SELECT min(min_x), min(min_y), min(min_z), max(max_x), max(max_y), "
+                        "max(max_z) FROM @.submaps m JOIN @.sessions s ON s.id = m.session_id "
+                        "WHERE s.state = 1"));
+        s.extent = Aabb{Eigen::Vector3d(e[0].as<double>(), e[1].as<double>(), e[2].as<double>()).cast<float>(),
+                        Eigen::Vector3d(e[3].as<double>(), e[4].as<double>(), e[5].as<double>()).cast<float>()};
+      }
+      s.file_bytes =
+          t.exec1(Sql("SELECT coalesce(sum(pg_total_relation_size(c.oid)), 0) FROM pg_class c "
+                      "JOIN pg_namespace n ON n.oid = c.relnamespace WHERE n.nspname = '@' "
+                      "AND c.relkind = 'r'"))[0]
+              .as<uint64_t>();
       return s;
     });
   }
@@ -416,8 +436,9 @@ class PostgresStore final : public MapStore {
     pqxx::read_transaction r(*conn_);
     const auto exists = r.exec_params1("SELECT to_regclass($1) IS NOT NULL", schema_ + ".schema_version");
     if (!exists[0].as<bool>())
-      return MakeError(where_ + ": read-only replica without the map's schema; start a server on the primary "
-                                "first so it creates it");
+      return MakeError(where_ +
+                       ": read-only replica without the map's schema; start a server on the primary "
+                       "first so it creates it");
     const int version = r.exec1("SELECT version FROM " + schema_ + ".schema_version")[0].as<int>();
     if (version != kSchemaVersion)
       return MakeError(where_ + ": read-only replica with schema version " + std::to_string(version) +

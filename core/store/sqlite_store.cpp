@@ -302,7 +302,12 @@ class SqliteStore final : public MapStore {
       out[i].meta = (*metas)[i];
       slot.emplace(out[i].meta.id, i);
     }
-    Stmt st(db_, "SELECT submap_id, role, kind, data, crc FROM submap_blobs");
+    // A session's blobs only, when asked for one session: what a server
+    // indexing a new commit reads, so it costs that session, not the map.
+    Stmt st(db_, f.session_id ? "SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM submap_blobs b "
+                                "JOIN submaps m ON m.id = b.submap_id WHERE m.session_id = ?"
+                              : "SELECT submap_id, role, kind, data, crc FROM submap_blobs");
+    if (f.session_id) st.Bind(1, *f.session_id);
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) {
       auto it = slot.find(st.Text(0));
@@ -317,7 +322,7 @@ class SqliteStore final : public MapStore {
     return out;
   }
 
-  Result<StoreSummary> Summary() override {
+  Result<StoreSummary> Summary(bool with_blob_stats) override {
     std::lock_guard lock(mu_);
     StoreSummary s;
     Stmt a(db_, "SELECT SUM(state = 1), SUM(state = 0) FROM sessions");
@@ -328,18 +333,26 @@ class SqliteStore final : public MapStore {
     if (b.Step() == SQLITE_ROW)
       s.submaps = b.Int(0), s.points = static_cast<uint64_t>(b.Real(1)),
       s.geometry_bytes = static_cast<uint64_t>(b.Real(2));
-    Stmt c(db_,
-           "SELECT b.role, b.kind, TOTAL(LENGTH(b.data)) FROM submap_blobs b JOIN submaps m ON m.id = b.submap_id "
-           "JOIN sessions s ON s.id = m.session_id WHERE s.state = 1 GROUP BY b.role, b.kind ORDER BY b.kind");
-    while (c.Step() == SQLITE_ROW) {
-      const auto bytes = static_cast<uint64_t>(c.Real(2));
-      if (c.Int(0) == kDescriptorRole) {
-        s.descriptor_bytes += bytes;
-        s.descriptor_kinds.push_back(c.Text(1));
-      } else {
-        s.local_feature_bytes += bytes;
+    if (with_blob_stats) {
+      Stmt c(db_,
+             "SELECT b.role, b.kind, TOTAL(LENGTH(b.data)) FROM submap_blobs b JOIN submaps m ON m.id = b.submap_id "
+             "JOIN sessions s ON s.id = m.session_id WHERE s.state = 1 GROUP BY b.role, b.kind ORDER BY b.kind");
+      while (c.Step() == SQLITE_ROW) {
+        const auto bytes = static_cast<uint64_t>(c.Real(2));
+        if (c.Int(0) == kDescriptorRole) {
+          s.descriptor_bytes += bytes;
+          s.descriptor_kinds.push_back(c.Text(1));
+        } else {
+          s.local_feature_bytes += bytes;
+        }
       }
     }
+    Stmt e(db_,
+           "SELECT min(min_x), min(min_y), min(min_z), max(max_x), max(max_y), max(max_z) FROM submaps m JOIN "
+           "sessions s ON s.id = m.session_id WHERE s.state = 1");
+    if (s.submaps > 0 && e.Step() == SQLITE_ROW)
+      s.extent = Aabb{Eigen::Vector3d(e.Real(0), e.Real(1), e.Real(2)).cast<float>(),
+                      Eigen::Vector3d(e.Real(3), e.Real(4), e.Real(5)).cast<float>()};
     Stmt d(db_, "SELECT page_count * page_size FROM pragma_page_count(), pragma_page_size()");
     if (d.Step() == SQLITE_ROW) s.file_bytes = d.Int(0);
     return s;
@@ -424,8 +437,9 @@ class SqliteStore final : public MapStore {
   Status DeleteSessionLocked(const std::string& id) {
     // Removing committed data moves the epoch: followers rebuild their index.
     if (auto b = Exec("BEGIN IMMEDIATE"); !b) return MakeError("deleting session '" + id + "': " + b.error());
-    Stmt epoch(db_, "UPDATE map_changes SET epoch = epoch + 1 WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ? "
-                    "AND state = 1)");
+    Stmt epoch(db_,
+               "UPDATE map_changes SET epoch = epoch + 1 WHERE EXISTS (SELECT 1 FROM sessions WHERE id = ? "
+               "AND state = 1)");
     epoch.Bind(1, id);
     Stmt st(db_, "DELETE FROM sessions WHERE id = ?");  // cascades to submaps and blobs
     st.Bind(1, id);
