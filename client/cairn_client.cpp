@@ -63,11 +63,35 @@ grpc::Status LocalizeStream::Finish() {
   return stream_->Finish();
 }
 
+// "a:1,b:2" -> one gRPC target over every address: IP literals go to the
+// static ipv4:/ipv6: resolver, whose pick_first policy moves to the next
+// address when a server goes away. Names stay a single dns: target (a name
+// that resolves to several servers fails over the same way).
+std::string ChannelTarget(const std::string& target) {
+  if (target.find(',') == std::string::npos) return target;
+  std::vector<std::string> parts;
+  for (size_t at = 0; at <= target.size();) {
+    const size_t comma = std::min(target.find(',', at), target.size());
+    parts.push_back(target.substr(at, comma - at));
+    at = comma + 1;
+  }
+  auto is_ipv4 = [](const std::string& a) {
+    return !a.empty() && a.find_first_not_of("0123456789.:") == std::string::npos;
+  };
+  auto is_ipv6 = [](const std::string& a) { return !a.empty() && a.front() == '['; };
+  bool v4 = true, v6 = true;
+  for (const auto& p : parts) v4 &= is_ipv4(p), v6 &= is_ipv6(p);
+  if (!v4 && !v6) return parts.front();
+  std::string out = v4 ? "ipv4:" : "ipv6:";
+  for (size_t i = 0; i < parts.size(); ++i) out += (i ? "," : "") + parts[i];
+  return out;
+}
+
 Client::Client(const ClientConfig& config) : config_(config) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(config_.max_message_bytes);
   args.SetMaxSendMessageSize(config_.max_message_bytes);
-  channel_ = grpc::CreateCustomChannel(config_.target, grpc::InsecureChannelCredentials(), args);
+  channel_ = grpc::CreateCustomChannel(ChannelTarget(config_.target), grpc::InsecureChannelCredentials(), args);
   stub_ = v1::MapService::NewStub(channel_);
 }
 

@@ -18,6 +18,8 @@
 namespace cairn::client {
 
 struct ClientConfig {
+  // One server, or several of one map ("10.0.0.5:50051,10.0.0.6:50051"):
+  // calls go to the first that answers and move on when it goes away.
   std::string target = "127.0.0.1:50051";
   int max_message_bytes = 64 << 20;            // receive limit; a region stream sends one submap a message
   std::chrono::milliseconds deadline{60'000};  // per unary call and per whole stream

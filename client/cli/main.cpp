@@ -157,7 +157,10 @@ int main(int argc, char** argv) {
       "3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED)."};
   app.require_subcommand(1);
   GlobalOptions g;
-  app.add_option("--server", g.server, "cairn-server address HOST:PORT")->capture_default_str();
+  app.add_option("--server", g.server,
+                 "cairn-server address HOST:PORT, or several servers of one map A:P,B:P (the next is used when "
+                 "one goes away)")
+      ->capture_default_str();
   app.add_option("--deadline-s", g.deadline_s, "Deadline per call (localize: plus 5 s per scan for the stream)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);

@@ -168,6 +168,39 @@ TEST_F(FleetTest, AServerKilledMidIngestLosesNothingItAcknowledged) {
   EXPECT_EQ(commit.indexed_submaps(), 6u);
 }
 
+// A client given both servers goes on with the other when one is killed:
+// queries keep being answered and an ingest resumes through the survivor.
+TEST_F(FleetTest, AClientOfBothServersGoesOnWhenOneIsKilled) {
+  ClientConfig cc;
+  cc.target = servers_[0]->target() + "," + servers_[1]->target();
+  cc.retry_backoff = std::chrono::milliseconds(100);
+  cc.ingest_retries = 5;
+  cc.ingest_batch_submaps = 1;
+  Client both(cc);
+  ASSERT_TRUE(both.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(both.CreateSession("d", "d", "sim").ok());
+  std::vector<v1::Submap> first, rest;
+  for (int i = 0; i < 6; ++i)
+    (i < 3 ? first : rest).push_back(WireSubmap("d/" + std::to_string(i), "d", Street(2000, 700 + i), At(30.0 * i, 0, 0)));
+  ASSERT_TRUE(both.IngestSubmaps(first).ok());
+  ASSERT_NE(servers_[0]->Log().find("method=IngestSubmapsAcked"), std::string::npos)
+      << "the client starts on the first address";
+  servers_[0]->Kill();
+  client::IngestReport report;
+  auto st = both.IngestSubmaps(rest, &report);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(report.stored_ids.size() + report.already_present_ids.size(), 3u);
+  ASSERT_TRUE(both.CommitSession("d").ok());
+  v1::Scan q;
+  *q.mutable_cloud() = api::RawCloud(Street(2000, 704));
+  v1::LocalizationResult r;
+  st = both.QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(r.candidates(0).submap_id(), "d/4");
+  EXPECT_EQ(Indexed(1), 6u);
+  EXPECT_NE(servers_[1]->Log().find("method=IngestSubmapsAcked"), std::string::npos) << "it went on with the other";
+}
+
 // A cairn-server on a PostgreSQL hot standby (pg_basebackup -R, started by
 // scripts/with-postgres.sh --standby) serves the primary's map read-only.
 TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
