@@ -44,7 +44,7 @@ PORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0
 export CAIRN_POSTGRES_URL="postgresql://postgres@127.0.0.1:$PORT/cairn"
 if [ "$STANDBY" = 1 ]; then
   SPORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
-  "${AS[@]}" "$BIN/pg_basebackup" -D "$DIR/standby" -R -h 127.0.0.1 -p "$PORT" -U postgres > "$DIR/basebackup.log" 2>&1 ||
+  "${AS[@]}" "$BIN/pg_basebackup" -D "$DIR/standby" -R --checkpoint=fast -h 127.0.0.1 -p "$PORT" -U postgres > "$DIR/basebackup.log" 2>&1 ||
     { cat "$DIR/basebackup.log" >&2; exit 1; }
   "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/standby" -l "$DIR/standby.log" -w -t 30 \
     -o "-p $SPORT -c listen_addresses=127.0.0.1 -k $DIR -c fsync=off -c max_connections=200 -c hot_standby=on" start > /dev/null ||
