@@ -42,6 +42,19 @@ PORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0
 "${AS[@]}" "$BIN/psql" -q -h 127.0.0.1 -p "$PORT" -U postgres -d postgres -c "CREATE DATABASE cairn" > /dev/null
 "${AS[@]}" "$BIN/psql" -q -h 127.0.0.1 -p "$PORT" -U postgres -d cairn -c "CREATE EXTENSION postgis" > /dev/null
 export CAIRN_POSTGRES_URL="postgresql://postgres@127.0.0.1:$PORT/cairn"
+# Outage tests (RUN_SERIAL) crash and restart this server with these.
+AS_Q=""; [ ${#AS[@]} -gt 0 ] && AS_Q="runuser -u postgres --"
+cat > "$DIR/kill.sh" <<KILL
+#!/bin/sh
+# As a crash: the postmaster and its backends die at once.
+exec $AS_Q "$BIN/pg_ctl" -D "$DIR/data" -m immediate -w stop
+KILL
+cat > "$DIR/start.sh" <<START
+#!/bin/sh
+exec $AS_Q "$BIN/pg_ctl" -D "$DIR/data" -l "$DIR/server.log" -w -t 30 -o "-p $PORT -c listen_addresses=127.0.0.1 -k $DIR -c fsync=off -c max_connections=200" start
+START
+chmod +x "$DIR/kill.sh" "$DIR/start.sh"
+export CAIRN_POSTGRES_KILL="$DIR/kill.sh" CAIRN_POSTGRES_START="$DIR/start.sh"
 if [ "$STANDBY" = 1 ]; then
   SPORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   "${AS[@]}" "$BIN/pg_basebackup" -D "$DIR/standby" -R --checkpoint=fast -h 127.0.0.1 -p "$PORT" -U postgres > "$DIR/basebackup.log" 2>&1 ||

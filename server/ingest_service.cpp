@@ -319,7 +319,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
   }
   if (!batch.empty()) {
     auto outcomes = store.PutSubmaps(batch);
-    if (!outcomes) return Internal(outcomes.error());
+    if (!outcomes) return StoreError(outcomes);
     for (size_t i = 0; i < batch.size(); ++i)
       ((*outcomes)[i] == PutOutcome::kStored ? stored->Add() : present_out->Add())->assign(batch[i].meta.id);
   }
@@ -341,7 +341,7 @@ Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, 
     // stored record before paying for descriptors.
     if (auto existing = store.GetSubmap(id, /*include_uncommitted=*/true); existing.ok()) {
       auto plain = MakeSubmapRecord(b, session_id, DracoEncodeConfig{});
-      if (!plain) return Internal(plain.error());
+      if (!plain) return StoreError(plain);
       if (existing->meta.session_id == session_id && existing->geometry == plain->geometry &&
           existing->meta.time_ns == plain->meta.time_ns && SamePose(existing->meta.origin, plain->meta.origin)) {
         resp->add_already_present_ids(id);
@@ -357,7 +357,7 @@ Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, 
   }
   if (batch.empty()) return Status::OK;
   auto outcomes = store.PutSubmaps(batch);
-  if (!outcomes) return Internal(outcomes.error());
+  if (!outcomes) return StoreError(outcomes);
   for (size_t i = 0; i < batch.size(); ++i)
     ((*outcomes)[i] == PutOutcome::kStored ? resp->add_stored_ids() : resp->add_already_present_ids())
         ->assign(batch[i].meta.id);

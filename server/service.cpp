@@ -11,7 +11,7 @@ using grpc::StatusCode;
 Status CheckOpenSession(MapStore& store, const std::string& id, const std::string& field) {
   if (auto st = CheckId(id, field); !st.ok()) return st;
   auto s = store.GetSession(id);
-  if (!s) return NotFound(field + ": " + s.error());
+  if (!s) return NotFoundOrUnavailable(s, field + ": ");
   if (s->state == SessionState::kCommitted)
     return Precondition(field + ": session '" + id + "' is committed and cannot be written to; use a new session");
   return Status::OK;
@@ -76,7 +76,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerCont
     s.name = req->name();
     s.sensor = req->sensor();
     auto created = state_.store().CreateSession(s);
-    if (!created) return Internal(created.error());
+    if (!created) return StoreError(created);
     *resp->mutable_session() = api::FromSession(*created);
     resp->set_resumed(existing.ok());
     return Status::OK;
@@ -91,19 +91,19 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
     auto s = store.GetSession(req->session_id());
-    if (!s) return NotFound("session_id: " + s.error());
-    if (auto st = store.CommitSession(req->session_id()); !st) return Internal(st.error());
+    if (!s) return NotFoundOrUnavailable(s, "session_id: ");
+    if (auto st = store.CommitSession(req->session_id()); !st) return StoreError(st);
     // Queryable before we answer: a client that saw the commit succeed can
     // query it. Only the new submaps are indexed (and any another server
     // committed meanwhile).
     if (auto added = state_.Refresh(); !added)
       return Internal("committed, but updating the index failed: " + added.error());
     auto committed = store.GetSession(req->session_id());
-    if (!committed) return Internal(committed.error());
+    if (!committed) return StoreError(committed);
     SubmapFilter f;
     f.session_id = req->session_id();
     auto submaps = store.ListSubmaps(f);
-    if (!submaps) return Internal(submaps.error());
+    if (!submaps) return StoreError(submaps);
     *resp->mutable_session() = api::FromSession(*committed);
     resp->set_submap_count(submaps->size());
     {
@@ -119,7 +119,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerConte
   return Unary("AbortSession", ctx, [this, req]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
-    if (auto st = state_.store().AbortSession(req->session_id()); !st) return Internal(st.error());
+    if (auto st = state_.store().AbortSession(req->session_id()); !st) return StoreError(st);
     return Status::OK;
   });
 }
@@ -128,7 +128,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerConte
                                                        v1::ListSessionsResponse* resp) {
   return Unary("ListSessions", ctx, [this, resp]() -> Status {
     auto sessions = state_.store().ListSessions();
-    if (!sessions) return Internal(sessions.error());
+    if (!sessions) return StoreError(sessions);
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
     return Status::OK;
   });
@@ -141,8 +141,8 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
-    if (!s) return NotFound("session_id: " + s.error());
-    if (auto st = state_.store().DeleteSession(req->session_id()); !st) return Internal(st.error());
+    if (!s) return NotFoundOrUnavailable(s, "session_id: ");
+    if (auto st = state_.store().DeleteSession(req->session_id()); !st) return StoreError(st);
     // A committed session's submaps were in the index: drop them from it.
     if (s->state == SessionState::kCommitted)
       if (auto indexed = state_.Refresh(); !indexed)
@@ -156,9 +156,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext
   return Unary("GetMapInfo", ctx, [this, resp]() -> Status {
     auto& store = state_.store();
     auto summary = store.Summary(/*with_blob_stats=*/false);
-    if (!summary) return Internal(summary.error());
+    if (!summary) return StoreError(summary);
     auto sessions = store.ListSessions();
-    if (!sessions) return Internal(sessions.error());
+    if (!sessions) return StoreError(sessions);
 
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
     resp->set_submap_count(summary->submaps);

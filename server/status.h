@@ -19,6 +19,21 @@ inline grpc::Status Cancelled(const std::string& m) { return {grpc::StatusCode::
 
 const char* CodeName(grpc::StatusCode code);
 
+// A failed store call (Result or Status): UNAVAILABLE when a retry may
+// succeed (the database went away; the store reconnects on the next call),
+// INTERNAL otherwise.
+template <class R>
+grpc::Status StoreError(const R& r, const std::string& prefix = {}) {
+  if (r.retryable()) return {grpc::StatusCode::UNAVAILABLE, prefix + r.error()};
+  return Internal(prefix + r.error());
+}
+// NOT_FOUND for a missing record, unless the store could not be asked.
+template <class R>
+grpc::Status NotFoundOrUnavailable(const R& r, const std::string& prefix) {
+  if (r.retryable()) return {grpc::StatusCode::UNAVAILABLE, prefix + r.error()};
+  return NotFound(prefix + r.error());
+}
+
 // Bytes below 0x20, 0x7f, '"' and '\\' escaped (\n, \t, \", \\, \xNN), so
 // a value with a newline cannot start a fake log line.
 std::string EscapeLogField(std::string_view value);

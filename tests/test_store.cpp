@@ -221,18 +221,23 @@ TEST_P(StoreTest, TwoHandlesShareOneMap) {
 // An embedded SQLite store has no connection to lose: PostgreSQL only.
 TEST(PostgresStore, RecoversAfterItsDatabaseConnectionIsCut) {
   CAIRN_NEED_BACKEND(std::string("postgresql"));
-  auto opened = OpenStore({::cairn::testing::PostgresUrl(), ::cairn::testing::FreshSchema()});
+  // The store's connection carries a name of its own, so only it is cut:
+  // other tests share this PostgreSQL.
+  const std::string schema = ::cairn::testing::FreshSchema();
+  const std::string url = std::string(::cairn::testing::PostgresUrl()) + "?application_name=cut_" + schema;
+  auto opened = OpenStore({url, schema});
   ASSERT_TRUE(opened.ok()) << opened.error();
   auto& store = *opened;
   ASSERT_TRUE(store->CreateSession(MakeSession("c")).ok());
-  // Cut every other connection to the database, as a PostgreSQL restart does.
+  // Cut it from the server side, as a PostgreSQL restart or a dropped link does.
   const std::string cmd = std::string("/usr/lib/postgresql/15/bin/psql -q '") + ::cairn::testing::PostgresUrl() +
-                          "' -c 'SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE pid <> "
-                          "pg_backend_pid() AND datname = current_database()' > /dev/null";
-  ASSERT_EQ(std::system(cmd.c_str()), 0);
+                          "' -tAc \"SELECT count(pg_terminate_backend(pid)) FROM pg_stat_activity WHERE "
+                          "application_name = 'cut_" + schema + "'\" | grep -qx 1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << "the store's connection was not found to cut";
   auto first = store->GetSession("c");
   if (!first.ok()) {
     EXPECT_NE(first.error().find("connection"), std::string::npos) << first.error();
+    EXPECT_TRUE(first.retryable()) << "a lost connection is worth a retry";
   }
   auto again = store->GetSession("c");  // reconnected
   ASSERT_TRUE(again.ok()) << again.error();

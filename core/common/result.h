@@ -10,6 +10,9 @@ namespace cairn {
 
 struct Error {
   std::string message;
+  // The operation may succeed if retried unchanged (a lost database
+  // connection); a caller such as the server answers UNAVAILABLE then.
+  bool retryable = false;
 };
 
 // E: the error type; a richer one than Error (e.g. one that says which
@@ -34,6 +37,10 @@ class [[nodiscard]] Result {
   T&& operator*() && { return std::move(*this).value(); }
   const std::string& error() const { return std::get<1>(v_).message; }
   const E& failure() const { return std::get<1>(v_); }
+  bool retryable() const {
+    if constexpr (requires(const E& e) { e.retryable; }) return !ok() && std::get<1>(v_).retryable;
+    return false;
+  }
 
  private:
   std::variant<T, E> v_;
@@ -42,17 +49,20 @@ class [[nodiscard]] Result {
 class [[nodiscard]] Status {
  public:
   Status() = default;
-  Status(Error e) : error_(std::move(e.message)), ok_(false) {}  // NOLINT
+  Status(Error e) : error_(std::move(e.message)), ok_(false), retryable_(e.retryable) {}  // NOLINT
   static Status Ok() { return {}; }
   bool ok() const { return ok_; }
   explicit operator bool() const { return ok_; }
   const std::string& error() const { return error_; }
+  bool retryable() const { return retryable_; }
 
  private:
   std::string error_;
   bool ok_ = true;
+  bool retryable_ = false;
 };
 
 inline Error MakeError(std::string message) { return Error{std::move(message)}; }
+inline Error MakeRetryableError(std::string message) { return Error{std::move(message), true}; }
 
 }  // namespace cairn

@@ -458,10 +458,15 @@ class PostgresStore final : public MapStore {
       return fn();
     } catch (const pqxx::broken_connection& e) {
       broken_ = true;
-      return MakeError(std::string(what) + ": " + where_ + ": the database connection is lost (" + e.what() +
-                       "); retry when PostgreSQL is back");
+      return MakeRetryableError(std::string(what) + ": " + where_ + ": the database connection is lost (" + e.what() +
+                                "); retry when PostgreSQL is back");
     } catch (const std::exception& e) {
-      if (!conn_->is_open()) broken_ = true;
+      // A statement cut by a server shutdown or restart is worth a retry too.
+      if (!conn_ || !conn_->is_open()) {
+        broken_ = true;
+        return MakeRetryableError(std::string(what) + ": " + where_ + ": the database went away (" + e.what() +
+                                  "); retry when PostgreSQL is back");
+      }
       return MakeError(std::string(what) + ": " + where_ + ": " + e.what());
     }
   }
@@ -472,15 +477,16 @@ class PostgresStore final : public MapStore {
       out.emplace(fn());
       return Status::Ok();
     });
-    if (!st) return MakeError(st.error());
+    if (!st) return Error{st.error(), st.retryable()};
     return std::move(*out);
   }
 
   // After a lost connection (PostgreSQL restarted, a network cut) the next
   // call connects again: servers recover on their own.
   Status EnsureConnected() {
-    if (!broken_ && conn_->is_open()) return Status::Ok();
-    conn_ = std::make_unique<pqxx::connection>(url_);
+    if (!broken_ && conn_ && conn_->is_open()) return Status::Ok();
+    conn_.reset();
+    conn_ = std::make_unique<pqxx::connection>(url_);  // throws broken_connection while PostgreSQL is down
     broken_ = false;
     return Status::Ok();
   }

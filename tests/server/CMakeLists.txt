@@ -3,6 +3,7 @@
 # case is its own ctest entry; a case that skipped (no data) shows as skipped.
 
 # cairn_add_server_test(name source timeout_s extra_libs...)
+# CAIRN_SERIAL set: the binary's tests run alone (they stop shared services).
 function(cairn_add_server_test name source timeout)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE cairn_test_support cairn_client cairn_base GTest::gtest_main ${ARGN})
@@ -14,8 +15,10 @@ function(cairn_add_server_test name source timeout)
     CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} cairn-server cairn)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS integration TIMEOUT ${timeout} SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}")
+                       PROPERTIES LABELS integration TIMEOUT ${timeout} SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}"
+                                  RUN_SERIAL ${CAIRN_SERIAL})
 endfunction()
+set(CAIRN_SERIAL FALSE)
 
 cairn_add_server_test(test_server test_server.cpp 120 cairn_health_proto cairn_reflection_proto)
 # The protocol as an outside client meets it, no data needed: health,
@@ -23,6 +26,10 @@ cairn_add_server_test(test_server test_server.cpp 120 cairn_health_proto cairn_r
 cairn_add_server_test(test_protocol test_protocol.cpp 120 cairn_codec cairn_health_proto cairn_reflection_proto)
 # Two servers on one PostgreSQL map (run under scripts/with-postgres.sh).
 cairn_add_server_test(test_fleet test_fleet.cpp 120)
+# PostgreSQL crashed and restarted under a running server.
+set(CAIRN_SERIAL TRUE)
+cairn_add_server_test(test_store_outage test_store_outage.cpp 120)
+set(CAIRN_SERIAL FALSE)
 # The `cairn` CLI run as a child process against the real server.
 cairn_add_server_test(test_cli test_cli.cpp 60)
 # Deadlines, cancelled/vanished clients, concurrent streams vs serial

@@ -1,0 +1,85 @@
+// PostgreSQL crashes under a running cairn-server and comes back: while it
+// is down, calls that need the store fail UNAVAILABLE with a message that
+// says so (not NOT_FOUND, not INTERNAL), the server stays up, and it
+// recovers on its own once PostgreSQL is back. Runs alone (RUN_SERIAL): it
+// stops the PostgreSQL that scripts/with-postgres.sh started for the suite.
+#include <gtest/gtest.h>
+
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <thread>
+
+#include "client/cairn_client.h"
+#include "support/server_process.h"
+#include "support/store_backends.h"
+#include "support/synthetic.h"
+
+namespace cairn {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+bool RunScript(const char* script) {
+  const int rc = std::system((std::string(script) + " > /dev/null 2>&1").c_str());
+  return WIFEXITED(rc) && WEXITSTATUS(rc) == 0;
+}
+
+TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnItsOwn) {
+  CAIRN_NEED_BACKEND(std::string("postgresql"));
+  const char* kill_pg = std::getenv("CAIRN_POSTGRES_KILL");
+  const char* start_pg = std::getenv("CAIRN_POSTGRES_START");
+  if (!kill_pg || !start_pg) {
+    if (::cairn::testing::PostgresRequired()) FAIL() << "CAIRN_REQUIRE_POSTGRES=1 but no CAIRN_POSTGRES_KILL/START";
+    GTEST_SKIP() << "no restartable PostgreSQL: run under scripts/with-postgres.sh";
+  }
+  const std::string schema = ::cairn::testing::FreshSchema();
+  ::cairn::testing::ServerProcess server(
+      {"--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema, "--follow-ms", "100"});
+  ASSERT_TRUE(server.started()) << server.error();
+  client::ClientConfig cc;
+  cc.target = server.target();
+  cc.deadline = std::chrono::milliseconds(10'000);
+  client::Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(c.CreateSession("up", "up", "sim").ok());
+  const v1::Submap sent = ::cairn::testing::WireSubmap("up/0", "up", ::cairn::testing::Street(2000, 900),
+                                                       ::cairn::testing::At(0, 0, 0));
+  ASSERT_TRUE(c.IngestSubmaps({sent}).ok());
+  ASSERT_TRUE(c.CommitSession("up").ok());
+
+  ASSERT_TRUE(RunScript(kill_pg)) << "could not stop PostgreSQL";
+  auto st = c.CreateSession("down", "down", "sim");
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+  EXPECT_NE(st.error_message().find("retry when PostgreSQL is back"), std::string::npos) << st.error_message();
+  std::vector<v1::Submap> got;
+  st = c.GetSubmaps({"up/0"}, &got);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+  int health = -1;
+  ASSERT_TRUE(c.HealthCheck("", &health).ok()) << "the server stays up";
+
+  ASSERT_TRUE(RunScript(start_pg)) << "could not start PostgreSQL again";
+  const auto back = Clock::now();
+  grpc::Status again;
+  while (Clock::now() - back < std::chrono::seconds(20)) {
+    again = c.CreateSession("down", "down", "sim");
+    if (again.ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_TRUE(again.ok()) << again.error_message();
+  std::printf("recovered %.3f s after PostgreSQL was back\n",
+              std::chrono::duration<double>(Clock::now() - back).count());
+  got.clear();
+  ASSERT_TRUE(c.GetSubmaps({"up/0"}, &got).ok());
+  EXPECT_EQ(got.at(0).geometry().draco().blob(), sent.geometry().draco().blob()) << "nothing acknowledged is lost";
+  ASSERT_TRUE(c.IngestSubmaps({::cairn::testing::WireSubmap("down/0", "down", ::cairn::testing::Street(2000, 901),
+                                                            ::cairn::testing::At(100, 0, 0))})
+                  .ok());
+  v1::CommitSessionResponse commit;
+  ASSERT_TRUE(c.CommitSession("down", &commit).ok());
+  EXPECT_EQ(commit.indexed_submaps(), 2u);
+}
+
+}  // namespace
+}  // namespace cairn
