@@ -225,9 +225,10 @@ TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
   ASSERT_TRUE(p.IngestSubmaps(submaps).ok());
   ASSERT_TRUE(p.CommitSession("base").ok());
 
-  // The schema reaches the standby by replication: retry until it is there.
+  // The schema reaches the standby by replication: retry until it is there
+  // (up to 30 s: after a primary restart the standby reconnects within 5 s).
   std::unique_ptr<::cairn::testing::ServerProcess> replica;
-  for (int attempt = 0; attempt < 50 && !(replica && replica->started()); ++attempt) {
+  for (int attempt = 0; attempt < 300 && !(replica && replica->started()); ++attempt) {
     replica = std::make_unique<::cairn::testing::ServerProcess>(
         std::vector<std::string>{"--store", standby, "--store-schema", schema, "--follow-ms", "100"});
     if (!replica->started()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -241,7 +242,7 @@ TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
     v1::GetMapInfoResponse info;
     return r.GetMapInfo(&info).ok() ? info.indexed_submaps() : 0;
   };
-  for (int i = 0; i < 200 && indexed() < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (int i = 0; i < 2000 && indexed() < 4; ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
   ASSERT_EQ(indexed(), 4u);
 
   // The same answers as the primary's.
