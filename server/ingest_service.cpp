@@ -18,10 +18,6 @@ namespace {
 using grpc::Status;
 using grpc::StatusCode;
 
-// Localize() needs this many points after thinning to say anything; checked
-// here so a too-small cloud is the client's error, not an internal one.
-constexpr size_t kMinSubmapPoints = 100;
-
 bool SamePose(const Pose& a, const Pose& b) {
   return (a.translation() - b.translation()).norm() < 1e-9 && RotationAngle(a, b) < 1e-9;
 }
@@ -290,9 +286,9 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
               field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
     }
 
-    if (cloud->size() < kMinSubmapPoints)
+    if (cloud->size() < kMinCloudPoints)
       return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
-                     std::to_string(kMinSubmapPoints) + " are needed");
+                     std::to_string(kMinCloudPoints) + " are needed");
     auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw, nullptr, given ? &*given : nullptr);
     if (!desc)
       return Invalid(field +
@@ -334,9 +330,9 @@ Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, 
   std::vector<SubmapRecord> batch;
   for (const BuiltSubmap& b : built) {
     const std::string id = SubmapId(session_id, b.sequence);
-    if (b.cloud.size() < kMinSubmapPoints)
+    if (b.cloud.size() < kMinCloudPoints)
       return Invalid("cloud: submap '" + id + "' built from the scans has " + std::to_string(b.cloud.size()) +
-                     " points; at least " + std::to_string(kMinSubmapPoints) + " are needed");
+                     " points; at least " + std::to_string(kMinCloudPoints) + " are needed");
     // A re-sent stream rebuilds the same submaps: recognise them from the
     // stored record before paying for descriptors.
     if (auto existing = store.GetSubmap(id, /*include_uncommitted=*/true); existing.ok()) {

@@ -3,6 +3,7 @@
 #include <google/protobuf/descriptor.h>
 
 #include <string>
+#include <unordered_map>
 
 namespace cairn::server {
 namespace {
@@ -29,16 +30,22 @@ class ParseStatusInterceptor final : public ex::Interceptor {
 
 class ParseStatusFactory final : public ex::ServerInterceptorFactoryInterface {
  public:
-  ex::Interceptor* CreateServerInterceptor(ex::ServerRpcInfo* info) override {
-    // "/cairn.v1.MapService/QueryPlace" -> the method's request type.
-    const std::string path = info->method();
-    const std::string prefix = "/cairn.v1.MapService/";
-    if (path.rfind(prefix, 0) != 0) return nullptr;
+  // "/cairn.v1.MapService/QueryPlace" -> "cairn.v1.QueryPlaceRequest", read
+  // once from the generated descriptors (the factory runs on every call).
+  ParseStatusFactory() {
     const auto* service = google::protobuf::DescriptorPool::generated_pool()->FindServiceByName("cairn.v1.MapService");
-    const auto* method = service ? service->FindMethodByName(path.substr(prefix.size())) : nullptr;
-    if (!method) return nullptr;
-    return new ParseStatusInterceptor(method->input_type()->full_name());
+    for (int i = 0; service && i < service->method_count(); ++i) {
+      const auto* m = service->method(i);
+      request_type_["/cairn.v1.MapService/" + m->name()] = m->input_type()->full_name();
+    }
   }
+  ex::Interceptor* CreateServerInterceptor(ex::ServerRpcInfo* info) override {
+    const auto it = request_type_.find(info->method());
+    return it == request_type_.end() ? nullptr : new ParseStatusInterceptor(it->second);
+  }
+
+ private:
+  std::unordered_map<std::string, std::string> request_type_;
 };
 
 }  // namespace

@@ -11,9 +11,6 @@ namespace {
 using grpc::Status;
 using grpc::StatusCode;
 
-// Localize() needs this many points after thinning to say anything; checked
-// here so a too-small scan is the client's error, not an internal one.
-constexpr size_t kMinScanPoints = 100;
 constexpr uint32_t kMaxTopK = 1000;
 
 bool Finite(double v) { return std::isfinite(v); }
@@ -125,9 +122,9 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   } else {
     auto cloud = api::DecodeCloud(scan.cloud(), wire, "scan.cloud");
     if (!cloud) return Invalid(cloud.error());
-    if (cloud->size() < kMinScanPoints)
+    if (cloud->size() < kMinCloudPoints)
       return Invalid("scan.cloud has " + std::to_string(cloud->size()) + " points; at least " +
-                     std::to_string(kMinScanPoints) + " are needed");
+                     std::to_string(kMinCloudPoints) + " are needed");
     q.scan = std::move(cloud).value();
   }
   const double decode_ms = std::chrono::duration<double, std::milli>(Clock::now() - t0).count();

@@ -23,6 +23,10 @@
 
 namespace cairn::server {
 
+// Localize() needs this many points after thinning to say anything: a
+// smaller scan or submap is the client's error, checked before the work.
+inline constexpr size_t kMinCloudPoints = 100;
+
 // The session must exist (NOT_FOUND) and be open (FAILED_PRECONDITION).
 grpc::Status CheckOpenSession(MapStore& store, const std::string& id, const std::string& field);
 // FAILED_PRECONDITION on a read replica: writes go to a server on the primary.

@@ -32,6 +32,11 @@ struct SubmapRecord {
 
 enum class PutOutcome { kStored, kAlreadyPresent };
 
+// Whether a re-sent record is the stored one (an idempotent re-send): the
+// same bytes, and the same pose and bounds up to what the backends' columns
+// round (quaternions, doubles).
+bool SameSubmapRecord(const SubmapRecord& a, const SubmapRecord& b);
+
 struct SubmapFilter {
   std::optional<std::string> session_id;
   std::optional<Aabb> intersects;    // map-frame box; only x and y are tested

@@ -110,16 +110,6 @@ Submap ReadSubmap(const pqxx::row& r) {
   return m;
 }
 
-bool SameRecord(const SubmapRecord& a, const SubmapRecord& b) {
-  const auto& x = a.meta;
-  const auto& y = b.meta;
-  const bool pose_same = (x.origin.matrix() - y.origin.matrix()).cwiseAbs().maxCoeff() < 1e-9;
-  return x.session_id == y.session_id && pose_same && x.point_count == y.point_count && x.time_ns == y.time_ns &&
-         (x.bounds_map.min - y.bounds_map.min).cwiseAbs().maxCoeff() < 1e-4f &&
-         (x.bounds_map.max - y.bounds_map.max).cwiseAbs().maxCoeff() < 1e-4f && a.geometry == b.geometry &&
-         a.descriptors == b.descriptors && a.local_features == b.local_features;
-}
-
 class PostgresStore final : public MapStore {
  public:
   PostgresStore(std::unique_ptr<pqxx::connection> conn, std::string url, std::string schema, std::string where)
@@ -559,7 +549,7 @@ class PostgresStore final : public MapStore {
       open_checked->insert(m.session_id);
     }
     if (auto existing = GetSubmapIn(w, m.id); existing.ok()) {
-      if (SameRecord(*existing, r)) return PutOutcome::kAlreadyPresent;
+      if (SameSubmapRecord(*existing, r)) return PutOutcome::kAlreadyPresent;
       return MakeError("a different submap is already stored under this id (ids are client-given and immutable)");
     }
     const Eigen::Quaterniond q(m.origin.linear());

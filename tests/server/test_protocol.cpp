@@ -382,45 +382,38 @@ TEST_F(ProtocolTest, LogLinesCannotBeForgedAndSayWhatHappened) {
 }
 
 // Issue item 5: bytes that do not parse as the request.
-TEST_F(ProtocolTest, UnparseableRequestBytesGetAStatusThatSaysSo) {
-  grpc::GenericStub stub(client_->channel());
+// One unary call of raw bytes to `method`; returns its status.
+grpc::Status RawUnaryCall(const std::shared_ptr<grpc::Channel>& channel, const std::string& method,
+                          const std::string& bytes) {
+  grpc::GenericStub stub(channel);
   grpc::ClientContext ctx;
   ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-  const std::string garbage = "\xff\xff\xff\xff\x0f not a protobuf";
-  grpc::Slice slice(garbage.data(), garbage.size());
+  grpc::Slice slice(bytes.data(), bytes.size());
   grpc::ByteBuffer request(&slice, 1), response;
   std::mutex mu;
   std::condition_variable cv;
   bool done = false;
-  grpc::Status status;
-  stub.UnaryCall(&ctx, "/cairn.v1.MapService/QueryPlace", grpc::StubOptions(), &request, &response,
-                 [&](grpc::Status st) {
-                   std::lock_guard<std::mutex> lock(mu);
-                   status = st;
-                   done = true;
-                   cv.notify_one();
-                 });
+  grpc::Status status(grpc::StatusCode::DEADLINE_EXCEEDED, "no answer within 15 s");
+  stub.UnaryCall(&ctx, method, grpc::StubOptions(), &request, &response, [&](grpc::Status st) {
+    std::lock_guard<std::mutex> lock(mu);
+    status = st;
+    done = true;
+    cv.notify_one();
+  });
   std::unique_lock<std::mutex> lock(mu);
-  ASSERT_TRUE(cv.wait_for(lock, std::chrono::seconds(15), [&] { return done; }));
+  cv.wait_for(lock, std::chrono::seconds(15), [&] { return done; });
+  return status;
+}
+
+TEST_F(ProtocolTest, UnparseableRequestBytesGetAStatusThatSaysSo) {
+  const std::string garbage = "\xff\xff\xff\xff\x0f not a protobuf";
+  const grpc::Status status = RawUnaryCall(client_->channel(), "/cairn.v1.MapService/QueryPlace", garbage);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
   EXPECT_NE(status.error_message().find("cairn.v1.QueryPlaceRequest"), std::string::npos) << status.error_message();
-  lock.unlock();
   ExpectServing();
   // A method the server does not have stays UNIMPLEMENTED.
-  grpc::ClientContext ctx2;
-  ctx2.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-  grpc::ByteBuffer request2(&slice, 1), response2;
-  done = false;
-  stub.UnaryCall(&ctx2, "/cairn.v1.MapService/NoSuchMethod", grpc::StubOptions(), &request2, &response2,
-                 [&](grpc::Status st) {
-                   std::lock_guard<std::mutex> g(mu);
-                   status = st;
-                   done = true;
-                   cv.notify_one();
-                 });
-  lock.lock();
-  ASSERT_TRUE(cv.wait_for(lock, std::chrono::seconds(15), [&] { return done; }));
-  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNIMPLEMENTED);
+  EXPECT_EQ(RawUnaryCall(client_->channel(), "/cairn.v1.MapService/NoSuchMethod", garbage).error_code(),
+            grpc::StatusCode::UNIMPLEMENTED);
 }
 
 // Issue item 6: a broken bulk ingest resumes where it broke off.
