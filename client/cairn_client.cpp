@@ -1,5 +1,12 @@
 #include "client/cairn_client.h"
 
+#include <arpa/inet.h>
+#include <netdb.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <algorithm>
+
 #include <thread>
 
 #include "api/convert.h"
@@ -63,27 +70,80 @@ grpc::Status LocalizeStream::Finish() {
   return stream_->Finish();
 }
 
-// "a:1,b:2" -> one gRPC target over every address: IP literals go to the
-// static ipv4:/ipv6: resolver, whose pick_first policy moves to the next
-// address when a server goes away. Names stay a single dns: target (a name
-// that resolves to several servers fails over the same way).
+ResilientLocalize::ResilientLocalize(Client& client) : client_(client) {}
+
+grpc::Status ResilientLocalize::Localize(const v1::Scan& scan, v1::LocalizationResult* result) {
+  for (int attempt = 0;; ++attempt) {
+    if (!stream_) stream_ = client_.OpenLocalize();
+    if (stream_->Send(scan) && stream_->Read(result)) return grpc::Status::OK;
+    grpc::Status st = stream_->Finish();
+    stream_.reset();
+    if (st.ok()) st = grpc::Status(grpc::StatusCode::UNAVAILABLE, "the server ended the Localize stream early");
+    if (st.error_code() != grpc::StatusCode::UNAVAILABLE || attempt >= client_.config().localize_reconnects) return st;
+    ++reconnects_;
+    std::this_thread::sleep_for(client_.config().retry_backoff * (1 << attempt));
+  }
+}
+
+grpc::Status ResilientLocalize::Finish() {
+  if (!stream_) return grpc::Status::OK;
+  grpc::Status st = stream_->Finish();
+  stream_.reset();
+  return st;
+}
+
+// "a:1,b:2" -> one gRPC target over every address, for the static
+// ipv4:/ipv6: resolver, whose pick_first policy moves to the next address
+// when a server goes away. Names are resolved here, once: a name that does
+// not resolve (a server container already gone) is left out, so the rest
+// still serve; when none resolves the first entry stays a dns: target and
+// its error names it.
 std::string ChannelTarget(const std::string& target) {
   if (target.find(',') == std::string::npos) return target;
-  std::vector<std::string> parts;
+  std::vector<std::string> v4, v6;
+  std::string first;
   for (size_t at = 0; at <= target.size();) {
     const size_t comma = std::min(target.find(',', at), target.size());
-    parts.push_back(target.substr(at, comma - at));
+    const std::string part = target.substr(at, comma - at);
     at = comma + 1;
+    if (part.empty()) continue;
+    if (first.empty()) first = part;
+    std::string host, port;
+    if (part.front() == '[') {
+      const size_t close = part.find(']');
+      if (close == std::string::npos || close + 1 >= part.size() || part[close + 1] != ':') continue;
+      host = part.substr(1, close - 1);
+      port = part.substr(close + 2);
+    } else {
+      const size_t colon = part.rfind(':');
+      if (colon == std::string::npos || part.find(':') != colon) continue;  // no port, or a scheme
+      host = part.substr(0, colon);
+      port = part.substr(colon + 1);
+    }
+    addrinfo hints{};
+    hints.ai_family = AF_UNSPEC;
+    hints.ai_socktype = SOCK_STREAM;
+    addrinfo* found = nullptr;
+    if (getaddrinfo(host.c_str(), port.c_str(), &hints, &found) != 0) continue;
+    for (addrinfo* a = found; a; a = a->ai_next) {
+      char ip[INET6_ADDRSTRLEN] = {0};
+      if (a->ai_family == AF_INET) {
+        inet_ntop(AF_INET, &reinterpret_cast<sockaddr_in*>(a->ai_addr)->sin_addr, ip, sizeof ip);
+        const std::string addr = std::string(ip) + ":" + port;
+        if (std::find(v4.begin(), v4.end(), addr) == v4.end()) v4.push_back(addr);
+      } else if (a->ai_family == AF_INET6) {
+        inet_ntop(AF_INET6, &reinterpret_cast<sockaddr_in6*>(a->ai_addr)->sin6_addr, ip, sizeof ip);
+        const std::string addr = "[" + std::string(ip) + "]:" + port;
+        if (std::find(v6.begin(), v6.end(), addr) == v6.end()) v6.push_back(addr);
+      }
+    }
+    freeaddrinfo(found);
   }
-  auto is_ipv4 = [](const std::string& a) {
-    return !a.empty() && a.find_first_not_of("0123456789.:") == std::string::npos;
-  };
-  auto is_ipv6 = [](const std::string& a) { return !a.empty() && a.front() == '['; };
-  bool v4 = true, v6 = true;
-  for (const auto& p : parts) v4 &= is_ipv4(p), v6 &= is_ipv6(p);
-  if (!v4 && !v6) return parts.front();
-  std::string out = v4 ? "ipv4:" : "ipv6:";
-  for (size_t i = 0; i < parts.size(); ++i) out += (i ? "," : "") + parts[i];
+  // One scheme per target: IPv4 when any server has one (the usual case).
+  const std::vector<std::string>& addrs = v4.empty() ? v6 : v4;
+  if (addrs.empty()) return first;
+  std::string out = v4.empty() ? "ipv6:" : "ipv4:";
+  for (size_t i = 0; i < addrs.size(); ++i) out += (i ? "," : "") + addrs[i];
   return out;
 }
 

@@ -36,6 +36,10 @@ struct ClientConfig {
   size_t scan_chunk_bytes = 1 << 20;
   bool scans_draco = false;  // Draco-encode each chunk (lossy, ~1 mm) instead of sending raw
 
+  // Localize (ResilientLocalize): a stream that broke with UNAVAILABLE is
+  // reopened, on the next server of the list, this many times in a row.
+  int localize_reconnects = 3;
+
   std::chrono::milliseconds retry_backoff{200};
 };
 
@@ -65,6 +69,26 @@ class LocalizeStream {
   grpc::ClientContext context_;
   std::unique_ptr<grpc::ClientReaderWriter<v1::LocalizeRequest, v1::LocalizeResponse>> stream_;
   bool writes_done_ = false;
+};
+
+class Client;
+
+// Localize that outlives its server: when the stream breaks with
+// UNAVAILABLE (the server was killed, restarted or drained), it opens a new
+// stream (with a target list, on the next server) and sends the scan again,
+// up to config.localize_reconnects times in a row. Scans are independent
+// queries, so a resent scan gets the same kind of answer.
+class ResilientLocalize {
+ public:
+  explicit ResilientLocalize(Client& client);
+  grpc::Status Localize(const v1::Scan& scan, v1::LocalizationResult* result);
+  grpc::Status Finish();
+  int reconnects() const { return reconnects_; }
+
+ private:
+  Client& client_;
+  std::unique_ptr<LocalizeStream> stream_;
+  int reconnects_ = 0;
 };
 
 class Client {

@@ -13,7 +13,7 @@ PACKAGES=(
   libyaml-cpp-dev libembree-dev libnanoflann-dev libzstd-dev libtbb-dev
   python3-numpy python3-grpcio python3-protobuf python3-matplotlib
   python3-torch libopenblas0-pthread
-  libpqxx-dev postgresql-15 postgresql-15-postgis-3
+  libpqxx-dev postgresql-15 postgresql-15-postgis-3 procps
 )
 
 missing=()

@@ -26,6 +26,7 @@ if [ "$(id -u)" -eq 0 ]; then
   AS=(runuser -u postgres --)
 fi
 stop() {
+  [ -x "$DIR/thaw.sh" ] && "$DIR/thaw.sh" > /dev/null 2>&1 || true
   [ -d "$DIR/standby" ] && "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/standby" -m immediate -w stop > /dev/null 2>&1 || true
   "${AS[@]}" "$BIN/pg_ctl" -D "$DIR/data" -m immediate -w stop > /dev/null 2>&1 || true
   rm -rf "$DIR"
@@ -53,8 +54,21 @@ cat > "$DIR/start.sh" <<START
 #!/bin/sh
 exec $AS_Q "$BIN/pg_ctl" -D "$DIR/data" -l "$DIR/server.log" -w -t 30 -o "-p $PORT -c listen_addresses=127.0.0.1 -k $DIR -c fsync=off -c max_connections=200" start
 START
-chmod +x "$DIR/kill.sh" "$DIR/start.sh"
+# As a hung database host: the postmaster and every backend stop (SIGSTOP)
+# and go on (SIGCONT); the kernel still accepts and ACKs connections.
+cat > "$DIR/freeze.sh" <<FREEZE
+#!/bin/sh
+PM=\$(head -1 "$DIR/data/postmaster.pid")
+kill -STOP \$PM \$(pgrep -P \$PM)
+FREEZE
+cat > "$DIR/thaw.sh" <<THAW
+#!/bin/sh
+PM=\$(head -1 "$DIR/data/postmaster.pid")
+kill -CONT \$PM \$(pgrep -P \$PM)
+THAW
+chmod +x "$DIR/kill.sh" "$DIR/start.sh" "$DIR/freeze.sh" "$DIR/thaw.sh"
 export CAIRN_POSTGRES_KILL="$DIR/kill.sh" CAIRN_POSTGRES_START="$DIR/start.sh"
+export CAIRN_POSTGRES_FREEZE="$DIR/freeze.sh" CAIRN_POSTGRES_THAW="$DIR/thaw.sh"
 if [ "$STANDBY" = 1 ]; then
   SPORT=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
   "${AS[@]}" "$BIN/pg_basebackup" -D "$DIR/standby" -R --checkpoint=fast -h 127.0.0.1 -p "$PORT" -U postgres > "$DIR/basebackup.log" 2>&1 ||

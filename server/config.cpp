@@ -67,9 +67,15 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
       ->capture_default_str();
   app.add_option("--store-schema", c->store_schema, "PostgreSQL schema holding the map's tables")
       ->capture_default_str();
+  app.add_option("--store-silence-ms", c->store_silence_ms,
+                 "PostgreSQL: abandon a store call that hears nothing from the database this long, milliseconds "
+                 "(calls fail UNAVAILABLE instead of hanging on a stopped database)")
+      ->capture_default_str()
+      ->check(CLI::Range(100, 3'600'000));
   app.add_option("--follow-ms", c->follow_ms,
                  "check the store for sessions other servers committed this often, milliseconds (0: never)")
-      ->capture_default_str()->check(CLI::Range(0, 3'600'000));
+      ->capture_default_str()
+      ->check(CLI::Range(0, 3'600'000));
   app.add_option("--max-message-bytes", c->max_message_bytes, "largest message accepted or sent")
       ->capture_default_str()
       ->check(CLI::Range(1 << 16, 1 << 30));

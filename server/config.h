@@ -18,10 +18,11 @@ struct ServerConfig {
   std::string store_path = "cairn.db";
   int follow_ms = 250;                 // poll the store for commits by other servers this often; 0: never
   std::string store_schema = "cairn";  // PostgreSQL schema of the map (several maps per database)
-  int max_message_bytes = 16 << 20;        // per message, both directions
-  int max_concurrent_streams = 64;         // streaming calls at once; RESOURCE_EXHAUSTED past it
-  int workers = 0;                         // threads for heavy work (decode, descriptors, queries); 0 = cores
-  size_t max_queued_jobs = 64;             // waiting heavy jobs; RESOURCE_EXHAUSTED past it
+  int store_silence_ms = 10000;        // PostgreSQL: a call hearing nothing this long fails UNAVAILABLE
+  int max_message_bytes = 16 << 20;    // per message, both directions
+  int max_concurrent_streams = 64;     // streaming calls at once; RESOURCE_EXHAUSTED past it
+  int workers = 0;                     // threads for heavy work (decode, descriptors, queries); 0 = cores
+  size_t max_queued_jobs = 64;         // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
   // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks
   // quantization and the map's bounds (api::WireLimits).

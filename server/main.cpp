@@ -43,6 +43,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   cairn::StoreConfig store_config;
   store_config.spec = config.store_path;
   store_config.pg_schema = config.store_schema;
+  store_config.pg_silence_timeout_ms = config.store_silence_ms;
   cairn::PlaceConfig place;
   if (!config.learned_model.empty()) {
     auto model = cairn::LoadLearnedModel(config.learned_model);

@@ -147,7 +147,7 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
   if (o.descriptor == "retriever") kind = v1::DESCRIPTOR_KIND_RETRIEVER;
   if (o.descriptor == "fusion") kind = v1::DESCRIPTOR_KIND_FUSION;
 
-  auto stream = c.OpenLocalize();
+  client::ResilientLocalize stream(c);  // reopens on the next server if this one goes away
   std::vector<Outcome> outcomes;
   double sent_bytes = 0, raw_bytes = 0;
   const auto replay_start = std::chrono::steady_clock::now();
@@ -179,7 +179,7 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
     Outcome out;
     out.index = i;
     const auto t0 = std::chrono::steady_clock::now();
-    if (!stream->Send(msg) || !stream->Read(&out.result)) return ReportRpcError(g, "localize", stream->Finish());
+    if (auto st = stream.Localize(msg, &out.result); !st.ok()) return ReportRpcError(g, "localize", st);
     out.rtt_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (out.result.pose_prior().valid()) {
       auto pose = api::ToPose(out.result.pose_prior().pose(), "pose_prior.pose");
@@ -189,7 +189,9 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
     if (csv.is_open()) WriteCsvRow(csv, out, folder->times_s[i]);
     outcomes.push_back(std::move(out));
   }
-  if (auto st = stream->Finish(); !st.ok()) return ReportRpcError(g, "localize", st);
+  if (auto st = stream.Finish(); !st.ok()) return ReportRpcError(g, "localize", st);
+  if (stream.reconnects() > 0)
+    std::printf("the Localize stream was reopened %d times (a server went away)\n", stream.reconnects());
   if (!outcomes.empty())
     std::printf("sent %.1f kB per scan (%s); raw float32 xyz+intensity would be %.1f kB (%.0fx)\n",
                 sent_bytes / outcomes.size() / 1e3,

@@ -1,12 +1,15 @@
 // cairn: command-line client of cairn-server.
 //
-//   cairn [--server HOST:PORT] [--deadline-s S] sessions | info
+//   cairn [--server HOST:PORT] [--deadline-s S] sessions | info | health [--wait-s S]
 //   cairn ingest DIR --session NAME [--sensor S] [--no-commit] [--model W]
 //   cairn localize DIR [--every N] [--csv out.csv] [--raw]
 //   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap] [--encoding learned --model W]
 //
 // Exit codes: 0 ok, 1 the server refused or failed, 2 bad arguments or
 // input files, 3 server unreachable (UNAVAILABLE or DEADLINE_EXCEEDED).
+#include <chrono>
+#include <thread>
+
 #include <CLI/CLI.hpp>
 
 #include "commands.h"
@@ -49,6 +52,30 @@ int RunInfo(const GlobalOptions& g) {
   std::printf("store           %.1f MiB (geometry %.1f MiB)\n", info.store_bytes() / 1048576.0,
               info.geometry_bytes() / 1048576.0);
   return kExitOk;
+}
+
+// grpc.health.v1 of the whole server: 0 when SERVING, 1 when it answers
+// NOT_SERVING (index still building, shutting down), 3 when unreachable.
+// With wait_s > 0 it polls until SERVING or the time is up (container
+// health checks and scripts waiting for a server to come up).
+int RunHealth(const GlobalOptions& g, double wait_s) {
+  client::Client c(MakeClientConfig(g));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(wait_s);
+  for (;;) {
+    int status = 0;
+    grpc::Status st = c.HealthCheck("", &status);
+    const bool serving = st.ok() && status == 1;  // HealthCheckResponse::SERVING
+    if (serving || std::chrono::steady_clock::now() >= until) {
+      if (serving) {
+        std::printf("%s SERVING\n", g.server.c_str());
+        return kExitOk;
+      }
+      if (!st.ok()) return ReportRpcError(g, "health", st);
+      std::printf("%s NOT_SERVING\n", g.server.c_str());
+      return kExitError;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
 }
 
 namespace {
@@ -166,6 +193,12 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber);
   app.add_subcommand("sessions", "List the map's sessions");
   app.add_subcommand("info", "Show the map: sessions, submaps, extent, descriptor kinds, store size");
+  double health_wait_s = 0;
+  app.add_subcommand("health",
+                     "Check the server's grpc.health.v1 status: exit 0 SERVING, 1 NOT_SERVING (index building or "
+                     "shutting down), 3 unreachable")
+      ->add_option("--wait-s", health_wait_s, "poll until SERVING for up to this long")
+      ->check(CLI::NonNegativeNumber);
   IngestOptions ingest;
   LocalizeOptions localize;
   FetchOptions fetch;
@@ -180,6 +213,7 @@ int main(int argc, char** argv) {
   }
   if (app.got_subcommand("sessions")) return RunSessions(g);
   if (app.got_subcommand("info")) return RunInfo(g);
+  if (app.got_subcommand("health")) return RunHealth(g, health_wait_s);
   if (app.got_subcommand("ingest")) return RunIngest(g, ingest);
   if (app.got_subcommand("localize")) return RunLocalize(g, localize);
   return RunFetch(g, fetch);

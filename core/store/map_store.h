@@ -117,6 +117,12 @@ Result<std::unique_ptr<MapStore>> OpenSqliteStore(const SqliteStoreConfig& confi
 struct PostgresStoreConfig {
   std::string url;               // libpq URL: postgresql://user[:password]@host:port/database[?options]
   std::string schema = "cairn";  // tables live in this schema (created if missing): several maps per database
+  // A call that hears nothing from the database this long is abandoned as a
+  // lost connection (retryable): a stopped or hung PostgreSQL fails calls
+  // instead of hanging them. Silence, not call length: a long result that
+  // keeps streaming is never cut.
+  int silence_timeout_ms = 10000;
+  int connect_timeout_s = 0;  // libpq connect_timeout unless the URL sets one; 0: the silence timeout (>= 2 s)
 };
 
 // Connects to PostgreSQL (PostGIS installed, or creatable by this user) and
@@ -130,7 +136,8 @@ Result<std::unique_ptr<MapStore>> OpenPostgresStore(const PostgresStoreConfig& c
 struct StoreConfig {
   std::string spec;
   std::string pg_schema = "cairn";
-  bool durable = true;  // SQLite only; PostgreSQL keeps the server's synchronous_commit
+  bool durable = true;                // SQLite only; PostgreSQL keeps the server's synchronous_commit
+  int pg_silence_timeout_ms = 10000;  // PostgresStoreConfig::silence_timeout_ms
 };
 Result<std::unique_ptr<MapStore>> OpenStore(const StoreConfig& config);
 bool IsPostgresSpec(const std::string& spec);

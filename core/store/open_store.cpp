@@ -17,7 +17,13 @@ bool IsPostgresSpec(const std::string& spec) {
 }
 
 Result<std::unique_ptr<MapStore>> OpenStore(const StoreConfig& config) {
-  if (IsPostgresSpec(config.spec)) return OpenPostgresStore({config.spec, config.pg_schema});
+  if (IsPostgresSpec(config.spec)) {
+    PostgresStoreConfig pg;
+    pg.url = config.spec;
+    pg.schema = config.pg_schema;
+    pg.silence_timeout_ms = config.pg_silence_timeout_ms;
+    return OpenPostgresStore(pg);
+  }
   std::string path = config.spec;
   if (path.rfind("sqlite:", 0) == 0) path = path.substr(7);
   SqliteStoreConfig sqlite;

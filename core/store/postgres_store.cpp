@@ -4,14 +4,20 @@
 // Ok is durable: synchronous_commit stays on). Footprints are PostGIS boxes
 // with a GiST index for region queries; the schema is versioned in
 // schema_version with forward-only migrations. libpqxx stays in this file.
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <pqxx/pqxx>
+#include <sys/socket.h>
 
+#include <algorithm>
 #include <cctype>
 #include <chrono>
+#include <condition_variable>
 #include <cstdio>
-#include <optional>
 #include <mutex>
+#include <optional>
 #include <set>
+#include <thread>
 #include <unordered_map>
 
 #include "common/crc32.h"
@@ -110,10 +116,98 @@ Submap ReadSubmap(const pqxx::row& r) {
   return m;
 }
 
+using Clock = std::chrono::steady_clock;
+
+// Milliseconds since the socket last received data, or -1 when the kernel
+// cannot tell (a Unix socket).
+int64_t SilentMs(int fd) {
+  tcp_info info{};
+  socklen_t len = sizeof(info);
+  if (getsockopt(fd, IPPROTO_TCP, TCP_INFO, &info, &len) != 0) return -1;
+  return info.tcpi_last_data_recv;
+}
+
+// A database that stops answering (SIGSTOP, a hung host, a cut network
+// path that still ACKs) leaves a libpq call blocked forever: TCP keepalives
+// pass while the kernel answers for a stopped process. The watchdog cuts
+// the socket of a call that has heard nothing from the database for
+// `silence`, so the call fails as a lost connection (retryable) and the
+// next one reconnects. It watches for silence, not call length: streaming
+// a large map for minutes is fine as long as bytes keep arriving.
+class CallWatchdog {
+ public:
+  explicit CallWatchdog(std::chrono::milliseconds silence) : silence_(silence), thread_([this] { Loop(); }) {}
+  ~CallWatchdog() {
+    {
+      std::lock_guard lock(mu_);
+      stop_ = true;
+    }
+    cv_.notify_all();
+    thread_.join();
+  }
+  void Begin(int fd) {
+    std::lock_guard lock(mu_);
+    fd_ = fd;
+    since_ = Clock::now();
+    fired_ = false;
+    cv_.notify_all();
+  }
+  // True when the watchdog cut this call.
+  bool End() {
+    std::lock_guard lock(mu_);
+    fd_ = -1;
+    return fired_;
+  }
+  std::chrono::milliseconds silence() const { return silence_; }
+
+ private:
+  void Loop() {
+    std::unique_lock lock(mu_);
+    while (!stop_) {
+      if (fd_ < 0) {
+        cv_.wait(lock);
+        continue;
+      }
+      cv_.wait_for(lock, std::chrono::milliseconds(100));
+      if (fd_ < 0 || Clock::now() - since_ < silence_) continue;
+      const int64_t silent = SilentMs(fd_);
+      if (silent >= 0 && silent < silence_.count()) continue;  // still receiving
+      ::shutdown(fd_, SHUT_RDWR);  // the blocked recv returns; the fd stays libpq's to close
+      fired_ = true;
+      fd_ = -1;
+    }
+  }
+
+  const std::chrono::milliseconds silence_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  int fd_ = -1;
+  Clock::time_point since_;
+  bool fired_ = false;
+  bool stop_ = false;
+  std::thread thread_;
+};
+
+// libpq's connect_timeout bounds a connection attempt to a database that
+// accepts TCP but never answers; the URL's own value wins.
+std::string WithConnectTimeout(const std::string& url, int seconds) {
+  if (seconds <= 0 || url.find("connect_timeout") != std::string::npos) return url;
+  const std::string kv = "connect_timeout=" + std::to_string(seconds);
+  if (url.rfind("postgresql://", 0) == 0 || url.rfind("postgres://", 0) == 0)
+    return url + (url.find('?') == std::string::npos ? "?" : "&") + kv;
+  return url + " " + kv;  // key=value form
+}
+
 class PostgresStore final : public MapStore {
  public:
-  PostgresStore(std::unique_ptr<pqxx::connection> conn, std::string url, std::string schema, std::string where)
-      : conn_(std::move(conn)), url_(std::move(url)), schema_(std::move(schema)), where_(std::move(where)) {}
+  PostgresStore(std::unique_ptr<pqxx::connection> conn, const PostgresStoreConfig& config, std::string url,
+                std::string where)
+      : conn_(std::move(conn)),
+        url_(std::move(url)),
+        schema_(config.schema),
+        where_(std::move(where)),
+        watchdog_(std::chrono::milliseconds(config.silence_timeout_ms)),
+        mutex_wait_(std::chrono::milliseconds(config.silence_timeout_ms) * 2) {}
 
   Status Init() {
     return Guard("opening the store", [&]() -> Status {
@@ -442,15 +536,33 @@ class PostgresStore final : public MapStore {
   // reconnects.
   template <class Fn>
   Status Guard(const char* what, Fn fn) {
-    std::lock_guard lock(mu_);
+    // Calls queue behind a call stuck on a silent database at most until the
+    // watchdog cuts it (plus its reconnect attempt), not forever.
+    std::unique_lock lock(mu_, std::defer_lock);
+    if (!lock.try_lock_for(mutex_wait_))
+      return MakeRetryableError(std::string(what) + ": " + where_ +
+                                ": the store connection is busy with a call the "
+                                "database has not answered; retry when PostgreSQL answers again");
+    bool cut = false;
     try {
-      if (auto st = EnsureConnected(); !st) return st;
-      return fn();
+      if (auto st = EnsureConnected(what); !st) return st;
+      watchdog_.Begin(conn_->sock());
+      Status st = fn();
+      cut = watchdog_.End();
+      if (cut) broken_ = true;
+      return st;
     } catch (const pqxx::broken_connection& e) {
+      cut = watchdog_.End();
       broken_ = true;
+      if (cut) return SilentError(what);
       return MakeRetryableError(std::string(what) + ": " + where_ + ": the database connection is lost (" + e.what() +
                                 "); retry when PostgreSQL is back");
     } catch (const std::exception& e) {
+      cut = watchdog_.End();
+      if (cut) {
+        broken_ = true;
+        return SilentError(what);
+      }
       // A statement cut by a server shutdown or restart is worth a retry too.
       if (!conn_ || !conn_->is_open()) {
         broken_ = true;
@@ -459,6 +571,12 @@ class PostgresStore final : public MapStore {
       }
       return MakeError(std::string(what) + ": " + where_ + ": " + e.what());
     }
+  }
+  Error SilentError(const char* what) const {
+    return MakeRetryableError(std::string(what) + ": " + where_ + ": the database sent nothing for " +
+                              std::to_string(watchdog_.silence().count()) +
+                              " ms (stopped, overloaded or cut off?); the call was abandoned; retry when PostgreSQL "
+                              "answers again");
   }
   template <class T, class Fn>
   Result<T> GuardResult(const char* what, Fn fn) {
@@ -473,10 +591,25 @@ class PostgresStore final : public MapStore {
 
   // After a lost connection (PostgreSQL restarted, a network cut) the next
   // call connects again: servers recover on their own.
-  Status EnsureConnected() {
+  // While PostgreSQL is away, calls within kRetryGap of a failed attempt
+  // fail at once instead of each waiting out its own connect_timeout.
+  Status EnsureConnected(const char* what) {
     if (!broken_ && conn_ && conn_->is_open()) return Status::Ok();
+    constexpr auto kRetryGap = std::chrono::milliseconds(500);
+    if (last_connect_failure_ && Clock::now() - *last_connect_failure_ < kRetryGap)
+      return MakeRetryableError(std::string(what) + ": " + where_ + ": cannot reach the database (" +
+                                last_connect_error_ + "); retry when PostgreSQL is back");
     conn_.reset();
-    conn_ = std::make_unique<pqxx::connection>(url_);  // throws broken_connection while PostgreSQL is down
+    try {
+      conn_ = std::make_unique<pqxx::connection>(url_);
+    } catch (const std::exception& e) {
+      last_connect_failure_ = Clock::now();
+      last_connect_error_ = e.what();
+      while (!last_connect_error_.empty() && std::isspace(static_cast<unsigned char>(last_connect_error_.back())))
+        last_connect_error_.pop_back();
+      throw;
+    }
+    last_connect_failure_.reset();
     broken_ = false;
     return Status::Ok();
   }
@@ -569,13 +702,17 @@ class PostgresStore final : public MapStore {
     return PutOutcome::kStored;
   }
 
-  std::mutex mu_;  // one connection, used by one call at a time
+  std::timed_mutex mu_;  // one connection, used by one call at a time
   std::unique_ptr<pqxx::connection> conn_;
   bool read_only_ = false;
   std::string url_;
   bool broken_ = false;
+  std::optional<Clock::time_point> last_connect_failure_;
+  std::string last_connect_error_;
   std::string schema_;
   std::string where_;  // the store in messages: host, port, database, schema (no password)
+  CallWatchdog watchdog_;
+  std::chrono::milliseconds mutex_wait_;
 };
 
 bool ValidSchemaName(const std::string& s) {
@@ -592,10 +729,16 @@ Result<std::unique_ptr<MapStore>> OpenPostgresStore(const PostgresStoreConfig& c
   if (!ValidSchemaName(config.schema))
     return MakeError("OpenPostgresStore: schema '" + config.schema +
                      "' must be 1-63 characters of [a-z0-9_], starting with a letter or '_'");
+  if (config.silence_timeout_ms <= 0)
+    return MakeError("OpenPostgresStore: silence_timeout_ms must be positive, not " +
+                     std::to_string(config.silence_timeout_ms));
+  const int connect_s =
+      config.connect_timeout_s > 0 ? config.connect_timeout_s : std::max(2, (config.silence_timeout_ms + 999) / 1000);
+  const std::string url = WithConnectTimeout(config.url, connect_s);
   std::unique_ptr<pqxx::connection> conn;
   std::string where = "PostgreSQL";
   try {
-    conn = std::make_unique<pqxx::connection>(config.url);
+    conn = std::make_unique<pqxx::connection>(url);
     auto text = [](const char* s) { return std::string(s ? s : ""); };
     where = "PostgreSQL " + text(conn->hostname()) + ":" + text(conn->port()) + "/" + text(conn->dbname()) +
             " schema " + config.schema;
@@ -603,7 +746,7 @@ Result<std::unique_ptr<MapStore>> OpenPostgresStore(const PostgresStoreConfig& c
     return MakeError("OpenPostgresStore: cannot connect (" + std::string(e.what()) +
                      "); check the postgresql:// URL, that the server runs and accepts this user");
   }
-  auto store = std::make_unique<PostgresStore>(std::move(conn), config.url, config.schema, where);
+  auto store = std::make_unique<PostgresStore>(std::move(conn), config, url, where);
   if (auto st = store->Init(); !st) return MakeError(st.error());
   return std::unique_ptr<MapStore>(std::move(store));
 }

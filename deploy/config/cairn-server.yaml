@@ -6,6 +6,9 @@ listen: 127.0.0.1:50051
 # (several servers on one database; a hot standby serves read-only).
 store: /var/lib/cairn/map.db
 store_schema: cairn
+# PostgreSQL: a call that hears nothing from the database for this long
+# fails UNAVAILABLE (a stopped or unreachable database) instead of hanging.
+store_silence_ms: 10000
 follow_ms: 250
 workers: 0
 max_queued_jobs: 64

@@ -181,7 +181,8 @@ TEST_F(FleetTest, AClientOfBothServersGoesOnWhenOneIsKilled) {
   ASSERT_TRUE(both.CreateSession("d", "d", "sim").ok());
   std::vector<v1::Submap> first, rest;
   for (int i = 0; i < 6; ++i)
-    (i < 3 ? first : rest).push_back(WireSubmap("d/" + std::to_string(i), "d", Street(2000, 700 + i), At(30.0 * i, 0, 0)));
+    (i < 3 ? first : rest)
+        .push_back(WireSubmap("d/" + std::to_string(i), "d", Street(2000, 700 + i), At(30.0 * i, 0, 0)));
   ASSERT_TRUE(both.IngestSubmaps(first).ok());
   ASSERT_NE(servers_[0]->Log().find("method=IngestSubmapsAcked"), std::string::npos)
       << "the client starts on the first address";
@@ -199,6 +200,87 @@ TEST_F(FleetTest, AClientOfBothServersGoesOnWhenOneIsKilled) {
   EXPECT_EQ(r.candidates(0).submap_id(), "d/4");
   EXPECT_EQ(Indexed(1), 6u);
   EXPECT_NE(servers_[1]->Log().find("method=IngestSubmapsAcked"), std::string::npos) << "it went on with the other";
+}
+
+// Vehicles stream Localize and a mapper ingests through server 0 when it is
+// SIGKILLed: both go on through server 1 from the same address list (given
+// as names, resolved by the client), every scan gets an answer, and every
+// submap is stored exactly once.
+TEST_F(FleetTest, LocalizeStreamsAndAnIngestGoOnWhenTheirServerIsKilled) {
+  ASSERT_TRUE(clients_[0]->CreateSession("base", "base", "sim").ok());
+  std::vector<v1::Submap> base;
+  for (int i = 0; i < 4; ++i)
+    base.push_back(WireSubmap("base/" + std::to_string(i), "base", Street(2000, 800 + i), At(40.0 * i, 0, 0)));
+  ASSERT_TRUE(clients_[0]->IngestSubmaps(base).ok());
+  ASSERT_TRUE(clients_[0]->CommitSession("base").ok());
+  WaitIndexed(1, 4);
+
+  auto port = [](const std::string& target) { return target.substr(target.rfind(':') + 1); };
+  ClientConfig cc;
+  cc.target = "localhost:" + port(servers_[0]->target()) + ",localhost:" + port(servers_[1]->target());
+  cc.retry_backoff = std::chrono::milliseconds(100);
+  cc.ingest_retries = 5;
+  cc.ingest_batch_submaps = 1;
+  cc.localize_reconnects = 5;
+
+  constexpr int kScans = 30;
+  std::atomic<int> answered{0}, correct{0}, reconnects{0};
+  std::atomic<bool> vehicle_ok{true}, killed{false};
+  std::string vehicle_error;
+  std::thread vehicle([&] {
+    Client c(cc);
+    client::ResilientLocalize stream(c);
+    for (int k = 0; k < kScans; ++k) {
+      const int place = k % 4;
+      v1::Scan scan;
+      scan.set_sequence(k);
+      *scan.mutable_cloud() = api::RawCloud(Street(2000, 800 + place));
+      v1::LocalizationResult r;
+      auto st = stream.Localize(scan, &r);
+      if (!st.ok()) {
+        vehicle_ok = false;
+        vehicle_error = st.error_message();
+        return;
+      }
+      ++answered;
+      if (r.candidates_size() > 0 && r.candidates(0).submap_id() == "base/" + std::to_string(place)) ++correct;
+      // Half of the scans go to server 0 before it dies.
+      while (k == kScans / 2 && !killed) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    stream.Finish();
+    reconnects = stream.reconnects();
+  });
+
+  Client mapper(cc);
+  ASSERT_TRUE(mapper.CreateSession("m", "m", "sim").ok());
+  std::vector<v1::Submap> first, rest;
+  for (int i = 0; i < 8; ++i)
+    (i < 4 ? first : rest)
+        .push_back(WireSubmap("m/" + std::to_string(i), "m", Street(2000, 900 + i), At(0, 40.0 * i, 0)));
+  ASSERT_TRUE(mapper.IngestSubmaps(first).ok());
+  while (answered < kScans / 2 && vehicle_ok) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ASSERT_NE(servers_[0]->Log().find("method=IngestSubmapsAcked"), std::string::npos)
+      << "the mapper starts on the first address";
+  servers_[0]->Kill();
+  killed = true;
+  client::IngestReport report;
+  auto st = mapper.IngestSubmaps(rest, &report);
+  vehicle.join();
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_TRUE(vehicle_ok) << vehicle_error;
+  EXPECT_EQ(answered, kScans) << "every scan got an answer";
+  EXPECT_EQ(correct, kScans) << "and the right submap";
+  EXPECT_GE(reconnects, 1) << "the stream moved to the other server";
+  EXPECT_EQ(report.stored_ids.size() + report.already_present_ids.size(), 4u);
+  ASSERT_TRUE(mapper.CommitSession("m").ok());
+  std::vector<v1::Submap> got;
+  std::vector<std::string> ids;
+  for (int i = 0; i < 8; ++i) ids.push_back("m/" + std::to_string(i));
+  ASSERT_TRUE(clients_[1]->GetSubmaps(ids, &got).ok());
+  ASSERT_EQ(got.size(), 8u) << "every submap once";
+  for (size_t i = 0; i < got.size(); ++i)
+    EXPECT_EQ(got[i].geometry().draco().blob(), (i < 4 ? first[i] : rest[i - 4]).geometry().draco().blob());
+  EXPECT_NE(servers_[1]->Log().find("method=Localize"), std::string::npos) << "the vehicle went on with server 1";
 }
 
 // A cairn-server on a PostgreSQL hot standby (pg_basebackup -R, started by

@@ -1,7 +1,8 @@
 // PostgreSQL crashes under a running cairn-server and comes back: while it
 // is down, calls that need the store fail UNAVAILABLE with a message that
 // says so (not NOT_FOUND, not INTERNAL), the server stays up, and it
-// recovers on its own once PostgreSQL is back. Runs alone (RUN_SERIAL): it
+// recovers on its own once PostgreSQL is back. The same for a PostgreSQL
+// that stops answering (SIGSTOP). Runs alone (RUN_SERIAL): it
 // stops the PostgreSQL that scripts/with-postgres.sh started for the suite.
 #include <gtest/gtest.h>
 
@@ -44,8 +45,8 @@ TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnIt
   client::Client c(cc);
   ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
   ASSERT_TRUE(c.CreateSession("up", "up", "sim").ok());
-  const v1::Submap sent = ::cairn::testing::WireSubmap("up/0", "up", ::cairn::testing::Street(2000, 900),
-                                                       ::cairn::testing::At(0, 0, 0));
+  const v1::Submap sent =
+      ::cairn::testing::WireSubmap("up/0", "up", ::cairn::testing::Street(2000, 900), ::cairn::testing::At(0, 0, 0));
   ASSERT_TRUE(c.IngestSubmaps({sent}).ok());
   ASSERT_TRUE(c.CommitSession("up").ok());
 
@@ -79,6 +80,65 @@ TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnIt
   v1::CommitSessionResponse commit;
   ASSERT_TRUE(c.CommitSession("down", &commit).ok());
   EXPECT_EQ(commit.indexed_submaps(), 2u);
+}
+
+// A stopped PostgreSQL (SIGSTOP: the kernel still accepts and ACKs, nothing
+// answers) must not hang calls: they fail UNAVAILABLE once the store has
+// heard nothing for --store-silence-ms, and the server recovers after SIGCONT.
+TEST(StoreOutage, CallsFailUnavailableWhilePostgresIsStoppedAndRecoverAfterItContinues) {
+  CAIRN_NEED_BACKEND(std::string("postgresql"));
+  const char* freeze = std::getenv("CAIRN_POSTGRES_FREEZE");
+  const char* thaw = std::getenv("CAIRN_POSTGRES_THAW");
+  if (!freeze || !thaw) {
+    if (::cairn::testing::PostgresRequired()) FAIL() << "CAIRN_REQUIRE_POSTGRES=1 but no CAIRN_POSTGRES_FREEZE/THAW";
+    GTEST_SKIP() << "no stoppable PostgreSQL: run under scripts/with-postgres.sh";
+  }
+  const std::string schema = ::cairn::testing::FreshSchema();
+  ::cairn::testing::ServerProcess server({"--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema,
+                                          "--follow-ms", "100", "--store-silence-ms", "1500"});
+  ASSERT_TRUE(server.started()) << server.error();
+  client::ClientConfig cc;
+  cc.target = server.target();
+  cc.deadline = std::chrono::milliseconds(20'000);
+  client::Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(c.CreateSession("before", "before", "sim").ok());
+  const v1::Submap sent = ::cairn::testing::WireSubmap("before/0", "before", ::cairn::testing::Street(2000, 902),
+                                                       ::cairn::testing::At(0, 0, 0));
+  ASSERT_TRUE(c.IngestSubmaps({sent}).ok());
+  ASSERT_TRUE(c.CommitSession("before").ok());
+
+  struct Thaw {  // never leave the suite's PostgreSQL stopped
+    const char* script;
+    ~Thaw() { RunScript(script); }
+  } thaw_guard{thaw};
+  ASSERT_TRUE(RunScript(freeze)) << "could not stop PostgreSQL";
+  const auto stopped = Clock::now();
+  auto st = c.CreateSession("during", "during", "sim");
+  const double failed_after_s = std::chrono::duration<double>(Clock::now() - stopped).count();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+  EXPECT_NE(st.error_message().find("retry when PostgreSQL"), std::string::npos) << st.error_message();
+  std::vector<v1::Submap> got;
+  st = c.GetSubmaps({"before/0"}, &got);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAVAILABLE) << st.error_message();
+  int health = -1;
+  ASSERT_TRUE(c.HealthCheck("", &health).ok()) << "the server stays up";
+  std::printf("a call failed UNAVAILABLE %.3f s after PostgreSQL stopped (silence limit 1.5 s)\n", failed_after_s);
+
+  ASSERT_TRUE(RunScript(thaw)) << "could not continue PostgreSQL";
+  const auto back = Clock::now();
+  grpc::Status again;
+  while (Clock::now() - back < std::chrono::seconds(30)) {
+    again = c.CreateSession("during", "during", "sim");
+    if (again.ok()) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_TRUE(again.ok()) << again.error_message();
+  std::printf("recovered %.3f s after PostgreSQL continued\n",
+              std::chrono::duration<double>(Clock::now() - back).count());
+  got.clear();
+  ASSERT_TRUE(c.GetSubmaps({"before/0"}, &got).ok());
+  EXPECT_EQ(got.at(0).geometry().draco().blob(), sent.geometry().draco().blob()) << "nothing acknowledged is lost";
 }
 
 }  // namespace
