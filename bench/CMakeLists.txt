@@ -34,3 +34,6 @@ add_dependencies(bench_service cairn-server)
 add_executable(bench_fleet bench_fleet.cpp)
 target_link_libraries(bench_fleet PRIVATE cairn_test_support cairn_client cairn_ingest CLI11::CLI11)
 add_dependencies(bench_fleet cairn-server)
+
+add_executable(bench_store bench_store.cpp)
+target_link_libraries(bench_store PRIVATE cairn_test_support cairn_api cairn_ingest CLI11::CLI11)
