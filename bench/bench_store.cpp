@@ -213,7 +213,8 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
     const double cx = x(rng), cy = y(rng);
     SubmapFilter f;
     f.session_id = "grid";
-    f.intersects = Aabb{Eigen::Vector3f(cx - radius_m, cy - radius_m, -1e4), Eigen::Vector3f(cx + radius_m, cy + radius_m, 1e4)};
+    f.intersects =
+        Aabb{Eigen::Vector3f(cx - radius_m, cy - radius_m, -1e4), Eigen::Vector3f(cx + radius_m, cy + radius_m, 1e4)};
     const auto t0 = Clock::now();
     auto listed = (*store)->ListSubmaps(f);
     const auto t1 = Clock::now();
@@ -256,7 +257,8 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
       lags.push_back(Ms(Clock::now() - t0));
     }
     char buf[96];
-    std::snprintf(buf, sizeof buf, "%.1f / %.1f ms", Percentile(lags, 0.5), *std::max_element(lags.begin(), lags.end()));
+    std::snprintf(buf, sizeof buf, "%.1f / %.1f ms", Percentile(lags, 0.5),
+                  *std::max_element(lags.begin(), lags.end()));
     lag = buf;
   }
   if (outages && pg) {
@@ -286,17 +288,20 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
     store->reset();
     std::filesystem::remove_all(tmp);
   }
-  std::printf("| backend | ingest, 1 session | ingest, 8 sessions at once | footprint query p50 / p99 | whole region "
-              "p50 / p99 | submaps per region | replica lag p50 / max | calls work again after a crash + restart | "
-              "stopped database (SIGSTOP) |\n|---|---|---|---|---|---|---|---|---|\n");
-  std::printf("| %s | %.0f submaps/s (%.1f MB/s) | %.0f submaps/s (%.1f MB/s) | %.2f / %.2f ms | %.1f / %.1f ms | %.1f "
-              "| %s | %s | %s |\n",
-              backend, one.submaps_per_s, one.mb_per_s, eight.submaps_per_s, eight.mb_per_s, Percentile(list_ms, 0.5),
-              Percentile(list_ms, 0.99), Percentile(fetch_ms, 0.5), Percentile(fetch_ms, 0.99),
-              static_cast<double>(hits) / queries, lag.c_str(), crash.c_str(), freeze.c_str());
-  std::printf("\n%d-submap map (a 100 x %d grid, 40 m apart, 4k-point submaps); %d random squares of half-width %.0f m; "
-              "ingest with 60k-point submaps (%.0f kB each with descriptors), batches of 8.\n",
-              submaps, submaps / 100, queries, radius_m, RecordBytes(Record(big[0], "x", 0, Pose::Identity())) / 1e3);
+  std::printf(
+      "| backend | ingest, 1 session | ingest, 8 sessions at once | footprint query p50 / p99 | whole region "
+      "p50 / p99 | submaps per region | replica lag p50 / max | calls work again after a crash + restart | "
+      "stopped database (SIGSTOP) |\n|---|---|---|---|---|---|---|---|---|\n");
+  std::printf(
+      "| %s | %.0f submaps/s (%.1f MB/s) | %.0f submaps/s (%.1f MB/s) | %.2f / %.2f ms | %.1f / %.1f ms | %.1f "
+      "| %s | %s | %s |\n",
+      backend, one.submaps_per_s, one.mb_per_s, eight.submaps_per_s, eight.mb_per_s, Percentile(list_ms, 0.5),
+      Percentile(list_ms, 0.99), Percentile(fetch_ms, 0.5), Percentile(fetch_ms, 0.99),
+      static_cast<double>(hits) / queries, lag.c_str(), crash.c_str(), freeze.c_str());
+  std::printf(
+      "\n%d-submap map (a 100 x %d grid, 40 m apart, 4k-point submaps); %d random squares of half-width %.0f m; "
+      "ingest with 60k-point submaps (%.0f kB each with descriptors), batches of 8.\n",
+      submaps, submaps / 100, queries, radius_m, RecordBytes(Record(big[0], "x", 0, Pose::Identity())) / 1e3);
   return 0;
 }
 

@@ -40,7 +40,7 @@ target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco:
 
 # Embedded map store (SQLite). Knows blobs, not algorithms.
 # PostgreSQL (libpqxx) lives in one translation unit, postgres_store.cpp.
-add_library(cairn_store STATIC store/sqlite_store.cpp store/postgres_store.cpp store/open_store.cpp)
+add_library(cairn_store STATIC store/sqlite_store.cpp store/postgres_store.cpp store/open_store.cpp store/copy_map.cpp)
 target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3 PkgConfig::PQXX)
 
 # Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,

@@ -53,6 +53,13 @@ set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT 600)
 add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)
 
+# The Kubernetes base deploy/k8s, offline: kubernetes-models schemas, unknown
+# keys, Cairn's rules, and proof that the validator rejects broken copies.
+# Exit status 77 means skipped (no node, or npm packages not installable);
+# CAIRN_REQUIRE_K8S=1 turns that into a failure.
+add_test(NAME k8s_validate COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/k8s_validate.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(k8s_validate PROPERTIES LABELS unit TIMEOUT 300 SKIP_RETURN_CODE 77)
+
 # Dependencies point one way (docs/ARCHITECTURE.md): no folder cycles, core/
 # without gRPC or generated code, server/ and api/ without client/.
 add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.py ${CMAKE_SOURCE_DIR})

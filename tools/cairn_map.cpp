@@ -6,14 +6,19 @@
 //   cairn-map summary --store map.db
 //   cairn-map export --store map.db --submap ID --out submap.ply
 //   cairn-map dataset --kitti DIR --out submaps.bin [builder options]
+//   cairn-map backup --store STORE --out backup.db        (online; STORE: a SQLite file or postgresql://...)
+//   cairn-map restore --backup backup.db --store STORE    (into an empty store, or resume an interrupted one)
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <filesystem>
+#include <optional>
 
 #include "common/progress.h"
 #include "io/kitti.h"
 #include "io/ply.h"
 #include "localize/place_map.h"
 #include "ingest/ingest.h"
+#include "store/copy_map.h"
 
 using namespace cairn;
 
@@ -95,7 +100,16 @@ int Build(const BuildArgs& a) {
   return 0;
 }
 
+// Inspecting never creates a store: a mistyped SQLite path is an error.
+bool Exists(const std::string& spec) {
+  if (IsPostgresSpec(spec) || std::filesystem::exists(spec.rfind("sqlite:", 0) == 0 ? spec.substr(7) : spec))
+    return true;
+  std::fprintf(stderr, "cairn-map: no store file %s\n", spec.c_str());
+  return false;
+}
+
 int Summary(const std::string& path) {
+  if (!Exists(path)) return 2;
   auto store = OpenStore({path});
   if (!store) {
     std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
@@ -130,6 +144,7 @@ int Summary(const std::string& path) {
 }
 
 int Export(const std::string& path, const std::string& id, const std::string& out) {
+  if (!Exists(path)) return 2;
   auto store = OpenStore({path});
   if (!store) {
     std::fprintf(stderr, "cairn-map: %s\n", store.error().c_str());
@@ -209,6 +224,42 @@ int Dataset(const BuildArgs& a, const std::string& out) {
   return ok ? 0 : 1;
 }
 
+// backup and restore: the same copy, from a live store into a SQLite file
+// and back (or between any two stores).
+int Copy(const char* verb, const StoreConfig& from_config, const StoreConfig& to_config) {
+  auto from = OpenStore(from_config);
+  if (!from) {
+    std::fprintf(stderr, "cairn-map %s: source: %s\n", verb, from.error().c_str());
+    return 2;
+  }
+  auto to = OpenStore(to_config);
+  if (!to) {
+    std::fprintf(stderr, "cairn-map %s: target: %s\n", verb, to.error().c_str());
+    return 2;
+  }
+  std::optional<Progress> progress;
+  auto report = CopyMap(**from, **to, {}, [&](size_t done, size_t total) {
+    if (!progress) progress.emplace("submaps", total);
+    progress->Update(done);
+  });
+  if (!report) {
+    std::fprintf(stderr, "cairn-map %s: %s\n", verb, report.error().c_str());
+    return 1;
+  }
+  std::printf(
+      "%s %s -> %s: %zu sessions copied, %zu already there, %zu open sessions left out; %zu submaps copied "
+      "(%.1f MiB), %zu already there\n",
+      verb, from_config.spec.c_str(), to_config.spec.c_str(), report->sessions_copied, report->sessions_already_there,
+      report->sessions_open_skipped, report->submaps_copied, report->bytes / 1048576.0, report->submaps_already_there);
+  auto check = (*to)->IntegrityCheck();
+  if (!check || *check != "ok") {
+    std::fprintf(stderr, "cairn-map %s: the target's integrity check failed: %s\n", verb,
+                 check ? check->c_str() : check.error().c_str());
+    return 1;
+  }
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -231,10 +282,10 @@ int main(int argc, char** argv) {
   build->add_flag("!--no-descriptors", b.descriptors, "store geometry only (no place recognition)");
   std::string summary_store;
   auto* summary = app.add_subcommand("summary", "print sessions, submaps and compression figures");
-  summary->add_option("--store", summary_store, "SQLite store file")->required()->check(CLI::ExistingFile);
+  summary->add_option("--store", summary_store, "the store: a SQLite file or postgresql://...")->required();
   std::string export_store, export_id, export_out;
   auto* exp = app.add_subcommand("export", "decode one submap to a PLY or PCD file");
-  exp->add_option("--store", export_store, "SQLite store file")->required()->check(CLI::ExistingFile);
+  exp->add_option("--store", export_store, "the store: a SQLite file or postgresql://...")->required();
   exp->add_option("--submap", export_id, "submap id")->required();
   exp->add_option("--out", export_out, "output .ply or .pcd")->required();
   BuildArgs d;
@@ -247,7 +298,25 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   ds->add_option("--radius", d.builder.crop_radius_m, "crop radius, metres")->capture_default_str();
   ds->add_option("--voxel", d.builder.voxel_m, "voxel size, metres")->capture_default_str();
+  StoreConfig backup_from, backup_to, restore_from, restore_to;
+  auto* backup = app.add_subcommand(
+      "backup", "copy every committed session of a store into a SQLite file, online (servers keep running)");
+  backup->add_option("--store", backup_from.spec, "the store: a SQLite file or postgresql://...")->required();
+  backup->add_option("--store-schema", backup_from.pg_schema, "PostgreSQL schema of the map")->capture_default_str();
+  backup->add_option("--out", backup_to.spec, "backup SQLite file (created; rerun to resume)")->required();
+  auto* restore = app.add_subcommand("restore", "copy a backup into a store (empty, or an interrupted restore)");
+  restore->add_option("--backup", restore_from.spec, "backup SQLite file")->required()->check(CLI::ExistingFile);
+  restore->add_option("--store", restore_to.spec, "target store: a SQLite file or postgresql://...")->required();
+  restore->add_option("--store-schema", restore_to.pg_schema, "PostgreSQL schema of the map")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (*backup) {
+    if (IsPostgresSpec(backup_to.spec)) {
+      std::fprintf(stderr, "cairn-map backup: --out is a SQLite file; to copy into PostgreSQL use restore\n");
+      return 2;
+    }
+    return Copy("backup", backup_from, backup_to);
+  }
+  if (*restore) return Copy("restore", restore_from, restore_to);
   if (*build) return Build(b);
   if (*ds) return Dataset(d, dataset_out);
   if (*exp) return Export(export_store, export_id, export_out);

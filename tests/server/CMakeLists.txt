@@ -30,6 +30,10 @@ cairn_add_server_test(test_fleet test_fleet.cpp 120)
 set(CAIRN_SERIAL TRUE)
 cairn_add_server_test(test_store_outage test_store_outage.cpp 120)
 set(CAIRN_SERIAL FALSE)
+# cairn-map backup / restore on both backends, online, answers compared.
+cairn_add_server_test(test_backup test_backup.cpp 120)
+target_compile_definitions(test_backup PRIVATE CAIRN_MAP_BIN="$<TARGET_FILE:cairn-map>")
+add_dependencies(test_backup cairn-map)
 # The `cairn` CLI run as a child process against the real server.
 cairn_add_server_test(test_cli test_cli.cpp 60)
 # Deadlines, cancelled/vanished clients, concurrent streams vs serial
