@@ -6,6 +6,11 @@
 #include <sys/socket.h>
 
 #include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <tuple>
 
 #include <thread>
 
@@ -41,8 +46,10 @@ std::vector<v1::IngestSubmapsRequest> Batches(const std::vector<v1::Submap>& sub
 
 }  // namespace
 
-LocalizeStream::LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline) {
+LocalizeStream::LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline,
+                               const std::string& token) {
   context_.set_deadline(std::chrono::system_clock::now() + deadline);
+  if (!token.empty()) context_.AddMetadata("authorization", "Bearer " + token);
   stream_ = stub.Localize(&context_);
 }
 
@@ -68,6 +75,43 @@ grpc::Status LocalizeStream::Finish() {
   while (stream_->Read(&drain)) {
   }
   return stream_->Finish();
+}
+
+namespace {
+Result<std::string> ReadFile(const std::string& path, const char* what) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return MakeError(std::string(what) + ": cannot read " + path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+}  // namespace
+
+Status LoadClientSecurity(ClientConfig* config, const std::string& tls_ca, const std::string& cert,
+                          const std::string& key, const std::string& token_file, const std::string& token_env) {
+  if (cert.empty() != key.empty()) return MakeError("a client certificate needs both --cert and --key");
+  for (auto [path, out, what] :
+       {std::tuple{tls_ca, &config->tls_ca_pem, "--tls-ca"}, std::tuple{cert, &config->tls_cert_pem, "--cert"},
+        std::tuple{key, &config->tls_key_pem, "--key"}}) {
+    if (path.empty()) continue;
+    auto bytes = ReadFile(path, what);
+    if (!bytes) return MakeError(bytes.error());
+    *out = std::move(bytes).value();
+    config->tls = true;
+  }
+  std::string token;
+  if (!token_file.empty()) {
+    auto bytes = ReadFile(token_file, "--token-file");
+    if (!bytes) return MakeError(bytes.error());
+    token = std::move(bytes).value();
+  } else if (const char* env = token_env.empty() ? nullptr : std::getenv(token_env.c_str()); env && *env) {
+    token = env;
+  }
+  while (!token.empty() && std::isspace(static_cast<unsigned char>(token.back()))) token.pop_back();
+  if (!token.empty()) config->token = token;
+  if (config->token.find_first_of(" \t\r\n") != std::string::npos)
+    return MakeError("the token has spaces or line breaks inside; give the token alone");
+  return Status::Ok();
 }
 
 ResilientLocalize::ResilientLocalize(Client& client) : client_(client) {}
@@ -151,7 +195,16 @@ Client::Client(const ClientConfig& config) : config_(config) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(config_.max_message_bytes);
   args.SetMaxSendMessageSize(config_.max_message_bytes);
-  channel_ = grpc::CreateCustomChannel(ChannelTarget(config_.target), grpc::InsecureChannelCredentials(), args);
+  std::shared_ptr<grpc::ChannelCredentials> creds = grpc::InsecureChannelCredentials();
+  if (config_.tls) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = config_.tls_ca_pem;
+    ssl.pem_cert_chain = config_.tls_cert_pem;
+    ssl.pem_private_key = config_.tls_key_pem;
+    creds = grpc::SslCredentials(ssl);
+    if (!config_.tls_server_name.empty()) args.SetSslTargetNameOverride(config_.tls_server_name);
+  }
+  channel_ = grpc::CreateCustomChannel(ChannelTarget(config_.target), creds, args);
   stub_ = v1::MapService::NewStub(channel_);
 }
 
@@ -159,8 +212,13 @@ bool Client::WaitConnected(std::chrono::milliseconds timeout) {
   return channel_->WaitForConnected(std::chrono::system_clock::now() + timeout);
 }
 
+// Every call carries the deadline and, when there is one, the token. The
+// header is added per call rather than as call credentials so that it also
+// reaches a plaintext server on loopback (gRPC drops call credentials on
+// insecure channels).
 void Client::SetDeadline(grpc::ClientContext* ctx) const {
   ctx->set_deadline(std::chrono::system_clock::now() + config_.deadline);
+  if (!config_.token.empty()) ctx->AddMetadata("authorization", "Bearer " + config_.token);
 }
 
 grpc::Status Client::CreateSession(const std::string& id, const std::string& name, const std::string& sensor,
@@ -336,7 +394,7 @@ grpc::Status Client::QueryPlace(const v1::Scan& scan, v1::LocalizationResult* ou
 }
 
 std::unique_ptr<LocalizeStream> Client::OpenLocalize() {
-  return std::make_unique<LocalizeStream>(*stub_, config_.deadline);
+  return std::make_unique<LocalizeStream>(*stub_, config_.deadline, config_.token);
 }
 
 grpc::Status Client::GetSubmaps(const std::vector<std::string>& ids, std::vector<v1::Submap>* out,

@@ -12,6 +12,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include "cairn/v1/cairn.grpc.pb.h"
+#include "common/result.h"
 #include "geometry/point_cloud.h"
 #include "geometry/pose.h"
 
@@ -41,7 +42,22 @@ struct ClientConfig {
   int localize_reconnects = 3;
 
   std::chrono::milliseconds retry_backoff{200};
+
+  // Security. tls_ca (PEM): talk TLS and trust this CA (empty with TLS on:
+  // the system's roots); tls_cert + tls_key: a client certificate (mTLS);
+  // tls_server_name: the name to check in the server's certificate when
+  // the target is an address. token: sent as `authorization: Bearer`.
+  bool tls = false;  // set by LoadClientSecurity when any TLS file is given
+  std::string tls_ca_pem, tls_cert_pem, tls_key_pem, tls_server_name;
+  std::string token;
 };
+
+// Fills the TLS material and token of `config` from files: any of the paths
+// may be empty; `token_file` wins over `token_env` (an environment variable
+// name, e.g. CAIRN_TOKEN), which wins over a token already in config.
+Status LoadClientSecurity(ClientConfig* config, const std::string& tls_ca, const std::string& cert,
+                          const std::string& key, const std::string& token_file,
+                          const std::string& token_env = "CAIRN_TOKEN");
 
 struct IngestReport {
   std::vector<std::string> stored_ids;
@@ -60,7 +76,7 @@ struct PosedScan {
 // One bidirectional Localize stream: Send scans, Read one result per scan.
 class LocalizeStream {
  public:
-  LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline);
+  LocalizeStream(v1::MapService::Stub& stub, std::chrono::milliseconds deadline, const std::string& token = {});
   bool Send(const v1::Scan& scan);
   bool Read(v1::LocalizationResult* result);
   grpc::Status Finish();  // half-closes, drains unread results, returns the call's status

@@ -115,6 +115,31 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
       ->capture_default_str()
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
   app.add_option("--port-file", c->port_file, "write the bound port to this file once serving");
+  app.add_option("--tls-cert", c->tls_cert, "PEM certificate chain of this server (with --tls-key: TLS)");
+  app.add_option("--tls-key", c->tls_key, "PEM private key of this server");
+  app.add_option("--tls-client-ca", c->tls_client_ca, "PEM CA bundle: require and verify client certificates (mTLS)");
+  app.add_option("--tls-reload-s", c->tls_reload_s, "re-read the certificate files this often, seconds")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 86400));
+  app.add_option("--insecure-plaintext", c->insecure_plaintext,
+                 "allow plaintext on a non-loopback address (a trusted network only)")
+      ->capture_default_str();
+  app.add_option("--auth-token-key", c->auth_token_key,
+                 "JWT key: a file with an HS256 secret (>= 32 bytes) or a PEM public key (RS256/ES256); every "
+                 "MapService call then needs a token or a client certificate with a role");
+  app.add_option("--auth-issuer", c->auth_issuer, "required token issuer (iss)");
+  app.add_option("--auth-leeway-s", c->auth_leeway_s, "clock skew allowed on token exp/nbf/iat, seconds")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 3600));
+  app.add_option("--reflection", c->reflection, "serve gRPC reflection")->capture_default_str();
+  app.add_option("--health-listen", c->health_listen,
+                 "host:port of a plaintext port serving only grpc.health.v1 (probes that cannot speak TLS)");
+  app.add_option("--rate-limit-per-s", c->rate_limit_per_s, "calls per second per caller (0: no limit)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--rate-limit-burst", c->rate_limit_burst, "calls a caller may make at once above the rate")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--learned-model", c->learned_model,
                  "weights of the learned path (models/cairn-learned.safetensors): ingest stores latent clouds and "
                  "Retriever descriptors; queries may use them")

@@ -39,6 +39,29 @@ struct ServerConfig {
   // learned model and every submap a Retriever descriptor (it measured best,
   // README), else scan_context.
   std::string default_descriptor = "auto";
+
+  // Transport security. tls_cert + tls_key: TLS (files re-read every
+  // tls_reload_s, so renewed certificates apply without a restart);
+  // tls_client_ca: client certificates required and verified (mTLS).
+  // Without TLS the server listens only on loopback unless
+  // insecure_plaintext says otherwise (a trusted network, a mesh sidecar).
+  std::string tls_cert, tls_key, tls_client_ca;
+  int tls_reload_s = 60;
+  bool insecure_plaintext = false;
+  // Callers. auth_token_key: the JWT verification key (an HS256 secret file
+  // or a PEM public key); with it, or with tls_client_ca, every MapService
+  // call needs a role (server/auth.h). Health never does.
+  std::string auth_token_key;
+  std::string auth_issuer;  // required `iss` when set
+  int auth_leeway_s = 30;   // clock skew allowed on token times
+  bool reflection = true;   // serve gRPC reflection (the API schema) to anyone
+  // A second, plaintext port serving only grpc.health.v1 (Kubernetes' gRPC
+  // probes cannot speak TLS); empty: none.
+  std::string health_listen;
+  // Per caller (token subject, certificate CN, else peer address): calls
+  // per second and burst; over it, RESOURCE_EXHAUSTED with a retry hint.
+  double rate_limit_per_s = 0;  // 0: off
+  double rate_limit_burst = 20;
 };
 
 // Parses argv into `config` (starting from its current values), reading the

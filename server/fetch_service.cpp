@@ -80,12 +80,12 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
         ids_(std::move(ids)),
         missing_is_error_(missing_is_error),
         encoding_(encoding) {
-    if (fail) {
-      Done(*fail);
+    if (auto st = slot_.Acquire(svc_, ctx_, method_); !st.ok()) {
+      Done(st);
       return;
     }
-    if (auto st = slot_.Acquire(svc_); !st.ok()) {
-      Done(st);
+    if (fail) {
+      Done(*fail);
       return;
     }
     if (first) {

@@ -69,7 +69,7 @@ class AckedIngestReactor final : public grpc::ServerBidiReactor<v1::IngestSubmap
  public:
   AckedIngestReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx) : svc_(svc), ctx_(ctx) {}
   void Start() {
-    if (auto st = slot_.Acquire(svc_); !st.ok()) return Done(st);
+    if (auto st = slot_.Acquire(svc_, ctx_, "IngestSubmapsAcked"); !st.ok()) return Done(st);
     StartRead(&req_);
   }
   void OnReadDone(bool ok) override {

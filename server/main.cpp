@@ -17,6 +17,7 @@
 #include "learned/learned_model.h"
 
 #include "server/config.h"
+#include "server/credentials.h"
 #include "server/map_state.h"
 #include "server/parse_status.h"
 #include "server/reflection_v1.h"
@@ -60,18 +61,29 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     spdlog::error("cannot open the store: {}", state.error());
     return 1;
   }
+  auto auth_config = cairn::server::MakeAuthConfig(config);
+  if (!auth_config) {
+    spdlog::error("{}", auth_config.error());
+    return 1;
+  }
+  cairn::server::Authorizer auth(std::move(auth_config).value());
+  auto credentials = cairn::server::MakeServerCredentials(config, auth);
+  if (!credentials) {
+    spdlog::error("{}", credentials.error());
+    return 1;
+  }
   cairn::server::WorkQueue work(config.workers, config.max_queued_jobs);
-  cairn::server::MapServiceImpl service(config, **state, work);
+  cairn::server::MapServiceImpl service(config, **state, work, auth);
   // Reflection in both versions: gRPC 1.51 brings v1alpha, newer tools ask v1.
   cairn::server::ReflectionV1 reflection_v1({"cairn.v1.MapService", "grpc.health.v1.Health",
                                              "grpc.reflection.v1.ServerReflection",
                                              "grpc.reflection.v1alpha.ServerReflection"});
 
   grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  if (config.reflection) grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   int port = 0;
-  builder.AddListeningPort(config.listen, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(config.listen, *credentials, &port);
   builder.SetMaxReceiveMessageSize(config.max_message_bytes);
   builder.SetMaxSendMessageSize(config.max_message_bytes);
   // Vehicles sit behind NATs and flaky radio links: ping idle connections
@@ -82,19 +94,43 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10'000);
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
   builder.RegisterService(&service);
-  builder.RegisterService(&reflection_v1);
+  if (config.reflection) builder.RegisterService(&reflection_v1);
   builder.experimental().SetInterceptorCreators(cairn::server::ParseStatusInterceptors());
   std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
   if (!server || port == 0) {
     spdlog::error("cannot listen on {} (address in use or malformed?)", config.listen);
     return 1;
   }
-  auto* health = server->GetHealthCheckService();
-  // Probes ask for the whole server ("") or per service; both answer.
+  // The health-only port: the default health service and nothing else.
+  std::unique_ptr<grpc::Server> health_server;
+  if (!config.health_listen.empty()) {
+    grpc::ServerBuilder hb;
+    int health_port = 0;
+    hb.AddListeningPort(config.health_listen, grpc::InsecureServerCredentials(), &health_port);
+    health_server = hb.BuildAndStart();
+    if (!health_server || health_port == 0) {
+      spdlog::error("cannot listen on health_listen {}", config.health_listen);
+      server->Shutdown();
+      return 1;
+    }
+    spdlog::info("health only, plaintext, on {} (port {})", config.health_listen, health_port);
+  }
+  // Probes ask for the whole server ("") or per service; both answer, on
+  // both ports.
   constexpr const char* kService = "cairn.v1.MapService";
-  health->SetServingStatus(false);  // NOT_SERVING until the index is built
-  health->SetServingStatus(kService, false);
-  spdlog::info("listening on {} (port {}), store {}", config.listen, port, config.store_path);
+  auto set_serving = [&](bool serving) {
+    for (grpc::Server* s : {server.get(), health_server.get()}) {
+      if (!s) continue;
+      s->GetHealthCheckService()->SetServingStatus(serving);
+      s->GetHealthCheckService()->SetServingStatus(kService, serving);
+    }
+  };
+  set_serving(false);  // NOT_SERVING until the index is built
+  spdlog::info("listening on {} (port {}, {}{}), store {}", config.listen, port,
+               config.tls_cert.empty()        ? "plaintext"
+               : config.tls_client_ca.empty() ? "TLS"
+                                              : "mutual TLS",
+               auth.enabled() ? ", callers need a role" : "", config.store_path);
 
   auto indexed = (*state)->Rebuild();
   if (!indexed) {
@@ -105,8 +141,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   // Commits made through other servers on a shared store become queryable
   // here within one period.
   if (config.follow_ms > 0) (*state)->StartFollowing(std::chrono::milliseconds(config.follow_ms));
-  health->SetServingStatus(true);
-  health->SetServingStatus(kService, true);
+  set_serving(true);
   spdlog::info("serving: {} committed submaps indexed", *indexed);
   if (!config.port_file.empty() && !WritePortFile(config.port_file, port))
     spdlog::warn("cannot write the port file {}", config.port_file);
@@ -114,11 +149,11 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   int sig = 0;
   sigwait(&signals, &sig);
   spdlog::info("signal {}: shutting down (grace {:.1f} s)", sig, config.shutdown_grace_s);
-  health->SetServingStatus(false);
-  health->SetServingStatus(kService, false);
+  set_serving(false);
   const auto grace = std::chrono::system_clock::now() +
                      std::chrono::milliseconds(static_cast<int64_t>(config.shutdown_grace_s * 1000));
   server->Shutdown(grace);  // returns once every call has finished or was cancelled at the deadline
+  if (health_server) health_server->Shutdown();
   work.Shutdown();
   spdlog::info("stopped");
   return 0;  // the store closes as `state` goes out of scope

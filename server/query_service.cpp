@@ -22,7 +22,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
  public:
   LocalizeReactor(MapServiceImpl* svc, grpc::CallbackServerContext* ctx) : svc_(svc), ctx_(ctx) {}
   void Start() {
-    if (auto st = slot_.Acquire(svc_); !st.ok()) return Done(st);
+    if (auto st = slot_.Acquire(svc_, ctx_, "Localize"); !st.ok()) return Done(st);
     StartRead(&req_);
   }
   void OnReadDone(bool ok) override {

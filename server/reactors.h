@@ -8,8 +8,9 @@
 
 namespace cairn::server {
 
-// A streaming call's admission under max_concurrent_streams; the slot is
-// given back when its owner (a reactor) is destroyed.
+// A streaming call's admission: its caller's credentials and rate limit,
+// then a slot under max_concurrent_streams, given back when its owner (a
+// reactor) is destroyed.
 class StreamSlot {
  public:
   StreamSlot() = default;
@@ -18,8 +19,9 @@ class StreamSlot {
   ~StreamSlot() {
     if (svc_) svc_->ReleaseStream();
   }
-  // OK when admitted, RESOURCE_EXHAUSTED naming the limit otherwise.
-  grpc::Status Acquire(MapServiceImpl* svc) {
+  // OK when admitted; else the auth status, or RESOURCE_EXHAUSTED naming the limit.
+  grpc::Status Acquire(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method) {
+    if (auto st = svc->Authorize(ctx, method); !st.ok()) return st;
     if (!svc->AcquireStream())
       return Exhausted("too many concurrent streams (limit " + std::to_string(svc->config().max_concurrent_streams) +
                        "); retry later");
@@ -71,7 +73,7 @@ class OrderedReadReactor : public grpc::ServerReadReactor<Req> {
 
  private:
   void Start() {
-    if (auto st = slot_.Acquire(svc_); !st.ok()) return Done(st);
+    if (auto st = slot_.Acquire(svc_, ctx_, method_); !st.ok()) return Done(st);
     this->StartRead(&req_);
   }
   void Done(const grpc::Status& st) {

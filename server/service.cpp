@@ -24,8 +24,8 @@ Status CheckWritable(const MapStore& store) {
       "sessions and ingest to a server on the primary");
 }
 
-MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work)
-    : config_(config), state_(state), work_(work) {
+MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth)
+    : config_(config), state_(state), work_(work), auth_(auth) {
   if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
 }
 

@@ -16,6 +16,7 @@
 #include "cairn/v1/cairn.grpc.pb.h"
 #include "localize/localizer.h"
 #include "map/submap_builder.h"
+#include "server/auth.h"
 #include "server/config.h"
 #include "server/map_state.h"
 #include "server/status.h"
@@ -34,7 +35,7 @@ grpc::Status CheckWritable(const MapStore& store);
 
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
-  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work);
+  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth);
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
                                           v1::CreateSessionResponse* resp) override;
@@ -83,6 +84,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   bool AcquireStream();
   void ReleaseStream() { streams_.fetch_sub(1); }
   WorkQueue& work() { return work_; }
+  // Credentials, role and rate limit of the call (auth.h).
+  grpc::Status Authorize(grpc::CallbackServerContext* ctx, const char* method) { return auth_.Authorize(ctx, method); }
   MapState& state() { return state_; }
   const ServerConfig& config() const { return config_; }
   // What this server accepts from a peer (ServerConfig's limits).
@@ -99,6 +102,10 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
       LogCall(method, ctx, st, start);
       reactor->Finish(st);
     };
+    if (auto st = Authorize(ctx, method); !st.ok()) {
+      finish(st);
+      return reactor;
+    }
     const bool queued = work_.TrySubmit(
         [finish, fn, ctx]() mutable { finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn()); });
     if (!queued) finish(Exhausted("server work queue is full; retry later"));
@@ -108,6 +115,7 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   const ServerConfig config_;
   MapState& state_;
   WorkQueue& work_;
+  Authorizer& auth_;
   LocalizerConfig localizer_;
   std::optional<DescriptorKind> default_descriptor_;  // unset: auto (see ServerConfig)
   std::atomic<int> streams_{0};

@@ -12,3 +12,7 @@ target_link_libraries(cairn-map PRIVATE cairn_ingest CLI11::CLI11)
 # The evaluator is a tool: it links the simulator-free core and the eval lib, never the server.
 add_executable(cairn-eval cairn_eval.cpp)
 target_link_libraries(cairn-eval PRIVATE cairn_ingest cairn_eval CLI11::CLI11)
+
+# Signs bearer tokens for the server's auth (server/auth.h).
+add_executable(cairn-token cairn_token.cpp)
+target_link_libraries(cairn-token PRIVATE cairn_auth CLI11::CLI11)

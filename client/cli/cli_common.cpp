@@ -13,7 +13,23 @@ client::ClientConfig MakeClientConfig(const GlobalOptions& g) {
   client::ClientConfig c;
   c.target = g.server;
   c.deadline = std::chrono::milliseconds(static_cast<int64_t>(g.deadline_s * 1000));
+  c.tls = g.security.tls;
+  c.tls_ca_pem = g.security.tls_ca_pem;
+  c.tls_cert_pem = g.security.tls_cert_pem;
+  c.tls_key_pem = g.security.tls_key_pem;
+  c.tls_server_name = g.tls_server_name;
+  c.token = g.security.token;
   return c;
+}
+
+bool LoadSecurity(GlobalOptions* g) {
+  g->security.token = g->token;
+  if (auto st = client::LoadClientSecurity(&g->security, g->tls_ca, g->cert, g->key, g->token_file); !st) {
+    std::fprintf(stderr, "cairn: %s\n", st.error().c_str());
+    return false;
+  }
+  if (!g->tls_server_name.empty()) g->security.tls = true;
+  return true;
 }
 
 namespace {

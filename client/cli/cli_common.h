@@ -25,7 +25,15 @@ enum ExitCode : int {
 struct GlobalOptions {
   std::string server = "127.0.0.1:50051";
   double deadline_s = 60.0;  // per unary call and per whole stream
+  // TLS and credentials: paths from the flags; the token from --token-file,
+  // else $CAIRN_TOKEN, else --token (a flag shows in `ps`: prefer the others).
+  std::string tls_ca, cert, key, tls_server_name, token_file, token;
+  client::ClientConfig security;  // filled by LoadSecurity
 };
+
+// Reads the TLS files and the token into g->security; false (after
+// printing why) when one cannot be read.
+bool LoadSecurity(GlobalOptions* g);
 
 client::ClientConfig MakeClientConfig(const GlobalOptions& g);
 

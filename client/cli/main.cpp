@@ -191,6 +191,13 @@ int main(int argc, char** argv) {
   app.add_option("--deadline-s", g.deadline_s, "Deadline per call (localize: plus 5 s per scan for the stream)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
+  app.add_option("--tls-ca", g.tls_ca, "Talk TLS, trusting this PEM CA bundle");
+  app.add_option("--cert", g.cert, "PEM client certificate (mutual TLS; with --key)");
+  app.add_option("--key", g.key, "PEM private key of --cert");
+  app.add_option("--tls-server-name", g.tls_server_name, "Name to verify in the server's certificate (TLS)");
+  app.add_option("--token-file", g.token_file, "File holding the bearer token (else $CAIRN_TOKEN, else --token)");
+  app.add_option("--token", g.token,
+                 "Bearer token (visible to other local users: prefer --token-file or $CAIRN_TOKEN)");
   app.add_subcommand("sessions", "List the map's sessions");
   app.add_subcommand("info", "Show the map: sessions, submaps, extent, descriptor kinds, store size");
   double health_wait_s = 0;
@@ -211,6 +218,7 @@ int main(int argc, char** argv) {
     const int code = app.exit(e);  // prints help or the parse error
     return code == 0 ? kExitOk : kExitBadArgs;
   }
+  if (!LoadSecurity(&g)) return kExitBadArgs;
   if (app.got_subcommand("sessions")) return RunSessions(g);
   if (app.got_subcommand("info")) return RunInfo(g);
   if (app.got_subcommand("health")) return RunHealth(g, health_wait_s);

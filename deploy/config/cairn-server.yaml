@@ -19,4 +19,18 @@ max_coordinate_m: 100000
 max_translation_m: 10000000
 shutdown_grace_s: 10
 log_level: info
+# Security (docs/OPERATIONS.md). Without TLS the server listens only on
+# loopback unless insecure_plaintext is true.
+insecure_plaintext: false
+# tls_cert: /etc/cairn/tls/server.pem
+# tls_key: /etc/cairn/tls/server.key
+# tls_client_ca: /etc/cairn/tls/clients-ca.pem   # require client certificates
+tls_reload_s: 60
+# auth_token_key: /etc/cairn/token.pub           # every MapService call then needs a role
+# auth_issuer: maps.example
+auth_leeway_s: 30
+# health_listen: 0.0.0.0:8081                    # plaintext health for probes when TLS is on
+reflection: true
+rate_limit_per_s: 0
+rate_limit_burst: 20
 # learned_model: /usr/share/cairn/models/cairn-learned.safetensors

@@ -13,3 +13,6 @@ max_concurrent_streams: 64
 max_message_bytes: 16777216
 shutdown_grace_s: 10
 log_level: info
+# Plaintext on the container network; for TLS mount certificates and set
+# tls_cert / tls_key (and health_listen for probes that cannot speak TLS).
+insecure_plaintext: true

@@ -30,3 +30,7 @@ data:
     # Below the pod's terminationGracePeriodSeconds (30).
     shutdown_grace_s: 10
     log_level: info
+    # Plaintext inside the cluster (a mesh sidecar may add mTLS). For TLS in
+    # the server itself: mount a certificate Secret, set tls_cert / tls_key,
+    # and point the probes at health_listen (gRPC probes cannot speak TLS).
+    insecure_plaintext: true

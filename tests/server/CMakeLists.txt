@@ -34,6 +34,11 @@ set(CAIRN_SERIAL FALSE)
 cairn_add_server_test(test_backup test_backup.cpp 120)
 target_compile_definitions(test_backup PRIVATE CAIRN_MAP_BIN="$<TARGET_FILE:cairn-map>")
 add_dependencies(test_backup cairn-map)
+# TLS, mTLS, tokens and roles, certificate reload, clock skew (faketime),
+# rate limits: a throwaway PKI from scripts/make-test-certs.sh.
+cairn_add_server_test(test_auth test_auth.cpp 180 cairn_auth cairn_reflection_proto)
+target_compile_definitions(test_auth PRIVATE CAIRN_TOKEN_BIN="$<TARGET_FILE:cairn-token>")
+add_dependencies(test_auth cairn-token)
 # The `cairn` CLI run as a child process against the real server.
 cairn_add_server_test(test_cli test_cli.cpp 60)
 # Deadlines, cancelled/vanished clients, concurrent streams vs serial
