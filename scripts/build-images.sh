@@ -91,7 +91,21 @@ build() {  # build NAME CONTAINERFILE [ARGS...]
     -f "deploy/containers/$file" -t "$name" "$CTX" > /dev/null
 }
 build localhost/cairn-server:latest server.Containerfile
+# A library the binaries need but the image lacks fails here, by name, not
+# at the first container start.
+missing=$(podman run --rm --network=none --entrypoint /usr/bin/ldd localhost/cairn-server:latest \
+  /usr/local/bin/cairn-server /usr/local/bin/cairn | grep 'not found' | sort -u || true)
+if [ -n "$missing" ]; then
+  echo "build-images: the server image lacks libraries (add their packages to server.Containerfile):" >&2
+  echo "$missing" >&2
+  exit 1
+fi
 build localhost/cairn-postgres:15 postgres.Containerfile
-[ "$CLIENT" = 1 ] && build localhost/cairn-client:latest client.Containerfile --build-arg SERVER_IMAGE=localhost/cairn-server:latest
+if [ "$CLIENT" = 1 ]; then
+  build localhost/cairn-client:latest client.Containerfile --build-arg SERVER_IMAGE=localhost/cairn-server:latest
+  missing=$(podman run --rm --network=none --entrypoint /usr/bin/ldd localhost/cairn-client:latest \
+    /usr/local/bin/cairn-sim | grep 'not found' | sort -u || true)
+  [ -z "$missing" ] || { echo "build-images: the client image lacks: $missing" >&2; exit 1; }
+fi
 podman images --format '{{.Repository}}:{{.Tag}} {{.Size}}' | grep '/cairn-' | sed 's/^/build-images: /'
 say "done"

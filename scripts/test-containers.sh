@@ -60,6 +60,14 @@ until podman logs "$CLIENT" 2>&1 | grep -q PHASE-1-DONE; do
     exit 1
   fi
   [ "$(date +%s)" -lt "$deadline" ] || { say "phase 1 took more than $LIMIT_S s"; logs; exit 1; }
+  for s in server-a server-b; do  # a server that cannot start is restarted forever: stop early
+    restarts=$(podman inspect --format '{{.RestartCount}}' "${P}_${s}_1" 2>/dev/null || echo 0)
+    if [ "${restarts:-0}" -ge 5 ]; then
+      say "$s keeps exiting ($restarts restarts)"
+      logs
+      exit 1
+    fi
+  done
   sleep 1
 done
 say "phase 1 done (ingest, commit, localize on both servers, fetch); SIGKILL server-a"

@@ -132,6 +132,11 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
       ->capture_default_str()
       ->check(CLI::Range(0, 3600));
   app.add_option("--reflection", c->reflection, "serve gRPC reflection")->capture_default_str();
+  app.add_option("--metrics-listen", c->metrics_listen,
+                 "host:port of a plain-HTTP Prometheus /metrics endpoint (empty: none; port 0: any free one)");
+  app.add_option("--log-format", c->log_format, "text, or json: one JSON object per line")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"text", "json"}));
   app.add_option("--health-listen", c->health_listen,
                  "host:port of a plaintext port serving only grpc.health.v1 (probes that cannot speak TLS)");
   app.add_option("--rate-limit-per-s", c->rate_limit_per_s, "calls per second per caller (0: no limit)")

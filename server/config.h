@@ -62,6 +62,12 @@ struct ServerConfig {
   // per second and burst; over it, RESOURCE_EXHAUSTED with a retry hint.
   double rate_limit_per_s = 0;  // 0: off
   double rate_limit_burst = 20;
+
+  // Operations. metrics_listen: host:port of a plain-HTTP /metrics for
+  // Prometheus (empty: none). log_format: text, or json (one object per
+  // line, for log pipelines).
+  std::string metrics_listen;
+  std::string log_format = "text";
 };
 
 // Parses argv into `config` (starting from its current values), reading the

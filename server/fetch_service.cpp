@@ -112,7 +112,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
       auto r = svc_->state().store().GetSubmap(ids_[i]);
       if (!r) {
         // The store being away is never a missing submap.
-        if (r.retryable()) return Done(StoreError(r, "ids[" + std::to_string(i) + "]: "));
+        if (r.retryable()) return Done(svc_->StoreFailed(r, "ids[" + std::to_string(i) + "]: "));
         if (missing_is_error_) return Done(NotFound("ids[" + std::to_string(i) + "] '" + ids_[i] + "': " + r.error()));
         continue;
       }
@@ -195,7 +195,7 @@ grpc::ServerWriteReactor<v1::GetRegionResponse>* MapServiceImpl::GetRegion(grpc:
   SubmapFilter filter;
   filter.intersects = box;
   auto listed = state_.store().ListSubmaps(filter);
-  if (!listed) return fail(StoreError(listed));
+  if (!listed) return fail(StoreFailed(listed));
   std::set<std::string> region;
   for (const Submap& s : *listed)
     if (!circle || DistanceXY(s.bounds_map, circle->x(), circle->y()) <= circle->z()) region.insert(s.id);

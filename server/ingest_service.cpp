@@ -315,9 +315,18 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
   }
   if (!batch.empty()) {
     auto outcomes = store.PutSubmaps(batch);
-    if (!outcomes) return StoreError(outcomes);
-    for (size_t i = 0; i < batch.size(); ++i)
-      ((*outcomes)[i] == PutOutcome::kStored ? stored->Add() : present_out->Add())->assign(batch[i].meta.id);
+    if (!outcomes) return StoreFailed(outcomes);
+    uint64_t new_submaps = 0, new_bytes = 0;
+    for (size_t i = 0; i < batch.size(); ++i) {
+      const bool fresh = (*outcomes)[i] == PutOutcome::kStored;
+      (fresh ? stored->Add() : present_out->Add())->assign(batch[i].meta.id);
+      if (!fresh) continue;
+      ++new_submaps;
+      new_bytes += batch[i].geometry.size();
+      for (const auto& [k, v] : batch[i].descriptors) new_bytes += v.size();
+      for (const auto& [k, v] : batch[i].local_features) new_bytes += v.size();
+    }
+    metrics_.Ingested(new_submaps, new_bytes);
   }
   for (auto& id : present) present_out->Add(std::move(id));
   return Status::OK;
@@ -337,7 +346,7 @@ Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, 
     // stored record before paying for descriptors.
     if (auto existing = store.GetSubmap(id, /*include_uncommitted=*/true); existing.ok()) {
       auto plain = MakeSubmapRecord(b, session_id, DracoEncodeConfig{});
-      if (!plain) return StoreError(plain);
+      if (!plain) return StoreFailed(plain);
       if (existing->meta.session_id == session_id && existing->geometry == plain->geometry &&
           existing->meta.time_ns == plain->meta.time_ns && SamePose(existing->meta.origin, plain->meta.origin)) {
         resp->add_already_present_ids(id);
@@ -353,7 +362,7 @@ Status MapServiceImpl::StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, 
   }
   if (batch.empty()) return Status::OK;
   auto outcomes = store.PutSubmaps(batch);
-  if (!outcomes) return StoreError(outcomes);
+  if (!outcomes) return StoreFailed(outcomes);
   for (size_t i = 0; i < batch.size(); ++i)
     ((*outcomes)[i] == PutOutcome::kStored ? resp->add_stored_ids() : resp->add_already_present_ids())
         ->assign(batch[i].meta.id);

@@ -18,6 +18,7 @@
 
 #include "server/config.h"
 #include "server/credentials.h"
+#include "server/log_format.h"
 #include "server/map_state.h"
 #include "server/parse_status.h"
 #include "server/reflection_v1.h"
@@ -73,7 +74,36 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     return 1;
   }
   cairn::server::WorkQueue work(config.workers, config.max_queued_jobs);
-  cairn::server::MapServiceImpl service(config, **state, work, auth);
+  cairn::server::Metrics metrics;
+  cairn::server::MapServiceImpl service(config, **state, work, auth, metrics);
+  cairn::server::MapState* map_state = state->get();
+  metrics.SetGauges([&work, &service, map_state, &config] {
+    std::vector<cairn::server::Gauge> g;
+    g.push_back({"cairn_work_queue_jobs", "Heavy jobs waiting for a worker.", "", double(work.queued())});
+    g.push_back({"cairn_work_queue_capacity", "Most jobs that may wait (max_queued_jobs).", "",
+                 double(config.max_queued_jobs)});
+    g.push_back({"cairn_open_streams", "Streaming calls open now.", "", double(service.open_streams())});
+    g.push_back({"cairn_stream_capacity", "Most streaming calls at once (max_concurrent_streams).", "",
+                 double(config.max_concurrent_streams)});
+    auto map = map_state->place_map();
+    g.push_back(
+        {"cairn_indexed_submaps", "Committed submaps in the in-memory index.", "", map ? double(map->size()) : 0.0});
+    g.push_back({"cairn_map_commit_seq", "The store's commit sequence the index holds (compare across servers).", "",
+                 double(map_state->cursor().commit_seq)});
+    g.push_back({"cairn_store_read_only", "1 on a read replica (a PostgreSQL hot standby).", "",
+                 map_state->store().read_only() ? 1.0 : 0.0});
+    return g;
+  });
+  std::unique_ptr<cairn::server::MetricsEndpoint> metrics_http;
+  if (!config.metrics_listen.empty()) {
+    metrics_http = std::make_unique<cairn::server::MetricsEndpoint>(metrics, config.metrics_listen);
+    std::string error;
+    if (!metrics_http->Start(&error)) {
+      spdlog::error("{}", error);
+      return 1;
+    }
+    spdlog::info("metrics on http://{}/metrics (port {})", config.metrics_listen, metrics_http->port());
+  }
   // Reflection in both versions: gRPC 1.51 brings v1alpha, newer tools ask v1.
   cairn::server::ReflectionV1 reflection_v1({"cairn.v1.MapService", "grpc.health.v1.Health",
                                              "grpc.reflection.v1.ServerReflection",
@@ -179,5 +209,6 @@ int main(int argc, char** argv) {
   }
   if (exit_early) return 0;
   spdlog::set_level(spdlog::level::from_str(config.log_level));
+  cairn::server::SetLogFormat(config.log_format);
   return Serve(config, signals);
 }

@@ -180,6 +180,11 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   t->set_verification_ms(r->times.verification_ms);
   t->set_pose_ms(r->times.pose_ms);
   t->set_server_total_ms(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+  metrics_.Stage("decode", decode_ms / 1000.0);
+  metrics_.Stage("descriptor", r->times.descriptor_ms / 1000.0);
+  metrics_.Stage("retrieval", r->times.retrieval_ms / 1000.0);
+  metrics_.Stage("verification", r->times.verification_ms / 1000.0);
+  metrics_.Stage("pose", r->times.pose_ms / 1000.0);
   return Status::OK;
 }
 

@@ -1,6 +1,10 @@
 // Sessions, map info, call logging and admission.
 #include "server/service.h"
 
+#include <cstdio>
+
+#include "server/log_format.h"
+
 #include <spdlog/spdlog.h>
 
 namespace cairn::server {
@@ -24,8 +28,9 @@ Status CheckWritable(const MapStore& store) {
       "sessions and ingest to a server on the primary");
 }
 
-MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth)
-    : config_(config), state_(state), work_(work), auth_(auth) {
+MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth,
+                               Metrics& metrics)
+    : config_(config), state_(state), work_(work), auth_(auth), metrics_(metrics) {
   if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
 }
 
@@ -43,7 +48,16 @@ void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ct
   // fails); the cancellation is what happened.
   const Status st = status.ok() && ctx->IsCancelled() ? Cancelled("the client cancelled or went away") : status;
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  metrics_.CallFinished(method, CodeName(st.error_code()), ms / 1000.0);
   const auto level = st.ok() ? spdlog::level::info : spdlog::level::warn;
+  if (JsonLogs()) {
+    char num[32];
+    std::snprintf(num, sizeof num, "%.1f", ms);
+    spdlog::log(level, "{{\"call\":{},\"peer\":{},\"status\":\"{}\",\"ms\":{}{}{}}}", JsonString(method),
+                JsonString(ctx->peer()), CodeName(st.error_code()), num, JsonFields(detail),
+                st.ok() ? "" : ",\"error\":" + JsonString(st.error_message()));
+    return;
+  }
   spdlog::log(level, "call method={} peer=\"{}\" status={} ms={:.1f}{}{}{}", method, EscapeLogField(ctx->peer()),
               CodeName(st.error_code()), ms, detail.empty() ? "" : " ", detail,
               st.ok() ? "" : " error=\"" + EscapeLogField(st.error_message()) + "\"");
@@ -76,7 +90,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerCont
     s.name = req->name();
     s.sensor = req->sensor();
     auto created = state_.store().CreateSession(s);
-    if (!created) return StoreError(created);
+    if (!created) return StoreFailed(created);
     *resp->mutable_session() = api::FromSession(*created);
     resp->set_resumed(existing.ok());
     return Status::OK;
@@ -91,19 +105,19 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
     auto s = store.GetSession(req->session_id());
-    if (!s) return NotFoundOrUnavailable(s, "session_id: ");
-    if (auto st = store.CommitSession(req->session_id()); !st) return StoreError(st);
+    if (!s) return NotFoundOrStoreFailed(s, "session_id: ");
+    if (auto st = store.CommitSession(req->session_id()); !st) return StoreFailed(st);
     // Queryable before we answer: a client that saw the commit succeed can
     // query it. Only the new submaps are indexed (and any another server
     // committed meanwhile).
     if (auto added = state_.Refresh(); !added)
       return Internal("committed, but updating the index failed: " + added.error());
     auto committed = store.GetSession(req->session_id());
-    if (!committed) return StoreError(committed);
+    if (!committed) return StoreFailed(committed);
     SubmapFilter f;
     f.session_id = req->session_id();
     auto submaps = store.ListSubmaps(f);
-    if (!submaps) return StoreError(submaps);
+    if (!submaps) return StoreFailed(submaps);
     *resp->mutable_session() = api::FromSession(*committed);
     resp->set_submap_count(submaps->size());
     {
@@ -119,7 +133,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerConte
   return Unary("AbortSession", ctx, [this, req]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
-    if (auto st = state_.store().AbortSession(req->session_id()); !st) return StoreError(st);
+    if (auto st = state_.store().AbortSession(req->session_id()); !st) return StoreFailed(st);
     return Status::OK;
   });
 }
@@ -128,7 +142,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerConte
                                                        v1::ListSessionsResponse* resp) {
   return Unary("ListSessions", ctx, [this, resp]() -> Status {
     auto sessions = state_.store().ListSessions();
-    if (!sessions) return StoreError(sessions);
+    if (!sessions) return StoreFailed(sessions);
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
     return Status::OK;
   });
@@ -141,8 +155,8 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
-    if (!s) return NotFoundOrUnavailable(s, "session_id: ");
-    if (auto st = state_.store().DeleteSession(req->session_id()); !st) return StoreError(st);
+    if (!s) return NotFoundOrStoreFailed(s, "session_id: ");
+    if (auto st = state_.store().DeleteSession(req->session_id()); !st) return StoreFailed(st);
     // A committed session's submaps were in the index: drop them from it.
     if (s->state == SessionState::kCommitted)
       if (auto indexed = state_.Refresh(); !indexed)
@@ -156,9 +170,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext
   return Unary("GetMapInfo", ctx, [this, resp]() -> Status {
     auto& store = state_.store();
     auto summary = store.Summary(/*with_blob_stats=*/false);
-    if (!summary) return StoreError(summary);
+    if (!summary) return StoreFailed(summary);
     auto sessions = store.ListSessions();
-    if (!sessions) return StoreError(sessions);
+    if (!sessions) return StoreFailed(sessions);
 
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
     resp->set_submap_count(summary->submaps);

@@ -19,6 +19,7 @@
 #include "server/auth.h"
 #include "server/config.h"
 #include "server/map_state.h"
+#include "server/metrics.h"
 #include "server/status.h"
 #include "server/work_queue.h"
 
@@ -35,7 +36,7 @@ grpc::Status CheckWritable(const MapStore& store);
 
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
-  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth);
+  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth, Metrics& metrics);
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
                                           v1::CreateSessionResponse* resp) override;
@@ -85,7 +86,24 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   void ReleaseStream() { streams_.fetch_sub(1); }
   WorkQueue& work() { return work_; }
   // Credentials, role and rate limit of the call (auth.h).
-  grpc::Status Authorize(grpc::CallbackServerContext* ctx, const char* method) { return auth_.Authorize(ctx, method); }
+  grpc::Status Authorize(grpc::CallbackServerContext* ctx, const char* method) {
+    auto st = auth_.Authorize(ctx, method);
+    if (st.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) metrics_.RateLimited();
+    return st;
+  }
+  // StoreError / NotFoundOrUnavailable (status.h), counted in the metrics.
+  template <class R>
+  grpc::Status StoreFailed(const R& r, const std::string& prefix = {}) {
+    metrics_.StoreError();
+    return StoreError(r, prefix);
+  }
+  template <class R>
+  grpc::Status NotFoundOrStoreFailed(const R& r, const std::string& prefix) {
+    if (r.retryable()) metrics_.StoreError();
+    return NotFoundOrUnavailable(r, prefix);
+  }
+  Metrics& metrics() { return metrics_; }
+  int open_streams() const { return streams_.load(); }
   MapState& state() { return state_; }
   const ServerConfig& config() const { return config_; }
   // What this server accepts from a peer (ServerConfig's limits).
@@ -116,6 +134,7 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   MapState& state_;
   WorkQueue& work_;
   Authorizer& auth_;
+  Metrics& metrics_;
   LocalizerConfig localizer_;
   std::optional<DescriptorKind> default_descriptor_;  // unset: auto (see ServerConfig)
   std::atomic<int> streams_{0};

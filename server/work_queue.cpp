@@ -48,4 +48,9 @@ void WorkQueue::Run() {
   }
 }
 
+size_t WorkQueue::queued() {
+  std::lock_guard lock(mu_);
+  return jobs_.size();
+}
+
 }  // namespace cairn::server

@@ -25,6 +25,7 @@ class WorkQueue {
   bool TrySubmit(std::function<void()> job);
   // Stops accepting, finishes what is queued, joins the threads.
   void Shutdown();
+  size_t queued();  // jobs waiting for a worker (the metrics' queue depth)
 
  private:
   void Run();

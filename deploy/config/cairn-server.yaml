@@ -20,17 +20,19 @@ max_translation_m: 10000000
 shutdown_grace_s: 10
 log_level: info
 # Security (docs/OPERATIONS.md). Without TLS the server listens only on
-# loopback unless insecure_plaintext is true.
+# loopback unless insecure_plaintext is true. Empty paths: off.
 insecure_plaintext: false
-# tls_cert: /etc/cairn/tls/server.pem
-# tls_key: /etc/cairn/tls/server.key
-# tls_client_ca: /etc/cairn/tls/clients-ca.pem   # require client certificates
+tls_cert: ""          # e.g. /etc/cairn/tls/server.pem
+tls_key: ""           # e.g. /etc/cairn/tls/server.key
+tls_client_ca: ""     # a CA bundle: client certificates required (mTLS)
 tls_reload_s: 60
-# auth_token_key: /etc/cairn/token.pub           # every MapService call then needs a role
-# auth_issuer: maps.example
+auth_token_key: ""    # HS256 secret file or PEM public key: calls then need a role
+auth_issuer: ""
 auth_leeway_s: 30
-# health_listen: 0.0.0.0:8081                    # plaintext health for probes when TLS is on
-reflection: true
 rate_limit_per_s: 0
 rate_limit_burst: 20
-# learned_model: /usr/share/cairn/models/cairn-learned.safetensors
+reflection: true
+health_listen: ""     # e.g. 0.0.0.0:8081: plaintext health for probes when TLS is on
+# Operations: Prometheus /metrics on its own HTTP port; text or json logs.
+metrics_listen: ""    # e.g. 0.0.0.0:9464
+log_format: text

@@ -39,6 +39,8 @@ add_dependencies(test_backup cairn-map)
 cairn_add_server_test(test_auth test_auth.cpp 180 cairn_auth cairn_reflection_proto)
 target_compile_definitions(test_auth PRIVATE CAIRN_TOKEN_BIN="$<TARGET_FILE:cairn-token>")
 add_dependencies(test_auth cairn-token)
+# /metrics (promtool, a real Prometheus scrape on loopback) and JSON logs.
+cairn_add_server_test(test_operations test_operations.cpp 120 nlohmann_json::nlohmann_json)
 # The `cairn` CLI run as a child process against the real server.
 cairn_add_server_test(test_cli test_cli.cpp 60)
 # Deadlines, cancelled/vanished clients, concurrent streams vs serial

@@ -227,8 +227,9 @@ TEST_F(AuthTest, EveryRpcGetsExactlyUnauthenticatedPermissionDeniedOrSuccessPerC
       else if (cred.role < need)
         want = grpc::StatusCode::PERMISSION_DENIED;
       EXPECT_EQ(st.error_code(), want) << method << " as " << cred.name << ": " << st.error_message();
-      if (want == grpc::StatusCode::PERMISSION_DENIED)
+      if (want == grpc::StatusCode::PERMISSION_DENIED) {
         EXPECT_NE(st.error_message().find(server::RoleName(need)), std::string::npos) << st.error_message();
+      }
       ++checked;
     }
   }

@@ -226,6 +226,7 @@ TEST_F(FleetTest, LocalizeStreamsAndAnIngestGoOnWhenTheirServerIsKilled) {
   constexpr int kScans = 30;
   std::atomic<int> answered{0}, correct{0}, reconnects{0};
   std::atomic<bool> vehicle_ok{true}, killed{false};
+  std::atomic<int64_t> killed_at_ns{0}, first_after_ns{0};
   std::string vehicle_error;
   std::thread vehicle([&] {
     Client c(cc);
@@ -243,6 +244,7 @@ TEST_F(FleetTest, LocalizeStreamsAndAnIngestGoOnWhenTheirServerIsKilled) {
         return;
       }
       ++answered;
+      if (killed && first_after_ns == 0) first_after_ns = Clock::now().time_since_epoch().count();
       if (r.candidates_size() > 0 && r.candidates(0).submap_id() == "base/" + std::to_string(place)) ++correct;
       // Half of the scans go to server 0 before it dies.
       while (k == kScans / 2 && !killed) std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -262,15 +264,22 @@ TEST_F(FleetTest, LocalizeStreamsAndAnIngestGoOnWhenTheirServerIsKilled) {
   ASSERT_NE(servers_[0]->Log().find("method=IngestSubmapsAcked"), std::string::npos)
       << "the mapper starts on the first address";
   servers_[0]->Kill();
+  killed_at_ns = Clock::now().time_since_epoch().count();
   killed = true;
+  const auto mapper_t0 = Clock::now();
   client::IngestReport report;
   auto st = mapper.IngestSubmaps(rest, &report);
+  const double mapper_s = std::chrono::duration<double>(Clock::now() - mapper_t0).count();
   vehicle.join();
   ASSERT_TRUE(st.ok()) << st.error_message();
   ASSERT_TRUE(vehicle_ok) << vehicle_error;
   EXPECT_EQ(answered, kScans) << "every scan got an answer";
   EXPECT_EQ(correct, kScans) << "and the right submap";
   EXPECT_GE(reconnects, 1) << "the stream moved to the other server";
+  std::printf(
+      "after SIGKILL of its server: the vehicle's next answer came %.3f s later (via the other server), the "
+      "mapper's remaining 4 submaps were acknowledged within %.3f s\n",
+      (first_after_ns - killed_at_ns) / 1e9, mapper_s);
   EXPECT_EQ(report.stored_ids.size() + report.already_present_ids.size(), 4u);
   ASSERT_TRUE(mapper.CommitSession("m").ok());
   std::vector<v1::Submap> got;
