@@ -193,7 +193,9 @@ TEST_F(OperationsTest, EveryJsonLogLineParsesAndCallsCarryTheirFields) {
       saw_error = true;
       EXPECT_TRUE(j["error"].is_string()) << line;
     }
-    if (j["call"] == "IngestSubmapsAcked") EXPECT_EQ(j["stored"], 3) << line;
+    if (j["call"] == "IngestSubmapsAcked") {
+      EXPECT_EQ(j["stored"], 3) << line;
+    }
   }
   EXPECT_GE(calls, 5);
   EXPECT_GT(lines, calls) << "start-up events are JSON too";
