@@ -36,7 +36,7 @@ PACKAGES=(
   python3-numpy python3-grpcio python3-protobuf python3-matplotlib
   python3-torch libopenblas0-pthread
   libpqxx-dev postgresql-15 postgresql-15-postgis-3 procps
-  libjwt-dev openssl faketime libcpp-httplib-dev prometheus
+  libjwt-dev openssl faketime libcpp-httplib-dev prometheus clang
 )
 
 missing=()

@@ -64,3 +64,9 @@ set_tests_properties(k8s_validate PROPERTIES LABELS unit TIMEOUT 300 SKIP_RETURN
 # without gRPC or generated code, server/ and api/ without client/.
 add_test(NAME layering COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/check_layering.py ${CMAKE_SOURCE_DIR})
 set_tests_properties(layering PROPERTIES LABELS unit)
+
+# libFuzzer targets (tests/fuzz, clang + ASan/UBSan, own build in build-fuzz/)
+# from the committed seed corpus, 15 s each; alone, since its clang build
+# would starve the other tests. Exit 77: skipped (no clang).
+add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15)
+set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT 1500 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)

@@ -10,12 +10,19 @@ namespace {
 
 // The header is a flat JSON object; this parser knows just the JSON it
 // needs (objects, arrays, strings, integers) and rejects everything else.
+struct JsonField;
 struct Json {
   enum Kind { kObject, kArray, kString, kInt } kind = kInt;
   std::string str;
   int64_t num = 0;
-  std::vector<Json> items;                           // kArray
-  std::vector<std::pair<std::string, Json>> fields;  // kObject, in file order
+  std::vector<Json> items;        // kArray
+  std::vector<JsonField> fields;  // kObject, in file order
+};
+// A named struct, not std::pair: a vector of an incomplete pair does not
+// compile with clang on libstdc++.
+struct JsonField {
+  std::string first;
+  Json second;
 };
 
 class JsonParser {
@@ -75,7 +82,7 @@ class JsonParser {
       if (!Value(&v, depth + 1)) return false;
       for (const auto& f : out->fields)
         if (f.first == key) return Fail("duplicate key \"" + key + "\"");
-      out->fields.emplace_back(std::move(key), std::move(v));
+      out->fields.push_back({std::move(key), std::move(v)});
     } while (Eat(','));
     return Eat('}') || Fail("expected ',' or '}'");
   }

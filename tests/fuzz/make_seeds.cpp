@@ -1,0 +1,103 @@
+// Writes the seed corpus (tests/fuzz/corpus/<target>/): small valid inputs
+// of every format, made by Cairn's own encoders and writers, so the fuzzer
+// starts from the structure it must get past. Run by scripts/fuzz.sh
+// --seeds; the output is committed.
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include "api/convert.h"
+#include "codec/draco_codec.h"
+#include "io/kitti.h"
+#include "io/pcd.h"
+#include "io/ply.h"
+#include "learned/learned_model.h"
+#include "support/synthetic.h"
+
+namespace fs = std::filesystem;
+using namespace cairn;
+
+namespace {
+
+void Put(const fs::path& dir, const std::string& name, const std::string& bytes) {
+  fs::create_directories(dir);
+  std::ofstream(dir / name, std::ios::binary) << bytes;
+}
+
+std::string Slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 2) {
+    std::fprintf(stderr, "usage: make_seeds CORPUS_DIR\n");
+    return 2;
+  }
+  const fs::path out = argv[1];
+  const PointCloud cloud = testing::Street(300, 3);
+  const std::string draco = EncodeDraco(cloud).value();
+  // fuzz_draco / fuzz_latent: the first byte odd reseals the CRC.
+  Put(out / "fuzz_draco", "street300", std::string(1, '\1') + draco);
+  Put(out / "fuzz_draco", "street300_raw", std::string(1, '\0') + draco);
+  Put(out / "fuzz_draco", "one_point", std::string(1, '\1') + EncodeDraco(testing::Street(1, 4)).value());
+
+  auto model = LoadLearnedModel(std::string(CAIRN_SOURCE_DIR) + "/models/cairn-learned.safetensors");
+  if (model) {
+    auto latent = api::EncodeLatentSubmap(*model, testing::Street(2000, 5), 0.f);
+    if (latent) {
+      Put(out / "fuzz_latent", "street2000", std::string(1, '\1') + latent->data());
+      Put(out / "fuzz_latent", "street2000_raw", std::string(1, '\0') + latent->data());
+      v1::QueryPlaceRequest lq;
+      *lq.mutable_scan()->mutable_learned_features() = *latent;
+      Put(out / "fuzz_requests", "query_latent", std::string(1, '\0') + lq.SerializeAsString());
+    }
+  }
+  // A minimal safetensors file: one F32 tensor and metadata.
+  const std::string header = R"({"__metadata__":{"format":"pt"},"w":{"dtype":"F32","shape":[2],"data_offsets":[0,8]}})";
+  std::string st(8, '\0');
+  for (int i = 0; i < 8; ++i) st[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+  st += header + std::string(8, '\0');
+  Put(out / "fuzz_safetensors", "tiny", st);
+
+  const fs::path tmp = fs::temp_directory_path() / "cairn-seeds";
+  fs::create_directories(tmp);
+  const PointCloud small = testing::Street(40, 6);
+  (void)WritePly((tmp / "a.ply").string(), small);
+  (void)WritePcd((tmp / "a.pcd").string(), small);
+  (void)WriteKittiBin((tmp / "a.bin").string(), small);
+  (void)WriteKittiPoses((tmp / "poses.txt").string(), {testing::At(0, 0, 0), testing::At(1, 2, 0, 0.3)});
+  Put(out / "fuzz_cloud_files", "ply", std::string(1, '\0') + Slurp(tmp / "a.ply"));
+  Put(out / "fuzz_cloud_files", "pcd", std::string(1, '\1') + Slurp(tmp / "a.pcd"));
+  Put(out / "fuzz_cloud_files", "kitti_bin", std::string(1, '\2') + Slurp(tmp / "a.bin"));
+  Put(out / "fuzz_cloud_files", "kitti_poses", std::string(1, '\3') + Slurp(tmp / "poses.txt"));
+  fs::remove_all(tmp);
+
+  v1::QueryPlaceRequest q;
+  *q.mutable_scan()->mutable_cloud() = api::RawCloud(small);
+  Put(out / "fuzz_requests", "query_raw", std::string(1, '\0') + q.SerializeAsString());
+  v1::LocalizeRequest l;
+  *l.mutable_scan()->mutable_cloud()->mutable_draco()->mutable_blob() = EncodeDraco(small).value();
+  Put(out / "fuzz_requests", "localize_draco", std::string(1, '\1') + l.SerializeAsString());
+  v1::IngestSubmapsRequest ing;
+  *ing.add_submaps() = testing::WireSubmap("s/0", "s", small, testing::At(5, 5, 0));
+  Put(out / "fuzz_requests", "ingest", std::string(1, '\2') + ing.SerializeAsString());
+  v1::IngestScansRequest scans;
+  scans.set_session_id("s");
+  *scans.mutable_pose() = api::FromPose(testing::At(1, 1, 0));
+  *scans.mutable_cloud() = api::RawCloud(small);
+  Put(out / "fuzz_requests", "ingest_scans", std::string(1, '\3') + scans.SerializeAsString());
+  v1::GetSubmapsRequest g;
+  g.add_ids("s/0");
+  g.add_ids("a/b/c");
+  Put(out / "fuzz_requests", "get_submaps", std::string(1, '\4') + g.SerializeAsString());
+  v1::GetRegionRequest r;
+  r.mutable_circle()->set_radius_m(50);
+  r.add_held_ids("s/0");
+  Put(out / "fuzz_requests", "get_region", std::string(1, '\5') + r.SerializeAsString());
+  std::printf("make_seeds: corpus in %s\n", out.c_str());
+  return 0;
+}
