@@ -37,3 +37,7 @@ add_dependencies(bench_fleet cairn-server)
 
 add_executable(bench_store bench_store.cpp)
 target_link_libraries(bench_store PRIVATE cairn_test_support cairn_api cairn_ingest CLI11::CLI11)
+
+# Fleet load against a running server (Localize streams + ingesting mappers).
+add_executable(cairn-load cairn_load.cpp)
+target_link_libraries(cairn-load PRIVATE cairn_client cairn_test_support cairn_api CLI11::CLI11 Threads::Threads)

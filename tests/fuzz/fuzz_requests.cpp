@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <optional>
 
+#include <google/protobuf/stubs/logging.h>
+
 #include "api/convert.h"
 #include "learned/learned_model.h"
 
@@ -45,6 +47,13 @@ void CheckSubmap(const v1::Submap& s) {
 }
 
 }  // namespace
+
+// Protobuf logs every string field with bad UTF-8 it refuses; at tens of
+// thousands of inputs a second that log is the bottleneck.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(nullptr);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
