@@ -15,11 +15,10 @@
 #include <thread>
 
 #include "client/cairn_client.h"
-#include "codec/draco_codec.h"
-#include "localize/place_map.h"
 #include "store/map_store.h"
 #include "support/server_process.h"
 #include "support/synthetic.h"
+#include "synthetic_map.h"
 
 namespace cairn {
 namespace {
@@ -27,61 +26,22 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
-struct Template {
-  PointCloud cloud;
-  std::string geometry;
-  SubmapDescriptors blobs;
-};
-
-// N committed submaps made of `templates` (descriptors computed once each).
-Status Fill(MapStore& store, const std::vector<Template>& templates, int n) {
-  if (auto s = store.CreateSession({"base", "base", "sim"}); !s) return MakeError(s.error());
-  std::vector<SubmapRecord> batch;
-  for (int i = 0; i < n; ++i) {
-    const Template& t = templates[i % templates.size()];
-    SubmapRecord r;
-    r.meta.id = "base/" + std::to_string(i);
-    r.meta.session_id = "base";
-    r.meta.origin = testing::At(40.0 * (i % 100), 40.0 * (i / 100), 0, 0.1 * i);
-    r.meta.bounds_map = MapBounds(t.cloud, r.meta.origin);
-    r.meta.point_count = t.cloud.size();
-    r.meta.time_ns = int64_t{i} * 1'000'000'000;
-    r.geometry = t.geometry;
-    r.descriptors = t.blobs.descriptors;
-    r.local_features = t.blobs.local_features;
-    batch.push_back(std::move(r));
-    if (batch.size() == 500 || i == n - 1) {
-      if (auto p = store.PutSubmaps(batch); !p) return MakeError(p.error());
-      batch.clear();
-      std::fprintf(stderr, "\r  filled %d / %d", i + 1, n);
-    }
-  }
-  std::fprintf(stderr, "\n");
-  return store.CommitSession("base");
-}
-
 uint64_t Indexed(client::Client& c) {
   v1::GetMapInfoResponse info;
   return c.GetMapInfo(&info).ok() ? info.indexed_submaps() : 0;
 }
 
 int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) {
-  std::vector<Template> templates;
-  for (uint32_t k = 0; k < 16; ++k) {
-    Template t;
-    t.cloud = testing::Street(4000, 500 + k);
-    t.geometry = EncodeDraco(t.cloud).value();
-    auto d = ComputeSubmapDescriptors(t.cloud, PlaceConfig{});
-    if (!d) {
-      std::fprintf(stderr, "bench_fleet: %s\n", d.error().c_str());
-      return 1;
-    }
-    t.blobs = std::move(d).value();
-    templates.push_back(std::move(t));
+  auto made = bench::MakeTemplates(4000, 16, 500);
+  if (!made) {
+    std::fprintf(stderr, "bench_fleet: %s\n", made.error().c_str());
+    return 1;
   }
-  std::printf("| map submaps | full index build (B start-up) | commit of %d new, on A | queryable on B after commit "
-              "| B's index update |\n|---|---|---|---|---|\n",
-              fresh);
+  const std::vector<bench::SubmapTemplate> templates = std::move(made).value();
+  std::printf(
+      "| map submaps | full index build (B start-up) | commit of %d new, on A | queryable on B after commit "
+      "| B's index update |\n|---|---|---|---|---|\n",
+      fresh);
   const auto dir = std::filesystem::temp_directory_path() / ("cairn-bench-fleet-" + std::to_string(getpid()));
   std::filesystem::create_directories(dir);
   for (int n : sizes) {
@@ -99,7 +59,7 @@ int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) 
         return 1;
       }
       std::fprintf(stderr, "map of %d submaps:\n", n);
-      if (auto st = Fill(**store, templates, n); !st) {
+      if (auto st = bench::FillGrid(**store, templates, "base", n); !st) {
         std::fprintf(stderr, "bench_fleet: %s\n", st.error().c_str());
         return 1;
       }
@@ -147,14 +107,16 @@ int Run(const std::string& store_url, const std::vector<int>& sizes, int fresh) 
     double b_update_ms = -1;
     const std::string log = b.Log();
     if (const size_t at = log.rfind("index updated from the store:"); at != std::string::npos)
-      if (const size_t in = log.find(" in ", at); in != std::string::npos) b_update_ms = std::atof(log.c_str() + in + 4);
+      if (const size_t in = log.find(" in ", at); in != std::string::npos)
+        b_update_ms = std::atof(log.c_str() + in + 4);
     std::printf("| %d | %.0f ms | %.1f ms | %.0f ms | %.1f ms |\n", n, build_ms, commit_ms, follow_ms, b_update_ms);
     std::fflush(stdout);
   }
   std::filesystem::remove_all(dir);
-  std::printf("\nB polls the store every 100 ms (--follow-ms) and is probed with GetMapInfo every 25 ms, so "
-              "'queryable on B' includes up to one period and the probe; 'B's index update' is B's own time to "
-              "read and index the new submaps.\n");
+  std::printf(
+      "\nB polls the store every 100 ms (--follow-ms) and is probed with GetMapInfo every 25 ms, so "
+      "'queryable on B' includes up to one period and the probe; 'B's index update' is B's own time to "
+      "read and index the new submaps.\n");
   return 0;
 }
 

@@ -27,53 +27,15 @@
 
 #include <unistd.h>
 
-#include "codec/draco_codec.h"
-#include "localize/place_map.h"
 #include "store/map_store.h"
 #include "support/synthetic.h"
+#include "synthetic_map.h"
 
 namespace cairn {
 namespace {
 
 using Clock = std::chrono::steady_clock;
 double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
-
-struct Template {
-  PointCloud cloud;
-  std::string geometry;
-  SubmapDescriptors blobs;
-};
-
-std::vector<Template> MakeTemplates(size_t points, int count) {
-  std::vector<Template> out;
-  for (int k = 0; k < count; ++k) {
-    Template t;
-    t.cloud = testing::Street(points, 600 + k);
-    t.geometry = EncodeDraco(t.cloud).value();
-    auto d = ComputeSubmapDescriptors(t.cloud, PlaceConfig{});
-    if (!d) {
-      std::fprintf(stderr, "bench_store: %s\n", d.error().c_str());
-      std::exit(1);
-    }
-    t.blobs = std::move(d).value();
-    out.push_back(std::move(t));
-  }
-  return out;
-}
-
-SubmapRecord Record(const Template& t, const std::string& session, int i, const Pose& origin) {
-  SubmapRecord r;
-  r.meta.id = session + "/" + std::to_string(i);
-  r.meta.session_id = session;
-  r.meta.origin = origin;
-  r.meta.bounds_map = MapBounds(t.cloud, origin);
-  r.meta.point_count = t.cloud.size();
-  r.meta.time_ns = int64_t{i} * 100'000'000;
-  r.geometry = t.geometry;
-  r.descriptors = t.blobs.descriptors;
-  r.local_features = t.blobs.local_features;
-  return r;
-}
 
 size_t RecordBytes(const SubmapRecord& r) {
   size_t n = r.geometry.size();
@@ -82,15 +44,13 @@ size_t RecordBytes(const SubmapRecord& r) {
   return n;
 }
 
-Result<std::unique_ptr<MapStore>> Open(const StoreConfig& base) { return OpenStore(base); }
-
 // One session of `n` submaps in batches of 8, committed.
-Status IngestSession(MapStore& store, const std::vector<Template>& templates, const std::string& session, int n,
-                     double y_m, size_t* bytes) {
+Status IngestSession(MapStore& store, const std::vector<bench::SubmapTemplate>& templates, const std::string& session,
+                     int n, double y_m, size_t* bytes) {
   if (auto s = store.CreateSession({session, session, "bench"}); !s) return MakeError(s.error());
   std::vector<SubmapRecord> batch;
   for (int i = 0; i < n; ++i) {
-    batch.push_back(Record(templates[i % templates.size()], session, i, testing::At(2.0 * i, y_m, 0)));
+    batch.push_back(bench::TemplateRecord(templates[i % templates.size()], session, i, testing::At(2.0 * i, y_m, 0)));
     *bytes += RecordBytes(batch.back());
     if (batch.size() == 8 || i == n - 1) {
       if (auto p = store.PutSubmaps(batch); !p) return MakeError(p.error());
@@ -104,11 +64,11 @@ struct Rate {
   double submaps_per_s = 0, mb_per_s = 0;
 };
 
-Rate IngestRate(const StoreConfig& sc, const std::vector<Template>& templates, const std::string& prefix, int sessions,
-                int total) {
+Rate IngestRate(const StoreConfig& sc, const std::vector<bench::SubmapTemplate>& templates, const std::string& prefix,
+                int sessions, int total) {
   std::vector<std::unique_ptr<MapStore>> stores;
   for (int s = 0; s < sessions; ++s) {
-    auto st = Open(sc);
+    auto st = OpenStore(sc);
     if (!st) {
       std::fprintf(stderr, "bench_store: %s\n", st.error().c_str());
       std::exit(1);
@@ -139,22 +99,6 @@ Rate IngestRate(const StoreConfig& sc, const std::vector<Template>& templates, c
 double Percentile(std::vector<double> v, double p) {
   std::sort(v.begin(), v.end());
   return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
-
-Status Fill(MapStore& store, const std::vector<Template>& templates, int n) {
-  if (auto s = store.CreateSession({"grid", "grid", "bench"}); !s) return MakeError(s.error());
-  std::vector<SubmapRecord> batch;
-  for (int i = 0; i < n; ++i) {
-    batch.push_back(Record(templates[i % templates.size()], "grid", i,
-                           testing::At(40.0 * (i % 100), 40.0 * (i / 100), 0, 0.1 * i)));
-    if (batch.size() == 500 || i == n - 1) {
-      if (auto p = store.PutSubmaps(batch); !p) return MakeError(p.error());
-      batch.clear();
-      std::fprintf(stderr, "\r  map: %d / %d submaps", i + 1, n);
-    }
-  }
-  std::fprintf(stderr, "\n");
-  return store.CommitSession("grid");
 }
 
 bool RunScript(const char* env) {
@@ -188,20 +132,26 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
   }
   const char* backend = pg ? "PostgreSQL" : "SQLite";
   std::fprintf(stderr, "bench_store: %s; templates (60k-point and 4k-point submaps)...\n", backend);
-  const auto big = MakeTemplates(60000, 8);
-  const auto small = MakeTemplates(4000, 16);
+  auto made_big = bench::MakeTemplates(60000, 8, 600);
+  auto made_small = bench::MakeTemplates(4000, 16, 600);
+  if (!made_big || !made_small) {
+    std::fprintf(stderr, "bench_store: %s\n", (made_big ? made_small : made_big).error().c_str());
+    return 1;
+  }
+  const auto big = std::move(made_big).value();
+  const auto small = std::move(made_small).value();
 
   std::fprintf(stderr, "  ingest: 1 session of %d submaps\n", ingest);
   const Rate one = IngestRate(sc, big, "one", 1, ingest);
   std::fprintf(stderr, "  ingest: 8 sessions at once, %d submaps in all\n", ingest);
   const Rate eight = IngestRate(sc, big, "eight", 8, ingest);
 
-  auto store = Open(sc);
+  auto store = OpenStore(sc);
   if (!store) {
     std::fprintf(stderr, "bench_store: %s\n", store.error().c_str());
     return 1;
   }
-  if (auto st = Fill(**store, small, submaps); !st) {
+  if (auto st = bench::FillGrid(**store, small, "grid", submaps); !st) {
     std::fprintf(stderr, "bench_store: %s\n", st.error().c_str());
     return 1;
   }
@@ -234,7 +184,7 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
   if (!standby.empty()) {
     StoreConfig ssc = sc;
     ssc.spec = standby;
-    auto replica = Open(ssc);
+    auto replica = OpenStore(ssc);
     if (!replica) {
       std::fprintf(stderr, "bench_store: standby: %s\n", replica.error().c_str());
       return 1;
@@ -243,7 +193,7 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
     for (int k = 0; k < 20; ++k) {
       const std::string id = "lag" + std::to_string(k);
       if (!(*store)->CreateSession({id, id, "bench"}) ||
-          !(*store)->PutSubmaps({Record(small[0], id, 0, testing::At(0, -100.0 - k, 0))}))
+          !(*store)->PutSubmaps({bench::TemplateRecord(small[0], id, 0, testing::At(0, -100.0 - k, 0))}))
         return 1;
       const auto t0 = Clock::now();
       if (!(*store)->CommitSession(id)) return 1;
@@ -282,12 +232,8 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
                   failed ? "fails" : "did NOT fail", fail_s, StoreConfig{}.pg_silence_timeout_ms / 1000.0, back_s);
     freeze = buf;
   }
-  if (pg) {
-    store->reset();
-  } else {
-    store->reset();
-    std::filesystem::remove_all(tmp);
-  }
+  store->reset();
+  if (!pg) std::filesystem::remove_all(tmp);
   std::printf(
       "| backend | ingest, 1 session | ingest, 8 sessions at once | footprint query p50 / p99 | whole region "
       "p50 / p99 | submaps per region | replica lag p50 / max | calls work again after a crash + restart | "
@@ -301,7 +247,8 @@ int Run(const std::string& spec, const std::string& standby, bool outages, int s
   std::printf(
       "\n%d-submap map (a 100 x %d grid, 40 m apart, 4k-point submaps); %d random squares of half-width %.0f m; "
       "ingest with 60k-point submaps (%.0f kB each with descriptors), batches of 8.\n",
-      submaps, submaps / 100, queries, radius_m, RecordBytes(Record(big[0], "x", 0, Pose::Identity())) / 1e3);
+      submaps, submaps / 100, queries, radius_m,
+      RecordBytes(bench::TemplateRecord(big[0], "x", 0, Pose::Identity())) / 1e3);
   return 0;
 }
 

@@ -8,13 +8,12 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdlib>
-#include <fstream>
-#include <sstream>
 #include <tuple>
 
 #include <thread>
 
 #include "api/convert.h"
+#include "io/text.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 
 namespace cairn::client {
@@ -77,16 +76,6 @@ grpc::Status LocalizeStream::Finish() {
   return stream_->Finish();
 }
 
-namespace {
-Result<std::string> ReadFile(const std::string& path, const char* what) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return MakeError(std::string(what) + ": cannot read " + path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-}  // namespace
-
 Status LoadClientSecurity(ClientConfig* config, const std::string& tls_ca, const std::string& cert,
                           const std::string& key, const std::string& token_file, const std::string& token_env) {
   if (cert.empty() != key.empty()) return MakeError("a client certificate needs both --cert and --key");
@@ -94,15 +83,15 @@ Status LoadClientSecurity(ClientConfig* config, const std::string& tls_ca, const
        {std::tuple{tls_ca, &config->tls_ca_pem, "--tls-ca"}, std::tuple{cert, &config->tls_cert_pem, "--cert"},
         std::tuple{key, &config->tls_key_pem, "--key"}}) {
     if (path.empty()) continue;
-    auto bytes = ReadFile(path, what);
-    if (!bytes) return MakeError(bytes.error());
+    auto bytes = ReadFileBytes(path, 1 << 20);
+    if (!bytes) return MakeError(std::string(what) + ": " + bytes.error());
     *out = std::move(bytes).value();
     config->tls = true;
   }
   std::string token;
   if (!token_file.empty()) {
-    auto bytes = ReadFile(token_file, "--token-file");
-    if (!bytes) return MakeError(bytes.error());
+    auto bytes = ReadFileBytes(token_file, 1 << 16);
+    if (!bytes) return MakeError("--token-file: " + bytes.error());
     token = std::move(bytes).value();
   } else if (const char* env = token_env.empty() ? nullptr : std::getenv(token_env.c_str()); env && *env) {
     token = env;

@@ -5,8 +5,9 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
-#include <fstream>
 #include <sstream>
+
+#include "io/text.h"
 
 namespace cairn::server {
 namespace {
@@ -102,12 +103,10 @@ Role RequiredRole(const std::string& method) {
 }
 
 Result<TokenKey> LoadTokenKey(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return MakeError("token key " + path + ": cannot read it");
-  std::stringstream ss;
-  ss << f.rdbuf();
+  auto bytes = ReadFileBytes(path, 1 << 20);
+  if (!bytes) return MakeError("token key: " + bytes.error());
   TokenKey key;
-  key.bytes = ss.str();
+  key.bytes = std::move(bytes).value();
   if (IsPem(key.bytes)) {
     // "BEGIN EC PRIVATE KEY" signs ES256; other PEM keys RS256. For
     // verifying, a public key of either kind checks RS* and ES* tokens.
@@ -247,9 +246,9 @@ grpc::Status Authorizer::Authorize(grpc::CallbackServerContext* ctx, const char*
   }
   if (caller) *caller = who;
   if (limiter_) {
-    const std::string key = who.identity.empty() ? "peer:" + ctx->peer() : "id:" + who.identity;
-    // Anonymous peers are counted by address without the port.
-    const std::string bucket = who.identity.empty() ? key.substr(0, key.rfind(':')) : key;
+    // Anonymous callers are counted by address, without the port.
+    const std::string peer = ctx->peer();
+    const std::string bucket = who.identity.empty() ? "peer:" + peer.substr(0, peer.rfind(':')) : "id:" + who.identity;
     if (const int64_t wait_ms = limiter_->Take(bucket); wait_ms > 0) {
       ctx->AddTrailingMetadata("cairn-retry-after-ms", std::to_string(wait_ms));
       return {grpc::StatusCode::RESOURCE_EXHAUSTED,

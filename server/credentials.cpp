@@ -18,15 +18,12 @@ Status Readable(const std::string& path, const char* key) {
 
 bool IsLoopbackAddress(const std::string& listen) {
   std::string host = listen;
-  if (host.rfind("ipv4:", 0) == 0) host = host.substr(5);
-  if (host.rfind("ipv6:", 0) == 0) host = host.substr(5);
-  if (!host.empty() && host.front() == '[') {
-    host = host.substr(1, host.find(']') == std::string::npos ? std::string::npos : host.find(']') - 1);
-  } else if (host.find(':') != host.rfind(':')) {
-    // bare IPv6 without port brackets: leave as is
-  } else if (host.rfind(':') != std::string::npos) {
-    host = host.substr(0, host.rfind(':'));
-  }
+  for (const char* scheme : {"ipv4:", "ipv6:"})
+    if (host.rfind(scheme, 0) == 0) host = host.substr(5);
+  if (!host.empty() && host.front() == '[')
+    host = host.substr(1, host.find(']') - 1);  // [v6]:port
+  else if (host.find(':') == host.rfind(':'))
+    host = host.substr(0, host.rfind(':'));  // host:port (a bare v6 address has several ':')
   return host == "localhost" || host == "::1" || host.rfind("127.", 0) == 0;
 }
 

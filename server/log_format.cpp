@@ -1,17 +1,16 @@
 #include "server/log_format.h"
 
+#include "server/status.h"
+
 #include <spdlog/pattern_formatter.h>
 #include <spdlog/spdlog.h>
 
-#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <sstream>
 
 namespace cairn::server {
 namespace {
-
-std::atomic<bool> json_logs{false};  // set once at start-up, before any thread logs
 
 // The whole JSON line. A message that is itself a JSON object (LogCall's)
 // is merged into the line; any other becomes "msg".
@@ -40,35 +39,13 @@ class JsonLine final : public spdlog::custom_flag_formatter {
 
 void SetLogFormat(const std::string& format) {
   if (format != "json") return;
-  json_logs = true;
   auto formatter = std::make_unique<spdlog::pattern_formatter>(spdlog::pattern_time_type::utc);
   formatter->add_flag<JsonLine>('*').set_pattern("%*");
   spdlog::set_formatter(std::move(formatter));
 }
 
-bool JsonLogs() { return json_logs; }
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (unsigned char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\r': out += "\\r"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (c < 0x20 || c == 0x7f) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += static_cast<char>(c);
-        }
-    }
-  }
-  return out + "\"";
-}
+// EscapeLogField's escapes are JSON's.
+std::string JsonString(const std::string& s) { return "\"" + EscapeLogField(s) + "\""; }
 
 std::string JsonFields(const std::string& detail) {
   std::string out;

@@ -6,9 +6,9 @@
 
 namespace cairn::server {
 
-// Installs the line format on the default logger ("text" or "json").
+// Installs the line format on the default logger ("text" or "json"); the
+// call log (MapServiceImpl::LogCall) writes its fields to match.
 void SetLogFormat(const std::string& format);
-bool JsonLogs();
 
 // `"..."` with JSON escapes.
 std::string JsonString(const std::string& s);

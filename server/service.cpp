@@ -50,7 +50,7 @@ void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ct
   const double ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
   metrics_.CallFinished(method, CodeName(st.error_code()), ms / 1000.0);
   const auto level = st.ok() ? spdlog::level::info : spdlog::level::warn;
-  if (JsonLogs()) {
+  if (config_.log_format == "json") {
     char num[32];
     std::snprintf(num, sizeof num, "%.1f", ms);
     spdlog::log(level, "{{\"call\":{},\"peer\":{},\"status\":\"{}\",\"ms\":{}{}{}}}", JsonString(method),

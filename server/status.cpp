@@ -42,7 +42,7 @@ std::string EscapeLogField(std::string_view value) {
       case '\\': out += "\\\\"; break;
       default:
         if (u < 0x20 || u == 0x7f) {
-          out += "\\x";
+          out += "\\u00";
           out += kHex[u >> 4];
           out += kHex[u & 15];
         } else {

@@ -34,7 +34,7 @@ grpc::Status NotFoundOrUnavailable(const R& r, const std::string& prefix) {
   return NotFound(prefix + r.error());
 }
 
-// Bytes below 0x20, 0x7f, '"' and '\\' escaped (\n, \t, \", \\, \xNN), so
+// Bytes below 0x20, 0x7f, '"' and '\\' escaped as JSON escapes them (\n, \t, \", \\, \u00NN), so
 // a value with a newline cannot start a fake log line.
 std::string EscapeLogField(std::string_view value);
 

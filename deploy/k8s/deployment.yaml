@@ -120,6 +120,9 @@ spec:
           # steady state; limit: that + a full cache + a rebuild (~810 MiB).
           # Larger maps: add ~32 MiB per 1,000 submaps to both. CPU limit 2 =
           # `workers: 2` in configmap.yaml; the HPA scales on the 1-CPU request.
+          # The runs above were one-off; the rerunnable check is cairn-load
+          # (docs/RESULTS.md, "Load and hostile input": 64 streams + 4 mappers
+          # for 10 min, RSS 622 MiB with ~24,000 submaps, ~21 KiB a submap).
           resources:
             requests:
               cpu: "1"

@@ -6,7 +6,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <string>
+
+#include "common/crc32.h"
 
 namespace cairn::fuzz {
 
@@ -27,5 +30,19 @@ class MemFile {
  private:
   int fd_;
 };
+
+// A CRND-framed blob (Draco geometry, latent codes) from fuzz input. First
+// byte odd: the frame's CRC (bytes 16..19) is recomputed over the mutated
+// payload, so mutations reach the payload's parser instead of stopping at
+// the checksum; even: the bytes as they are (the frame checks).
+inline std::string FramedBlob(const uint8_t* data, size_t size, size_t header_bytes) {
+  if (size < 1) return {};
+  std::string blob(reinterpret_cast<const char*>(data + 1), size - 1);
+  if ((data[0] & 1) && blob.size() >= header_bytes) {
+    const uint32_t crc = Crc32(std::string_view(blob).substr(header_bytes));
+    std::memcpy(blob.data() + 16, &crc, 4);
+  }
+  return blob;
+}
 
 }  // namespace cairn::fuzz

@@ -4,7 +4,6 @@
 // --seeds; the output is committed.
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <string>
 
 #include "api/convert.h"
@@ -12,6 +11,7 @@
 #include "io/kitti.h"
 #include "io/pcd.h"
 #include "io/ply.h"
+#include "io/text.h"
 #include "learned/learned_model.h"
 #include "support/synthetic.h"
 
@@ -22,13 +22,10 @@ namespace {
 
 void Put(const fs::path& dir, const std::string& name, const std::string& bytes) {
   fs::create_directories(dir);
-  std::ofstream(dir / name, std::ios::binary) << bytes;
+  (void)WriteFileBytes((dir / name).string(), bytes);
 }
 
-std::string Slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
-}
+std::string Slurp(const fs::path& p) { return ReadFileBytes(p.string()).value(); }
 
 }  // namespace
 

@@ -12,9 +12,6 @@
 //  - plaintext is refused outside loopback unless asked for.
 #include <gtest/gtest.h>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -26,6 +23,7 @@
 
 #include "api/convert.h"
 #include "client/cairn_client.h"
+#include "io/text.h"
 #include "grpc/reflection/v1/reflection.grpc.pb.h"
 #include "server/auth.h"
 #include "support/server_process.h"
@@ -52,8 +50,8 @@ fs::path MakePki(const std::string& name) {
 }
 
 std::string Slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>()};
+  auto bytes = ReadFileBytes(p.string());
+  return bytes ? std::move(bytes).value() : std::string();
 }
 
 class AuthTest : public ::testing::Test {
@@ -277,15 +275,9 @@ TEST_F(AuthTest, ClientCertificatesCarryARoleAndUntrustedOnesNeverConnect) {
 // Kubernetes' gRPC probes cannot speak TLS: health_listen serves health
 // alone in plaintext, and nothing else.
 TEST_F(AuthTest, AHealthOnlyPlaintextPortAnswersProbesAndNothingElse) {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a), 0);
-  ASSERT_EQ(getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len), 0);
-  const std::string health = "127.0.0.1:" + std::to_string(ntohs(a.sin_port));
-  close(fd);
+  const int port = ::cairn::testing::FreeLoopbackPort();
+  ASSERT_GT(port, 0);
+  const std::string health = "127.0.0.1:" + std::to_string(port);
   auto flags = TlsFlags();
   flags.insert(flags.end(), {"--tls-client-ca", (pki_ / "ca.pem").string(), "--health-listen", health});
   ::cairn::testing::ServerProcess server(flags);

@@ -20,6 +20,7 @@
 
 #include "api/convert.h"
 #include "client/cairn_client.h"
+#include "io/text.h"
 #include "support/server_process.h"
 #include "support/synthetic.h"
 
@@ -30,18 +31,6 @@ namespace fs = std::filesystem;
 using testing::At;
 using testing::Street;
 using testing::WireSubmap;
-
-int FreePort() {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t len = sizeof a;
-  bind(fd, reinterpret_cast<sockaddr*>(&a), sizeof a);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&a), &len);
-  close(fd);
-  return ntohs(a.sin_port);
-}
 
 // A plain HTTP/1.0 GET on loopback; the body, or empty on failure.
 std::string HttpGet(int port, const std::string& path) {
@@ -82,7 +71,7 @@ bool Required() {
 class OperationsTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    metrics_port_ = FreePort();
+    metrics_port_ = ::cairn::testing::FreeLoopbackPort();
     server_ = std::make_unique<::cairn::testing::ServerProcess>(std::vector<std::string>{
         "--metrics-listen", "127.0.0.1:" + std::to_string(metrics_port_), "--log-format", "json"});
     ASSERT_TRUE(server_->started()) << server_->error() << server_->Log();
@@ -126,8 +115,7 @@ TEST_F(OperationsTest, MetricsCountCallsStagesAndStateAndPassPromtool) {
   const std::string cmd =
       "promtool check metrics < " + file.string() + " > " + (server_->dir() / "promtool.txt").string() + " 2>&1";
   const int rc = std::system(cmd.c_str());
-  std::ifstream out(server_->dir() / "promtool.txt");
-  const std::string report((std::istreambuf_iterator<char>(out)), std::istreambuf_iterator<char>());
+  const std::string report = ReadFileBytes((server_->dir() / "promtool.txt").string()).value();
   EXPECT_TRUE(WIFEXITED(rc) && WEXITSTATUS(rc) == 0) << report;
 }
 
@@ -141,7 +129,7 @@ TEST_F(OperationsTest, ARealPrometheusScrapesTheServer) {
   std::ofstream(dir / "prometheus.yml") << "global:\n  scrape_interval: 1s\nscrape_configs:\n  - job_name: cairn\n"
                                            "    static_configs:\n      - targets: ['127.0.0.1:"
                                         << metrics_port_ << "']\n";
-  const int web = FreePort();
+  const int web = ::cairn::testing::FreeLoopbackPort();
   const pid_t pid = fork();
   if (pid == 0) {
     const std::string log = (dir / "log").string();

@@ -365,8 +365,12 @@ TEST_F(ProtocolTest, LogLinesCannotBeForgedAndSayWhatHappened) {
   int cancelled_localize = 0, ingest_lines = 0;
   while (std::getline(lines, line)) {
     // Every record starts with spdlog's "[time]": a line that does not is a forged record.
-    if (!line.empty()) EXPECT_EQ(line[0], '[') << "forged: " << line;
-    if (Has(line, "method=DeleteSession")) EXPECT_TRUE(Has(line, "status=INVALID_ARGUMENT")) << line;
+    if (!line.empty()) {
+      EXPECT_EQ(line[0], '[') << "forged: " << line;
+    }
+    if (Has(line, "method=DeleteSession")) {
+      EXPECT_TRUE(Has(line, "status=INVALID_ARGUMENT")) << line;
+    }
     if (Has(line, "method=Localize") && Has(line, "results=0")) {
       EXPECT_TRUE(Has(line, "status=CANCELLED")) << "a cancelled stream logged as: " << line;
       ++cancelled_localize;

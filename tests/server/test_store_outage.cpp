@@ -10,6 +10,7 @@
 
 #include <chrono>
 #include <cstdlib>
+#include <memory>
 #include <thread>
 
 #include "client/cairn_client.h"
@@ -27,7 +28,49 @@ bool RunScript(const char* script) {
   return WIFEXITED(rc) && WEXITSTATUS(rc) == 0;
 }
 
-TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnItsOwn) {
+// A server on a fresh schema of the suite's PostgreSQL holding one
+// committed submap, `session`/0, and a client of it.
+class StoreOutage : public ::testing::Test {
+ protected:
+  void Start(std::vector<std::string> extra, const std::string& session, uint32_t seed,
+             std::chrono::milliseconds deadline) {
+    std::vector<std::string> flags = {"--store",        ::cairn::testing::PostgresUrl(),
+                                      "--store-schema", ::cairn::testing::FreshSchema(),
+                                      "--follow-ms",    "100"};
+    flags.insert(flags.end(), extra.begin(), extra.end());
+    server_ = std::make_unique<::cairn::testing::ServerProcess>(flags);
+    ASSERT_TRUE(server_->started()) << server_->error();
+    client::ClientConfig cc;
+    cc.target = server_->target();
+    cc.deadline = deadline;
+    client_ = std::make_unique<client::Client>(cc);
+    ASSERT_TRUE(client_->WaitConnected(std::chrono::seconds(10)));
+    ASSERT_TRUE(client_->CreateSession(session, session, "sim").ok());
+    sent_ = ::cairn::testing::WireSubmap(session + "/0", session, ::cairn::testing::Street(2000, seed),
+                                         ::cairn::testing::At(0, 0, 0));
+    ASSERT_TRUE(client_->IngestSubmaps({sent_}).ok());
+    ASSERT_TRUE(client_->CommitSession(session).ok());
+  }
+  // Retries `call` every 20 ms until it succeeds or `limit` has passed;
+  // its last status, and in `seconds` how long that took.
+  template <class Call>
+  static grpc::Status UntilOk(Call call, std::chrono::seconds limit, double* seconds) {
+    const auto t0 = Clock::now();
+    grpc::Status st;
+    while (Clock::now() - t0 < limit) {
+      st = call();
+      if (st.ok()) break;
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    *seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return st;
+  }
+  std::unique_ptr<::cairn::testing::ServerProcess> server_;
+  std::unique_ptr<client::Client> client_;
+  v1::Submap sent_;
+};
+
+TEST_F(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnItsOwn) {
   CAIRN_NEED_BACKEND(std::string("postgresql"));
   const char* kill_pg = std::getenv("CAIRN_POSTGRES_KILL");
   const char* start_pg = std::getenv("CAIRN_POSTGRES_START");
@@ -35,20 +78,9 @@ TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnIt
     if (::cairn::testing::PostgresRequired()) FAIL() << "CAIRN_REQUIRE_POSTGRES=1 but no CAIRN_POSTGRES_KILL/START";
     GTEST_SKIP() << "no restartable PostgreSQL: run under scripts/with-postgres.sh";
   }
-  const std::string schema = ::cairn::testing::FreshSchema();
-  ::cairn::testing::ServerProcess server(
-      {"--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema, "--follow-ms", "100"});
-  ASSERT_TRUE(server.started()) << server.error();
-  client::ClientConfig cc;
-  cc.target = server.target();
-  cc.deadline = std::chrono::milliseconds(10'000);
-  client::Client c(cc);
-  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
-  ASSERT_TRUE(c.CreateSession("up", "up", "sim").ok());
-  const v1::Submap sent =
-      ::cairn::testing::WireSubmap("up/0", "up", ::cairn::testing::Street(2000, 900), ::cairn::testing::At(0, 0, 0));
-  ASSERT_TRUE(c.IngestSubmaps({sent}).ok());
-  ASSERT_TRUE(c.CommitSession("up").ok());
+  ASSERT_NO_FATAL_FAILURE(Start({}, "up", 900, std::chrono::milliseconds(10'000)));
+  client::Client& c = *client_;
+  const v1::Submap& sent = sent_;
 
   ASSERT_TRUE(RunScript(kill_pg)) << "could not stop PostgreSQL";
   auto st = c.CreateSession("down", "down", "sim");
@@ -61,16 +93,11 @@ TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnIt
   ASSERT_TRUE(c.HealthCheck("", &health).ok()) << "the server stays up";
 
   ASSERT_TRUE(RunScript(start_pg)) << "could not start PostgreSQL again";
-  const auto back = Clock::now();
-  grpc::Status again;
-  while (Clock::now() - back < std::chrono::seconds(20)) {
-    again = c.CreateSession("down", "down", "sim");
-    if (again.ok()) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  double recovered_s = 0;
+  const grpc::Status again =
+      UntilOk([&] { return c.CreateSession("down", "down", "sim"); }, std::chrono::seconds(20), &recovered_s);
   ASSERT_TRUE(again.ok()) << again.error_message();
-  std::printf("recovered %.3f s after PostgreSQL was back\n",
-              std::chrono::duration<double>(Clock::now() - back).count());
+  std::printf("recovered %.3f s after PostgreSQL was back\n", recovered_s);
   got.clear();
   ASSERT_TRUE(c.GetSubmaps({"up/0"}, &got).ok());
   EXPECT_EQ(got.at(0).geometry().draco().blob(), sent.geometry().draco().blob()) << "nothing acknowledged is lost";
@@ -85,7 +112,7 @@ TEST(StoreOutage, CallsAreUnavailableWhilePostgresIsDownAndTheServerRecoversOnIt
 // A stopped PostgreSQL (SIGSTOP: the kernel still accepts and ACKs, nothing
 // answers) must not hang calls: they fail UNAVAILABLE once the store has
 // heard nothing for --store-silence-ms, and the server recovers after SIGCONT.
-TEST(StoreOutage, CallsFailUnavailableWhilePostgresIsStoppedAndRecoverAfterItContinues) {
+TEST_F(StoreOutage, CallsFailUnavailableWhilePostgresIsStoppedAndRecoverAfterItContinues) {
   CAIRN_NEED_BACKEND(std::string("postgresql"));
   const char* freeze = std::getenv("CAIRN_POSTGRES_FREEZE");
   const char* thaw = std::getenv("CAIRN_POSTGRES_THAW");
@@ -93,20 +120,9 @@ TEST(StoreOutage, CallsFailUnavailableWhilePostgresIsStoppedAndRecoverAfterItCon
     if (::cairn::testing::PostgresRequired()) FAIL() << "CAIRN_REQUIRE_POSTGRES=1 but no CAIRN_POSTGRES_FREEZE/THAW";
     GTEST_SKIP() << "no stoppable PostgreSQL: run under scripts/with-postgres.sh";
   }
-  const std::string schema = ::cairn::testing::FreshSchema();
-  ::cairn::testing::ServerProcess server({"--store", ::cairn::testing::PostgresUrl(), "--store-schema", schema,
-                                          "--follow-ms", "100", "--store-silence-ms", "1500"});
-  ASSERT_TRUE(server.started()) << server.error();
-  client::ClientConfig cc;
-  cc.target = server.target();
-  cc.deadline = std::chrono::milliseconds(20'000);
-  client::Client c(cc);
-  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
-  ASSERT_TRUE(c.CreateSession("before", "before", "sim").ok());
-  const v1::Submap sent = ::cairn::testing::WireSubmap("before/0", "before", ::cairn::testing::Street(2000, 902),
-                                                       ::cairn::testing::At(0, 0, 0));
-  ASSERT_TRUE(c.IngestSubmaps({sent}).ok());
-  ASSERT_TRUE(c.CommitSession("before").ok());
+  ASSERT_NO_FATAL_FAILURE(Start({"--store-silence-ms", "1500"}, "before", 902, std::chrono::milliseconds(20'000)));
+  client::Client& c = *client_;
+  const v1::Submap& sent = sent_;
 
   struct Thaw {  // never leave the suite's PostgreSQL stopped
     const char* script;
@@ -126,16 +142,11 @@ TEST(StoreOutage, CallsFailUnavailableWhilePostgresIsStoppedAndRecoverAfterItCon
   std::printf("a call failed UNAVAILABLE %.3f s after PostgreSQL stopped (silence limit 1.5 s)\n", failed_after_s);
 
   ASSERT_TRUE(RunScript(thaw)) << "could not continue PostgreSQL";
-  const auto back = Clock::now();
-  grpc::Status again;
-  while (Clock::now() - back < std::chrono::seconds(30)) {
-    again = c.CreateSession("during", "during", "sim");
-    if (again.ok()) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
+  double recovered_s = 0;
+  const grpc::Status again =
+      UntilOk([&] { return c.CreateSession("during", "during", "sim"); }, std::chrono::seconds(30), &recovered_s);
   ASSERT_TRUE(again.ok()) << again.error_message();
-  std::printf("recovered %.3f s after PostgreSQL continued\n",
-              std::chrono::duration<double>(Clock::now() - back).count());
+  std::printf("recovered %.3f s after PostgreSQL continued\n", recovered_s);
   got.clear();
   ASSERT_TRUE(c.GetSubmaps({"before/0"}, &got).ok());
   EXPECT_EQ(got.at(0).geometry().draco().blob(), sent.geometry().draco().blob()) << "nothing acknowledged is lost";

@@ -11,6 +11,10 @@
 
 namespace cairn::testing {
 
+// A loopback port free at the time of the call (bound, read, closed), for
+// servers that take a fixed second port (health_listen, metrics_listen).
+int FreeLoopbackPort();
+
 class ServerProcess {
  public:
   // Starts the server and waits until it reported its port; `extra` flags
