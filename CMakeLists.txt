@@ -18,6 +18,19 @@ endif()
 
 option(CAIRN_BUILD_TESTS "Build tests" ON)
 option(CAIRN_BUILD_BENCH "Build benchmarks" ON)
+# The sanitizer build (scripts/test-sanitized.sh): everything, tests and the
+# servers they start included, under AddressSanitizer and UBSan (an error
+# aborts). With clang the code also carries libFuzzer's coverage hooks, so
+# the RPC handler fuzz target (tests/fuzz/fuzz_handlers.cpp) builds here.
+option(CAIRN_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(CAIRN_SANITIZE)
+  set(CAIRN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
+  add_compile_options(${CAIRN_SAN_FLAGS})
+  add_link_options(${CAIRN_SAN_FLAGS})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    add_compile_options(-fsanitize=fuzzer-no-link)
+  endif()
+endif()
 
 find_package(Eigen3 3.3 REQUIRED CONFIG)
 find_package(draco REQUIRED CONFIG)

@@ -94,7 +94,9 @@ int main(int argc, char** argv) {
   const int hyp = model->config.yaw_search() ? model->config.yaw_hypotheses : 1;
   std::printf("%-10s %8s %7s %7s %10s %14s %16s %18s %10s\n", "cloud", "points", "cells", "tokens", "encode_ms",
               "descriptor_ms", "(tokens_ms)", ("query_x" + std::to_string(hyp) + "_ms").c_str(), "decode_ms");
-  for (const auto& [name, pts] : clouds) {
+  for (const auto& entry : clouds) {
+    const auto& name = entry.first;  // named, not bound: lambdas capture it (clang 14)
+    const auto& pts = entry.second;
     EncodedCloud enc;
     const double enc_ms = MedianMs(reps, [&] { enc = EncodeCloud(*model, pts); });
     RowMatrixXf tok;

@@ -42,6 +42,14 @@ struct ClientConfig {
   int localize_reconnects = 3;
 
   std::chrono::milliseconds retry_backoff{200};
+  // Dead connections (a radio link that dropped without a FIN, a network
+  // partition) are noticed by HTTP/2 pings this often, each answered within
+  // keepalive_timeout; 0: no pings. 15 s stays above the server's minimum
+  // ping interval (10 s). A lost connection is retried with backoff up to
+  // max_reconnect_backoff (gRPC's default grows to 120 s).
+  std::chrono::milliseconds keepalive{15'000};
+  std::chrono::milliseconds keepalive_timeout{5'000};
+  std::chrono::milliseconds max_reconnect_backoff{10'000};
 
   // Security. tls_ca (PEM): talk TLS and trust this CA (empty with TLS on:
   // the system's roots); tls_cert + tls_key: a client certificate (mTLS);
@@ -80,6 +88,9 @@ class LocalizeStream {
   bool Send(const v1::Scan& scan);
   bool Read(v1::LocalizationResult* result);
   grpc::Status Finish();  // half-closes, drains unread results, returns the call's status
+  // Ends the call from any thread (a Read waiting on it returns false):
+  // for a caller that will not wait longer for an answer.
+  void Cancel() { context_.TryCancel(); }
 
  private:
   grpc::ClientContext context_;

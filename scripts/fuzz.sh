@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (tests/fuzz, clang, -fsanitize=fuzzer,
-# address,undefined) into build-fuzz/ and runs each for SECONDS (default 60)
+# address,undefined) into build-fuzz/, the RPC handler target fuzz_handlers
+# into the sanitizer build build-asan/ (scripts/test-sanitized.sh; it needs
+# the whole server), and runs each for SECONDS (default 60)
 # from the committed seed corpus (tests/fuzz/corpus/TARGET; new inputs go to
 # build-fuzz/corpus/TARGET). Prints executions per second per target; a
 # crash stops the run with the reproducer's path and exit status 1.
@@ -17,7 +19,11 @@ if [ "${1:-}" = --seeds ]; then SEEDS=1; shift; fi
 SECONDS_EACH=${1:-60}
 [ $# -gt 0 ] && shift
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_handlers)
+SAN_B=${CAIRN_SANITIZE_BUILD_DIR:-build-asan}
+bin() { if [ "$1" = fuzz_handlers ]; then echo "$SAN_B/tests/$1"; else echo "$B/$1"; fi; }
+DECODERS=() HANDLERS=0
+for t in "${TARGETS[@]}"; do if [ "$t" = fuzz_handlers ]; then HANDLERS=1; else DECODERS+=("$t"); fi; done
 
 CLANG=$(command -v clang++-14 || command -v clang++ || true)
 if [ -z "$CLANG" ] || [ ! -e "$(dirname "$(readlink -f "$CLANG")")/../lib/clang" ]; then
@@ -31,10 +37,15 @@ if [ ! -f "$B/build.ninja" ]; then
     { cat "$B.configure.log" >&2; exit 1; }
   rm -f "$B.configure.log"
 fi
-echo "fuzz: building ${TARGETS[*]} in $B"
-cmake --build "$B" -j "${CAIRN_JOBS:-$(nproc)}" --target "${TARGETS[@]}" make_seeds | grep -E "error|FAILED" -A5 || true
-for t in "${TARGETS[@]}" make_seeds; do
-  [ -x "$B/$t" ] || { echo "fuzz: $B/$t did not build" >&2; cmake --build "$B" --target "$t" 2>&1 | tail -30; exit 1; }
+echo "fuzz: building ${DECODERS[*]} make_seeds in $B"
+cmake --build "$B" -j "${CAIRN_JOBS:-$(nproc)}" --target "${DECODERS[@]}" make_seeds | grep -E "error|FAILED" -A5 || true
+if [ "$HANDLERS" = 1 ] && [ "$SEEDS" = 0 ]; then
+  CAIRN_BUILD_DIR=$SAN_B scripts/test-sanitized.sh --configure
+  echo "fuzz: building fuzz_handlers in $SAN_B"
+  cmake --build "$SAN_B" -j "${CAIRN_JOBS:-$(nproc)}" --target fuzz_handlers | grep -E "error|FAILED" -A5 || true
+fi
+for t in "${DECODERS[@]}" make_seeds $([ "$HANDLERS" = 1 ] && [ "$SEEDS" = 0 ] && echo fuzz_handlers); do
+  [ -x "$(bin "$t")" ] || { echo "fuzz: $(bin "$t") did not build" >&2; exit 1; }
 done
 if [ "$SEEDS" = 1 ]; then
   rm -rf tests/fuzz/corpus
@@ -50,7 +61,7 @@ for t in "${TARGETS[@]}"; do
   log="$B/$t.log"
   set +e
   ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
-    "$B/$t" -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
+    "$(bin "$t")" -max_total_time="$SECONDS_EACH" -timeout=10 -rss_limit_mb=2048 -malloc_limit_mb=1024 \
     -print_final_stats=1 -artifact_prefix="$B/crashes/$t/" "$work" "tests/fuzz/corpus/$t" > "$log" 2>&1
   rc=$?
   set -e

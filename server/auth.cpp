@@ -62,20 +62,20 @@ std::optional<std::string> BearerToken(const std::multimap<grpc::string_ref, grp
 
 class TokenProcessor final : public grpc::AuthMetadataProcessor {
  public:
-  TokenProcessor(TokenKey key, TokenCheck check) : key_(std::move(key)), check_(std::move(check)) {}
+  TokenProcessor(std::vector<TokenKey> keys, TokenCheck check) : keys_(std::move(keys)), check_(std::move(check)) {}
   bool IsBlocking() const override { return false; }  // an HMAC or signature check, no I/O
   grpc::Status Process(const InputMetadata& md, grpc::AuthContext*, OutputMetadata*, OutputMetadata*) override {
     bool malformed = false;
     auto token = BearerToken(md, &malformed);
     if (malformed) return {grpc::StatusCode::UNAUTHENTICATED, "the authorization header must be 'Bearer <token>'"};
     if (!token) return grpc::Status::OK;  // anonymous: health answers; the handlers refuse MapService calls
-    auto caller = VerifyToken(key_, check_, *token);
+    auto caller = VerifyToken(keys_, check_, *token);
     if (!caller) return {grpc::StatusCode::UNAUTHENTICATED, caller.error()};
     return grpc::Status::OK;
   }
 
  private:
-  TokenKey key_;
+  std::vector<TokenKey> keys_;
   TokenCheck check_;
 };
 
@@ -121,20 +121,32 @@ Result<TokenKey> LoadTokenKey(const std::string& path) {
   return key;
 }
 
-Result<Caller> VerifyToken(const TokenKey& key, const TokenCheck& check, const std::string& token,
+Result<Caller> VerifyToken(const std::vector<TokenKey>& keys, const TokenCheck& check, const std::string& token,
                            SysClock::time_point now) {
-  jwt_t* raw = nullptr;
-  if (jwt_decode(&raw, token.c_str(), reinterpret_cast<const unsigned char*>(key.bytes.data()),
-                 static_cast<int>(key.bytes.size())) != 0 ||
-      !raw)
-    return MakeError("the token is malformed or its signature does not verify with this server's key");
-  JwtPtr jwt(raw);
-  const jwt_alg_t alg = jwt_get_alg(jwt.get());
-  const bool hmac = alg == JWT_ALG_HS256 || alg == JWT_ALG_HS384 || alg == JWT_ALG_HS512;
-  const bool rsa = alg == JWT_ALG_RS256 || alg == JWT_ALG_RS384 || alg == JWT_ALG_RS512;
-  const bool ec = alg == JWT_ALG_ES256 || alg == JWT_ALG_ES384 || alg == JWT_ALG_ES512;
-  if ((key.kind == TokenKey::Kind::kHmac && !hmac) || (key.kind != TokenKey::Kind::kHmac && !(rsa || ec)))
-    return MakeError(std::string("the token's algorithm ") + jwt_alg_str(alg) + " does not match this server's key");
+  // The first key whose kind fits the token's algorithm and whose signature
+  // verifies; a key of the wrong kind never sees the token (no alg confusion).
+  JwtPtr jwt;
+  std::string why = "the token is malformed or its signature does not verify with this server's key" +
+                    std::string(keys.size() > 1 ? "s" : "");
+  for (const TokenKey& key : keys) {
+    jwt_t* raw = nullptr;
+    if (jwt_decode(&raw, token.c_str(), reinterpret_cast<const unsigned char*>(key.bytes.data()),
+                   static_cast<int>(key.bytes.size())) != 0 ||
+        !raw)
+      continue;
+    JwtPtr decoded(raw);
+    const jwt_alg_t alg = jwt_get_alg(decoded.get());
+    const bool hmac = alg == JWT_ALG_HS256 || alg == JWT_ALG_HS384 || alg == JWT_ALG_HS512;
+    const bool rsa = alg == JWT_ALG_RS256 || alg == JWT_ALG_RS384 || alg == JWT_ALG_RS512;
+    const bool ec = alg == JWT_ALG_ES256 || alg == JWT_ALG_ES384 || alg == JWT_ALG_ES512;
+    if ((key.kind == TokenKey::Kind::kHmac && !hmac) || (key.kind != TokenKey::Kind::kHmac && !(rsa || ec))) {
+      why = std::string("the token's algorithm ") + jwt_alg_str(alg) + " does not match this server's key";
+      continue;
+    }
+    jwt = std::move(decoded);
+    break;
+  }
+  if (!jwt) return MakeError(why);
   const int64_t t = std::chrono::duration_cast<std::chrono::seconds>(now.time_since_epoch()).count();
   errno = 0;
   const long exp = jwt_get_grant_int(jwt.get(), "exp");
@@ -212,8 +224,9 @@ Result<Caller> Authorizer::Identify(const grpc::ServerContextBase& ctx) const {
   auto token = BearerToken(ctx.client_metadata(), &malformed);
   if (malformed) return MakeError("the authorization header must be 'Bearer <token>'");
   if (token) {
-    if (!config_.key) return MakeError("this server takes no tokens (no auth_token_key); use a client certificate");
-    return VerifyToken(*config_.key, config_.check, *token);
+    if (config_.keys.empty())
+      return MakeError("this server takes no tokens (no auth_token_key); use a client certificate");
+    return VerifyToken(config_.keys, config_.check, *token);
   }
   auto auth = ctx.auth_context();
   if (auth && auth->IsPeerAuthenticated()) {
@@ -236,6 +249,7 @@ grpc::Status Authorizer::Authorize(grpc::CallbackServerContext* ctx, const char*
     auto id = Identify(*ctx);
     if (!id) return {grpc::StatusCode::UNAUTHENTICATED, id.error()};
     who = *id;
+    if (caller) *caller = who;  // logged even when the role is too low
     if (who.role == Role::kNone)
       return {grpc::StatusCode::UNAUTHENTICATED,
               std::string(method) + " needs credentials: a token (authorization: Bearer ...) or a client certificate"};
@@ -261,8 +275,8 @@ grpc::Status Authorizer::Authorize(grpc::CallbackServerContext* ctx, const char*
 }
 
 std::shared_ptr<grpc::AuthMetadataProcessor> Authorizer::MakeProcessor() const {
-  if (!config_.key) return nullptr;
-  return std::make_shared<TokenProcessor>(*config_.key, config_.check);
+  if (config_.keys.empty()) return nullptr;
+  return std::make_shared<TokenProcessor>(config_.keys, config_.check);
 }
 
 }  // namespace cairn::server

@@ -19,6 +19,7 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
+#include <vector>
 
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/security/auth_metadata_processor.h>
@@ -53,9 +54,15 @@ struct TokenCheck {
 };
 
 // Verifies signature, algorithm (must match the key's kind: no alg
-// confusion), exp (required), nbf, iat, iss, and the role claim.
-Result<Caller> VerifyToken(const TokenKey& key, const TokenCheck& check, const std::string& token,
+// confusion), exp (required), nbf, iat, iss, and the role claim. With
+// several keys (rotation: the new key beside the old one until every token
+// signed with the old one has expired) a token signed by any of them passes.
+Result<Caller> VerifyToken(const std::vector<TokenKey>& keys, const TokenCheck& check, const std::string& token,
                            std::chrono::system_clock::time_point now = std::chrono::system_clock::now());
+inline Result<Caller> VerifyToken(const TokenKey& key, const TokenCheck& check, const std::string& token,
+                                  std::chrono::system_clock::time_point now = std::chrono::system_clock::now()) {
+  return VerifyToken(std::vector<TokenKey>{key}, check, token, now);
+}
 
 // Signs a token (tools/cairn-token, tests): `key` a HS256 secret or a PEM
 // private key (RS256 / ES256 by its kind).
@@ -82,7 +89,7 @@ class RateLimiter {
 
 struct AuthConfig {
   bool enabled = false;  // token key or client CA configured: every MapService call needs a role
-  std::optional<TokenKey> key;
+  std::vector<TokenKey> keys;  // any of them verifies a token; empty: no tokens
   TokenCheck check;
   double rate_per_s = 0;  // 0: no rate limit
   double rate_burst = 0;

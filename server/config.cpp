@@ -82,9 +82,13 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   app.add_option("--max-concurrent-streams", c->max_concurrent_streams, "streaming calls served at once")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
-  app.add_option("--workers", c->workers, "threads for heavy work (0: one per core)")
+  app.add_option("--workers", c->workers, "threads for queries (0: one per core)")
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
+  app.add_option("--store-workers", c->store_workers,
+                 "threads for calls that wait on the store: sessions, ingest, map info")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 1024));
   app.add_option("--max-queued-jobs", c->max_queued_jobs, "heavy jobs waiting for a worker")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));

@@ -21,7 +21,11 @@ struct ServerConfig {
   int store_silence_ms = 10000;        // PostgreSQL: a call hearing nothing this long fails UNAVAILABLE
   int max_message_bytes = 16 << 20;    // per message, both directions
   int max_concurrent_streams = 64;     // streaming calls at once; RESOURCE_EXHAUSTED past it
-  int workers = 0;                     // threads for heavy work (decode, descriptors, queries); 0 = cores
+  int workers = 0;                     // threads for queries (decode, descriptors, retrieval, pose); 0 = cores
+  // Threads for calls that wait on the store (sessions, ingest, map info):
+  // apart from the query threads, so a slow or frozen database never holds
+  // up localization, which runs from memory.
+  int store_workers = 2;
   size_t max_queued_jobs = 64;         // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
   // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks
@@ -49,8 +53,9 @@ struct ServerConfig {
   int tls_reload_s = 60;
   bool insecure_plaintext = false;
   // Callers. auth_token_key: the JWT verification key (an HS256 secret file
-  // or a PEM public key); with it, or with tls_client_ca, every MapService
-  // call needs a role (server/auth.h). Health never does.
+  // or a PEM public key), or several, comma-separated, while keys rotate;
+  // with it, or with tls_client_ca, every MapService call needs a role
+  // (server/auth.h). Health never does.
   std::string auth_token_key;
   std::string auth_issuer;  // required `iss` when set
   int auth_leeway_s = 30;   // clock skew allowed on token times

@@ -1,5 +1,7 @@
 #include "server/credentials.h"
 
+#include <sstream>
+
 #include <grpcpp/security/tls_certificate_provider.h>
 #include <grpcpp/security/tls_credentials_options.h>
 
@@ -29,15 +31,18 @@ bool IsLoopbackAddress(const std::string& listen) {
 
 Result<AuthConfig> MakeAuthConfig(const ServerConfig& c) {
   AuthConfig a;
-  if (!c.auth_token_key.empty()) {
-    auto key = LoadTokenKey(c.auth_token_key);
+  // "old.pem,new.pem": both verify during a key rotation.
+  std::stringstream paths(c.auth_token_key);
+  for (std::string path; std::getline(paths, path, ',');) {
+    if (path.empty()) continue;
+    auto key = LoadTokenKey(path);
     if (!key) return MakeError("auth_token_key: " + key.error());
     if (key->kind != TokenKey::Kind::kHmac && key->bytes.find("PRIVATE KEY") != std::string::npos)
-      return MakeError("auth_token_key: " + c.auth_token_key +
+      return MakeError("auth_token_key: " + path +
                        " is a private key; give the server the public key (openssl pkey -pubout)");
-    a.key = std::move(key).value();
+    a.keys.push_back(std::move(key).value());
   }
-  a.enabled = a.key.has_value() || !c.tls_client_ca.empty();
+  a.enabled = !a.keys.empty() || !c.tls_client_ca.empty();
   a.check.issuer = c.auth_issuer;
   a.check.leeway_s = c.auth_leeway_s;
   a.rate_per_s = c.rate_limit_per_s;

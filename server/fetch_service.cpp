@@ -126,7 +126,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
     Done(Status::OK);
   }
   void Done(const Status& st) {
-    svc_->LogCall(method_, ctx_, st, start_, "sent=" + std::to_string(sent_));
+    svc_->LogCall(method_, ctx_, slot_.caller(), st, start_, "sent=" + std::to_string(sent_));
     this->Finish(st);
   }
 

@@ -74,7 +74,7 @@ class AckedIngestReactor final : public grpc::ServerBidiReactor<v1::IngestSubmap
   }
   void OnReadDone(bool ok) override {
     if (!ok) return Done(Status::OK);  // half-closed: every message was acknowledged
-    const bool queued = svc_->work().TrySubmit([this] {
+    const bool queued = svc_->store_work().TrySubmit([this] {
       if (ctx_->IsCancelled()) return Done(Cancelled("cancelled by the client"));
       ack_.Clear();
       ack_.set_message_index(messages_);
@@ -95,7 +95,7 @@ class AckedIngestReactor final : public grpc::ServerBidiReactor<v1::IngestSubmap
 
  private:
   void Done(const Status& st) {
-    svc_->LogCall("IngestSubmapsAcked", ctx_, st, start_,
+    svc_->LogCall("IngestSubmapsAcked", ctx_, slot_.caller(), st, start_,
                   "acked=" + std::to_string(messages_) + " stored=" + std::to_string(stored_) +
                       " present=" + std::to_string(present_));
     Finish(st);

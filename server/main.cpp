@@ -74,12 +74,15 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     return 1;
   }
   cairn::server::WorkQueue work(config.workers, config.max_queued_jobs);
+  cairn::server::WorkQueue store_work(config.store_workers, config.max_queued_jobs);
   cairn::server::Metrics metrics;
-  cairn::server::MapServiceImpl service(config, **state, work, auth, metrics);
+  cairn::server::MapServiceImpl service(config, **state, work, store_work, auth, metrics);
   cairn::server::MapState* map_state = state->get();
-  metrics.SetGauges([&work, &service, map_state, &config] {
+  metrics.SetGauges([&work, &store_work, &service, map_state, &config] {
     std::vector<cairn::server::Gauge> g;
-    g.push_back({"cairn_work_queue_jobs", "Heavy jobs waiting for a worker.", "", double(work.queued())});
+    g.push_back({"cairn_work_queue_jobs", "Query jobs waiting for a query worker.", "", double(work.queued())});
+    g.push_back({"cairn_store_queue_jobs", "Store-bound jobs (sessions, ingest) waiting for a store worker.", "",
+                 double(store_work.queued())});
     g.push_back({"cairn_work_queue_capacity", "Most jobs that may wait (max_queued_jobs).", "",
                  double(config.max_queued_jobs)});
     g.push_back({"cairn_open_streams", "Streaming calls open now.", "", double(service.open_streams())});
@@ -92,6 +95,13 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
                  double(map_state->cursor().commit_seq)});
     g.push_back({"cairn_store_read_only", "1 on a read replica (a PostgreSQL hot standby).", "",
                  map_state->store().read_only() ? 1.0 : 0.0});
+    if (config.follow_ms > 0)  // without a follower the index is only updated by this server's commits
+      g.push_back({"cairn_index_age_seconds",
+                   "Seconds since the index was last found up to date with the store (grows while it is away).", "",
+                   map_state->index_age_s()});
+    if (map_state->store().read_only())
+      g.push_back({"cairn_replica_lag_seconds", "How far this read replica's database trails the primary.", "",
+                   map_state->replica_lag_s()});
     return g;
   });
   std::unique_ptr<cairn::server::MetricsEndpoint> metrics_http;
@@ -185,6 +195,7 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
   server->Shutdown(grace);  // returns once every call has finished or was cancelled at the deadline
   if (health_server) health_server->Shutdown();
   work.Shutdown();
+  store_work.Shutdown();
   spdlog::info("stopped");
   return 0;  // the store closes as `state` goes out of scope
 }

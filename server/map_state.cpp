@@ -32,11 +32,26 @@ MapState::~MapState() {
   if (follower_.joinable()) follower_.join();
 }
 
+namespace {
+int64_t SteadyNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now().time_since_epoch())
+      .count();
+}
+}  // namespace
+
 Result<size_t> MapState::Rebuild() {
   std::lock_guard update(update_mu_);
+  const int64_t asked = SteadyNs();
   auto at = store_->Changes();
   if (!at) return MakeError(at.error());
-  return RebuildLocked(*at);
+  auto n = RebuildLocked(*at);
+  if (n) fresh_at_ns_ = asked;
+  return n;
+}
+
+double MapState::index_age_s() const {
+  const int64_t at = fresh_at_ns_.load();
+  return at < 0 ? -1.0 : double(SteadyNs() - at) / 1e9;
 }
 
 Result<size_t> MapState::RebuildLocked(const ChangeCursor& at) {
@@ -59,8 +74,15 @@ Result<size_t> MapState::RebuildLocked(const ChangeCursor& at) {
 
 Result<size_t> MapState::Refresh() {
   std::lock_guard update(update_mu_);
+  const int64_t asked = SteadyNs();
   auto now = store_->Changes();
   if (!now) return MakeError(now.error());
+  auto result = RefreshLocked(*now);
+  if (result) fresh_at_ns_ = asked;
+  return result;
+}
+
+Result<size_t> MapState::RefreshLocked(const ChangeCursor& now) {
   ChangeCursor had;
   std::shared_ptr<PlaceMap> map;
   {
@@ -68,8 +90,8 @@ Result<size_t> MapState::Refresh() {
     had = cursor_;
     map = map_;
   }
-  if (!map || now->epoch != had.epoch) return RebuildLocked(*now);
-  if (now->commit_seq == had.commit_seq) return size_t{0};
+  if (!map || now.epoch != had.epoch) return RebuildLocked(now);
+  if (now.commit_seq == had.commit_seq) return size_t{0};
   auto sessions = store_->SessionsCommittedAfter(had.commit_seq);
   if (!sessions) return MakeError(sessions.error());
   size_t added = 0;
@@ -87,7 +109,7 @@ Result<size_t> MapState::Refresh() {
     }
   }
   std::lock_guard lock(snapshot_mu_);
-  cursor_.commit_seq = now->commit_seq;
+  cursor_.commit_seq = now.commit_seq;
   return added;
 }
 
@@ -98,6 +120,10 @@ void MapState::StartFollowing(std::chrono::milliseconds period) {
       lock.unlock();
       const auto t0 = std::chrono::steady_clock::now();
       auto added = Refresh();
+      if (store_->read_only()) {
+        auto lag = store_->ReplicationLagSeconds();
+        replica_lag_s_ = lag ? *lag : -1.0;
+      }
       if (!added) {
         spdlog::warn("following the store: {}", added.error());
       } else if (*added > 0) {

@@ -81,10 +81,18 @@ class MapState {
   // Empty until the first Rebuild finished (the server is NOT_SERVING then).
   MapLease place_map() const;
   ChangeCursor cursor() const;
+  // Seconds since the index was last found up to date with the store (by a
+  // Rebuild or a Refresh); a follower keeps it near its period, and it grows
+  // while the store cannot be read. -1 before the first.
+  double index_age_s() const;
+  // A read replica's lag behind the primary, as last measured by the
+  // follower (ReplicationLagSeconds); -1 when unknown or not a replica.
+  double replica_lag_s() const { return replica_lag_s_.load(); }
 
  private:
   MapState(std::unique_ptr<MapStore> store, const PlaceConfig& place) : store_(std::move(store)), place_(place) {}
   Result<size_t> RebuildLocked(const ChangeCursor& at);
+  Result<size_t> RefreshLocked(const ChangeCursor& now);
 
   std::unique_ptr<MapStore> store_;
   PlaceConfig place_;
@@ -93,6 +101,8 @@ class MapState {
   std::shared_ptr<PlaceMap> map_;
   mutable UpdateFirstLock index_lock_;  // queries share it; Add takes it alone
   ChangeCursor cursor_;                  // what map_ holds (under update_mu_; read under snapshot_mu_)
+  std::atomic<int64_t> fresh_at_ns_{-1};  // steady clock of the last up-to-date check
+  std::atomic<double> replica_lag_s_{-1};
   std::thread follower_;
   std::mutex follow_mu_;
   std::condition_variable follow_cv_;

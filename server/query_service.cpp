@@ -27,7 +27,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
   }
   void OnReadDone(bool ok) override {
     if (!ok) return Done(Status::OK);  // LogCall reports a vanished client as CANCELLED
-    const bool queued = svc_->work().TrySubmit([this] {
+    const bool queued = svc_->query_work().TrySubmit([this] {
       resp_.Clear();
       auto st = svc_->RunQuery(req_.has_scan() ? &req_.scan() : nullptr, req_.scan().sequence(), ctx_,
                                resp_.mutable_result());
@@ -55,7 +55,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
     resp_.mutable_result()->set_error_message(st.error_message());
   }
   void Done(const Status& st) {
-    svc_->LogCall("Localize", ctx_, st, start_, "results=" + std::to_string(results_));
+    svc_->LogCall("Localize", ctx_, slot_.caller(), st, start_, "results=" + std::to_string(results_));
     Finish(st);
   }
 
@@ -190,7 +190,7 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
 
 grpc::ServerUnaryReactor* MapServiceImpl::QueryPlace(grpc::CallbackServerContext* ctx, const v1::QueryPlaceRequest* req,
                                                      v1::QueryPlaceResponse* resp) {
-  return Unary("QueryPlace", ctx, [this, ctx, req, resp]() -> Status {
+  return Unary("QueryPlace", ctx, query_work_, [this, ctx, req, resp]() -> Status {
     return RunQuery(req->has_scan() ? &req->scan() : nullptr, req->scan().sequence(), ctx, resp->mutable_result());
   });
 }

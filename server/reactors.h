@@ -21,19 +21,22 @@ class StreamSlot {
   }
   // OK when admitted; else the auth status, or RESOURCE_EXHAUSTED naming the limit.
   grpc::Status Acquire(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method) {
-    if (auto st = svc->Authorize(ctx, method); !st.ok()) return st;
+    if (auto st = svc->Authorize(ctx, method, &caller_); !st.ok()) return st;
     if (!svc->AcquireStream())
       return Exhausted("too many concurrent streams (limit " + std::to_string(svc->config().max_concurrent_streams) +
                        "); retry later");
     svc_ = svc;
     return grpc::Status::OK;
   }
+  const Caller& caller() const { return caller_; }
 
  private:
   MapServiceImpl* svc_ = nullptr;
+  Caller caller_;
 };
 
-// A client stream whose messages are handled in order on a worker: the
+// A client stream whose messages are handled in order on a store worker
+// (ingest): the
 // next read starts only after a message was handled, so a stream holds one
 // message in memory. A message's error ends the call, naming the message.
 // Subclasses implement Handle, EndOfStream and Detail; create with New().
@@ -47,7 +50,7 @@ class OrderedReadReactor : public grpc::ServerReadReactor<Req> {
     return r;
   }
   void OnReadDone(bool ok) override {
-    const bool queued = svc_->work().TrySubmit([this, ok] {
+    const bool queued = svc_->store_work().TrySubmit([this, ok] {
       if (ctx_->IsCancelled()) return Done(Cancelled("cancelled by the client"));
       if (!ok) return Done(EndOfStream());  // the client half-closed
       if (auto st = Handle(req_); !st.ok())
@@ -77,7 +80,7 @@ class OrderedReadReactor : public grpc::ServerReadReactor<Req> {
     this->StartRead(&req_);
   }
   void Done(const grpc::Status& st) {
-    svc_->LogCall(method_, ctx_, st, start_, Detail());
+    svc_->LogCall(method_, ctx_, slot_.caller(), st, start_, Detail());
     this->Finish(st);
   }
 

@@ -28,9 +28,14 @@ Status CheckWritable(const MapStore& store) {
       "sessions and ingest to a server on the primary");
 }
 
-MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth,
-                               Metrics& metrics)
-    : config_(config), state_(state), work_(work), auth_(auth), metrics_(metrics) {
+MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& query_work,
+                               WorkQueue& store_work, Authorizer& auth, Metrics& metrics)
+    : config_(config),
+      state_(state),
+      query_work_(query_work),
+      store_work_(store_work),
+      auth_(auth),
+      metrics_(metrics) {
   if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
 }
 
@@ -42,8 +47,8 @@ api::WireLimits MapServiceImpl::limits() const {
   return l;
 }
 
-void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ctx, const Status& status,
-                             Clock::time_point start, const std::string& detail) const {
+void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ctx, const Caller& caller,
+                             const Status& status, Clock::time_point start, const std::string& detail) const {
   // A stream whose client vanished ends as if it finished normally (the read
   // fails); the cancellation is what happened.
   const Status st = status.ok() && ctx->IsCancelled() ? Cancelled("the client cancelled or went away") : status;
@@ -53,12 +58,14 @@ void MapServiceImpl::LogCall(const char* method, grpc::CallbackServerContext* ct
   if (config_.log_format == "json") {
     char num[32];
     std::snprintf(num, sizeof num, "%.1f", ms);
-    spdlog::log(level, "{{\"call\":{},\"peer\":{},\"status\":\"{}\",\"ms\":{}{}{}}}", JsonString(method),
-                JsonString(ctx->peer()), CodeName(st.error_code()), num, JsonFields(detail),
+    spdlog::log(level, "{{\"call\":{},\"peer\":{},\"caller\":{},\"role\":\"{}\",\"status\":\"{}\",\"ms\":{}{}{}}}",
+                JsonString(method), JsonString(ctx->peer()), JsonString(caller.identity), RoleName(caller.role),
+                CodeName(st.error_code()), num, JsonFields(detail),
                 st.ok() ? "" : ",\"error\":" + JsonString(st.error_message()));
     return;
   }
-  spdlog::log(level, "call method={} peer=\"{}\" status={} ms={:.1f}{}{}{}", method, EscapeLogField(ctx->peer()),
+  spdlog::log(level, "call method={} peer=\"{}\" caller=\"{}\" role={} status={} ms={:.1f}{}{}{}", method,
+              EscapeLogField(ctx->peer()), EscapeLogField(caller.identity), RoleName(caller.role),
               CodeName(st.error_code()), ms, detail.empty() ? "" : " ", detail,
               st.ok() ? "" : " error=\"" + EscapeLogField(st.error_message()) + "\"");
 }
@@ -74,7 +81,7 @@ bool MapServiceImpl::AcquireStream() {
 grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
                                                         const v1::CreateSessionRequest* req,
                                                         v1::CreateSessionResponse* resp) {
-  return Unary("CreateSession", ctx, [this, req, resp]() -> Status {
+  return Unary("CreateSession", ctx, store_work_, [this, req, resp]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->id(), "id"); !st.ok()) return st;
     auto existing = state_.store().GetSession(req->id());
@@ -100,7 +107,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerContext* ctx,
                                                         const v1::CommitSessionRequest* req,
                                                         v1::CommitSessionResponse* resp) {
-  return Unary("CommitSession", ctx, [this, req, resp]() -> Status {
+  return Unary("CommitSession", ctx, store_work_, [this, req, resp]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
@@ -130,7 +137,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
 
 grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerContext* ctx,
                                                        const v1::AbortSessionRequest* req, v1::AbortSessionResponse*) {
-  return Unary("AbortSession", ctx, [this, req]() -> Status {
+  return Unary("AbortSession", ctx, store_work_, [this, req]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = state_.store().AbortSession(req->session_id()); !st) return StoreFailed(st);
@@ -140,7 +147,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerConte
 
 grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerContext* ctx, const v1::ListSessionsRequest*,
                                                        v1::ListSessionsResponse* resp) {
-  return Unary("ListSessions", ctx, [this, resp]() -> Status {
+  return Unary("ListSessions", ctx, store_work_, [this, resp]() -> Status {
     auto sessions = state_.store().ListSessions();
     if (!sessions) return StoreFailed(sessions);
     for (const auto& s : *sessions) *resp->add_sessions() = api::FromSession(s);
@@ -151,7 +158,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
                                                         const v1::DeleteSessionRequest* req,
                                                         v1::DeleteSessionResponse*) {
-  return Unary("DeleteSession", ctx, [this, req]() -> Status {
+  return Unary("DeleteSession", ctx, store_work_, [this, req]() -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
@@ -167,7 +174,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
 
 grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext* ctx, const v1::GetMapInfoRequest*,
                                                      v1::GetMapInfoResponse* resp) {
-  return Unary("GetMapInfo", ctx, [this, resp]() -> Status {
+  return Unary("GetMapInfo", ctx, store_work_, [this, resp]() -> Status {
     auto& store = state_.store();
     auto summary = store.Summary(/*with_blob_stats=*/false);
     if (!summary) return StoreFailed(summary);

@@ -36,7 +36,10 @@ grpc::Status CheckWritable(const MapStore& store);
 
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
-  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& work, Authorizer& auth, Metrics& metrics);
+  // `query_work` runs QueryPlace and Localize; `store_work` everything that
+  // waits on the store.
+  MapServiceImpl(const ServerConfig& config, MapState& state, WorkQueue& query_work, WorkQueue& store_work,
+                 Authorizer& auth, Metrics& metrics);
 
   grpc::ServerUnaryReactor* CreateSession(grpc::CallbackServerContext* ctx, const v1::CreateSessionRequest* req,
                                           v1::CreateSessionResponse* resp) override;
@@ -69,7 +72,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   using Clock = std::chrono::steady_clock;
   // One line per finished call. A call the client cancelled (or that lost
   // its client) is logged CANCELLED whatever status it was finished with.
-  void LogCall(const char* method, grpc::CallbackServerContext* ctx, const grpc::Status& status,
+  // `caller` is who the call was authorized as (anonymous before that).
+  void LogCall(const char* method, grpc::CallbackServerContext* ctx, const Caller& caller, const grpc::Status& status,
                Clock::time_point start, const std::string& detail = {}) const;
   // One IngestSubmaps message: validated, described and stored as one
   // transaction; ids land in `stored` / `present`.
@@ -84,10 +88,11 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
                         v1::LocalizationResult* out);
   bool AcquireStream();
   void ReleaseStream() { streams_.fetch_sub(1); }
-  WorkQueue& work() { return work_; }
+  WorkQueue& query_work() { return query_work_; }
+  WorkQueue& store_work() { return store_work_; }
   // Credentials, role and rate limit of the call (auth.h).
-  grpc::Status Authorize(grpc::CallbackServerContext* ctx, const char* method) {
-    auto st = auth_.Authorize(ctx, method);
+  grpc::Status Authorize(grpc::CallbackServerContext* ctx, const char* method, Caller* caller) {
+    auto st = auth_.Authorize(ctx, method, caller);
     if (st.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) metrics_.RateLimited();
     return st;
   }
@@ -113,18 +118,20 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   // Runs `fn` (returning grpc::Status) on a worker: store writes fsync and a
   // commit rebuilds the index, neither of which may block a gRPC thread.
   template <class Fn>
-  grpc::ServerUnaryReactor* Unary(const char* method, grpc::CallbackServerContext* ctx, Fn fn) {
+  grpc::ServerUnaryReactor* Unary(const char* method, grpc::CallbackServerContext* ctx, WorkQueue& queue, Fn fn) {
     auto* reactor = ctx->DefaultReactor();
     const auto start = Clock::now();
-    auto finish = [this, method, ctx, reactor, start](const grpc::Status& st) {
-      LogCall(method, ctx, st, start);
+    Caller caller;
+    const grpc::Status admitted = Authorize(ctx, method, &caller);
+    auto finish = [this, method, ctx, reactor, start, caller](const grpc::Status& st) {
+      LogCall(method, ctx, caller, st, start);
       reactor->Finish(st);
     };
-    if (auto st = Authorize(ctx, method); !st.ok()) {
-      finish(st);
+    if (!admitted.ok()) {
+      finish(admitted);
       return reactor;
     }
-    const bool queued = work_.TrySubmit(
+    const bool queued = queue.TrySubmit(
         [finish, fn, ctx]() mutable { finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn()); });
     if (!queued) finish(Exhausted("server work queue is full; retry later"));
     return reactor;
@@ -132,7 +139,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
 
   const ServerConfig config_;
   MapState& state_;
-  WorkQueue& work_;
+  WorkQueue& query_work_;
+  WorkQueue& store_work_;
   Authorizer& auth_;
   Metrics& metrics_;
   LocalizerConfig localizer_;

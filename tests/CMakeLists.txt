@@ -70,3 +70,14 @@ set_tests_properties(layering PROPERTIES LABELS unit)
 # would starve the other tests. Exit 77: skipped (no clang).
 add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15)
 set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT 1500 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+
+# The RPC handler fuzz target: the real service over an in-process channel
+# (tests/fuzz/fuzz_handlers.cpp). Only in the clang sanitizer build, whose
+# code carries libFuzzer's coverage hooks; scripts/fuzz.sh runs it.
+if(CAIRN_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  add_executable(fuzz_handlers fuzz/fuzz_handlers.cpp)
+  target_include_directories(fuzz_handlers PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(fuzz_handlers PRIVATE cairn_service)
+  target_link_options(fuzz_handlers PRIVATE -fsanitize=fuzzer)
+  target_compile_definitions(fuzz_handlers PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
+endif()

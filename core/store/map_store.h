@@ -103,6 +103,9 @@ class MapStore {
   virtual Result<std::string> IntegrityCheck() = 0;
   // A read replica (a PostgreSQL hot standby): reads work, writes fail.
   virtual bool read_only() const { return false; }
+  // On a read replica: how far its data trails the primary, seconds (0 when
+  // it has replayed all it received). A primary has no lag: 0.
+  virtual Result<double> ReplicationLagSeconds() { return 0.0; }
 };
 
 struct SqliteStoreConfig {

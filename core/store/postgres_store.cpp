@@ -476,6 +476,19 @@ class PostgresStore final : public MapStore {
     });
   }
 
+  Result<double> ReplicationLagSeconds() override {
+    if (!read_only_) return 0.0;
+    return GuardResult<double>("ReplicationLagSeconds", [&]() -> Result<double> {
+      pqxx::read_transaction t(*conn_);
+      // Caught up: everything received is replayed. Otherwise the age of
+      // the last transaction replayed.
+      const auto r = t.exec1(
+          "SELECT CASE WHEN pg_last_wal_receive_lsn() = pg_last_wal_replay_lsn() THEN 0 "
+          "ELSE COALESCE(EXTRACT(EPOCH FROM clock_timestamp() - pg_last_xact_replay_timestamp()), 0) END");
+      return r[0].as<double>();
+    });
+  }
+
   Result<std::vector<std::string>> SessionsCommittedAfter(uint64_t commit_seq) override {
     using Ids = std::vector<std::string>;
     return GuardResult<Ids>("SessionsCommittedAfter", [&]() -> Result<Ids> {

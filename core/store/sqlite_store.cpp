@@ -161,7 +161,7 @@ class SqliteStore final : public MapStore {
     if (created.created_ns == 0) created.created_ns = NowNs();
     Stmt st(db_, "INSERT INTO sessions(id, name, sensor, state, created_ns) VALUES(?, ?, ?, 0, ?)");
     st.Bind(1, created.id).Bind(2, created.name).Bind(3, created.sensor).Bind(4, created.created_ns);
-    if (st.Step() != SQLITE_DONE) return MakeError("CreateSession: " + st.Error());
+    if (st.Step() != SQLITE_DONE) return WriteError("CreateSession: " + st.Error());
     return created;
   }
 
@@ -185,20 +185,21 @@ class SqliteStore final : public MapStore {
     auto s = GetSessionLocked(id);
     if (!s) return MakeError("CommitSession: " + s.error());
     if (s->state == SessionState::kCommitted) return Status::Ok();  // idempotent
-    if (auto b = Exec("BEGIN IMMEDIATE"); !b) return MakeError("CommitSession: " + b.error());
+    if (auto b = Exec("BEGIN IMMEDIATE"); !b) return WriteError("CommitSession: " + b.error());
     Stmt seq(db_, "UPDATE map_changes SET commit_seq = commit_seq + 1");
     Stmt st(db_,
             "UPDATE sessions SET state = 1, committed_ns = ?, commit_seq = (SELECT commit_seq FROM map_changes) "
             "WHERE id = ? AND state = 0");
     st.Bind(1, NowNs()).Bind(2, id);
     if (seq.Step() != SQLITE_DONE || st.Step() != SQLITE_DONE) {
-      const std::string err = st.Error();
+      const Error err = WriteError("CommitSession: " + st.Error());
       (void)Exec("ROLLBACK");
-      return MakeError("CommitSession: " + err);
+      return err;
     }
     if (auto c = Exec("COMMIT"); !c) {
+      const Error err = WriteError("CommitSession: " + c.error());
       (void)Exec("ROLLBACK");
-      return MakeError("CommitSession: " + c.error());
+      return err;
     }
     return Status::Ok();
   }
@@ -221,20 +222,22 @@ class SqliteStore final : public MapStore {
 
   Result<std::vector<PutOutcome>> PutSubmaps(const std::vector<SubmapRecord>& batch) override {
     std::lock_guard lock(mu_);
-    if (auto st = Exec("BEGIN IMMEDIATE"); !st) return MakeError("PutSubmaps: " + st.error());
+    if (auto st = Exec("BEGIN IMMEDIATE"); !st) return WriteError("PutSubmaps: " + st.error());
     std::vector<PutOutcome> outcomes;
     std::set<std::string> open_checked;
     for (const SubmapRecord& r : batch) {
       auto outcome = PutOneLocked(r, &open_checked);
       if (!outcome) {
+        const Error err = WriteError("PutSubmaps: submap '" + r.meta.id + "': " + outcome.error());
         (void)Exec("ROLLBACK");  // best effort; the error above is what matters
-        return MakeError("PutSubmaps: submap '" + r.meta.id + "': " + outcome.error());
+        return err;
       }
       outcomes.push_back(*outcome);
     }
     if (auto st = Exec("COMMIT"); !st) {
+      const Error err = WriteError("PutSubmaps: commit failed: " + st.error());
       (void)Exec("ROLLBACK");
-      return MakeError("PutSubmaps: commit failed: " + st.error());
+      return err;
     }
     return outcomes;
   }
@@ -399,6 +402,17 @@ class SqliteStore final : public MapStore {
       return MakeError(path_ + ": " + msg);
     }
     return Status::Ok();
+  }
+  // A write that failed for a reason outside the map (the disk full, an I/O
+  // error, the file locked past busy_timeout) may succeed once that has
+  // passed: retryable, so the server answers UNAVAILABLE and clients retry.
+  // Read sqlite3_errcode before any ROLLBACK replaces it.
+  Error WriteError(std::string message) const {
+    const int code = sqlite3_errcode(db_) & 0xff;
+    Error e{std::move(message), code == SQLITE_FULL || code == SQLITE_IOERR || code == SQLITE_BUSY ||
+                                    code == SQLITE_LOCKED};
+    if (code == SQLITE_FULL) e.message += " (the disk holding " + path_ + " is full; free space, then retry)";
+    return e;
   }
   Status Fail(const std::string& what) { return MakeError(path_ + ": " + what + ": " + sqlite3_errmsg(db_)); }
 

@@ -95,6 +95,52 @@ int main(int argc, char** argv) {
   r.mutable_circle()->set_radius_m(50);
   r.add_held_ids("s/0");
   Put(out / "fuzz_requests", "get_region", std::string(1, '\5') + r.SerializeAsString());
+
+  // fuzz_handlers: byte 0 is the RPC (fuzz_handlers.cpp's order); the
+  // names match the sessions its map starts with ("seed" committed, "open").
+  const fs::path hd = out / "fuzz_handlers";
+  auto put = [&](int rpc, const std::string& name, const google::protobuf::Message& m) {
+    Put(hd, name, std::string(1, static_cast<char>(rpc)) + m.SerializeAsString());
+  };
+  v1::CreateSessionRequest cs;
+  cs.set_id("new");
+  cs.set_sensor("os1-64");
+  put(0, "create_session", cs);
+  v1::CommitSessionRequest cm;
+  cm.set_session_id("open");
+  put(1, "commit_session", cm);
+  v1::AbortSessionRequest ab;
+  ab.set_session_id("open");
+  put(2, "abort_session", ab);
+  put(3, "list_sessions", v1::ListSessionsRequest());
+  v1::DeleteSessionRequest del;
+  del.set_session_id("new");
+  put(4, "delete_session", del);
+  v1::IngestSubmapsRequest into_open;
+  *into_open.add_submaps() = testing::WireSubmap("open/0", "open", testing::Street(800, 21), testing::At(10, 3, 0));
+  put(5, "ingest_submaps", into_open);
+  put(6 + 13, "ingest_submaps_acked_twice", into_open);
+  v1::IngestScansRequest sc;
+  sc.set_session_id("open");
+  *sc.mutable_pose() = api::FromPose(testing::At(2, 1, 0));
+  *sc.mutable_cloud() = api::RawCloud(testing::Street(800, 22));
+  put(7 + 26, "ingest_scans_thrice", sc);
+  v1::QueryPlaceRequest qp;
+  *qp.mutable_scan()->mutable_cloud() = api::DracoCloud(testing::Street(1500, 12)).value();
+  put(8, "query_place", qp);
+  v1::LocalizeRequest lz;
+  *lz.mutable_scan()->mutable_cloud() = api::RawCloud(testing::Street(1500, 13));
+  lz.mutable_scan()->set_time_ns(5);
+  put(9 + 13, "localize_twice", lz);
+  v1::GetSubmapsRequest gs;
+  gs.add_ids("seed/1");
+  gs.add_ids("seed/9");
+  put(10, "get_submaps", gs);
+  v1::GetRegionRequest gr;
+  gr.mutable_circle()->set_radius_m(40);
+  gr.add_held_ids("seed/0");
+  put(11, "get_region", gr);
+  put(12, "get_map_info", v1::GetMapInfoRequest());
   std::printf("make_seeds: corpus in %s\n", out.c_str());
   return 0;
 }

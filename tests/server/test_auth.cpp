@@ -9,6 +9,8 @@
 //  - clock skew (the token issuer under faketime) within the leeway is accepted,
 //    beyond it refused with a message naming the problem;
 //  - per-caller rate limits answer RESOURCE_EXHAUSTED with a retry hint;
+//  - two token keys verify at once (rotation), and the call log names the
+//    caller and its role;
 //  - plaintext is refused outside loopback unless asked for.
 #include <gtest/gtest.h>
 
@@ -412,6 +414,40 @@ TEST_F(AuthTest, RateLimitsAnswerResourceExhaustedWithARetryHint) {
                             .value(),
                         &unused)
                   .ok());
+}
+
+TEST_F(AuthTest, TwoTokenKeysVerifyDuringARotationAndTheCallLogNamesTheCaller) {
+  auto flags = TlsFlags();
+  flags.insert(flags.end(),
+               {"--auth-token-key", (pki_ / "token.secret").string() + "," + (pki_ / "token-rsa.pub").string()});
+  ::cairn::testing::ServerProcess server(flags);
+  ASSERT_TRUE(server.started()) << server.error() << server.Log();
+  auto map_info = [&](const std::string& token) {
+    ClientConfig cc = Tls(server.target());
+    cc.token = token;
+    v1::GetMapInfoResponse info;
+    return Client(cc).GetMapInfo(&info);
+  };
+  const auto now = std::chrono::system_clock::now();
+  const auto rsa = server::LoadTokenKey((pki_ / "token-rsa.key").string()).value();
+  const auto old_key = server::SignToken(Secret(), "car-old", Role::kVehicle, now, std::chrono::seconds(300)).value();
+  const auto new_key = server::SignToken(rsa, "car-new", Role::kVehicle, now, std::chrono::seconds(300)).value();
+  EXPECT_TRUE(map_info(old_key).ok()) << "a token of the old key";
+  EXPECT_TRUE(map_info(new_key).ok()) << "a token of the new key";
+  server::TokenKey third = Secret();
+  third.bytes[1] = third.bytes[1] == 'a' ? 'b' : 'a';
+  const auto st = map_info(server::SignToken(third, "car-x", Role::kVehicle, now, std::chrono::seconds(300)).value());
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::UNAUTHENTICATED) << st.error_message();
+  ClientConfig cc = Tls(server.target());
+  cc.token = old_key;
+  EXPECT_EQ(Client(cc).DeleteSession("nope").error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  server.Stop();
+  const std::string log = server.Log();
+  EXPECT_NE(log.find("method=GetMapInfo peer=\"ipv4:127.0.0.1:"), std::string::npos) << log;
+  EXPECT_NE(log.find("caller=\"car-old\" role=vehicle status=OK"), std::string::npos) << log;
+  EXPECT_NE(log.find("caller=\"car-new\" role=vehicle status=OK"), std::string::npos) << log;
+  EXPECT_NE(log.find("method=DeleteSession peer="), std::string::npos) << log;
+  EXPECT_NE(log.find("caller=\"car-old\" role=vehicle status=PERMISSION_DENIED"), std::string::npos) << log;
 }
 
 TEST_F(AuthTest, PlaintextOutsideLoopbackIsRefusedUnlessAskedFor) {

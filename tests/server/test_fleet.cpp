@@ -319,9 +319,11 @@ TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
   // The schema reaches the standby by replication: retry until it is there
   // (up to 30 s: after a primary restart the standby reconnects within 5 s).
   std::unique_ptr<::cairn::testing::ServerProcess> replica;
+  const int metrics_port = ::cairn::testing::FreeLoopbackPort();
   for (int attempt = 0; attempt < 300 && !(replica && replica->started()); ++attempt) {
     replica = std::make_unique<::cairn::testing::ServerProcess>(
-        std::vector<std::string>{"--store", standby, "--store-schema", schema, "--follow-ms", "100"});
+        std::vector<std::string>{"--store", standby, "--store-schema", schema, "--follow-ms", "100",
+                                 "--metrics-listen", "127.0.0.1:" + std::to_string(metrics_port)});
     if (!replica->started()) std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   ASSERT_TRUE(replica->started()) << replica->error() << "\n" << replica->Log();
@@ -366,6 +368,20 @@ TEST(FleetReplica, AServerOnAHotStandbyServesQueriesAndRefusesWrites) {
   EXPECT_EQ(indexed(), 5u);
   std::printf("primary commit queryable on the replica's server after %.3f s (replay + one follow period)\n",
               std::chrono::duration<double>(Clock::now() - t0).count());
+
+  // The replica says it is one, and how far it trails (caught up here: a
+  // small lag), and how fresh its index is (within a few follow periods).
+  const std::string metrics = ::cairn::testing::HttpGet(metrics_port, "/metrics");
+  EXPECT_NE(metrics.find("cairn_store_read_only 1"), std::string::npos) << metrics;
+  auto gauge = [&metrics](const std::string& name) {
+    const size_t at = metrics.find("\n" + name + " ");
+    return at == std::string::npos ? -2.0 : std::stod(metrics.substr(at + name.size() + 2));
+  };
+  const double lag = gauge("cairn_replica_lag_seconds"), age = gauge("cairn_index_age_seconds");
+  EXPECT_GE(lag, 0.0) << metrics;
+  EXPECT_LT(lag, 30.0) << metrics;
+  EXPECT_GE(age, 0.0) << metrics;
+  EXPECT_LT(age, 5.0) << metrics;
 }
 
 }  // namespace

@@ -32,33 +32,6 @@ using testing::At;
 using testing::Street;
 using testing::WireSubmap;
 
-// A plain HTTP/1.0 GET on loopback; the body, or empty on failure.
-std::string HttpGet(int port, const std::string& path) {
-  int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in a{};
-  a.sin_family = AF_INET;
-  a.sin_port = htons(port);
-  a.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  timeval tv{5, 0};
-  setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-  if (connect(fd, reinterpret_cast<sockaddr*>(&a), sizeof a) != 0) {
-    close(fd);
-    return {};
-  }
-  const std::string req = "GET " + path + " HTTP/1.0\r\nHost: 127.0.0.1\r\n\r\n";
-  if (send(fd, req.data(), req.size(), 0) != static_cast<ssize_t>(req.size())) {
-    close(fd);
-    return {};
-  }
-  std::string resp;
-  char buf[8192];
-  for (ssize_t n; (n = recv(fd, buf, sizeof buf, 0)) > 0;) resp.append(buf, n);
-  close(fd);
-  const size_t body = resp.find("\r\n\r\n");
-  if (resp.rfind("HTTP/1.", 0) != 0 || resp.find(" 200 ") > 12 || body == std::string::npos) return {};
-  return resp.substr(body + 4);
-}
-
 bool Have(const char* tool) {
   return std::system((std::string("command -v ") + tool + " > /dev/null 2>&1").c_str()) == 0;
 }
@@ -96,7 +69,7 @@ class OperationsTest : public ::testing::Test {
 };
 
 TEST_F(OperationsTest, MetricsCountCallsStagesAndStateAndPassPromtool) {
-  const std::string text = HttpGet(metrics_port_, "/metrics");
+  const std::string text = ::cairn::testing::HttpGet(metrics_port_, "/metrics");
   ASSERT_FALSE(text.empty()) << "GET /metrics failed";
   for (const char* want : {"cairn_calls_total{method=\"QueryPlace\",code=\"OK\"} 1",
                            "cairn_calls_total{method=\"CommitSession\",code=\"OK\"} 1",
@@ -104,7 +77,8 @@ TEST_F(OperationsTest, MetricsCountCallsStagesAndStateAndPassPromtool) {
                            "cairn_call_seconds_bucket{method=\"QueryPlace\",le=\"+Inf\"} 1",
                            "cairn_query_stage_seconds_count{stage=\"retrieval\"} 1",
                            "cairn_query_stage_seconds_count{stage=\"verification\"} 1", "cairn_ingest_submaps_total 3",
-                           "cairn_indexed_submaps 3", "cairn_open_streams 0", "cairn_store_read_only 0"})
+                           "cairn_indexed_submaps 3", "cairn_open_streams 0", "cairn_store_read_only 0",
+                           "cairn_store_queue_jobs 0", "cairn_index_age_seconds "})
     EXPECT_NE(text.find(want), std::string::npos) << want << "\n" << text;
   if (!Have("promtool")) {
     if (Required()) FAIL() << "promtool is not installed (apt-get install prometheus)";
@@ -144,7 +118,7 @@ TEST_F(OperationsTest, ARealPrometheusScrapesTheServer) {
   std::string answer;
   const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(60);
   while (std::chrono::steady_clock::now() < until) {
-    answer = HttpGet(web, "/api/v1/query?query=cairn_indexed_submaps");
+    answer = ::cairn::testing::HttpGet(web, "/api/v1/query?query=cairn_indexed_submaps");
     if (answer.find("\"3\"") != std::string::npos) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(500));
   }
@@ -175,6 +149,8 @@ TEST_F(OperationsTest, EveryJsonLogLineParsesAndCallsCarryTheirFields) {
     }
     ++calls;
     EXPECT_TRUE(j["peer"].is_string()) << line;
+    EXPECT_TRUE(j["caller"].is_string()) << line;  // empty: no credentials configured
+    EXPECT_EQ(j["role"], "none") << line;
     EXPECT_TRUE(j["status"].is_string()) << line;
     EXPECT_TRUE(j["ms"].is_number()) << line;
     if (j["call"] == "CommitSession" && j["status"] == "NOT_FOUND") {

@@ -15,6 +15,10 @@ namespace cairn::testing {
 // servers that take a fixed second port (health_listen, metrics_listen).
 int FreeLoopbackPort();
 
+// A plain HTTP/1.0 GET of 127.0.0.1:port; the body, or empty on failure
+// (the server's /metrics).
+std::string HttpGet(int port, const std::string& path);
+
 class ServerProcess {
  public:
   // Starts the server and waits until it reported its port; `extra` flags
