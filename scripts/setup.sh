@@ -37,6 +37,7 @@ PACKAGES=(
   python3-torch libopenblas0-pthread
   libpqxx-dev postgresql-15 postgresql-15-postgis-3 procps
   libjwt-dev openssl faketime libcpp-httplib-dev prometheus clang
+  sqlite3 iproute2 iptables
 )
 
 missing=()

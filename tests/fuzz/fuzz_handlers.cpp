@@ -22,6 +22,7 @@
 
 #include "cairn/v1/cairn.grpc.pb.h"
 #include "learned/learned_model.h"
+#include "server/credentials.h"
 #include "server/map_state.h"
 #include "server/service.h"
 #include "support/synthetic.h"
