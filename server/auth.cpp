@@ -171,11 +171,21 @@ Result<Caller> VerifyToken(const std::vector<TokenKey>& keys, const TokenCheck& 
   if (!parsed) return MakeError("the token's role claim must be vehicle, mapper or admin");
   const char* sub = jwt_get_grant(jwt.get(), "sub");
   if (!sub || !*sub) return MakeError("the token has no subject (sub)");
-  return Caller{*parsed, sub};
+  Caller caller{*parsed, sub, {}};
+  errno = 0;
+  if (const char* sessions = jwt_get_grant(jwt.get(), "sessions")) {
+    std::stringstream ss(sessions);
+    for (std::string scope; std::getline(ss, scope, ',');)
+      if (!scope.empty()) caller.session_scopes.push_back(scope);
+    if (caller.session_scopes.empty()) return MakeError("the token's sessions claim names no session");
+  } else if (errno != ENOENT) {
+    return MakeError("the token's sessions claim must be a string of comma-separated session ids or prefixes*");
+  }
+  return caller;
 }
 
 Result<std::string> SignToken(const TokenKey& key, const std::string& subject, Role role, SysClock::time_point issued,
-                              std::chrono::seconds ttl, const std::string& issuer) {
+                              std::chrono::seconds ttl, const std::string& issuer, const std::string& sessions) {
   jwt_t* raw = nullptr;
   if (jwt_new(&raw) != 0 || !raw) return MakeError("SignToken: out of memory");
   JwtPtr jwt(raw);
@@ -190,13 +200,27 @@ Result<std::string> SignToken(const TokenKey& key, const std::string& subject, R
   if (jwt_add_grant(jwt.get(), "sub", subject.c_str()) != 0 || jwt_add_grant(jwt.get(), "role", RoleName(role)) != 0 ||
       jwt_add_grant_int(jwt.get(), "iat", iat) != 0 ||
       jwt_add_grant_int(jwt.get(), "exp", iat + static_cast<long>(ttl.count())) != 0 ||
-      (!issuer.empty() && jwt_add_grant(jwt.get(), "iss", issuer.c_str()) != 0))
+      (!issuer.empty() && jwt_add_grant(jwt.get(), "iss", issuer.c_str()) != 0) ||
+      (!sessions.empty() && jwt_add_grant(jwt.get(), "sessions", sessions.c_str()) != 0))
     return MakeError("SignToken: cannot add the claims");
   char* out = jwt_encode_str(jwt.get());
   if (!out) return MakeError("SignToken: signing failed (a private key is needed for RS256/ES256)");
   std::string token(out);
   free(out);
   return token;
+}
+
+grpc::Status CheckSessionScope(const Caller& caller, const std::string& session_id, const std::string& field) {
+  if (caller.session_scopes.empty()) return grpc::Status::OK;
+  std::string list;
+  for (const std::string& scope : caller.session_scopes) {
+    const bool prefix = scope.back() == '*';
+    if (prefix ? session_id.compare(0, scope.size() - 1, scope, 0, scope.size() - 1) == 0 : session_id == scope)
+      return grpc::Status::OK;
+    list += (list.empty() ? "" : ",") + scope;
+  }
+  return {grpc::StatusCode::PERMISSION_DENIED, field + ": '" + caller.identity + "' may write sessions " + list +
+                                                   ", not '" + session_id + "'"};
 }
 
 int64_t RateLimiter::Take(const std::string& who) {

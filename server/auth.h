@@ -38,7 +38,14 @@ Role RequiredRole(const std::string& method);
 struct Caller {
   Role role = Role::kNone;
   std::string identity;  // token `sub` or certificate CN; empty: anonymous
+  // The sessions this caller may write (create, ingest into, commit, abort,
+  // delete): the token's `sessions` claim, comma-separated ids or prefixes
+  // ending in '*' ("rig-7-*,shared"). Empty: any session.
+  std::vector<std::string> session_scopes;
 };
+
+// OK, or PERMISSION_DENIED naming the caller, the session and its scopes.
+grpc::Status CheckSessionScope(const Caller& caller, const std::string& session_id, const std::string& field);
 
 // A token's key, read from a PEM public key (RS256/ES256) or a file whose
 // bytes are the HS256 secret (at least 32 bytes).
@@ -66,9 +73,10 @@ inline Result<Caller> VerifyToken(const TokenKey& key, const TokenCheck& check, 
 
 // Signs a token (tools/cairn-token, tests): `key` a HS256 secret or a PEM
 // private key (RS256 / ES256 by its kind).
+// `sessions`: the session scopes claim (see Caller), empty: none.
 Result<std::string> SignToken(const TokenKey& key, const std::string& subject, Role role,
                               std::chrono::system_clock::time_point issued, std::chrono::seconds ttl,
-                              const std::string& issuer = {});
+                              const std::string& issuer = {}, const std::string& sessions = {});
 
 // Per-identity token buckets (anonymous callers by peer address).
 class RateLimiter {

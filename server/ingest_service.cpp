@@ -54,7 +54,7 @@ class IngestReactor final : public OrderedReadReactor<v1::IngestSubmapsRequest, 
 
  private:
   Status Handle(const v1::IngestSubmapsRequest& m) override {
-    return svc_->IngestBatch(m, resp_->mutable_stored_ids(), resp_->mutable_already_present_ids());
+    return svc_->IngestBatch(m, caller(), resp_->mutable_stored_ids(), resp_->mutable_already_present_ids());
   }
   Status EndOfStream() override { return Status::OK; }  // everything the client sent is stored
   std::string Detail() const override {
@@ -78,7 +78,8 @@ class AckedIngestReactor final : public grpc::ServerBidiReactor<v1::IngestSubmap
       if (ctx_->IsCancelled()) return Done(Cancelled("cancelled by the client"));
       ack_.Clear();
       ack_.set_message_index(messages_);
-      if (auto st = svc_->IngestBatch(req_, ack_.mutable_stored_ids(), ack_.mutable_already_present_ids()); !st.ok())
+      if (auto st = svc_->IngestBatch(req_, slot_.caller(), ack_.mutable_stored_ids(),
+                                         ack_.mutable_already_present_ids()); !st.ok())
         return Done(Status(st.error_code(), "message " + std::to_string(messages_) + ": " + st.error_message()));
       stored_ += ack_.stored_ids_size();
       present_ += ack_.already_present_ids_size();
@@ -123,6 +124,7 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
   Status Handle(const v1::IngestScansRequest& m) override {
     if (session_.empty()) {
       if (auto st = CheckWritable(svc_->state().store()); !st.ok()) return st;
+      if (auto st = CheckSessionScope(caller(), m.session_id(), "session_id"); !st.ok()) return st;
       if (auto st = CheckOpenSession(svc_->state().store(), m.session_id(), "session_id"); !st.ok()) return st;
       session_ = m.session_id();
     } else if (m.session_id() != session_) {
@@ -211,7 +213,7 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
 
 }  // namespace
 
-Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
+Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Caller& caller,
                                    google::protobuf::RepeatedPtrField<std::string>* stored,
                                    google::protobuf::RepeatedPtrField<std::string>* present_out) {
   if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
@@ -231,6 +233,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req,
     if (auto st = CheckId(s.id(), field + ".id"); !st.ok()) return st;
     if (!ids.insert(s.id()).second) return Invalid(field + ".id '" + s.id() + "' appears twice in this message");
     if (!open_sessions.count(s.session_id())) {
+      if (auto st = CheckSessionScope(caller, s.session_id(), field + ".session_id"); !st.ok()) return st;
       if (auto st = CheckOpenSession(store, s.session_id(), field + ".session_id"); !st.ok()) return st;
       open_sessions.insert(s.session_id());
     }

@@ -69,6 +69,7 @@ class OrderedReadReactor : public grpc::ServerReadReactor<Req> {
   virtual grpc::Status Handle(const Req& message) = 0;
   virtual grpc::Status EndOfStream() = 0;  // what the call finishes with after the last message
   virtual std::string Detail() const = 0;  // counters for the log line
+  const Caller& caller() const { return slot_.caller(); }  // as authorized
 
   MapServiceImpl* svc_;
   grpc::CallbackServerContext* ctx_;

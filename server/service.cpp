@@ -81,9 +81,10 @@ bool MapServiceImpl::AcquireStream() {
 grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerContext* ctx,
                                                         const v1::CreateSessionRequest* req,
                                                         v1::CreateSessionResponse* resp) {
-  return Unary("CreateSession", ctx, store_work_, [this, req, resp]() -> Status {
+  return Unary("CreateSession", ctx, store_work_, [this, req, resp](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
     if (auto st = CheckId(req->id(), "id"); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->id(), "id"); !st.ok()) return st;
     auto existing = state_.store().GetSession(req->id());
     if (existing) {
       if (existing->state == SessionState::kCommitted)
@@ -107,8 +108,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::CreateSession(grpc::CallbackServerCont
 grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerContext* ctx,
                                                         const v1::CommitSessionRequest* req,
                                                         v1::CommitSessionResponse* resp) {
-  return Unary("CommitSession", ctx, store_work_, [this, req, resp]() -> Status {
+  return Unary("CommitSession", ctx, store_work_, [this, req, resp](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
     auto s = store.GetSession(req->session_id());
@@ -137,8 +139,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
 
 grpc::ServerUnaryReactor* MapServiceImpl::AbortSession(grpc::CallbackServerContext* ctx,
                                                        const v1::AbortSessionRequest* req, v1::AbortSessionResponse*) {
-  return Unary("AbortSession", ctx, store_work_, [this, req]() -> Status {
+  return Unary("AbortSession", ctx, store_work_, [this, req](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = CheckOpenSession(state_.store(), req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = state_.store().AbortSession(req->session_id()); !st) return StoreFailed(st);
     return Status::OK;
@@ -158,8 +161,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListSessions(grpc::CallbackServerConte
 grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerContext* ctx,
                                                         const v1::DeleteSessionRequest* req,
                                                         v1::DeleteSessionResponse*) {
-  return Unary("DeleteSession", ctx, store_work_, [this, req]() -> Status {
+  return Unary("DeleteSession", ctx, store_work_, [this, req](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
     if (!s) return NotFoundOrStoreFailed(s, "session_id: ");

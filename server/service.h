@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <optional>
+#include <type_traits>
 #include <grpcpp/grpcpp.h>
 
 #include "api/convert.h"
@@ -77,7 +78,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
                Clock::time_point start, const std::string& detail = {}) const;
   // One IngestSubmaps message: validated, described and stored as one
   // transaction; ids land in `stored` / `present`.
-  grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, google::protobuf::RepeatedPtrField<std::string>* stored,
+  grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, const Caller& caller,
+                           google::protobuf::RepeatedPtrField<std::string>* stored,
                            google::protobuf::RepeatedPtrField<std::string>* present);
   // Stores submaps built from an IngestScans stream (one store transaction);
   // identical ones already stored are reported as present.
@@ -131,8 +133,13 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
       finish(admitted);
       return reactor;
     }
-    const bool queued = queue.TrySubmit(
-        [finish, fn, ctx]() mutable { finish(ctx->IsCancelled() ? Cancelled("cancelled before it ran") : fn()); });
+    const bool queued = queue.TrySubmit([finish, fn, ctx, caller]() mutable {
+      if (ctx->IsCancelled()) return finish(Cancelled("cancelled before it ran"));
+      if constexpr (std::is_invocable_v<Fn&, const Caller&>)
+        finish(fn(caller));
+      else
+        finish(fn());
+    });
     if (!queued) finish(Exhausted("server work queue is full; retry later"));
     return reactor;
   }

@@ -67,8 +67,16 @@ set_tests_properties(layering PROPERTIES LABELS unit)
 
 # libFuzzer targets (tests/fuzz, clang + ASan/UBSan, own build in build-fuzz/)
 # from the committed seed corpus, 15 s each; alone, since its clang build
-# would starve the other tests. Exit 77: skipped (no clang).
-add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15)
+# would starve the other tests. Exit 77: skipped (no clang). The RPC handler
+# target needs the whole server built with sanitizers, so it runs in the
+# sanitizer build's suite (scripts/test-sanitized.sh), which is that build.
+if(CAIRN_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15)
+  set_tests_properties(fuzz_smoke PROPERTIES ENVIRONMENT "CAIRN_SANITIZE_BUILD_DIR=${CMAKE_BINARY_DIR}")
+else()
+  add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15 fuzz_draco fuzz_latent fuzz_safetensors
+                                   fuzz_cloud_files fuzz_requests)
+endif()
 set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT 1500 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 
 # The RPC handler fuzz target: the real service over an in-process channel

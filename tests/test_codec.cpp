@@ -165,6 +165,27 @@ TEST(Draco, PayloadClaimingMorePointsThanItsFrameIsRefusedBeforeDecoding) {
   EXPECT_NE(other.error().find("components"), std::string::npos) << other.error();
 }
 
+// Draco 1.5 trusts the kd-tree's own point count and writes that many
+// points past the cloud's buffers (fuzz_draco found it: 4e9 points in a
+// 210-byte blob, corpus/fuzz_draco/regress_kdtree_points).
+TEST(Draco, KdTreeClaimingMorePointsThanItsCloudIsRefusedBeforeDecoding) {
+  auto blob = EncodeDraco(RandomCloud(3000, 4));
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  std::string b = *blob;
+  // Header (11), point count (4), decoder count (1), attribute count (1),
+  // two attributes (5 each), then the kd-tree: level (1), bit length (4), points (4).
+  const size_t kd = kDracoHeaderBytes + 11 + 4 + 1 + 1 + 10;
+  uint32_t points = 0;
+  std::memcpy(&points, b.data() + kd + 5, 4);
+  ASSERT_EQ(points, 3000u) << "the kd-tree header is not where this test expects it";
+  const uint32_t claim = 4'227'858'431u;
+  std::memcpy(b.data() + kd + 5, &claim, 4);
+  Reseal(&b, kDracoHeaderBytes);
+  auto back = DecodeDraco(b);
+  ASSERT_FALSE(back.ok());
+  EXPECT_NE(back.error().find("kd-tree of 4227858431 points"), std::string::npos) << back.error();
+}
+
 TEST(Latent, PayloadClaimingMoreCellsThanItsFrameIsRefusedBeforeDecoding) {
   LatentCloud l;
   l.voxel_m = 1.f;

@@ -20,13 +20,19 @@ class Reader {
     *v = static_cast<uint16_t>(a | (b << 8));
     return true;
   }
-  bool I32(int32_t* v) {
+  bool U32(uint32_t* v) {
     uint32_t u = 0;
     for (int i = 0; i < 4; ++i) {
       uint8_t b;
       if (!U8(&b)) return false;
       u |= uint32_t{b} << (8 * i);
     }
+    *v = u;
+    return true;
+  }
+  bool I32(int32_t* v) {
+    uint32_t u;
+    if (!U32(&u)) return false;
     *v = static_cast<int32_t>(u);
     return true;
   }
@@ -102,6 +108,19 @@ Status CheckDracoLayout(std::string_view payload, uint32_t points, std::span<con
                  std::to_string(data_type) + " and " + std::to_string(components) + " components, not " +
                  std::to_string(expected[i].type) + ", " + std::to_string(expected[i].data_type) + " and " +
                  std::to_string(expected[i].components));
+  }
+  if (method == draco::POINT_CLOUD_KD_TREE_ENCODING) {
+    // The kd-tree's own header: compression level, bit length, and a point
+    // count Draco 1.5 trusts: more points than the cloud has are written past
+    // its attribute buffers (found by fuzz_draco: 4e9 points in 210 bytes).
+    uint8_t level;
+    uint32_t bit_length, kd_points;
+    if (!r.U8(&level) || !r.U32(&bit_length) || !r.U32(&kd_points)) return bad("ends inside its kd-tree header");
+    if (level > 10) return bad("has kd-tree compression level " + std::to_string(level) + " (0 to 10 exist)");
+    if (bit_length > 32) return bad("has a kd-tree bit length of " + std::to_string(bit_length) + " (at most 32)");
+    if (kd_points != points)
+      return bad("has a kd-tree of " + std::to_string(kd_points) + " " + unit + " where the frame header says " +
+                 std::to_string(points));
   }
   return Status::Ok();
 }

@@ -11,6 +11,7 @@
 //  - per-caller rate limits answer RESOURCE_EXHAUSTED with a retry hint;
 //  - two token keys verify at once (rotation), and the call log names the
 //    caller and its role;
+//  - a token's session scopes limit which sessions a mapper may write;
 //  - plaintext is refused outside loopback unless asked for.
 #include <gtest/gtest.h>
 
@@ -448,6 +449,46 @@ TEST_F(AuthTest, TwoTokenKeysVerifyDuringARotationAndTheCallLogNamesTheCaller) {
   EXPECT_NE(log.find("caller=\"car-new\" role=vehicle status=OK"), std::string::npos) << log;
   EXPECT_NE(log.find("method=DeleteSession peer="), std::string::npos) << log;
   EXPECT_NE(log.find("caller=\"car-old\" role=vehicle status=PERMISSION_DENIED"), std::string::npos) << log;
+}
+
+TEST_F(AuthTest, SessionScopesLimitWhichSessionsAMapperMayWrite) {
+  auto flags = TlsFlags();
+  flags.insert(flags.end(), {"--auth-token-key", (pki_ / "token.secret").string()});
+  ::cairn::testing::ServerProcess server(flags);
+  ASSERT_TRUE(server.started()) << server.error() << server.Log();
+  const auto now = std::chrono::system_clock::now();
+  ClientConfig admin_cc = Tls(server.target());
+  admin_cc.token = Token(Role::kAdmin);
+  Client admin(admin_cc);
+  ClientConfig rig_cc = Tls(server.target());
+  rig_cc.ingest_retries = 0;
+  rig_cc.token =
+      server::SignToken(Secret(), "rig-7", Role::kMapper, now, std::chrono::seconds(300), "", "rig-7-*,shared").value();
+  Client rig(rig_cc);
+  const auto denied = grpc::StatusCode::PERMISSION_DENIED;
+  // Its own sessions: everything a mapper may do.
+  ASSERT_TRUE(rig.CreateSession("rig-7-a", "a", "sim").ok());
+  ASSERT_TRUE(rig.IngestSubmaps({WireSubmap("rig-7-a/0", "rig-7-a", Street(2000, 71), At(0, 0, 0))}).ok());
+  ASSERT_TRUE(rig.CommitSession("rig-7-a").ok());
+  ASSERT_TRUE(rig.CreateSession("shared", "s", "sim").ok());
+  ASSERT_TRUE(rig.AbortSession("shared").ok());
+  // Anyone else's: refused, naming the scopes; reads stay open to it.
+  const auto st = rig.CreateSession("rig-8-a", "a", "sim");
+  EXPECT_EQ(st.error_code(), denied) << st.error_message();
+  EXPECT_NE(st.error_message().find("may write sessions rig-7-*,shared, not 'rig-8-a'"), std::string::npos)
+      << st.error_message();
+  EXPECT_EQ(rig.CreateSession("shared-2", "a", "sim").error_code(), denied) << "'shared' is exact, not a prefix";
+  ASSERT_TRUE(admin.CreateSession("other", "o", "sim").ok());
+  EXPECT_EQ(rig.IngestSubmaps({WireSubmap("other/0", "other", Street(2000, 72), At(0, 0, 0))}).error_code(), denied);
+  std::vector<client::PosedScan> scans;
+  for (int i = 0; i < 3; ++i) scans.push_back({At(i, 0, 0), int64_t{i} * 100'000'000, Street(2000, 73)});
+  EXPECT_EQ(rig.IngestScans("other", scans).error_code(), denied);
+  EXPECT_EQ(rig.CommitSession("other").error_code(), denied);
+  EXPECT_EQ(rig.AbortSession("other").error_code(), denied);
+  std::vector<v1::Session> sessions;
+  EXPECT_TRUE(rig.ListSessions(&sessions).ok());
+  // An admin without scopes writes any session.
+  EXPECT_TRUE(admin.IngestSubmaps({WireSubmap("other/0", "other", Street(2000, 72), At(0, 0, 0))}).ok());
 }
 
 TEST_F(AuthTest, PlaintextOutsideLoopbackIsRefusedUnlessAskedFor) {
