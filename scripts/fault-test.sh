@@ -106,7 +106,13 @@ phase() {  # NAME FAULT_S WINDOW_S START_CMD END_CMD
   local name=$1 fault_s=$2 window_s=$3 start_cmd=$4 end_cmd=$5
   log "$name: on for $fault_s s"
   local t0 && t0=$(now_ms)
-  eval "$start_cmd"
+  if ! eval "$start_cmd"; then
+    # A machine without this fault's tool (no sch_tbf, no tmpfs mounts):
+    # the fault is reported skipped, and fails under CAIRN_REQUIRE_FAULTS=1.
+    log "$name: SKIPPED: cannot start this fault here"
+    echo "$name,$t0,$t0,-1" >> "$OUT/phases.csv"
+    return 0
+  fi
   sleep "$fault_s"
   eval "$end_cmd"
   local t1 && t1=$(now_ms)
@@ -144,7 +150,7 @@ log "load finished: $(grep -c . "$OUT/events.csv") calls"
 # Disk full: a second server on SQLite in a 384 MiB tmpfs, ingest through
 # loopback while the filesystem is filled to the last byte, then freed.
 mkdir -p "$OUT/small"
-mount -t tmpfs -o size=384m tmpfs "$OUT/small"
+mount -t tmpfs -o size=384m tmpfs "$OUT/small" || log "disk_full: no tmpfs mount here; the disk is not filled"
 "$SERVER" --listen 127.0.0.1:0 --store "$OUT/small/map.db" --port-file "$OUT/small-server.port" \
   > "$OUT/small-server.log" 2>&1 &
 SMALL_PID=$!
@@ -156,7 +162,10 @@ SPORT=$(wait_port "$OUT/small-server.port") || { cat "$OUT/small-server.log" >&2
 DISK_LOAD=$!
 PIDS+=("$DISK_LOAD")
 sleep 20
-fill() { dd if=/dev/zero of="$OUT/small/filler" bs=1M 2> /dev/null || true; }
+fill() {
+  mountpoint -q "$OUT/small" || return 1  # never fill the real disk
+  dd if=/dev/zero of="$OUT/small/filler" bs=1M 2> /dev/null || true
+}
 phase disk_full 20 30 fill 'rm -f "$OUT/small/filler"'
 wait "$DISK_LOAD" || true
 kill -TERM "$SMALL_PID" && wait "$SMALL_PID" || true
@@ -169,4 +178,5 @@ sort -u "$OUT/acked-disk.txt" > "$OUT/acked-disk-all.txt"
 comm -23 "$OUT/acked-all.txt" "$OUT/stored.txt" > "$OUT/lost.txt"
 comm -23 "$OUT/acked-disk-all.txt" "$OUT/stored-disk.txt" >> "$OUT/lost.txt"
 log "acknowledged $(wc -l < "$OUT/acked-all.txt") + $(wc -l < "$OUT/acked-disk-all.txt") submaps; lost $(wc -l < "$OUT/lost.txt")"
-/usr/bin/python3 scripts/fault_report.py "$OUT" --streams "$STREAMS_BEFORE,$STREAMS_DURING,$STREAMS_AFTER"
+/usr/bin/python3 scripts/fault_report.py "$OUT" --streams "$STREAMS_BEFORE,$STREAMS_DURING,$STREAMS_AFTER" \
+  $([ "${CAIRN_REQUIRE_FAULTS:-0}" = 1 ] && echo --require-all)

@@ -29,6 +29,9 @@ def read_events(path):
 
 
 def analyse(name, start, end, window, events):
+    if window < 0:
+        return {"fault": name, "skipped": True, "recovered": True, "codes": {}, "recovery_s": {},
+                "slowest_ok_ms": {}, "fault_s": 0, "window_s": 0, "localize_ok": 0, "localize_p50_ms": None}
     span = [e for e in events if start <= e[0] <= end + window]
     codes = defaultdict(Counter)
     for t, rpc, code, _ in span:
@@ -107,6 +110,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("out")
     ap.add_argument("--streams", default="")
+    ap.add_argument("--require-all", action="store_true", help="a skipped fault fails the run")
     args = ap.parse_args()
     events = read_events(os.path.join(args.out, "events.csv"))
     disk_events = read_events(os.path.join(args.out, "events-disk.csv"))
@@ -129,6 +133,10 @@ def main():
     report = {"faults": results, "acked_submaps": acked, "lost_submaps": len(lost), "lost_ids": lost[:20],
               "open_streams_before_during_after_vanishing": streams}
     ok = not lost and all(r["recovered"] for r in results)
+    skipped = [r["fault"] for r in results if r.get("skipped")]
+    report["skipped_faults"] = skipped
+    if args.require_all and skipped:
+        ok = False
     if len(streams) == 3 and None not in streams:
         # Every stream of the SIGKILLed process is released (the main load's
         # own stream count moves by its mappers' ingest streams).
@@ -141,6 +149,9 @@ def main():
           "slowest OK call s | Localize OK / p50 ms during |")
     print("|---|---|---|---|---|---|")
     for r in results:
+        if r.get("skipped"):
+            print(f"| {r['fault']} | SKIPPED (this machine cannot make the fault) | | | | |")
+            continue
         codes = "; ".join(f"{rpc}: " + ", ".join(f"{c} {n}" for c, n in sorted(cs.items())) for rpc, cs in
                           sorted(r["codes"].items()))
         rec = ", ".join(f"{rpc} {'NOT RECOVERED' if v is None else ('-' if v == 0 else f'{v:.1f}')}"
@@ -152,6 +163,8 @@ def main():
     if streams:
         print(f"open streams around the vanishing clients: before {streams[0]}, during {streams[1]}, after {streams[2]}")
     print(f"acknowledged submaps: {acked}; lost: {len(lost)}")
+    if skipped:
+        print("skipped faults: " + ", ".join(skipped))
     plot(args.out, phases, events, disk_events)
     print("fault-test: " + ("PASSED" if ok else "FAILED") + f" (report {os.path.join(args.out, 'fault-report.json')})")
     return 0 if ok else 1
