@@ -23,7 +23,10 @@ option(CAIRN_BUILD_BENCH "Build benchmarks" ON)
 # aborts). With clang the code also carries libFuzzer's coverage hooks, so
 # the RPC handler fuzz target (tests/fuzz/fuzz_handlers.cpp) builds here.
 option(CAIRN_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+# Tests' time limits scale with it: instrumented code runs 2-4x slower.
+set(CAIRN_TIMEOUT_SCALE 1)
 if(CAIRN_SANITIZE)
+  set(CAIRN_TIMEOUT_SCALE 4)
   set(CAIRN_SAN_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
   add_compile_options(${CAIRN_SAN_FLAGS})
   add_link_options(${CAIRN_SAN_FLAGS})

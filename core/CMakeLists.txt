@@ -62,3 +62,9 @@ target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})
 # Ingest pipeline pieces shared by tools and the server: builder -> codec -> store record.
 add_library(cairn_ingest STATIC ingest/ingest.cpp)
 target_link_libraries(cairn_ingest PUBLIC cairn_codec cairn_store cairn_place)
+# The sanitizer build leaves hnswlib's code uninstrumented by ASan: its SSE
+# prefetch reads 4 bytes past a link list (tests/sanitizer/asan-ignore.txt).
+if(CAIRN_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+  set_source_files_properties(index/descriptor_index.cpp PROPERTIES COMPILE_OPTIONS
+                              "-fsanitize-ignorelist=${CMAKE_SOURCE_DIR}/tests/sanitizer/asan-ignore.txt")
+endif()

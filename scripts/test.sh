@@ -18,7 +18,7 @@ BUILD=${CAIRN_BUILD_DIR:-build}
 log=$(mktemp)
 trap 'rm -f "$log"' EXIT
 rc=0
-(cd "$BUILD" && ctest --output-on-failure -j "${CAIRN_JOBS:-$(nproc)}" --timeout 600) 2>&1 | tee "$log" || rc=$?
+(cd "$BUILD" && ctest --output-on-failure -j "${CAIRN_JOBS:-$(nproc)}" --timeout "${CAIRN_CTEST_TIMEOUT:-600}") 2>&1 | tee "$log" || rc=$?
 rc=${PIPESTATUS[0]:-$rc}
 # ctest prints one "Test #N: name ... Passed|***Skipped|***Failed..." line per test.
 total=$(grep -cE '^ *[0-9]+/[0-9]+ Test +#[0-9]+:' "$log" || true)

@@ -1,4 +1,10 @@
 include(GoogleTest)
+# Time limits, scaled in the sanitizer build (CAIRN_TIMEOUT_SCALE).
+math(EXPR CAIRN_T60 "60 * ${CAIRN_TIMEOUT_SCALE}")
+math(EXPR CAIRN_T120 "120 * ${CAIRN_TIMEOUT_SCALE}")
+math(EXPR CAIRN_T300 "300 * ${CAIRN_TIMEOUT_SCALE}")
+math(EXPR CAIRN_T600 "600 * ${CAIRN_TIMEOUT_SCALE}")
+math(EXPR CAIRN_T1500 "1500 * ${CAIRN_TIMEOUT_SCALE}")
 
 # A test that called GTEST_SKIP shows as skipped in ctest, never as passed.
 set(CAIRN_GTEST_SKIPPED "\\[  SKIPPED \\]" CACHE INTERNAL "")
@@ -8,7 +14,7 @@ function(cairn_add_test name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE ${ARGN} cairn_test_support GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE CAIRN_SHARED_DATA="${CMAKE_SOURCE_DIR}/../shared/data")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT ${CAIRN_T60}
                        PROPERTIES LABELS unit SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}")
 endfunction()
 
@@ -41,24 +47,24 @@ add_dependencies(test_store_crash crash_ingest_child)
 # Exit status 77 means skipped (no data); under CAIRN_REQUIRE_DATA=1 the script fails instead.
 add_test(NAME e2e_place COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_place.sh
          $<TARGET_FILE_DIR:cairn-eval> ${CMAKE_SOURCE_DIR}/../shared/data)
-set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT 600 SKIP_RETURN_CODE 77)
+set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600} SKIP_RETURN_CODE 77)
 
 # training/train.py end to end on tiny data (CI does not train), checked by
 # the C++ parity test against its own export.
 add_test(NAME training_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/training_smoke.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT 600)
+set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600})
 
 # tools/plot_eval.py on committed curve data (tests/data/): every figure is
 # written and is a PNG. Exit status 77 means skipped (no matplotlib).
 add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})
-set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT 120 SKIP_RETURN_CODE 77)
+set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT ${CAIRN_T120} SKIP_RETURN_CODE 77)
 
 # The Kubernetes base deploy/k8s, offline: kubernetes-models schemas, unknown
 # keys, Cairn's rules, and proof that the validator rejects broken copies.
 # Exit status 77 means skipped (no node, or npm packages not installable);
 # CAIRN_REQUIRE_K8S=1 turns that into a failure.
 add_test(NAME k8s_validate COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/k8s_validate.sh ${CMAKE_SOURCE_DIR})
-set_tests_properties(k8s_validate PROPERTIES LABELS unit TIMEOUT 300 SKIP_RETURN_CODE 77)
+set_tests_properties(k8s_validate PROPERTIES LABELS unit TIMEOUT ${CAIRN_T300} SKIP_RETURN_CODE 77)
 
 # Dependencies point one way (docs/ARCHITECTURE.md): no folder cycles, core/
 # without gRPC or generated code, server/ and api/ without client/.
@@ -77,7 +83,7 @@ else()
   add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15 fuzz_draco fuzz_latent fuzz_safetensors
                                    fuzz_cloud_files fuzz_requests)
 endif()
-set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT 1500 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT ${CAIRN_T1500} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
 
 # The RPC handler fuzz target: the real service over an in-process channel
 # (tests/fuzz/fuzz_handlers.cpp). Only in the clang sanitizer build, whose

@@ -205,6 +205,14 @@ TEST(Latent, PayloadClaimingMoreCellsThanItsFrameIsRefusedBeforeDecoding) {
   EXPECT_NE(back.error().find("claims 1200000000 cells"), std::string::npos) << back.error();
 }
 
+#if defined(__SANITIZE_ADDRESS__)
+#define CAIRN_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CAIRN_ASAN 1
+#endif
+#endif
+
 // Random corruption of valid blobs (CRC resealed) under a 1.5 GB address
 // space limit in a child process: every decode returns, error or cloud,
 // and none asks for more memory than the limit. Bounded: 1,500 blobs.
@@ -212,8 +220,10 @@ TEST(Draco, MutatedPayloadsNeverCrashTheDecoder) {
   const pid_t pid = fork();
   ASSERT_GE(pid, 0);
   if (pid == 0) try {
+#ifndef CAIRN_ASAN  // AddressSanitizer reserves terabytes of shadow: the limit is checked without it
       rlimit limit{1536ull << 20, 1536ull << 20};
       setrlimit(RLIMIT_AS, &limit);
+#endif
       std::mt19937 rng(99);
       const PointCloud cloud = RandomCloud(2000, 5);
       DracoEncodeConfig ordered;

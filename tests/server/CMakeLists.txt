@@ -14,6 +14,7 @@ function(cairn_add_server_test name source timeout)
     CAIRN_LEARNED_MODEL="${CMAKE_SOURCE_DIR}/models/cairn-learned.safetensors"
     CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
   add_dependencies(${name} cairn-server cairn)
+  math(EXPR timeout "${timeout} * ${CAIRN_TIMEOUT_SCALE}")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
                        PROPERTIES LABELS integration TIMEOUT ${timeout} SKIP_REGULAR_EXPRESSION "${CAIRN_GTEST_SKIPPED}"
                                   RUN_SERIAL ${CAIRN_SERIAL})
@@ -76,7 +77,8 @@ if(CAIRN_GRPC_PYTHON_PLUGIN AND CAIRN_SYSTEM_PYTHON)
     COMMAND ${CAIRN_SYSTEM_PYTHON} ${CMAKE_SOURCE_DIR}/client/python/test_example.py
             $<TARGET_FILE:cairn-server> $<TARGET_FILE:cairn> ${CMAKE_SOURCE_DIR}/../shared/data
             ${CMAKE_SOURCE_DIR}/client/python/cairn_example.py)
-  set_tests_properties(test_python_client PROPERTIES LABELS integration TIMEOUT 120 SKIP_RETURN_CODE 77
+  math(EXPR python_timeout "120 * ${CAIRN_TIMEOUT_SCALE}")
+  set_tests_properties(test_python_client PROPERTIES LABELS integration TIMEOUT ${python_timeout} SKIP_RETURN_CODE 77
     ENVIRONMENT "PYTHONPATH=${cairn_py_gen}")
 else()
   add_test(NAME test_python_client COMMAND sh -c
