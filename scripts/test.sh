@@ -15,16 +15,22 @@ scripts/setup.sh
 scripts/build.sh
 echo "test.sh: build done in $(( $(date +%s) - start )) s"
 BUILD=${CAIRN_BUILD_DIR:-build}
-log=$(mktemp)
-trap 'rm -f "$log"' EXIT
-rc=0
-(cd "$BUILD" && ctest --output-on-failure -j "${CAIRN_JOBS:-$(nproc)}" --timeout "${CAIRN_CTEST_TIMEOUT:-600}") 2>&1 | tee "$log" || rc=$?
-rc=${PIPESTATUS[0]:-$rc}
+# The log stays in the build folder (a test's clean-up of /tmp cannot take it).
+log="$BUILD/ctest-run.log"
+set +e
+(cd "$BUILD" && ctest --output-on-failure -j "${CAIRN_JOBS:-$(nproc)}" --timeout "${CAIRN_CTEST_TIMEOUT:-600}") 2>&1 | tee "$log"
+rc=${PIPESTATUS[0]}
+set -e
 # ctest prints one "Test #N: name ... Passed|***Skipped|***Failed..." line per test.
-total=$(grep -cE '^ *[0-9]+/[0-9]+ Test +#[0-9]+:' "$log" || true)
-passed=$(grep -E '^ *[0-9]+/[0-9]+ Test +#[0-9]+:' "$log" | grep -cE ' Passed +[0-9.]+ sec' || true)
-skipped=$(grep -E '^ *[0-9]+/[0-9]+ Test +#[0-9]+:' "$log" | grep -cE '\*\*\*Skipped|Not Run' || true)
+lines=$(grep -aE '^ *[0-9]+/[0-9]+ Test +#[0-9]+:' "$log" || true)
+total=$(printf '%s' "$lines" | grep -c . || true)
+passed=$(printf '%s\n' "$lines" | grep -cE ' Passed +[0-9.]+ sec' || true)
+skipped=$(printf '%s\n' "$lines" | grep -cE '\*\*\*Skipped|Not Run' || true)
 failed=$(( total - passed - skipped ))
+if [ "$total" -eq 0 ]; then
+  echo "test.sh: FAILED: no test result in $log (ctest exit $rc)" >&2
+  exit 1
+fi
 elapsed=$(( $(date +%s) - start ))
 echo "test.sh: ${passed} passed, ${skipped} skipped, ${failed} failed (${total} tests, ${elapsed} s)"
 # Under CAIRN_REQUIRE_DATA=1 a data test without its data fails in-process
