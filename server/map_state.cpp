@@ -43,7 +43,7 @@ Result<size_t> MapState::Rebuild() {
   std::lock_guard update(update_mu_);
   const int64_t asked = SteadyNs();
   auto at = store_->Changes();
-  if (!at) return MakeError(at.error());
+  if (!at) return at.failure();  // failure(): the store's retryable flag goes with it
   auto n = RebuildLocked(*at);
   if (n) fresh_at_ns_ = asked;
   return n;
@@ -58,7 +58,7 @@ Result<size_t> MapState::RebuildLocked(const ChangeCursor& at) {
   // The cursor is read before the records: a commit in between is seen
   // again by the next Refresh (adding a submap twice replaces it).
   auto map = LoadPlaceMap(*store_, place_);
-  if (!map) return MakeError(map.error());
+  if (!map) return map.failure();
   const size_t n = (*map)->size();
   if ((*map)->stale_learned() > 0)
     spdlog::warn(
@@ -76,7 +76,7 @@ Result<size_t> MapState::Refresh() {
   std::lock_guard update(update_mu_);
   const int64_t asked = SteadyNs();
   auto now = store_->Changes();
-  if (!now) return MakeError(now.error());
+  if (!now) return now.failure();
   auto result = RefreshLocked(*now);
   if (result) fresh_at_ns_ = asked;
   return result;
@@ -93,13 +93,13 @@ Result<size_t> MapState::RefreshLocked(const ChangeCursor& now) {
   if (!map || now.epoch != had.epoch) return RebuildLocked(now);
   if (now.commit_seq == had.commit_seq) return size_t{0};
   auto sessions = store_->SessionsCommittedAfter(had.commit_seq);
-  if (!sessions) return MakeError(sessions.error());
+  if (!sessions) return sessions.failure();
   size_t added = 0;
   for (const std::string& id : *sessions) {
     SubmapFilter f;
     f.session_id = id;
     auto records = store_->ListSubmapBlobs(f);  // read before taking the index: queries go on meanwhile
-    if (!records) return MakeError(records.error());
+    if (!records) return records.failure();
     std::lock_guard write(index_lock_);
     for (const auto& r : *records) {
       if (map->label(r.meta.id) >= 0) continue;  // a rebuild already read it

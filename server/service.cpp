@@ -110,8 +110,8 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
                                                         v1::CommitSessionResponse* resp) {
   return Unary("CommitSession", ctx, store_work_, [this, req, resp](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
-    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     auto& store = state_.store();
     auto s = store.GetSession(req->session_id());
     if (!s) return NotFoundOrStoreFailed(s, "session_id: ");
@@ -119,8 +119,11 @@ grpc::ServerUnaryReactor* MapServiceImpl::CommitSession(grpc::CallbackServerCont
     // Queryable before we answer: a client that saw the commit succeed can
     // query it. Only the new submaps are indexed (and any another server
     // committed meanwhile).
+    // The store going away between the commit and the index update is
+    // UNAVAILABLE: a retried commit is a no-op that updates the index.
     if (auto added = state_.Refresh(); !added)
-      return Internal("committed, but updating the index failed: " + added.error());
+      return added.retryable() ? StoreFailed(added, "committed, but the index update could not read the store: ")
+                               : Internal("committed, but updating the index failed: " + added.error());
     auto committed = store.GetSession(req->session_id());
     if (!committed) return StoreFailed(committed);
     SubmapFilter f;
@@ -163,15 +166,17 @@ grpc::ServerUnaryReactor* MapServiceImpl::DeleteSession(grpc::CallbackServerCont
                                                         v1::DeleteSessionResponse*) {
   return Unary("DeleteSession", ctx, store_work_, [this, req](const Caller& caller) -> Status {
     if (auto st = CheckWritable(state_.store()); !st.ok()) return st;
-    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     if (auto st = CheckId(req->session_id(), "session_id"); !st.ok()) return st;
+    if (auto st = CheckSessionScope(caller, req->session_id(), "session_id"); !st.ok()) return st;
     auto s = state_.store().GetSession(req->session_id());
     if (!s) return NotFoundOrStoreFailed(s, "session_id: ");
     if (auto st = state_.store().DeleteSession(req->session_id()); !st) return StoreFailed(st);
     // A committed session's submaps were in the index: drop them from it.
     if (s->state == SessionState::kCommitted)
       if (auto indexed = state_.Refresh(); !indexed)
-        return Internal("deleted, but rebuilding the index failed: " + indexed.error());
+        return indexed.retryable()
+                   ? StoreFailed(indexed, "deleted, but the index rebuild could not read the store: ")
+                   : Internal("deleted, but rebuilding the index failed: " + indexed.error());
     return Status::OK;
   });
 }
