@@ -99,4 +99,9 @@ Result<PointCloud> DecodeLatentFeatures(const LearnedModel& model, const v1::Lea
 v1::Box FromAabb(const Aabb& box);
 v1::Session FromSession(const Session& s);
 
+// A gRPC status code's name ("UNAVAILABLE"; "UNKNOWN" for a code outside
+// 0-16), as server logs, metrics, the CLI and cairn-load print it. Takes
+// the code as an int so this library needs no gRPC headers.
+const char* StatusCodeName(int code);
+
 }  // namespace cairn::api

@@ -35,28 +35,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-const char* CodeName(grpc::StatusCode c) {
-  static const char* names[] = {"OK",
-                                "CANCELLED",
-                                "UNKNOWN",
-                                "INVALID_ARGUMENT",
-                                "DEADLINE_EXCEEDED",
-                                "NOT_FOUND",
-                                "ALREADY_EXISTS",
-                                "PERMISSION_DENIED",
-                                "RESOURCE_EXHAUSTED",
-                                "FAILED_PRECONDITION",
-                                "ABORTED",
-                                "OUT_OF_RANGE",
-                                "UNIMPLEMENTED",
-                                "INTERNAL",
-                                "UNAVAILABLE",
-                                "DATA_LOSS",
-                                "UNAUTHENTICATED"};
-  const int i = static_cast<int>(c);
-  return i >= 0 && i <= 16 ? names[i] : "?";
-}
-
 struct Stats {
   std::mutex mu;
   std::map<std::string, std::vector<double>> ms;  // per RPC
@@ -66,12 +44,12 @@ struct Stats {
   void Add(const std::string& rpc, const grpc::Status& st, double latency_ms) {
     std::lock_guard lock(mu);
     if (st.ok()) ms[rpc].push_back(latency_ms);
-    ++codes[rpc][st.ok() ? "OK" : std::string(CodeName(st.error_code())) + " " + st.error_message().substr(0, 60)];
+    ++codes[rpc][st.ok() ? "OK" : std::string(api::StatusCodeName(st.error_code())) + " " + st.error_message().substr(0, 60)];
     if (events) {
       const auto now = std::chrono::duration_cast<std::chrono::milliseconds>(
                            std::chrono::system_clock::now().time_since_epoch())
                            .count();
-      std::fprintf(events, "%lld,%s,%s,%.1f\n", static_cast<long long>(now), rpc.c_str(), CodeName(st.error_code()),
+      std::fprintf(events, "%lld,%s,%s,%.1f\n", static_cast<long long>(now), rpc.c_str(), api::StatusCodeName(st.error_code()),
                    latency_ms);
     }
   }

@@ -144,16 +144,21 @@ void Reseal(std::string* blob, size_t header) {
   std::memcpy(blob->data() + 16, &crc, 4);
 }
 
+// `blob` with the u32 at `offset` (from the frame's start) replaced by
+// `value` and the CRC over the payload after `header` resealed.
+std::string WithU32(std::string blob, size_t offset, uint32_t value, size_t header) {
+  std::memcpy(blob.data() + offset, &value, 4);
+  Reseal(&blob, header);
+  return blob;
+}
+
 // The outside client's crash payload: a valid frame around a payload whose
 // Draco header claims 1.2e9 points made Draco allocate 24 GB.
 TEST(Draco, PayloadClaimingMorePointsThanItsFrameIsRefusedBeforeDecoding) {
   auto blob = EncodeDraco(RandomCloud(3000, 4));
   ASSERT_TRUE(blob.ok()) << blob.error();
-  std::string b = *blob;
-  const uint32_t claim = 1'200'000'000u;
-  std::memcpy(b.data() + kDracoHeaderBytes + 11, &claim, 4);  // "DRACO" + 6 header bytes, then i32 points
-  Reseal(&b, kDracoHeaderBytes);
-  auto back = DecodeDraco(b);
+  // "DRACO" + 6 header bytes, then i32 points.
+  auto back = DecodeDraco(WithU32(*blob, kDracoHeaderBytes + 11, 1'200'000'000u, kDracoHeaderBytes));
   ASSERT_FALSE(back.ok());
   EXPECT_NE(back.error().find("claims 1200000000 points"), std::string::npos) << back.error();
   // An attribute table other than Cairn's (here: 200 components) is refused too.
@@ -171,17 +176,13 @@ TEST(Draco, PayloadClaimingMorePointsThanItsFrameIsRefusedBeforeDecoding) {
 TEST(Draco, KdTreeClaimingMorePointsThanItsCloudIsRefusedBeforeDecoding) {
   auto blob = EncodeDraco(RandomCloud(3000, 4));
   ASSERT_TRUE(blob.ok()) << blob.error();
-  std::string b = *blob;
   // Header (11), point count (4), decoder count (1), attribute count (1),
   // two attributes (5 each), then the kd-tree: level (1), bit length (4), points (4).
-  const size_t kd = kDracoHeaderBytes + 11 + 4 + 1 + 1 + 10;
+  const size_t kd_points = kDracoHeaderBytes + 11 + 4 + 1 + 1 + 10 + 5;
   uint32_t points = 0;
-  std::memcpy(&points, b.data() + kd + 5, 4);
+  std::memcpy(&points, blob->data() + kd_points, 4);
   ASSERT_EQ(points, 3000u) << "the kd-tree header is not where this test expects it";
-  const uint32_t claim = 4'227'858'431u;
-  std::memcpy(b.data() + kd + 5, &claim, 4);
-  Reseal(&b, kDracoHeaderBytes);
-  auto back = DecodeDraco(b);
+  auto back = DecodeDraco(WithU32(*blob, kd_points, 4'227'858'431u, kDracoHeaderBytes));
   ASSERT_FALSE(back.ok());
   EXPECT_NE(back.error().find("kd-tree of 4227858431 points"), std::string::npos) << back.error();
 }
@@ -196,11 +197,7 @@ TEST(Latent, PayloadClaimingMoreCellsThanItsFrameIsRefusedBeforeDecoding) {
   }
   auto blob = EncodeLatentBlob(l);
   ASSERT_TRUE(blob.ok()) << blob.error();
-  std::string b = *blob;
-  const uint32_t claim = 1'200'000'000u;
-  std::memcpy(b.data() + kLatentHeaderBytes + 11, &claim, 4);
-  Reseal(&b, kLatentHeaderBytes);
-  auto back = DecodeLatentBlob(b);
+  auto back = DecodeLatentBlob(WithU32(*blob, kLatentHeaderBytes + 11, 1'200'000'000u, kLatentHeaderBytes));
   ASSERT_FALSE(back.ok());
   EXPECT_NE(back.error().find("claims 1200000000 cells"), std::string::npos) << back.error();
 }

@@ -1,5 +1,6 @@
 #include "cli_common.h"
 
+#include "api/convert.h"
 #include "io/trajectory.h"
 
 #include <algorithm>
@@ -33,25 +34,6 @@ bool LoadSecurity(GlobalOptions* g) {
 }
 
 namespace {
-const char* CodeName(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::CANCELLED: return "CANCELLED";
-    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED: return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL: return "INTERNAL";
-    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
-    default: return "UNKNOWN";
-  }
-}
-
 bool Unreachable(grpc::StatusCode code) {
   return code == grpc::StatusCode::UNAVAILABLE || code == grpc::StatusCode::DEADLINE_EXCEEDED;
 }
@@ -69,7 +51,7 @@ int ReportRpcError(const GlobalOptions& g, const std::string& what, const grpc::
                  "is it running, and is --server right?\n",
                  what.c_str(), g.server.c_str(), st.error_message().c_str());
   } else {
-    std::fprintf(stderr, "cairn %s: the server answered %s: %s\n", what.c_str(), CodeName(st.error_code()),
+    std::fprintf(stderr, "cairn %s: the server answered %s: %s\n", what.c_str(), api::StatusCodeName(st.error_code()),
                  st.error_message().c_str());
   }
   return Unreachable(st.error_code()) ? kExitUnreachable : kExitError;

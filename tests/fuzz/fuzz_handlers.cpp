@@ -134,33 +134,39 @@ void CheckStatus(const grpc::Status& st, const char* rpc) {
   }
 }
 
-template <class Req, class Resp, class Call>
-void Unary(const void* body, int n, const char* rpc, Call call) {
+using Stub = v1::MapService::Stub;
+
+// Each RPC by its stub method: the request and response types follow from it.
+template <class Req, class Resp>
+void Unary(const void* body, int n, const char* rpc,
+           grpc::Status (Stub::*call)(grpc::ClientContext*, const Req&, Resp*)) {
   Req req;
   if (!req.ParseFromArray(body, n)) return;
   Resp resp;
-  CheckStatus(call(Context().get(), req, &resp), rpc);
+  CheckStatus((Get().stub.get()->*call)(Context().get(), req, &resp), rpc);
 }
 
-template <class Req, class Resp, class Open>
-void ClientStream(const void* body, int n, int times, const char* rpc, Open open) {
+template <class Req, class Resp>
+void ClientStream(const void* body, int n, int times, const char* rpc,
+                  std::unique_ptr<grpc::ClientWriter<Req>> (Stub::*open)(grpc::ClientContext*, Resp*)) {
   Req req;
   if (!req.ParseFromArray(body, n)) return;
   auto ctx = Context();
   Resp resp;
-  auto writer = open(ctx.get(), &resp);
+  auto writer = (Get().stub.get()->*open)(ctx.get(), &resp);
   for (int i = 0; i < times && writer->Write(req); ++i) {
   }
   writer->WritesDone();
   CheckStatus(writer->Finish(), rpc);
 }
 
-template <class Req, class Resp, class Open>
-void BidiStream(const void* body, int n, int times, const char* rpc, Open open) {
+template <class Req, class Resp>
+void BidiStream(const void* body, int n, int times, const char* rpc,
+                std::unique_ptr<grpc::ClientReaderWriter<Req, Resp>> (Stub::*open)(grpc::ClientContext*)) {
   Req req;
   if (!req.ParseFromArray(body, n)) return;
   auto ctx = Context();
-  auto stream = open(ctx.get());
+  auto stream = (Get().stub.get()->*open)(ctx.get());
   Resp resp;
   for (int i = 0; i < times && stream->Write(req); ++i)
     if (!stream->Read(&resp)) break;
@@ -170,12 +176,13 @@ void BidiStream(const void* body, int n, int times, const char* rpc, Open open) 
   CheckStatus(stream->Finish(), rpc);
 }
 
-template <class Req, class Resp, class Open>
-void ServerStream(const void* body, int n, const char* rpc, Open open) {
+template <class Req, class Resp>
+void ServerStream(const void* body, int n, const char* rpc,
+                  std::unique_ptr<grpc::ClientReader<Resp>> (Stub::*open)(grpc::ClientContext*, const Req&)) {
   Req req;
   if (!req.ParseFromArray(body, n)) return;
   auto ctx = Context();
-  auto reader = open(ctx.get(), req);
+  auto reader = (Get().stub.get()->*open)(ctx.get(), req);
   Resp resp;
   while (reader->Read(&resp)) {
   }
@@ -193,64 +200,23 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
-  auto& s = *Get().stub;
   const void* body = data + 1;
   const int n = static_cast<int>(size - 1);
   const int times = 1 + (data[0] / 13) % 3;
-  using namespace v1;
   switch (data[0] % 13) {
-    case 0:
-      Unary<CreateSessionRequest, CreateSessionResponse>(
-          body, n, "CreateSession", [&](auto* c, auto& q, auto* r) { return s.CreateSession(c, q, r); });
-      break;
-    case 1:
-      Unary<CommitSessionRequest, CommitSessionResponse>(
-          body, n, "CommitSession", [&](auto* c, auto& q, auto* r) { return s.CommitSession(c, q, r); });
-      break;
-    case 2:
-      Unary<AbortSessionRequest, AbortSessionResponse>(
-          body, n, "AbortSession", [&](auto* c, auto& q, auto* r) { return s.AbortSession(c, q, r); });
-      break;
-    case 3:
-      Unary<ListSessionsRequest, ListSessionsResponse>(
-          body, n, "ListSessions", [&](auto* c, auto& q, auto* r) { return s.ListSessions(c, q, r); });
-      break;
-    case 4:
-      Unary<DeleteSessionRequest, DeleteSessionResponse>(
-          body, n, "DeleteSession", [&](auto* c, auto& q, auto* r) { return s.DeleteSession(c, q, r); });
-      break;
-    case 5:
-      ClientStream<IngestSubmapsRequest, IngestSubmapsResponse>(
-          body, n, times, "IngestSubmaps", [&](auto* c, auto* r) { return s.IngestSubmaps(c, r); });
-      break;
-    case 6:
-      BidiStream<IngestSubmapsRequest, IngestSubmapsAck>(body, n, times, "IngestSubmapsAcked",
-                                                         [&](auto* c) { return s.IngestSubmapsAcked(c); });
-      break;
-    case 7:
-      ClientStream<IngestScansRequest, IngestScansResponse>(body, n, times, "IngestScans",
-                                                            [&](auto* c, auto* r) { return s.IngestScans(c, r); });
-      break;
-    case 8:
-      Unary<QueryPlaceRequest, QueryPlaceResponse>(body, n, "QueryPlace",
-                                                   [&](auto* c, auto& q, auto* r) { return s.QueryPlace(c, q, r); });
-      break;
-    case 9:
-      BidiStream<LocalizeRequest, LocalizeResponse>(body, n, times, "Localize",
-                                                    [&](auto* c) { return s.Localize(c); });
-      break;
-    case 10:
-      ServerStream<GetSubmapsRequest, GetSubmapsResponse>(body, n, "GetSubmaps",
-                                                          [&](auto* c, auto& q) { return s.GetSubmaps(c, q); });
-      break;
-    case 11:
-      ServerStream<GetRegionRequest, GetRegionResponse>(body, n, "GetRegion",
-                                                        [&](auto* c, auto& q) { return s.GetRegion(c, q); });
-      break;
-    default:
-      Unary<GetMapInfoRequest, GetMapInfoResponse>(body, n, "GetMapInfo",
-                                                   [&](auto* c, auto& q, auto* r) { return s.GetMapInfo(c, q, r); });
-      break;
+    case 0: Unary(body, n, "CreateSession", &Stub::CreateSession); break;
+    case 1: Unary(body, n, "CommitSession", &Stub::CommitSession); break;
+    case 2: Unary(body, n, "AbortSession", &Stub::AbortSession); break;
+    case 3: Unary(body, n, "ListSessions", &Stub::ListSessions); break;
+    case 4: Unary(body, n, "DeleteSession", &Stub::DeleteSession); break;
+    case 5: ClientStream(body, n, times, "IngestSubmaps", &Stub::IngestSubmaps); break;
+    case 6: BidiStream(body, n, times, "IngestSubmapsAcked", &Stub::IngestSubmapsAcked); break;
+    case 7: ClientStream(body, n, times, "IngestScans", &Stub::IngestScans); break;
+    case 8: Unary(body, n, "QueryPlace", &Stub::QueryPlace); break;
+    case 9: BidiStream(body, n, times, "Localize", &Stub::Localize); break;
+    case 10: ServerStream(body, n, "GetSubmaps", &Stub::GetSubmaps); break;
+    case 11: ServerStream(body, n, "GetRegion", &Stub::GetRegion); break;
+    default: Unary(body, n, "GetMapInfo", &Stub::GetMapInfo); break;
   }
   return 0;
 }
