@@ -11,6 +11,7 @@ add_library(cairn_base STATIC
   geometry/kdtree.cpp
   geometry/ground.cpp
   map/types.cpp
+  map/platform.cpp
   map/submap_builder.cpp
   map/query_cloud.cpp
   map/travel_yaw.cpp
@@ -48,12 +49,16 @@ target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3 PkgC
 add_library(cairn_place STATIC
   descriptors/scan_context.cpp
   descriptors/fpfh.cpp
+  descriptors/sparse_fpfh.cpp
+  descriptors/keypoints.cpp
+  descriptors/local_features.cpp
   index/descriptor_index.cpp
   rerank/spectral.cpp
   registration/umeyama.cpp
   registration/gicp.cpp
   localize/place_map.cpp
   localize/localizer.cpp
+  localize/stream_check.cpp
 )
 target_link_libraries(cairn_place PUBLIC cairn_base cairn_learned cairn_codec PRIVATE ${PCL_LIBRARIES})
 target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})

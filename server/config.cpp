@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <vector>
 
+#include "map/platform.h"
+
 namespace cairn::server {
 namespace {
 
@@ -158,6 +160,11 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "described by it, else scan_context)")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "scan_context", "retriever", "fusion"}));
+  app.add_option("--default-platform", c->default_platform,
+                 "platform of queries that name none: car, robot, handheld (self-return radius, ground tilt, "
+                 "speed for stream checks)")
+      ->capture_default_str()
+      ->check(CLI::IsMember(PlatformPresetNames()));
   std::vector<std::string> args;
   if (const std::string path = ConfigPath(argc, argv); !path.empty()) {
     auto tokens = ConfigTokens(path, app);

@@ -43,6 +43,8 @@ struct ServerConfig {
   // learned model and every submap a Retriever descriptor (it measured best,
   // README), else scan_context.
   std::string default_descriptor = "auto";
+  // The platform of queries that name none (Scan.platform): car, robot, handheld.
+  std::string default_platform = "car";
 
   // Transport security. tls_cert + tls_key: TLS (files re-read every
   // tls_reload_s, so renewed certificates apply without a restart);

@@ -29,7 +29,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
     if (!ok) return Done(Status::OK);  // LogCall reports a vanished client as CANCELLED
     const bool queued = svc_->query_work().TrySubmit([this] {
       resp_.Clear();
-      auto st = svc_->RunQuery(req_.has_scan() ? &req_.scan() : nullptr, req_.scan().sequence(), ctx_,
+      auto st = svc_->RunQuery(req_.has_scan() ? &req_.scan() : nullptr, req_.scan().sequence(), ctx_, &track_,
                                resp_.mutable_result());
       SetError(st);
       StartWrite(&resp_);
@@ -63,7 +63,8 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
   grpc::CallbackServerContext* ctx_;
   v1::LocalizeRequest req_;
   v1::LocalizeResponse resp_;
-  StreamSlot slot_;  // released when the reactor is deleted
+  StreamSlot slot_;    // released when the reactor is deleted
+  StreamTrack track_;  // the stream's consistency track; one scan at a time touches it
   size_t results_ = 0;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
 };
@@ -71,7 +72,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
 }  // namespace
 
 Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence, grpc::CallbackServerContext* ctx,
-                                v1::LocalizationResult* out) {
+                                StreamTrack* stream, v1::LocalizationResult* out) {
   const auto t0 = Clock::now();
   out->set_sequence(sequence);
   if (ctx->IsCancelled()) return Cancelled("cancelled by the client");
@@ -82,6 +83,13 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   if (scan.top_k() > kMaxTopK)
     return Invalid("scan.top_k is " + std::to_string(scan.top_k()) + ", over the limit of " + std::to_string(kMaxTopK));
   PlaceQuery q;
+  if (scan.platform().empty()) {
+    q.options.platform = platform_;
+  } else {
+    auto platform = PlatformPreset(scan.platform());
+    if (!platform) return Invalid("scan.platform: " + platform.error());
+    q.options.platform = std::move(platform).value();
+  }
   switch (scan.descriptor_kind()) {
     case v1::DESCRIPTOR_KIND_UNSPECIFIED: break;
     case v1::DESCRIPTOR_KIND_SCAN_CONTEXT: q.options.descriptor = DescriptorKind::kScanContext; break;
@@ -140,6 +148,11 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     q.options.descriptor = map->retriever_complete() ? DescriptorKind::kFusion : DescriptorKind::kScanContext;
   auto r = cairn::Localize(*map, q, localizer_);
   if (!r) return Internal(r.error());
+  if (stream) {
+    const StreamVerdict v = CheckStream(stream, scan.time_ns(), q.options.platform, &r->prior);
+    out->set_stream_consistent(v.consistent);
+    out->set_stream_agreeing(static_cast<uint32_t>(v.agreeing));
+  }
 
   for (const Candidate& c : r->candidates) {
     auto* o = out->add_candidates();
@@ -191,7 +204,8 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
 grpc::ServerUnaryReactor* MapServiceImpl::QueryPlace(grpc::CallbackServerContext* ctx, const v1::QueryPlaceRequest* req,
                                                      v1::QueryPlaceResponse* resp) {
   return Unary("QueryPlace", ctx, query_work_, [this, ctx, req, resp]() -> Status {
-    return RunQuery(req->has_scan() ? &req->scan() : nullptr, req->scan().sequence(), ctx, resp->mutable_result());
+    return RunQuery(req->has_scan() ? &req->scan() : nullptr, req->scan().sequence(), ctx, nullptr,
+                    resp->mutable_result());
   });
 }
 

@@ -37,6 +37,7 @@ MapServiceImpl::MapServiceImpl(const ServerConfig& config, MapState& state, Work
       auth_(auth),
       metrics_(metrics) {
   if (auto k = ParseDescriptorKind(config.default_descriptor); k.ok()) default_descriptor_ = *k;
+  if (auto p = PlatformPreset(config.default_platform); p.ok()) platform_ = *p;
 }
 
 api::WireLimits MapServiceImpl::limits() const {

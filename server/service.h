@@ -16,6 +16,7 @@
 #include "api/convert.h"
 #include "cairn/v1/cairn.grpc.pb.h"
 #include "localize/localizer.h"
+#include "localize/stream_check.h"
 #include "map/submap_builder.h"
 #include "server/auth.h"
 #include "server/config.h"
@@ -86,7 +87,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   grpc::Status StoreBuiltSubmaps(const std::vector<BuiltSubmap>& built, const std::string& session_id,
                                  v1::IngestScansResponse* resp);
   // `scan` null: the request carried none (INVALID_ARGUMENT "scan is missing").
-  grpc::Status RunQuery(const v1::Scan* scan, uint64_t sequence, grpc::CallbackServerContext* ctx,
+  // stream: the Localize stream's track (nullptr for QueryPlace).
+  grpc::Status RunQuery(const v1::Scan* scan, uint64_t sequence, grpc::CallbackServerContext* ctx, StreamTrack* stream,
                         v1::LocalizationResult* out);
   bool AcquireStream();
   void ReleaseStream() { streams_.fetch_sub(1); }
@@ -152,6 +154,7 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   Metrics& metrics_;
   LocalizerConfig localizer_;
   std::optional<DescriptorKind> default_descriptor_;  // unset: auto (see ServerConfig)
+  PlatformProfile platform_;                          // of queries that name none
   std::atomic<int> streams_{0};
 };
 

@@ -377,6 +377,9 @@ VariantReport SampleReport() {
   m.pose_error_m_p95 = 0.8;
   m.pose_error_deg_p95 = 2.0;
   m.trigger_ratio = 0.33;
+  m.reliable_ratio = 0.8;
+  m.reliable_wrong_ratio = 0.01;
+  m.nees_within_bound = 0.92;
   for (const char* t : {"25m", "4m"})
     for (const char* c : {"clean", "yaw30", "yaw180", "down50", "down80", "outliers256"}) r.results[t][c] = m;
   r.results["4m"]["yaw180"].recall_at_1 = 0.4;
@@ -428,8 +431,10 @@ TEST(Report, ExactKeysAndRoundTrip) {
   EXPECT_EQ(Keys(clean),
             (std::set<std::string>{"recall_at_1", "recall_at_5", "recall_at_10", "recall_at_1pct", "max_f1",
                                    "extended_precision", "awc_ft", "pose_error_m_median", "pose_error_deg_median",
-                                   "pose_error_m_p95", "pose_error_deg_p95", "trigger_ratio"}));
+                                   "pose_error_m_p95", "pose_error_deg_p95", "trigger_ratio", "reliable_ratio",
+                                   "reliable_wrong_ratio", "nees_within_bound"}));
   EXPECT_DOUBLE_EQ(clean["recall_at_1"].get<double>(), 0.9);
+  EXPECT_DOUBLE_EQ(clean["reliable_wrong_ratio"].get<double>(), 0.01);
   EXPECT_DOUBLE_EQ(clean["trigger_ratio"].get<double>(), 0.33);
   EXPECT_DOUBLE_EQ(j[0]["results"]["4m"]["yaw180"]["recall_at_1"].get<double>(), 0.4);
   EXPECT_EQ(Keys(j[0]["latency_ms"]), (std::set<std::string>{"p50", "p95", "p99"}));

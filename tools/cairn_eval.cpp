@@ -18,6 +18,7 @@
 #include "eval/report.h"
 #include "io/kitti.h"
 #include "learned/learned_model.h"
+#include "localize/stream_check.h"
 #include "localize/localizer.h"
 #include "ingest/ingest.h"
 
@@ -48,6 +49,7 @@ struct QueryScan {
   std::string path;
   Pose pose;
   int session = 0;
+  int64_t time_ns = 0;  // the scan's time in its session (times.txt)
 };
 
 struct Outcome {  // one query, one condition, one variant
@@ -58,6 +60,7 @@ struct Outcome {  // one query, one condition, one variant
   Pose truth;
   StageTimes times;
   int session = 0;
+  int64_t time_ns = 0;
 };
 
 int Fail(const std::string& msg) {
@@ -112,7 +115,8 @@ std::vector<QueryScan> SelectQueries(const KittiSequence& seq, double every_m, i
   for (size_t i = 0; i < seq.scan_paths.size(); ++i) {
     if (i > 0) travel += (seq.lidar_poses[i].translation() - seq.lidar_poses[i - 1].translation()).norm();
     if (travel + 1e-9 >= next) {
-      out.push_back({seq.scan_paths[i], seq.lidar_poses[i], session});
+      out.push_back({seq.scan_paths[i], seq.lidar_poses[i], session,
+                     i < seq.times_s.size() ? static_cast<int64_t>(seq.times_s[i] * 1e9) : 0});
       next = travel + every_m;
     }
   }
@@ -154,6 +158,8 @@ Status BuildMap(const Args& a, MapStore& store, const PlaceConfig& place) {
   }
   return Status::Ok();
 }
+
+constexpr double kNeesBound95 = 12.59;  // chi2(6) 95% quantile
 
 // Normalized estimation error squared of a pose prior, in the covariance's
 // parametrisation (map-frame translation; rotation R_true = exp(w) R_est).
@@ -354,6 +360,7 @@ int main(int argc, char** argv) {
         o.times = r->times;
         o.times.descriptor_ms = dms;
         o.session = queries[qi].session;
+        o.time_ns = queries[qi].time_ns;
         outcomes[c][v].push_back(std::move(o));
       }
       progress.Update(++done);
@@ -370,8 +377,8 @@ int main(int argc, char** argv) {
   std::printf("\n%s: %zu submaps, %zu queries\n", a.benchmark.c_str(), (*map)->size(), queries.size());
   std::printf(
       "| variant | threshold | condition | R@1 | R@5 | R@10 | R@1%% | maxF1 | EP | AwC-FT | pose m (med/p95) | pose "
-      "deg (med/p95) | trigger |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "deg (med/p95) | trigger | reliable | reliable wrong | NEES in bound |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (size_t v = 0; v < variants.size(); ++v) {
     eval::VariantReport rep;
     rep.benchmark = a.benchmark;
@@ -416,12 +423,31 @@ int main(int argc, char** argv) {
         cm.pose_error_m_p95 = pe.ok() ? pe->translation_p95_m : NAN;
         cm.pose_error_deg_p95 = pe.ok() ? pe->rotation_p95_deg : NAN;
         cm.trigger_ratio = outs.empty() ? 0 : static_cast<double>(fired) / outs.size();
+        // Honesty of the priors, whatever the retrieval threshold: a reliable
+        // prior must be right to 1 m / 5 degrees, and its covariance must cover its error.
+        size_t reliable = 0, reliable_wrong = 0, right = 0, within = 0;
+        for (const auto& o : outs) {
+          if (!o.prior.reliable) continue;
+          ++reliable;
+          const auto e = eval::ComputePoseError(o.prior.pose, o.truth);
+          if (e.translation_m > 1.0 || e.rotation_deg > 5.0) {
+            ++reliable_wrong;
+          } else {
+            ++right;
+            within += Nees(o.prior, o.truth) <= kNeesBound95;
+          }
+        }
+        cm.reliable_ratio = outs.empty() ? 0 : static_cast<double>(reliable) / outs.size();
+        cm.reliable_wrong_ratio = reliable ? static_cast<double>(reliable_wrong) / reliable : NAN;
+        cm.nees_within_bound = right ? static_cast<double>(within) / right : NAN;
         rep.results[tname][conditions[c].name] = cm;
         std::printf(
-            "| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f |\n",
+            "| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f | %.3f | "
+            "%.3f | %.3f |\n",
             vname.c_str(), tname.c_str(), conditions[c].name.c_str(), cm.recall_at_1, cm.recall_at_5, cm.recall_at_10,
             cm.recall_at_1pct, cm.max_f1, cm.extended_precision, cm.awc_ft, cm.pose_error_m_median, cm.pose_error_m_p95,
-            cm.pose_error_deg_median, cm.pose_error_deg_p95, cm.trigger_ratio);
+            cm.pose_error_deg_median, cm.pose_error_deg_p95, cm.trigger_ratio, cm.reliable_ratio,
+            cm.reliable_wrong_ratio, cm.nees_within_bound);
         eval::CurveSet set = MakeCurveSet(m, *classified, outs);
         set.variant = vname;
         set.descriptor = rep.descriptor;
@@ -478,7 +504,7 @@ int main(int argc, char** argv) {
         sum += e;
         all.push_back(e);
         ++n;
-        within += e <= 12.59;
+        within += e <= kNeesBound95;
       }
       auto med = eval::Percentile(all, 50);
       std::printf(
@@ -486,6 +512,30 @@ int main(int argc, char** argv) {
           "chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
           vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN, n ? sum / n : NAN,
           n ? double(within) / n : NAN, n);
+      // Stream mode: each query session replayed in order through the
+      // stream check a Localize stream applies (the sessions' times).
+      {
+        size_t wrong_before = 0, wrong_after = 0, reliable_before = 0, reliable_after = 0, agreeing = 0;
+        for (size_t sess = 0; sess < a.queries.size(); ++sess) {
+          StreamTrack track;
+          for (const auto& o : outcomes[0][v]) {
+            if (static_cast<size_t>(o.session) != sess) continue;
+            PosePrior p = o.prior;
+            const auto e = eval::ComputePoseError(p.pose, o.truth);
+            const bool wrong = e.translation_m > 1.0 || e.rotation_deg > 5.0;
+            reliable_before += p.reliable;
+            wrong_before += p.reliable && wrong;
+            const StreamVerdict sv = CheckStream(&track, o.time_ns, PlatformProfile{}, &p);
+            reliable_after += p.reliable;
+            wrong_after += p.reliable && wrong;
+            agreeing += sv.consistent;
+          }
+        }
+        std::printf(
+            "| %s | stream check (clean, sessions in order) | reliable priors %zu -> %zu, wrong reliable %zu -> %zu; "
+            "%zu answers agreed with their stream |\n",
+            vname.c_str(), reliable_before, reliable_after, wrong_before, wrong_after, agreeing);
+      }
       // Clean Recall@1 (25 m) per query session, and where the wrong top-1
       // answers lie: a neighbouring stretch, or another street that looks alike.
       std::vector<size_t> correct(a.queries.size()), judged(a.queries.size());

@@ -9,6 +9,7 @@
 
 #include "common/result.h"
 #include "geometry/point_cloud.h"
+#include "registration/gicp.h"
 
 namespace cairn {
 
@@ -29,7 +30,15 @@ struct FpfhConfig {
   int max_keypoints = 128;    // farthest-point subset when there are more
 };
 
+// The two recipes. A map's stored features and its queries' must come from
+// the same one (PlaceConfig::local_features).
+//  - "fpfh": PCL's normals and FPFH on a surface_voxel_m cloud (the recipe
+//    before fpfh_sparse; maps ingested with it still verify).
+//  - "fpfh_sparse": FPFH at the keypoints only, on a registration cloud
+//    (PrepareGicpCloud) and its normals; surface_voxel_m and
+//    normal_radius_m are not used (the cloud's voxel and neighbours are).
 Result<LocalFeatures> ComputeFpfh(const PointCloud& cloud, const FpfhConfig& config = {});
+Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& config = {});
 
 // Blob: magic "LFX1", u16 count, u16 dim, count x 3 f32 keypoints, then
 // count x dim u8 features (unit vectors of non-negative histograms, x 255).

@@ -3,6 +3,7 @@
 // plane under the sensor horizontal. Descriptors that bin by height (Scan
 // Context) need it: 5 degrees of tilt moves a point 40 m away by 3.5 m.
 #include <Eigen/Core>
+#include <string>
 
 #include "geometry/point_cloud.h"
 
@@ -15,6 +16,16 @@ struct LevelingConfig {
   int iterations = 4;
   float max_tilt_deg = 15.f;  // a steeper "ground" is not trusted: identity
 };
+
+struct GroundEstimate {
+  Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // R: R * p has the ground normal along +z
+  bool found = false;        // a plane was fitted within max_tilt_deg
+  double tilt_deg = 0;       // of the fitted plane (also when refused as too steep)
+  double height_m = 0;       // of the sensor above the plane
+  size_t ground_cells = 0;   // cells on the plane
+  std::string why_not;       // when not found
+};
+GroundEstimate EstimateGround(const PointCloud& cloud, const LevelingConfig& config = {});
 
 // R such that R * p has the fitted ground normal along +z; identity when
 // too few ground cells are found or the tilt exceeds max_tilt_deg.

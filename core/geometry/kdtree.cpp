@@ -33,4 +33,12 @@ size_t KdTree3::Knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2
   return impl_->tree.knnSearch(q.data(), k, idx, d2);
 }
 
+size_t KdTree3::Radius(const Eigen::Vector3f& q, float radius_m, std::vector<std::pair<uint32_t, float>>* out) const {
+  out->clear();
+  if (impl_->adaptor.n == 0) return 0;
+  nanoflann::SearchParams params;
+  params.sorted = false;
+  return impl_->tree.radiusSearch(q.data(), radius_m * radius_m, *out, params);
+}
+
 }  // namespace cairn

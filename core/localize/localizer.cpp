@@ -1,7 +1,9 @@
 #include "localize/localizer.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 
@@ -23,69 +25,181 @@ Pose YawPose(double yaw) {
   return p;
 }
 
-PosePrior EstimatePose(const PlaceMap& map, const QueryFeatures& q, const Candidate& cand, const Verification& ver,
-                       const LocalizerConfig& config) {
-  PosePrior prior;
-  prior.submap_id = cand.submap_id;
-  const MapSubmap& sub = map.submap(cand.label);
-  auto target = map.Geometry(cand.label);
-  if (!target) {
-    prior.reason = "candidate geometry unavailable: " + target.error();
-    return prior;
-  }
-  // Initial guesses: the inlier correspondences (weighted Umeyama), and the
-  // Scan Context yaw. The better registration wins.
+struct Registration {
+  GicpResult gicp;
+  Pose start = Pose::Identity();
+};
+
+// Whether two poses differ by more than the distinct bounds.
+bool Distinct(const Pose& a, const Pose& b, const PosePriorConfig& c) {
+  const double dt = (a.translation() - b.translation()).norm();
+  const double dr = Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() * 180.0 / M_PI;
+  return dt > c.distinct_m || dr > c.distinct_deg;
+}
+
+std::string Fixed2(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", v);
+  return buf;
+}
+
+// The weakest constrained direction of a GICP Hessian against its strongest,
+// rotations scaled by length_m so metres and radians compare.
+double ConstraintRatio(const Eigen::Matrix<double, 6, 6>& h, double length_m) {
+  Eigen::Matrix<double, 6, 1> s;
+  s << length_m, length_m, length_m, 1, 1, 1;
+  const Eigen::Matrix<double, 6, 6> hs = s.asDiagonal().inverse() * h * s.asDiagonal().inverse();
+  const Eigen::Matrix<double, 6, 1> ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>>(hs).eigenvalues();
+  return ev(5) > 0 ? std::max(0.0, ev(0)) / ev(5) : 0.0;
+}
+
+// The starts of a registration against one candidate: the inlier
+// correspondences (weighted Umeyama) and the Scan Context yaw with its turns.
+std::vector<Pose> Starts(const QueryFeatures& q, const MapSubmap& sub, const Candidate& cand, const Verification* ver,
+                         const PosePriorConfig& c, int yaw_hypotheses) {
   std::vector<Pose> starts;
-  prior.inliers = static_cast<int>(ver.inliers.size());
-  if (prior.inliers >= config.pose.min_inliers) {
+  if (ver && static_cast<int>(ver->inliers.size()) >= c.min_inliers) {
     std::vector<Eigen::Vector3d> src, dst;
     std::vector<double> w;
-    for (int i : ver.inliers) {
-      const auto& c = ver.correspondences[i];
-      src.push_back(q.features.keypoints[c.query].cast<double>());
-      dst.push_back(sub.features.keypoints[c.candidate].cast<double>());
-      w.push_back(std::max(1e-6f, c.weight));
+    for (int i : ver->inliers) {
+      const auto& corr = ver->correspondences[i];
+      src.push_back(q.features.keypoints[corr.query].cast<double>());
+      dst.push_back(sub.features.keypoints[corr.candidate].cast<double>());
+      w.push_back(std::max(1e-6f, corr.weight));
     }
     if (auto t = WeightedUmeyama(src, dst, w); t.ok()) starts.push_back(*t);
   }
   // The Scan Context yaw relates the leveled frames: sensor -> leveled -> submap.
-  Pose sc_start = YawPose(cand.yaw_rad);
-  sc_start.linear() = sc_start.linear() * q.leveling;
-  starts.push_back(sc_start);
+  for (int k = 0; k < std::max(1, yaw_hypotheses); ++k) {
+    Pose s = YawPose(cand.yaw_rad + 2.0 * M_PI * k / std::max(1, yaw_hypotheses));
+    s.linear() = s.linear() * q.leveling;
+    starts.push_back(s);
+  }
+  return starts;
+}
+
+}  // namespace
+
+PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const std::vector<Candidate>& cands,
+                            const Verification& ver, const QueryOptions& options, const LocalizerConfig& config,
+                            double* geometry_ms) {
+  double unused_ms = 0;
+  if (!geometry_ms) geometry_ms = &unused_ms;
+  if (cands.empty()) {
+    PosePrior none;
+    none.reason = "no candidate";
+    return none;
+  }
+  const PosePriorConfig& pc = config.pose;
+  const Candidate& cand = cands[0];
+  PosePrior prior;
+  prior.submap_id = cand.submap_id;
+  const MapSubmap& sub = map.submap(cand.label);
+  auto geometry = [&](uint32_t label) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto g = map.Geometry(label);
+    *geometry_ms += Ms(t0, std::chrono::steady_clock::now());
+    return g;
+  };
+  auto target = geometry(cand.label);
+  if (!target) {
+    prior.reason = "candidate geometry unavailable: " + target.error();
+    return prior;
+  }
+  prior.inliers = static_cast<int>(ver.inliers.size());
+  const std::vector<Pose> starts = Starts(q, sub, cand, &ver, pc, pc.coarse_to_fine ? pc.yaw_hypotheses : 1);
   GicpResult best;
-  bool have = false;
-  for (const Pose& s : starts) {
-    GicpResult r = AlignGicp(q.gicp, **target, s, map.config().gicp);
-    if (!have || r.fitness > best.fitness) best = r, have = true;
-    if (best.fitness >= config.pose.min_fitness + 0.2) break;  // clearly good: skip the other start
+  std::string ambiguity;
+  if (!pc.coarse_to_fine) {
+    bool have = false;
+    for (const Pose& s : starts) {
+      GicpResult r = AlignGicp(q.gicp, **target, s, map.config().gicp);
+      if (!have || r.fitness > best.fitness) best = r, have = true;
+      if (best.fitness >= pc.min_fitness + 0.2) break;  // clearly good: skip the other start
+    }
+  } else {
+    GicpConfig coarse = map.config().gicp;
+    coarse.max_source_points = pc.coarse_source_points;
+    coarse.max_iterations = pc.coarse_iterations;
+    coarse.min_step_m *= 3, coarse.min_step_rad *= 3;
+    std::vector<GicpResult> tried;
+    size_t b = 0;
+    for (const Pose& s : starts) {
+      tried.push_back(AlignGicp(q.gicp, **target, s, coarse));
+      if (tried.back().fitness > tried[b].fitness) b = tried.size() - 1;
+    }
+    for (size_t i = 0; i < tried.size() && ambiguity.empty(); ++i)
+      if (i != b && tried[i].fitness >= tried[b].fitness - pc.ambiguity_margin &&
+          Distinct(tried[i].pose, tried[b].pose, pc))
+        ambiguity = "ambiguous: another start converges elsewhere with fitness " + Fixed2(tried[i].fitness) +
+                    " against " + Fixed2(tried[b].fitness);
+    // Another place that fits about as well: the prior cannot tell them apart.
+    if (ambiguity.empty() && pc.check_other_place) {
+      const Eigen::Vector2d here = sub.meta.origin.translation().head<2>();
+      for (size_t i = 1; i < cands.size(); ++i) {
+        const MapSubmap& other = map.submap(cands[i].label);
+        if ((other.meta.origin.translation().head<2>() - here).norm() <= config.place_radius_m) continue;
+        auto other_geometry = geometry(cands[i].label);
+        if (!other_geometry) break;
+        for (const Pose& s : Starts(q, other, cands[i], nullptr, pc, 1)) {
+          const GicpResult r = AlignGicp(q.gicp, **other_geometry, s, coarse);
+          if (r.fitness >= tried[b].fitness - pc.ambiguity_margin)
+            ambiguity = "ambiguous: submap '" + other.meta.id + "' at another place fits about as well (" +
+                        Fixed2(r.fitness) + " against " + Fixed2(tried[b].fitness) + ")";
+        }
+        break;  // the best-ranked other place only
+      }
+    }
+    GicpConfig fine = map.config().gicp;
+    fine.max_iterations = pc.fine_iterations;
+    best = AlignGicp(q.gicp, **target, tried[b].pose, fine);
   }
   prior.valid = true;
   prior.pose = sub.meta.origin * best.pose;
   prior.fitness = best.fitness;
   prior.rmse_m = best.rmse_m;
   // Covariance of the pose in the submap frame, rotated into the map frame.
-  Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, config.pose.covariance_scale);
+  Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, pc.covariance_scale);
   Eigen::Matrix<double, 6, 6> rot = Eigen::Matrix<double, 6, 6>::Zero();
   rot.topLeftCorner<3, 3>() = sub.meta.origin.linear();
   rot.bottomRightCorner<3, 3>() = sub.meta.origin.linear();
   cov = rot * cov * rot.transpose();
-  cov.diagonal() += config.pose.covariance_floor;
+  cov.diagonal() += pc.covariance_floor;
   prior.covariance = 0.5 * (cov + cov.transpose());
   const double sigma_xy = std::sqrt(std::max(prior.covariance(0, 0), prior.covariance(1, 1)));
-  if (!best.converged && best.iterations >= map.config().gicp.max_iterations) {
+  const double offset = (prior.pose.translation() - sub.meta.origin.translation()).head<2>().norm();
+  const double constraint = ConstraintRatio(best.hessian, pc.constraint_length_m);
+  if (!q.profile_violation.empty()) {
+    prior.reason = q.profile_violation;
+  } else if (!best.converged && best.iterations >= (pc.coarse_to_fine ? pc.fine_iterations : map.config().gicp.max_iterations)) {
     prior.reason = "registration did not converge";
-  } else if (best.fitness < config.pose.min_fitness) {
-    prior.reason = "low fitness " + std::to_string(best.fitness).substr(0, 4) + " < " +
-                   std::to_string(config.pose.min_fitness).substr(0, 4);
-  } else if (!prior.covariance.allFinite() || sigma_xy > config.pose.max_position_sigma_m) {
+  } else if (best.fitness < pc.min_fitness) {
+    prior.reason = "low fitness " + Fixed2(best.fitness) + " < " + Fixed2(pc.min_fitness);
+  } else if (!prior.covariance.allFinite() || sigma_xy > pc.max_position_sigma_m) {
     prior.reason = "position uncertainty too large (degenerate geometry)";
+  } else if (pc.min_constraint_ratio > 0 && constraint < pc.min_constraint_ratio) {
+    prior.reason = "degenerate geometry: the weakest direction is constrained " + Fixed2(constraint * 1000) +
+                   "e-3 of the strongest";
+  } else if (!ambiguity.empty()) {
+    prior.reason = ambiguity;
+  } else if (pc.check_prior_offset && offset > options.platform.max_prior_offset_m) {
+    prior.reason = "prior lies " + Fixed2(offset) + " m from its submap's origin (more than " +
+                   Fixed2(options.platform.max_prior_offset_m) + ")";
   } else {
     prior.reliable = true;
   }
   return prior;
 }
 
-}  // namespace
+PosePriorConfig PreviousPosePrior() {
+  PosePriorConfig c;
+  c.coarse_to_fine = false;
+  c.yaw_hypotheses = 1;
+  c.check_other_place = false;
+  c.min_constraint_ratio = 0;
+  c.check_prior_offset = false;
+  return c;
+}
 
 const char* ToString(RerankMode m) {
   switch (m) {
@@ -97,24 +211,51 @@ const char* ToString(RerankMode m) {
 }
 
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config, bool with_local_features,
-                                           bool with_retriever) {
+                                           bool with_retriever, const PlatformProfile& platform) {
+  using Clock = std::chrono::steady_clock;
   QueryFeatures q;
-  const PreparedQueryCloud prepared = PrepareQueryCloud(scan, QueryCloud(config));
+  auto t = Clock::now();
+  auto lap = [&t](double& into) {
+    const auto now = Clock::now();
+    into = Ms(t, now);
+    t = now;
+  };
+  QueryCloudConfig qc = QueryCloud(config);
+  qc.min_range_m = platform.min_range_m;
+  qc.max_tilt_deg = platform.max_tilt_deg;
+  const PreparedQueryCloud prepared = PrepareQueryCloud(scan, qc);
   const PointCloud& thin = prepared.thin;
   q.leveling = prepared.leveling;
+  q.points = prepared.disc.size();
+  if (platform.ground_expected && !prepared.ground.found)
+    q.profile_violation = "no ground plane for platform '" + platform.name + "': " + prepared.ground.why_not;
+  else if (platform.ground_expected &&
+           (prepared.ground.height_m < platform.min_mount_height_m ||
+            prepared.ground.height_m > platform.max_mount_height_m))
+    q.profile_violation = "ground found " + Fixed2(prepared.ground.height_m) + " m below the sensor; platform '" +
+                          platform.name + "' mounts it " + Fixed2(platform.min_mount_height_m) + "-" +
+                          Fixed2(platform.max_mount_height_m) + " m above the ground";
+  else if (q.points < static_cast<size_t>(std::max(0, platform.min_points)))
+    q.profile_violation = "too few points in range for platform '" + platform.name + "': " + std::to_string(q.points) +
+                          " < " + std::to_string(platform.min_points);
+  lap(q.times.prepare_ms);
   q.scan_context = ComputeScanContext(prepared.leveled, config.scan_context);
+  lap(q.times.scan_context_ms);
   if (with_retriever && config.learned)
     q.retriever = RetrieverQueryDescriptors(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
-  if (with_local_features) {
-    auto f = ComputeFpfh(thin, config.fpfh);
-    if (!f) return MakeError(f.error());
-    q.features = std::move(f).value();
-  }
+  lap(q.times.retriever_ms);
   PointCloud near;
   const float r2 = config.query_radius_m * config.query_radius_m;
   for (size_t i = 0; i < thin.size(); ++i)
     if (thin.xyz[i].head<2>().squaredNorm() <= r2) near.push_back(thin.xyz[i], thin.intensity[i]);
   q.gicp = PrepareGicpCloud(near, config.gicp);
+  lap(q.times.registration_source_ms);
+  if (with_local_features) {
+    auto f = ComputeLocalFeatures(thin, config, &q.gicp);
+    if (!f) return MakeError(f.error());
+    q.features = std::move(f).value();
+  }
+  lap(q.times.local_features_ms);
   return q;
 }
 
@@ -141,7 +282,8 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   const PointCloud& scan = query.latent ? decoded : query.scan;
   if (scan.size() < 100)
     return MakeError("query scan has " + std::to_string(scan.size()) + " points; at least 100 are needed");
-  auto qf = ComputeQueryFeatures(scan, map.config(), config.rerank != RerankMode::kNever, learned && !query.latent);
+  auto qf = ComputeQueryFeatures(scan, map.config(), config.rerank != RerankMode::kNever, learned && !query.latent,
+                                 query.options.platform);
   if (!qf) return MakeError(qf.error());
   if (query.latent && learned) {
     // The vehicle's own encoding is searched as sent: no decode-re-encode loss.
@@ -149,7 +291,7 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   }
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
   auto res = LocalizeFeatures(map, *qf, query.options, config);
-  if (res) res->times.descriptor_ms = descriptor_ms;
+  if (res) res->times.descriptor_ms = descriptor_ms, res->feature_times = qf->times;
   return res;
 }
 
@@ -301,16 +443,19 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   for (size_t i = 0; i < k; ++i) res.candidates[i].rank = static_cast<int>(i);
   const auto t3 = Clock::now();
 
+  Verification top_verification;
   if (config.compute_pose && k > 0) {
     // The top-1 needs full-strength correspondences for its initial guess.
-    Verification top = (res.reranked || config.rerank == RerankMode::kAlways)
+    top_verification = (res.reranked || config.rerank == RerankMode::kAlways)
                            ? ver[0]
                            : VerifySpectral(qf.features, map.submap(res.candidates[0].label).features, config.spectral);
-    res.candidates[0].verification_score = top.score;  // the top-1 always carries its full-strength score
-    res.prior = EstimatePose(map, qf, res.candidates[0], top, config);
+    res.candidates[0].verification_score = top_verification.score;  // the top-1 always carries its full-strength score
   }
+  double geometry_ms = 0;
+  if (config.compute_pose && k > 0)
+    res.prior = EstimatePosePrior(map, qf, res.candidates, top_verification, query, config, &geometry_ms);
   const auto t4 = Clock::now();
-  res.times = {0.0, Ms(t1, t2), Ms(t2, t3), Ms(t3, t4)};
+  res.times = {0.0, Ms(t1, t2), Ms(t2, t3), Ms(t3, t4), geometry_ms};
   return res;
 }
 

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "localize/place_map.h"
+#include "map/platform.h"
 #include "map/query_cloud.h"
 #include "rerank/spectral.h"
 
@@ -25,7 +26,34 @@ struct PosePriorConfig {
   double covariance_scale = 1.0;
   Eigen::Matrix<double, 6, 1> covariance_floor =
       (Eigen::Matrix<double, 6, 1>() << 0.005 * 0.005, 0.005 * 0.005, 0.005 * 0.005, 1e-7, 1e-7, 1e-7).finished();
+
+  // Registration in two stages: every start (the inliers' Umeyama, the Scan
+  // Context yaw and its turns) is run coarsely on a subsample, which is
+  // enough to tell hypotheses apart; the best is refined on all points.
+  bool coarse_to_fine = true;
+  size_t coarse_source_points = 500;
+  int coarse_iterations = 6;
+  int fine_iterations = 30;
+  // Starts at the Scan Context yaw turned by 360/yaw_hypotheses degree steps
+  // (1: the Scan Context yaw only). Symmetric streets and corridors fit a
+  // turned pose about as well: such a prior is ambiguous.
+  int yaw_hypotheses = 4;
+  // Another start or another place that reaches the best fitness within
+  // this margin, at a pose more than distinct_m or distinct_deg away, makes
+  // the prior ambiguous.
+  double ambiguity_margin = 0.05;
+  double distinct_m = 1.0, distinct_deg = 5.0;
+  bool check_other_place = true;  // also register the best candidate of another place
+  // The Hessian's weakest direction against its strongest (rotations scaled
+  // by constraint_length_m): below this the geometry leaves the pose free
+  // along a direction (a tunnel, a flat field).
+  double min_constraint_ratio = 2e-3;
+  double constraint_length_m = 10.0;
+  bool check_prior_offset = true;  // the platform's max_prior_offset_m from the submap origin
 };
+// The pose prior as it was before the checks above: one GICP level, the
+// Umeyama and Scan Context starts, fitness and sigma tests only (bench_localize's baseline).
+PosePriorConfig PreviousPosePrior();
 
 struct LocalizerConfig {
   size_t shortlist = 200;  // ring-key neighbours re-ranked by the full Scan Context distance (~12 us each)
@@ -58,6 +86,7 @@ struct LocalizerConfig {
 };
 
 struct QueryOptions {
+  PlatformProfile platform;                        // what carries the sensor
   std::optional<Eigen::Vector2d> approx_position;  // map frame, e.g. from GNSS
   double approx_radius_m = 50.0;
   size_t top_k = 0;                          // 0: the configured top_k
@@ -103,7 +132,13 @@ struct PosePrior {
 
 struct StageTimes {
   double descriptor_ms = 0, retrieval_ms = 0, verification_ms = 0, pose_ms = 0;
+  double geometry_ms = 0;  // part of pose_ms: candidates' geometry decoded and prepared (cache misses)
   double total_ms() const { return descriptor_ms + retrieval_ms + verification_ms + pose_ms; }
+};
+
+// Where ComputeQueryFeatures spends its time (bench_localize's stage table).
+struct QueryFeatureTimes {
+  double prepare_ms = 0, scan_context_ms = 0, retriever_ms = 0, local_features_ms = 0, registration_source_ms = 0;
 };
 
 struct LocalizationResult {
@@ -112,28 +147,43 @@ struct LocalizationResult {
   bool reranked = false;
   PosePrior prior;
   StageTimes times;
+  QueryFeatureTimes feature_times;  // the parts of times.descriptor_ms (Localize only)
 };
 
 // Query features computed once per scan; exposed so evaluation can perturb
 // and benchmarks can time stages.
 struct QueryFeatures {
+  QueryFeatureTimes times;
   Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> gravity-aligned, for Scan Context
   ScanContext scan_context;                                // of the leveled cloud
   // Retriever descriptors, one per yaw hypothesis of the model (empty unless asked for).
   std::vector<Eigen::VectorXf> retriever;
   LocalFeatures features;
   GicpCloud gicp;
+  size_t points = 0;                // after preprocessing, within the disc
+  std::string profile_violation;  // why the scan breaks its platform's assumptions (empty: it does not)
 };
 // Local features (FPFH, the costly part) are only needed for verification.
 // The Retriever descriptor (encoder + descriptor) is computed when
 // with_retriever is set and a learned model is configured.
 Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceConfig& config,
-                                           bool with_local_features = true, bool with_retriever = false);
+                                           bool with_local_features = true, bool with_retriever = false,
+                                           const PlatformProfile& platform = {});
 // The sensor-frame cloud a latent query stands for: its decoded cells,
 // rotated back from the leveled frame.
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
+
+// The pose prior of a ranked candidate list against its top-1: registration
+// from every start, then the checks that make it unreliable (the platform,
+// convergence, fitness, uncertainty, degeneracy, ambiguity between starts
+// and with the best other place, distance from the submap). `verification`:
+// the top-1's (its inliers seed a start; empty: Scan Context yaws only).
+// geometry_ms (optional) accumulates the time spent loading geometry.
+PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& features, const std::vector<Candidate>& candidates,
+                            const Verification& verification, const QueryOptions& options,
+                            const LocalizerConfig& config = {}, double* geometry_ms = nullptr);
 // The same from precomputed query features (times.descriptor_ms stays 0).
 Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeatures& features,
                                             const QueryOptions& options, const LocalizerConfig& config = {});

@@ -145,6 +145,17 @@ Status CheckGivenLatent(const GivenLatent& given, const PreparedSubmapCloud& pla
 
 }  // namespace
 
+Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceConfig& config,
+                                           const GicpCloud* prepared) {
+  if (config.local_features == kFpfhKind) return ComputeFpfh(cloud, config.fpfh);
+  if (config.local_features != kFpfhSparseKind)
+    return MakeError("unknown local feature recipe '" + config.local_features + "'; use fpfh_sparse or fpfh");
+  if (prepared && config.sparse_surface_voxel_m == config.gicp.voxel_m) return ComputeSparseFpfh(*prepared, config.fpfh);
+  GicpConfig surface = config.gicp;
+  surface.voxel_m = config.sparse_surface_voxel_m;
+  return ComputeSparseFpfh(PrepareGicpCloud(cloud, surface), config.fpfh);
+}
+
 Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
                                                                     double travel_yaw_rad,
                                                                     const PointCloud* reference_scan,
@@ -161,9 +172,9 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
       return DescriptorError("given latent cloud: " + st.error(), SubmapInput::kGivenLatent);
   const ScanContext sc = ComputeScanContext(leveled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
-  auto f = ComputeFpfh(cloud, config.fpfh);
+  auto f = ComputeLocalFeatures(cloud, config);
   if (!f) return MakeError(f.error());
-  out.local_features[kFpfhKind] = SerializeLocalFeatures(*f);
+  out.local_features[config.local_features] = SerializeLocalFeatures(*f);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
     LatentCloud latent =
@@ -196,14 +207,30 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
   const auto sc_blob = descriptors.find(kScanContextKind);
-  const auto lf_blob = local_features.find(kFpfhKind);
-  if (sc_blob == descriptors.end() || lf_blob == local_features.end())
-    return MakeError("submap '" + meta.id + "' lacks its scan_context descriptor or fpfh features; re-ingest it");
+  const auto lf_blob = local_features.find(config_.local_features);
+  const bool other_recipe = local_features.count(kFpfhKind) || local_features.count(kFpfhSparseKind);
+  if (sc_blob == descriptors.end() || (lf_blob == local_features.end() && !other_recipe))
+    return MakeError("submap '" + meta.id + "' lacks its scan_context descriptor or local features; re-ingest it");
   auto sc = DeserializeScanContext(sc_blob->second, config_.scan_context.ring_key_harmonics);
   if (!sc) return MakeError("submap '" + meta.id + "': " + sc.error());
   if (sc->bins.rows() != config_.scan_context.rings || sc->bins.cols() != config_.scan_context.sectors)
     return MakeError("submap '" + meta.id + "': scan context shape differs from the configured one");
-  auto lf = DeserializeLocalFeatures(lf_blob->second);
+  Result<LocalFeatures> lf = MakeError("no local features");
+  if (lf_blob != local_features.end()) {
+    lf = DeserializeLocalFeatures(lf_blob->second);
+  } else {
+    // Stored with the other recipe: computed from the geometry, as at ingest
+    // (the dequantized blob, not the exact floats, as every stored feature).
+    if (!loader_)
+      return MakeError("submap '" + meta.id + "' has no " + config_.local_features +
+                       " features and this map cannot load geometry; re-ingest it");
+    auto cloud = loader_(meta.id);
+    if (!cloud) return MakeError("submap '" + meta.id + "': computing " + config_.local_features + ": " + cloud.error());
+    auto f = ComputeLocalFeatures(*cloud, config_);
+    if (!f) return MakeError("submap '" + meta.id + "': " + f.error());
+    lf = DeserializeLocalFeatures(SerializeLocalFeatures(*f));
+    ++recomputed_features_;
+  }
   if (!lf) return MakeError("submap '" + meta.id + "': " + lf.error());
   if (ring_index_.label(meta.id) >= 0) return MakeError("submap '" + meta.id + "' is already in the place map");
   Eigen::VectorXf retriever;

@@ -23,7 +23,8 @@ namespace cairn {
 
 // Descriptor kinds as stored in the map store.
 inline constexpr const char* kScanContextKind = "scan_context";
-inline constexpr const char* kFpfhKind = "fpfh";
+inline constexpr const char* kFpfhKind = "fpfh";              // PCL's FPFH (the earlier recipe)
+inline constexpr const char* kFpfhSparseKind = "fpfh_sparse";  // FPFH at keypoints on the registration cloud
 // The learned path: the compressed keypoint cloud (a local-feature blob,
 // codec/latent_codec.h) and the Retriever descriptor computed from it.
 inline constexpr const char* kLatentKind = "latent";
@@ -55,6 +56,11 @@ struct PlaceConfig {
     return c;
   }
   FpfhConfig fpfh;
+  // Which local features verification uses: kFpfhSparseKind (default; about
+  // 1 ms per scan) or kFpfhKind (PCL, about 100 ms). Submaps stored with the
+  // other recipe get theirs computed from their geometry when added.
+  std::string local_features = kFpfhSparseKind;
+  float sparse_surface_voxel_m = 0.8f;  // fpfh_sparse's cloud; equal to gicp.voxel_m, queries reuse theirs
   HnswConfig hnsw;
   GicpConfig gicp;
   size_t geometry_cache_submaps = 256;  // prepared GICP targets kept in memory
@@ -124,6 +130,13 @@ struct DescriptorError {
 // encoding the cloud here, once checked against the model and the cloud
 // (GivenLatentCheck); an error says which check failed. The descriptor is
 // computed from it, as from a latent made here.
+// The configured recipe's local features of a cloud (a submap, or a query
+// scan already thinned), with the kind they are stored under. `prepared`,
+// when given, is the cloud's registration cloud (used by fpfh_sparse when
+// its voxel matches).
+Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceConfig& config,
+                                           const GicpCloud* prepared = nullptr);
+
 Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(
     const PointCloud& cloud, const PlaceConfig& config = {}, double travel_yaw_rad = 0.0,
     const PointCloud* reference_scan = nullptr, const GivenLatent* given = nullptr, const GivenLatentCheck& check = {});
@@ -162,8 +175,10 @@ class PlaceMap {
  public:
   explicit PlaceMap(const PlaceConfig& config = {}, GeometryLoader loader = {});
 
-  // Adds a submap from its stored blobs; scan_context and fpfh must be
-  // present. The Retriever descriptor is taken from its blob, or computed
+  // Adds a submap from its stored blobs; scan_context and local features
+  // must be present (those of the configured recipe; the other recipe's are
+  // replaced by the configured one's, computed from the submap's geometry
+  // through the loader, counted in recomputed_features()). The Retriever descriptor is taken from its blob, or computed
   // from the stored latent cloud (without decoding it) when only that is
   // there and a learned model is configured. A submap ingested with other
   // weights (fingerprint) gets no Retriever entry (counted in stale_learned()).
@@ -183,6 +198,7 @@ class PlaceMap {
   // Whether every submap (at least one) has a Retriever descriptor of the configured weights.
   bool retriever_complete() const { return !submaps_.empty() && retriever_index_.size() == submaps_.size(); }
   size_t stale_learned() const { return stale_learned_; }
+  size_t recomputed_features() const { return recomputed_features_; }
   const PlaceConfig& config() const { return config_; }
   // Labels of submaps whose origin lies within radius_m of (x, y).
   std::vector<uint32_t> Near(double x, double y, double radius_m) const;
@@ -198,6 +214,7 @@ class PlaceMap {
   DescriptorIndex retriever_index_;
   DescriptorIndex retriever_scan_index_;
   size_t stale_learned_ = 0;
+  size_t recomputed_features_ = 0;
 
   mutable std::mutex cache_mu_;
   mutable std::list<uint32_t> lru_;

@@ -14,7 +14,10 @@ PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudCon
     if (scan.xyz[i].squaredNorm() >= r_min2) near_dropped.push_back(scan.xyz[i], scan.intensity[i]);
   q.thin = RemoveIsolatedPoints(VoxelDownsample(near_dropped, config.voxel_m), config.isolated_cell_m,
                                 config.isolated_min_points);
-  q.leveling = EstimateLeveling(q.thin);
+  LevelingConfig lc;
+  lc.max_tilt_deg = config.max_tilt_deg;
+  q.ground = EstimateGround(q.thin, lc);
+  q.leveling = q.ground.leveling;
   const Eigen::Matrix3f r = q.leveling.cast<float>();
   q.leveled.reserve(q.thin.size());
   const float r2 = config.radius_m * config.radius_m;

@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "geometry/ground.h"
 #include "geometry/point_cloud.h"
 
 namespace cairn {
@@ -21,9 +22,11 @@ struct QueryCloudConfig {
   float isolated_cell_m = 0.5f;  // a point alone in its cell (fewer than isolated_min_points) is dropped
   int isolated_min_points = 2;
   float radius_m = 40.f;  // the submaps' crop radius
+  float max_tilt_deg = 15.f;  // steeper ground is not levelled (LevelingConfig)
 };
 
 struct PreparedQueryCloud {
+  GroundEstimate ground;  // the plane leveling came from (found: false, leveling is identity)
   PointCloud thin;                                         // sensor frame
   Eigen::Matrix3d leveling = Eigen::Matrix3d::Identity();  // sensor -> leveled
   PointCloud leveled;                                      // thin, leveled

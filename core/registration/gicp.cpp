@@ -4,6 +4,8 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
+#include <algorithm>
+
 #include "geometry/voxel.h"
 
 namespace cairn {
@@ -32,6 +34,7 @@ GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
   std::vector<uint32_t> idx(k);
   std::vector<float> d2(k);
   out.covariances.resize(out.points.size());
+  out.normals.assign(out.points.size(), Eigen::Vector3f::Zero());
   for (size_t i = 0; i < out.points.size(); ++i) {
     const size_t n = out.tree->Knn(out.points[i], k, idx.data(), d2.data());
     Eigen::Vector3f mean = Eigen::Vector3f::Zero();
@@ -47,7 +50,11 @@ GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es(cov);
     const Eigen::Vector3f values(1e-3f, 1.f, 1.f);
     out.covariances[i] = Eigen::Matrix3f::Identity();
-    if (n >= 3) out.covariances[i] = es.eigenvectors() * values.asDiagonal() * es.eigenvectors().transpose();
+    if (n >= 3) {
+      out.covariances[i] = es.eigenvectors() * values.asDiagonal() * es.eigenvectors().transpose();
+      const Eigen::Vector3f normal = es.eigenvectors().col(0);
+      out.normals[i] = normal.dot(out.points[i]) > 0.f ? -normal : normal;  // towards the sensor at the origin
+    }
   }
   return out;
 }
@@ -59,6 +66,10 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
   const float max_d2 = config.max_correspondence_m * config.max_correspondence_m;
   using Mat6 = Eigen::Matrix<double, 6, 6>;
   using Vec6 = Eigen::Matrix<double, 6, 1>;
+  const size_t stride =
+      config.max_source_points > 0 ? std::max<size_t>(1, (src.points.size() + config.max_source_points - 1) /
+                                                             config.max_source_points)
+                                   : 1;
   for (int it = 0; it < config.max_iterations; ++it) {
     const Eigen::Matrix3f r = res.pose.linear().cast<float>();
     const Eigen::Vector3f t = res.pose.translation().cast<float>();
@@ -66,7 +77,7 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
     Vec6 b = Vec6::Zero();
     double chi2 = 0;
     int used = 0;
-    for (size_t i = 0; i < src.points.size(); ++i) {
+    for (size_t i = 0; i < src.points.size(); i += stride) {
       const Eigen::Vector3f rp = r * src.points[i];
       const Eigen::Vector3f q = rp + t;
       uint32_t j;

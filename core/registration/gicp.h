@@ -23,12 +23,20 @@ struct GicpConfig {
   // (Draco-decoded) clouds cycle around the optimum without "converging".
   double min_step_rad = 5e-4, min_step_m = 3e-3;
   float fitness_inlier_m = 0.5f;  // fitness counts source points within this of the target
+  // Iterations use at most this many source points, evenly strided (0: all);
+  // fitness and RMSE are still measured over all of them. A coarse stage
+  // that only has to tell hypotheses apart needs few points.
+  size_t max_source_points = 0;
 };
 
 // A cloud ready for GICP: thinned points, their covariances and a kd-tree.
+// The normals (the covariances' plane normals, turned towards the sensor at
+// the origin; zero where a point has fewer than 3 neighbours) let local
+// features reuse the neighbourhoods registration already computed.
 struct GicpCloud {
   std::vector<Eigen::Vector3f> points;
   std::vector<Eigen::Matrix3f> covariances;
+  std::vector<Eigen::Vector3f> normals;
   std::unique_ptr<KdTree3> tree;
 };
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});

@@ -28,7 +28,7 @@ set(CORE ${ROOT}/core)
 add_library(fuzz_core STATIC
   ${CORE}/common/crc32.cpp ${CORE}/geometry/point_cloud.cpp ${CORE}/geometry/pose.cpp ${CORE}/geometry/voxel.cpp
   ${CORE}/geometry/cloud_distance.cpp ${CORE}/geometry/kdtree.cpp ${CORE}/geometry/ground.cpp
-  ${CORE}/map/types.cpp ${CORE}/map/submap_builder.cpp ${CORE}/map/query_cloud.cpp ${CORE}/map/travel_yaw.cpp
+  ${CORE}/map/types.cpp ${CORE}/map/platform.cpp ${CORE}/map/submap_builder.cpp ${CORE}/map/query_cloud.cpp ${CORE}/map/travel_yaw.cpp
   ${CORE}/io/kitti.cpp ${CORE}/io/pcd.cpp ${CORE}/io/ply.cpp ${CORE}/io/trajectory.cpp ${CORE}/io/text.cpp
   ${CORE}/learned/safetensors.cpp ${CORE}/learned/learned_model.cpp ${CORE}/learned/autoencoder.cpp
   ${CORE}/learned/retriever.cpp

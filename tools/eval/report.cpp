@@ -35,6 +35,9 @@ constexpr MetricField kMetricFields[] = {
     {"pose_error_m_p95", &ConditionMetrics::pose_error_m_p95},
     {"pose_error_deg_p95", &ConditionMetrics::pose_error_deg_p95},
     {"trigger_ratio", &ConditionMetrics::trigger_ratio},
+    {"reliable_ratio", &ConditionMetrics::reliable_ratio},
+    {"reliable_wrong_ratio", &ConditionMetrics::reliable_wrong_ratio},
+    {"nees_within_bound", &ConditionMetrics::nees_within_bound},
 };
 
 // nlohmann writes non-finite numbers as null already; being explicit keeps

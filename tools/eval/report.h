@@ -34,6 +34,10 @@ struct ConditionMetrics {
   double pose_error_m_p95 = 0.0;
   double pose_error_deg_p95 = 0.0;
   double trigger_ratio = 0.0;  // fraction of queries for which the rerank trigger fired
+  // Pose prior honesty. A prior is wrong when off by more than 1 m or 5 degrees.
+  double reliable_ratio = 0.0;        // queries whose prior is flagged reliable (coverage)
+  double reliable_wrong_ratio = 0.0;  // of the reliable priors, the wrong ones (NaN with none reliable)
+  double nees_within_bound = 0.0;     // of the reliable right priors, NEES within the chi2(6) 95% bound 12.59
   bool operator==(const ConditionMetrics&) const = default;
 };
 
