@@ -237,6 +237,47 @@ TEST_F(ServerTest, LocalizeStreamAnswersEachScanAndReportsBadScansInline) {
   EXPECT_TRUE(st.ok()) << st.error_message();
 }
 
+TEST_F(ServerTest, LocalizeStreamFlagsAPriorThatJumpsFasterThanThePlatformMoves) {
+  auto stream = client_->OpenLocalize();
+  const PointCloud query = Scan("001500.bin");
+  // The same place seen from 6 m further along x: the prior moves by 6 m.
+  PointCloud moved;
+  for (size_t i = 0; i < query.size(); ++i) moved.push_back(query.xyz[i] - Eigen::Vector3f(6.f, 0.f, 0.f), 0.f);
+  auto send = [&](const PointCloud& cloud, int64_t time_ns, const std::string& platform, v1::LocalizationResult* r) {
+    v1::Scan scan;
+    scan.set_time_ns(time_ns);
+    scan.set_platform(platform);
+    *scan.mutable_cloud() = api::RawCloud(cloud);
+    return stream->Send(scan) && stream->Read(r);
+  };
+  const int64_t t0 = 1'700'000'000'000'000'000;
+  v1::LocalizationResult r;
+  ASSERT_TRUE(send(query, t0, "", &r));
+  ASSERT_TRUE(r.pose_prior().reliable()) << r.pose_prior().unreliable_reason();
+  EXPECT_FALSE(r.stream_consistent()) << "nothing to agree with yet";
+  EXPECT_EQ(r.stream_agreeing(), 1u);
+  ASSERT_TRUE(send(query, t0 + 100'000'000, "car", &r));
+  ASSERT_TRUE(r.pose_prior().reliable()) << r.pose_prior().unreliable_reason();
+  EXPECT_TRUE(r.stream_consistent());
+  EXPECT_EQ(r.stream_agreeing(), 2u);
+  // 6 m in 50 ms: 120 m/s.
+  ASSERT_TRUE(send(moved, t0 + 150'000'000, "car", &r));
+  EXPECT_FALSE(r.pose_prior().reliable());
+  EXPECT_FALSE(r.stream_consistent());
+  EXPECT_EQ(r.pose_prior().unreliable_reason().rfind("inconsistent_with_stream", 0), 0u)
+      << r.pose_prior().unreliable_reason();
+  // Ten seconds later the same 6 m is a plausible drive.
+  ASSERT_TRUE(send(moved, t0 + 10'150'000'000, "car", &r));
+  EXPECT_TRUE(r.pose_prior().reliable()) << r.pose_prior().unreliable_reason();
+  EXPECT_TRUE(r.stream_consistent());
+  // An unknown platform is a bad scan, answered inline.
+  ASSERT_TRUE(send(query, t0 + 10'200'000'000, "submarine", &r));
+  EXPECT_EQ(r.error_code(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+  EXPECT_NE(r.error_message().find("scan.platform"), std::string::npos) << r.error_message();
+  auto st = stream->Finish();
+  EXPECT_TRUE(st.ok()) << st.error_message();
+}
+
 TEST_F(ServerTest, BadInputIsRejectedWithTheFieldAndReason) {
   ASSERT_TRUE(client_->CreateSession("open", "open session", "HDL-64E").ok());
   const v1::Submap good = (*submaps_)[0];
