@@ -9,16 +9,16 @@
 // Growing: the stored submaps are replicated at distinct far-away positions
 // (20 km apart) with their Scan Context bins jittered by +-5 cm (Retriever
 // descriptors by 1%), so the index holds that many distinct entries;
-// replicas share the original's local features but take another stored
-// submap's geometry (a look-alike place, not an exact copy). Latency
-// depends on index size and on top-k work, not on which copy is hit.
+// replicas share the original's geometry and local features. Latency
+// depends on index size and on top-k work, not on which copy is hit; the
+// reliable share printed is not an accuracy figure: a copy at another place
+// fits as well as the original, so the prior is (rightly) ambiguous.
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <map>
 #include <random>
-#include <unordered_map>
 
 #include "ingest/ingest.h"
 #include "io/kitti.h"
@@ -109,10 +109,9 @@ int main(int argc, char** argv) {
   std::map<std::string, Timings> results;
   for (BenchConfig& bc : configs) {
     const auto t_build = std::chrono::steady_clock::now();
-    std::unordered_map<std::string, std::string> geometry_of;  // replica id -> the stored submap it looks like
-    PlaceMap map(bc.place, [&s, &geometry_of](const std::string& id) -> Result<PointCloud> {
-      auto it = geometry_of.find(id);
-      auto r = s.GetSubmap(it == geometry_of.end() ? id : it->second);
+    PlaceMap map(bc.place, [&s](const std::string& id) -> Result<PointCloud> {
+      const std::string original = id.rfind("copy", 0) == 0 ? id.substr(id.find('|') + 1) : id;
+      auto r = s.GetSubmap(original);
       if (!r) return MakeError(r.error());
       return DecodeDraco(r->geometry);
     });
@@ -129,9 +128,6 @@ int main(int argc, char** argv) {
         const auto& r = (*records)[ri];
         Submap meta = r.meta;
         meta.id = "copy" + std::to_string(k) + "|" + r.meta.id;
-        // Its descriptors are r's (jittered), its geometry another submap's:
-        // a look-alike place, as a large map has, not an exact copy.
-        geometry_of[meta.id] = (*records)[(ri + 7919 * k) % records->size()].meta.id;
         meta.origin.translation().x() += 20000.0 * k;
         auto sc =
             DeserializeScanContext(r.descriptors.at(kScanContextKind), bc.place.scan_context.ring_key_harmonics).value();

@@ -5,25 +5,18 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <map>
 
-#include "codec/draco_codec.h"
-#include "io/kitti.h"
+#include "kitti_place.h"
 #include "localize/localizer.h"
 #include "localize/stream_check.h"
-#include "rerank/spectral.h"
 #include "registration/umeyama.h"
-#include "test_util.h"
+#include "rerank/spectral.h"
 
 namespace cairn {
 namespace {
 
-PointCloud Transform(const PointCloud& c, const Pose& t) {
-  PointCloud out;
-  const Eigen::Isometry3f tf = t.cast<float>();
-  for (size_t i = 0; i < c.size(); ++i) out.push_back(tf * c.xyz[i], c.intensity[i]);
-  return out;
-}
+using test::Kitti;
+using test::Transform;
 
 Pose MakePose(double yaw, const Eigen::Vector3d& t = Eigen::Vector3d::Zero(), double roll = 0) {
   Pose p = Pose::Identity();
@@ -33,56 +26,7 @@ Pose MakePose(double yaw, const Eigen::Vector3d& t = Eigen::Vector3d::Zero(), do
   return p;
 }
 
-double AngleDeg(const Pose& a, const Pose& b) {
-  return Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() * 180 / M_PI;
-}
-
-const PointCloud& Kitti(const char* name) {
-  static std::map<std::string, PointCloud> cache;
-  auto it = cache.find(name);
-  if (it == cache.end())
-    it = cache.emplace(name, ReadKittiBin(test::SharedData(std::string("kitti08_loop_pair/") + name)).value()).first;
-  return it->second;
-}
-
-// Whole KITTI scans as submaps (80 m), geometry through Draco as a store serves it.
-struct ScanMap {
-  PlaceConfig pc;
-  std::map<std::string, PointCloud> clouds;
-  std::unique_ptr<PlaceMap> map;
-  ScanMap() {
-    pc.scan_context.max_radius_m = 80.f;
-    pc.fpfh.max_radius_m = 80.f;
-  }
-  void Build() {
-    map = std::make_unique<PlaceMap>(pc, [this](const std::string& id) -> Result<PointCloud> {
-      auto blob = EncodeDraco(clouds.at(id));
-      if (!blob) return MakeError(blob.error());
-      return DecodeDraco(*blob);
-    });
-    for (const auto& [id, cloud] : clouds) {
-      auto d = ComputeSubmapDescriptors(cloud, pc);
-      ASSERT_TRUE(d.ok()) << d.error();
-      Submap meta;
-      meta.id = id;
-      meta.session_id = "kitti";
-      ASSERT_TRUE(map->Add(meta, d->descriptors, d->local_features).ok());
-    }
-  }
-};
-
-// The reference relative pose of the pair by exhaustive GICP from yaw seeds
-// (the pair is ~2.6 m and ~149 degrees apart).
-Pose ReferencePose(const PointCloud& query, const PointCloud& map_scan) {
-  GicpConfig cfg;
-  const GicpCloud src = PrepareGicpCloud(query, cfg), tgt = PrepareGicpCloud(map_scan, cfg);
-  GicpResult best;
-  for (int k = 0; k < 24; ++k) {
-    GicpResult r = AlignGicp(src, tgt, MakePose(2 * M_PI * k / 24), cfg);
-    if (r.fitness > best.fitness) best = r;
-  }
-  return best.pose;
-}
+double AngleDeg(const Pose& a, const Pose& b) { return RotationAngle(a, b) * 180 / M_PI; }
 
 TEST(SparseFpfh, RecoversAKnownTransformOnARealScan) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
@@ -138,11 +82,11 @@ TEST(PoseHonesty, WrongPlaceSubmapGivesAnUnreliablePrior) {
   // The map holds only other places: the scan mirrored (same statistics, no
   // rigid transform fits it) and another street, the pair's second scan
   // moved 60 m off so that it is not the query's place.
-  ScanMap m;
+  test::ScanPlaceMap m;
   PointCloud mirror = Kitti("000720.bin");
   for (auto& p : mirror.xyz) p.y() = -p.y();
   m.clouds["mirror"] = mirror;
-  m.Build();
+  ASSERT_NO_FATAL_FAILURE(m.Build());
   PlaceQuery q;
   q.scan = Kitti("001500.bin");
   LocalizerConfig lc;
@@ -158,13 +102,14 @@ TEST(PoseHonesty, WrongPlaceSubmapGivesAnUnreliablePrior) {
 
 TEST(PoseHonesty, WrongYawSeedConvergesToTheReferenceOrIsFlagged) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
-  ScanMap m;
+  test::ScanPlaceMap m;
   m.clouds["kitti/000720"] = Kitti("000720.bin");
-  m.Build();
-  const Pose reference = ReferencePose(Kitti("001500.bin"), Kitti("000720.bin"));
+  ASSERT_NO_FATAL_FAILURE(m.Build());
+  double reference_fitness = 0;
+  const Pose reference = test::ReferenceIcp(Kitti("001500.bin"), Kitti("000720.bin"), &reference_fitness);
   auto qf = ComputeQueryFeatures(Kitti("001500.bin"), m.pc);
   ASSERT_TRUE(qf.ok()) << qf.error();
-  const double ref_yaw = std::atan2(reference.linear()(1, 0), reference.linear()(0, 0));
+  const double ref_yaw = Yaw(reference);
   for (int hypotheses : {1, 4}) {
     for (double off_deg : {0.0, 40.0, 90.0, 180.0, -120.0}) {
       Candidate c;
@@ -181,9 +126,13 @@ TEST(PoseHonesty, WrongYawSeedConvergesToTheReferenceOrIsFlagged) {
       EXPECT_TRUE(converged || !p.reliable)
           << "seed " << off_deg << " deg, " << hypotheses << " hypotheses: off by " << dt << " m " << dr
           << " deg and flagged reliable";
-      if (off_deg == 0.0) EXPECT_TRUE(converged && p.reliable) << p.reason << " " << dt << " m " << dr << " deg";
+      if (off_deg == 0.0) {
+        EXPECT_TRUE(converged && p.reliable) << p.reason << " " << dt << " m " << dr << " deg";
+      }
       // With the turned starts, a 90-degree-wrong seed still reaches the reference.
-      if (hypotheses == 4 && off_deg == 90.0) EXPECT_TRUE(converged) << dt << " m " << dr << " deg";
+      if (hypotheses == 4 && off_deg == 90.0) {
+        EXPECT_TRUE(converged) << dt << " m " << dr << " deg";
+      }
       std::printf("seed %+6.0f deg, %d hypotheses: off %.2f m %.1f deg, fitness %.2f, %s %s\n", off_deg, hypotheses,
                   dt, dr, p.fitness, p.reliable ? "reliable" : "unreliable:", p.reason.c_str());
     }
@@ -192,9 +141,9 @@ TEST(PoseHonesty, WrongYawSeedConvergesToTheReferenceOrIsFlagged) {
 
 TEST(PoseHonesty, ScansThatBreakTheirPlatformAreUnreliable) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
-  ScanMap m;
+  test::ScanPlaceMap m;
   m.clouds["kitti/000720"] = Kitti("000720.bin");
-  m.Build();
+  ASSERT_NO_FATAL_FAILURE(m.Build());
   // Tilted 25 degrees: a car's mount is level, a hand-held sensor's is not.
   PlaceQuery tilted;
   tilted.scan = Transform(Kitti("001500.bin"), MakePose(0, Eigen::Vector3d::Zero(), 25 * M_PI / 180));

@@ -508,8 +508,9 @@ int main(int argc, char** argv) {
       }
       auto med = eval::Percentile(all, 50);
       std::printf(
-          "| %s | pose prior | reliable %.2f of queries; NEES median %.2f (ideal 5.35), mean %.1f (ideal 6), within "
-          "chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
+          "| %s | pose prior | reliable %.2f of queries; over the reliable ones whose top-1 is within 25 m (wrong "
+          "priors included; the table's NEES column counts right ones only): NEES median %.2f (ideal 5.35), mean "
+          "%.1f (ideal 6), within chi2(6) 95%%: %.2f (ideal 0.95), n=%zu |\n",
           vname.c_str(), qs.empty() ? 0.0 : double(reliable) / qs.size(), med.ok() ? *med : NAN, n ? sum / n : NAN,
           n ? double(within) / n : NAN, n);
       // Stream mode: each query session replayed in order through the

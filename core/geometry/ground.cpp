@@ -51,7 +51,6 @@ GroundEstimate EstimateGround(const PointCloud& cloud, const LevelingConfig& c) 
   }
   g.tilt_deg = std::acos(std::clamp(normal.z(), -1.0, 1.0)) * 180 / M_PI;
   g.height_m = -centroid.dot(normal);
-  g.ground_cells = static_cast<size_t>(std::count(keep.begin(), keep.end(), 1));
   if (g.tilt_deg > c.max_tilt_deg) {
     g.why_not = "ground tilted " + std::to_string(int(g.tilt_deg)) + " degrees, more than " +
                 std::to_string(int(c.max_tilt_deg)) + " allowed";

@@ -22,7 +22,6 @@ struct GroundEstimate {
   bool found = false;        // a plane was fitted within max_tilt_deg
   double tilt_deg = 0;       // of the fitted plane (also when refused as too steep)
   double height_m = 0;       // of the sensor above the plane
-  size_t ground_cells = 0;   // cells on the plane
   std::string why_not;       // when not found
 };
 GroundEstimate EstimateGround(const PointCloud& cloud, const LevelingConfig& config = {});

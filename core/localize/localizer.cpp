@@ -3,8 +3,8 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 
 #include "geometry/ground.h"
@@ -25,16 +25,10 @@ Pose YawPose(double yaw) {
   return p;
 }
 
-struct Registration {
-  GicpResult gicp;
-  Pose start = Pose::Identity();
-};
-
 // Whether two poses differ by more than the distinct bounds.
 bool Distinct(const Pose& a, const Pose& b, const PosePriorConfig& c) {
-  const double dt = (a.translation() - b.translation()).norm();
-  const double dr = Eigen::AngleAxisd(a.linear().transpose() * b.linear()).angle() * 180.0 / M_PI;
-  return dt > c.distinct_m || dr > c.distinct_deg;
+  return (a.translation() - b.translation()).norm() > c.distinct_m ||
+         RotationAngle(a, b) * 180.0 / M_PI > c.distinct_deg;
 }
 
 std::string Fixed2(double v) {
@@ -53,28 +47,32 @@ double ConstraintRatio(const Eigen::Matrix<double, 6, 6>& h, double length_m) {
   return ev(5) > 0 ? std::max(0.0, ev(0)) / ev(5) : 0.0;
 }
 
-// The starts of a registration against one candidate: the inlier
+// The Scan Context yaw turned by `turn`, relating the leveled frames:
+// sensor -> leveled -> submap.
+Pose ScanContextStart(const QueryFeatures& q, const Candidate& cand, double turn = 0.0) {
+  Pose s = YawPose(cand.yaw_rad + turn);
+  s.linear() = s.linear() * q.leveling;
+  return s;
+}
+
+// The starts of a registration against the top-1: the inlier
 // correspondences (weighted Umeyama) and the Scan Context yaw with its turns.
-std::vector<Pose> Starts(const QueryFeatures& q, const MapSubmap& sub, const Candidate& cand, const Verification* ver,
-                         const PosePriorConfig& c, int yaw_hypotheses) {
+std::vector<Pose> Starts(const QueryFeatures& q, const MapSubmap& sub, const Candidate& cand, const Verification& ver,
+                         const PosePriorConfig& c) {
   std::vector<Pose> starts;
-  if (ver && static_cast<int>(ver->inliers.size()) >= c.min_inliers) {
+  if (static_cast<int>(ver.inliers.size()) >= c.min_inliers) {
     std::vector<Eigen::Vector3d> src, dst;
     std::vector<double> w;
-    for (int i : ver->inliers) {
-      const auto& corr = ver->correspondences[i];
+    for (int i : ver.inliers) {
+      const auto& corr = ver.correspondences[i];
       src.push_back(q.features.keypoints[corr.query].cast<double>());
       dst.push_back(sub.features.keypoints[corr.candidate].cast<double>());
       w.push_back(std::max(1e-6f, corr.weight));
     }
     if (auto t = WeightedUmeyama(src, dst, w); t.ok()) starts.push_back(*t);
   }
-  // The Scan Context yaw relates the leveled frames: sensor -> leveled -> submap.
-  for (int k = 0; k < std::max(1, yaw_hypotheses); ++k) {
-    Pose s = YawPose(cand.yaw_rad + 2.0 * M_PI * k / std::max(1, yaw_hypotheses));
-    s.linear() = s.linear() * q.leveling;
-    starts.push_back(s);
-  }
+  const int turns = std::max(1, c.yaw_hypotheses);
+  for (int k = 0; k < turns; ++k) starts.push_back(ScanContextStart(q, cand, 2.0 * M_PI * k / turns));
   return starts;
 }
 
@@ -107,13 +105,14 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
     return prior;
   }
   prior.inliers = static_cast<int>(ver.inliers.size());
-  const std::vector<Pose> starts = Starts(q, sub, cand, &ver, pc, pc.coarse_to_fine ? pc.yaw_hypotheses : 1);
+  const std::vector<Pose> starts = Starts(q, sub, cand, ver, pc);
   GicpResult best;
+  GicpConfig final_stage = map.config().gicp;  // of the registration that gives the prior
   std::string ambiguity;
   if (!pc.coarse_to_fine) {
     bool have = false;
     for (const Pose& s : starts) {
-      GicpResult r = AlignGicp(q.gicp, **target, s, map.config().gicp);
+      GicpResult r = AlignGicp(q.gicp, **target, s, final_stage);
       if (!have || r.fitness > best.fitness) best = r, have = true;
       if (best.fitness >= pc.min_fitness + 0.2) break;  // clearly good: skip the other start
     }
@@ -141,18 +140,15 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
         if ((other.meta.origin.translation().head<2>() - here).norm() <= config.place_radius_m) continue;
         auto other_geometry = geometry(cands[i].label);
         if (!other_geometry) break;
-        for (const Pose& s : Starts(q, other, cands[i], nullptr, pc, 1)) {
-          const GicpResult r = AlignGicp(q.gicp, **other_geometry, s, coarse);
-          if (r.fitness >= tried[b].fitness - pc.ambiguity_margin)
-            ambiguity = "ambiguous: submap '" + other.meta.id + "' at another place fits about as well (" +
-                        Fixed2(r.fitness) + " against " + Fixed2(tried[b].fitness) + ")";
-        }
+        const GicpResult r = AlignGicp(q.gicp, **other_geometry, ScanContextStart(q, cands[i]), coarse);
+        if (r.fitness >= tried[b].fitness - pc.ambiguity_margin)
+          ambiguity = "ambiguous: submap '" + other.meta.id + "' at another place fits about as well (" +
+                      Fixed2(r.fitness) + " against " + Fixed2(tried[b].fitness) + ")";
         break;  // the best-ranked other place only
       }
     }
-    GicpConfig fine = map.config().gicp;
-    fine.max_iterations = pc.fine_iterations;
-    best = AlignGicp(q.gicp, **target, tried[b].pose, fine);
+    final_stage.max_iterations = pc.fine_iterations;
+    best = AlignGicp(q.gicp, **target, tried[b].pose, final_stage);
   }
   prior.valid = true;
   prior.pose = sub.meta.origin * best.pose;
@@ -171,7 +167,7 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
   const double constraint = ConstraintRatio(best.hessian, pc.constraint_length_m);
   if (!q.profile_violation.empty()) {
     prior.reason = q.profile_violation;
-  } else if (!best.converged && best.iterations >= (pc.coarse_to_fine ? pc.fine_iterations : map.config().gicp.max_iterations)) {
+  } else if (!best.converged && best.iterations >= final_stage.max_iterations) {
     prior.reason = "registration did not converge";
   } else if (best.fitness < pc.min_fitness) {
     prior.reason = "low fitness " + Fixed2(best.fitness) + " < " + Fixed2(pc.min_fitness);
@@ -226,7 +222,7 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   const PreparedQueryCloud prepared = PrepareQueryCloud(scan, qc);
   const PointCloud& thin = prepared.thin;
   q.leveling = prepared.leveling;
-  q.points = prepared.disc.size();
+  const size_t points = prepared.disc.size();
   if (platform.ground_expected && !prepared.ground.found)
     q.profile_violation = "no ground plane for platform '" + platform.name + "': " + prepared.ground.why_not;
   else if (platform.ground_expected &&
@@ -235,8 +231,8 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
     q.profile_violation = "ground found " + Fixed2(prepared.ground.height_m) + " m below the sensor; platform '" +
                           platform.name + "' mounts it " + Fixed2(platform.min_mount_height_m) + "-" +
                           Fixed2(platform.max_mount_height_m) + " m above the ground";
-  else if (q.points < static_cast<size_t>(std::max(0, platform.min_points)))
-    q.profile_violation = "too few points in range for platform '" + platform.name + "': " + std::to_string(q.points) +
+  else if (points < static_cast<size_t>(std::max(0, platform.min_points)))
+    q.profile_violation = "too few points in range for platform '" + platform.name + "': " + std::to_string(points) +
                           " < " + std::to_string(platform.min_points);
   lap(q.times.prepare_ms);
   q.scan_context = ComputeScanContext(prepared.leveled, config.scan_context);

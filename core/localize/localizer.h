@@ -35,7 +35,7 @@ struct PosePriorConfig {
   int coarse_iterations = 6;
   int fine_iterations = 30;
   // Starts at the Scan Context yaw turned by 360/yaw_hypotheses degree steps
-  // (1: the Scan Context yaw only). Symmetric streets and corridors fit a
+  // (1: the Scan Context yaw only; with or without coarse_to_fine). Symmetric streets and corridors fit a
   // turned pose about as well: such a prior is ambiguous.
   int yaw_hypotheses = 4;
   // Another start or another place that reaches the best fitness within
@@ -160,7 +160,6 @@ struct QueryFeatures {
   std::vector<Eigen::VectorXf> retriever;
   LocalFeatures features;
   GicpCloud gicp;
-  size_t points = 0;                // after preprocessing, within the disc
   std::string profile_violation;  // why the scan breaks its platform's assumptions (empty: it does not)
 };
 // Local features (FPFH, the costly part) are only needed for verification.

@@ -56,9 +56,10 @@ struct PlaceConfig {
     return c;
   }
   FpfhConfig fpfh;
-  // Which local features verification uses: kFpfhSparseKind (default; about
-  // 1 ms per scan) or kFpfhKind (PCL, about 100 ms). Submaps stored with the
-  // other recipe get theirs computed from their geometry when added.
+  // Which local features verification uses: kFpfhSparseKind (default; 9 ms
+  // per query scan against PCL's 97, bench_localize) or kFpfhKind. Submaps
+  // stored with the other recipe get theirs computed from their geometry
+  // when added.
   std::string local_features = kFpfhSparseKind;
   float sparse_surface_voxel_m = 0.8f;  // fpfh_sparse's cloud; equal to gicp.voxel_m, queries reuse theirs
   HnswConfig hnsw;
@@ -88,6 +89,13 @@ Eigen::Matrix3f PlaceLeveling(const PointCloud& cloud, const PlaceConfig& config
 // The query preprocessing of a place config (what a client must replicate to
 // encode its own scans; a submap's reference scan is prepared so too).
 QueryCloudConfig QueryCloud(const PlaceConfig& config);
+
+// The configured recipe's local features (PlaceConfig::local_features) of
+// a cloud: a submap, or a query scan already thinned. `prepared`, when
+// given, is the cloud's registration cloud (fpfh_sparse reuses it when its
+// voxel matches).
+Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceConfig& config,
+                                           const GicpCloud* prepared = nullptr);
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
 // computed at ingest and stored with the submap. travel_yaw_rad is the
@@ -130,13 +138,6 @@ struct DescriptorError {
 // encoding the cloud here, once checked against the model and the cloud
 // (GivenLatentCheck); an error says which check failed. The descriptor is
 // computed from it, as from a latent made here.
-// The configured recipe's local features of a cloud (a submap, or a query
-// scan already thinned), with the kind they are stored under. `prepared`,
-// when given, is the cloud's registration cloud (used by fpfh_sparse when
-// its voxel matches).
-Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceConfig& config,
-                                           const GicpCloud* prepared = nullptr);
-
 Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(
     const PointCloud& cloud, const PlaceConfig& config = {}, double travel_yaw_rad = 0.0,
     const PointCloud* reference_scan = nullptr, const GivenLatent* given = nullptr, const GivenLatentCheck& check = {});
@@ -176,12 +177,14 @@ class PlaceMap {
   explicit PlaceMap(const PlaceConfig& config = {}, GeometryLoader loader = {});
 
   // Adds a submap from its stored blobs; scan_context and local features
-  // must be present (those of the configured recipe; the other recipe's are
-  // replaced by the configured one's, computed from the submap's geometry
-  // through the loader, counted in recomputed_features()). The Retriever descriptor is taken from its blob, or computed
-  // from the stored latent cloud (without decoding it) when only that is
-  // there and a learned model is configured. A submap ingested with other
-  // weights (fingerprint) gets no Retriever entry (counted in stale_learned()).
+  // must be present: those of the configured recipe, or the other recipe's,
+  // which are then replaced by the configured one's computed from the
+  // submap's geometry through the loader (counted in recomputed_features();
+  // not written back: every load of such a map pays it again). The
+  // Retriever descriptor is taken from its blob, or computed from the
+  // stored latent cloud (without decoding it) when only that is there and a
+  // learned model is configured. A submap ingested with other weights
+  // (fingerprint) gets no Retriever entry (counted in stale_learned()).
   Status Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
              const std::map<std::string, std::string>& local_features);
 

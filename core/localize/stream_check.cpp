@@ -1,6 +1,5 @@
 #include "localize/stream_check.h"
 
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -23,7 +22,7 @@ Motion Compare(const StreamTrack::Anchor& from, const Pose& pose, double sigma_m
   Motion m;
   m.dt_s = std::abs(static_cast<double>(time_ns - from.time_ns)) * 1e-9;
   m.moved_m = (pose.translation() - from.pose.translation()).norm();
-  m.turned_deg = Eigen::AngleAxisd(from.pose.linear().transpose() * pose.linear()).angle() * 180.0 / M_PI;
+  m.turned_deg = RotationAngle(from.pose, pose) * 180.0 / M_PI;
   m.allowed_m = platform.max_speed_mps * m.dt_s + c.sigmas * (sigma_m + from.sigma_m) + c.slack_m;
   m.allowed_deg = platform.max_yaw_rate_dps * m.dt_s + c.slack_deg;
   return m;
@@ -37,12 +36,10 @@ StreamVerdict CheckStream(StreamTrack* s, int64_t time_ns, const PlatformProfile
   if (!prior->valid || !prior->reliable) return v;
   const StreamTrack::Anchor here{prior->pose, time_ns, PositionSigma(*prior), 1};
   if (!s->track || time_ns == 0 || s->track->time_ns == 0) {
-    // Nothing to compare with: this answer starts (or, without times, continues) the track.
-    const int agreeing = s->track && time_ns == 0 ? s->track->agreeing + 1 : 1;
+    // Nothing to compare with (or no times to compare by): this answer starts the track.
     s->track = here;
-    s->track->agreeing = agreeing;
     s->challenger.reset();
-    v.agreeing = agreeing;
+    v.agreeing = 1;
     return v;
   }
   v.checked = true;

@@ -37,9 +37,9 @@ struct StreamVerdict {
   int agreeing = 0;       // the track's agreeing count after this answer (0: this prior is not reliable)
 };
 
-// Checks `prior` (time_ns: the scan's; 0 = unknown: it starts or continues
-// the track unchecked) against the track and updates both: an inconsistent
-// prior becomes unreliable with the reason.
+// Checks `prior` (time_ns: the scan's; 0 = unknown: it restarts the track
+// unchecked) against the track and updates both: an inconsistent prior
+// becomes unreliable with the reason.
 StreamVerdict CheckStream(StreamTrack* stream, int64_t time_ns, const PlatformProfile& platform, PosePrior* prior,
                           const StreamCheckConfig& config = {});
 

@@ -1,7 +1,7 @@
 #pragma once
 // What the pipeline assumes about the platform that carries the sensor:
-// where its own returns end, how far it sees, whether a ground plane lies
-// under it, how fast it can move. A car is one profile among others; a
+// where its own returns end, whether a ground plane lies under it and how
+// far below, how fast it can move. A car is one profile among others; a
 // query or an ingest stream names its own, and a scan that breaks its
 // profile's assumptions is answered as unreliable with the reason.
 #include <string>
@@ -14,7 +14,6 @@ namespace cairn {
 struct PlatformProfile {
   std::string name = "car";
   float min_range_m = 2.f;     // returns nearer than this are the platform itself
-  float max_range_m = 40.f;    // the disc submaps keep around their origin
   bool ground_expected = true;  // leveling needs a ground plane under the sensor
   float max_tilt_deg = 15.f;   // steeper "ground" is not levelled (a tilted mount beyond this: no ground)
   float min_mount_height_m = 1.2f, max_mount_height_m = 3.5f;  // of the sensor above the ground it finds
@@ -28,8 +27,7 @@ struct PlatformProfile {
 };
 
 // Built-in profiles: "car" (the defaults), "robot" (wheeled, small spaces,
-// a low mount, ranges under 20 m), "handheld" (walking, tilted and moving,
-// no level mount, ranges under 20 m).
+// a low mount), "handheld" (walking, tilted and moving, no level mount).
 Result<PlatformProfile> PlatformPreset(const std::string& name);
 std::vector<std::string> PlatformPresetNames();
 
