@@ -127,6 +127,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   }
   void Done(const Status& st) {
     svc_->LogCall(method_, ctx_, slot_.caller(), st, start_, "sent=" + std::to_string(sent_));
+    slot_.Release();
     this->Finish(st);
   }
 
@@ -136,7 +137,7 @@ class SubmapWriter final : public grpc::ServerWriteReactor<Resp> {
   std::vector<std::string> ids_;
   bool missing_is_error_;
   v1::SubmapEncoding encoding_;
-  StreamSlot slot_;  // released when the reactor is deleted
+  StreamSlot slot_;  // released when the call finishes
   size_t next_ = 0, sent_ = 0;
   Resp resp_;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();

@@ -99,6 +99,7 @@ class AckedIngestReactor final : public grpc::ServerBidiReactor<v1::IngestSubmap
     svc_->LogCall("IngestSubmapsAcked", ctx_, slot_.caller(), st, start_,
                   "acked=" + std::to_string(messages_) + " stored=" + std::to_string(stored_) +
                       " present=" + std::to_string(present_));
+    slot_.Release();
     Finish(st);
   }
 

@@ -56,6 +56,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
   }
   void Done(const Status& st) {
     svc_->LogCall("Localize", ctx_, slot_.caller(), st, start_, "results=" + std::to_string(results_));
+    slot_.Release();
     Finish(st);
   }
 
@@ -63,7 +64,7 @@ class LocalizeReactor final : public grpc::ServerBidiReactor<v1::LocalizeRequest
   grpc::CallbackServerContext* ctx_;
   v1::LocalizeRequest req_;
   v1::LocalizeResponse resp_;
-  StreamSlot slot_;    // released when the reactor is deleted
+  StreamSlot slot_;    // released when the call finishes
   StreamTrack track_;  // the stream's consistency track; one scan at a time touches it
   size_t results_ = 0;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();

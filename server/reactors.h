@@ -16,8 +16,12 @@ class StreamSlot {
   StreamSlot() = default;
   StreamSlot(const StreamSlot&) = delete;
   StreamSlot& operator=(const StreamSlot&) = delete;
-  ~StreamSlot() {
+  ~StreamSlot() { Release(); }
+  // Frees the slot; called as the call finishes, before its status goes
+  // out, so a client that has seen the status can open a stream in its place.
+  void Release() {
     if (svc_) svc_->ReleaseStream();
+    svc_ = nullptr;
   }
   // OK when admitted; else the auth status, or RESOURCE_EXHAUSTED naming the limit.
   grpc::Status Acquire(MapServiceImpl* svc, grpc::CallbackServerContext* ctx, const char* method) {
@@ -82,12 +86,13 @@ class OrderedReadReactor : public grpc::ServerReadReactor<Req> {
   }
   void Done(const grpc::Status& st) {
     svc_->LogCall(method_, ctx_, slot_.caller(), st, start_, Detail());
+    slot_.Release();
     this->Finish(st);
   }
 
   const char* method_;
   Req req_;
-  StreamSlot slot_;  // released when the reactor is deleted
+  StreamSlot slot_;  // released when the call finishes
   int messages_ = 0;
   MapServiceImpl::Clock::time_point start_ = MapServiceImpl::Clock::now();
 };
