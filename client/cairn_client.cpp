@@ -340,6 +340,7 @@ std::vector<v1::IngestScansRequest> Client::ScanMessages(const std::string& sess
     if (c == 0) {  // the server reads pose and time from chunk 0
       m.set_time_ns(scan.time_ns);
       *m.mutable_pose() = api::FromPose(scan.pose);
+      m.set_platform(config_.scans_platform);
     }
     PointCloud part;
     const size_t begin = c * per_chunk, end = std::min(n, begin + per_chunk);

@@ -36,6 +36,7 @@ struct ClientConfig {
   // points, so a full 126k-point raw scan (2 MB) fits any server limit.
   size_t scan_chunk_bytes = 1 << 20;
   bool scans_draco = false;  // Draco-encode each chunk (lossy, ~1 mm) instead of sending raw
+  std::string scans_platform;  // the platform profile the server builds submaps for (empty: its default)
 
   // Localize (ResilientLocalize): a stream that broke with UNAVAILABLE is
   // reopened, on the next server of the list, this many times in a row.

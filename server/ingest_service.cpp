@@ -127,9 +127,16 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
       if (auto st = CheckWritable(svc_->state().store()); !st.ok()) return st;
       if (auto st = CheckSessionScope(caller(), m.session_id(), "session_id"); !st.ok()) return st;
       if (auto st = CheckOpenSession(svc_->state().store(), m.session_id(), "session_id"); !st.ok()) return st;
+      auto platform = svc_->PlatformNamed(m.platform());
+      if (!platform) return Invalid("platform: " + platform.error());
+      platform_ = m.platform();
+      builder_ = SubmapBuilder(SubmapBuilderConfigFor(*platform));
       session_ = m.session_id();
     } else if (m.session_id() != session_) {
       return Invalid("session_id differs from the stream's session '" + session_ + "' (one session per stream)");
+    } else if (!m.platform().empty() && m.platform() != platform_) {
+      return Invalid("platform '" + m.platform() + "' differs from the stream's '" + platform_ +
+                     "' (one platform per stream, named in its first message)");
     }
     const uint32_t count = std::max<uint32_t>(m.chunk_count(), 1);
     const std::string scan = "scan " + std::to_string(m.sequence());
@@ -200,7 +207,8 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
   }
 
   std::string session_;
-  SubmapBuilder builder_;  // the tools' defaults, so both paths build the same submaps
+  std::string platform_;   // as the first message named it
+  SubmapBuilder builder_;  // the tools' defaults for the platform, so both paths build the same submaps
   bool have_last_ = false;
   uint64_t last_seq_ = 0;
   // The scan being reassembled from chunks.

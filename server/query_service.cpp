@@ -84,13 +84,9 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   if (scan.top_k() > kMaxTopK)
     return Invalid("scan.top_k is " + std::to_string(scan.top_k()) + ", over the limit of " + std::to_string(kMaxTopK));
   PlaceQuery q;
-  if (scan.platform().empty()) {
-    q.options.platform = platform_;
-  } else {
-    auto platform = PlatformPreset(scan.platform());
-    if (!platform) return Invalid("scan.platform: " + platform.error());
-    q.options.platform = std::move(platform).value();
-  }
+  auto platform = PlatformNamed(scan.platform());
+  if (!platform) return Invalid("scan.platform: " + platform.error());
+  q.options.platform = std::move(platform).value();
   switch (scan.descriptor_kind()) {
     case v1::DESCRIPTOR_KIND_UNSPECIFIED: break;
     case v1::DESCRIPTOR_KIND_SCAN_CONTEXT: q.options.descriptor = DescriptorKind::kScanContext; break;

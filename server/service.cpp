@@ -205,4 +205,9 @@ grpc::ServerUnaryReactor* MapServiceImpl::GetMapInfo(grpc::CallbackServerContext
   });
 }
 
+Result<PlatformProfile> MapServiceImpl::PlatformNamed(const std::string& name) const {
+  if (name.empty()) return platform_;
+  return PlatformPreset(name);
+}
+
 }  // namespace cairn::server

@@ -117,6 +117,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   const ServerConfig& config() const { return config_; }
   // What this server accepts from a peer (ServerConfig's limits).
   api::WireLimits limits() const;
+  // A request's platform profile by name; empty: the server's default_platform.
+  Result<PlatformProfile> PlatformNamed(const std::string& name) const;
 
  private:
   // Runs `fn` (returning grpc::Status) on a worker: store writes fsync and a

@@ -27,6 +27,7 @@ cairn_add_test(test_sim test_sim.cpp cairn_sim)
 cairn_add_test(test_eval test_eval.cpp cairn_eval nlohmann_json::nlohmann_json)
 cairn_add_test(test_place test_place.cpp cairn_place cairn_codec)
 cairn_add_test(test_pose_honesty test_pose_honesty.cpp cairn_place cairn_codec)
+cairn_add_test(test_platform_sim test_platform_sim.cpp cairn_sim cairn_eval cairn_ingest)
 cairn_add_test(test_place_learned test_place_learned.cpp cairn_ingest cairn_place cairn_codec)
 target_compile_definitions(test_place_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 # Parity with PyTorch: weights and golden tensors from CAIRN_LEARNED_MODEL /

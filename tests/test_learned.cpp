@@ -488,7 +488,9 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
   // query's rotation search finds it at the +90 degree hypothesis, exactly.
   const int k = model.config.yaw_hypotheses;
   ASSERT_EQ(qa.size(), static_cast<size_t>(k));
-  EXPECT_LT((qa[0] - da).cwiseAbs().maxCoeff(), 1e-6f) << "hypothesis 0 is the cloud as it lies";
+  // 1e-5: the hypotheses run as one batch, whose products sum in another
+  // order than one descriptor's (float rounding, nothing more).
+  EXPECT_LT((qa[0] - da).cwiseAbs().maxCoeff(), 1e-5f) << "hypothesis 0 is the cloud as it lies";
   ASSERT_EQ(k % 4, 0) << "this check needs a hypothesis at +90 degrees";
   EXPECT_NEAR(YawHypothesis(model.config, k / 4), M_PI / 2, 1e-12);
   const float at90 = (qa[static_cast<size_t>(k / 4)] - db).cwiseAbs().maxCoeff();

@@ -7,6 +7,7 @@
 #include <set>
 #include <sstream>
 
+#include "geometry/ground.h"
 #include "io/kitti.h"
 #include "sim/lidar.h"
 #include "sim/random.h"
@@ -228,7 +229,8 @@ TEST(SimWorld, TilesAreIndependentOfOrder) {
 }
 
 TEST(SimLidar, PresetsHaveTheirBeams) {
-  const std::map<std::string, size_t> beams = {{"hdl64", 64}, {"os1-64", 64}, {"os2-128", 128}, {"vlp16", 16}};
+  const std::map<std::string, size_t> beams = {
+      {"hdl64", 64}, {"os1-64", 64}, {"os2-128", 128}, {"vlp16", 16}, {"xt32", 32}};
   const Pose pose = Small().route[150].pose;
   for (const auto& [name, n] : beams) {
     auto c = LidarPreset(name);
@@ -318,6 +320,76 @@ TEST(SimLidar, DeterministicAndThreadIndependent) {
   // (edge-on hits may resolve differently, so allow a few rays of slack).
   EXPECT_NEAR(static_cast<double>(ScanAt(Small().world, pose, lidar, one).cloud.size()),
               static_cast<double>(sa.cloud.size()), 0.005 * sa.cloud.size());
+}
+
+// A walk through alleys and courtyards with a carried, tilted sensor.
+TEST(SimSmallSpaces, AlleysAndCourtyardsCloseAroundAWalk) {
+  GeneratedRouteConfig g;
+  g.seed = 5;
+  g.length_m = 250;
+  g.block_m = 30;
+  g.turn_radius_m = 2;
+  g.speed_mps = 1.4;
+  const auto walk = GenerateRoute(g);
+  WorldConfig wc = SmallSpaceWorld();
+  wc.seed = 21;
+  auto w = BuildWorld(ResampleByDistance(walk, 1.0), wc);
+  ASSERT_TRUE(w.ok()) << w.error();
+  EXPECT_EQ(w->Count(ObjectKind::kCar), 0u);
+  EXPECT_GT(w->Count(ObjectKind::kBuilding), 10u);
+  EXPECT_GT(w->Count(ObjectKind::kClutter), 10u);
+  std::set<BlockStyle> styles;
+  for (const auto& b : w->blocks) styles.insert(b.style);
+  for (BlockStyle st : styles) EXPECT_TRUE(st == BlockStyle::kAlley || st == BlockStyle::kCourtyard);
+  double nearest_building = 1e9;
+  for (const auto& o : w->objects) {
+    const double d = w->route.Query(o.base.head<2>().cast<double>(), 100).distance;
+    EXPECT_LT(d, wc.object_corridor_m + 1);
+    if (o.kind == ObjectKind::kBuilding) nearest_building = std::min(nearest_building, d - o.size.y() / 2);
+  }
+  EXPECT_LT(nearest_building, 4.0) << "alleys put walls a few metres from the path";
+
+  CarryConfig carry;
+  carry.pitch_deg = 15, carry.roll_deg = 4, carry.sway_deg = 6, carry.yaw_sway_deg = 5, carry.bob_m = 0.03;
+  const auto carried = Carry(walk, carry);
+  ASSERT_EQ(carried.size(), walk.size());
+  double min_tilt = 90, max_tilt = 0;
+  for (size_t i = 0; i < walk.size(); ++i) {
+    EXPECT_LT((carried[i].pose.translation() - walk[i].pose.translation()).head<2>().norm(), 1e-9);
+    const double tilt = std::acos(std::clamp((carried[i].pose.linear() * Eigen::Vector3d::UnitZ()).z(), -1.0, 1.0)) *
+                        180 / M_PI;
+    min_tilt = std::min(min_tilt, tilt), max_tilt = std::max(max_tilt, tilt);
+  }
+  EXPECT_GT(min_tilt, 5.0);  // never level
+  EXPECT_LT(max_tilt, 30.0);
+  EXPECT_GT(max_tilt - min_tilt, 6.0);  // and swaying
+
+  // The sensor: a 32-beam unit with 60 degrees blocked behind and a 20 m crop.
+  auto lidar = LidarPreset("xt32");
+  ASSERT_TRUE(lidar.ok());
+  lidar->azimuth_steps = 720;
+  lidar->fov_deg = 300;
+  lidar->crop_range_m = 20;
+  const Pose pose = carried[carried.size() / 2].pose;
+  const Scan s = ScanAt(*w, pose, *lidar, {});
+  ASSERT_GT(s.cloud.size(), 5000u);
+  std::vector<float> ranges;
+  for (const auto& p : s.cloud.xyz) {
+    EXPECT_LE(std::abs(std::atan2(p.y(), p.x())), 150.5 * M_PI / 180) << "a return from the blocked sector";
+    EXPECT_LE(p.norm(), 20.f + 1e-3f);
+    ranges.push_back(p.norm());
+  }
+  std::nth_element(ranges.begin(), ranges.begin() + ranges.size() / 2, ranges.end());
+  EXPECT_LT(ranges[ranges.size() / 2], 12.f) << "small spaces: most returns are near";
+  // The ground the scan sees is tilted as the sensor is.
+  LevelingConfig lc;
+  lc.max_tilt_deg = 40;
+  const GroundEstimate ground = EstimateGround(s.cloud, lc);
+  ASSERT_TRUE(ground.found) << ground.why_not;
+  const double truth_tilt =
+      std::acos(std::clamp((pose.linear() * Eigen::Vector3d::UnitZ()).z(), -1.0, 1.0)) * 180 / M_PI;
+  EXPECT_NEAR(ground.tilt_deg, truth_tilt, 3.0);
+  EXPECT_NEAR(ground.height_m, wc.mount_height_m, 0.3);
 }
 
 TEST(SimSession, ChangesKeepBuildingsAndMoveCars) {

@@ -34,6 +34,8 @@ struct Args {
   std::vector<std::string> variants = {"none", "always", "trigger"};
   std::vector<std::string> descriptors = {"scan_context"};
   std::string learned_model;
+  std::string platform = "car";  // of the database and the queries
+  PlatformProfile profile;
   double query_every_m = 10.0;
   size_t max_queries = 0;
   bool quick = false;
@@ -43,6 +45,7 @@ struct Args {
   PlaceConfig place;
   std::string dump_candidates;
   std::string dump_descriptors;
+  std::string dump_priors;
 };
 
 struct QueryScan {
@@ -229,8 +232,20 @@ int main(int argc, char** argv) {
                  "PREFIX: writes the Retriever descriptors of the map and of every query, raw float32 rows, to "
                  "PREFIX-submaps.f32 (x, y, z, submap's, reference scan's) and PREFIX-queries.f32 (condition, query, "
                  "session, true x, y, yaw hypothesis, descriptor): training/whitening_probe.py reads them");
+  app.add_option("--platform", a.platform,
+                 "platform profile of the sessions (car, robot, handheld): near-return radius at ingest, the "
+                 "queries' profile checks and the stream check's limits")
+      ->capture_default_str();
+  app.add_option("--dump-priors", a.dump_priors,
+                 "CSV of every pose prior: flags, errors against the truth, fitness, NEES (analysis of honesty)");
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   CLI11_PARSE(app, argc, argv);
+  if (auto pp = PlatformPreset(a.platform); pp) {
+    a.profile = *pp;
+    a.builder = SubmapBuilderConfigFor(a.profile, a.builder);
+  } else {
+    return Fail(pp.error());
+  }
   if (a.quick) {
     a.conditions = {"clean", "yaw180"};
     if (a.max_queries == 0 || a.max_queries > 20) a.max_queries = 20;
@@ -323,6 +338,13 @@ int main(int argc, char** argv) {
     std::fprintf(dump,
                  "condition,variant,query,rank,label,descriptor_distance,verification,distance_m,"
                  "scan_context_distance,retriever_distance\n");
+  FILE* dump_p = a.dump_priors.empty() ? nullptr : std::fopen(a.dump_priors.c_str(), "w");
+  if (!a.dump_priors.empty() && !dump_p) return Fail("cannot write --dump-priors file " + a.dump_priors);
+  if (dump_p)
+    std::fprintf(dump_p,
+                 "condition,variant,query,session,valid,reliable,error_m,error_deg,top1_distance_m,fitness,covered,"
+                 "covered_fitness,rmse_m,"
+                 "inliers,sigma_m,sigma_deg,nees,reason\n");
   for (size_t c = 0; c < conditions.size(); ++c) {
     for (size_t qi = 0; qi < queries.size(); ++qi) {
       auto scan = ReadKittiBin(queries[qi].path);
@@ -330,7 +352,7 @@ int main(int argc, char** argv) {
       const auto pert = eval::Perturb(*scan, conditions[c], 0x5eed0000ull * (c + 1) + qi);
       const Pose truth = queries[qi].pose * pert.applied.inverse();
       const auto t0 = std::chrono::steady_clock::now();
-      auto qf = ComputeQueryFeatures(pert.cloud, place, true, need_retriever);
+      auto qf = ComputeQueryFeatures(pert.cloud, place, true, need_retriever, a.profile);
       if (!qf) return Fail(qf.error());
       const double dms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (c == 0) descriptor_ms.push_back(dms);
@@ -339,7 +361,9 @@ int main(int argc, char** argv) {
         LocalizerConfig lc = a.localizer;
         lc.rerank = variants[v].rerank;
         lc.descriptor = variants[v].descriptor;
-        auto r = LocalizeFeatures(**map, *qf, {}, lc);
+        QueryOptions qo;
+        qo.platform = a.profile;
+        auto r = LocalizeFeatures(**map, *qf, qo, lc);
         if (!r) return Fail(r.error());
         Outcome o;
         for (const auto& cand : r->candidates) {
@@ -361,6 +385,19 @@ int main(int argc, char** argv) {
         o.times.descriptor_ms = dms;
         o.session = queries[qi].session;
         o.time_ns = queries[qi].time_ns;
+        if (dump_p) {
+          const auto e = eval::ComputePoseError(o.prior.pose, truth);
+          const double top1 = o.ranked.empty() ? NAN : (db_positions[o.ranked[0]] - truth.translation()).head<2>().norm();
+          std::string reason = o.prior.reason;
+          std::replace(reason.begin(), reason.end(), ',', ';');
+          std::fprintf(dump_p, "%s,%s,%zu,%d,%d,%d,%.3f,%.3f,%.2f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,%.2f,%s\n",
+                       conditions[c].name.c_str(), variants[v].name.c_str(), qi, o.session, o.prior.valid,
+                       o.prior.reliable, e.translation_m, e.rotation_deg, top1, o.prior.fitness, o.prior.covered,
+                       o.prior.covered_fitness, o.prior.rmse_m,
+                       o.prior.inliers, std::sqrt(o.prior.covariance.topLeftCorner<3, 3>().trace()),
+                       std::sqrt(o.prior.covariance.bottomRightCorner<3, 3>().trace()) * 180 / M_PI,
+                       o.prior.valid ? Nees(o.prior, truth) : NAN, reason.c_str());
+        }
         outcomes[c][v].push_back(std::move(o));
       }
       progress.Update(++done);
@@ -369,6 +406,7 @@ int main(int argc, char** argv) {
 
   if (dump) std::fclose(dump);
   if (dump_q) std::fclose(dump_q);
+  if (dump_p) std::fclose(dump_p);
   // Metrics.
   std::vector<eval::VariantReport> reports;
   eval::EvalCurves curves;
@@ -526,7 +564,7 @@ int main(int argc, char** argv) {
             const bool wrong = e.translation_m > 1.0 || e.rotation_deg > 5.0;
             reliable_before += p.reliable;
             wrong_before += p.reliable && wrong;
-            const StreamVerdict sv = CheckStream(&track, o.time_ns, PlatformProfile{}, &p);
+            const StreamVerdict sv = CheckStream(&track, o.time_ns, a.profile, &p);
             reliable_after += p.reliable;
             wrong_after += p.reliable && wrong;
             agreeing += sv.consistent;

@@ -55,12 +55,57 @@ struct RouteArgs {
   double bend_deg = 0.0;    // generated route: streets bend up to this much per ~25 m
   double lateral_m = 0.0;   // drive this far left (+) or right (-) of the route: another lane
   bool reverse = false;     // drive the route in the opposite direction
+  GeneratedRouteConfig generated;  // the platform's street grid, speed and turns
+  CarryConfig carry;               // the platform's mount tilt and sway
 };
+
+// What a platform changes in the simulation: the world it moves through,
+// how it moves and how its sensor rides on it.
+struct SimPlatform {
+  bool small_spaces = false;
+  double mount_height_m = 1.8;
+  GeneratedRouteConfig route;
+  CarryConfig carry;
+  double fov_deg = 360.0;      // the carrier's body blocks the rest
+  double crop_range_m = 0.0;   // 0: the sensor's own
+};
+
+Result<SimPlatform> SimPlatformPreset(const std::string& name) {
+  SimPlatform p;
+  if (name == "car") return p;
+  p.small_spaces = true;
+  p.route.block_m = 30.0;
+  p.route.turn_radius_m = 2.0;
+  p.route.grade = 0.02;
+  p.route.bend_deg = 20.0;
+  p.crop_range_m = 20.0;
+  if (name == "handheld") {  // walked, held at chest height, pointed a little down
+    p.mount_height_m = 1.3;
+    p.route.speed_mps = 1.4;
+    p.carry.pitch_deg = 15.0, p.carry.roll_deg = 4.0;
+    p.carry.sway_deg = 6.0, p.carry.yaw_sway_deg = 5.0;
+    p.carry.step_hz = 1.8, p.carry.bob_m = 0.03;
+    p.fov_deg = 300.0;
+    return p;
+  }
+  if (name == "robot") {  // a small wheeled robot, sensor on a mast
+    p.mount_height_m = 0.6;
+    p.route.speed_mps = 1.0;
+    p.route.turn_radius_m = 1.5;
+    p.carry.sway_deg = 1.5, p.carry.yaw_sway_deg = 1.0;
+    p.carry.step_hz = 3.0, p.carry.bob_m = 0.01;
+    return p;
+  }
+  return MakeError("unknown --platform '" + name + "' (car, robot, handheld)");
+}
 
 // The driven route from the loaded one; the world stays built around the original line.
 std::vector<StampedPose> Drive(std::vector<StampedPose> route, const RouteArgs& a) {
   if (a.lateral_m != 0.0) route = ShiftLaterally(std::move(route), a.lateral_m);
   if (a.reverse) route = Reversed(route);
+  if (a.carry.pitch_deg != 0 || a.carry.roll_deg != 0 || a.carry.sway_deg != 0 || a.carry.yaw_sway_deg != 0 ||
+      a.carry.bob_m != 0)
+    route = Carry(std::move(route), a.carry);
   return route;
 }
 
@@ -72,7 +117,7 @@ struct Loaded {
 Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
   Loaded out;
   if (a.generate_m > 0) {
-    GeneratedRouteConfig g;
+    GeneratedRouteConfig g = a.generated;
     g.seed = seed;
     g.length_m = a.generate_m;
     g.bend_deg = a.bend_deg;
@@ -136,7 +181,12 @@ int main(int argc, char** argv) {
   SessionChanges ch_override;
   double cars_moved = -1, cars_removed = -1, cars_added = -1, foliage = -1, clutter = -1;
   bool labels = false;
-  gen->add_option("--preset", preset, "LiDAR preset: hdl64, os1-64, os2-128, vlp16")->capture_default_str();
+  gen->add_option("--preset", preset, "LiDAR preset: hdl64, os1-64, os2-128, vlp16, xt32")->capture_default_str();
+  std::string platform = "car";
+  gen->add_option("--platform", platform,
+                  "car; robot or handheld: small spaces (alleys, courtyards) on a generated walk, the sensor tilted "
+                  "and swaying, ranges cropped at 20 m")
+      ->capture_default_str();
   gen->add_option("--seed", seed, "world and session seed")->capture_default_str();
   gen->add_option("--session-index", session_index, "0: base world; >0: revisit with changes")->capture_default_str();
   gen->add_option("--every-m", sel.every_m, "one scan per this much travel (0: use --every-s)")->capture_default_str();
@@ -181,9 +231,27 @@ int main(int argc, char** argv) {
     if (!preset_cfg) return Fail(preset_cfg.error());
     if (session_index < 0) return Fail("--session-index must be >= 0");
     if (threads < 1) return Fail("--threads must be >= 1");
-    if (std::abs(ga.lateral_m) > wc.road_half_width_m - 2.0)  // parked cars start ~2 m inside the curb
-      return Fail("--lateral-offset-m must be within +-" + std::to_string(wc.road_half_width_m - 2.0) +
-                  " m, the free road beside the route");
+    auto plat = SimPlatformPreset(platform);
+    if (!plat) return Fail(plat.error());
+    if (plat->small_spaces) {
+      if (ga.generate_m <= 0) return Fail("--platform " + platform + " walks a generated route: give --generate-route");
+      WorldConfig small = SmallSpaceWorld();
+      small.mount_height_m = gen->count("--mount-height") ? wc.mount_height_m : plat->mount_height_m;
+      if (gen->count("--block-templates")) small.block_templates = wc.block_templates;
+      wc = small;
+      const double bend = ga.bend_deg;
+      ga.generated = plat->route;
+      if (gen->count("--bend-deg")) ga.generated.bend_deg = bend;
+      ga.bend_deg = ga.generated.bend_deg;
+      ga.carry = plat->carry;
+      ga.carry.seed = Hash(seed, 0xc0a7ull, session_index);  // each session walks with its own gait
+      preset_cfg->fov_deg = plat->fov_deg;
+      if (plat->crop_range_m > 0) preset_cfg->crop_range_m = plat->crop_range_m;
+    }
+    // Parked cars start ~2 m inside the curb; a footpath has only itself.
+    const double free_m = wc.road_half_width_m - (wc.small_spaces ? 0.4 : 2.0);
+    if (std::abs(ga.lateral_m) > free_m)
+      return Fail("--lateral-offset-m must be within +-" + std::to_string(free_m) + " m, the free path beside the route");
     auto loaded = LoadRoutes(ga, seed);
     if (!loaded) return Fail(loaded.error());
     auto selected = SelectScans(loaded->route, sel);

@@ -20,6 +20,7 @@ struct IngestOptions {
   bool leave_open = false;   // --no-commit: do not commit (ingest a session in parts)
   size_t batch_submaps = 8;  // submaps per ingest stream; each acknowledged batch is durable
   std::string model;         // learned weights: also send each submap's reference scan encoded
+  std::string platform = "car";  // what carried the sensor: the builder drops its near returns
   SubmapBuilderConfig builder;
   DracoEncodeConfig codec;
 };
@@ -37,6 +38,7 @@ struct LocalizeOptions {
   double per_scan_deadline_s = 5.0;  // added to --deadline-s per scan for the whole stream
   bool realtime = false;             // send each scan at its recorded time (times.txt) instead of as fast as possible
   std::string descriptor;            // scan_context, retriever, fusion; empty: the server's default
+  std::string platform;              // scan.platform; empty: the server's default_platform
   std::string encode_model;          // client-side encoding: send the learned latent of each scan instead of points
 };
 int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);

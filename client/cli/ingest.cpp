@@ -111,7 +111,9 @@ int RunIngest(const GlobalOptions& g, const IngestOptions& o) {
     std::fprintf(stderr, "cairn ingest: resuming open session '%s'; submaps already stored are skipped\n",
                  o.session.c_str());
 
-  SubmapBuilder builder(o.builder);
+  auto platform = PlatformPreset(o.platform);
+  if (!platform) return ReportBadInput("--platform: " + platform.error());
+  SubmapBuilder builder(SubmapBuilderConfigFor(*platform, o.builder));
   BatchSender sender(c, o.batch_submaps);
   auto send_all = [&](const std::vector<BuiltSubmap>& built) -> Result<grpc::Status> {
     for (const auto& b : built) {

@@ -164,6 +164,7 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
     msg.set_time_ns(static_cast<int64_t>(folder->times_s[i] * 1e9));
     msg.set_top_k(o.top_k);
     msg.set_descriptor_kind(kind);
+    msg.set_platform(o.platform);
     if (model) {
       auto latent = api::EncodeLatentQuery(*model, *scan);
       if (!latent) return ReportBadInput(folder->scan_paths[i] + ": " + latent.error());

@@ -94,6 +94,10 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
       ->required();
   cmd->add_option("--name", o.name, "Human-readable session name (default: the session id)");
   cmd->add_option("--sensor", o.sensor, "Sensor model, free-form (e.g. HDL-64E)")->capture_default_str();
+  cmd->add_option("--platform", o.platform,
+                  "What carried the sensor: car, robot or handheld (its near-return radius is dropped)")
+      ->capture_default_str()
+      ->check(CLI::IsMember(PlatformPresetNames()));
   cmd->add_flag("--no-commit", o.leave_open, "Leave the session open after ingesting (ingest it in parts)");
   cmd->add_option("--batch", o.batch_submaps, "Submaps per ingest stream; each acknowledged batch is durable")
       ->capture_default_str()
@@ -132,6 +136,10 @@ void AddLocalize(CLI::App& app, LocalizeOptions& o) {
                   "Retrieval descriptor: scan_context, retriever or fusion "
                   "(default: the server's)")
       ->check(CLI::IsMember({"scan_context", "retriever", "fusion"}));
+  cmd->add_option("--platform", o.platform,
+                  "Platform profile of the scans: car, robot or handheld (default: the server's); a scan that "
+                  "breaks it is answered unreliable with the reason")
+      ->check(CLI::IsMember(PlatformPresetNames()));
   cmd->add_option("--client-encode", o.encode_model,
                   "Encode each scan here with these learned weights "
                   "(models/cairn-learned.safetensors) and send only the latent "

@@ -12,29 +12,43 @@
 namespace cairn {
 namespace {
 
-// One attention block on the latents (pre-norm residual, one head).
+// One attention block on the latents of `groups` descriptors laid side by
+// side ([width x groups * latents]), pre-norm residual, one head. Cross
+// blocks attend to the same context columns for every group, so the yaw
+// hypotheses of one query share one product over the tokens; self blocks
+// attend within each group.
 // Keys and values are never formed per context column: with K = Wk C + bk,
 // K^T Q = C^T (Wk^T Q) + bk^T Q, and V P = Wv (C P) + bv since softmax
 // columns sum to one. Cross blocks see ~1000 tokens but only 16 latents, so
 // this turns the two [width x dkv] projections of every token into two thin
 // products: about 4x fewer flops for the whole descriptor's cross blocks.
-void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf& tokens, const Eigen::MatrixXf* bias,
+// `ctx` is LayerNorm(tokens) of this block (cross blocks only).
+void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf* ctx, const Eigen::MatrixXf* bias, int groups,
               Eigen::MatrixXf* lat) {
-  Eigen::MatrixXf h, ctx, q, kq, s, cs, a, o, f1, f2;
+  Eigen::MatrixXf h, q, kq, s, cs, a, o, f1, f2;
   nn::LayerNormCols(b.ln_x, *lat, &h);
-  const Eigen::MatrixXf* c = &h;
-  if (b.cross) {
-    nn::LayerNormCols(b.ln_ctx, tokens, &ctx);
-    c = &ctx;
-  }
   nn::Dense(b.q, h, &q);
   kq.noalias() = b.k.w.transpose() * q;
-  s.noalias() = c->transpose() * kq;  // [context x latents]: softmax runs down columns
-  s.rowwise() += b.k.b.transpose() * q;
-  s *= static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
-  if (b.cross && bias) s += *bias;  // anchored latents: [context x latents]
-  nn::SoftmaxCols(&s);
-  cs.noalias() = *c * s;
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
+  if (b.cross) {
+    s.noalias() = ctx->transpose() * kq;  // [context x latents]: softmax runs down columns
+    s.rowwise() += b.k.b.transpose() * q;
+    s *= scale;
+    if (bias) s += *bias;  // anchored latents: [context x latents]
+    nn::SoftmaxCols(&s);
+    cs.noalias() = *ctx * s;
+  } else {
+    const Eigen::Index n = lat->cols() / groups;
+    cs.resize(h.rows(), lat->cols());
+    for (int g = 0; g < groups; ++g) {
+      const auto hg = h.middleCols(g * n, n);
+      s.noalias() = hg.transpose() * kq.middleCols(g * n, n);
+      s.rowwise() += b.k.b.transpose() * q.middleCols(g * n, n);
+      s *= scale;
+      nn::SoftmaxCols(&s);
+      cs.middleCols(g * n, n).noalias() = hg * s;
+    }
+  }
   nn::Dense(b.v, cs, &a);
   nn::Dense(b.o, a, &o);
   *lat += o;
@@ -248,38 +262,52 @@ Eigen::MatrixXf TokenFeatures(const LearnedModel& model, const RowMatrixXf& toke
   return tok;
 }
 
-// The Perceiver on token features (positions: anchored latents only) to the unit descriptor.
-Eigen::VectorXf PerceiverDescriptor(const LearnedModel& model, const Eigen::MatrixXf& tok,
-                                    const Eigen::Matrix2Xf& positions) {
+// The Perceiver on token features to one unit descriptor per yaw: the
+// latents of all yaws run as one batch (only the anchored latents' bias
+// depends on the yaw, through the turned token positions).
+std::vector<Eigen::VectorXf> PerceiverDescriptors(const LearnedModel& model, const Eigen::MatrixXf& tok,
+                                                  const std::vector<Eigen::Matrix2Xf>& positions) {
   const auto& r = model.retriever;
   const bool anchored = model.config.anchor_sectors > 0;
-  Eigen::MatrixXf lat = r.latents;  // width x latents
+  const int groups = static_cast<int>(positions.size());
+  const Eigen::Index l_count = r.latents.cols(), n = tok.cols();
+  Eigen::MatrixXf lat = r.latents.replicate(1, groups);  // width x (groups * latents)
   Eigen::MatrixXf bias;
   if (anchored) {
     // model.py Retriever.anchor_bias, float32: bias [tokens x latents], mass per latent.
-    const Eigen::Index n = tok.cols(), l_count = r.anchors.cols();
-    bias.resize(n, l_count);
-    for (Eigen::Index l = 0; l < l_count; ++l) {
-      float sum = 0.f;
-      for (Eigen::Index t = 0; t < n; ++t) {
-        const float dx = positions(0, t) - r.anchors(0, l), dy = positions(1, t) - r.anchors(1, l);
-        const float b = -(dx * dx + dy * dy) * r.anchor_inv2s2(l);
-        bias(t, l) = b;
-        sum += std::exp(b);
+    bias.resize(n, groups * l_count);
+    for (int g = 0; g < groups; ++g) {
+      const Eigen::Matrix2Xf& p = positions[static_cast<size_t>(g)];
+      for (Eigen::Index l = 0; l < l_count; ++l) {
+        auto col = bias.col(g * l_count + l).array();
+        col = -((p.row(0).transpose().array() - r.anchors(0, l)).square() +
+                (p.row(1).transpose().array() - r.anchors(1, l)).square()) *
+              r.anchor_inv2s2(l);
+        lat.col(g * l_count + l) += std::log1p(col.exp().sum()) * r.mass;
       }
-      lat.col(l) += std::log1p(sum) * r.mass;
     }
   }
-  for (const auto& b : r.blocks) RunBlock(b, tok, anchored ? &bias : nullptr, &lat);
+  Eigen::MatrixXf ctx;
+  for (const auto& b : r.blocks) {
+    if (b.cross) nn::LayerNormCols(b.ln_ctx, tok, &ctx);
+    RunBlock(b, b.cross ? &ctx : nullptr, anchored ? &bias : nullptr, groups, &lat);
+  }
 
-  // Flattened row-major [latents, width] is lat's column-major memory.
-  Eigen::VectorXf d = r.head.b;
-  d.noalias() += r.head.w * Eigen::Map<const Eigen::VectorXf>(lat.data(), lat.size());
-  d /= std::max(d.norm(), 1e-12f);  // F.normalize
-  if (!model.config.whiten) return d;
-  Eigen::VectorXf w = r.whiten.b;  // as model.py Retriever.whitened
-  w.noalias() += r.whiten.w * d;
-  return w / std::max(w.norm(), 1e-12f);
+  // Flattened row-major [latents, width] is each group's column-major memory.
+  const Eigen::Map<const Eigen::MatrixXf> flat(lat.data(), lat.rows() * l_count, groups);
+  Eigen::MatrixXf d;
+  nn::Dense(r.head, flat, &d);
+  for (Eigen::Index g = 0; g < d.cols(); ++g) d.col(g) /= std::max(d.col(g).norm(), 1e-12f);  // F.normalize
+  if (model.config.whiten) {  // as model.py Retriever.whitened
+    Eigen::MatrixXf w;
+    nn::Dense(r.whiten, d, &w);
+    for (Eigen::Index g = 0; g < w.cols(); ++g) w.col(g) /= std::max(w.col(g).norm(), 1e-12f);
+    d = std::move(w);
+  }
+  std::vector<Eigen::VectorXf> out;
+  out.reserve(static_cast<size_t>(groups));
+  for (Eigen::Index g = 0; g < d.cols(); ++g) out.emplace_back(d.col(g));
+  return out;
 }
 
 }  // namespace
@@ -304,7 +332,7 @@ Eigen::VectorXf RetrieverDescriptorFromTokens(const LearnedModel& model, const R
   const bool anchored = cfg.anchor_sectors > 0;
   if (tokens.rows() == 0 || tokens.cols() != cfg.token_input_width() || (anchored && positions.cols() != tokens.rows()))
     return Eigen::VectorXf::Zero(cfg.out);
-  return PerceiverDescriptor(model, TokenFeatures(model, tokens), positions);
+  return PerceiverDescriptors(model, TokenFeatures(model, tokens), {positions}).front();
 }
 
 Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent, double yaw_rad) {
@@ -328,17 +356,14 @@ std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model
     return out;
   }
   // Without azimuth inputs the token features do not depend on the yaw (only
-  // the anchored latents' bias does): the T-Net and token MLP, most of the
-  // cost, run once for all hypotheses.
-  Eigen::MatrixXf tok;
-  if (cfg.az_freqs == 0) tok = TokenFeatures(model, ts.tokens);
+  // the anchored latents' bias does): the T-Net and token MLP run once and
+  // the Perceiver runs every hypothesis in one batch.
+  std::vector<Eigen::Matrix2Xf> positions;
+  for (int j = 0; j < hypotheses; ++j) positions.push_back(TurnedPositions(ts.xy, YawHypothesis(cfg, j)));
+  if (cfg.az_freqs == 0) return PerceiverDescriptors(model, TokenFeatures(model, ts.tokens), positions);
   for (int j = 0; j < hypotheses; ++j) {
-    const double yaw = YawHypothesis(cfg, j);
-    if (cfg.az_freqs > 0) {
-      SetTokenYaw(cfg, ts.azimuth, yaw, &ts.tokens);
-      tok = TokenFeatures(model, ts.tokens);
-    }
-    out.push_back(PerceiverDescriptor(model, tok, TurnedPositions(ts.xy, yaw)));
+    SetTokenYaw(cfg, ts.azimuth, YawHypothesis(cfg, j), &ts.tokens);
+    out.push_back(PerceiverDescriptors(model, TokenFeatures(model, ts.tokens), {positions[static_cast<size_t>(j)]}).front());
   }
   return out;
 }

@@ -127,6 +127,22 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
       tried.push_back(AlignGicp(q.gicp, **target, s, coarse));
       if (tried.back().fitness > tried[b].fitness) b = tried.size() - 1;
     }
+    if (pc.probe_shift_m > 0) {
+      const Eigen::Matrix3d ht = tried[b].hessian.bottomRightCorner<3, 3>();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ht);
+      Eigen::Vector3d weak = es.eigenvectors().col(0);
+      weak.z() = 0;  // the ground holds height; slides are horizontal
+      if (es.info() == Eigen::Success && weak.norm() > 0.1) {
+        weak.normalize();
+        const size_t from = b;
+        for (double sign : {-1.0, 1.0}) {
+          Pose s = tried[from].pose;
+          s.translation() += sign * pc.probe_shift_m * weak;
+          tried.push_back(AlignGicp(q.gicp, **target, s, coarse));
+          if (tried.back().fitness > tried[b].fitness) b = tried.size() - 1;
+        }
+      }
+    }
     for (size_t i = 0; i < tried.size() && ambiguity.empty(); ++i)
       if (i != b && tried[i].fitness >= tried[b].fitness - pc.ambiguity_margin &&
           Distinct(tried[i].pose, tried[b].pose, pc))
@@ -154,6 +170,8 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
   prior.pose = sub.meta.origin * best.pose;
   prior.fitness = best.fitness;
   prior.rmse_m = best.rmse_m;
+  prior.covered = best.covered;
+  prior.covered_fitness = best.covered_fitness;
   // Covariance of the pose in the submap frame, rotated into the map frame.
   Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, pc.covariance_scale);
   Eigen::Matrix<double, 6, 6> rot = Eigen::Matrix<double, 6, 6>::Zero();
@@ -169,8 +187,10 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
     prior.reason = q.profile_violation;
   } else if (!best.converged && best.iterations >= final_stage.max_iterations) {
     prior.reason = "registration did not converge";
-  } else if (best.fitness < pc.min_fitness) {
-    prior.reason = "low fitness " + Fixed2(best.fitness) + " < " + Fixed2(pc.min_fitness);
+  } else if (best.fitness < std::max(pc.min_fitness, options.platform.min_fitness)) {
+    prior.reason = "low fitness " + Fixed2(best.fitness) + " < " +
+                   Fixed2(std::max(pc.min_fitness, options.platform.min_fitness)) + " (platform '" +
+                   options.platform.name + "')";
   } else if (!prior.covariance.allFinite() || sigma_xy > pc.max_position_sigma_m) {
     prior.reason = "position uncertainty too large (degenerate geometry)";
   } else if (pc.min_constraint_ratio > 0 && constraint < pc.min_constraint_ratio) {
@@ -194,6 +214,7 @@ PosePriorConfig PreviousPosePrior() {
   c.check_other_place = false;
   c.min_constraint_ratio = 0;
   c.check_prior_offset = false;
+  c.probe_shift_m = 0;
   return c;
 }
 

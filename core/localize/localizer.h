@@ -43,6 +43,12 @@ struct PosePriorConfig {
   // the prior ambiguous.
   double ambiguity_margin = 0.05;
   double distinct_m = 1.0, distinct_deg = 5.0;
+  // The best coarse pose is also probed this far both ways along its least
+  // constrained horizontal direction (the Hessian's): a street or an alley
+  // that slides lets registration stop metres short, at a fit the true pose
+  // barely beats. A probe that fits about as well is another hypothesis
+  // (ambiguous); one that fits better replaces the best. 0: no probes.
+  double probe_shift_m = 3.0;
   bool check_other_place = true;  // also register the best candidate of another place
   // The Hessian's weakest direction against its strongest (rotations scaled
   // by constraint_length_m): below this the geometry leaves the pose free
@@ -124,6 +130,7 @@ struct PosePrior {
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  // x y z roll pitch yaw
   double fitness = 0;
   double rmse_m = 0;
+  double covered = 0, covered_fitness = 0;  // GicpResult's: the query inside the submap's extent, and its fit there
   int inliers = 0;  // spectral inlier correspondences used for the initial guess
   bool reliable = false;
   std::string reason;     // why not reliable

@@ -12,6 +12,7 @@ PlatformProfile Robot() {
   p.min_points = 1000;
   p.max_speed_mps = 3.0, p.max_yaw_rate_dps = 120.0;
   p.max_prior_offset_m = 15.0;
+  p.min_fitness = 0.8;
   return p;
 }
 

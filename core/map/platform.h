@@ -24,6 +24,12 @@ struct PlatformProfile {
   // A prior farther than this from the origin of the submap it was
   // registered against is not the submap's place.
   double max_prior_offset_m = 30.0;
+  // Registration fitness a right prior reaches on this platform; raises
+  // PosePriorConfig::min_fitness. A car's scans reach far past the cropped
+  // submaps through changing streets (right priors fit from ~0.5); short
+  // scans in small spaces fit their own place at ~0.95 and a look-alike
+  // place at ~0.6.
+  double min_fitness = 0.0;
 };
 
 // Built-in profiles: "car" (the defaults), "robot" (wheeled, small spaces,

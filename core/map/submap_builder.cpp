@@ -6,6 +6,11 @@
 
 namespace cairn {
 
+SubmapBuilderConfig SubmapBuilderConfigFor(const PlatformProfile& platform, SubmapBuilderConfig base) {
+  base.min_range_m = platform.min_range_m;
+  return base;
+}
+
 std::vector<BuiltSubmap> SubmapBuilder::Add(const PointCloud& scan, const Pose& pose, int64_t time_ns) {
   // Travel is tracked apart from the buffer: the buffer may be empty right
   // after a submap is emitted.

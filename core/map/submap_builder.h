@@ -9,6 +9,7 @@
 
 #include "geometry/point_cloud.h"
 #include "geometry/pose.h"
+#include "map/platform.h"
 
 namespace cairn {
 
@@ -37,6 +38,10 @@ struct BuiltSubmap {
   // Place recognition also describes it, so that a query scan meets its like.
   PointCloud reference_scan;
 };
+
+// The builder's defaults with the platform's own near-return radius: a
+// session's submaps drop what its platform drops from its queries.
+SubmapBuilderConfig SubmapBuilderConfigFor(const PlatformProfile& platform, SubmapBuilderConfig base = {});
 
 class SubmapBuilder {
  public:

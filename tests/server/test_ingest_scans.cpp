@@ -164,6 +164,57 @@ TEST_F(IngestScansTest, DracoEncodedChunksAreReassembledAndStored) {
   EXPECT_EQ(report.stored_ids[0], SubmapId("draco", 0));
 }
 
+// A stream names its platform; the server builds its submaps for it: a
+// hand-held session keeps the returns 1-2 m away that a car drops as its own.
+TEST_F(IngestScansTest, PlatformOfTheStreamSetsTheNearReturnRadius) {
+  PointCloud near = scan_;
+  for (int i = 0; i < 720; ++i) {  // a ring 1.2 m around the sensor, 0.5 m down
+    const double a = 2 * M_PI * i / 720;
+    near.push_back(Eigen::Vector3f(1.2f * std::cos(a), 1.2f * std::sin(a), -0.5f), 0.3f);
+  }
+  const auto drive = Drive(near, 3, 2.0);
+  auto near_points = [&](const std::string& session, const std::string& platform) -> size_t {
+    client::ClientConfig cc = client_->config();
+    cc.scans_platform = platform;
+    client::Client c(cc);
+    EXPECT_TRUE(c.CreateSession(session, "", "").ok());
+    client::IngestReport report;
+    auto st = c.IngestScans(session, drive, &report);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    EXPECT_TRUE(c.CommitSession(session).ok());
+    std::vector<v1::Submap> got;
+    st = c.GetSubmaps({SubmapId(session, 0)}, &got);
+    EXPECT_TRUE(st.ok()) << st.error_message();
+    if (got.size() != 1) return 0;
+    auto cloud = api::DecodeCloud(got[0].geometry(), 1u << 22, "geometry");
+    EXPECT_TRUE(cloud.ok()) << cloud.error();
+    size_t n = 0;
+    for (const auto& p : cloud->xyz) n += p.norm() < 1.5f;
+    return n;
+  };
+  EXPECT_EQ(near_points("as-car", "car"), 0u);
+  EXPECT_EQ(near_points("as-default", ""), 0u);  // the server's default_platform: car
+  EXPECT_GT(near_points("as-handheld", "handheld"), 20u);
+
+  // An unknown platform, or another one later in the stream, is refused naming the field.
+  ASSERT_TRUE(client_->CreateSession("bad-platform", "", "").ok());
+  auto first = client_->ScanMessages("bad-platform", 0, drive[0]);
+  first[0].set_platform("hovercraft");
+  v1::IngestScansResponse resp;
+  auto st = Send(first, &resp);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("platform"), std::string::npos) << st.error_message();
+  EXPECT_NE(st.error_message().find("handheld"), std::string::npos) << "names the known ones: " << st.error_message();
+  first = client_->ScanMessages("bad-platform", 0, drive[0]);
+  auto second = client_->ScanMessages("bad-platform", 1, drive[1]);
+  first[0].set_platform("robot");
+  second[0].set_platform("handheld");
+  first.insert(first.end(), second.begin(), second.end());
+  st = Send(first, &resp);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("one platform per stream"), std::string::npos) << st.error_message();
+}
+
 TEST_F(IngestScansTest, ScanOverThePointLimitIsRejected) {
   // Restart with a point limit below one scan: the limit applies over all chunks.
   client_.reset();

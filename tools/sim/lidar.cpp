@@ -22,7 +22,7 @@ std::vector<float> Linspace(float a, float b, int n) {
 }
 }  // namespace
 
-std::vector<std::string> LidarPresetNames() { return {"hdl64", "os1-64", "os2-128", "vlp16"}; }
+std::vector<std::string> LidarPresetNames() { return {"hdl64", "os1-64", "os2-128", "vlp16", "xt32"}; }
 
 Result<LidarConfig> LidarPreset(const std::string& name) {
   LidarConfig c;
@@ -60,6 +60,12 @@ Result<LidarConfig> LidarPreset(const std::string& name) {
     c.max_range_m = 100.0;
     c.range_noise_m = 0.03;
     c.min_range_m = 0.5;
+  } else if (name == "xt32") {
+    c.elevation_deg = Linspace(15.f, -16.f, 32);
+    c.azimuth_steps = 2000;
+    c.max_range_m = 80.0;
+    c.range_noise_m = 0.02;
+    c.min_range_m = 0.3;
   } else {
     std::string known;
     for (const auto& n : LidarPresetNames()) known += (known.empty() ? "" : ", ") + n;
@@ -399,6 +405,7 @@ Scan SimulateScan(const SimScene& scene, const Pose& sensor_pose, const LidarCon
     std::vector<int> live(rings);
     for (int col = c0; col < c1; ++col) {
       const double az = 2.0 * M_PI * col / cols - M_PI;
+      if (std::abs(az) > 0.5 * lidar.fov_deg * M_PI / 180.0) continue;  // blocked: no returns
       const float ca = static_cast<float>(std::cos(az)), sa = static_cast<float>(std::sin(az));
       int n = 0;
       for (int r = 0; r < rings; ++r) {

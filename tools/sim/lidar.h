@@ -23,6 +23,7 @@ struct LidarConfig {
   double min_range_m = 0.9;
   double max_range_m = 120.0;     // for a bright target; dark/grazing ones reach less
   double crop_range_m = 0.0;      // drop returns beyond (0: none); KITTI crops at ~80 m
+  double fov_deg = 360.0;         // horizontal field of view centred on +x; the rest is blocked (the carrier's body)
   double range_noise_m = 0.02;    // 1-sigma
   double dropout = 0.01;          // random loss per ray
   double grazing_dropout = 0.03;  // extra loss, scaled by (1 - cos incidence)^4
@@ -33,7 +34,8 @@ struct LidarConfig {
   Eigen::Vector3f ego_min = Eigen::Vector3f::Zero(), ego_max = Eigen::Vector3f::Zero();
 };
 
-// "hdl64" (Velodyne HDL-64E as on KITTI), "os1-64", "os2-128", "vlp16".
+// "hdl64" (Velodyne HDL-64E as on KITTI), "os1-64", "os2-128", "vlp16",
+// "xt32" (a 32-beam +15..-16 degree unit as carried by robots and on foot).
 Result<LidarConfig> LidarPreset(const std::string& name);
 std::vector<std::string> LidarPresetNames();
 

@@ -1,5 +1,6 @@
 #include "sim/route.h"
 
+#include <Eigen/Geometry>
 #include <cmath>
 
 #include "sim/random.h"
@@ -161,6 +162,29 @@ std::vector<StampedPose> Reversed(const std::vector<StampedPose>& route) {
     p.time_ns = t_begin + (t_end - p.time_ns);
   }
   return out;
+}
+
+std::vector<StampedPose> Carry(std::vector<StampedPose> route, const CarryConfig& c) {
+  if (route.empty()) return route;
+  const double deg = M_PI / 180.0;
+  const double ph_pitch = Uniform(Hash(c.seed, 0xca1ull), 0, 2 * M_PI);
+  const double ph_roll = Uniform(Hash(c.seed, 0xca2ull), 0, 2 * M_PI);
+  const double ph_yaw = Uniform(Hash(c.seed, 0xca3ull), 0, 2 * M_PI);
+  const int64_t t0 = route.front().time_ns;
+  for (StampedPose& sp : route) {
+    const double w = 2 * M_PI * c.step_hz * (sp.time_ns - t0) * 1e-9;
+    const double pitch = (c.pitch_deg + c.sway_deg * std::sin(w + ph_pitch)) * deg;
+    // Roll and yaw sway once per stride (two steps).
+    const double roll = (c.roll_deg + 0.6 * c.sway_deg * std::sin(0.5 * w + ph_roll)) * deg;
+    const double yaw = c.yaw_sway_deg * std::sin(0.5 * w + ph_yaw) * deg;
+    const Eigen::Matrix3d tilt = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+                                  Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+                                  Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
+                                     .toRotationMatrix();
+    sp.pose.linear() = sp.pose.linear() * tilt;
+    sp.pose.translation().z() += c.bob_m * std::sin(w);
+  }
+  return route;
 }
 
 }  // namespace cairn::sim

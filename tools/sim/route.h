@@ -56,6 +56,22 @@ std::vector<StampedPose> ShiftLaterally(std::vector<StampedPose> route, double o
 // degrees about the vertical, timestamps running forward from the first.
 std::vector<StampedPose> Reversed(const std::vector<StampedPose>& route);
 
+// How a sensor rides on a platform that is not a car: tilted on its mount
+// and rocking with the gait of whoever carries it (or the bumps a small
+// robot rolls over). Angles in degrees.
+struct CarryConfig {
+  double pitch_deg = 0.0, roll_deg = 0.0;  // constant mount tilt (pitch > 0: looking down ahead)
+  double sway_deg = 0.0;                   // gait: pitch rocks by this much, roll by 0.6x it
+  double yaw_sway_deg = 0.0;               // heading wobble about the direction of travel
+  double step_hz = 1.8;                    // gait frequency
+  double bob_m = 0.0;                      // vertical bounce
+  uint64_t seed = 1;                       // phases of the gait
+};
+
+// The route as a carried sensor follows it: positions stay on the route
+// (the world is built around it), orientation and height move.
+std::vector<StampedPose> Carry(std::vector<StampedPose> route, const CarryConfig& config);
+
 // Indices into `route` of the scan poses.
 Result<std::vector<size_t>> SelectScans(const std::vector<StampedPose>& route, const ScanSelectConfig& config);
 

@@ -324,14 +324,19 @@ StyleParams ParamsFor(BlockStyle s) {
       return {{18, 40}, {14, 26}, {4, 10}, {1, 3}, {2, 8}, 0.1, 0.2, 0.6, 12, 3, 0.3, 0.1, 0.1, 0.3, 25, 6, 0.4};
     case BlockStyle::kPark:
       return {{6, 10}, {6, 10}, {3, 5}, {12, 25}, {40, 90}, 0.5, 0.0, 1.0, 7, 30, 0.4, 0.5, 0.0, 0.1, 40, 2, 0};
+    case BlockStyle::kAlley:
+      return {{5, 12}, {6, 10}, {4, 12}, {0, 1.5}, {0.3, 2.5}, 0.2, 0.2, 0.15, 9, 3, 0.1, 0.25, 0.4, 0.0, 18, 30, 0};
+    case BlockStyle::kCourtyard:
+      return {{8, 20}, {8, 14}, {6, 15}, {3, 9}, {2, 6}, 0.1, 0.3, 0.5, 7, 15, 0.35, 0.1, 0.3, 0.0, 14, 30, 0};
     case BlockStyle::kIndustrial:
     default:
       return {{28, 60}, {20, 40}, {6, 12}, {8, 18}, {6, 15}, 0.0, 0.1, 0.5, 12, 4, 0.2, 0.3, 0.5, 0.15, 40, 2, 0.3};
   }
 }
 
-BlockStyle StyleOfTemplate(uint64_t seed, int t) {
+BlockStyle StyleOfTemplate(uint64_t seed, int t, bool small_spaces) {
   const double u = Unit(Hash(seed, 0x57e1ull, t));
+  if (small_spaces) return u < 0.55 ? BlockStyle::kAlley : BlockStyle::kCourtyard;
   if (u < 0.55) return BlockStyle::kResidential;
   if (u < 0.70) return BlockStyle::kApartments;
   if (u < 0.80) return BlockStyle::kCommercial;
@@ -353,7 +358,7 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
   const WorldConfig& c = w.config;
   const StyleParams p = ParamsFor(b.style);
   const double road = c.road_half_width_m, walk_edge = road + c.sidewalk_m;
-  const double property = walk_edge + 2.5;
+  const double property = walk_edge + c.verge_m;
   const double s0 = b.s0, s1 = b.s1;
   // Layout draws depend on the template (not the block), so blocks of one
   // template look alike; parked cars and clutter depend on the block.
@@ -469,6 +474,25 @@ void LayoutSide(World& w, Placer& placer, const Block& b, size_t block_index, in
 
 }  // namespace
 
+WorldConfig SmallSpaceWorld() {
+  WorldConfig c;
+  c.mount_height_m = 1.3;
+  c.road_half_width_m = 1.2;
+  c.sidewalk_m = 0.6;
+  c.curb_height_m = 0.05;
+  c.object_corridor_m = 25.0;
+  c.ground_corridor_m = 30.0;
+  c.tile_m = 32.0;
+  c.ground_cell_m = 0.5;
+  c.route_step_m = 1.0;
+  c.block_templates = 4;
+  c.block_min_m = 20.0, c.block_max_m = 45.0;
+  c.terrain_amplitude_m = 0.2;
+  c.verge_m = 0.3;
+  c.small_spaces = true;
+  return c;
+}
+
 Result<World> BuildWorld(const std::vector<Eigen::Vector3d>& route, const WorldConfig& config) {
   if (route.size() < 2) return MakeError("world: route needs at least 2 positions");
   if (config.tile_m <= 0 || config.ground_cell_m <= 0 || config.route_step_m <= 0)
@@ -488,7 +512,7 @@ Result<World> BuildWorld(const std::vector<Eigen::Vector3d>& route, const WorldC
     blk.s0 = b == 0 ? 0.0 : w.blocks.back().s1;
     blk.s1 = blk.s0 + Uniform(Hash(config.seed, 0xb10cull, b), config.block_min_m, config.block_max_m);
     blk.template_id = static_cast<int>(Hash(config.seed, 0x7e3bull, b) % config.block_templates);
-    blk.style = StyleOfTemplate(config.seed, blk.template_id);
+    blk.style = StyleOfTemplate(config.seed, blk.template_id, config.small_spaces);
     w.blocks.push_back(blk);
   }
   Placer placer(w);

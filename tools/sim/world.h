@@ -72,7 +72,15 @@ struct WorldConfig {
   int block_templates = 6;    // distinct block layouts: repeats cause perceptual aliasing
   double block_min_m = 70.0, block_max_m = 140.0;
   double terrain_amplitude_m = 0.5;  // undulation of lawns away from the road
+  double verge_m = 2.5;              // from the sidewalk's outer edge to the property line
+  // Blocks are alleys and courtyards (kAlley, kCourtyard) instead of streets.
+  bool small_spaces = false;
 };
+
+// A world for sensors carried on foot or by small robots: a footpath between
+// alleys (buildings and walls a metre or two away) and courtyards (trees,
+// hedges, benches and bins), no parked cars; most surfaces within 20 m.
+WorldConfig SmallSpaceWorld();
 
 // Nearest-point queries on the route polyline (2D, with altitude).
 class RouteIndex {
@@ -103,7 +111,7 @@ class RouteIndex {
   std::unordered_map<uint64_t, std::vector<uint32_t>> grid_;  // cell -> segment ids
 };
 
-enum class BlockStyle : uint8_t { kResidential, kApartments, kCommercial, kPark, kIndustrial };
+enum class BlockStyle : uint8_t { kResidential, kApartments, kCommercial, kPark, kIndustrial, kAlley, kCourtyard };
 
 struct Block {
   double s0 = 0, s1 = 0;  // arc-length span on the route

@@ -1,0 +1,149 @@
+// Pose priors on a platform that is not a car, against the simulator's
+// ground truth: a hand-held 32-beam unit walked through alleys and
+// courtyards, tilted 15 degrees and swaying with the gait, 60 degrees of
+// its view blocked by the person carrying it, ranges cropped at 20 m. The
+// map is one walk ingested with the handheld profile (through the store, as
+// the server loads it); the queries are a revisit of the changed world on
+// the other side of the path. A prior flagged reliable must be right.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "eval/metrics.h"
+#include "ingest/ingest.h"
+#include "localize/localizer.h"
+#include "map/platform.h"
+#include "sim/lidar.h"
+#include "sim/route.h"
+#include "sim/session.h"
+#include "sim/world.h"
+#include "store/map_store.h"
+#include "test_util.h"
+
+namespace cairn {
+namespace {
+
+using namespace cairn::sim;
+
+struct Walk {
+  std::vector<StampedPose> route;
+  World world;
+  LidarConfig lidar;
+};
+
+Walk MakeWalk() {
+  Walk w;
+  GeneratedRouteConfig g;
+  g.seed = 9;
+  g.length_m = 260;
+  g.block_m = 30, g.turn_radius_m = 2, g.speed_mps = 1.4, g.bend_deg = 20;
+  w.route = GenerateRoute(g);
+  WorldConfig wc = SmallSpaceWorld();
+  wc.seed = 41;
+  auto world = BuildWorld(ResampleByDistance(w.route, 1.0), wc);
+  EXPECT_TRUE(world.ok()) << world.error();
+  w.world = std::move(world).value();
+  w.lidar = LidarPreset("xt32").value();
+  w.lidar.azimuth_steps = 1000;
+  w.lidar.fov_deg = 300;
+  w.lidar.crop_range_m = 20;
+  return w;
+}
+
+CarryConfig Handheld(uint64_t seed) {
+  CarryConfig c;
+  c.pitch_deg = 15, c.roll_deg = 4, c.sway_deg = 6, c.yaw_sway_deg = 5, c.bob_m = 0.03;
+  c.seed = seed;
+  return c;
+}
+
+struct Sensed {
+  PointCloud cloud;
+  Pose pose;
+  int64_t time_ns;
+};
+
+// Scans every `every_m` of travel along `route` through `world`.
+std::vector<Sensed> Scans(const World& world, const std::vector<StampedPose>& route, const LidarConfig& lidar,
+                          double every_m, uint64_t seed) {
+  ScanSelectConfig sel;
+  sel.every_m = every_m;
+  auto idx = SelectScans(route, sel);
+  EXPECT_TRUE(idx.ok());
+  auto scene = SimScene::Create(world);
+  EXPECT_TRUE(scene.ok());
+  std::vector<Sensed> out;
+  for (size_t i : *idx) {
+    EXPECT_TRUE((*scene)->Focus(route[i].pose.translation().head<2>(), 25.0).ok());
+    ScanConfig sc;
+    sc.seed = seed;
+    sc.scan_index = i;
+    out.push_back({SimulateScan(**scene, route[i].pose, lidar, sc).cloud, route[i].pose, route[i].time_ns});
+  }
+  return out;
+}
+
+TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
+  const Walk walk = MakeWalk();
+  const PlatformProfile handheld = PlatformPreset("handheld").value();
+  const PlaceConfig place;
+
+  // The map: the first walk through the submap builder with the handheld profile, into a store.
+  test::TempDir dir;
+  auto store = OpenSqliteStore({dir.file("map.db"), /*durable=*/false});
+  ASSERT_TRUE(store.ok()) << store.error();
+  ASSERT_TRUE((*store)->CreateSession({"walk", "walk", "xt32"}).ok());
+  SubmapBuilder builder(SubmapBuilderConfigFor(handheld));
+  std::vector<SubmapRecord> records;
+  auto take = [&](const std::vector<BuiltSubmap>& built) {
+    for (const auto& b : built) {
+      auto rec = MakeSubmapRecord(b, "walk", {}, &place);
+      ASSERT_TRUE(rec.ok()) << rec.error();
+      records.push_back(std::move(rec).value());
+    }
+  };
+  for (const auto& s : Scans(walk.world, Carry(walk.route, Handheld(1)), walk.lidar, 1.0, 11))
+    take(builder.Add(s.cloud, s.pose, s.time_ns));
+  take(builder.Finish());
+  ASSERT_GT(records.size(), 30u);
+  ASSERT_TRUE((*store)->PutSubmaps(records).ok());
+  ASSERT_TRUE((*store)->CommitSession("walk").ok());
+  auto map = LoadPlaceMap(**store, place);
+  ASSERT_TRUE(map.ok()) << map.error();
+
+  // The revisit: the world changed, the walk 0.6 m to the side, another gait.
+  const World changed = ApplyChanges(walk.world, DefaultChanges(1), 77);
+  const auto revisit = Carry(ShiftLaterally(walk.route, 0.6), Handheld(2));
+  QueryOptions options;
+  options.platform = handheld;
+  size_t queries = 0, right_place = 0, reliable = 0, reliable_wrong = 0;
+  for (const auto& s : Scans(changed, revisit, walk.lidar, 8.0, 22)) {
+    auto qf = ComputeQueryFeatures(s.cloud, place, true, false, handheld);
+    ASSERT_TRUE(qf.ok()) << qf.error();
+    auto r = LocalizeFeatures(**map, *qf, options);
+    ASSERT_TRUE(r.ok()) << r.error();
+    ++queries;
+    if (r->candidates.empty()) continue;
+    const Pose origin = (*map)->submap(r->candidates[0].label).meta.origin;
+    right_place += (origin.translation() - s.pose.translation()).head<2>().norm() <= 25.0;
+    if (!r->prior.reliable) continue;
+    ++reliable;
+    const auto e = eval::ComputePoseError(r->prior.pose, s.pose);
+    const bool wrong = e.translation_m > 1.0 || e.rotation_deg > 5.0;
+    reliable_wrong += wrong;
+    EXPECT_FALSE(wrong) << "a reliable prior is off by " << e.translation_m << " m, " << e.rotation_deg
+                        << " deg against submap " << r->prior.submap_id;
+  }
+  std::printf("handheld: %zu queries, top-1 within 25 m %zu, reliable %zu, reliable and wrong %zu\n", queries,
+              right_place, reliable, reliable_wrong);
+  RecordProperty("reliable", std::to_string(reliable));
+  RecordProperty("queries", std::to_string(queries));
+  // Measured 21 of 34 and 7 of 34: Scan Context sees 20 m scans through
+  // rings made for 80 m, and the alleys repeat four layouts.
+  EXPECT_GE(queries, 25u);
+  EXPECT_GE(right_place * 2, queries) << "retrieval in small spaces";
+  EXPECT_GE(reliable * 6, queries) << "coverage: a sixth of the priors or more are usable";
+}
+
+}  // namespace
+}  // namespace cairn
