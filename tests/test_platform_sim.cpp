@@ -116,7 +116,7 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
   const auto revisit = Carry(ShiftLaterally(walk.route, 0.6), Handheld(2));
   QueryOptions options;
   options.platform = handheld;
-  size_t queries = 0, right_place = 0, reliable = 0, reliable_wrong = 0;
+  size_t queries = 0, right_place = 0, reliable = 0, reliable_wrong = 0, nees_within = 0;
   for (const auto& s : Scans(changed, revisit, walk.lidar, 8.0, 22)) {
     auto qf = ComputeQueryFeatures(s.cloud, place, true, false, handheld);
     ASSERT_TRUE(qf.ok()) << qf.error();
@@ -131,18 +131,28 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
     const auto e = eval::ComputePoseError(r->prior.pose, s.pose);
     const bool wrong = e.translation_m > 1.0 || e.rotation_deg > 5.0;
     reliable_wrong += wrong;
+    if (!wrong) {
+      Eigen::Matrix<double, 6, 1> d;
+      d.head<3>() = s.pose.translation() - r->prior.pose.translation();
+      const Eigen::AngleAxisd aa(s.pose.linear() * r->prior.pose.linear().transpose());
+      d.tail<3>() = aa.angle() * aa.axis();
+      nees_within += d.dot(r->prior.covariance.ldlt().solve(d)) <= 12.59;  // chi2(6) 95%
+    }
     EXPECT_FALSE(wrong) << "a reliable prior is off by " << e.translation_m << " m, " << e.rotation_deg
                         << " deg against submap " << r->prior.submap_id;
   }
-  std::printf("handheld: %zu queries, top-1 within 25 m %zu, reliable %zu, reliable and wrong %zu\n", queries,
-              right_place, reliable, reliable_wrong);
+  std::printf("handheld: %zu queries, top-1 within 25 m %zu, reliable %zu, reliable and wrong %zu, NEES within %zu\n",
+              queries, right_place, reliable, reliable_wrong, nees_within);
   RecordProperty("reliable", std::to_string(reliable));
   RecordProperty("queries", std::to_string(queries));
-  // Measured 21 of 34 and 7 of 34: Scan Context sees 20 m scans through
+  // Measured 21 of 34 and 15 of 34: Scan Context sees 20 m scans through
   // rings made for 80 m, and the alleys repeat four layouts.
   EXPECT_GE(queries, 25u);
   EXPECT_GE(right_place * 2, queries) << "retrieval in small spaces";
-  EXPECT_GE(reliable * 6, queries) << "coverage: a sixth of the priors or more are usable";
+  EXPECT_GE(reliable * 3, queries) << "coverage: a third of the priors or more are usable";
+  // The covariance is honest: the handheld profile's inflation was chosen on
+  // this world at one query per 2 m; here every 8 m, 80% of the right ones.
+  EXPECT_GE(nees_within * 5, (reliable - reliable_wrong) * 4) << "NEES within the chi2(6) 95% bound";
 }
 
 }  // namespace

@@ -342,8 +342,7 @@ int main(int argc, char** argv) {
   if (!a.dump_priors.empty() && !dump_p) return Fail("cannot write --dump-priors file " + a.dump_priors);
   if (dump_p)
     std::fprintf(dump_p,
-                 "condition,variant,query,session,valid,reliable,error_m,error_deg,top1_distance_m,fitness,covered,"
-                 "covered_fitness,rmse_m,"
+                 "condition,variant,query,session,valid,reliable,error_m,error_deg,top1_distance_m,fitness,rmse_m,"
                  "inliers,sigma_m,sigma_deg,nees,reason\n");
   for (size_t c = 0; c < conditions.size(); ++c) {
     for (size_t qi = 0; qi < queries.size(); ++qi) {
@@ -390,10 +389,9 @@ int main(int argc, char** argv) {
           const double top1 = o.ranked.empty() ? NAN : (db_positions[o.ranked[0]] - truth.translation()).head<2>().norm();
           std::string reason = o.prior.reason;
           std::replace(reason.begin(), reason.end(), ',', ';');
-          std::fprintf(dump_p, "%s,%s,%zu,%d,%d,%d,%.3f,%.3f,%.2f,%.4f,%.4f,%.4f,%.4f,%d,%.4f,%.4f,%.2f,%s\n",
+          std::fprintf(dump_p, "%s,%s,%zu,%d,%d,%d,%.3f,%.3f,%.2f,%.4f,%.4f,%d,%.4f,%.4f,%.2f,%s\n",
                        conditions[c].name.c_str(), variants[v].name.c_str(), qi, o.session, o.prior.valid,
-                       o.prior.reliable, e.translation_m, e.rotation_deg, top1, o.prior.fitness, o.prior.covered,
-                       o.prior.covered_fitness, o.prior.rmse_m,
+                       o.prior.reliable, e.translation_m, e.rotation_deg, top1, o.prior.fitness, o.prior.rmse_m,
                        o.prior.inliers, std::sqrt(o.prior.covariance.topLeftCorner<3, 3>().trace()),
                        std::sqrt(o.prior.covariance.bottomRightCorner<3, 3>().trace()) * 180 / M_PI,
                        o.prior.valid ? Nees(o.prior, truth) : NAN, reason.c_str());

@@ -170,10 +170,8 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
   prior.pose = sub.meta.origin * best.pose;
   prior.fitness = best.fitness;
   prior.rmse_m = best.rmse_m;
-  prior.covered = best.covered;
-  prior.covered_fitness = best.covered_fitness;
   // Covariance of the pose in the submap frame, rotated into the map frame.
-  Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, pc.covariance_scale);
+  Eigen::Matrix<double, 6, 6> cov = CovarianceFromGicp(best, pc.covariance_scale * options.platform.covariance_scale);
   Eigen::Matrix<double, 6, 6> rot = Eigen::Matrix<double, 6, 6>::Zero();
   rot.topLeftCorner<3, 3>() = sub.meta.origin.linear();
   rot.bottomRightCorner<3, 3>() = sub.meta.origin.linear();

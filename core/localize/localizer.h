@@ -130,7 +130,6 @@ struct PosePrior {
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();  // x y z roll pitch yaw
   double fitness = 0;
   double rmse_m = 0;
-  double covered = 0, covered_fitness = 0;  // GicpResult's: the query inside the submap's extent, and its fit there
   int inliers = 0;  // spectral inlier correspondences used for the initial guess
   bool reliable = false;
   std::string reason;     // why not reliable

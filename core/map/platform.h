@@ -30,6 +30,10 @@ struct PlatformProfile {
   // scans in small spaces fit their own place at ~0.95 and a look-alike
   // place at ~0.6.
   double min_fitness = 0.0;
+  // Inflates the pose covariance on top of PosePriorConfig::covariance_scale:
+  // short, tilted scans in small spaces leave more rotation error than the
+  // Hessian claims.
+  double covariance_scale = 1.0;
 };
 
 // Built-in profiles: "car" (the defaults), "robot" (wheeled, small spaces,

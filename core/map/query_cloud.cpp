@@ -32,7 +32,9 @@ PreparedQueryCloud PrepareQueryCloud(const PointCloud& scan, const QueryCloudCon
 PreparedSubmapCloud PrepareSubmapCloud(const PointCloud& submap, const QueryCloudConfig& config) {
   const PointCloud clean = RemoveIsolatedPoints(submap, config.isolated_cell_m, config.isolated_min_points);
   PreparedSubmapCloud out;
-  out.leveling = EstimateLeveling(clean).cast<float>();
+  LevelingConfig lc;
+  lc.max_tilt_deg = config.submap_max_tilt_deg;
+  out.leveling = EstimateLeveling(clean, lc).cast<float>();
   out.disc.reserve(clean.size());
   const float r2 = config.radius_m * config.radius_m;
   for (size_t i = 0; i < clean.size(); ++i) {

@@ -22,7 +22,11 @@ struct QueryCloudConfig {
   float isolated_cell_m = 0.5f;  // a point alone in its cell (fewer than isolated_min_points) is dropped
   int isolated_min_points = 2;
   float radius_m = 40.f;  // the submaps' crop radius
-  float max_tilt_deg = 15.f;  // steeper ground is not levelled (LevelingConfig)
+  float max_tilt_deg = 15.f;  // a query's: steeper ground is not levelled (its platform's, LevelingConfig)
+  // Submaps are levelled from their own dense ground up to this tilt of
+  // their reference scan: any platform's mount (a hand-held unit's 15-25
+  // degrees too), so the server and a client that encodes submaps agree.
+  float submap_max_tilt_deg = 35.f;
 };
 
 struct PreparedQueryCloud {

@@ -30,7 +30,6 @@ GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
   GicpCloud out;
   out.points = VoxelDownsample(cloud, config.voxel_m).xyz;
   out.tree = std::make_unique<KdTree3>(out.points);
-  for (const auto& p : out.points) out.extent_xy_m = std::max(out.extent_xy_m, p.head<2>().norm());
   const size_t k = static_cast<size_t>(config.covariance_neighbors);
   std::vector<uint32_t> idx(k);
   std::vector<float> d2(k);
@@ -115,22 +114,14 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
   // Fitness and RMSE at the final pose.
   const float fit2 = config.fitness_inlier_m * config.fitness_inlier_m;
   const Eigen::Isometry3f tf = res.pose.cast<float>();
-  const float reach = tgt.extent_xy_m - config.coverage_margin_m;
-  size_t inl = 0, covered = 0, covered_inl = 0;
+  size_t inl = 0;
   double se = 0;
   for (const auto& p : src.points) {
-    const Eigen::Vector3f q = tf * p;
-    const bool in_extent = q.head<2>().squaredNorm() <= reach * reach;
     uint32_t j;
     float d2;
-    const bool inlier = tgt.tree->Knn(q, 1, &j, &d2) && d2 <= fit2;
-    if (inlier) ++inl, se += d2;
-    covered += in_extent;
-    covered_inl += in_extent && inlier;
+    if (tgt.tree->Knn(tf * p, 1, &j, &d2) && d2 <= fit2) ++inl, se += d2;
   }
   res.fitness = static_cast<double>(inl) / src.points.size();
-  res.covered = static_cast<double>(covered) / src.points.size();
-  res.covered_fitness = covered ? static_cast<double>(covered_inl) / covered : 0.0;
   res.rmse_m = inl ? std::sqrt(se / inl) : 0;
   return res;
 }

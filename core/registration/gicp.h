@@ -27,9 +27,6 @@ struct GicpConfig {
   // fitness and RMSE are still measured over all of them. A coarse stage
   // that only has to tell hypotheses apart needs few points.
   size_t max_source_points = 0;
-  // Coverage: a source point counts as covered when it lands at least this
-  // far inside the target's horizontal extent (where the target has data).
-  float coverage_margin_m = 1.0f;
 };
 
 // A cloud ready for GICP: thinned points, their covariances and a kd-tree.
@@ -41,7 +38,6 @@ struct GicpCloud {
   std::vector<Eigen::Matrix3f> covariances;
   std::vector<Eigen::Vector3f> normals;
   std::unique_ptr<KdTree3> tree;
-  float extent_xy_m = 0.f;  // largest horizontal distance of a point from the cloud's origin
 };
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});
 
@@ -52,12 +48,6 @@ struct GicpResult {
   int correspondences = 0;
   double fitness = 0;  // fraction of source points within fitness_inlier_m of the target
   double rmse_m = 0;   // Euclidean RMSE over those points
-  // Fitness where the target can answer: the share of source points that
-  // land inside its extent (covered), and of those, the share within
-  // fitness_inlier_m. A scan that reaches beyond a cropped submap still
-  // scores near 1 at the right pose; a wrong pose scores low on any platform.
-  double covered = 0;
-  double covered_fitness = 0;
   int iterations = 0;
   bool converged = false;
 };
