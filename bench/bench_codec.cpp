@@ -42,10 +42,11 @@ struct Row {
   int qp = 0;
 };
 
-Row RunCairn(const PointCloud& cloud, double err, int reps) {
+Row RunCairn(const PointCloud& cloud, double err, int reps, int speed) {
   Row row;
   DracoEncodeConfig xyz_only;
   xyz_only.max_error_m = err;
+  xyz_only.speed = speed;
   xyz_only.intensity_bits = 0;
   DracoEncodeConfig full = xyz_only;
   full.intensity_bits = 8;
@@ -126,6 +127,10 @@ int main(int argc, char** argv) {
   app.add_option("clouds", files, "point clouds (.bin, .pcd, .ply)")->required();
   app.add_option("--tool", tool, "draco_encoder executable (empty to skip the comparison)");
   app.add_option("--reps", reps, "repetitions for timing")->check(CLI::Range(1, 100));
+  std::vector<int> speeds = {0};
+  app.add_option("--speeds", speeds, "Draco encoder speeds of the cairn rows (0 best compression .. 10 fastest)")
+      ->delimiter(',')
+      ->check(CLI::Range(0, 10));
   CLI11_PARSE(app, argc, argv);
 
   const fs::path tmp = fs::temp_directory_path() / ("cairn-bench-codec-" + std::to_string(::getpid()));
@@ -143,10 +148,15 @@ int main(int argc, char** argv) {
     }
     const std::string name = fs::path(file).filename().string();
     for (double err : {0.005, 0.01, 0.02, 0.05}) {
-      const Row c = RunCairn(*cloud, err, reps);
-      std::printf("| %s | %zu | %.0f mm | cairn | %d | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.1f |\n",
-                  name.c_str(), cloud->size(), err * 1e3, c.qp, c.bpp, c.bpp_with_intensity,
-                  128.0 / c.bpp_with_intensity, c.max_err * 1e3, c.mean_err * 1e3, c.enc_ms, c.dec_ms);
+      Row c;
+      for (int speed : speeds) {
+        c = RunCairn(*cloud, err, reps, speed);
+        std::printf("| %s | %zu | %.0f mm | cairn%s | %d | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.1f |\n",
+                    name.c_str(), cloud->size(), err * 1e3,
+                    speeds.size() > 1 ? (" speed " + std::to_string(speed)).c_str() : "", c.qp, c.bpp,
+                    c.bpp_with_intensity, 128.0 / c.bpp_with_intensity, c.max_err * 1e3, c.mean_err * 1e3, c.enc_ms,
+                    c.dec_ms);
+      }
       Row t;
       if (!tool.empty() && RunTool(tool, *cloud, err, reps, tmp, &t)) {
         std::printf("| %s | %zu | %.0f mm | draco_encoder -cl 7 | %d | %.2f | - | - | %.2f | %.2f | %.1f* | %.1f* |\n",

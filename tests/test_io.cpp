@@ -290,6 +290,13 @@ TEST(Pcd, MalformedHeadersAndTruncation) {
   auto t = ReadPcd(dir.file("trunc.pcd"));
   ASSERT_FALSE(t.ok());
   EXPECT_NE(t.error().find("truncated"), std::string::npos) << t.error();
+  // The header's last line without a newline: no data follows (found by fuzz_cloud_files).
+  for (const char* data : {"binary", "binary_compressed", "ascii"}) {
+    WriteText(dir.file("eof.pcd"), h + "WIDTH 40\nHEIGHT 1\nPOINTS 40\nDATA " + data);
+    auto e = ReadPcd(dir.file("eof.pcd"));
+    ASSERT_FALSE(e.ok()) << data;
+    EXPECT_NE(e.error().find("truncated"), std::string::npos) << e.error();
+  }
   WriteText(dir.file("huge.pcd"), h + "WIDTH 4000000000\nHEIGHT 1000\nPOINTS 4000000000000\nDATA binary\n");
   auto g = ReadPcd(dir.file("huge.pcd"));
   ASSERT_FALSE(g.ok());

@@ -93,7 +93,7 @@ bool LineReader::Next(std::string_view* line) {
   if (end == std::string_view::npos) end = text_.size();
   *line = text_.substr(pos_, end - pos_);
   if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
-  pos_ = end + 1;
+  pos_ = end < text_.size() ? end + 1 : end;  // a last line without '\n' ends at the end, never past it
   ++line_;
   return true;
 }
