@@ -148,9 +148,11 @@ int main(int argc, char** argv) {
     }
     const std::string name = fs::path(file).filename().string();
     for (double err : {0.005, 0.01, 0.02, 0.05}) {
-      Row c;
-      for (int speed : speeds) {
+      Row c, first;
+      for (size_t si = 0; si < speeds.size(); ++si) {
+        const int speed = speeds[si];
         c = RunCairn(*cloud, err, reps, speed);
+        if (si == 0) first = c;
         std::printf("| %s | %zu | %.0f mm | cairn%s | %d | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.1f |\n",
                     name.c_str(), cloud->size(), err * 1e3,
                     speeds.size() > 1 ? (" speed " + std::to_string(speed)).c_str() : "", c.qp, c.bpp,
@@ -162,7 +164,7 @@ int main(int argc, char** argv) {
         std::printf("| %s | %zu | %.0f mm | draco_encoder -cl 7 | %d | %.2f | - | - | %.2f | %.2f | %.1f* | %.1f* |\n",
                     name.c_str(), cloud->size(), err * 1e3, t.qp, t.bpp, t.max_err * 1e3, t.mean_err * 1e3, t.enc_ms,
                     t.dec_ms);
-        if (c.bpp > t.bpp) ++worse;
+        if (first.bpp > t.bpp) ++worse;  // the first --speeds row (0 by default)
       } else if (!tool.empty()) {
         std::fprintf(stderr, "bench_codec: %s failed on %s; is the 'draco' package installed?\n", tool.c_str(),
                      name.c_str());

@@ -31,7 +31,12 @@ add_library(cairn_learned STATIC
   learned/learned_model.cpp
   learned/autoencoder.cpp
   learned/retriever.cpp
+  learned/gemm.cpp
 )
+# Only this file is built for AVX2 + FMA; it runs after a CPU check (gemm.h).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  set_source_files_properties(learned/gemm.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+endif()
 target_include_directories(cairn_learned PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_learned PUBLIC Eigen3::Eigen)
 

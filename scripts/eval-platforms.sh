@@ -20,33 +20,34 @@ QUICK=${2:-}
 BOREAS=../shared/data/boreas_2session_poses
 S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
-DIST=0; WALK=1200; EVERY=40
+DIST=0; WALK=1200; EVERY=40; SIM=$OUT/sim; TAG=
 COND=(--conditions "${CAIRN_EVAL_CONDITIONS:-clean,yaw180,down80}")
-if [ "$QUICK" = "--quick" ]; then DIST=600; WALK=300; EVERY=20; COND=(--quick); fi
+# --quick simulates and maps apart, so a later full run never reuses its shorter sessions.
+if [ "$QUICK" = "--quick" ]; then DIST=600; WALK=300; EVERY=20; COND=(--quick); SIM=$OUT/sim-quick; TAG=-quick; fi
 start=$(date +%s)
 scripts/build.sh --target cairn-sim cairn-eval
-mkdir -p "$OUT/sim"
+mkdir -p "$SIM"
 gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@"; }
-gen "$OUT/sim/db" --route "$S1" --session-index 0 --preset hdl64 --every-m 2 --max-distance-m "$DIST"
-gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10 --max-distance-m "$DIST"
-gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10 --max-distance-m "$DIST"
-gen "$OUT/sim/q3" --route "$S2" --origin-from "$S1" --session-index 3 --preset vlp16 --every-m 10 --max-distance-m "$DIST"
-gen "$OUT/sim/q4" --route "$S2" --origin-from "$S1" --session-index 4 --preset os2-128 --every-m 10 --max-distance-m "$DIST"
+gen "$SIM/db" --route "$S1" --session-index 0 --preset hdl64 --every-m 2 --max-distance-m "$DIST"
+gen "$SIM/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10 --max-distance-m "$DIST"
+gen "$SIM/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10 --max-distance-m "$DIST"
+gen "$SIM/q3" --route "$S2" --origin-from "$S1" --session-index 3 --preset vlp16 --every-m 10 --max-distance-m "$DIST"
+gen "$SIM/q4" --route "$S2" --origin-from "$S1" --session-index 4 --preset os2-128 --every-m 10 --max-distance-m "$DIST"
 HH=(--generate-route "$WALK" --platform handheld --seed 31 --preset xt32)
-gen "$OUT/sim/hh0" "${HH[@]}" --session-index 0 --every-m 1
-gen "$OUT/sim/hh1" "${HH[@]}" --session-index 1 --lateral-offset-m 0.6 --every-m 5
-gen "$OUT/sim/hh2" "${HH[@]}" --session-index 2 --reverse --every-m 5
+gen "$SIM/hh0" "${HH[@]}" --session-index 0 --every-m 1
+gen "$SIM/hh1" "${HH[@]}" --session-index 1 --lateral-offset-m 0.6 --every-m 5
+gen "$SIM/hh2" "${HH[@]}" --session-index 2 --reverse --every-m 5
 
 MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
 DESC=(--descriptors scan_context --variants none,trigger)
 [ -f "$MODEL" ] && DESC=(--learned-model "$MODEL" --descriptors scan_context,fusion --variants none,trigger)
 ev() { build/tools/cairn-eval "$@" "${DESC[@]}" "${COND[@]}" --out "$OUT" --dump-priors "$OUT/$2-priors.csv" | tee "$OUT/$2.md"; }
-ev --benchmark sim-boreas --map "$OUT/sim-boreas-map.db" --database "$OUT/sim/db" \
-  --query "$OUT/sim/q1" --query "$OUT/sim/q2" --query-every-m "$EVERY"
-ev --benchmark sim-sensors --map "$OUT/sim-boreas-map.db" --query "$OUT/sim/q3" --query "$OUT/sim/q4" \
+ev --benchmark sim-boreas --map "$OUT/sim-boreas$TAG-map.db" --database "$SIM/db" \
+  --query "$SIM/q1" --query "$SIM/q2" --query-every-m "$EVERY"
+ev --benchmark sim-sensors --map "$OUT/sim-boreas$TAG-map.db" --query "$SIM/q3" --query "$SIM/q4" \
   --query-every-m "$EVERY"
-ev --benchmark sim-handheld --platform handheld --map "$OUT/sim-handheld-map.db" --database "$OUT/sim/hh0" \
-  --query "$OUT/sim/hh1" --query "$OUT/sim/hh2" --query-every-m 10
+ev --benchmark sim-handheld --platform handheld --map "$OUT/sim-handheld$TAG-map.db" --database "$SIM/hh0" \
+  --query "$SIM/hh1" --query "$SIM/hh2" --query-every-m 10
 
 /usr/bin/python3 - "$OUT" <<'EOF'
 import json, math, sys

@@ -129,14 +129,14 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
       if (auto st = CheckOpenSession(svc_->state().store(), m.session_id(), "session_id"); !st.ok()) return st;
       auto platform = svc_->PlatformNamed(m.platform());
       if (!platform) return Invalid("platform: " + platform.error());
-      platform_ = m.platform();
+      platform_ = platform->name;  // resolved: an empty name is the server's default_platform
       builder_ = SubmapBuilder(SubmapBuilderConfigFor(*platform));
       session_ = m.session_id();
     } else if (m.session_id() != session_) {
       return Invalid("session_id differs from the stream's session '" + session_ + "' (one session per stream)");
     } else if (!m.platform().empty() && m.platform() != platform_) {
       return Invalid("platform '" + m.platform() + "' differs from the stream's '" + platform_ +
-                     "' (one platform per stream, named in its first message)");
+                     "' (one platform per stream, named in its first message or the server's default_platform)");
     }
     const uint32_t count = std::max<uint32_t>(m.chunk_count(), 1);
     const std::string scan = "scan " + std::to_string(m.sequence());

@@ -8,6 +8,8 @@
 // ships with its weights.
 #include <gtest/gtest.h>
 
+#include <array>
+
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -15,6 +17,7 @@
 #include <random>
 
 #include "learned/learned_model.h"
+#include "learned/nn.h"
 #include "learned/safetensors.h"
 #include "test_util.h"
 
@@ -551,6 +554,26 @@ TEST(LearnedGeometry, EmptyAndUnsortedInputs) {
   const RowMatrixXf t0 = RetrieverTokens(model, sorted), t1 = RetrieverTokens(model, rev);
   ASSERT_EQ(t0.rows(), t1.rows());
   EXPECT_LE((t0.colwise().reverse() - t1).cwiseAbs().maxCoeff(), 1e-6f);
+}
+
+
+// The AVX2 product against Eigen's on the shapes the Retriever uses (tokens
+// x 64 by 64 x yaws*latents, and back) and on odd ones that exercise every
+// block edge.
+TEST(Gemm, Avx2KernelMatchesEigen) {
+  if (!nn::GemmAvx2Available()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: the Eigen product runs instead";
+  std::srand(5);
+  for (const auto& [m, n, k] : std::vector<std::array<int, 3>>{
+           {801, 960, 64}, {64, 40, 801}, {16, 6, 1}, {17, 7, 3}, {1, 1, 1}, {5, 13, 100}}) {
+    const Eigen::MatrixXf x = Eigen::MatrixXf::Random(m, k), b = Eigen::MatrixXf::Random(k, n);
+    const Eigen::MatrixXf want = x * b;
+    Eigen::MatrixXf got = Eigen::MatrixXf::Constant(m, n, 1e9f);
+    nn::GemmAvx2(m, n, k, x.data(), m, b.data(), k, got.data(), m);
+    EXPECT_LT((got - want).cwiseAbs().maxCoeff(), 1e-5f * std::max(1, k)) << m << " x " << n << " x " << k;
+    Eigen::MatrixXf via;
+    nn::Product(x, b, &via);
+    EXPECT_EQ(via, got) << "nn::Product takes the kernel on this CPU";
+  }
 }
 
 }  // namespace

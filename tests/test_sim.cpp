@@ -361,6 +361,14 @@ TEST(SimSmallSpaces, AlleysAndCourtyardsCloseAroundAWalk) {
     min_tilt = std::min(min_tilt, tilt), max_tilt = std::max(max_tilt, tilt);
   }
   EXPECT_GT(min_tilt, 5.0);  // never level
+  for (size_t i = 0; i < walk.size(); ++i) {
+    // Pitched down ahead (15 +- 6 degrees), heading within the yaw sway of the route's.
+    const Eigen::Vector3d fwd = carried[i].pose.linear() * Eigen::Vector3d::UnitX();
+    const Eigen::Vector3d route_fwd = walk[i].pose.linear() * Eigen::Vector3d::UnitX();
+    EXPECT_LT(fwd.z(), -std::sin(5.0 * M_PI / 180)) << i;
+    const double dyaw = std::remainder(std::atan2(fwd.y(), fwd.x()) - std::atan2(route_fwd.y(), route_fwd.x()), 2 * M_PI);
+    EXPECT_LT(std::abs(dyaw) * 180 / M_PI, carry.yaw_sway_deg + 2.0) << i;
+  }
   EXPECT_LT(max_tilt, 30.0);
   EXPECT_GT(max_tilt - min_tilt, 6.0);  // and swaying
 

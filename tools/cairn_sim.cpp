@@ -57,6 +57,7 @@ struct RouteArgs {
   bool reverse = false;     // drive the route in the opposite direction
   GeneratedRouteConfig generated;  // the platform's street grid, speed and turns
   CarryConfig carry;               // the platform's mount tilt and sway
+  double world_step_m = 2.0;       // resampling of the line the world is built around (WorldConfig::route_step_m)
 };
 
 // What a platform changes in the simulation: the world it moves through,
@@ -122,7 +123,7 @@ Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
     g.length_m = a.generate_m;
     g.bend_deg = a.bend_deg;
     out.route = GenerateRoute(g);
-    out.world_line = ResampleByDistance(out.route, 2.0);
+    out.world_line = ResampleByDistance(out.route, a.world_step_m);
     out.route = Drive(std::move(out.route), a);
     return out;
   }
@@ -135,11 +136,11 @@ Result<Loaded> LoadRoutes(const RouteArgs& a, uint64_t seed) {
   out.route = std::move(*route);
   const std::string world_csv = a.world_csv.empty() ? origin_csv : a.world_csv;
   if (world_csv == a.route_csv) {
-    out.world_line = ResampleByDistance(out.route, 2.0);
+    out.world_line = ResampleByDistance(out.route, a.world_step_m);
   } else {
     auto world_route = LoadBoreasRoute(world_csv, *origin);
     if (!world_route) return MakeError(world_route.error());
-    out.world_line = ResampleByDistance(*world_route, 2.0);
+    out.world_line = ResampleByDistance(*world_route, a.world_step_m);
   }
   out.route = Drive(std::move(out.route), a);
   return out;
@@ -248,6 +249,7 @@ int main(int argc, char** argv) {
       preset_cfg->fov_deg = plat->fov_deg;
       if (plat->crop_range_m > 0) preset_cfg->crop_range_m = plat->crop_range_m;
     }
+    ga.world_step_m = wc.route_step_m;
     // Parked cars start ~2 m inside the curb; a footpath has only itself.
     const double free_m = wc.road_half_width_m - (wc.small_spaces ? 0.4 : 2.0);
     if (std::abs(ga.lateral_m) > free_m)

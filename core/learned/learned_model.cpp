@@ -9,9 +9,21 @@
 #include <cstdlib>
 #include <set>
 
+#include "learned/gemm.h"
 #include "learned/safetensors.h"
 
 namespace cairn {
+
+namespace nn {
+bool GemmAvx2Available() {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+#else
+  return false;  // gemm.cpp is built for AVX2 on x86-64 only
+#endif
+}
+}  // namespace nn
 namespace {
 
 constexpr const char* kFormat = "cairn-learned-1";

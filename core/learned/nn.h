@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cmath>
 
+#include "learned/gemm.h"
 #include "learned/learned_model.h"
 
 namespace cairn::nn {
@@ -16,6 +17,17 @@ inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y) {
   y->resize(l.w.rows(), x.cols());
   y->noalias() = l.w * x;
   y->colwise() += l.b;
+}
+
+// c = x b: the AVX2 kernel where the CPU has it (this build targets plain
+// x86-64, so Eigen's own product runs at SSE2), else Eigen's.
+inline void Product(const Eigen::MatrixXf& x, const Eigen::MatrixXf& b, Eigen::MatrixXf* c) {
+  c->resize(x.rows(), b.cols());
+  if (x.size() > 0 && b.size() > 0 && GemmAvx2Available())
+    GemmAvx2(static_cast<int>(x.rows()), static_cast<int>(b.cols()), static_cast<int>(x.cols()), x.data(),
+             static_cast<int>(x.rows()), b.data(), static_cast<int>(b.rows()), c->data(), static_cast<int>(c->rows()));
+  else
+    c->noalias() = x * b;
 }
 
 inline void Relu(Eigen::MatrixXf* y) { y->array() = y->array().max(0.f); }

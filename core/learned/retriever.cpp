@@ -22,21 +22,22 @@ namespace {
 // columns sum to one. Cross blocks see ~1000 tokens but only 16 latents, so
 // this turns the two [width x dkv] projections of every token into two thin
 // products: about 4x fewer flops for the whole descriptor's cross blocks.
-// `ctx` is LayerNorm(tokens) of this block (cross blocks only).
-void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf* ctx, const Eigen::MatrixXf* bias, int groups,
-              Eigen::MatrixXf* lat) {
+// `ctx` is LayerNorm(tokens) of this block and `ctx_t` its transpose
+// (cross blocks only): both products over the tokens go through nn::Product.
+void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf* ctx, const Eigen::MatrixXf* ctx_t,
+              const Eigen::MatrixXf* bias, int groups, Eigen::MatrixXf* lat) {
   Eigen::MatrixXf h, q, kq, s, cs, a, o, f1, f2;
   nn::LayerNormCols(b.ln_x, *lat, &h);
   nn::Dense(b.q, h, &q);
   kq.noalias() = b.k.w.transpose() * q;
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
   if (b.cross) {
-    s.noalias() = ctx->transpose() * kq;  // [context x latents]: softmax runs down columns
+    nn::Product(*ctx_t, kq, &s);  // [context x latents]: softmax runs down columns
     s.rowwise() += b.k.b.transpose() * q;
     s *= scale;
     if (bias) s += *bias;  // anchored latents: [context x latents]
     nn::SoftmaxCols(&s);
-    cs.noalias() = *ctx * s;
+    nn::Product(*ctx, s, &cs);
   } else {
     const Eigen::Index n = lat->cols() / groups;
     cs.resize(h.rows(), lat->cols());
@@ -287,10 +288,13 @@ std::vector<Eigen::VectorXf> PerceiverDescriptors(const LearnedModel& model, con
       }
     }
   }
-  Eigen::MatrixXf ctx;
+  Eigen::MatrixXf ctx, ctx_t;
   for (const auto& b : r.blocks) {
-    if (b.cross) nn::LayerNormCols(b.ln_ctx, tok, &ctx);
-    RunBlock(b, b.cross ? &ctx : nullptr, anchored ? &bias : nullptr, groups, &lat);
+    if (b.cross) {
+      nn::LayerNormCols(b.ln_ctx, tok, &ctx);
+      ctx_t = ctx.transpose();
+    }
+    RunBlock(b, b.cross ? &ctx : nullptr, b.cross ? &ctx_t : nullptr, anchored ? &bias : nullptr, groups, &lat);
   }
 
   // Flattened row-major [latents, width] is each group's column-major memory.

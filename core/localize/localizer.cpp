@@ -127,7 +127,7 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
       tried.push_back(AlignGicp(q.gicp, **target, s, coarse));
       if (tried.back().fitness > tried[b].fitness) b = tried.size() - 1;
     }
-    if (pc.probe_shift_m > 0) {
+    if (pc.probe_shift_m > 0 && tried[b].correspondences >= 6) {  // fewer: no Hessian to probe along
       const Eigen::Matrix3d ht = tried[b].hessian.bottomRightCorner<3, 3>();
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(ht);
       Eigen::Vector3d weak = es.eigenvectors().col(0);
@@ -186,9 +186,10 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
   } else if (!best.converged && best.iterations >= final_stage.max_iterations) {
     prior.reason = "registration did not converge";
   } else if (best.fitness < std::max(pc.min_fitness, options.platform.min_fitness)) {
+    const bool platform_limit = options.platform.min_fitness > pc.min_fitness;
     prior.reason = "low fitness " + Fixed2(best.fitness) + " < " +
-                   Fixed2(std::max(pc.min_fitness, options.platform.min_fitness)) + " (platform '" +
-                   options.platform.name + "')";
+                   Fixed2(std::max(pc.min_fitness, options.platform.min_fitness)) +
+                   (platform_limit ? " (platform '" + options.platform.name + "')" : std::string());
   } else if (!prior.covariance.allFinite() || sigma_xy > pc.max_position_sigma_m) {
     prior.reason = "position uncertainty too large (degenerate geometry)";
   } else if (pc.min_constraint_ratio > 0 && constraint < pc.min_constraint_ratio) {

@@ -47,7 +47,8 @@ struct PosePriorConfig {
   // constrained horizontal direction (the Hessian's): a street or an alley
   // that slides lets registration stop metres short, at a fit the true pose
   // barely beats. A probe that fits about as well is another hypothesis
-  // (ambiguous); one that fits better replaces the best. 0: no probes.
+  // (ambiguous); one that fits better replaces the best. 0: no probes
+  // (with coarse_to_fine only).
   double probe_shift_m = 3.0;
   bool check_other_place = true;  // also register the best candidate of another place
   // The Hessian's weakest direction against its strongest (rotations scaled

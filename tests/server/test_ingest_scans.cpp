@@ -209,10 +209,24 @@ TEST_F(IngestScansTest, PlatformOfTheStreamSetsTheNearReturnRadius) {
   auto second = client_->ScanMessages("bad-platform", 1, drive[1]);
   first[0].set_platform("robot");
   second[0].set_platform("handheld");
-  first.insert(first.end(), second.begin(), second.end());
-  st = Send(first, &resp);
+  std::vector<v1::IngestScansRequest> both = first;
+  both.insert(both.end(), second.begin(), second.end());
+  st = Send(both, &resp);
   EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(st.error_message().find("one platform per stream"), std::string::npos) << st.error_message();
+  // A first message that names none takes the server's default (car): naming it later is the same platform.
+  first[0].set_platform("");
+  second[0].set_platform("car");
+  both = first;
+  both.insert(both.end(), second.begin(), second.end());
+  st = Send(both, &resp);
+  EXPECT_TRUE(st.ok()) << st.error_message();
+  second[0].set_platform("handheld");
+  both = first;
+  both.insert(both.end(), second.begin(), second.end());
+  st = Send(both, &resp);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(st.error_message().find("'car'"), std::string::npos) << st.error_message();
 }
 
 TEST_F(IngestScansTest, ScanOverThePointLimitIsRejected) {
