@@ -12,10 +12,15 @@ namespace cairn::nn {
 
 using ConstRef = Eigen::Ref<const Eigen::MatrixXf>;
 
-// y = w x + b
+// y = w x + b (the product as Product's: the AVX2 kernel where the CPU has it).
 inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y) {
   y->resize(l.w.rows(), x.cols());
-  y->noalias() = l.w * x;
+  if (l.w.size() > 0 && x.size() > 0 && GemmAvx2Available())
+    GemmAvx2(static_cast<int>(l.w.rows()), static_cast<int>(x.cols()), static_cast<int>(l.w.cols()), l.w.data(),
+             static_cast<int>(l.w.rows()), x.data(), static_cast<int>(x.outerStride()), y->data(),
+             static_cast<int>(y->rows()));
+  else
+    y->noalias() = l.w * x;
   y->colwise() += l.b;
 }
 
