@@ -31,9 +31,12 @@ add_library(fuzz_core STATIC
   ${CORE}/map/types.cpp ${CORE}/map/platform.cpp ${CORE}/map/submap_builder.cpp ${CORE}/map/query_cloud.cpp ${CORE}/map/travel_yaw.cpp
   ${CORE}/io/kitti.cpp ${CORE}/io/pcd.cpp ${CORE}/io/ply.cpp ${CORE}/io/trajectory.cpp ${CORE}/io/text.cpp
   ${CORE}/learned/safetensors.cpp ${CORE}/learned/learned_model.cpp ${CORE}/learned/autoencoder.cpp
-  ${CORE}/learned/retriever.cpp
+  ${CORE}/learned/retriever.cpp ${CORE}/learned/gemm.cpp
   ${CORE}/codec/draco_codec.cpp ${CORE}/codec/draco_layout.cpp ${CORE}/codec/latent_codec.cpp
   ${ROOT}/api/convert.cpp ${GEN}/cairn/v1/cairn.pb.cc)
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")  # as core/CMakeLists.txt: this file alone, after a CPU check
+  set_source_files_properties(${CORE}/learned/gemm.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
+endif()
 target_include_directories(fuzz_core PUBLIC ${ROOT}/core ${ROOT} ${GEN})
 target_link_libraries(fuzz_core PUBLIC Eigen3::Eigen draco::draco protobuf::libprotobuf)
 
