@@ -14,6 +14,7 @@
 #include "localize/localizer.h"
 #include "map/platform.h"
 #include "sim/lidar.h"
+#include "sim/platform.h"
 #include "sim/route.h"
 #include "sim/session.h"
 #include "sim/world.h"
@@ -26,6 +27,7 @@ namespace {
 using namespace cairn::sim;
 
 struct Walk {
+  SimPlatform platform = SimPlatformPreset("handheld").value();
   std::vector<StampedPose> route;
   World world;
   LidarConfig lidar;
@@ -33,26 +35,24 @@ struct Walk {
 
 Walk MakeWalk() {
   Walk w;
-  GeneratedRouteConfig g;
+  GeneratedRouteConfig g = w.platform.route;
   g.seed = 9;
   g.length_m = 260;
-  g.block_m = 30, g.turn_radius_m = 2, g.speed_mps = 1.4, g.bend_deg = 20;
   w.route = GenerateRoute(g);
-  WorldConfig wc = SmallSpaceWorld();
+  WorldConfig wc = w.platform.world;
   wc.seed = 41;
-  auto world = BuildWorld(ResampleByDistance(w.route, 1.0), wc);
+  auto world = BuildWorld(ResampleByDistance(w.route, wc.route_step_m), wc);
   EXPECT_TRUE(world.ok()) << world.error();
   w.world = std::move(world).value();
   w.lidar = LidarPreset("xt32").value();
   w.lidar.azimuth_steps = 1000;
-  w.lidar.fov_deg = 300;
-  w.lidar.crop_range_m = 20;
+  w.lidar.fov_deg = w.platform.fov_deg;
+  w.lidar.crop_range_m = w.platform.crop_range_m;
   return w;
 }
 
-CarryConfig Handheld(uint64_t seed) {
-  CarryConfig c;
-  c.pitch_deg = 15, c.roll_deg = 4, c.sway_deg = 6, c.yaw_sway_deg = 5, c.bob_m = 0.03;
+CarryConfig Gait(const Walk& w, uint64_t seed) {
+  CarryConfig c = w.platform.carry;
   c.seed = seed;
   return c;
 }
@@ -102,7 +102,7 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
       records.push_back(std::move(rec).value());
     }
   };
-  for (const auto& s : Scans(walk.world, Carry(walk.route, Handheld(1)), walk.lidar, 1.0, 11))
+  for (const auto& s : Scans(walk.world, Carry(walk.route, Gait(walk, 1)), walk.lidar, 1.0, 11))
     take(builder.Add(s.cloud, s.pose, s.time_ns));
   take(builder.Finish());
   ASSERT_GT(records.size(), 30u);
@@ -113,7 +113,7 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
 
   // The revisit: the world changed, the walk 0.6 m to the side, another gait.
   const World changed = ApplyChanges(walk.world, DefaultChanges(1), 77);
-  const auto revisit = Carry(ShiftLaterally(walk.route, 0.6), Handheld(2));
+  const auto revisit = Carry(ShiftLaterally(walk.route, 0.6), Gait(walk, 2));
   QueryOptions options;
   options.platform = handheld;
   size_t queries = 0, right_place = 0, reliable = 0, reliable_wrong = 0, nees_within = 0;
@@ -131,13 +131,7 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
     const auto e = eval::ComputePoseError(r->prior.pose, s.pose);
     const bool wrong = e.translation_m > 1.0 || e.rotation_deg > 5.0;
     reliable_wrong += wrong;
-    if (!wrong) {
-      Eigen::Matrix<double, 6, 1> d;
-      d.head<3>() = s.pose.translation() - r->prior.pose.translation();
-      const Eigen::AngleAxisd aa(s.pose.linear() * r->prior.pose.linear().transpose());
-      d.tail<3>() = aa.angle() * aa.axis();
-      nees_within += d.dot(r->prior.covariance.ldlt().solve(d)) <= 12.59;  // chi2(6) 95%
-    }
+    if (!wrong) nees_within += eval::Nees(r->prior.pose, r->prior.covariance, s.pose) <= eval::kNeesBound95;
     EXPECT_FALSE(wrong) << "a reliable prior is off by " << e.translation_m << " m, " << e.rotation_deg
                         << " deg against submap " << r->prior.submap_id;
   }
@@ -145,7 +139,7 @@ TEST(HandheldPlatform, ReliablePriorsAreRightInSmallSpaces) {
               queries, right_place, reliable, reliable_wrong, nees_within);
   RecordProperty("reliable", std::to_string(reliable));
   RecordProperty("queries", std::to_string(queries));
-  // Measured 21 of 34 and 15 of 34: Scan Context sees 20 m scans through
+  // Measured 25 of 34 and 18 of 34: Scan Context sees 20 m scans through
   // rings made for 80 m, and the alleys repeat four layouts.
   EXPECT_GE(queries, 25u);
   EXPECT_GE(right_place * 2, queries) << "retrieval in small spaces";

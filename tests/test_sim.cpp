@@ -10,6 +10,7 @@
 #include "geometry/ground.h"
 #include "io/kitti.h"
 #include "sim/lidar.h"
+#include "sim/platform.h"
 #include "sim/random.h"
 #include "sim/realism.h"
 #include "sim/route.h"
@@ -324,14 +325,12 @@ TEST(SimLidar, DeterministicAndThreadIndependent) {
 
 // A walk through alleys and courtyards with a carried, tilted sensor.
 TEST(SimSmallSpaces, AlleysAndCourtyardsCloseAroundAWalk) {
-  GeneratedRouteConfig g;
+  const SimPlatform handheld = SimPlatformPreset("handheld").value();
+  GeneratedRouteConfig g = handheld.route;
   g.seed = 5;
   g.length_m = 250;
-  g.block_m = 30;
-  g.turn_radius_m = 2;
-  g.speed_mps = 1.4;
   const auto walk = GenerateRoute(g);
-  WorldConfig wc = SmallSpaceWorld();
+  WorldConfig wc = handheld.world;
   wc.seed = 21;
   auto w = BuildWorld(ResampleByDistance(walk, 1.0), wc);
   ASSERT_TRUE(w.ok()) << w.error();
@@ -349,8 +348,7 @@ TEST(SimSmallSpaces, AlleysAndCourtyardsCloseAroundAWalk) {
   }
   EXPECT_LT(nearest_building, 4.0) << "alleys put walls a few metres from the path";
 
-  CarryConfig carry;
-  carry.pitch_deg = 15, carry.roll_deg = 4, carry.sway_deg = 6, carry.yaw_sway_deg = 5, carry.bob_m = 0.03;
+  const CarryConfig& carry = handheld.carry;  // pitch 15 +- 6, roll 4, yaw sway 5 degrees
   const auto carried = Carry(walk, carry);
   ASSERT_EQ(carried.size(), walk.size());
   double min_tilt = 90, max_tilt = 0;
@@ -376,8 +374,8 @@ TEST(SimSmallSpaces, AlleysAndCourtyardsCloseAroundAWalk) {
   auto lidar = LidarPreset("xt32");
   ASSERT_TRUE(lidar.ok());
   lidar->azimuth_steps = 720;
-  lidar->fov_deg = 300;
-  lidar->crop_range_m = 20;
+  lidar->fov_deg = handheld.fov_deg;
+  lidar->crop_range_m = handheld.crop_range_m;
   const Pose pose = carried[carried.size() / 2].pose;
   const Scan s = ScanAt(*w, pose, *lidar, {});
   ASSERT_GT(s.cloud.size(), 5000u);

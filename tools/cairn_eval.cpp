@@ -162,17 +162,9 @@ Status BuildMap(const Args& a, MapStore& store, const PlaceConfig& place) {
   return Status::Ok();
 }
 
-constexpr double kNeesBound95 = 12.59;  // chi2(6) 95% quantile
-
-// Normalized estimation error squared of a pose prior, in the covariance's
-// parametrisation (map-frame translation; rotation R_true = exp(w) R_est).
-double Nees(const PosePrior& p, const Pose& truth) {
-  Eigen::Matrix<double, 6, 1> e;
-  e.head<3>() = truth.translation() - p.pose.translation();
-  const Eigen::AngleAxisd aa(truth.linear() * p.pose.linear().transpose());
-  e.tail<3>() = aa.angle() * aa.axis();
-  return e.dot(p.covariance.ldlt().solve(e));
-}
+// NEES of a prior in its covariance's parametrisation (eval::Nees).
+double Nees(const PosePrior& p, const Pose& truth) { return eval::Nees(p.pose, p.covariance, truth); }
+using eval::kNeesBound95;
 
 // Plot data of one variant under one threshold and condition. A query
 // without a reliable prior counts as rejected, whatever its top-1.

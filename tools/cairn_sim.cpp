@@ -9,6 +9,7 @@
 
 #include "io/kitti.h"
 #include "sim/lidar.h"
+#include "sim/platform.h"
 #include "sim/random.h"
 #include "sim/realism.h"
 #include "sim/route.h"
@@ -60,54 +61,11 @@ struct RouteArgs {
   double world_step_m = 2.0;       // resampling of the line the world is built around (WorldConfig::route_step_m)
 };
 
-// What a platform changes in the simulation: the world it moves through,
-// how it moves and how its sensor rides on it.
-struct SimPlatform {
-  bool small_spaces = false;
-  double mount_height_m = 1.8;
-  GeneratedRouteConfig route;
-  CarryConfig carry;
-  double fov_deg = 360.0;      // the carrier's body blocks the rest
-  double crop_range_m = 0.0;   // 0: the sensor's own
-};
-
-Result<SimPlatform> SimPlatformPreset(const std::string& name) {
-  SimPlatform p;
-  if (name == "car") return p;
-  p.small_spaces = true;
-  p.route.block_m = 30.0;
-  p.route.turn_radius_m = 2.0;
-  p.route.grade = 0.02;
-  p.route.bend_deg = 20.0;
-  p.crop_range_m = 20.0;
-  if (name == "handheld") {  // walked, held at chest height, pointed a little down
-    p.mount_height_m = 1.3;
-    p.route.speed_mps = 1.4;
-    p.carry.pitch_deg = 15.0, p.carry.roll_deg = 4.0;
-    p.carry.sway_deg = 6.0, p.carry.yaw_sway_deg = 5.0;
-    p.carry.step_hz = 1.8, p.carry.bob_m = 0.03;
-    p.fov_deg = 300.0;
-    return p;
-  }
-  if (name == "robot") {  // a small wheeled robot, sensor on a mast
-    p.mount_height_m = 0.6;
-    p.route.speed_mps = 1.0;
-    p.route.turn_radius_m = 1.5;
-    p.carry.sway_deg = 1.5, p.carry.yaw_sway_deg = 1.0;
-    p.carry.step_hz = 3.0, p.carry.bob_m = 0.01;
-    return p;
-  }
-  return MakeError("unknown --platform '" + name + "' (car, robot, handheld)");
-}
-
 // The driven route from the loaded one; the world stays built around the original line.
 std::vector<StampedPose> Drive(std::vector<StampedPose> route, const RouteArgs& a) {
   if (a.lateral_m != 0.0) route = ShiftLaterally(std::move(route), a.lateral_m);
   if (a.reverse) route = Reversed(route);
-  if (a.carry.pitch_deg != 0 || a.carry.roll_deg != 0 || a.carry.sway_deg != 0 || a.carry.yaw_sway_deg != 0 ||
-      a.carry.bob_m != 0)
-    route = Carry(std::move(route), a.carry);
-  return route;
+  return Carry(std::move(route), a.carry);  // all zero (a car): the poses unchanged
 }
 
 struct Loaded {
@@ -234,10 +192,10 @@ int main(int argc, char** argv) {
     if (threads < 1) return Fail("--threads must be >= 1");
     auto plat = SimPlatformPreset(platform);
     if (!plat) return Fail(plat.error());
-    if (plat->small_spaces) {
+    if (plat->world.small_spaces) {
       if (ga.generate_m <= 0) return Fail("--platform " + platform + " walks a generated route: give --generate-route");
-      WorldConfig small = SmallSpaceWorld();
-      small.mount_height_m = gen->count("--mount-height") ? wc.mount_height_m : plat->mount_height_m;
+      WorldConfig small = plat->world;
+      if (gen->count("--mount-height")) small.mount_height_m = wc.mount_height_m;
       if (gen->count("--block-templates")) small.block_templates = wc.block_templates;
       wc = small;
       const double bend = ga.bend_deg;

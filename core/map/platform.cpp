@@ -13,7 +13,7 @@ PlatformProfile Robot() {
   p.max_speed_mps = 3.0, p.max_yaw_rate_dps = 120.0;
   p.max_prior_offset_m = 15.0;
   p.min_fitness = 0.8;
-  // Chosen on test_platform_sim's world (seed 41, walk seed 9, 57 right
+  // Chosen on test_platform_sim's world (seed 41, walk seed 9, grade 0.03, 57 right
   // priors): the smallest of 1-5 that puts 90% of NEES within the chi2(6)
   // 95% bound, with a step of margin (3: 0.91, 4: 0.93).
   p.covariance_scale = 4.0;

@@ -300,4 +300,13 @@ Result<PoseErrorSummary> SummarizePoseErrors(const std::vector<Eigen::Isometry3d
   return SummarizePoseErrors(errors);
 }
 
+double Nees(const Eigen::Isometry3d& estimate, const Eigen::Matrix<double, 6, 6>& covariance,
+            const Eigen::Isometry3d& truth) {
+  Eigen::Matrix<double, 6, 1> e;
+  e.head<3>() = truth.translation() - estimate.translation();
+  const Eigen::AngleAxisd aa(truth.linear() * estimate.linear().transpose());
+  e.tail<3>() = aa.angle() * aa.axis();
+  return e.dot(covariance.ldlt().solve(e));
+}
+
 }  // namespace cairn::eval

@@ -141,6 +141,12 @@ struct PoseError {
 };
 PoseError ComputePoseError(const Eigen::Isometry3d& estimate, const Eigen::Isometry3d& truth);
 
+// Normalized estimation error squared of a pose with a 6x6 covariance in its
+// parametrisation (map-frame translation, then rotation: R_true = exp(w) R_est).
+double Nees(const Eigen::Isometry3d& estimate, const Eigen::Matrix<double, 6, 6>& covariance,
+            const Eigen::Isometry3d& truth);
+inline constexpr double kNeesBound95 = 12.59;  // chi2(6) 95% quantile
+
 struct PoseErrorSummary {
   std::size_t count = 0;
   double translation_median_m = 0.0, translation_p95_m = 0.0;

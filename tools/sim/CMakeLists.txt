@@ -1,6 +1,7 @@
 # LiDAR world simulator. Embree stays private: no public header includes it.
 add_library(cairn_sim STATIC
   route.cpp
+  platform.cpp
   world.cpp
   lidar.cpp
   session.cpp
