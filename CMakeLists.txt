@@ -48,6 +48,11 @@ find_package(Threads REQUIRED)
 # PCL is used for FPFH only; without this it drags in ~48 VTK targets.
 set(CMAKE_DISABLE_FIND_PACKAGE_VTK TRUE)
 find_package(PCL 1.13 REQUIRED COMPONENTS common features search kdtree)
+# Camera path: features2d and calib3d in two translation units of core/camera;
+# imgcodecs only in tests and benchmarks (images are coded with libjpeg/libpng).
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d)
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
 # The gRPC API, server and thin client (proto/, server/, client/).
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)

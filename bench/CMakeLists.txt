@@ -41,3 +41,8 @@ target_link_libraries(bench_store PRIVATE cairn_test_support cairn_api cairn_ing
 # Fleet load against a running server (Localize streams + ingesting mappers).
 add_executable(cairn-load cairn_load.cpp)
 target_link_libraries(cairn-load PRIVATE cairn_client cairn_test_support cairn_api CLI11::CLI11 Threads::Threads)
+
+# Camera query latency per JPEG (decode, ORB, bag of words, PnP) on a map with keyframes.
+add_executable(bench_camera bench_camera.cpp)
+target_link_libraries(bench_camera PRIVATE cairn_ingest CLI11::CLI11 ${OpenCV_LIBS})
+target_include_directories(bench_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

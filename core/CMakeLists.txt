@@ -49,6 +49,19 @@ target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco:
 add_library(cairn_store STATIC store/sqlite_store.cpp store/postgres_store.cpp store/open_store.cpp store/copy_map.cpp)
 target_link_libraries(cairn_store PUBLIC cairn_base PRIVATE SQLite::SQLite3 PkgConfig::PQXX)
 
+# JPEG and PNG in memory (libjpeg-turbo, libpng): the server and the
+# simulator decode and write images without OpenCV's imgcodecs.
+add_library(cairn_image STATIC camera/image_codec.cpp)
+target_include_directories(cairn_image PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(cairn_image PRIVATE JPEG::JPEG PNG::PNG)
+
+# Camera images: ORB features, lifting to 3D, the visual vocabulary and PnP.
+# OpenCV's headers stay in image_features.cpp and camera_pose.cpp.
+add_library(cairn_camera STATIC camera/image_features.cpp camera/lift.cpp camera/vocabulary.cpp camera/camera_pose.cpp)
+target_link_libraries(cairn_camera PUBLIC cairn_base PRIVATE cairn_image cairn_learned opencv_core opencv_imgproc
+                      opencv_features2d opencv_calib3d)
+target_include_directories(cairn_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+
 # Place recognition: Scan Context (Eigen), FPFH (PCL, one TU), HNSW index,
 # spectral verification, registration, and the query pipeline.
 add_library(cairn_place STATIC
@@ -64,8 +77,9 @@ add_library(cairn_place STATIC
   localize/place_map.cpp
   localize/localizer.cpp
   localize/stream_check.cpp
+  localize/camera_localizer.cpp
 )
-target_link_libraries(cairn_place PUBLIC cairn_base cairn_learned cairn_codec PRIVATE ${PCL_LIBRARIES})
+target_link_libraries(cairn_place PUBLIC cairn_base cairn_learned cairn_codec cairn_camera PRIVATE ${PCL_LIBRARIES})
 target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})
 

@@ -38,6 +38,7 @@ PACKAGES=(
   libpqxx-dev postgresql-15 postgresql-15-postgis-3 procps
   libjwt-dev openssl faketime libcpp-httplib-dev prometheus clang
   sqlite3 iproute2 iptables
+  libopencv-dev opencv-doc
 )
 
 missing=()

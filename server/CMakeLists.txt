@@ -8,7 +8,7 @@ target_include_directories(cairn_auth PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cairn_auth PUBLIC cairn_base gRPC::grpc++ PRIVATE PkgConfig::JWT)
 add_library(cairn_service STATIC config.cpp work_queue.cpp map_state.cpp status.cpp service.cpp
             ingest_service.cpp query_service.cpp fetch_service.cpp reflection_v1.cpp parse_status.cpp credentials.cpp
-            metrics.cpp metrics_http.cpp log_format.cpp)
+            metrics.cpp metrics_http.cpp log_format.cpp camera_wire.cpp)
 target_include_directories(cairn_service PUBLIC ${CMAKE_SOURCE_DIR})
 target_link_libraries(cairn_service PUBLIC cairn_auth cairn_proto cairn_reflection_proto cairn_api cairn_ingest gRPC::grpc++ spdlog::spdlog
                       PRIVATE CLI11::CLI11 yaml-cpp Threads::Threads cpp-httplib)

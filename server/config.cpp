@@ -155,6 +155,10 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "weights of the learned path (models/cairn-learned.safetensors): ingest stores latent clouds and "
                  "Retriever descriptors; queries may use them")
       ->check(CLI::ExistingFile);
+  app.add_option("--vocabulary", c->vocabulary,
+                 "visual vocabulary of the camera path (models/cairn-vocab.safetensors): submaps with keyframes "
+                 "become retrievable by images and camera queries are answered")
+      ->check(CLI::ExistingFile);
   app.add_option("--default-descriptor", c->default_descriptor,
                  "retrieval descriptor when a query names none (auto: fusion with a learned model and a map "
                  "described by it, else scan_context)")

@@ -39,6 +39,7 @@ struct ServerConfig {
   std::string log_level = "info";  // spdlog level: trace debug info warn error off
   std::string port_file;           // if set, the bound port is written here once serving
   std::string learned_model;       // models/cairn-learned.safetensors: enables the learned path
+  std::string vocabulary;          // models/cairn-vocab.safetensors: enables camera queries
   // scan_context, retriever, fusion, or auto: fusion where the server has a
   // learned model and every submap a Retriever descriptor (it measured best,
   // README), else scan_context.

@@ -9,6 +9,7 @@
 #include "ingest/ingest.h"
 #include "map/submap_builder.h"
 #include "map/travel_yaw.h"
+#include "server/camera_wire.h"
 #include "server/reactors.h"
 #include "server/service.h"
 
@@ -246,7 +247,8 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
       if (auto st = CheckOpenSession(store, s.session_id(), field + ".session_id"); !st.ok()) return st;
       open_sessions.insert(s.session_id());
     }
-    if (s.images_size() > 0) return {StatusCode::UNIMPLEMENTED, field + ".images: camera images are not supported yet"};
+    auto frames = ToCameraFrames(s.images(), field + ".images");
+    if (!frames) return Invalid(frames.error());
     if (!s.has_origin()) return Invalid(field + ".origin is missing");
     auto origin = api::ToPose(s.origin(), field + ".origin", wire.max_translation_m);
     if (!origin) return Invalid(origin.error());
@@ -306,6 +308,12 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
       return Invalid(field +
                      (desc.failure().input == SubmapInput::kGivenLatent ? ".learned_features[0]: " : ".geometry: ") +
                      desc.error());
+    if (!frames->empty()) {
+      auto images = ComputeImageDescriptors(*cloud, *frames, state_.place_config());
+      if (!images) return Invalid(field + "." + images.error());
+      desc->descriptors.merge(images->descriptors);
+      desc->local_features.merge(images->local_features);
+    }
     if (s.has_reference_scan_features() && state_.place_config().learned) {
       auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, travel_yaw,
                                          wire.max_points, field + ".reference_scan_features");

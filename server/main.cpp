@@ -14,6 +14,7 @@
 #include <fstream>
 #include <pthread.h>
 
+#include "camera/vocabulary.h"
 #include "learned/learned_model.h"
 
 #include "server/config.h"
@@ -56,6 +57,16 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     place.learned = std::make_shared<const cairn::LearnedModel>(std::move(model).value());
     spdlog::info("learned model {}: {} codes per {} m cell, {}-d Retriever descriptor", config.learned_model,
                  place.learned->config.code_bytes, place.learned->config.voxel_m, place.learned->config.out);
+  }
+  if (!config.vocabulary.empty()) {
+    auto vocabulary = cairn::LoadVocabulary(config.vocabulary);
+    if (!vocabulary) {
+      spdlog::error("cannot load the visual vocabulary: {}", vocabulary.error());
+      return 1;
+    }
+    place.vocabulary = std::make_shared<const cairn::Vocabulary>(std::move(vocabulary).value());
+    spdlog::info("visual vocabulary {}: {} words ({})", config.vocabulary, place.vocabulary->size(),
+                 place.vocabulary->trained_on);
   }
   auto state = cairn::server::MapState::Open(store_config, place);
   if (!state) {

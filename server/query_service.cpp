@@ -2,6 +2,7 @@
 // to ranked candidates and a pose prior.
 #include <cmath>
 
+#include "server/camera_wire.h"
 #include "server/reactors.h"
 #include "server/service.h"
 
@@ -80,7 +81,16 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
   if (!scan_or_null) return Invalid("scan is missing");
   const v1::Scan& scan = *scan_or_null;
   const api::WireLimits wire = limits();
-  if (scan.images_size() > 0) return {StatusCode::UNIMPLEMENTED, "scan.images: camera queries are not supported yet"};
+  std::vector<CameraFrame> frames;
+  if (scan.images_size() > 0) {
+    auto f = ToCameraFrames(scan.images(), "scan.images");
+    if (!f) return Invalid(f.error());
+    frames = std::move(f).value();
+    if (!state_.place_config().vocabulary)
+      return Precondition("scan.images: this server has no visual vocabulary; start it with --vocabulary "
+                          "(models/cairn-vocab.safetensors) or send a point cloud");
+  }
+  const bool camera_only = !frames.empty() && !scan.has_cloud() && !scan.has_learned_features();
   if (scan.top_k() > kMaxTopK)
     return Invalid("scan.top_k is " + std::to_string(scan.top_k()) + ", over the limit of " + std::to_string(kMaxTopK));
   PlaceQuery q;
@@ -92,12 +102,19 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     case v1::DESCRIPTOR_KIND_SCAN_CONTEXT: q.options.descriptor = DescriptorKind::kScanContext; break;
     case v1::DESCRIPTOR_KIND_RETRIEVER: q.options.descriptor = DescriptorKind::kRetriever; break;
     case v1::DESCRIPTOR_KIND_FUSION: q.options.descriptor = DescriptorKind::kFusion; break;
+    case v1::DESCRIPTOR_KIND_IMAGE:
+      if (!camera_only) return Invalid("scan.descriptor_kind IMAGE needs scan.images and no cloud");
+      break;
     default:
       return Invalid("scan.descriptor_kind " + std::to_string(scan.descriptor_kind()) +
                      " is not a known DescriptorKind");
   }
+  if (camera_only && q.options.descriptor && *q.options.descriptor != DescriptorKind::kImage)
+    return Invalid("scan: a query with images and no cloud is answered by descriptor IMAGE only");
+  if (camera_only) q.options.descriptor = DescriptorKind::kImage;
   if (!q.options.descriptor) q.options.descriptor = default_descriptor_;  // still unset: auto, chosen with the map
-  const bool wants_learned = q.options.descriptor && *q.options.descriptor != DescriptorKind::kScanContext;
+  const bool wants_learned = q.options.descriptor && *q.options.descriptor != DescriptorKind::kScanContext &&
+                             *q.options.descriptor != DescriptorKind::kImage;
   if ((wants_learned || scan.has_learned_features()) && !state_.place_config().learned)
     return Precondition(
         "the query needs the learned path, but this server runs without a learned model; "
@@ -111,7 +128,9 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     q.options.approx_radius_m = a.radius_m();
   }
   q.options.top_k = scan.top_k();
-  if (scan.has_learned_features()) {
+  if (camera_only) {
+    // No cloud to decode: the images are decoded with the features below.
+  } else if (scan.has_learned_features()) {
     const auto& lf = scan.learned_features();
     if (scan.has_cloud()) return Invalid("scan: give cloud or learned_features, not both");
     const LearnedModel& learned = *state_.place_config().learned;
@@ -141,10 +160,21 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     return Precondition(
         "the map has no Retriever descriptors: its submaps were ingested without a learned model; "
         "re-ingest with --learned-model or ask for descriptor SCAN_CONTEXT with a point cloud");
+  if (!frames.empty() && map->image_index().size() == 0)
+    return Precondition("scan.images: the map has no camera keyframes; ingest sessions with Submap.images first");
   if (!q.options.descriptor)
     q.options.descriptor = map->retriever_complete() ? DescriptorKind::kFusion : DescriptorKind::kScanContext;
-  auto r = cairn::Localize(*map, q, localizer_);
+  std::optional<LocalizationResult> camera;
+  if (!frames.empty()) {
+    auto features = ComputeImageQueryFeatures(frames, map->config());
+    if (!features) return Invalid("scan." + features.error());
+    auto c = LocalizeImages(*map, *features, q.options, camera_localizer_);
+    if (!c) return Internal(c.error());
+    camera = std::move(c).value();
+  }
+  Result<LocalizationResult> r = camera_only ? Result<LocalizationResult>(*camera) : cairn::Localize(*map, q, localizer_);
   if (!r) return Internal(r.error());
+  if (camera && !camera_only) FuseCamera(*r, *camera);
   if (stream) {
     const StreamVerdict v = CheckStream(stream, scan.time_ns(), q.options.platform, &r->prior);
     out->set_stream_consistent(v.consistent);
@@ -182,6 +212,7 @@ Status MapServiceImpl::RunQuery(const v1::Scan* scan_or_null, uint64_t sequence,
     case DescriptorKind::kScanContext: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_SCAN_CONTEXT); break;
     case DescriptorKind::kRetriever: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_RETRIEVER); break;
     case DescriptorKind::kFusion: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_FUSION); break;
+    case DescriptorKind::kImage: out->set_descriptor_kind(v1::DESCRIPTOR_KIND_IMAGE); break;
   }
   auto* t = out->mutable_timing();
   t->set_decode_ms(decode_ms);

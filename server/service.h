@@ -15,6 +15,7 @@
 
 #include "api/convert.h"
 #include "cairn/v1/cairn.grpc.pb.h"
+#include "localize/camera_localizer.h"
 #include "localize/localizer.h"
 #include "localize/stream_check.h"
 #include "map/submap_builder.h"
@@ -155,6 +156,7 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   Authorizer& auth_;
   Metrics& metrics_;
   LocalizerConfig localizer_;
+  CameraLocalizerConfig camera_localizer_;
   std::optional<DescriptorKind> default_descriptor_;  // unset: auto (see ServerConfig)
   PlatformProfile platform_;                          // of queries that name none
   std::atomic<int> streams_{0};

@@ -432,7 +432,9 @@ TEST(Report, ExactKeysAndRoundTrip) {
             (std::set<std::string>{"recall_at_1", "recall_at_5", "recall_at_10", "recall_at_1pct", "max_f1",
                                    "extended_precision", "awc_ft", "pose_error_m_median", "pose_error_deg_median",
                                    "pose_error_m_p95", "pose_error_deg_p95", "trigger_ratio", "reliable_ratio",
-                                   "reliable_wrong_ratio", "nees_within_bound"}));
+                                   "reliable_wrong_ratio", "nees_within_bound", "pose_success_fine",
+                                   "pose_success_medium", "pose_success_coarse", "reliable_error_m_median",
+                                   "reliable_error_deg_median", "reliable_wrong_5m_ratio"}));
   EXPECT_DOUBLE_EQ(clean["recall_at_1"].get<double>(), 0.9);
   EXPECT_DOUBLE_EQ(clean["reliable_wrong_ratio"].get<double>(), 0.01);
   EXPECT_DOUBLE_EQ(clean["trigger_ratio"].get<double>(), 0.33);

@@ -257,3 +257,17 @@ TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
 
 }  // namespace
 }  // namespace cairn
+
+namespace {
+// A submap's keyframe bags travel as back-to-back vectors; a truncated blob is an error.
+TEST(ImageBags, SeveralVectorsRoundTripAndTruncationFails) {
+  cairn::DescriptorVector a{Eigen::VectorXf::Constant(5, 0.5f), 7}, b{Eigen::VectorXf::Constant(5, -1.f), 7};
+  const std::string blob = cairn::SerializeDescriptorVector(a) + cairn::SerializeDescriptorVector(b);
+  auto v = cairn::DeserializeDescriptorVectors(blob);
+  ASSERT_TRUE(v.ok()) << v.error();
+  ASSERT_EQ(v->size(), 2u);
+  EXPECT_EQ((*v)[1].v, b.v);
+  EXPECT_FALSE(cairn::DeserializeDescriptorVectors(blob.substr(0, blob.size() - 3)).ok());
+  EXPECT_EQ(cairn::SubmapOfImageBag(cairn::ImageBagId("s/000001", 1)), "s/000001");
+}
+}  // namespace

@@ -16,33 +16,13 @@
 #include "sim/route.h"
 #include "sim/session.h"
 #include "sim/world.h"
+#include "support/sim_world.h"
 #include "test_util.h"
 
 namespace cairn::sim {
 namespace {
 
-// One small world shared by the tests: 400 m of generated street grid.
-struct Fixture {
-  std::vector<StampedPose> route;
-  World world;
-};
-
-const Fixture& Small() {
-  static const Fixture f = [] {
-    Fixture x;
-    GeneratedRouteConfig g;
-    g.seed = 3;
-    g.length_m = 400;
-    x.route = GenerateRoute(g);
-    WorldConfig wc;
-    wc.seed = 11;
-    auto w = BuildWorld(ResampleByDistance(x.route, 2.0), wc);
-    EXPECT_TRUE(w.ok()) << w.error();
-    x.world = std::move(*w);
-    return x;
-  }();
-  return f;
-}
+using test_support::Small;
 
 LidarConfig SmallHdl64() {
   auto c = LidarPreset("hdl64");

@@ -16,3 +16,7 @@ target_link_libraries(cairn-eval PRIVATE cairn_ingest cairn_eval CLI11::CLI11)
 # Signs bearer tokens for the server's auth (server/auth.h).
 add_executable(cairn-token cairn_token.cpp)
 target_link_libraries(cairn-token PRIVATE cairn_auth CLI11::CLI11)
+
+# Trains the camera path's visual vocabulary (models/cairn-vocab.safetensors).
+add_executable(cairn-vocab cairn_vocab.cpp)
+target_link_libraries(cairn-vocab PRIVATE cairn_camera CLI11::CLI11)

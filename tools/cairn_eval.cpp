@@ -10,16 +10,21 @@
 #include <cstdio>
 #include <algorithm>
 #include <filesystem>
+#include <map>
+#include <optional>
 #include <set>
 
 #include "common/progress.h"
 #include "eval/metrics.h"
 #include "eval/perturb.h"
 #include "eval/report.h"
+#include "camera/vocabulary.h"
 #include "io/kitti.h"
+#include "io/text.h"
 #include "learned/learned_model.h"
-#include "localize/stream_check.h"
+#include "localize/camera_localizer.h"
 #include "localize/localizer.h"
+#include "localize/stream_check.h"
 #include "ingest/ingest.h"
 
 namespace fs = std::filesystem;
@@ -46,10 +51,16 @@ struct Args {
   std::string dump_candidates;
   std::string dump_descriptors;
   std::string dump_priors;
+  // Camera rows: sessions' image_2/ keyframes go into the map, and queries
+  // send their image (camera-only) or image and scan (LiDAR checked by the camera).
+  bool camera = false;
+  std::string vocabulary;
+  CameraLocalizerConfig camera_localizer;
 };
 
 struct QueryScan {
   std::string path;
+  std::string image;  // image_2/ file of the scan ("" without a camera)
   Pose pose;
   int session = 0;
   int64_t time_ns = 0;  // the scan's time in its session (times.txt)
@@ -111,6 +122,48 @@ void QueryDescriptorRows(FILE* f, size_t condition, size_t query, int session, c
   }
 }
 
+// The image file of scan i in a session folder's `sub` (image_2/), "" when there is none.
+std::string ImageOf(const std::string& dir, size_t i, const std::string& sub = "image_2") {
+  for (const char* ext : {".png", ".jpg"}) {
+    char name[32];
+    std::snprintf(name, sizeof name, "%06zu%s", i, ext);
+    const fs::path p = fs::path(dir) / sub / name;
+    if (fs::exists(p)) return p.string();
+  }
+  return "";
+}
+
+constexpr size_t kNone = static_cast<size_t>(-1);
+// The scan nearest to i (within 4) that has an image: sessions may render
+// their camera at every Nth scan only (cairn-sim --camera-every).
+size_t NearestImage(const std::string& dir, size_t i, size_t n, const std::string& sub = "image_2") {
+  for (size_t d = 0; d <= 4; ++d) {
+    if (i + d < n && !ImageOf(dir, i + d, sub).empty()) return i + d;
+    if (d <= i && !ImageOf(dir, i - d, sub).empty()) return i - d;
+  }
+  return kNone;
+}
+
+// The session's colour camera (calib.txt P2 and Tr) at the size of its images.
+Result<PinholeCamera> SessionCamera(const std::string& dir, const std::string& image,
+                                    const std::string& calib = "calib.txt") {
+  auto k = ReadKittiCamera((fs::path(dir) / calib).string());
+  if (!k) return MakeError(k.error());
+  auto bytes = ReadFileBytes(image);
+  if (!bytes) return MakeError(bytes.error());
+  auto size = EncodedImageSize(*bytes);
+  if (!size) return MakeError(image + ": " + size.error());
+  PinholeCamera c;
+  c.width = size->x();
+  c.height = size->y();
+  c.fx = k->fx;
+  c.fy = k->fy;
+  c.cx = k->cx;
+  c.cy = k->cy;
+  c.camera_in_sensor = k->camera_in_lidar;
+  return c;
+}
+
 // Scans one every `every_m` metres of travel.
 std::vector<QueryScan> SelectQueries(const KittiSequence& seq, double every_m, int session) {
   std::vector<QueryScan> out;
@@ -118,7 +171,7 @@ std::vector<QueryScan> SelectQueries(const KittiSequence& seq, double every_m, i
   for (size_t i = 0; i < seq.scan_paths.size(); ++i) {
     if (i > 0) travel += (seq.lidar_poses[i].translation() - seq.lidar_poses[i - 1].translation()).norm();
     if (travel + 1e-9 >= next) {
-      out.push_back({seq.scan_paths[i], seq.lidar_poses[i], session,
+      out.push_back({seq.scan_paths[i], "", seq.lidar_poses[i], session,
                      i < seq.times_s.size() ? static_cast<int64_t>(seq.times_s[i] * 1e9) : 0});
       next = travel + every_m;
     }
@@ -134,9 +187,35 @@ Status BuildMap(const Args& a, MapStore& store, const PlaceConfig& place) {
     if (auto s = store.CreateSession({session, a.databases[d], "eval"}); !s) return MakeError(s.error());
     SubmapBuilder builder(a.builder);
     std::vector<SubmapRecord> batch;
+    // Keyframes: the image of each submap's reference scan (found by its time).
+    std::map<int64_t, size_t> scan_of_time;
+    // Keyframe cameras: image_2/ (calib.txt), and image_rear/ (calib_rear.txt) where a session has one.
+    std::vector<std::pair<std::string, PinholeCamera>> cameras;
+    if (a.camera) {
+      for (size_t i = 0; i < seq->scan_paths.size(); ++i) scan_of_time[static_cast<int64_t>(seq->times_s[i] * 1e9)] = i;
+      for (const auto& [sub, calib] : {std::pair<std::string, std::string>{"image_2", "calib.txt"}, {"image_rear", "calib_rear.txt"}}) {
+        const std::string first = ImageOf(a.databases[d], 0, sub);
+        if (first.empty()) continue;
+        auto c = SessionCamera(a.databases[d], first, calib);
+        if (!c) return MakeError(c.error());
+        cameras.emplace_back(sub, *c);
+      }
+      if (cameras.empty()) return MakeError(a.databases[d] + ": --camera needs image_2/ (cairn-sim generate --camera)");
+    }
     auto take = [&](std::vector<BuiltSubmap> built) -> Status {
       for (const auto& b : built) {
-        auto rec = MakeSubmapRecord(b, session, {}, &place);
+        std::vector<CameraFrame> frames;
+        if (auto it = scan_of_time.find(b.time_ns); it != scan_of_time.end())
+          for (const auto& [sub, camera] : cameras)
+            if (const size_t j = NearestImage(a.databases[d], it->second, seq->scan_paths.size(), sub); j != kNone) {
+              // The keyframe's camera placed in the submap frame (the image may be of a neighbouring scan).
+              PinholeCamera cam = camera;
+              cam.camera_in_sensor = b.origin.inverse() * seq->lidar_poses[j] * camera.camera_in_sensor;
+              auto bytes = ReadFileBytes(ImageOf(a.databases[d], j, sub));
+              if (!bytes) return MakeError(bytes.error());
+              frames.push_back({std::move(bytes).value(), "", cam});
+            }
+        auto rec = MakeSubmapRecord(b, session, {}, &place, &frames);
         if (!rec) return MakeError(rec.error());
         batch.push_back(std::move(rec).value());
       }
@@ -230,6 +309,23 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--dump-priors", a.dump_priors,
                  "CSV of every pose prior: flags, errors against the truth, fitness, NEES (analysis of honesty)");
+  app.add_flag("--camera", a.camera,
+               "camera rows: database sessions' image_2/ keyframes go into the map; adds the variants image "
+               "(camera-only queries) and <descriptor>+camera (the LiDAR answer checked by the camera); clean only");
+  app.add_option("--vocabulary", a.vocabulary, "visual vocabulary for --camera (models/cairn-vocab.safetensors)");
+  app.add_option("--camera-covariance-scale", a.camera_localizer.pose.covariance_scale,
+                 "camera pose covariance inflation")
+      ->capture_default_str();
+  app.add_option("--camera-verify", a.camera_localizer.verify, "camera candidates verified by PnP")
+      ->capture_default_str();
+  app.add_option("--camera-reprojection-px", a.camera_localizer.pose.reprojection_px, "PnP inlier threshold, px")
+      ->capture_default_str();
+  app.add_option("--camera-ratio", a.camera_localizer.pose.match.ratio, "ORB match ratio test")->capture_default_str();
+  app.add_option("--camera-rerank-min-inliers", a.camera_localizer.rerank_min_inliers,
+                 "PnP inliers a candidate needs to move ahead of the bag-of-words order")
+      ->capture_default_str();
+  app.add_option("--camera-min-inliers", a.camera_localizer.reliability.min_inliers, "inliers a reliable prior needs")
+      ->capture_default_str();
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   CLI11_PARSE(app, argc, argv);
   if (auto pp = PlatformPreset(a.platform); pp) {
@@ -242,6 +338,14 @@ int main(int argc, char** argv) {
     a.conditions = {"clean", "yaw180"};
     if (a.max_queries == 0 || a.max_queries > 20) a.max_queries = 20;
   }
+  if (a.camera) {
+    if (a.vocabulary.empty()) return Fail("--camera needs --vocabulary models/cairn-vocab.safetensors");
+    auto v = LoadVocabulary(a.vocabulary);
+    if (!v) return Fail(v.error());
+    a.place.vocabulary = std::make_shared<const Vocabulary>(std::move(v).value());
+    // LiDAR perturbations have no camera counterpart: camera rows are clean only.
+    a.conditions = {"clean"};
+  }
   std::vector<eval::Perturbation> conditions;
   for (const auto& c : a.conditions) {
     auto p = eval::PerturbationByName(c);
@@ -249,10 +353,12 @@ int main(int argc, char** argv) {
     conditions.push_back(*p);
   }
   // Variants: every descriptor with every rerank mode.
+  enum class Camera { kNone, kOnly, kChecks };
   struct Variant {
     DescriptorKind descriptor;
     RerankMode rerank;
     std::string name;
+    Camera camera = Camera::kNone;
   };
   std::vector<Variant> variants;
   for (const auto& d : a.descriptors) {
@@ -264,8 +370,15 @@ int main(int argc, char** argv) {
       variants.push_back({*k, *m, a.descriptors.size() == 1 && d == "scan_context" ? v : d + "/" + v});
     }
   }
+  if (a.camera) {
+    const size_t lidar = variants.size();
+    for (size_t i = 0; i < lidar; ++i)
+      variants.push_back({variants[i].descriptor, variants[i].rerank, variants[i].name + "+camera", Camera::kChecks});
+    variants.push_back({DescriptorKind::kImage, RerankMode::kAlways, "image", Camera::kOnly});
+  }
   bool need_retriever = false;
-  for (const auto& v : variants) need_retriever |= v.descriptor != DescriptorKind::kScanContext;
+  for (const auto& v : variants)
+    need_retriever |= v.descriptor != DescriptorKind::kScanContext && v.descriptor != DescriptorKind::kImage;
   if (!a.learned_model.empty()) {
     auto m = LoadLearnedModel(a.learned_model);
     if (!m) return Fail(m.error());
@@ -305,10 +418,24 @@ int main(int argc, char** argv) {
 
   // Queries.
   std::vector<QueryScan> queries;
+  std::vector<PinholeCamera> query_cameras;  // per query session, with --camera
   for (size_t q = 0; q < a.queries.size(); ++q) {
     auto seq = OpenKittiSequence(a.queries[q]);
     if (!seq) return Fail(seq.error());
     auto sel = SelectQueries(*seq, a.query_every_m, static_cast<int>(q));
+    if (a.camera) {
+      for (auto& qs : sel) {
+        const size_t i = std::find(seq->scan_paths.begin(), seq->scan_paths.end(), qs.path) - seq->scan_paths.begin();
+        const size_t j = NearestImage(a.queries[q], i, seq->scan_paths.size());
+        if (j == kNone) return Fail(a.queries[q] + ": --camera needs image_2/ near every query scan");
+        // The query moves to the scan with the image: scan, image and truth stay one moment.
+        qs = {seq->scan_paths[j], ImageOf(a.queries[q], j), seq->lidar_poses[j], static_cast<int>(q),
+              j < seq->times_s.size() ? static_cast<int64_t>(seq->times_s[j] * 1e9) : 0};
+      }
+      auto c = SessionCamera(a.queries[q], sel.front().image);
+      if (!c) return Fail(c.error());
+      query_cameras.push_back(*c);
+    }
     if (a.max_queries && sel.size() > a.max_queries) {  // evenly spread
       std::vector<QueryScan> thin;
       for (size_t i = 0; i < a.max_queries; ++i) thin.push_back(sel[i * sel.size() / a.max_queries]);
@@ -348,13 +475,33 @@ int main(int argc, char** argv) {
       const double dms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
       if (c == 0) descriptor_ms.push_back(dms);
       if (dump_q) QueryDescriptorRows(dump_q, c, qi, queries[qi].session, truth, qf->retriever);
+      std::optional<LocalizationResult> camera;
+      QueryOptions qo;
+      qo.platform = a.profile;
+      if (a.camera) {
+        auto bytes = ReadFileBytes(queries[qi].image);
+        if (!bytes) return Fail(bytes.error());
+        const std::vector<CameraFrame> frames = {{std::move(bytes).value(), "", query_cameras[queries[qi].session]}};
+        auto iq = ComputeImageQueryFeatures(frames, place);
+        if (!iq) return Fail(queries[qi].image + ": " + iq.error());
+        auto cr = LocalizeImages(**map, *iq, qo, a.camera_localizer);
+        if (!cr) return Fail(cr.error());
+        camera = std::move(cr).value();
+      }
       for (size_t v = 0; v < variants.size(); ++v) {
         LocalizerConfig lc = a.localizer;
         lc.rerank = variants[v].rerank;
         lc.descriptor = variants[v].descriptor;
-        QueryOptions qo;
-        qo.platform = a.profile;
-        auto r = LocalizeFeatures(**map, *qf, qo, lc);
+        Result<LocalizationResult> r = MakeError("no result");
+        if (variants[v].camera == Camera::kOnly) {
+          r = *camera;
+        } else {
+          r = LocalizeFeatures(**map, *qf, qo, lc);
+          if (r && variants[v].camera == Camera::kChecks) {
+            FuseCamera(*r, *camera);
+            r->times.verification_ms += camera->times.total_ms();
+          }
+        }
         if (!r) return Fail(r.error());
         Outcome o;
         for (const auto& cand : r->candidates) {
@@ -373,7 +520,7 @@ int main(int argc, char** argv) {
         o.prior = r->prior;
         o.truth = truth;
         o.times = r->times;
-        o.times.descriptor_ms = dms;
+        if (variants[v].camera != Camera::kOnly) o.times.descriptor_ms = dms;
         o.session = queries[qi].session;
         o.time_ns = queries[qi].time_ns;
         if (dump_p) {
@@ -468,6 +615,27 @@ int main(int argc, char** argv) {
         cm.reliable_ratio = outs.empty() ? 0 : static_cast<double>(reliable) / outs.size();
         cm.reliable_wrong_ratio = reliable ? static_cast<double>(reliable_wrong) / reliable : NAN;
         cm.nees_within_bound = right ? static_cast<double>(within) / right : NAN;
+        size_t fine = 0, medium = 0, coarse = 0, wrong5 = 0;
+        std::vector<double> rel_m, rel_deg;
+        for (const auto& o : outs) {
+          if (!o.prior.valid) continue;
+          const auto e = eval::ComputePoseError(o.prior.pose, o.truth);
+          fine += e.translation_m <= 0.25 && e.rotation_deg <= 2;
+          medium += e.translation_m <= 0.5 && e.rotation_deg <= 5;
+          coarse += e.translation_m <= 5 && e.rotation_deg <= 10;
+          if (!o.prior.reliable) continue;
+          rel_m.push_back(e.translation_m);
+          rel_deg.push_back(e.rotation_deg);
+          wrong5 += e.translation_m > 5;
+        }
+        const double nq = outs.empty() ? NAN : static_cast<double>(outs.size());
+        cm.pose_success_fine = fine / nq;
+        cm.pose_success_medium = medium / nq;
+        cm.pose_success_coarse = coarse / nq;
+        auto rm = eval::Percentile(rel_m, 50), rd = eval::Percentile(rel_deg, 50);
+        cm.reliable_error_m_median = rm.ok() ? *rm : NAN;
+        cm.reliable_error_deg_median = rd.ok() ? *rd : NAN;
+        cm.reliable_wrong_5m_ratio = reliable ? static_cast<double>(wrong5) / reliable : NAN;
         rep.results[tname][conditions[c].name] = cm;
         std::printf(
             "| %s | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f / %.3f | %.2f / %.2f | %.2f | %.3f | "
@@ -509,6 +677,12 @@ int main(int argc, char** argv) {
       rep.bytes_per_submap =
           static_cast<double>(summary->geometry_bytes + summary->descriptor_bytes + summary->local_feature_bytes) /
           summary->submaps;
+    for (const auto& [cname, cm] : rep.results["25m"])
+      std::printf(
+          "| %s | pose success | %s: (0.25 m, 2 deg) %.3f, (0.5 m, 5 deg) %.3f, (5 m, 10 deg) %.3f; reliable priors: "
+          "median %.3f m / %.2f deg, %.3f off by more than 5 m |\n",
+          vname.c_str(), cname.c_str(), cm.pose_success_fine, cm.pose_success_medium, cm.pose_success_coarse,
+          cm.reliable_error_m_median, cm.reliable_error_deg_median, cm.reliable_wrong_5m_ratio);
     std::printf(
         "| %s | latency ms p50/p95/p99 | %.1f / %.1f / %.1f (descriptor %.1f, retrieval %.2f, verification %.1f, pose "
         "%.1f at p50) |\n",

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "io/kitti.h"
+#include "sim/camera.h"
 #include "sim/lidar.h"
 #include "sim/platform.h"
 #include "sim/random.h"
@@ -140,6 +141,11 @@ int main(int argc, char** argv) {
   SessionChanges ch_override;
   double cars_moved = -1, cars_removed = -1, cars_added = -1, foliage = -1, clutter = -1;
   bool labels = false;
+  bool camera = false, camera_depth = false;
+  int cam_every = 1;
+  bool cam_rear = false;
+  CameraConfig cam_cfg;
+  std::string lighting, image_format = "png";
   gen->add_option("--preset", preset, "LiDAR preset: hdl64, os1-64, os2-128, vlp16, xt32")->capture_default_str();
   std::string platform = "car";
   gen->add_option("--platform", platform,
@@ -166,6 +172,26 @@ int main(int argc, char** argv) {
   gen->add_option("--clutter", clutter, "fraction of clutter removed/added");
   gen->add_option("--threads", threads, "ray-casting threads (output does not depend on it)")->capture_default_str();
   gen->add_flag("--labels", labels, "also write labels/NNNNNN.label (SemanticKITTI class | object id << 16)");
+  gen->add_flag("--camera", camera,
+                "also render a pinhole camera beside the LiDAR: image_2/NNNNNN.png, KITTI calib.txt (P0..P3, Tr) "
+                "and camera poses in poses.txt");
+  gen->add_option("--camera-width", cam_cfg.width, "camera image width [px]")->capture_default_str();
+  gen->add_option("--camera-height", cam_cfg.height, "camera image height [px]")->capture_default_str();
+  gen->add_option("--camera-hfov-deg", cam_cfg.hfov_deg, "camera horizontal field of view [deg]")
+      ->capture_default_str();
+  gen->add_option("--lighting", lighting,
+                  "camera lighting: day, dusk, overcast (default: day for session 0, "
+                  "then dusk and overcast in turn), jittered per session");
+  gen->add_option("--image-format", image_format, "camera image files: png (after a JPEG round trip) or jpg")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"png", "jpg"}));
+  gen->add_flag("--camera-rear", cam_rear,
+                "with --camera: also a camera looking back, image_rear/ + calib_rear.txt (mapping sessions: "
+                "keyframes for vehicles driving either way)");
+  gen->add_option("--camera-every", cam_every, "with --camera: render every Nth scan only")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  gen->add_flag("--camera-depth", camera_depth, "with --camera: also depth_2/NNNNNN.png (16-bit millimetres)");
   gen->add_option("--out", out_dir, "output folder")->required();
 
   // ----------------------------------------------------------------- realism
@@ -236,13 +262,33 @@ int main(int argc, char** argv) {
     sc.scan.threads = threads;
     sc.scan.weather.rate = weather >= 0 ? weather : (session_index > 0 ? 0.002 : 0.0);
     sc.write_labels = labels;
+    for (const char* opt : {"--camera-width", "--camera-height", "--camera-hfov-deg", "--lighting", "--image-format",
+                            "--camera-depth", "--camera-every", "--camera-rear"})
+      if (gen->count(opt) && !camera) return Fail(std::string(opt) + " needs --camera");
+    if (camera) {
+      if (lighting.empty()) lighting = session_index == 0 ? "day" : session_index % 2 == 1 ? "dusk" : "overcast";
+      auto look = CameraLookPreset(lighting);
+      if (!look) return Fail(look.error());
+      Status st = CheckCameraConfig(cam_cfg);
+      if (!st.ok()) return Fail(st.error());
+      sc.camera = cam_cfg;
+      sc.look = JitterLook(*look, Hash(seed, 0x1167ull, session_index));
+      sc.image_format = image_format;
+      sc.write_depth = camera_depth;
+      sc.camera_every = cam_every;
+      sc.camera_rear = cam_rear;
+    }
     std::fprintf(stderr,
                  "cairn-sim: world %.0f m of route, %zu buildings, %zu trees, %zu cars, %zu objects; "
                  "session %d, %s, %zu scans -> %s\n",
                  world.route.length(), world.Count(ObjectKind::kBuilding), world.Count(ObjectKind::kTree),
                  world.Count(ObjectKind::kCar), world.objects.size(), session_index, preset.c_str(), selected->size(),
                  out_dir.c_str());
-    Progress progress("scans");
+    if (camera)
+      std::fprintf(stderr, "cairn-sim: camera %dx%d, %.0f deg, lighting %s (sun az %.0f el %.0f deg), %s\n",
+                   cam_cfg.width, cam_cfg.height, cam_cfg.hfov_deg, lighting.c_str(), sc.look.sun_azimuth_deg,
+                   sc.look.sun_elevation_deg, image_format.c_str());
+    Progress progress(camera ? "scans+images" : "scans");
     Status st =
         WriteKittiSequence(world, loaded->route, *selected, sc, out_dir, [&](size_t d, size_t t) { progress(d, t); });
     if (!st.ok()) return Fail(st.error());

@@ -43,6 +43,15 @@ struct LocalizeOptions {
 };
 int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o);
 
+struct LocalizeImagesOptions {
+  std::string dir;   // KITTI image_2/ + calib.txt, or TUM rgb/
+  size_t every = 1;
+  uint32_t top_k = 0;
+  double recall_radius_m = 25.0;
+  double fx = 0, fy = 0, cx = 0, cy = 0;  // > 0: override the folder's calibration
+};
+int RunLocalizeImages(const GlobalOptions& g, const LocalizeImagesOptions& o);
+
 struct FetchOptions {
   std::string around;  // "X,Y" in the map frame, metres
   double radius_m = 50.0;

@@ -3,6 +3,7 @@
 //   cairn [--server HOST:PORT] [--deadline-s S] sessions | info | health [--wait-s S]
 //   cairn ingest DIR --session NAME [--sensor S] [--no-commit] [--model W]
 //   cairn localize DIR [--every N] [--csv out.csv] [--raw]
+//   cairn localize-images DIR [--every N] [--fx F --fy F --cx C --cy C]
 //   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap] [--encoding learned --model W]
 //
 // Exit codes: 0 ok, 1 the server refused or failed, 2 bad arguments or
@@ -113,6 +114,26 @@ void AddIngest(CLI::App& app, IngestOptions& o) {
                   "reference scan encoded, which the server describes for single-scan queries (about 20 kB each)");
 }
 
+void AddLocalizeImages(CLI::App& app, LocalizeImagesOptions& o) {
+  auto* cmd = app.add_subcommand("localize-images",
+                                 "Camera queries: send the images of a folder one by one over the Localize "
+                                 "stream (no point clouds) and print one line per result; with ground truth, "
+                                 "Recall@1 and the reliable priors' errors at the end.");
+  cmd->add_option("DIR", o.dir,
+                  "KITTI layout (image_2/NNNNNN.png + calib.txt with P2 and Tr, optional poses.txt) or a TUM "
+                  "RGB-D folder (rgb/*.png, optional groundtruth.txt; give the intrinsics)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  cmd->add_option("--every", o.every, "Send every N-th image")->capture_default_str()->check(CLI::PositiveNumber);
+  cmd->add_option("--top-k", o.top_k, "Candidates per result (0: the server's default)")->capture_default_str();
+  cmd->add_option("--recall-radius-m", o.recall_radius_m, "A top-1 submap this close to the true position is a hit")
+      ->capture_default_str();
+  cmd->add_option("--fx", o.fx, "Focal length x, pixels (overrides calib.txt)");
+  cmd->add_option("--fy", o.fy, "Focal length y, pixels");
+  cmd->add_option("--cx", o.cx, "Principal point x, pixels");
+  cmd->add_option("--cy", o.cy, "Principal point y, pixels");
+}
+
 void AddLocalize(CLI::App& app, LocalizeOptions& o) {
   auto* cmd = app.add_subcommand("localize",
                                  "Stream the scans of a folder over the Localize stream, as fast as the "
@@ -218,7 +239,9 @@ int main(int argc, char** argv) {
   LocalizeOptions localize;
   FetchOptions fetch;
   AddIngest(app, ingest);
+  LocalizeImagesOptions localize_images;
   AddLocalize(app, localize);
+  AddLocalizeImages(app, localize_images);
   AddFetch(app, fetch);
   try {
     app.parse(argc, argv);
@@ -232,5 +255,6 @@ int main(int argc, char** argv) {
   if (app.got_subcommand("health")) return RunHealth(g, health_wait_s);
   if (app.got_subcommand("ingest")) return RunIngest(g, ingest);
   if (app.got_subcommand("localize")) return RunLocalize(g, localize);
+  if (app.got_subcommand("localize-images")) return RunLocalizeImages(g, localize_images);
   return RunFetch(g, fetch);
 }

@@ -3,7 +3,9 @@
 
 Connects to a cairn-server, prints GetMapInfo, then runs one QueryPlace
 with a KITTI .bin scan (packed float32 x, y, z, intensity) sent as raw
-points. Needs Debian's python3-grpcio and python3-protobuf, and the stubs
+points, or with a camera image (--image: a JPEG or PNG sent as it is, with
+its intrinsics; the server extracts the features, so no image library is
+needed here). Needs Debian's python3-grpcio and python3-protobuf, and the stubs
 generated from proto/cairn/v1/cairn.proto on PYTHONPATH (the build makes
 them in build/client/python/gen; see README.md next to this file).
 
@@ -41,10 +43,41 @@ def read_kitti_bin(path):
         return n, data
 
 
+def image_size(data):
+    """(width, height) of a PNG (IHDR) or JPEG (start-of-frame marker)."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return struct.unpack(">II", data[16:24])
+    if data[:2] == b"\xff\xd8":
+        i = 2
+        while i + 9 < len(data) and data[i] == 0xFF:
+            marker, length = data[i + 1], struct.unpack(">H", data[i + 2:i + 4])[0]
+            if marker in (0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF):
+                h, w = struct.unpack(">HH", data[i + 5:i + 9])
+                return w, h
+            i += 2 + length
+    raise ValueError("not a PNG or JPEG image (no size found)")
+
+
+def camera_scan(path, fx, fy, cx, cy, top_k):
+    with open(path, "rb") as f:
+        data = f.read()
+    w, h = image_size(data)
+    image = cairn_pb2.CameraImage(
+        camera_id="camera", encoding="png" if data[:4] == b"\x89PNG" else "jpeg", data=data,
+        intrinsics=cairn_pb2.CameraIntrinsics(width_px=w, height_px=h, fx_px=fx, fy_px=fy, cx_px=cx, cy_px=cy))
+    return cairn_pb2.Scan(sequence=1, top_k=top_k, images=[image]), f"{w}x{h} image, {len(data)} bytes"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--server", default="127.0.0.1:50051", help="HOST:PORT of cairn-server")
-    ap.add_argument("--scan", required=True, help="KITTI velodyne .bin scan to localize")
+    what = ap.add_mutually_exclusive_group(required=True)
+    what.add_argument("--scan", help="KITTI velodyne .bin scan to localize")
+    what.add_argument("--image", help="JPEG or PNG camera image to localize (a camera-only query)")
+    ap.add_argument("--fx", type=float, default=0.0, help="--image: focal length x, pixels")
+    ap.add_argument("--fy", type=float, default=0.0, help="--image: focal length y, pixels")
+    ap.add_argument("--cx", type=float, default=0.0, help="--image: principal point x, pixels")
+    ap.add_argument("--cy", type=float, default=0.0, help="--image: principal point y, pixels")
     ap.add_argument("--top-k", type=int, default=0, help="candidates to return (0: server default)")
     ap.add_argument("--deadline-s", type=float, default=60.0, help="per call")
     ap.add_argument("--connect-timeout-s", type=float, default=10.0)
@@ -72,16 +105,22 @@ def main():
         for s in info.sessions:
             print(f"session {s.id} ({s.name}, {s.sensor}): {cairn_pb2.SessionState.Name(s.state)}")
 
-        count, xyzi = read_kitti_bin(args.scan)
-        scan = cairn_pb2.Scan(sequence=1, top_k=args.top_k,
-                              cloud=cairn_pb2.PointCloud(raw=cairn_pb2.RawPoints(point_count=count, xyzi_f32le=xyzi)))
+        if args.image:
+            scan, desc = camera_scan(args.image, args.fx, args.fy, args.cx, args.cy, args.top_k)
+        else:
+            count, xyzi = read_kitti_bin(args.scan)
+            desc = f"{count} points"
+            scan = cairn_pb2.Scan(sequence=1, top_k=args.top_k,
+                                  cloud=cairn_pb2.PointCloud(raw=cairn_pb2.RawPoints(point_count=count,
+                                                                                     xyzi_f32le=xyzi)))
         resp = stub.QueryPlace(cairn_pb2.QueryPlaceRequest(scan=scan), timeout=args.deadline_s)
     except grpc.RpcError as err:
         print(f"cairn_example: {err.code().name}: {err.details()}", file=sys.stderr)
         return 3 if err.code() in (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.DEADLINE_EXCEEDED) else 1
 
     r = resp.result
-    print(f"query {args.scan}: {count} points, {len(r.candidates)} candidates, "
+    print(f"query {args.image or args.scan}: {desc}, {cairn_pb2.DescriptorKind.Name(r.descriptor_kind)}, "
+          f"{len(r.candidates)} candidates, "
           f"{r.timing.server_total_ms:.1f} ms on the server")
     for c in r.candidates:
         print(f"  rank {c.rank} {c.submap_id} (session {c.session_id}) descriptor {c.descriptor_distance:.3f} "

@@ -11,7 +11,8 @@ std::string SubmapId(const std::string& session_id, uint64_t sequence) {
 }
 
 Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::string& session_id,
-                                      const DracoEncodeConfig& codec, const PlaceConfig* place) {
+                                      const DracoEncodeConfig& codec, const PlaceConfig* place,
+                                      const std::vector<CameraFrame>* frames) {
   auto geometry = EncodeDraco(built.cloud, codec);
   if (!geometry) return MakeError(geometry.error());
   SubmapRecord r;
@@ -27,6 +28,12 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
     if (!d) return MakeError("submap " + r.meta.id + ": " + d.error());
     r.descriptors = std::move(d->descriptors);
     r.local_features = std::move(d->local_features);
+    if (frames && !frames->empty()) {
+      auto images = ComputeImageDescriptors(built.cloud, *frames, *place);
+      if (!images) return MakeError("submap " + r.meta.id + ": " + images.error());
+      r.descriptors.merge(images->descriptors);
+      r.local_features.merge(images->local_features);
+    }
   }
   return r;
 }

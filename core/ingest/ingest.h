@@ -7,6 +7,7 @@
 #include <string>
 
 #include "codec/draco_codec.h"
+#include "localize/camera_localizer.h"
 #include "localize/place_map.h"
 #include "map/submap_builder.h"
 #include "store/map_store.h"
@@ -17,9 +18,11 @@ namespace cairn {
 std::string SubmapId(const std::string& session_id, uint64_t sequence);
 
 // Encodes the geometry and, unless `place` is null, computes the place
-// descriptors and local features stored with it.
+// descriptors and local features stored with it, and those of the camera
+// keyframes in `frames` (placed in the submap frame) when given.
 Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::string& session_id,
-                                      const DracoEncodeConfig& codec = {}, const PlaceConfig* place = nullptr);
+                                      const DracoEncodeConfig& codec = {}, const PlaceConfig* place = nullptr,
+                                      const std::vector<CameraFrame>* frames = nullptr);
 
 // The query-side map of every committed submap in `store`, with geometry
 // decoded from the store on demand.

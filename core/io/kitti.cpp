@@ -3,7 +3,9 @@
 #include <cmath>
 #include <cstdio>
 #include <algorithm>
+#include <array>
 #include <cstring>
+#include <optional>
 
 #include "io/text.h"
 
@@ -87,23 +89,63 @@ Status WriteKittiPoses(const std::string& path, const std::vector<Pose>& poses) 
 
 namespace cairn {
 
-Result<Pose> ReadKittiCalibTr(const std::string& path) {
-  auto text = ReadFileBytes(path, 1 << 20);
-  if (!text) return MakeError(text.error());
-  LineReader lines(*text);
+namespace {
+
+// The 12 numbers of the first calib.txt row named one of `names`; none when absent.
+using CalibRow = std::optional<std::array<double, 12>>;
+Result<CalibRow> FindCalibRow(const std::string& text, const std::string& path,
+                              std::initializer_list<std::string_view> names) {
+  LineReader lines(text);
   std::string_view line;
   while (lines.Next(&line)) {
     auto f = SplitFields(line, false);
-    if (f.empty() || (f[0] != "Tr:" && f[0] != "Tr_velo_cam:")) continue;
-    if (f.size() != 13) return LineError(path, lines.line_number(), "Tr needs 12 numbers");
+    if (f.empty() || std::find(names.begin(), names.end(), f[0]) == names.end()) continue;
+    const std::string key(f[0].substr(0, f[0].size() - 1));
+    if (f.size() != 13) return LineError(path, lines.line_number(), key + " needs 12 numbers");
     std::array<double, 12> row{};
     for (size_t i = 0; i < 12; ++i)
-      if (!ParseFiniteDouble(f[i + 1], &row[i])) return LineError(path, lines.line_number(), "Tr has a bad number");
-    auto pose = PoseFromKittiRow(row);
-    if (!pose) return LineError(path, lines.line_number(), pose.error());
-    return *pose;
+      if (!ParseFiniteDouble(f[i + 1], &row[i])) return LineError(path, lines.line_number(), key + " has a bad number");
+    return CalibRow(row);
   }
-  return Pose(Pose::Identity());
+  return CalibRow();
+}
+
+Result<Pose> CalibTr(const std::string& text, const std::string& path) {
+  auto row = FindCalibRow(text, path, {"Tr:", "Tr_velo_cam:"});
+  if (!row) return MakeError(row.error());
+  if (!*row) return Pose(Pose::Identity());
+  auto pose = PoseFromKittiRow(**row);
+  if (!pose) return MakeError(path + ": Tr: " + pose.error());
+  return *pose;
+}
+
+}  // namespace
+
+Result<Pose> ReadKittiCalibTr(const std::string& path) {
+  auto text = ReadFileBytes(path, 1 << 20);
+  if (!text) return MakeError(text.error());
+  return CalibTr(*text, path);
+}
+
+Result<KittiCamera> ReadKittiCamera(const std::string& path) {
+  auto text = ReadFileBytes(path, 1 << 20);
+  if (!text) return MakeError(text.error());
+  auto tr = CalibTr(*text, path);
+  if (!tr) return MakeError(tr.error());
+  auto row = FindCalibRow(*text, path, {"P2:"});
+  if (!row) return MakeError(row.error());
+  if (!*row) return MakeError(path + ": no P2 line (the colour camera's projection)");
+  const std::array<double, 12>& p = **row;
+  KittiCamera c;
+  c.fx = p[0];
+  c.cx = p[2];
+  c.fy = p[5];
+  c.cy = p[6];
+  if (!(c.fx > 0 && c.fy > 0)) return MakeError(path + ": P2's focal lengths must be positive");
+  // P2 = K [I | t]: camera 2 sees a camera-0 point X at X + t.
+  const Eigen::Vector3d t((p[3] - c.cx * p[11]) / c.fx, (p[7] - c.cy * p[11]) / c.fy, p[11]);
+  c.camera_in_lidar = tr->inverse() * Eigen::Translation3d(-t);
+  return c;
 }
 
 Result<KittiSequence> OpenKittiSequence(const std::string& dir) {

@@ -31,6 +31,13 @@ namespace cairn {
 // poses.txt gives camera poses; LiDAR poses are Tr^-1 * P * Tr. Identity
 // when the file has no Tr line (simulated data writes identity).
 Result<Pose> ReadKittiCalibTr(const std::string& path);
+// The colour camera "image_2" of a KITTI calib.txt: P2's intrinsics, and
+// the camera's pose in the LiDAR frame (Tr^-1 with P2's baseline term).
+struct KittiCamera {
+  double fx = 0, fy = 0, cx = 0, cy = 0;
+  Pose camera_in_lidar = Pose::Identity();  // camera-frame points -> LiDAR frame
+};
+Result<KittiCamera> ReadKittiCamera(const std::string& calib_path);
 // Scans and LiDAR poses of a KITTI odometry folder (velodyne/, poses.txt,
 // optional calib.txt and times.txt).
 struct KittiSequence {

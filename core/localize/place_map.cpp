@@ -17,6 +17,7 @@ const char* ToString(DescriptorKind k) {
     case DescriptorKind::kScanContext: return kScanContextKind;
     case DescriptorKind::kRetriever: return kRetrieverKind;
     case DescriptorKind::kFusion: return "fusion";
+    case DescriptorKind::kImage: return "image";
   }
   return "unknown";
 }
@@ -25,7 +26,31 @@ Result<DescriptorKind> ParseDescriptorKind(const std::string& name) {
   if (name == kScanContextKind) return DescriptorKind::kScanContext;
   if (name == kRetrieverKind) return DescriptorKind::kRetriever;
   if (name == "fusion") return DescriptorKind::kFusion;
-  return MakeError("unknown descriptor kind '" + name + "'; use scan_context, retriever or fusion");
+  if (name == "image") return DescriptorKind::kImage;
+  return MakeError("unknown descriptor kind '" + name + "'; use scan_context, retriever, fusion or image");
+}
+
+Result<std::vector<DescriptorVector>> DeserializeDescriptorVectors(std::string_view blob) {
+  std::vector<DescriptorVector> out;
+  while (!blob.empty()) {
+    if (blob.size() < 12) return MakeError("descriptor vectors: a truncated record");
+    uint32_t dim = 0;
+    std::memcpy(&dim, blob.data() + 4, 4);
+    const size_t n = 12 + 4 * static_cast<size_t>(dim);
+    if (dim > (1u << 20) || blob.size() < n) return MakeError("descriptor vectors: a truncated record");
+    auto d = DeserializeDescriptorVector(blob.substr(0, n));
+    if (!d) return MakeError(d.error());
+    out.push_back(std::move(d).value());
+    blob.remove_prefix(n);
+  }
+  return out;
+}
+
+std::string ImageBagId(const std::string& submap_id, int k) { return submap_id + "#" + std::to_string(k); }
+
+std::string SubmapOfImageBag(const std::string& bag_id) {
+  const size_t at = bag_id.rfind('#');
+  return at == std::string::npos ? bag_id : bag_id.substr(0, at);
 }
 
 std::string SerializeDescriptorVector(const DescriptorVector& d) {
@@ -202,7 +227,8 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
       loader_(std::move(loader)),
       ring_index_(RingKeySize(config.scan_context), config.hnsw),
       retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
-      retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw) {}
+      retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
+      image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1, config.hnsw) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -258,13 +284,31 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
     if (!d) return MakeError("submap '" + meta.id + "': " + kRetrieverScanKind + ": " + d.error());
     if (d->model == config_.learned->fingerprint && d->v.size() == retriever.size()) retriever_scan = std::move(d->v);
   }
+  std::shared_ptr<const AnchoredFeatures> image_features;
+  std::vector<Eigen::VectorXf> bags;
+  if (auto ib = local_features.find(kImageFeaturesKind); ib != local_features.end()) {
+    auto f = DeserializeAnchoredFeatures(ib->second);
+    if (!f) return MakeError("submap '" + meta.id + "': " + f.error());
+    image_features = std::make_shared<const AnchoredFeatures>(std::move(f).value());
+    if (config_.vocabulary) {
+      auto bb = descriptors.find(kImageBowKind);
+      if (bb != descriptors.end())
+        if (auto d = DeserializeDescriptorVectors(bb->second); d.ok())
+          for (auto& v : *d)
+            if (v.model == config_.vocabulary->fingerprint && v.v.size() == image_index_.dim()) bags.push_back(std::move(v.v));
+      if (bags.empty())  // another vocabulary's words: one bag again from the anchored features
+        bags.push_back(BagOfWords(*config_.vocabulary, image_features->descriptors));
+    }
+  }
   if (auto st = ring_index_.Add(meta.id, sc->ring_key); !st) return st;
+  for (size_t k = 0; k < bags.size(); ++k)
+    if (auto st = image_index_.Add(ImageBagId(meta.id, static_cast<int>(k)), bags[k]); !st) return st;
   if (retriever.size() > 0)
     if (auto st = retriever_index_.Add(meta.id, retriever); !st) return st;
   if (retriever_scan.size() > 0)
     if (auto st = retriever_scan_index_.Add(meta.id, retriever_scan); !st) return st;
-  submaps_.push_back(
-      {meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever), std::move(retriever_scan)});
+  submaps_.push_back({meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever),
+                      std::move(retriever_scan), std::move(image_features), static_cast<int>(bags.size())});
   return Status::Ok();
 }
 
@@ -273,6 +317,7 @@ std::vector<std::string> PlaceMap::descriptor_kinds() const {
   if (!submaps_.empty()) kinds.push_back(kScanContextKind);
   if (retriever_complete()) kinds.push_back(kRetrieverKind);
   if (retriever_complete() && retriever_scan_index_.size() == submaps_.size()) kinds.push_back(kRetrieverScanKind);
+  if (image_index_.size() > 0) kinds.push_back(kImageBowKind);
   return kinds;
 }
 

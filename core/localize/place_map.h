@@ -11,6 +11,8 @@
 #include <unordered_map>
 #include <vector>
 
+#include "camera/camera.h"
+#include "camera/vocabulary.h"
 #include "descriptors/local_features.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
@@ -38,8 +40,17 @@ inline constexpr const char* kRetrieverScanKind = "retriever_scan";
 // encoded in, so that a client can place the decoded points (GetSubmaps).
 inline constexpr const char* kLatentLevelingKind = "latent_leveling";
 
-// Which global descriptor retrieves candidates.
-enum class DescriptorKind { kScanContext, kRetriever, kFusion };
+// Camera keyframes of a submap: ORB features anchored in 3D by the submap's
+// own points (a local-feature blob, camera/camera.h), and the TF-IDF bag of
+// words of each keyframe (one DescriptorVector per keyframe, concatenated;
+// their model is the vocabulary's fingerprint). A front and a rear camera
+// are two bags: a query sees one view, and a merged bag would be neither.
+inline constexpr const char* kImageFeaturesKind = "orb_anchored";
+inline constexpr const char* kImageBowKind = "image_bow";
+
+// Which global descriptor retrieves candidates. kImage: the query's camera
+// images against the submaps' keyframes (bag of words, then PnP).
+enum class DescriptorKind { kScanContext, kRetriever, kFusion, kImage };
 const char* ToString(DescriptorKind k);
 Result<DescriptorKind> ParseDescriptorKind(const std::string& name);
 
@@ -79,6 +90,11 @@ struct PlaceConfig {
   // The learned path (training/, models/): when set, ingest stores each
   // submap's latent cloud and Retriever descriptor, and queries may use them.
   std::shared_ptr<const LearnedModel> learned;
+  // The camera path: with a vocabulary, submaps with keyframes are
+  // retrievable by images. Features are anchored at ingest with or without one.
+  std::shared_ptr<const Vocabulary> vocabulary;
+  ImageFeatureConfig image_features;
+  LiftConfig lift;
 };
 
 // A cloud as place descriptors see it: isolated returns removed, leveled to
@@ -148,6 +164,8 @@ struct MapSubmap {
   LocalFeatures features;
   Eigen::VectorXf retriever;       // empty when the submap has no learned representation
   Eigen::VectorXf retriever_scan;  // of its reference scan; empty when not stored
+  std::shared_ptr<const AnchoredFeatures> image_features;  // null: no keyframes
+  int image_bags = 0;  // keyframe bags in image_index(), ids "<submap id>#<k>"
 };
 
 // Blob of a learned global descriptor: magic "GDV1", u32 dim, u32 model
@@ -158,6 +176,11 @@ struct DescriptorVector {
 };
 std::string SerializeDescriptorVector(const DescriptorVector& d);
 Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob);
+// The image_bow blob: one or more descriptor vectors back to back.
+Result<std::vector<DescriptorVector>> DeserializeDescriptorVectors(std::string_view blob);
+// The image_index() id of a submap's k-th keyframe bag, and back.
+std::string ImageBagId(const std::string& submap_id, int k);
+std::string SubmapOfImageBag(const std::string& bag_id);
 
 // A direction of travel as a latent cloud records it: float, in [-pi, pi].
 float TravelYaw(double travel_yaw_rad);
@@ -196,7 +219,10 @@ class PlaceMap {
   // Retriever descriptors of the submaps' reference scans, where stored.
   const DescriptorIndex& retriever_scan_index() const { return retriever_scan_index_; }
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
-  // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it).
+  // Bags of words of the submaps' keyframes (ids ImageBagId; SubmapOfImageBag, then label()).
+  const DescriptorIndex& image_index() const { return image_index_; }
+  // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it),
+  // and "image_bow" when any submap has camera keyframes.
   std::vector<std::string> descriptor_kinds() const;
   // Whether every submap (at least one) has a Retriever descriptor of the configured weights.
   bool retriever_complete() const { return !submaps_.empty() && retriever_index_.size() == submaps_.size(); }
@@ -216,6 +242,7 @@ class PlaceMap {
   DescriptorIndex ring_index_;
   DescriptorIndex retriever_index_;
   DescriptorIndex retriever_scan_index_;
+  DescriptorIndex image_index_;
   size_t stale_learned_ = 0;
   size_t recomputed_features_ = 0;
 

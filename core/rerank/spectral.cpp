@@ -27,17 +27,25 @@ Verification VerifySpectral(const LocalFeatures& q, const LocalFeatures& c, cons
     sim.row(i).maxCoeff(&j);
     out.correspondences.push_back({static_cast<int>(i), static_cast<int>(j), 0.f});
   }
+  return VerifyCorrespondences(q.keypoints, c.keypoints, std::move(out.correspondences), config);
+}
+
+Verification VerifyCorrespondences(const std::vector<Eigen::Vector3f>& qk, const std::vector<Eigen::Vector3f>& ck,
+                                   std::vector<Correspondence> correspondences, const SpectralConfig& config) {
+  Verification out;
+  out.correspondences = std::move(correspondences);
   if (config.max_correspondences > 0 && out.correspondences.size() > static_cast<size_t>(config.max_correspondences))
     out.correspondences.resize(config.max_correspondences);
   const int n = static_cast<int>(out.correspondences.size());
+  if (n < 3) return out;
   const float inv_thr2 = 1.f / (config.length_threshold_m * config.length_threshold_m);
   Eigen::MatrixXf m = Eigen::MatrixXf::Zero(n, n);
   for (int a = 0; a < n; ++a) {
     const auto& ca = out.correspondences[a];
     for (int b = a + 1; b < n; ++b) {
       const auto& cb = out.correspondences[b];
-      const float dq = (q.keypoints[ca.query] - q.keypoints[cb.query]).norm();
-      const float dc = (c.keypoints[ca.candidate] - c.keypoints[cb.candidate]).norm();
+      const float dq = (qk[ca.query] - qk[cb.query]).norm();
+      const float dc = (ck[ca.candidate] - ck[cb.candidate]).norm();
       const float diff = dq - dc;
       const float v = 1.f - diff * diff * inv_thr2;
       if (v > 0.f) m(a, b) = m(b, a) = v;

@@ -29,6 +29,11 @@ struct Verification {
 
 Verification VerifySpectral(const LocalFeatures& query, const LocalFeatures& candidate,
                             const SpectralConfig& config = {});
+// The same scoring of correspondences found otherwise (e.g. ORB matches of
+// keypoints lifted to 3D): query[c.query] <-> candidate[c.candidate].
+Verification VerifyCorrespondences(const std::vector<Eigen::Vector3f>& query,
+                                   const std::vector<Eigen::Vector3f>& candidate,
+                                   std::vector<Correspondence> correspondences, const SpectralConfig& config = {});
 
 // Leading eigenvector of a symmetric non-negative matrix by power iteration
 // from the all-ones vector, unit norm.

@@ -11,6 +11,8 @@ get_filename_component(ROOT ${CMAKE_CURRENT_SOURCE_DIR}/../.. ABSOLUTE)
 find_package(Eigen3 3.3 REQUIRED CONFIG)
 find_package(draco REQUIRED CONFIG)
 find_package(Protobuf REQUIRED)
+find_package(JPEG REQUIRED)
+find_package(PNG REQUIRED)
 
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_compile_options(-O1 -g ${SAN} -fsanitize=fuzzer-no-link)
@@ -40,15 +42,22 @@ endif()
 target_include_directories(fuzz_core PUBLIC ${ROOT}/core ${ROOT} ${GEN})
 target_link_libraries(fuzz_core PUBLIC Eigen3::Eigen draco::draco protobuf::libprotobuf)
 
-foreach(t fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests)
+# The camera path's decoders: image_codec (libjpeg, libpng) and the
+# anchored-feature blob (lift.cpp, Eigen only). No OpenCV: image_features.cpp
+# and camera_pose.cpp stay out.
+add_library(fuzz_camera STATIC ${CORE}/camera/image_codec.cpp ${CORE}/camera/lift.cpp)
+target_link_libraries(fuzz_camera PUBLIC fuzz_core PRIVATE JPEG::JPEG PNG::PNG)
+
+foreach(t fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_images)
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE fuzz_core)
   target_link_options(${t} PRIVATE -fsanitize=fuzzer)
   target_compile_definitions(${t} PRIVATE CAIRN_SOURCE_DIR="${ROOT}")
 endforeach()
+target_link_libraries(fuzz_images PRIVATE fuzz_camera)
 
 # The seed corpus writer (not a fuzz target).
 add_executable(make_seeds make_seeds.cpp)
 target_include_directories(make_seeds PRIVATE ${ROOT}/tests)
-target_link_libraries(make_seeds PRIVATE fuzz_core)
+target_link_libraries(make_seeds PRIVATE fuzz_core fuzz_camera)
 target_compile_definitions(make_seeds PRIVATE CAIRN_SOURCE_DIR="${ROOT}")

@@ -7,6 +7,8 @@
 #include <string>
 
 #include "api/convert.h"
+#include "camera/camera.h"
+#include "camera/image_codec.h"
 #include "codec/draco_codec.h"
 #include "io/kitti.h"
 #include "io/pcd.h"
@@ -141,6 +143,31 @@ int main(int argc, char** argv) {
   gr.add_held_ids("seed/0");
   put(11, "get_region", gr);
   put(12, "get_map_info", v1::GetMapInfoRequest());
+  // fuzz_images: byte 0 picks the decoder (fuzz_images.cpp: 0 grey, 1 RGB,
+  // 2 header size, 3 16-bit depth PNG, 4 ANF1 blob).
+  const fs::path im = out / "fuzz_images";
+  Image8 rgb{12, 8, 3, {}};
+  for (int i = 0; i < rgb.width * rgb.height * 3; ++i) rgb.pixels.push_back(static_cast<uint8_t>(i * 37 + (i >> 3)));
+  Image8 grey{12, 8, 1, {}};
+  for (int i = 0; i < grey.width * grey.height; ++i) grey.pixels.push_back(static_cast<uint8_t>(i * 11));
+  const std::string png_rgb = EncodePng(rgb).value(), png_grey = EncodePng(grey).value();
+  const std::string jpg_rgb = EncodeJpeg(rgb, 90).value(), jpg_grey = EncodeJpeg(grey, 75).value();
+  Put(im, "png_rgb_as_grey", std::string(1, '\0') + png_rgb);
+  Put(im, "jpeg_rgb_as_grey", std::string(1, '\0') + jpg_rgb);
+  Put(im, "png_grey_as_rgb", std::string(1, '\1') + png_grey);
+  Put(im, "jpeg_grey_as_rgb", std::string(1, '\1') + jpg_grey);
+  Put(im, "jpeg_size", std::string(1, '\2') + jpg_rgb);
+  Put(im, "png_size", std::string(1, '\2') + png_rgb);
+  std::vector<uint16_t> depth(10 * 6);
+  for (size_t i = 0; i < depth.size(); ++i) depth[i] = static_cast<uint16_t>(i % 7 == 0 ? 0 : 500 + 97 * i);
+  Put(im, "depth_png16", std::string(1, '\3') + EncodePng16(depth, 10, 6).value());
+  AnchoredFeatures anchored;
+  for (int i = 0; i < 3; ++i) {
+    anchored.points.emplace_back(1.5f * i, -2.f + i, 4.f + 0.25f * i);
+    anchored.descriptors.push_back({0x0123456789abcdefull * (i + 1), ~0ull >> i, 0, 0xf0f0f0f0f0f0f0f0ull});
+  }
+  Put(im, "anf1", std::string(1, '\4') + SerializeAnchoredFeatures(anchored));
+  Put(im, "anf1_empty", std::string(1, '\4') + SerializeAnchoredFeatures({}));
   std::printf("make_seeds: corpus in %s\n", out.c_str());
   return 0;
 }

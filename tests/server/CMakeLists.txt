@@ -53,6 +53,9 @@ cairn_add_server_test(test_ingest_scans test_ingest_scans.cpp 180 cairn_ingest)
 cairn_add_server_test(test_server_config test_server_config.cpp 90)
 # The learned path over the service: Retriever / fusion queries, client-side latent queries.
 cairn_add_server_test(test_learned_service test_learned_service.cpp 180 cairn_store)
+# Camera queries over the service: TUM RGB-D keyframes, camera-only queries, bad images.
+cairn_add_server_test(test_camera_service test_camera_service.cpp 180 cairn_camera cairn_image ${OpenCV_LIBS})
+target_compile_definitions(test_camera_service PRIVATE CAIRN_PY_GEN="${CMAKE_BINARY_DIR}/client/python/gen")
 
 # The Python example client (client/python/) with stubs generated at build
 # time from the same .proto into the build dir, and a ctest that runs it

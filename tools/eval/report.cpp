@@ -38,6 +38,12 @@ constexpr MetricField kMetricFields[] = {
     {"reliable_ratio", &ConditionMetrics::reliable_ratio},
     {"reliable_wrong_ratio", &ConditionMetrics::reliable_wrong_ratio},
     {"nees_within_bound", &ConditionMetrics::nees_within_bound},
+    {"pose_success_fine", &ConditionMetrics::pose_success_fine},
+    {"pose_success_medium", &ConditionMetrics::pose_success_medium},
+    {"pose_success_coarse", &ConditionMetrics::pose_success_coarse},
+    {"reliable_error_m_median", &ConditionMetrics::reliable_error_m_median},
+    {"reliable_error_deg_median", &ConditionMetrics::reliable_error_deg_median},
+    {"reliable_wrong_5m_ratio", &ConditionMetrics::reliable_wrong_5m_ratio},
 };
 
 // nlohmann writes non-finite numbers as null already; being explicit keeps

@@ -38,6 +38,11 @@ struct ConditionMetrics {
   double reliable_ratio = 0.0;        // queries whose prior is flagged reliable (coverage)
   double reliable_wrong_ratio = 0.0;  // of the reliable priors, the wrong ones (NaN with none reliable)
   double nees_within_bound = 0.0;     // of the reliable right priors, NEES within the chi2(6) 95% bound 12.59
+  // Pose success as visual localization benchmarks report it: queries whose
+  // prior (reliable or not) lies within (0.25 m, 2 deg), (0.5 m, 5 deg), (5 m, 10 deg).
+  double pose_success_fine = 0.0, pose_success_medium = 0.0, pose_success_coarse = 0.0;
+  double reliable_error_m_median = 0.0, reliable_error_deg_median = 0.0;  // over the reliable priors
+  double reliable_wrong_5m_ratio = 0.0;  // of the reliable priors, those off by more than 5 m
   bool operator==(const ConditionMetrics&) const = default;
 };
 

@@ -1,5 +1,6 @@
 #include "sim/session.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -107,6 +108,42 @@ Status WriteText(const std::string& path, const std::string& text) {
   return Status::Ok();
 }
 
+std::string CalibRow(const char* name, const Eigen::Matrix<double, 3, 4>& m) {
+  std::string out = name;
+  char buf[32];
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 4; ++c) {
+      std::snprintf(buf, sizeof buf, " %.12e", m(r, c) + 0.0);  // no "-0"
+      out += buf;
+    }
+  return out + "\n";
+}
+
+// KITTI calib.txt: P0..P3 are [K | 0] (one camera, so all alike), Tr the
+// velodyne -> camera transform.
+std::string CalibText(const CameraConfig& cam) {
+  Eigen::Matrix<double, 3, 4> p = Eigen::Matrix<double, 3, 4>::Zero();
+  p.leftCols<3>() = CameraIntrinsics(cam);
+  const Eigen::Matrix<double, 3, 4> tr = VeloToCamera(cam).matrix().topRows<3>();
+  return CalibRow("P0:", p) + CalibRow("P1:", p) + CalibRow("P2:", p) + CalibRow("P3:", p) + CalibRow("Tr:", tr);
+}
+
+// The camera turned to look back: 180 degrees about the sensor's z axis.
+CameraConfig RearCamera(const CameraConfig& front) {
+  CameraConfig rear = front;
+  rear.camera_in_sensor = Pose(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitZ())) * front.camera_in_sensor;
+  return rear;
+}
+
+Status CheckCamera(const SessionConfig& config) {
+  if (!config.camera) return Status::Ok();
+  Status st = CheckCameraConfig(*config.camera);
+  if (!st.ok()) return st;
+  if (config.image_format != "png" && config.image_format != "jpg")
+    return MakeError("image format must be png or jpg, not '" + config.image_format + "'");
+  return Status::Ok();
+}
+
 Status WriteLabels(const std::string& path, const Scan& scan) {
   std::string b(scan.surface.size() * 4, '\0');
   for (size_t i = 0; i < scan.surface.size(); ++i) {
@@ -132,6 +169,21 @@ Status WriteKittiSequence(const World& world, const std::vector<StampedPose>& ro
     fs::create_directories(fs::path(out_dir) / "labels", ec);
     if (ec) return MakeError("cannot create " + out_dir + "/labels: " + ec.message());
   }
+  Status cam_ok = CheckCamera(config);
+  if (!cam_ok.ok()) return cam_ok;
+  std::unique_ptr<SimScene> cam_scene;
+  if (config.camera) {
+    std::vector<std::string> subs{"image_2"};
+    if (config.write_depth) subs.push_back("depth_2");
+    if (config.camera_rear) subs.push_back("image_rear");
+    for (const std::string& sub : subs) {
+      fs::create_directories(fs::path(out_dir) / sub, ec);
+      if (ec) return MakeError("cannot create " + out_dir + "/" + sub + ": " + ec.message());
+    }
+    auto cs = SimScene::Create(world, 200);
+    if (!cs) return MakeError(cs.error());
+    cam_scene = std::move(*cs);
+  }
   auto scene = SimScene::Create(world);
   if (!scene) return MakeError(scene.error());
   const double reach = config.lidar.crop_range_m > 0 ? std::min(config.lidar.crop_range_m, config.lidar.max_range_m)
@@ -153,16 +205,46 @@ Status WriteKittiSequence(const World& world, const std::vector<StampedPose>& ro
       st = WriteLabels((fs::path(out_dir) / "labels" / label).string(), scan);
       if (!st.ok()) return st;
     }
+    if (config.camera && k % std::max(1, config.camera_every) == 0) {
+      st = cam_scene->Focus(sp.pose.translation().head<2>(), config.camera->far_m);
+      if (!st.ok()) return st;
+      const CameraImage img = RenderCamera(*cam_scene, sp.pose, *config.camera, config.look,
+                                           Hash(config.scan.seed, 0xca3e7aull, selected[k]), config.scan.threads);
+      const std::string stem = name.substr(0, name.size() - 4);
+      st = WriteCameraImage(img, (fs::path(out_dir) / "image_2" / (stem + "." + config.image_format)).string(),
+                            config.look.jpeg_quality);
+      if (!st.ok()) return st;
+      if (config.write_depth) {
+        st = WriteDepthPng16(img, (fs::path(out_dir) / "depth_2" / (stem + ".png")).string());
+        if (!st.ok()) return st;
+      }
+      if (config.camera_rear) {
+        const CameraImage rear = RenderCamera(*cam_scene, sp.pose, RearCamera(*config.camera), config.look,
+                                              Hash(config.scan.seed, 0x4ea7ull, selected[k]), config.scan.threads);
+        st = WriteCameraImage(rear, (fs::path(out_dir) / "image_rear" / (stem + "." + config.image_format)).string(),
+                              config.look.jpeg_quality);
+        if (!st.ok()) return st;
+      }
+    }
     poses.push_back(sp.pose);
     char buf[64];
     std::snprintf(buf, sizeof buf, "%.6e\n", (sp.time_ns - route.front().time_ns) * 1e-9);
     times += buf;
     if (progress) progress(k + 1, selected.size());
   }
+  if (config.camera) {  // KITTI's poses.txt holds camera poses: Tr * P_lidar * Tr^-1
+    const Pose tr = VeloToCamera(*config.camera), tr_inv = tr.inverse();
+    for (Pose& p : poses) p = tr * p * tr_inv;
+  }
   Status st = WriteKittiPoses((fs::path(out_dir) / "poses.txt").string(), poses);
   if (!st.ok()) return st;
   st = WriteText((fs::path(out_dir) / "times.txt").string(), times);
   if (!st.ok()) return st;
+  if (config.camera && config.camera_rear) {
+    Status st = WriteText((fs::path(out_dir) / "calib_rear.txt").string(), CalibText(RearCamera(*config.camera)));
+    if (!st.ok()) return st;
+  }
+  if (config.camera) return WriteText((fs::path(out_dir) / "calib.txt").string(), CalibText(*config.camera));
   // KITTI calib.txt: camera projections are meaningless here; Tr (velodyne
   // to camera 0) is the identity so poses.txt is the LiDAR pose.
   const std::string id =

@@ -1,0 +1,79 @@
+#pragma once
+// The pose of a query image against one candidate's anchored features:
+// ORB matches (mutual nearest, ratio test), PnP with USAC/MAGSAC, then
+// Levenberg-Marquardt on the inliers, and the pose covariance from the
+// reprojection Jacobian and the inliers' residual.
+#include <Eigen/Core>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "camera/camera.h"
+
+namespace cairn {
+
+struct FeatureMatchConfig {
+  float ratio = 0.85f;   // best / second-best Hamming distance
+  int max_hamming = 70;  // of 256 bits
+  bool mutual = true;    // the map feature's nearest query feature is this one too
+};
+// (query index, map index) pairs.
+std::vector<std::pair<int, int>> MatchFeatures(const std::vector<OrbDescriptor>& query,
+                                               const std::vector<OrbDescriptor>& map,
+                                               const FeatureMatchConfig& config = {});
+
+struct CameraPoseConfig {
+  FeatureMatchConfig match;
+  int min_matches = 12;             // fewer: no pose is tried
+  double reprojection_px = 4.0;     // inlier threshold, at the image's own resolution
+  double confidence = 0.9999;
+  int max_iterations = 2000;
+  double min_pixel_sigma = 0.5;     // keypoints are not located better than this
+  // The reprojection covariance assumes independent keypoint errors (and
+  // exact anchors); this inflation calibrates it against ground truth. 4 put
+  // 92% of the reliable right priors within the chi2(6) 95% bound on the
+  // validation town (scripts/train-vocab.sh's sessions, which no benchmark
+  // uses; 1: 23%, 2: 46%).
+  double covariance_scale = 4.0;
+};
+
+struct CameraPose {
+  bool found = false;
+  Pose sensor_in_frame = Pose::Identity();  // the query's sensor in the anchor (submap) frame
+  int matches = 0, inliers = 0;
+  double rmse_px = 0;
+  // Of sensor_in_frame, [x y z roll pitch yaw] in the anchor frame
+  // (rotation as a perturbation on the left), metres and radians.
+  Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Identity();
+  std::vector<std::pair<int, int>> inlier_matches;  // (query, map) indices
+  std::string failure;  // why no pose was found
+};
+
+// camera.camera_in_sensor places the query camera in the query's sensor
+// frame (identity for a camera-only vehicle: the sensor is the camera).
+CameraPose EstimateCameraPose(const ImageFeatures& query, const AnchoredFeatures& map, const PinholeCamera& camera,
+                              const CameraPoseConfig& config = {});
+// The same from matches already made (MatchFeatures of query and map).
+CameraPose EstimateCameraPose(const ImageFeatures& query, const AnchoredFeatures& map, const PinholeCamera& camera,
+                              const std::vector<std::pair<int, int>>& matches, const CameraPoseConfig& config = {});
+
+// When a found pose is still not to be trusted. Thresholds are the
+// inliers a pose needs and how much its covariance may claim.
+struct CameraReliabilityConfig {
+  int min_inliers = 40;
+  double min_inlier_ratio = 0.25;  // of the matches
+  double max_position_sigma_m = 0.5;
+  double max_rotation_sigma_deg = 2.0;
+};
+// Empty when reliable, else the reason ("few_matches", "pnp_failed",
+// "few_inliers", "low_inlier_ratio", "uncertain_position", ...).
+std::string CameraPoseUnreliableReason(const CameraPose& pose, const CameraReliabilityConfig& config = {});
+
+// Covariance of the sensor pose (left perturbation in the points' frame)
+// from reprojection residuals of `points` (that frame) seen at `pixels`.
+Eigen::Matrix<double, 6, 6> ReprojectionCovariance(const std::vector<Eigen::Vector3d>& points,
+                                                   const std::vector<Eigen::Vector2d>& pixels,
+                                                   const PinholeCamera& camera, const Pose& sensor_in_frame,
+                                                   double min_pixel_sigma, double* rmse_px = nullptr);
+
+}  // namespace cairn

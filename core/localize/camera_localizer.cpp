@@ -1,0 +1,246 @@
+#include "localize/camera_localizer.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <set>
+
+namespace cairn {
+
+namespace {
+
+double Ms(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// A covariance of [x y z, rotation] in a submap frame, expressed in the map
+// frame the submap's origin rotates into.
+Eigen::Matrix<double, 6, 6> ToMapFrame(const Eigen::Matrix<double, 6, 6>& cov, const Pose& origin) {
+  Eigen::Matrix<double, 6, 6> r = Eigen::Matrix<double, 6, 6>::Zero();
+  r.topLeftCorner<3, 3>() = origin.linear();
+  r.bottomRightCorner<3, 3>() = origin.linear();
+  return r * cov * r.transpose();
+}
+
+// Features lifted by the frame's own depth image; errors name images[i].
+Result<AnchoredFeatures> LiftByDepth(const CameraFrame& frame, const ImageFeatures& f, const LiftConfig& config,
+                                     size_t i) {
+  auto d = DecodeDepthPng16(frame.depth_png16_mm);
+  if (!d) return MakeError("images[" + std::to_string(i) + "]." + d.error());
+  if (d->width != frame.camera.width || d->height != frame.camera.height)
+    return MakeError("images[" + std::to_string(i) + "].depth_png16_mm: its size differs from the image's");
+  return LiftFeaturesWithDepth(f, frame.camera, *d, config);
+}
+
+}  // namespace
+
+Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const std::vector<CameraFrame>& frames,
+                                                  const PlaceConfig& config) {
+  SubmapDescriptors out;
+  if (frames.empty()) return out;
+  AnchoredFeatures anchored;
+  std::string bags;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    auto f = ExtractImageFeatures(frames[i].image, frames[i].camera, config.image_features);
+    if (!f) return MakeError("images[" + std::to_string(i) + "]." + f.error());
+    // A keyframe with its own depth image is lifted by it, else by the submap's points.
+    Result<AnchoredFeatures> a = frames[i].depth_png16_mm.empty()
+                                     ? Result<AnchoredFeatures>(LiftFeatures(*f, frames[i].camera, cloud, config.lift))
+                                     : LiftByDepth(frames[i], *f, config.lift, i);
+    if (!a) return MakeError(a.error());
+    Append(anchored, *a);
+    if (config.vocabulary)
+      bags += SerializeDescriptorVector({BagOfWords(*config.vocabulary, f->descriptors), config.vocabulary->fingerprint});
+  }
+  out.local_features[kImageFeaturesKind] = SerializeAnchoredFeatures(anchored);
+  if (config.vocabulary) out.descriptors[kImageBowKind] = std::move(bags);
+  return out;
+}
+
+Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFrame>& frames, const PlaceConfig& config) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (!config.vocabulary) return MakeError("this server has no visual vocabulary: camera queries need one (--vocabulary)");
+  if (frames.empty()) return MakeError("images: a camera query needs at least one image");
+  ImageQueryFeatures q;
+  std::vector<OrbDescriptor> all;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    auto f = ExtractImageFeatures(frames[i].image, frames[i].camera, config.image_features);
+    if (!f) return MakeError("images[" + std::to_string(i) + "]." + f.error());
+    all.insert(all.end(), f->descriptors.begin(), f->descriptors.end());
+    AnchoredFeatures lifted;
+    if (!frames[i].depth_png16_mm.empty()) {
+      auto l = LiftByDepth(frames[i], *f, config.lift, i);
+      if (!l) return MakeError(l.error());
+      lifted = std::move(l).value();
+    }
+    q.lifted_from_depth.push_back(!frames[i].depth_png16_mm.empty());
+    q.lifted.push_back(std::move(lifted));
+    q.images.push_back(std::move(f).value());
+    q.cameras.push_back(frames[i].camera);
+  }
+  q.bow = BagOfWords(*config.vocabulary, all);
+  q.ms = Ms(t0);
+  return q;
+}
+
+Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryFeatures& query,
+                                          const QueryOptions& options, const CameraLocalizerConfig& config) {
+  if (map.image_index().size() == 0) return MakeError("no submap of this map has camera keyframes to match images against");
+  if (query.bow.size() != map.image_index().dim()) return MakeError("the query's bag of words has another vocabulary");
+  LocalizationResult result;
+  auto t0 = std::chrono::steady_clock::now();
+  const size_t top_k = options.top_k > 0 ? options.top_k : 25;
+  const size_t k = std::max(config.shortlist, top_k);
+  // Keyframe bags; a submap with several keyframes counts once, at its nearest bag.
+  const size_t bags_k = 3 * k;
+  std::vector<Neighbor> hits;
+  if (options.approx_position) {
+    std::vector<uint32_t> labels;
+    for (uint32_t l : map.Near(options.approx_position->x(), options.approx_position->y(), options.approx_radius_m))
+      for (int b = 0; b < map.submap(l).image_bags; ++b)
+        if (int64_t il = map.image_index().label(ImageBagId(map.submap(l).meta.id, b)); il >= 0)
+          labels.push_back(static_cast<uint32_t>(il));
+    hits = map.image_index().SearchAmong(query.bow, bags_k, labels);
+  } else {
+    hits = map.image_index().Search(query.bow, bags_k);
+  }
+  result.times.retrieval_ms = Ms(t0);
+  struct Scored {
+    Candidate c;
+    CameraPose pose;
+    size_t image = 0;
+    int depth_inliers = -1;  // -1: the query has no depth
+  };
+  std::vector<Scored> scored;
+  std::set<int64_t> seen;
+  for (const Neighbor& h : hits) {
+    const int64_t label = map.label(SubmapOfImageBag(map.image_index().id(h.label)));
+    if (label < 0 || !seen.insert(label).second || scored.size() >= k) continue;
+    const MapSubmap& s = map.submap(static_cast<uint32_t>(label));
+    Scored sc;
+    sc.c.label = static_cast<uint32_t>(label);
+    sc.c.submap_id = s.meta.id;
+    sc.c.session_id = s.meta.session_id;
+    sc.c.descriptor_distance = h.distance;
+    sc.c.scan_context_distance = -1.f;
+    scored.push_back(std::move(sc));
+  }
+
+  // PnP against the best few: inliers decide between them.
+  t0 = std::chrono::steady_clock::now();
+  const size_t verify = std::min(config.verify, scored.size());
+  for (size_t i = 0; i < verify; ++i) {
+    const MapSubmap& s = map.submap(scored[i].c.label);
+    if (!s.image_features) continue;
+    std::vector<std::pair<int, int>> matches;  // of the image kept, reused by the 3D check
+    for (size_t im = 0; im < query.images.size(); ++im) {
+      auto m = MatchFeatures(query.images[im].descriptors, s.image_features->descriptors, config.pose.match);
+      CameraPose p = EstimateCameraPose(query.images[im], *s.image_features, query.cameras[im], m, config.pose);
+      const bool better = p.found != scored[i].pose.found ? p.found : p.inliers > scored[i].pose.inliers;
+      if (im == 0 || better) {
+        scored[i].pose = std::move(p);
+        scored[i].image = im;
+        matches = std::move(m);
+      }
+    }
+    scored[i].c.verification_score = static_cast<float>(scored[i].pose.found ? scored[i].pose.inliers : 0);
+    // With depth, the matches must also keep their lengths in 3D: a
+    // look-alike facade can fit a PnP pose, rarely the same distances.
+    const AnchoredFeatures& lifted = query.lifted[scored[i].image];
+    if (!query.lifted_from_depth[scored[i].image]) continue;
+    scored[i].depth_inliers = 0;  // a depth image that anchors nothing confirms nothing
+    if (lifted.size() >= 3) {
+      std::vector<int> lifted_of(query.images[scored[i].image].size(), -1);
+      for (size_t k = 0; k < lifted.size(); ++k) lifted_of[lifted.keypoint[k]] = static_cast<int>(k);
+      std::vector<Correspondence> corr;
+      for (auto [qi, mi] : matches)
+        if (lifted_of[qi] >= 0) corr.push_back({lifted_of[qi], mi, 0.f});
+      const Verification v =
+          VerifyCorrespondences(lifted.points, s.image_features->points, std::move(corr), config.depth_verification);
+      scored[i].depth_inliers = static_cast<int>(v.inliers.size());
+    }
+    scored[i].c.verification_score =
+        std::min(scored[i].c.verification_score, static_cast<float>(scored[i].depth_inliers));
+  }
+  result.times.verification_ms = Ms(t0);
+  result.trigger_fired = verify > 0;
+  result.reranked = verify > 0;
+  const float strong = static_cast<float>(config.rerank_min_inliers);
+  std::stable_sort(scored.begin(), scored.begin() + static_cast<long>(verify), [&](const Scored& a, const Scored& b) {
+    const bool sa = a.c.verification_score >= strong, sb = b.c.verification_score >= strong;
+    if (sa != sb) return sa;
+    return sa && a.c.verification_score > b.c.verification_score;  // the weak keep the bag-of-words order
+  });
+  for (size_t i = 0; i < scored.size() && i < top_k; ++i) {
+    scored[i].c.rank = static_cast<int>(i);
+    result.candidates.push_back(scored[i].c);
+  }
+  if (scored.empty()) return result;
+
+  // The prior from the best verified candidate.
+  t0 = std::chrono::steady_clock::now();
+  const Scored& best = scored.front();
+  PosePrior& prior = result.prior;
+  prior.submap_id = best.c.submap_id;
+  prior.inliers = best.pose.inliers;
+  const Pose origin = map.submap(best.c.label).meta.origin;
+  if (best.pose.found) {
+    prior.valid = true;
+    prior.pose = origin * best.pose.sensor_in_frame;
+    prior.covariance = options.platform.covariance_scale * ToMapFrame(best.pose.covariance, origin);
+    prior.covariance = 0.5 * (prior.covariance + prior.covariance.transpose());
+    prior.fitness = best.pose.matches > 0 ? static_cast<double>(best.pose.inliers) / best.pose.matches : 0.0;
+    prior.rmse_m = 0;  // image residuals are in pixels: see rmse_px of the pose
+  }
+  std::string reason = CameraPoseUnreliableReason(best.pose, config.reliability);
+  if (reason.empty() && best.depth_inliers >= 0 && best.depth_inliers < config.reliability.min_inliers / 2)
+    reason = "depth_disagrees";
+  if (reason.empty() && (prior.pose.translation() - origin.translation()).head<2>().norm() > options.platform.max_prior_offset_m)
+    reason = "prior_far_from_submap";
+  if (reason.empty())
+    for (size_t i = 1; i < verify; ++i) {
+      const Scored& o = scored[i];
+      if (!o.pose.found || o.pose.inliers < config.ambiguity_ratio * best.pose.inliers) continue;
+      const Pose oo = map.submap(o.c.label).meta.origin;
+      const Pose other = oo * o.pose.sensor_in_frame;
+      if ((oo.translation() - origin.translation()).head<2>().norm() > config.place_radius_m &&
+          (other.translation() - prior.pose.translation()).norm() > config.distinct_m) {
+        reason = "ambiguous_place";
+        break;
+      }
+    }
+  prior.reliable = reason.empty();
+  prior.reason = reason;
+  result.times.pose_ms = Ms(t0);
+  result.times.descriptor_ms = query.ms;
+  return result;
+}
+
+void FuseCamera(LocalizationResult& lidar, const LocalizationResult& camera, double distinct_m, double distinct_deg) {
+  if (!camera.prior.reliable) return;
+  if (lidar.prior.reliable) {
+    const bool agree = (lidar.prior.pose.translation() - camera.prior.pose.translation()).norm() <= distinct_m &&
+                       RotationAngle(lidar.prior.pose, camera.prior.pose) * 180.0 / M_PI <= distinct_deg;
+    if (!agree) {
+      lidar.prior.reliable = false;
+      lidar.prior.reason = "camera_disagrees";
+    }
+    return;
+  }
+  lidar.prior = camera.prior;
+  const std::string& id = camera.prior.submap_id;
+  auto it = std::find_if(lidar.candidates.begin(), lidar.candidates.end(),
+                         [&](const Candidate& c) { return c.submap_id == id; });
+  Candidate top;
+  if (it != lidar.candidates.end()) {
+    top = *it;
+    lidar.candidates.erase(it);
+  } else {
+    top = camera.candidates.front();
+  }
+  lidar.candidates.insert(lidar.candidates.begin(), top);
+  for (size_t i = 0; i < lidar.candidates.size(); ++i) lidar.candidates[i].rank = static_cast<int>(i);
+  lidar.reranked = true;
+}
+
+}  // namespace cairn

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Camera queries on sim-boreas: scripts/eval-camera.sh OUTDIR
+#  map      the 2021-08-05 Boreas drive simulated with an HDL-64E, day light,
+#           front and rear 1280x960 keyframes every third scan (6 m)
+#  queries  the 2021-09-02 drive in a changed world: an OS1-64 at dusk and an
+#           HDL-64E under overcast sky, one front camera (image every 2nd scan)
+# Rows: image (camera only), <descriptor>/trigger (LiDAR), <descriptor>/trigger+camera
+# (the LiDAR answer checked by the camera); then bench_camera's latency per
+# 1280x960 JPEG. Rendering takes about 30 minutes on 2 cores (once: OUTDIR/sim
+# is reused), the evaluation about 10.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:?usage: scripts/eval-camera.sh OUTDIR}
+BOREAS=../shared/data/boreas_2session_poses
+S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
+S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
+VOCAB=${CAIRN_VOCABULARY:-models/cairn-vocab.safetensors}
+MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
+start=$(date +%s)
+scripts/build.sh --target cairn-sim cairn-eval bench_camera
+mkdir -p "$OUT/sim"
+gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --threads 2; }
+gen "$OUT/sim/dbr" --route "$S1" --session-index 0 --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
+gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10 --camera --camera-every 2
+gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10 --camera --camera-every 2
+DESC=(--descriptors scan_context --variants trigger)
+[ -f "$MODEL" ] && DESC=(--learned-model "$MODEL" --descriptors scan_context,fusion --variants trigger)
+build/tools/cairn-eval --benchmark sim-camera --database "$OUT/sim/dbr" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
+  --map "$OUT/sim-camera-map.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${DESC[@]}" \
+  --out "$OUT" --dump-priors "$OUT/sim-camera-priors.csv" | tee "$OUT/sim-camera.md"
+build/bench/bench_camera --map "$OUT/sim-camera-map.db" --queries "$OUT/sim/q1" --vocabulary "$VOCAB" \
+  | tee "$OUT/bench-camera.md"
+echo "eval-camera.sh: done in $(( $(date +%s) - start )) s"
