@@ -118,6 +118,50 @@ TEST(Spectral, FindsTheConsistentCorrespondences) {
   EXPECT_LT(VerifySpectral(a, scrambled, {0.5f, 20, 0}).score, 0.5f * v.score);
 }
 
+// The trigger's gate on verified candidates in descriptor order: places
+// 0 (the top-1's), 1, 2; candidates 0-1 in place 0, 2-3 in place 1, the rest in place 2.
+std::vector<Candidate> Verified(const std::vector<float>& scores) {
+  std::vector<Candidate> c(scores.size());
+  for (size_t i = 0; i < c.size(); ++i) {
+    c[i].descriptor_distance = 0.1f + 0.01f * static_cast<float>(i);
+    c[i].verification_score = scores[i];
+  }
+  return c;
+}
+
+TEST(Trigger, FiresOnlyForAPlaceTheFeaturesSingleOut) {
+  const std::vector<int> place = {0, 0, 1, 1, 2, 2, 2};
+  LocalizerConfig ungated;
+  ungated.trigger.margin = 0.f;
+  ungated.trigger.min_separation = 0.f;
+  const LocalizerConfig gated;  // the defaults
+  ASSERT_GT(gated.trigger.min_separation, 1.f);
+
+  // Flat scores, as across sensors: place 1 wins by a hair. Ungated, that
+  // hair reranks; gated, the descriptor order stands.
+  const auto flat = Verified({0.040f, 0.038f, 0.046f, 0.041f, 0.039f, 0.042f, 0.037f});
+  EXPECT_EQ(TriggerChallenger(flat, place, ungated), 1);
+  EXPECT_EQ(TriggerChallenger(flat, place, gated), 0);
+
+  // Place 2 holds a candidate whose consistency stands out of the top-k: it takes the top rank.
+  const auto standout = Verified({0.040f, 0.038f, 0.046f, 0.041f, 0.039f, 0.160f, 0.037f});
+  EXPECT_EQ(TriggerChallenger(standout, place, gated), 2);
+  EXPECT_EQ(TriggerChallenger(standout, place, ungated), 2);
+
+  // The top-1's own place is the most consistent: nothing to do, gated or not.
+  const auto top_best = Verified({0.160f, 0.038f, 0.046f, 0.041f, 0.039f, 0.042f, 0.037f});
+  EXPECT_EQ(TriggerChallenger(top_best, place, gated), 0);
+  EXPECT_EQ(TriggerChallenger(top_best, place, ungated), 0);
+
+  // A standout that beats the top-1's place by less than the margin does not rerank.
+  LocalizerConfig wide = gated;
+  wide.trigger.margin = 0.2f;
+  EXPECT_EQ(TriggerChallenger(standout, place, wide), 0);
+  // One place only, or one candidate: nothing to rerank.
+  EXPECT_EQ(TriggerChallenger(Verified({0.2f, 0.1f}), {0, 0}, ungated), 0);
+  EXPECT_EQ(TriggerChallenger(Verified({0.2f}), {0}, ungated), 0);
+}
+
 TEST(Umeyama, RecoversKnownTransforms) {
   std::mt19937 rng(5);
   std::uniform_real_distribution<double> u(-10, 10);

@@ -279,7 +279,13 @@ int main(int argc, char** argv) {
   app.add_option("--covariance-scale", a.covariance_scale, "pose covariance inflation")->capture_default_str();
   app.add_option("--spectral-threshold", a.localizer.spectral.length_threshold_m, "d_thr of spectral verification, m")
       ->capture_default_str();
-  app.add_option("--trigger-correspondences", a.localizer.trigger_correspondences, "correspondences the trigger scores")
+  app.add_option("--trigger-margin", a.localizer.trigger.margin,
+                 "rerank score by which another place must beat the top-1's for the trigger to fire")
+      ->capture_default_str();
+  app.add_option("--trigger-separation", a.localizer.trigger.min_separation,
+                 "the trigger fires only for a place whose spectral score is this many times the top-k's median")
+      ->capture_default_str();
+  app.add_option("--trigger-correspondences", a.localizer.trigger.correspondences, "correspondences the trigger scores")
       ->capture_default_str();
   app.add_option("--fpfh-radius", a.place.fpfh.feature_radius_m, "FPFH radius, m (map rebuild)")->capture_default_str();
   app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")
@@ -456,7 +462,7 @@ int main(int argc, char** argv) {
   if (dump)
     std::fprintf(dump,
                  "condition,variant,query,rank,label,descriptor_distance,verification,distance_m,"
-                 "scan_context_distance,retriever_distance\n");
+                 "scan_context_distance,retriever_distance,x,y,query_keypoints\n");
   FILE* dump_p = a.dump_priors.empty() ? nullptr : std::fopen(a.dump_priors.c_str(), "w");
   if (!a.dump_priors.empty() && !dump_p) return Fail("cannot write --dump-priors file " + a.dump_priors);
   if (dump_p)
@@ -507,10 +513,11 @@ int main(int argc, char** argv) {
         for (const auto& cand : r->candidates) {
           o.ranked.push_back(static_cast<int>(cand.label));
           if (dump)
-            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f,%.5f,%.5f\n", conditions[c].name.c_str(),
+            std::fprintf(dump, "%s,%s,%zu,%d,%u,%.5f,%.5f,%.3f,%.5f,%.5f,%.2f,%.2f,%zu\n", conditions[c].name.c_str(),
                          variants[v].name.c_str(), qi, cand.rank, cand.label, cand.descriptor_distance,
                          cand.verification_score, (db_positions[cand.label] - truth.translation()).head<2>().norm(),
-                         cand.scan_context_distance, cand.retriever_distance);
+                         cand.scan_context_distance, cand.retriever_distance, db_positions[cand.label].x(),
+                         db_positions[cand.label].y(), qf->features.size());
         }
         if (!r->candidates.empty())
           o.similarity = variants[v].rerank == RerankMode::kNever

@@ -426,16 +426,16 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
           std::max(place_score[place[i]], res.candidates[i].verification_score -
                                               config.descriptor_weight * res.candidates[i].descriptor_distance);
   };
-  auto top_is_best = [&]() {
-    score_places();
-    for (size_t s = 1; s < seeds.size(); ++s)
-      if (place_score[s] > place_score[0]) return false;
-    return true;
-  };
+  auto top_is_best = [&]() { return TriggerChallenger(res.candidates, place, config) == 0; };
+  bool full_strength = config.rerank == RerankMode::kAlways;  // ver[] holds full-strength verifications
   if (k > 0 && config.rerank == RerankMode::kTrigger) {
-    verify_all(config.trigger_correspondences);
+    verify_all(config.trigger.correspondences);
     res.trigger_fired = !top_is_best();
-    if (res.trigger_fired) verify_all(config.spectral.max_correspondences);
+    if (res.trigger_fired) {
+      verify_all(config.spectral.max_correspondences);
+      full_strength = true;
+      res.trigger_fired = !top_is_best();  // the challenger must still stand out at full strength
+    }
   } else if (k > 0 && config.rerank == RerankMode::kAlways) {
     verify_all(config.spectral.max_correspondences);
   }
@@ -462,8 +462,7 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   Verification top_verification;
   if (config.compute_pose && k > 0) {
     // The top-1 needs full-strength correspondences for its initial guess.
-    top_verification = (res.reranked || config.rerank == RerankMode::kAlways)
-                           ? ver[0]
+    top_verification = full_strength ? ver[0]
                            : VerifySpectral(qf.features, map.submap(res.candidates[0].label).features, config.spectral);
     res.candidates[0].verification_score = top_verification.score;  // the top-1 always carries its full-strength score
   }
@@ -473,6 +472,26 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   const auto t4 = Clock::now();
   res.times = {0.0, Ms(t1, t2), Ms(t2, t3), Ms(t3, t4), geometry_ms};
   return res;
+}
+
+int TriggerChallenger(const std::vector<Candidate>& candidates, const std::vector<int>& place,
+                      const LocalizerConfig& config) {
+  const size_t k = std::min(candidates.size(), place.size());
+  if (k < 2) return 0;
+  const int places = *std::max_element(place.begin(), place.begin() + k) + 1;
+  std::vector<float> score(places, -std::numeric_limits<float>::max()), raw(places, 0.f);
+  for (size_t i = 0; i < k; ++i) {
+    const float r = candidates[i].verification_score - config.descriptor_weight * candidates[i].descriptor_distance;
+    if (r > score[place[i]]) score[place[i]] = r, raw[place[i]] = candidates[i].verification_score;
+  }
+  int best = 0;
+  for (int s = 1; s < places; ++s)
+    if (score[s] > score[0] + config.trigger.margin && (best == 0 || score[s] > score[best])) best = s;
+  if (best == 0 || config.trigger.min_separation <= 0.f) return best;
+  std::vector<float> all(k);
+  for (size_t i = 0; i < k; ++i) all[i] = candidates[i].verification_score;
+  std::nth_element(all.begin(), all.begin() + k / 2, all.end());
+  return raw[best] >= config.trigger.min_separation * all[k / 2] ? best : 0;
 }
 
 }  // namespace cairn

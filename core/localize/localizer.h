@@ -62,11 +62,29 @@ struct PosePriorConfig {
 // Umeyama and Scan Context starts, fitness and sigma tests only (bench_localize's baseline).
 PosePriorConfig PreviousPosePrior();
 
+// The trigger scores the top-k cheaply and reranks only when another place
+// is more consistent than the top-1's (LPR-Mate's test), and only where
+// verification can tell places apart: across sensors and on thinned scans
+// FPFH scores come out flat, right and wrong places alike, and there the
+// descriptor order stands. (The query's keypoint count says nothing here:
+// a 16-beam or an 80%-thinned scan still fills the 128 keypoints.) Chosen on the validation suite
+// (scripts/eval-suite.sh --validation), never on a benchmark.
+struct TriggerConfig {
+  int correspondences = 64;  // the cheap pass scores the top-k with this many correspondences
+  // Another place must beat the top-1's place by this much rerank score, in
+  // the cheap pass and again at full strength, to take its rank.
+  float margin = 0.02f;
+  // ...and its best spectral score must be this many times the median of
+  // the top-k: the features single it out. Across sensors FPFH scores are
+  // flat (every candidate about alike) and a winner by a hair is noise.
+  float min_separation = 1.75f;
+};
+
 struct LocalizerConfig {
   size_t shortlist = 200;  // ring-key neighbours re-ranked by the full Scan Context distance (~12 us each)
   size_t top_k = 25;
   RerankMode rerank = RerankMode::kTrigger;
-  int trigger_correspondences = 64;  // the trigger scores the top-k with this many correspondences
+  TriggerConfig trigger;
   // Verification decides between places, not between overlapping submaps of
   // one place (lengths are shift-invariant, so neighbours 5 m apart score
   // alike). Candidates whose origins lie within this radius of a better
@@ -180,6 +198,14 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
 PointCloud DecodeLatentQuery(const LearnedModel& model, const LatentQuery& q);
 
 Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query, const LocalizerConfig& config = {});
+
+// The trigger's decision over verified candidates in descriptor order,
+// grouped into places (place[i]: candidate i's place; the top-1's is 0):
+// the place that takes the top rank, or 0 when the top-1's keeps it.
+// Places score their best member's verification_score - descriptor_weight
+// x descriptor_distance.
+int TriggerChallenger(const std::vector<Candidate>& candidates, const std::vector<int>& place,
+                      const LocalizerConfig& config);
 
 // The pose prior of a ranked candidate list against its top-1: registration
 // from every start, then the checks that make it unreliable (the platform,
