@@ -53,6 +53,10 @@ add_test(NAME e2e_place COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_place.sh
          $<TARGET_FILE_DIR:cairn-eval> ${CMAKE_SOURCE_DIR}/../shared/data)
 set_tests_properties(e2e_place PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600} SKIP_RETURN_CODE 77)
 
+# The benchmark suite on short drives (scripts/eval-suite.sh --quick, two combinations).
+add_test(NAME e2e_suite COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/e2e_suite.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(e2e_suite PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600} SKIP_RETURN_CODE 77)
+
 # training/train.py end to end on tiny data (CI does not train), checked by
 # the C++ parity test against its own export.
 add_test(NAME training_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/training_smoke.sh ${CMAKE_BINARY_DIR})
@@ -87,7 +91,7 @@ else()
   add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15 fuzz_draco fuzz_latent fuzz_safetensors
                                    fuzz_cloud_files fuzz_requests fuzz_images)
 endif()
-set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT ${CAIRN_T1500} SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
+set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT ${CAIRN_T1500} SKIP_RETURN_CODE 77)
 
 # The RPC handler fuzz target: the real service over an in-process channel
 # (tests/fuzz/fuzz_handlers.cpp). Only in the clang sanitizer build, whose
