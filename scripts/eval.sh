@@ -8,10 +8,13 @@
 # PNG figures drawn from it by tools/plot_eval.py; --quick runs a short section.
 # (The real KITTI loop pair has no poses to build a database from; its
 # figures are printed by the KittiLoopPair test in scripts/test.sh.)
+# scripts/eval.sh OUTDIR --suite [--validation] [--quick] runs the suite of
+# worlds and sensors instead (scripts/eval-suite.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT=${1:?usage: scripts/eval.sh OUTDIR [--quick]}
+OUT=${1:?usage: scripts/eval.sh OUTDIR [--quick | --suite [--validation] [--quick]]}
 QUICK=${2:-}
+if [ "$QUICK" = --suite ]; then exec scripts/eval-suite.sh "$OUT" "${@:3}"; fi
 BOREAS=../shared/data/boreas_2session_poses
 S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv

@@ -10,6 +10,7 @@
 #include "io/kitti.h"
 #include "kitti_place.h"
 #include "localize/localizer.h"
+#include "map/platform.h"
 #include "registration/gicp.h"
 #include "registration/umeyama.h"
 #include "rerank/spectral.h"
@@ -140,26 +141,41 @@ TEST(Trigger, FiresOnlyForAPlaceTheFeaturesSingleOut) {
   // Flat scores, as across sensors: place 1 wins by a hair. Ungated, that
   // hair reranks; gated, the descriptor order stands.
   const auto flat = Verified({0.040f, 0.038f, 0.046f, 0.041f, 0.039f, 0.042f, 0.037f});
-  EXPECT_EQ(TriggerChallenger(flat, place, ungated), 1);
-  EXPECT_EQ(TriggerChallenger(flat, place, gated), 0);
+  EXPECT_EQ(TriggerChallenger(flat, place, ungated.trigger, ungated.descriptor_weight), 1);
+  EXPECT_EQ(TriggerChallenger(flat, place, gated.trigger, gated.descriptor_weight), 0);
 
   // Place 2 holds a candidate whose consistency stands out of the top-k: it takes the top rank.
   const auto standout = Verified({0.040f, 0.038f, 0.046f, 0.041f, 0.039f, 0.160f, 0.037f});
-  EXPECT_EQ(TriggerChallenger(standout, place, gated), 2);
-  EXPECT_EQ(TriggerChallenger(standout, place, ungated), 2);
+  EXPECT_EQ(TriggerChallenger(standout, place, gated.trigger, gated.descriptor_weight), 2);
+  EXPECT_EQ(TriggerChallenger(standout, place, ungated.trigger, ungated.descriptor_weight), 2);
 
   // The top-1's own place is the most consistent: nothing to do, gated or not.
   const auto top_best = Verified({0.160f, 0.038f, 0.046f, 0.041f, 0.039f, 0.042f, 0.037f});
-  EXPECT_EQ(TriggerChallenger(top_best, place, gated), 0);
-  EXPECT_EQ(TriggerChallenger(top_best, place, ungated), 0);
+  EXPECT_EQ(TriggerChallenger(top_best, place, gated.trigger, gated.descriptor_weight), 0);
+  EXPECT_EQ(TriggerChallenger(top_best, place, ungated.trigger, ungated.descriptor_weight), 0);
 
   // A standout that beats the top-1's place by less than the margin does not rerank.
   LocalizerConfig wide = gated;
   wide.trigger.margin = 0.2f;
-  EXPECT_EQ(TriggerChallenger(standout, place, wide), 0);
+  EXPECT_EQ(TriggerChallenger(standout, place, wide.trigger, wide.descriptor_weight), 0);
   // One place only, or one candidate: nothing to rerank.
-  EXPECT_EQ(TriggerChallenger(Verified({0.2f, 0.1f}), {0, 0}, ungated), 0);
-  EXPECT_EQ(TriggerChallenger(Verified({0.2f}), {0}, ungated), 0);
+  EXPECT_EQ(TriggerChallenger(Verified({0.2f, 0.1f}), {0, 0}, ungated.trigger, ungated.descriptor_weight), 0);
+  EXPECT_EQ(TriggerChallenger(Verified({0.2f}), {0}, ungated.trigger, ungated.descriptor_weight), 0);
+}
+
+TEST(Trigger, SmallSpacePlatformsTakeTheirOwnGate) {
+  const TriggerConfig configured;
+  const TriggerConfig car = PlatformTrigger(configured, PlatformPreset("car").value());
+  const TriggerConfig handheld = PlatformTrigger(configured, PlatformPreset("handheld").value());
+  EXPECT_EQ(car.margin, configured.margin);
+  EXPECT_EQ(car.min_separation, configured.min_separation);
+  EXPECT_LT(handheld.min_separation, car.min_separation);
+  // A place 1.7x the top-k median: it stands out enough for one sensor in
+  // small spaces, not for a car's fleet of sensors.
+  const std::vector<int> place = {0, 0, 1, 1, 2, 2, 2};
+  const auto mild = Verified({0.040f, 0.038f, 0.046f, 0.041f, 0.039f, 0.068f, 0.037f});
+  EXPECT_EQ(TriggerChallenger(mild, place, car, 0.1f), 0);
+  EXPECT_EQ(TriggerChallenger(mild, place, handheld, 0.1f), 2);
 }
 
 TEST(Umeyama, RecoversKnownTransforms) {

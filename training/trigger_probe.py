@@ -15,6 +15,7 @@ another place ahead of the top-1's by more than the margin m, and that
 place's best spectral score at least S times the median of the top-k:
 the features single it out) decides whether the best place goes first. The cheap 64-correspondence pass of the
 real trigger is not replayed, so cairn-eval has the last word.
+Also sweeps the descriptor weight of the rerank score (--descriptor-weights).
 Prints, per gate, the mean Recall@1 at 25 m over every run, descriptor
 and condition, its gain over the descriptor order, and the cells
 (run x descriptor x condition) where the gate lowers Recall@1.
@@ -51,7 +52,7 @@ def median(xs):
     return xs[n // 2] if n % 2 else 0.5 * (xs[n // 2 - 1] + xs[n // 2])
 
 
-def top_distance(cands, min_kp, margin, separation=0.0):
+def top_distance(cands, min_kp, margin, separation=0.0, weight=DESCRIPTOR_WEIGHT):
     """Distance to the truth of the top-1 after the gated rerank."""
     if not cands:
         return float("inf")
@@ -65,8 +66,8 @@ def top_distance(cands, min_kp, margin, separation=0.0):
         place.append(p)
     score, raw = [-1e30] * len(seeds), [0.0] * len(seeds)
     for c, p in zip(cands, place):
-        if c[1] - DESCRIPTOR_WEIGHT * c[0] > score[p]:
-            score[p], raw[p] = c[1] - DESCRIPTOR_WEIGHT * c[0], c[1]
+        if c[1] - weight * c[0] > score[p]:
+            score[p], raw[p] = c[1] - weight * c[0], c[1]
     if cands[0][5] < min_kp or len(seeds) < 2:
         return cands[0][2]
     best = max(range(1, len(seeds)), key=lambda s: score[s])
@@ -77,8 +78,8 @@ def top_distance(cands, min_kp, margin, separation=0.0):
     return next(c[2] for c, p in zip(cands, place) if p == best)
 
 
-def recall(queries, min_kp, margin, separation=0.0):
-    return sum(top_distance(q, min_kp, margin, separation) <= 25.0 for q in queries) / len(queries)
+def recall(queries, min_kp, margin, separation=0.0, weight=DESCRIPTOR_WEIGHT):
+    return sum(top_distance(q, min_kp, margin, separation, weight) <= 25.0 for q in queries) / len(queries)
 
 
 def main():
@@ -87,11 +88,13 @@ def main():
     p.add_argument("--keypoints", default="0,64,96,128")
     p.add_argument("--margins", default="0,0.005,0.01,0.02,0.05")
     p.add_argument("--separations", default="0,1.5,1.75,2,2.25,2.5,3")
+    p.add_argument("--descriptor-weights", default="0.1", help="LocalizerConfig::descriptor_weight values")
     a = p.parse_args()
     runs = {path: load(path) for path in a.candidates}
     kps = [int(k) for k in a.keypoints.split(",")]
     margins = [float(m) for m in a.margins.split(",")]
     separations = [float(x) for x in a.separations.split(",")]
+    weights = [float(x) for x in a.descriptor_weights.split(",")]
     # Distribution of what the gate looks at.
     for path, cells in runs.items():
         kp = sorted(q[0][5] for qs in cells.values() for q in qs if q)
@@ -99,26 +102,29 @@ def main():
               f"query keypoints p10 {kp[len(kp) // 10]} median {kp[len(kp) // 2]} p90 {kp[9 * len(kp) // 10]}")
     base = {(path, cell): recall(qs, 10 ** 9, 0) for path, cells in runs.items() for cell, qs in cells.items()}
     print(f"\ndescriptor order: mean Recall@1 {sum(base.values()) / len(base):.4f} over {len(base)} cells\n")
-    print("| min keypoints | margin | separation | mean R@1 | gain (points) | cells lowered | worst drop (points) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| descriptor weight | min keypoints | margin | separation | mean R@1 | gain (points) | cells lowered | "
+          "worst drop (points) |")
+    print("|---|---|---|---|---|---|---|---|")
     results = []
     mean_base = sum(base.values()) / len(base)
-    for k in kps:
-        for m in margins:
-            for sep in separations:
-                vals, lowered, worst = [], 0, 0.0
-                for (path, cell), b in base.items():
-                    r = recall(runs[path][cell], k, m, sep)
-                    vals.append(r)
-                    if r < b - 1e-9:
-                        lowered += 1
-                        worst = max(worst, b - r)
-                mean = sum(vals) / len(vals)
-                results.append((lowered, -mean, k, m, sep, worst))
-                print(f"| {k} | {m:g} | {sep:g} | {mean:.4f} | {100 * (mean - mean_base):+.2f} | {lowered} | "
-                      f"{100 * worst:.1f} |")
-    lowered, neg_mean, k, m, sep, worst = min(results)
-    print(f"\nfewest cells lowered, then highest mean: min keypoints {k}, margin {m:g}, separation {sep:g} "
+    for w in weights:
+        for k in kps:
+            for m in margins:
+                for sep in separations:
+                    vals, lowered, worst = [], 0, 0.0
+                    for (path, cell), b in base.items():
+                        r = recall(runs[path][cell], k, m, sep, w)
+                        vals.append(r)
+                        if r < b - 1e-9:
+                            lowered += 1
+                            worst = max(worst, b - r)
+                    mean = sum(vals) / len(vals)
+                    results.append((lowered, -mean, w, k, m, sep, worst))
+                    print(f"| {w:g} | {k} | {m:g} | {sep:g} | {mean:.4f} | {100 * (mean - mean_base):+.2f} | "
+                          f"{lowered} | {100 * worst:.1f} |")
+    lowered, neg_mean, w, k, m, sep, worst = min(results)
+    print(f"\nfewest cells lowered, then highest mean: descriptor weight {w:g}, min keypoints {k}, margin {m:g}, "
+          f"separation {sep:g} "
           f"(mean {-neg_mean:.4f}, {lowered} cells lowered, worst drop {100 * worst:.1f} points)")
 
 

@@ -426,10 +426,11 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
           std::max(place_score[place[i]], res.candidates[i].verification_score -
                                               config.descriptor_weight * res.candidates[i].descriptor_distance);
   };
-  auto top_is_best = [&]() { return TriggerChallenger(res.candidates, place, config) == 0; };
+  const TriggerConfig trigger = PlatformTrigger(config.trigger, query.platform);
+  auto top_is_best = [&]() { return TriggerChallenger(res.candidates, place, trigger, config.descriptor_weight) == 0; };
   bool full_strength = config.rerank == RerankMode::kAlways;  // ver[] holds full-strength verifications
   if (k > 0 && config.rerank == RerankMode::kTrigger) {
-    verify_all(config.trigger.correspondences);
+    verify_all(trigger.correspondences);
     res.trigger_fired = !top_is_best();
     if (res.trigger_fired) {
       verify_all(config.spectral.max_correspondences);
@@ -474,24 +475,31 @@ Result<LocalizationResult> LocalizeFeatures(const PlaceMap& map, const QueryFeat
   return res;
 }
 
+TriggerConfig PlatformTrigger(const TriggerConfig& trigger, const PlatformProfile& platform) {
+  TriggerConfig t = trigger;
+  if (platform.trigger_margin) t.margin = *platform.trigger_margin;
+  if (platform.trigger_separation) t.min_separation = *platform.trigger_separation;
+  return t;
+}
+
 int TriggerChallenger(const std::vector<Candidate>& candidates, const std::vector<int>& place,
-                      const LocalizerConfig& config) {
+                      const TriggerConfig& trigger, float descriptor_weight) {
   const size_t k = std::min(candidates.size(), place.size());
   if (k < 2) return 0;
   const int places = *std::max_element(place.begin(), place.begin() + k) + 1;
   std::vector<float> score(places, -std::numeric_limits<float>::max()), raw(places, 0.f);
   for (size_t i = 0; i < k; ++i) {
-    const float r = candidates[i].verification_score - config.descriptor_weight * candidates[i].descriptor_distance;
+    const float r = candidates[i].verification_score - descriptor_weight * candidates[i].descriptor_distance;
     if (r > score[place[i]]) score[place[i]] = r, raw[place[i]] = candidates[i].verification_score;
   }
   int best = 0;
   for (int s = 1; s < places; ++s)
-    if (score[s] > score[0] + config.trigger.margin && (best == 0 || score[s] > score[best])) best = s;
-  if (best == 0 || config.trigger.min_separation <= 0.f) return best;
+    if (score[s] > score[0] + trigger.margin && (best == 0 || score[s] > score[best])) best = s;
+  if (best == 0 || trigger.min_separation <= 0.f) return best;
   std::vector<float> all(k);
   for (size_t i = 0; i < k; ++i) all[i] = candidates[i].verification_score;
   std::nth_element(all.begin(), all.begin() + k / 2, all.end());
-  return raw[best] >= config.trigger.min_separation * all[k / 2] ? best : 0;
+  return raw[best] >= trigger.min_separation * all[k / 2] ? best : 0;
 }
 
 }  // namespace cairn

@@ -205,7 +205,9 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
 // Places score their best member's verification_score - descriptor_weight
 // x descriptor_distance.
 int TriggerChallenger(const std::vector<Candidate>& candidates, const std::vector<int>& place,
-                      const LocalizerConfig& config);
+                      const TriggerConfig& trigger, float descriptor_weight);
+// The trigger a query gets: the configured one with its platform's settings.
+TriggerConfig PlatformTrigger(const TriggerConfig& trigger, const PlatformProfile& platform);
 
 // The pose prior of a ranked candidate list against its top-1: registration
 // from every start, then the checks that make it unreliable (the platform,

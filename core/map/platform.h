@@ -4,6 +4,7 @@
 // far below, how fast it can move. A car is one profile among others; a
 // query or an ingest stream names its own, and a scan that breaks its
 // profile's assumptions is answered as unreliable with the reason.
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,10 @@ struct PlatformProfile {
   // short, tilted scans in small spaces leave more rotation error than the
   // Hessian claims.
   double covariance_scale = 1.0;
+  // The trigger where verification works otherwise than in a car's
+  // cross-sensor fleet (unset: LocalizerConfig::trigger's). One sensor
+  // walking small spaces gives FPFH scores that do single out a place.
+  std::optional<float> trigger_margin, trigger_separation;
 };
 
 // Built-in profiles: "car" (the defaults), "robot" (wheeled, small spaces,
