@@ -7,9 +7,12 @@
 # training or validation seed), either drive as the database, every sensor
 # as database or revisit (vlp16 and os2-128 never appear in training), and
 # the changes between sessions varied (default, heavy, weather).
-# The validation suite (--validation): six generated towns (seeds 601-606)
-# with bent streets, never benchmarked. Everything tuned for robustness is
-# chosen there, never on the benchmark suite.
+# The validation suite (--validation): eight generated towns (seeds 601-608)
+# with bent streets, never benchmarked: six of 1.5 km mixing sensors, two of
+# 4 km revisited with the training sensors (HDL-64E, OS1-64), where Scan
+# Context meets more look-alike places and verification has work to do.
+# Everything tuned for robustness is chosen there, never on the benchmark
+# suite (the hand-held gate: on the walks of seeds 41 and 43).
 # Each combination is one cairn-eval run writing OUTDIR/<combination>.json;
 # tools/suite_report.py prints each one's table, then every row's mean and
 # worst, into OUTDIR/suite.md and OUTDIR/suite.json, and draws
@@ -57,6 +60,8 @@ VALIDATION=(
   "v4-hdl64-same|604|town|hdl64|hdl64|os1-64|"
   "v5-os2128-map|605|town|os2-128|vlp16|hdl64|--weather 0.004"
   "v6-os164-same|606|town|os1-64|os1-64|os2-128|--cars-moved 0.8 --cars-added 0.3"
+  "v7-hdl64-long|607|town:4000|hdl64|os1-64|hdl64|"
+  "v8-os164-long|608|town:4000|os1-64|os1-64|hdl64|--cars-moved 0.8 --foliage 0.5"
 )
 if [ "$SUITE" = validation ]; then COMBOS=("${VALIDATION[@]}"); else COMBOS=("${BENCHMARK[@]}"); fi
 
@@ -81,8 +86,10 @@ for combo in "${COMBOS[@]}"; do
   echo "eval-suite.sh: [$i/${#COMBOS[@]}] $name (seed $seed, map $dbs on $drive, revisits $r1 and $r2) at $(( $(date +%s) - start )) s"
   read -r -a CH <<< "$changes"
   d=$SIM/$name
-  if [ "$drive" = town ]; then
-    T=(--generate-route "$WALK" --bend-deg 15 --seed "$seed")
+  if [[ "$drive" == town* ]]; then
+    len=$WALK
+    [[ "$drive" == town:* && "$QUICK" != --quick ]] && len=${drive#town:}
+    T=(--generate-route "$len" --bend-deg 15 --seed "$seed")
     gen "$d/db" "${T[@]}" --session-index 0 --preset "$dbs" --every-m 2
     gen "$d/q1" "${T[@]}" --session-index 1 --preset "$r1" --every-m 10 --lateral-offset-m 1.2 "${CH[@]}"
     gen "$d/q2" "${T[@]}" --session-index 2 --preset "$r2" --every-m 10 --reverse --lateral-offset-m 0.6 "${CH[@]}"
