@@ -12,7 +12,8 @@
 # 4 km revisited with the training sensors (HDL-64E, OS1-64), where Scan
 # Context meets more look-alike places and verification has work to do.
 # Everything tuned for robustness is chosen there, never on the benchmark
-# suite (the hand-held gate: on the walks of seeds 41 and 43).
+# suite. h1 and h2 are hand-held walks (seeds 41 and 43), where the
+# small-space platforms' trigger is chosen.
 # Each combination is one cairn-eval run writing OUTDIR/<combination>.json;
 # tools/suite_report.py prints each one's table, then every row's mean and
 # worst, into OUTDIR/suite.md and OUTDIR/suite.json, and draws
@@ -62,6 +63,8 @@ VALIDATION=(
   "v6-os164-same|606|town|os1-64|os1-64|os2-128|--cars-moved 0.8 --cars-added 0.3"
   "v7-hdl64-long|607|town:4000|hdl64|os1-64|hdl64|"
   "v8-os164-long|608|town:4000|os1-64|os1-64|hdl64|--cars-moved 0.8 --foliage 0.5"
+  "h1-handheld|41|walk|xt32|xt32|xt32|"
+  "h2-handheld|43|walk|xt32|xt32|xt32|"
 )
 if [ "$SUITE" = validation ]; then COMBOS=("${VALIDATION[@]}"); else COMBOS=("${BENCHMARK[@]}"); fi
 
@@ -86,7 +89,15 @@ for combo in "${COMBOS[@]}"; do
   echo "eval-suite.sh: [$i/${#COMBOS[@]}] $name (seed $seed, map $dbs on $drive, revisits $r1 and $r2) at $(( $(date +%s) - start )) s"
   read -r -a CH <<< "$changes"
   d=$SIM/$name
-  if [[ "$drive" == town* ]]; then
+  PLAT=(--query-every-m "$EVERY")
+  if [ "$drive" = walk ]; then
+    # A hand-held unit walking alleys and courtyards (as sim-handheld, another world).
+    PLAT=(--platform handheld --query-every-m 10)
+    T=(--generate-route "$(( WALK * 4 / 5 ))" --platform handheld --seed "$seed")
+    gen "$d/db" "${T[@]}" --session-index 0 --preset "$dbs" --every-m 1
+    gen "$d/q1" "${T[@]}" --session-index 1 --preset "$r1" --every-m 5 --lateral-offset-m 0.6 "${CH[@]}"
+    gen "$d/q2" "${T[@]}" --session-index 2 --preset "$r2" --every-m 5 --reverse "${CH[@]}"
+  elif [[ "$drive" == town* ]]; then
     len=$WALK
     [[ "$drive" == town:* && "$QUICK" != --quick ]] && len=${drive#town:}
     T=(--generate-route "$len" --bend-deg 15 --seed "$seed")
@@ -101,7 +112,7 @@ for combo in "${COMBOS[@]}"; do
     gen "$d/q2" "${R[@]}" --route "$Q" --session-index 2 --preset "$r2" --every-m 10 "${CH[@]}"
   fi
   build/tools/cairn-eval --benchmark "$name" --map "$d/map.db" --database "$d/db" --query "$d/q1" --query "$d/q2" \
-    --out "$OUT" --query-every-m "$EVERY" "${DESC[@]}" "${COND[@]}" "${EXTRA[@]}" \
+    --out "$OUT" "${PLAT[@]}" "${DESC[@]}" "${COND[@]}" "${EXTRA[@]}" \
     ${CAIRN_SUITE_DUMP:+--dump-candidates "$OUT/$name-candidates.csv"} > "$OUT/$name.md"
   tail -n 12 "$OUT/$name.md"
 done
