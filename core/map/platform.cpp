@@ -17,9 +17,10 @@ PlatformProfile Robot() {
   // priors): the smallest of 1-5 that puts 90% of NEES within the chi2(6)
   // 95% bound, with a step of margin (3: 0.91, 4: 0.93).
   p.covariance_scale = 4.0;
-  // Chosen on two hand-held walks (seeds 41 and 43, training/trigger_probe.py)
-  // that no benchmark uses: no margin and 1.5x the top-k median gained 3.3
-  // points of Recall@1 and lowered none of 12 cells (the car's 0.02 / 1.75: 1.4).
+  // Chosen on two hand-held walks (seeds 41 and 43, the validation suite's h1
+  // and h2, training/trigger_probe.py) that no benchmark uses: no margin and
+  // 1.5x the top-k median gained 3.4 points of Recall@1 and lowered 1 of 18
+  // cells by 1.9 (the car's 0.02 / 1.75: +1.4; ungated: +5.6, 4 lowered).
   p.trigger_margin = 0.f;
   p.trigger_separation = 1.5f;
   return p;
