@@ -19,7 +19,10 @@
 # worst, into OUTDIR/suite.md and OUTDIR/suite.json, and draws
 # OUTDIR/suite.png. Simulated sessions and maps are reused between runs.
 # CAIRN_SUITE_DIST=M limits every drive to M metres (0: whole drives);
-# CAIRN_SUITE_ONLY=name1,name2 runs those combinations only.
+# CAIRN_SUITE_ONLY=name1,name2 runs those combinations only. Kept sessions
+# take about 7 GB per Boreas combination (45 GB for the benchmark suite);
+# CAIRN_SUITE_PRUNE=1 removes each combination's sessions and map once its
+# report is written (a rerun simulates them again).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:?usage: scripts/eval-suite.sh OUTDIR [--validation] [--quick]}
@@ -115,6 +118,7 @@ for combo in "${COMBOS[@]}"; do
     --out "$OUT" "${PLAT[@]}" "${DESC[@]}" "${COND[@]}" "${EXTRA[@]}" \
     ${CAIRN_SUITE_DUMP:+--dump-candidates "$OUT/$name-candidates.csv"} > "$OUT/$name.md"
   tail -n 12 "$OUT/$name.md"
+  if [ "${CAIRN_SUITE_PRUNE:-0}" = 1 ]; then rm -rf "$d"; fi
 done
 /usr/bin/python3 tools/suite_report.py "$OUT" --suite "$SUITE" "${names[@]}" | tee "$OUT/suite.md"
 echo "eval-suite.sh: done in $(( $(date +%s) - start )) s"
