@@ -41,6 +41,7 @@ find_package(SQLite3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)  # the PostgreSQL store
 pkg_check_modules(JWT REQUIRED IMPORTED_TARGET libjwt)    # bearer tokens (server/auth.cpp)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)  # the packed scan codec
 find_package(embree 3 REQUIRED CONFIG)
 find_package(CLI11 REQUIRED CONFIG)
 find_package(nlohmann_json REQUIRED CONFIG)

@@ -148,9 +148,18 @@ Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& li
         return MakeError(st.error());
       return decoded;
     }
+    case v1::PointCloud::kPacked: {
+      PackedDecodeConfig config;
+      config.max_points = limits.max_points;
+      auto decoded = DecodePacked(cloud.packed().blob(), config);
+      if (!decoded) return MakeError(field + ".packed.blob: " + decoded.error());
+      if (auto st = CheckCoordinates(*decoded, limits.max_coordinate_m, field + ".packed.blob"); !st)
+        return MakeError(st.error());
+      return decoded;
+    }
     case v1::PointCloud::ENCODING_NOT_SET: break;
   }
-  return MakeError(field + " is missing (set raw or draco)");
+  return MakeError(field + " is missing (set raw, draco or packed)");
 }
 
 v1::PointCloud RawCloud(const PointCloud& cloud) {
@@ -164,6 +173,14 @@ Result<v1::PointCloud> DracoCloud(const PointCloud& cloud, const DracoEncodeConf
   if (!blob) return MakeError(blob.error());
   v1::PointCloud out;
   out.mutable_draco()->set_blob(std::move(blob).value());
+  return out;
+}
+
+Result<v1::PointCloud> PackedCloud(const PointCloud& cloud, const PackedEncodeConfig& config) {
+  auto blob = EncodePacked(cloud, config);
+  if (!blob) return MakeError(blob.error());
+  v1::PointCloud out;
+  out.mutable_packed()->set_blob(std::move(blob).value());
   return out;
 }
 

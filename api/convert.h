@@ -8,6 +8,7 @@
 
 #include "cairn/v1/cairn.pb.h"
 #include "codec/draco_codec.h"
+#include "codec/packed_codec.h"
 #include "learned/learned_model.h"
 #include "map/query_cloud.h"
 #include "common/result.h"
@@ -45,7 +46,7 @@ Result<Pose> ToPose(const v1::Pose& pose, const std::string& field,
 v1::RawPoints PackRaw(const PointCloud& cloud);
 Result<PointCloud> UnpackRaw(const v1::RawPoints& raw, const WireLimits& limits, const std::string& field);
 
-// Cloud of either encoding -> points. Draco blobs are validated by the
+// Cloud of any encoding -> points. Draco and packed blobs are validated by the
 // codec's frame and layout checks before Draco allocates; every point must
 // be finite and within limits.max_coordinate_m.
 Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, const WireLimits& limits, const std::string& field);
@@ -55,6 +56,8 @@ Result<PointCloud> DecodeCloud(const v1::PointCloud& cloud, uint32_t max_points,
 // Wire clouds from core clouds.
 v1::PointCloud RawCloud(const PointCloud& cloud);
 Result<v1::PointCloud> DracoCloud(const PointCloud& cloud, const DracoEncodeConfig& config = {});
+// A packed cloud (EncodePacked): the query scan form that decodes fastest per byte.
+Result<v1::PointCloud> PackedCloud(const PointCloud& cloud, const PackedEncodeConfig& config = {});
 
 // Client-side encoding: the scan prepared as the server would (query_cloud.h),
 // encoded by the learned encoder, as the Scan.learned_features of a query.

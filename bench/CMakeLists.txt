@@ -46,3 +46,7 @@ target_link_libraries(cairn-load PRIVATE cairn_client cairn_test_support cairn_a
 add_executable(bench_camera bench_camera.cpp)
 target_link_libraries(bench_camera PRIVATE cairn_ingest CLI11::CLI11 ${OpenCV_LIBS})
 target_include_directories(bench_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+
+# Ingest cost per submap, stage by stage, and a batch on 1 and N threads.
+add_executable(bench_ingest bench_ingest.cpp)
+target_link_libraries(bench_ingest PRIVATE cairn_test_support cairn_place cairn_codec CLI11::CLI11)

@@ -1,7 +1,8 @@
 // Draco codec benchmark: Cairn's codec against Debian's draco_encoder tool on
-// the same clouds, at equal maximum position error.
+// the same clouds, at equal maximum position error, and the packed scan
+// codec (EncodePacked) beside both.
 //
-//   bench_codec [--tool draco_encoder] [--reps 5] CLOUD...   (.bin/.pcd/.ply)
+//   bench_codec [--tool draco_encoder] [--reps 5] [--voxel-m 0.2] CLOUD...   (.bin/.pcd/.ply)
 //
 // For each requested error bound (5 mm, 1 cm, 2 cm, 5 cm) it prints bits per
 // point (xyz only, comparable with the tool; and xyz + 8-bit intensity), the
@@ -20,6 +21,8 @@
 #include <vector>
 
 #include "codec/draco_codec.h"
+#include "codec/packed_codec.h"
+#include "geometry/voxel.h"
 #include "geometry/cloud_distance.h"
 #include "io/ply.h"
 
@@ -78,6 +81,35 @@ Row RunCairn(const PointCloud& cloud, double err, int reps, int speed) {
   return row;
 }
 
+Row RunPacked(const PointCloud& cloud, double err, int reps) {
+  Row row;
+  PackedEncodeConfig xyz_only;
+  xyz_only.max_error_m = err;
+  xyz_only.intensity = false;
+  PackedEncodeConfig full = xyz_only;
+  full.intensity = true;
+  std::vector<double> enc, dec;
+  std::string blob;
+  PointCloud decoded;
+  for (int r = 0; r < reps; ++r) {
+    const double t0 = NowMs();
+    blob = EncodePacked(cloud, full).value();
+    const double t1 = NowMs();
+    decoded = DecodePacked(blob).value();
+    const double t2 = NowMs();
+    enc.push_back(t1 - t0);
+    dec.push_back(t2 - t1);
+  }
+  row.bpp = 8.0 * (EncodePacked(cloud, xyz_only).value().size() - kPackedHeaderBytes) / cloud.size();
+  row.bpp_with_intensity = 8.0 * blob.size() / cloud.size();
+  const auto stats = Summarize(NearestDistances(cloud, decoded, static_cast<float>(4 * err)));
+  row.max_err = stats.beyond ? INFINITY : stats.max;
+  row.mean_err = stats.mean;
+  row.enc_ms = Median(enc);
+  row.dec_ms = Median(dec);
+  return row;
+}
+
 bool RunTool(const std::string& tool, const PointCloud& cloud, double err, int reps, const fs::path& tmp, Row* row) {
   Eigen::Vector3f lo = cloud.xyz[0], hi = cloud.xyz[0];
   for (const auto& p : cloud.xyz) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
@@ -131,6 +163,8 @@ int main(int argc, char** argv) {
   app.add_option("--speeds", speeds, "Draco encoder speeds of the cairn rows (0 best compression .. 10 fastest)")
       ->delimiter(',')
       ->check(CLI::Range(0, 10));
+  float voxel_m = 0;
+  app.add_option("--voxel-m", voxel_m, "voxel-downsample each cloud first, as a client does a query scan (0: no)");
   CLI11_PARSE(app, argc, argv);
 
   const fs::path tmp = fs::temp_directory_path() / ("cairn-bench-codec-" + std::to_string(::getpid()));
@@ -146,6 +180,7 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "bench_codec: %s\n", cloud.error().c_str());
       return 1;
     }
+    if (voxel_m > 0) *cloud = VoxelDownsample(*cloud, voxel_m);
     const std::string name = fs::path(file).filename().string();
     for (double err : {0.005, 0.01, 0.02, 0.05}) {
       Row c, first;
@@ -153,12 +188,16 @@ int main(int argc, char** argv) {
         const int speed = speeds[si];
         c = RunCairn(*cloud, err, reps, speed);
         if (si == 0) first = c;
-        std::printf("| %s | %zu | %.0f mm | cairn%s | %d | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.1f |\n",
+        std::printf("| %s | %zu | %.0f mm | cairn%s | %d | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.2f |\n",
                     name.c_str(), cloud->size(), err * 1e3,
                     speeds.size() > 1 ? (" speed " + std::to_string(speed)).c_str() : "", c.qp, c.bpp,
                     c.bpp_with_intensity, 128.0 / c.bpp_with_intensity, c.max_err * 1e3, c.mean_err * 1e3, c.enc_ms,
                     c.dec_ms);
       }
+      const Row p = RunPacked(*cloud, err, reps);
+      std::printf("| %s | %zu | %.0f mm | packed (zstd 1) | - | %.2f | %.2f | %.1fx | %.2f | %.2f | %.1f | %.2f |\n",
+                  name.c_str(), cloud->size(), err * 1e3, p.bpp, p.bpp_with_intensity, 128.0 / p.bpp_with_intensity,
+                  p.max_err * 1e3, p.mean_err * 1e3, p.enc_ms, p.dec_ms);
       Row t;
       if (!tool.empty() && RunTool(tool, *cloud, err, reps, tmp, &t)) {
         std::printf("| %s | %zu | %.0f mm | draco_encoder -cl 7 | %d | %.2f | - | - | %.2f | %.2f | %.1f* | %.1f* |\n",

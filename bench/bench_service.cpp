@@ -126,10 +126,11 @@ int main(int argc, char** argv) {
 
   const std::vector<PointCloud> queries = {s1500, s720, testing::TransformedCloud(s1500, 0.5f, {1.f, -2.f, 0.f}),
                                            testing::TransformedCloud(s720, -1.0f, {0.5f, 0.5f, 0.f})};
-  std::vector<Form> forms(3);
+  std::vector<Form> forms(4);
   forms[0].name = "raw full scan";
   forms[1].name = "raw voxel " + std::to_string(voxel_m).substr(0, 4) + " m";
   forms[2].name = "Draco voxel " + std::to_string(voxel_m).substr(0, 4) + " m";
+  forms[3].name = "packed voxel " + std::to_string(voxel_m).substr(0, 4) + " m";
   for (const auto& q : queries) {
     auto t0 = Clock::now();
     forms[0].wire.push_back(api::RawCloud(q));
@@ -149,13 +150,22 @@ int main(int argc, char** argv) {
     auto decoded = api::DecodeCloud(*d, 5'000'000, "cloud");
     if (!decoded) Die(decoded.error());
     forms[2].seen.push_back(*decoded);
+    t0 = Clock::now();
+    v = VoxelDownsample(q, voxel_m);
+    auto p = api::PackedCloud(v);
+    if (!p) Die(p.error());
+    forms[3].wire.push_back(*p);
+    forms[3].prep_ms.push_back(Ms(Clock::now() - t0));
+    decoded = api::DecodeCloud(*p, 5'000'000, "cloud");
+    if (!decoded) Die(decoded.error());
+    forms[3].seen.push_back(*decoded);
   }
 
   std::printf(
       "\nLocalize round trip (one stream, one scan at a time) vs cairn::Localize in-process on the\n"
       "cloud the server decodes; %zu queries x %d reps per form; ms\n",
       queries.size(), reps);
-  std::printf("%-18s %8s %10s %9s %9s %9s %9s %9s %9s %9s %7s\n", "form", "points", "bytes", "prep p50", "core p50",
+  std::printf("%-19s %8s %10s %9s %9s %9s %9s %9s %9s %9s %7s\n", "form", "points", "bytes", "prep p50", "core p50",
               "core p99", "rpc p50", "rpc p99", "added p50", "added p99", "ratio");
   LocalizerConfig lc;
   for (const auto& f : forms) {
@@ -191,7 +201,7 @@ int main(int argc, char** argv) {
       }
     }
     stream->Finish();
-    std::printf("%-18s %8zu %10zu %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %7.2f\n", f.name.c_str(),
+    std::printf("%-19s %8zu %10zu %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %9.2f %7.2f\n", f.name.c_str(),
                 points / queries.size(), bytes / queries.size(), Pct(f.prep_ms, 0.5), Pct(core, 0.5), Pct(core, 0.99),
                 Pct(rpc, 0.5), Pct(rpc, 0.99), Pct(added, 0.5), Pct(added, 0.99), Pct(rpc, 0.5) / Pct(core, 0.5));
   }
@@ -199,7 +209,7 @@ int main(int argc, char** argv) {
       "(added = round trip - in-process core time of the same query, paired; ratio = rpc p50 / core p50;\n"
       " prep = client-side downsampling/encoding, not included in rpc)\n");
 
-  const Form& def = forms[2];
+  const Form& def = forms[3];
   std::printf(
       "\nLocalize throughput, %s (the client default), %d scans per stream, streams pipelined\n"
       "one scan at a time; latency per scan in ms\n",

@@ -40,9 +40,11 @@ endif()
 target_include_directories(cairn_learned PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_learned PUBLIC Eigen3::Eigen)
 
-# Draco codecs: geometry, and the learned latent (keys + codes) losslessly.
-add_library(cairn_codec STATIC codec/draco_codec.cpp codec/draco_layout.cpp codec/latent_codec.cpp)
-target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco::draco)
+# Codecs: Draco geometry, the learned latent (keys + codes) losslessly, and
+# packed scans (zstd) for queries that must decode fast.
+add_library(cairn_codec STATIC codec/draco_codec.cpp codec/draco_layout.cpp codec/latent_codec.cpp
+                               codec/packed_codec.cpp)
+target_link_libraries(cairn_codec PUBLIC cairn_base cairn_learned PRIVATE draco::draco PkgConfig::ZSTD)
 
 # Embedded map store (SQLite). Knows blobs, not algorithms.
 # PostgreSQL (libpqxx) lives in one translation unit, postgres_store.cpp.

@@ -19,7 +19,7 @@ if [ "${1:-}" = --seeds ]; then SEEDS=1; shift; fi
 SECONDS_EACH=${1:-60}
 [ $# -gt 0 ] && shift
 TARGETS=("$@")
-[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_images fuzz_handlers)
+[ ${#TARGETS[@]} -gt 0 ] || TARGETS=(fuzz_draco fuzz_packed fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_images fuzz_handlers)
 SAN_B=${CAIRN_SANITIZE_BUILD_DIR:-build-asan}
 bin() { if [ "$1" = fuzz_handlers ]; then echo "$SAN_B/tests/$1"; else echo "$B/$1"; fi; }
 DECODERS=() HANDLERS=0

@@ -91,6 +91,10 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "threads for calls that wait on the store: sessions, ingest, map info")
       ->capture_default_str()
       ->check(CLI::Range(1, 1024));
+  app.add_option("--ingest-threads", c->ingest_threads,
+                 "threads computing the descriptors of one ingest message's submaps (0: one per core)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1024));
   app.add_option("--max-queued-jobs", c->max_queued_jobs, "heavy jobs waiting for a worker")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));

@@ -26,6 +26,9 @@ struct ServerConfig {
   // apart from the query threads, so a slow or frozen database never holds
   // up localization, which runs from memory.
   int store_workers = 2;
+  // Threads that compute the descriptors of one ingest message's submaps
+  // side by side; 0 = one per core.
+  int ingest_threads = 0;
   size_t max_queued_jobs = 64;         // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
   // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks

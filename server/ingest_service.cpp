@@ -6,6 +6,7 @@
 #include <set>
 
 #include "codec/latent_codec.h"
+#include "common/parallel.h"
 #include "ingest/ingest.h"
 #include "map/submap_builder.h"
 #include "map/travel_yaw.h"
@@ -223,6 +224,44 @@ class IngestScansReactor final : public OrderedReadReactor<v1::IngestScansReques
 
 }  // namespace
 
+// A submap of an ingest message that passed validation and is not stored
+// yet: what its descriptors are computed from, and the record they go into.
+struct MapServiceImpl::IngestItem {
+  int index = 0;
+  std::string field;  // "submaps[i]"
+  PointCloud cloud;
+  std::optional<GivenLatent> given;
+  std::vector<CameraFrame> frames;
+  double travel_yaw = 0;
+  SubmapRecord record;
+  Status status;
+};
+
+Status MapServiceImpl::ComputeDescriptors(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const {
+  const std::string& field = item->field;
+  auto desc = ComputeSubmapDescriptors(item->cloud, state_.place_config(), item->travel_yaw, nullptr,
+                                       item->given ? &*item->given : nullptr);
+  if (!desc)
+    return Invalid(field +
+                   (desc.failure().input == SubmapInput::kGivenLatent ? ".learned_features[0]: " : ".geometry: ") +
+                   desc.error());
+  if (!item->frames.empty()) {
+    auto images = ComputeImageDescriptors(item->cloud, item->frames, state_.place_config());
+    if (!images) return Invalid(field + "." + images.error());
+    desc->descriptors.merge(images->descriptors);
+    desc->local_features.merge(images->local_features);
+  }
+  if (s.has_reference_scan_features() && state_.place_config().learned) {
+    auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, item->travel_yaw,
+                                       wire.max_points, field + ".reference_scan_features");
+    if (!ref) return Invalid(ref.error());
+    desc->descriptors[kRetrieverScanKind] = std::move(ref).value();
+  }
+  item->record.descriptors = std::move(desc->descriptors);
+  item->record.local_features = std::move(desc->local_features);
+  return Status::OK;
+}
+
 Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Caller& caller,
                                    google::protobuf::RepeatedPtrField<std::string>* stored,
                                    google::protobuf::RepeatedPtrField<std::string>* present_out) {
@@ -237,6 +276,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
   std::vector<std::string> present;
   std::set<std::string> ids, open_sessions;
   const std::vector<double> estimated_yaw = EstimatedTravelYaws(req, wire.max_translation_m);
+  std::vector<IngestItem> items;
   for (int i = 0; i < req.submaps_size(); ++i) {
     const v1::Submap& s = req.submaps(i);
     const std::string field = "submaps[" + std::to_string(i) + "]";
@@ -303,35 +343,31 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
     if (cloud->size() < kMinCloudPoints)
       return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
                      std::to_string(kMinCloudPoints) + " are needed");
-    auto desc = ComputeSubmapDescriptors(*cloud, state_.place_config(), travel_yaw, nullptr, given ? &*given : nullptr);
-    if (!desc)
-      return Invalid(field +
-                     (desc.failure().input == SubmapInput::kGivenLatent ? ".learned_features[0]: " : ".geometry: ") +
-                     desc.error());
-    if (!frames->empty()) {
-      auto images = ComputeImageDescriptors(*cloud, *frames, state_.place_config());
-      if (!images) return Invalid(field + "." + images.error());
-      desc->descriptors.merge(images->descriptors);
-      desc->local_features.merge(images->local_features);
-    }
-    if (s.has_reference_scan_features() && state_.place_config().learned) {
-      auto ref = ReferenceScanDescriptor(s.reference_scan_features(), *state_.place_config().learned, travel_yaw,
-                                         wire.max_points, field + ".reference_scan_features");
-      if (!ref) return Invalid(ref.error());
-      desc->descriptors[kRetrieverScanKind] = std::move(ref).value();
-    }
+    IngestItem item;
+    item.index = i;
+    item.field = field;
+    item.cloud = std::move(cloud).value();
+    item.given = std::move(given);
+    item.frames = std::move(frames).value();
+    item.travel_yaw = travel_yaw;
+    item.record.meta.id = s.id();
+    item.record.meta.session_id = s.session_id();
+    item.record.meta.origin = *origin;
+    item.record.meta.bounds_map = MapBounds(item.cloud, *origin);
+    item.record.meta.point_count = item.cloud.size();
+    item.record.meta.time_ns = s.time_ns();
+    item.record.geometry = std::move(blob);
+    items.push_back(std::move(item));
+  }
 
-    SubmapRecord r;
-    r.meta.id = s.id();
-    r.meta.session_id = s.session_id();
-    r.meta.origin = *origin;
-    r.meta.bounds_map = MapBounds(*cloud, *origin);
-    r.meta.point_count = cloud->size();
-    r.meta.time_ns = s.time_ns();
-    r.geometry = std::move(blob);
-    r.descriptors = std::move(desc->descriptors);
-    r.local_features = std::move(desc->local_features);
-    batch.push_back(std::move(r));
+  // The descriptors, the costly part, for all new submaps at once; the
+  // first failure in message order answers the call, as before.
+  ParallelFor(items.size(), ThreadsOrCores(config_.ingest_threads),
+              [&](size_t k) { items[k].status = ComputeDescriptors(req.submaps(items[k].index), wire, &items[k]); });
+  batch.reserve(items.size());
+  for (IngestItem& item : items) {
+    if (!item.status.ok()) return item.status;
+    batch.push_back(std::move(item.record));
   }
   if (!batch.empty()) {
     auto outcomes = store.PutSubmaps(batch);

@@ -88,7 +88,7 @@ if(CAIRN_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
   add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15)
   set_tests_properties(fuzz_smoke PROPERTIES ENVIRONMENT "CAIRN_SANITIZE_BUILD_DIR=${CMAKE_BINARY_DIR}")
 else()
-  add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15 fuzz_draco fuzz_latent fuzz_safetensors
+  add_test(NAME fuzz_smoke COMMAND ${CMAKE_SOURCE_DIR}/scripts/fuzz.sh 15 fuzz_draco fuzz_packed fuzz_latent fuzz_safetensors
                                    fuzz_cloud_files fuzz_requests fuzz_images)
 endif()
 set_tests_properties(fuzz_smoke PROPERTIES LABELS fuzz TIMEOUT ${CAIRN_T1500} SKIP_RETURN_CODE 77)

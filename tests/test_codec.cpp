@@ -5,10 +5,12 @@
 #include <unistd.h>
 
 #include <cstring>
+#include <limits>
 #include <random>
 
 #include "codec/draco_codec.h"
 #include "codec/latent_codec.h"
+#include "codec/packed_codec.h"
 #include "common/crc32.h"
 #include "geometry/cloud_distance.h"
 #include "io/kitti.h"
@@ -309,6 +311,180 @@ TEST(Draco, DecoderRefusesAFrameClaimingATighterBoundThanItsPayload) {
   auto back = DecodeDraco(lie);
   ASSERT_FALSE(back.ok());
   EXPECT_NE(back.error().find("claims"), std::string::npos) << back.error();
+}
+
+TEST(Crc32, MatchesTheStandardCheckValueAndTheBytewiseLoop) {
+  EXPECT_EQ(Crc32("123456789"), 0xCBF43926u);  // the CRC-32/IEEE check value
+  EXPECT_EQ(Crc32(""), 0u);
+  std::mt19937 rng(11);
+  std::string bytes(100003, '\0');
+  for (char& b : bytes) b = static_cast<char>(rng());
+  for (size_t len : {size_t(0), size_t(1), size_t(7), size_t(8), size_t(9), size_t(1000), bytes.size()}) {
+    for (size_t start : {size_t(0), size_t(3)}) {  // unaligned starts too
+      const std::string_view v = std::string_view(bytes).substr(start, len);
+      uint32_t c = 0xFFFFFFFFu;
+      for (unsigned char b : v) {
+        c ^= b;
+        for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      }
+      EXPECT_EQ(Crc32(v), c ^ 0xFFFFFFFFu) << "length " << len << " from " << start;
+    }
+  }
+}
+
+TEST(Packed, RoundTripBoundsEveryPointAndKeepsTheCount) {
+  const PointCloud c = RandomCloud(20000, 21);
+  for (double err : {0.005, 0.01, 0.05}) {
+    PackedEncodeConfig cfg;
+    cfg.max_error_m = err;
+    auto blob = EncodePacked(c, cfg);
+    ASSERT_TRUE(blob.ok()) << blob.error();
+    auto back = DecodePacked(*blob);
+    ASSERT_TRUE(back.ok()) << back.error();
+    ASSERT_EQ(back->size(), c.size());
+    // Points come back in another order: every original has a decoded point
+    // within the bound, and every decoded one an original.
+    const auto there = Summarize(NearestDistances(c, *back, 4 * float(err)));
+    const auto back_again = Summarize(NearestDistances(*back, c, 4 * float(err)));
+    EXPECT_EQ(there.beyond, 0u);
+    EXPECT_EQ(back_again.beyond, 0u);
+    EXPECT_LE(there.max, err);
+    EXPECT_LE(back_again.max, err);
+    EXPECT_GT(back_again.max, err * 0.3) << "the grid should use the error budget";
+  }
+}
+
+TEST(Packed, IntensityKeepsEightBitsOfItsRange) {
+  PointCloud c;
+  for (int k = 0; k < 256; ++k) c.push_back({float(k), 0.f, 0.f}, 10.f + 0.5f * k);  // one point per metre
+  auto back = DecodePacked(EncodePacked(c).value());
+  ASSERT_TRUE(back.ok()) << back.error();
+  ASSERT_EQ(back->size(), c.size());
+  for (size_t k = 0; k < back->size(); ++k) {
+    const float want = 10.f + 0.5f * std::round(back->xyz[k].x());  // the point's own intensity
+    EXPECT_NEAR(back->intensity[k], want, 127.5f / 255 * 0.51f + 1e-4f) << k;
+  }
+  PackedEncodeConfig none;
+  none.intensity = false;
+  auto bare = EncodePacked(c, none);
+  ASSERT_TRUE(bare.ok());
+  EXPECT_LT(bare->size(), EncodePacked(c)->size());
+  auto zero = DecodePacked(*bare);
+  ASSERT_TRUE(zero.ok());
+  for (float v : zero->intensity) EXPECT_EQ(v, 0.f);
+}
+
+TEST(Packed, RealKittiScanWithinBoundAndNearDracoSize) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  auto scan = ReadKittiBin(test::SharedData("kitti08_loop_pair/000720.bin"));
+  ASSERT_TRUE(scan.ok());
+  auto blob = EncodePacked(*scan);
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  auto back = DecodePacked(*blob);
+  ASSERT_TRUE(back.ok()) << back.error();
+  ASSERT_EQ(back->size(), scan->size());
+  const auto stats = Summarize(NearestDistances(*scan, *back, 0.05f));
+  EXPECT_EQ(stats.beyond, 0u);
+  EXPECT_LE(stats.max, 0.01);
+  auto draco = EncodeDraco(*scan);
+  ASSERT_TRUE(draco.ok());
+  EXPECT_LT(double(blob->size()), 1.4 * double(draco->size())) << "packed " << blob->size() << " B, Draco "
+                                                                 << draco->size() << " B";
+}
+
+TEST(Packed, EmptyCloud) {
+  auto blob = EncodePacked(PointCloud{});
+  ASSERT_TRUE(blob.ok());
+  EXPECT_EQ(blob->size(), kPackedHeaderBytes);
+  auto back = DecodePacked(*blob);
+  ASSERT_TRUE(back.ok()) << back.error();
+  EXPECT_TRUE(back->empty());
+}
+
+TEST(Packed, BadInputIsAnErrorNotACrash) {
+  const PointCloud c = RandomCloud(3000, 22);
+  const std::string good = EncodePacked(c).value();
+  auto expect_error = [](const std::string& bytes, const char* needle, PackedDecodeConfig cfg = {}) {
+    auto r = DecodePacked(bytes, cfg);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().find(needle), std::string::npos) << r.error();
+  };
+  auto resealed = [](std::string bytes) {
+    const uint32_t size = static_cast<uint32_t>(bytes.size() - kPackedHeaderBytes);
+    const uint32_t crc = Crc32(std::string_view(bytes).substr(kPackedHeaderBytes));
+    std::memcpy(bytes.data() + 12, &size, 4);
+    std::memcpy(bytes.data() + 16, &crc, 4);
+    return bytes;
+  };
+  expect_error("", "shorter than");
+  expect_error(good.substr(0, 30), "shorter than");
+  expect_error(good.substr(0, good.size() - 7), "truncated");
+  std::string magic = good;
+  magic[1] = 'X';
+  expect_error(magic, "magic");
+  std::string flipped = good;
+  flipped[kPackedHeaderBytes + 40] ^= 0x5a;
+  expect_error(flipped, "checksum");
+  expect_error(good, "over the limit", PackedDecodeConfig{100});
+  std::string version = good;
+  version[4] = 9;
+  expect_error(version, "version");
+  std::string flags = good;
+  flags[6] = 4;
+  expect_error(flags, "flags");
+  // A count that disagrees with the zstd frame is refused before allocating.
+  std::string count = good;
+  const uint32_t more = 2'000'000;
+  std::memcpy(count.data() + 8, &more, 4);
+  expect_error(count, "points need");
+  std::string no_intensity = good;
+  no_intensity[6] = 0;
+  expect_error(no_intensity, "points need");
+  // A step too coarse for the claimed bound, and a non-finite origin.
+  std::string lie = good;
+  const float claimed = 0.001f;
+  std::memcpy(lie.data() + 20, &claimed, 4);
+  expect_error(lie, "cannot hold");
+  std::string inf = good;
+  const float huge = std::numeric_limits<float>::infinity();
+  std::memcpy(inf.data() + 28, &huge, 4);
+  expect_error(inf, "not finite");
+
+  // Damaged payloads with a resealed frame: zstd must reject them cleanly,
+  // or they decode to the frame's count.
+  std::mt19937 rng(23);
+  for (int trial = 0; trial < 300; ++trial) {
+    std::string bytes = good;
+    const size_t cut = kPackedHeaderBytes + 1 + rng() % (good.size() - kPackedHeaderBytes - 1);
+    if (trial % 2) bytes.resize(cut);
+    for (int k = 0; k < 4; ++k)
+      bytes[kPackedHeaderBytes + rng() % (bytes.size() - kPackedHeaderBytes)] = static_cast<char>(rng());
+    auto r = DecodePacked(resealed(bytes));
+    if (r.ok()) {
+      EXPECT_EQ(r->size(), c.size());
+    }
+  }
+}
+
+TEST(Packed, RejectsBadEncodeInput) {
+  PointCloud c = RandomCloud(10, 24);
+  c.xyz[3].y() = std::nanf("");
+  EXPECT_FALSE(EncodePacked(c).ok());
+  PointCloud ragged = RandomCloud(10, 25);
+  ragged.intensity.pop_back();
+  EXPECT_FALSE(EncodePacked(ragged).ok());
+  PackedEncodeConfig bad;
+  bad.max_error_m = 0;
+  EXPECT_FALSE(EncodePacked(RandomCloud(10, 26), bad).ok());
+  // Coordinates where float32 cannot keep a 1 mm bound.
+  PointCloud far;
+  far.push_back({0.f, 0.f, 0.f}, 0.f);
+  for (int k = 1; k < 50; ++k) far.push_back({123456.789f + 17.31f * k, 0.f, 0.f}, 0.f);
+  PackedEncodeConfig fine;
+  fine.max_error_m = 0.001;
+  auto r = EncodePacked(far, fine);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().find("bound"), std::string::npos) << r.error();
 }
 
 }  // namespace

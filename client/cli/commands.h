@@ -30,8 +30,10 @@ struct LocalizeOptions {
   std::string dir;
   size_t every = 1;      // send every N-th scan
   std::string csv;       // empty: no CSV
-  bool raw = false;      // raw float32 instead of downsampled + Draco
-  float voxel_m = 0.2f;  // client-side downsampling before Draco (0: none)
+  // packed: voxel + EncodePacked (decodes fastest); draco: voxel + Draco
+  // (smallest); raw: the full scan as float32.
+  std::string scan_form = "packed";
+  float voxel_m = 0.2f;  // client-side downsampling before packing (0: none)
   double scan_max_error_m = 0.01;
   uint32_t top_k = 0;  // 0: the server's default
   double recall_radius_m = 25.0;

@@ -26,11 +26,16 @@ struct Outcome {
 };
 
 Result<v1::PointCloud> WireScan(const PointCloud& scan, const LocalizeOptions& o) {
-  if (o.raw) return api::RawCloud(scan);
+  if (o.scan_form == "raw") return api::RawCloud(scan);
   const PointCloud cloud = o.voxel_m > 0 ? VoxelDownsample(scan, o.voxel_m) : scan;
-  DracoEncodeConfig codec;
+  if (o.scan_form == "draco") {
+    DracoEncodeConfig codec;
+    codec.max_error_m = o.scan_max_error_m;
+    return api::DracoCloud(cloud, codec);
+  }
+  PackedEncodeConfig codec;
   codec.max_error_m = o.scan_max_error_m;
-  return api::DracoCloud(cloud, codec);
+  return api::PackedCloud(cloud, codec);
 }
 
 std::string TopSubmap(const v1::LocalizationResult& r) {
@@ -196,9 +201,7 @@ int RunLocalize(const GlobalOptions& g, const LocalizeOptions& o) {
   if (!outcomes.empty())
     std::printf("sent %.1f kB per scan (%s); raw float32 xyz+intensity would be %.1f kB (%.0fx)\n",
                 sent_bytes / outcomes.size() / 1e3,
-                model   ? "learned latent"
-                : o.raw ? "raw"
-                        : "voxel + Draco",
+                model ? "learned latent" : o.scan_form == "raw" ? "raw" : ("voxel + " + o.scan_form).c_str(),
                 raw_bytes / outcomes.size() / 1e3, raw_bytes / std::max(1.0, sent_bytes));
   if (csv.is_open()) {
     csv.close();

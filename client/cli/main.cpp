@@ -2,7 +2,7 @@
 //
 //   cairn [--server HOST:PORT] [--deadline-s S] sessions | info | health [--wait-s S]
 //   cairn ingest DIR --session NAME [--sensor S] [--no-commit] [--model W]
-//   cairn localize DIR [--every N] [--csv out.csv] [--raw]
+//   cairn localize DIR [--every N] [--csv out.csv] [--scan-form packed|draco|raw]
 //   cairn localize-images DIR [--every N] [--fx F --fy F --cx C --cy C]
 //   cairn fetch --around X,Y --radius R --out DIR [--frame map|submap] [--encoding learned --model W]
 //
@@ -149,8 +149,14 @@ void AddLocalize(CLI::App& app, LocalizeOptions& o) {
   cmd->add_flag("--realtime", o.realtime,
                 "Send scans at their recorded rate (times.txt) instead of as fast as possible");
   cmd->add_option("--csv", o.csv, "Write one CSV row per result (sequence, submap, pose, timing) to this file");
-  cmd->add_flag("--raw", o.raw, "Send full scans as raw float32 instead of voxel-downsampled, Draco-encoded scans");
-  cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before Draco (0: none)")
+  cmd->add_option("--scan-form", o.scan_form,
+                  "How scans go on the wire: packed (voxel-downsampled, zstd-packed grid: the fastest for the "
+                  "server to decode), draco (voxel-downsampled, Draco: about 10% smaller) or raw (full scans, "
+                  "float32)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"packed", "draco", "raw"}));
+  cmd->add_flag_callback("--raw", [&o] { o.scan_form = "raw"; }, "The same as --scan-form raw");
+  cmd->add_option("--voxel-m", o.voxel_m, "Client-side downsampling voxel before packing (0: none)")
       ->capture_default_str();
   cmd->add_option("--top-k", o.top_k, "Candidates per result (0: the server's default)")->capture_default_str();
   cmd->add_option("--descriptor", o.descriptor,

@@ -28,7 +28,8 @@ bool PairFeatures(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Ei
   if (len == 0.f) return false;
   Eigen::Vector3f a = n1, b = n2;
   const float angle1 = n1.dot(dp) / len, angle2 = n2.dot(dp) / len;
-  if (std::acos(std::abs(angle1)) > std::acos(std::abs(angle2))) {
+  // acos falls as its argument rises: acos|a1| > acos|a2| exactly when |a1| < |a2|.
+  if (std::abs(angle1) < std::abs(angle2)) {
     std::swap(a, b);
     dp = -dp;
     *f3 = -angle2;

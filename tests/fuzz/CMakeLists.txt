@@ -13,6 +13,8 @@ find_package(draco REQUIRED CONFIG)
 find_package(Protobuf REQUIRED)
 find_package(JPEG REQUIRED)
 find_package(PNG REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 
 set(SAN -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
 add_compile_options(-O1 -g ${SAN} -fsanitize=fuzzer-no-link)
@@ -34,13 +36,13 @@ add_library(fuzz_core STATIC
   ${CORE}/io/kitti.cpp ${CORE}/io/pcd.cpp ${CORE}/io/ply.cpp ${CORE}/io/trajectory.cpp ${CORE}/io/text.cpp
   ${CORE}/learned/safetensors.cpp ${CORE}/learned/learned_model.cpp ${CORE}/learned/autoencoder.cpp
   ${CORE}/learned/retriever.cpp ${CORE}/learned/gemm.cpp
-  ${CORE}/codec/draco_codec.cpp ${CORE}/codec/draco_layout.cpp ${CORE}/codec/latent_codec.cpp
+  ${CORE}/codec/draco_codec.cpp ${CORE}/codec/draco_layout.cpp ${CORE}/codec/latent_codec.cpp ${CORE}/codec/packed_codec.cpp
   ${ROOT}/api/convert.cpp ${GEN}/cairn/v1/cairn.pb.cc)
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")  # as core/CMakeLists.txt: this file alone, after a CPU check
   set_source_files_properties(${CORE}/learned/gemm.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
 endif()
 target_include_directories(fuzz_core PUBLIC ${ROOT}/core ${ROOT} ${GEN})
-target_link_libraries(fuzz_core PUBLIC Eigen3::Eigen draco::draco protobuf::libprotobuf)
+target_link_libraries(fuzz_core PUBLIC Eigen3::Eigen draco::draco protobuf::libprotobuf PkgConfig::ZSTD)
 
 # The camera path's decoders: image_codec (libjpeg, libpng) and the
 # anchored-feature blob (lift.cpp, Eigen only). No OpenCV: image_features.cpp
@@ -48,7 +50,7 @@ target_link_libraries(fuzz_core PUBLIC Eigen3::Eigen draco::draco protobuf::libp
 add_library(fuzz_camera STATIC ${CORE}/camera/image_codec.cpp ${CORE}/camera/lift.cpp)
 target_link_libraries(fuzz_camera PUBLIC fuzz_core PRIVATE JPEG::JPEG PNG::PNG)
 
-foreach(t fuzz_draco fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_images)
+foreach(t fuzz_draco fuzz_packed fuzz_latent fuzz_safetensors fuzz_cloud_files fuzz_requests fuzz_images)
   add_executable(${t} ${t}.cpp)
   target_link_libraries(${t} PRIVATE fuzz_core)
   target_link_options(${t} PRIVATE -fsanitize=fuzzer)

@@ -10,6 +10,7 @@
 #include "camera/camera.h"
 #include "camera/image_codec.h"
 #include "codec/draco_codec.h"
+#include "codec/packed_codec.h"
 #include "io/kitti.h"
 #include "io/pcd.h"
 #include "io/ply.h"
@@ -43,6 +44,14 @@ int main(int argc, char** argv) {
   Put(out / "fuzz_draco", "street300", std::string(1, '\1') + draco);
   Put(out / "fuzz_draco", "street300_raw", std::string(1, '\0') + draco);
   Put(out / "fuzz_draco", "one_point", std::string(1, '\1') + EncodeDraco(testing::Street(1, 4)).value());
+  // fuzz_packed: the same, for the packed scan codec.
+  const std::string packed = EncodePacked(cloud).value();
+  Put(out / "fuzz_packed", "street300", std::string(1, '\1') + packed);
+  Put(out / "fuzz_packed", "street300_raw", std::string(1, '\0') + packed);
+  Put(out / "fuzz_packed", "one_point", std::string(1, '\1') + EncodePacked(testing::Street(1, 4)).value());
+  v1::QueryPlaceRequest pq;
+  *pq.mutable_scan()->mutable_cloud() = api::PackedCloud(cloud).value();
+  Put(out / "fuzz_requests", "query_packed", std::string(1, '\0') + pq.SerializeAsString());
 
   auto model = LoadLearnedModel(std::string(CAIRN_SOURCE_DIR) + "/models/cairn-learned.safetensors");
   if (model) {

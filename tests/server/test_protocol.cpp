@@ -23,6 +23,7 @@
 #include "api/convert.h"
 #include "client/cairn_client.h"
 #include "codec/draco_codec.h"
+#include "codec/packed_codec.h"
 #include "common/crc32.h"
 #include "grpc/reflection/v1/reflection.grpc.pb.h"
 #include "support/server_process.h"
@@ -243,6 +244,55 @@ TEST_F(ProtocolTest, DracoFrameClaimingATighterBoundThanItsQuantizationIsRefused
   s.mutable_geometry()->mutable_draco()->set_blob(*blob);  // the honest frame is taken
   st = client_->IngestSubmaps({s});
   EXPECT_TRUE(st.ok()) << st.error_message();
+}
+
+// Packed scans (the CLI's default form) localize as the same points sent
+// raw do; a damaged or lying packed frame is refused naming the field; a
+// packed submap is stored as Draco like a raw one.
+TEST_F(ProtocolTest, PackedScansLocalizeLikeRawOnesAndBadFramesAreRefused) {
+  ASSERT_TRUE(client_->CreateSession("pk", "packed", "none").ok());
+  const PointCloud here = Street(3000, 7), there = Street(3000, 8);
+  v1::Submap packed_submap = WireSubmap("pk/1", "pk", there, At(200, 0, 0));
+  *packed_submap.mutable_geometry() = api::PackedCloud(there).value();
+  ASSERT_TRUE(client_->IngestSubmaps({WireSubmap("pk/0", "pk", here, At(0, 0, 0)), packed_submap}).ok());
+  ASSERT_TRUE(client_->CommitSession("pk").ok());
+  std::vector<v1::Submap> got;
+  ASSERT_TRUE(client_->GetSubmaps({"pk/1"}, &got).ok());
+  ASSERT_EQ(got.size(), 1u);
+  ASSERT_TRUE(got[0].geometry().has_draco());
+  auto stored = api::DecodeCloud(got[0].geometry(), 100'000, "geometry");
+  ASSERT_TRUE(stored.ok()) << stored.error();
+  EXPECT_EQ(stored->size(), there.size());
+
+  for (const PointCloud* scan : {&here, &there}) {
+    v1::Scan raw, packed;
+    *raw.mutable_cloud() = api::RawCloud(*scan);
+    *packed.mutable_cloud() = api::PackedCloud(*scan).value();
+    v1::LocalizationResult a, b;
+    ASSERT_TRUE(client_->QueryPlace(raw, &a).ok());
+    ASSERT_TRUE(client_->QueryPlace(packed, &b).ok());
+    ASSERT_GT(a.candidates_size(), 0);
+    ASSERT_GT(b.candidates_size(), 0);
+    EXPECT_EQ(b.candidates(0).submap_id(), a.candidates(0).submap_id());
+    EXPECT_EQ(b.candidates(0).submap_id(), scan == &here ? "pk/0" : "pk/1");
+    EXPECT_NEAR(b.pose_prior().pose().translation_m().x(), a.pose_prior().pose().translation_m().x(), 0.05);
+  }
+
+  const std::string good = api::PackedCloud(here).value().packed().blob();
+  std::string flipped = good, lie = good;
+  flipped[kPackedHeaderBytes + 10] ^= 0x33;
+  const float claimed = 0.0001f;
+  std::memcpy(lie.data() + 20, &claimed, 4);
+  for (const auto& [bytes, needle] : {std::pair{flipped, "checksum"}, std::pair{lie, "cannot hold"}}) {
+    v1::Scan q;
+    q.mutable_cloud()->mutable_packed()->set_blob(bytes);
+    v1::LocalizationResult r;
+    auto st = client_->QueryPlace(q, &r);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << st.error_message();
+    EXPECT_TRUE(Has(st.error_message(), "scan.cloud.packed.blob")) << st.error_message();
+    EXPECT_TRUE(Has(st.error_message(), needle)) << st.error_message();
+  }
+  ExpectServing();
 }
 
 // Issue item 2: finite but absurd values.
