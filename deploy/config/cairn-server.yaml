@@ -12,6 +12,7 @@ store_silence_ms: 10000
 follow_ms: 250
 workers: 0
 store_workers: 2
+ingest_threads: 0
 max_queued_jobs: 64
 max_concurrent_streams: 64
 max_message_bytes: 16777216
