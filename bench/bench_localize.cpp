@@ -78,7 +78,9 @@ int main(int argc, char** argv) {
 
   auto store = OpenSqliteStore({map_path});
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 2;
-  auto records = (*store)->ListSubmapBlobs();
+  SubmapFilter blobs;
+  blobs.skip_kinds = {kRegistrationKind};
+  auto records = (*store)->ListSubmapBlobs(blobs);
   if (!records || records->empty()) return std::fprintf(stderr, "no submaps in %s\n", map_path.c_str()), 2;
   MapStore& s = **store;
   PlaceConfig base;
@@ -109,12 +111,22 @@ int main(int argc, char** argv) {
   std::map<std::string, Timings> results;
   for (BenchConfig& bc : configs) {
     const auto t_build = std::chrono::steady_clock::now();
-    PlaceMap map(bc.place, [&s](const std::string& id) -> Result<PointCloud> {
-      const std::string original = id.rfind("copy", 0) == 0 ? id.substr(id.find('|') + 1) : id;
-      auto r = s.GetSubmap(original);
+    auto original = [](const std::string& id) { return id.rfind("copy", 0) == 0 ? id.substr(id.find('|') + 1) : id; };
+    GeometryLoader geometry = [&s, original](const std::string& id) -> Result<PointCloud> {
+      auto r = s.GetSubmap(original(id));
       if (!r) return MakeError(r.error());
       return DecodeDraco(r->geometry);
-    });
+    };
+    // "previous" decodes and prepares every target; the defaults load the
+    // registration cloud stored at ingest where the map has one.
+    RegistrationLoader registration;
+    if (bc.name != "previous")
+      registration = [&s, original, &bc](const std::string& id) -> Result<GicpCloud> {
+        auto r = s.GetSubmap(original(id));
+        if (!r) return MakeError(r.error());
+        return RegistrationTarget(*r, bc.place);
+      };
+    PlaceMap map(bc.place, geometry, registration);
     std::vector<std::map<std::string, std::string>> features;  // per record, of this config's recipe
     for (const auto& r : *records) {
       if (auto st = map.Add(r.meta, r.descriptors, r.local_features); !st)

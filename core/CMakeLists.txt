@@ -76,6 +76,7 @@ add_library(cairn_place STATIC
   rerank/spectral.cpp
   registration/umeyama.cpp
   registration/gicp.cpp
+  registration/gicp_blob.cpp
   localize/place_map.cpp
   localize/localizer.cpp
   localize/stream_check.cpp

@@ -98,6 +98,7 @@ Result<size_t> MapState::RefreshLocked(const ChangeCursor& now) {
   for (const std::string& id : *sessions) {
     SubmapFilter f;
     f.session_id = id;
+    f.skip_kinds = {kRegistrationKind};  // read per submap, at a query's cache miss
     auto records = store_->ListSubmapBlobs(f);  // read before taking the index: queries go on meanwhile
     if (!records) return records.failure();
     std::lock_guard write(index_lock_);

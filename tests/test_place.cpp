@@ -5,6 +5,7 @@
 #include <random>
 
 #include "codec/draco_codec.h"
+#include "codec/packed_codec.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
 #include "io/kitti.h"
@@ -12,6 +13,7 @@
 #include "localize/localizer.h"
 #include "map/platform.h"
 #include "registration/gicp.h"
+#include "registration/gicp_blob.h"
 #include "registration/umeyama.h"
 #include "rerank/spectral.h"
 #include "test_util.h"
@@ -222,6 +224,45 @@ TEST(Gicp, RecoversAKnownPoseOnARealScan) {
   const auto cov = CovarianceFromGicp(r);
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(cov);
   EXPECT_GT(es.eigenvalues().minCoeff(), 0.0);
+}
+
+// The registration target stored at ingest aligns a scan as the target
+// prepared from the geometry does, and a blob of another voxel or a damaged
+// one is refused (the caller then prepares from the geometry).
+TEST(Gicp, AStoredTargetAlignsAsThePreparedOne) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const PointCloud& scan = Kitti("000720.bin");
+  const GicpConfig cfg;
+  const GicpCloud prepared = PrepareGicpCloud(scan, cfg);
+  const std::string blob = SerializeGicpCloud(prepared, cfg.voxel_m);
+  auto stored = DeserializeGicpCloud(blob, cfg.voxel_m);
+  ASSERT_TRUE(stored.ok()) << stored.error();
+  ASSERT_EQ(stored->points.size(), prepared.points.size());
+  EXPECT_LT(double(blob.size()), 12.0 * double(prepared.points.size())) << "bytes per point";
+  for (size_t i = 0; i < prepared.points.size(); ++i) {
+    ASSERT_LE((stored->points[i] - prepared.points[i]).norm(), 0.02f) << i;  // order kept
+    ASSERT_LE((stored->normals[i] - prepared.normals[i]).norm(), 1e-3f) << i;
+    ASSERT_LE((stored->covariances[i] - prepared.covariances[i]).cwiseAbs().maxCoeff(), 1e-3f) << i;
+  }
+  const Pose truth = PoseFromQuaternion(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ())),
+                                        {1.2, -0.4, 0.05});
+  const GicpCloud source = PrepareGicpCloud(Transform(scan, truth.inverse()), cfg);
+  const GicpResult a = AlignGicp(source, prepared, Pose::Identity(), cfg);
+  const GicpResult b = AlignGicp(source, *stored, Pose::Identity(), cfg);
+  EXPECT_TRUE(a.converged && b.converged);
+  EXPECT_LT((b.pose.translation() - truth.translation()).norm(), 0.05);
+  EXPECT_LT((b.pose.translation() - a.pose.translation()).norm(), 0.02);
+  EXPECT_LT(RotationAngle(a.pose, b.pose) * 180 / M_PI, 0.05);
+  EXPECT_NEAR(b.fitness, a.fitness, 0.01);
+
+  auto other_voxel = DeserializeGicpCloud(blob, 0.5f);
+  ASSERT_FALSE(other_voxel.ok());
+  EXPECT_NE(other_voxel.error().find("voxels"), std::string::npos) << other_voxel.error();
+  EXPECT_FALSE(DeserializeGicpCloud(blob.substr(0, blob.size() - 5), cfg.voxel_m).ok());
+  std::string flipped = blob;
+  flipped[16 + kPackedHeaderBytes + 10] ^= 0x21;  // inside the packed points: their CRC fails
+  EXPECT_FALSE(DeserializeGicpCloud(flipped, cfg.voxel_m).ok());
+  EXPECT_FALSE(DeserializeGicpCloud("RGC1", cfg.voxel_m).ok());
 }
 
 TEST(DescriptorIndex, AnnMatchesExactAndPersists) {

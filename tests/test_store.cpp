@@ -218,6 +218,38 @@ TEST_P(StoreTest, TwoHandlesShareOneMap) {
   EXPECT_EQ(a->IntegrityCheck().value(), "ok");
 }
 
+// Large derived blobs are read one submap at a time: ListSubmapBlobs leaves
+// the kinds it is told to skip out, for the whole map and for one session;
+// GetSubmap still returns them.
+TEST_P(StoreTest, ListSubmapBlobsSkipsTheKindsItIsToldTo) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
+  ASSERT_TRUE(store->CreateSession(MakeSession("k")).ok());
+  std::vector<SubmapRecord> batch = {MakeRecord("k", 0), MakeRecord("k", 1)};
+  for (auto& r : batch) r.local_features["big_derived"] = std::string(4096, 'z');
+  ASSERT_TRUE(store->PutSubmaps(batch).ok());
+  ASSERT_TRUE(store->CommitSession("k").ok());
+  SubmapFilter f;
+  f.skip_kinds = {"big_derived", "no_such_kind"};
+  for (bool one_session : {false, true}) {
+    if (one_session) f.session_id = "k";
+    auto listed = store->ListSubmapBlobs(f);
+    ASSERT_TRUE(listed.ok()) << listed.error();
+    ASSERT_EQ(listed->size(), 2u);
+    for (const auto& r : *listed) {
+      EXPECT_EQ(r.local_features.count("big_derived"), 0u) << r.meta.id;
+      EXPECT_EQ(r.local_features.count("test_features"), 1u) << r.meta.id;
+      EXPECT_EQ(r.descriptors.count("test_kind"), 1u) << r.meta.id;
+    }
+  }
+  auto all = store->ListSubmapBlobs();
+  ASSERT_TRUE(all.ok()) << all.error();
+  for (const auto& r : *all) EXPECT_EQ(r.local_features.count("big_derived"), 1u) << r.meta.id;
+  auto one = store->GetSubmap("k/1");
+  ASSERT_TRUE(one.ok()) << one.error();
+  EXPECT_EQ(one->local_features.at("big_derived"), std::string(4096, 'z'));
+}
+
 // An embedded SQLite store has no connection to lose: PostgreSQL only.
 TEST(PostgresStore, RecoversAfterItsDatabaseConnectionIsCut) {
   CAIRN_NEED_BACKEND(std::string("postgresql"));

@@ -98,7 +98,7 @@ Result<std::string> EncodePacked(const PointCloud& cloud, const PackedEncodeConf
     const auto c = [&](int a) { return static_cast<uint32_t>(q[i][a]) >> kCellShift; };
     order[i] = {Spread21(c(0)) | Spread21(c(1)) << 1 | Spread21(c(2)) << 2, i};
   }
-  std::sort(order.begin(), order.end());
+  if (!config.keep_order) std::sort(order.begin(), order.end());
 
   std::string planes(PlaneBytes(n, config.intensity), '\0');
   auto* out = reinterpret_cast<uint8_t*>(planes.data());

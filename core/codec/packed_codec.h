@@ -4,7 +4,7 @@
 // planes and compressed with zstd. It exists for query scans, which the
 // server decodes on every request: about 13 ns a point against Draco's 75,
 // for 7-10% more bytes. Submaps stay Draco (smaller, decoded rarely).
-// Point order is not kept.
+// Point order is not kept unless asked for (PackedEncodeConfig::keep_order).
 //
 // Blob layout (little-endian):
 //   0  char[4]  magic "CRNP"
@@ -33,6 +33,7 @@ struct PackedEncodeConfig {
   double max_error_m = 0.01;  // bound on the 3D distance |decoded - original|, metres
   bool intensity = true;      // 8 bits over the cloud's own intensity range
   int zstd_level = 1;         // higher levels gain about 1% here and encode slower
+  bool keep_order = false;    // true: points as given (a column that goes with them); false: Morton order, smaller
 };
 
 struct PackedDecodeConfig {

@@ -2,6 +2,8 @@
 
 #include <cstdio>
 
+#include "registration/gicp_blob.h"
+
 namespace cairn {
 
 std::string SubmapId(const std::string& session_id, uint64_t sequence) {
@@ -38,15 +40,30 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
   return r;
 }
 
+Result<GicpCloud> RegistrationTarget(const SubmapRecord& record, const PlaceConfig& config) {
+  if (auto it = record.local_features.find(kRegistrationKind); it != record.local_features.end())
+    if (auto stored = DeserializeGicpCloud(it->second, config.gicp.voxel_m); stored) return stored;
+  auto cloud = DecodeDraco(record.geometry);
+  if (!cloud) return MakeError("submap '" + record.meta.id + "': " + cloud.error());
+  return PrepareGicpCloud(*cloud, config.gicp);
+}
+
 Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config) {
-  auto records = store.ListSubmapBlobs();
+  SubmapFilter filter;
+  filter.skip_kinds = {kRegistrationKind};  // read per submap, at a query's cache miss
+  auto records = store.ListSubmapBlobs(filter);
   if (!records) return MakeError(records.error());
   auto loader = [&store](const std::string& id) -> Result<PointCloud> {
     auto r = store.GetSubmap(id);
     if (!r) return MakeError(r.error());
     return DecodeDraco(r->geometry);
   };
-  auto map = std::make_unique<PlaceMap>(config, loader);
+  auto registration = [&store, config](const std::string& id) -> Result<GicpCloud> {
+    auto r = store.GetSubmap(id);
+    if (!r) return MakeError(r.error());
+    return RegistrationTarget(*r, config);
+  };
+  auto map = std::make_unique<PlaceMap>(config, loader, registration);
   for (const auto& r : *records)
     if (auto st = map->Add(r.meta, r.descriptors, r.local_features); !st) return MakeError(st.error());
   return map;

@@ -24,6 +24,11 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
                                       const DracoEncodeConfig& codec = {}, const PlaceConfig* place = nullptr,
                                       const std::vector<CameraFrame>* frames = nullptr);
 
+// The registration target of a stored submap for `config`: the cloud stored
+// at ingest (kRegistrationKind) when it was prepared as config.gicp asks,
+// else the geometry decoded and prepared.
+Result<GicpCloud> RegistrationTarget(const SubmapRecord& record, const PlaceConfig& config);
+
 // The query-side map of every committed submap in `store`, with geometry
 // decoded from the store on demand.
 Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config = {});

@@ -9,6 +9,7 @@
 #include "codec/latent_codec.h"
 #include "geometry/ground.h"
 #include "geometry/voxel.h"
+#include "registration/gicp_blob.h"
 
 namespace cairn {
 
@@ -197,7 +198,11 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
       return DescriptorError("given latent cloud: " + st.error(), SubmapInput::kGivenLatent);
   const ScanContext sc = ComputeScanContext(leveled, config.scan_context);
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
-  auto f = ComputeLocalFeatures(cloud, config);
+  // The registration target a query's pose prior loads; fpfh_sparse's
+  // features are computed on the same cloud.
+  const GicpCloud target = PrepareGicpCloud(cloud, config.gicp);
+  out.local_features[kRegistrationKind] = SerializeGicpCloud(target, config.gicp.voxel_m);
+  auto f = ComputeLocalFeatures(cloud, config, &target);
   if (!f) return MakeError(f.error());
   out.local_features[config.local_features] = SerializeLocalFeatures(*f);
   if (config.learned) {
@@ -222,9 +227,10 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
   return out;
 }
 
-PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader)
+PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader, RegistrationLoader registration)
     : config_(config),
       loader_(std::move(loader)),
+      registration_loader_(std::move(registration)),
       ring_index_(RingKeySize(config.scan_context), config.hnsw),
       retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
       retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
@@ -340,10 +346,17 @@ Result<std::shared_ptr<const GicpCloud>> PlaceMap::Geometry(uint32_t label) cons
       return it->second.first;
     }
   }
-  if (!loader_) return MakeError("place map has no geometry loader");
-  auto cloud = loader_(submaps_[label].meta.id);  // decode outside the lock
-  if (!cloud) return MakeError(cloud.error());
-  auto prepared = std::make_shared<const GicpCloud>(PrepareGicpCloud(*cloud, config_.gicp));
+  std::shared_ptr<const GicpCloud> prepared;  // loaded outside the lock
+  if (registration_loader_) {
+    auto target = registration_loader_(submaps_[label].meta.id);
+    if (!target) return MakeError(target.error());
+    prepared = std::make_shared<const GicpCloud>(std::move(target).value());
+  } else {
+    if (!loader_) return MakeError("place map has no geometry loader");
+    auto cloud = loader_(submaps_[label].meta.id);
+    if (!cloud) return MakeError(cloud.error());
+    prepared = std::make_shared<const GicpCloud>(PrepareGicpCloud(*cloud, config_.gicp));
+  }
   std::lock_guard lock(cache_mu_);
   if (auto it = cache_.find(label); it != cache_.end()) return it->second.first;  // raced: keep the first
   lru_.push_front(label);

@@ -39,6 +39,9 @@ inline constexpr const char* kRetrieverScanKind = "retriever_scan";
 // The rotation submap frame -> the leveled frame the latent cloud was
 // encoded in, so that a client can place the decoded points (GetSubmaps).
 inline constexpr const char* kLatentLevelingKind = "latent_leveling";
+// The submap's registration target as prepared at ingest (registration/gicp_blob.h):
+// a query's cache miss loads it instead of decoding and preparing the geometry.
+inline constexpr const char* kRegistrationKind = "registration";
 
 // Camera keyframes of a submap: ORB features anchored in 3D by the submap's
 // own points (a local-feature blob, camera/camera.h), and the TF-IDF bag of
@@ -194,10 +197,14 @@ Result<Eigen::Matrix3f> DeserializeLeveling(std::string_view blob);
 
 // Returns the decoded geometry of a submap (in its frame), e.g. from the store.
 using GeometryLoader = std::function<Result<PointCloud>(const std::string& submap_id)>;
+// Returns a submap's registration target prepared with the map's
+// PlaceConfig::gicp (e.g. its stored kRegistrationKind blob). Unset: the
+// place map prepares it from the GeometryLoader's cloud.
+using RegistrationLoader = std::function<Result<GicpCloud>(const std::string& submap_id)>;
 
 class PlaceMap {
  public:
-  explicit PlaceMap(const PlaceConfig& config = {}, GeometryLoader loader = {});
+  explicit PlaceMap(const PlaceConfig& config = {}, GeometryLoader loader = {}, RegistrationLoader registration = {});
 
   // Adds a submap from its stored blobs; scan_context and local features
   // must be present: those of the configured recipe, or the other recipe's,
@@ -238,6 +245,7 @@ class PlaceMap {
  private:
   PlaceConfig config_;
   GeometryLoader loader_;
+  RegistrationLoader registration_loader_;
   std::vector<MapSubmap> submaps_;  // by label (same labels as ring_index_)
   DescriptorIndex ring_index_;
   DescriptorIndex retriever_index_;

@@ -26,6 +26,11 @@ Eigen::Matrix3d ExpSo3(const Eigen::Vector3d& w) {
 
 }  // namespace
 
+Eigen::Matrix3f PlaneCovariance(const Eigen::Vector3f& n) {
+  // V diag(eps, 1, 1) V^T with n the first column of V.
+  return Eigen::Matrix3f::Identity() - (1.f - kPlaneSpread) * n * n.transpose();
+}
+
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
   GicpCloud out;
   out.points = VoxelDownsample(cloud, config.voxel_m).xyz;
@@ -47,14 +52,12 @@ GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
     }
     // Plane regularisation (GICP): keep the frame of the local surface and
     // replace its spread by (1, 1, eps), so every point acts as a small plane.
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es(cov);
-    const Eigen::Vector3f values(1e-3f, 1.f, 1.f);
-    out.covariances[i] = Eigen::Matrix3f::Identity();
     if (n >= 3) {
-      out.covariances[i] = es.eigenvectors() * values.asDiagonal() * es.eigenvectors().transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es(cov);
       const Eigen::Vector3f normal = es.eigenvectors().col(0);
       out.normals[i] = normal.dot(out.points[i]) > 0.f ? -normal : normal;  // towards the sensor at the origin
     }
+    out.covariances[i] = PlaneCovariance(out.normals[i]);  // as a stored cloud's (gicp_blob.h)
   }
   return out;
 }

@@ -40,6 +40,11 @@ struct GicpCloud {
   std::unique_ptr<KdTree3> tree;
 };
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});
+// The plane-regularised covariance of a point whose surface normal is n:
+// spread 1 in the plane, kPlaneSpread along n; identity for n = 0 (fewer
+// than 3 neighbours).
+inline constexpr float kPlaneSpread = 1e-3f;
+Eigen::Matrix3f PlaneCovariance(const Eigen::Vector3f& n);
 
 struct GicpResult {
   Pose pose = Pose::Identity();                                               // source -> target

@@ -41,6 +41,9 @@ struct SubmapFilter {
   std::optional<std::string> session_id;
   std::optional<Aabb> intersects;    // map-frame box; only x and y are tested
   bool include_uncommitted = false;  // ingest tools see open sessions; queries never do
+  // Blob kinds ListSubmapBlobs leaves out: large derived blobs that are read
+  // one submap at a time when needed (a prepared registration cloud).
+  std::vector<std::string> skip_kinds;
 };
 
 struct StoreSummary {

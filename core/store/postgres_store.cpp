@@ -402,11 +402,13 @@ class PostgresStore final : public MapStore {
       }
       // A session's blobs only, when asked for one session: what a server
       // indexing a new commit reads, so it costs that session, not the map.
+      std::string skip;
+      for (const auto& kind : f.skip_kinds) skip += " AND b.kind <> " + t.quote(kind);
       const pqxx::result blobs =
           f.session_id ? t.exec_params(Sql("SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM @.submap_blobs b "
-                                           "JOIN @.submaps m ON m.id = b.submap_id WHERE m.session_id = $1"),
+                                           "JOIN @.submaps m ON m.id = b.submap_id WHERE m.session_id = $1" + skip),
                                        *f.session_id)
-                       : t.exec(Sql("SELECT submap_id, role, kind, data, crc FROM @.submap_blobs"));
+                       : t.exec(Sql("SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM @.submap_blobs b WHERE true" + skip));
       for (const auto& row : blobs) {
         auto it = slot.find(row[0].as<std::string>());
         if (it == slot.end()) continue;

@@ -307,10 +307,14 @@ class SqliteStore final : public MapStore {
     }
     // A session's blobs only, when asked for one session: what a server
     // indexing a new commit reads, so it costs that session, not the map.
-    Stmt st(db_, f.session_id ? "SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM submap_blobs b "
-                                "JOIN submaps m ON m.id = b.submap_id WHERE m.session_id = ?"
-                              : "SELECT submap_id, role, kind, data, crc FROM submap_blobs");
+    std::string sql = f.session_id ? "SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM submap_blobs b "
+                                     "JOIN submaps m ON m.id = b.submap_id WHERE m.session_id = ?1"
+                                   : "SELECT b.submap_id, b.role, b.kind, b.data, b.crc FROM submap_blobs b WHERE 1";
+    for (size_t k = 0; k < f.skip_kinds.size(); ++k) sql += " AND b.kind <> ?" + std::to_string(k + 2);
+    Stmt st(db_, sql.c_str());
+    if (!st.ok()) return MakeError("ListSubmapBlobs: " + std::string(sqlite3_errmsg(db_)));
     if (f.session_id) st.Bind(1, *f.session_id);
+    for (size_t k = 0; k < f.skip_kinds.size(); ++k) st.Bind(static_cast<int>(k + 2), f.skip_kinds[k]);
     int rc;
     while ((rc = st.Step()) == SQLITE_ROW) {
       auto it = slot.find(st.Text(0));
