@@ -1,9 +1,9 @@
 // What a submap costs at ingest, stage by stage, in process: the server's
 // Draco decode of the sent geometry, then each descriptor the server keeps
 // (Scan Context, local features, the learned latent and Retriever
-// descriptors); then ComputeSubmapDescriptors over a batch on 1 and on N
-// threads (ParallelFor, as IngestBatch runs a message). Prints tables;
-// asserts nothing. bench_service measures the same end to end over gRPC.
+// descriptors, the registration target); then ComputeSubmapDescriptors
+// over a batch on 1 and on N threads (ParallelFor, as IngestBatch runs a
+// message). Prints tables; asserts nothing. bench_service measures the same end to end over gRPC.
 //
 //   bench_ingest [--data ../shared/data] [--learned-model models/cairn-learned.safetensors]
 //                [--reps 15] [--batch 32] [--threads 2]
@@ -21,6 +21,7 @@
 #include "localize/place_map.h"
 #include "map/query_cloud.h"
 #include "registration/gicp.h"
+#include "registration/gicp_blob.h"
 #include "support/kitti_fixtures.h"
 
 using namespace cairn;
@@ -96,6 +97,7 @@ int main(int argc, char** argv) {
       GicpCloud surface;
       time("local features: registration cloud (voxel, covariances)",
            [&] { surface = PrepareGicpCloud(cloud, surface_config); });
+      time("registration target blob (stored for queries)", [&] { (void)SerializeGicpCloud(surface, surface_config.voxel_m); });
       time("local features: FPFH at the keypoints", [&] {
         auto f = ComputeSparseFpfh(surface, config.fpfh);
         if (!f) Die(f.error());

@@ -1,5 +1,7 @@
 #include "registration/gicp_blob.h"
 
+#include <algorithm>
+#include <climits>
 #include <cmath>
 #include <cstring>
 
@@ -24,6 +26,40 @@ T Get(std::string_view in, size_t at) {
   return v;
 }
 
+// Octahedral unit vectors in two i16 (about 0.005 degrees; Cigolle et al.
+// 2014); (-32768, -32768): no normal.
+constexpr int16_t kNoNormal = INT16_MIN;
+float SignNotZero(float v) { return v >= 0.f ? 1.f : -1.f; }
+
+void PutNormal(std::string* out, size_t at, const Eigen::Vector3f& n) {
+  int16_t q[2] = {kNoNormal, kNoNormal};
+  const float l1 = std::abs(n.x()) + std::abs(n.y()) + std::abs(n.z());
+  if (l1 > 0.5f) {
+    float x = n.x() / l1, y = n.y() / l1;
+    if (n.z() < 0.f) {
+      const float fx = (1.f - std::abs(y)) * SignNotZero(x), fy = (1.f - std::abs(x)) * SignNotZero(y);
+      x = fx;
+      y = fy;
+    }
+    q[0] = static_cast<int16_t>(std::lround(std::clamp(x, -1.f, 1.f) * 32767.f));
+    q[1] = static_cast<int16_t>(std::lround(std::clamp(y, -1.f, 1.f) * 32767.f));
+  }
+  std::memcpy(out->data() + at, q, 4);
+}
+
+Eigen::Vector3f GetNormal(std::string_view in, size_t at) {
+  const auto qx = Get<int16_t>(in, at), qy = Get<int16_t>(in, at + 2);
+  if (qx == kNoNormal && qy == kNoNormal) return Eigen::Vector3f::Zero();
+  float x = qx / 32767.f, y = qy / 32767.f;
+  const float z = 1.f - std::abs(x) - std::abs(y);
+  if (z < 0.f) {
+    const float fx = (1.f - std::abs(y)) * SignNotZero(x), fy = (1.f - std::abs(x)) * SignNotZero(y);
+    x = fx;
+    y = fy;
+  }
+  return Eigen::Vector3f(x, y, z).normalized();
+}
+
 }  // namespace
 
 std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
@@ -44,12 +80,9 @@ std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
   Put<uint32_t>(&out, 12, static_cast<uint32_t>(packed->size()));
   out += *packed;
   const size_t at = out.size();
-  out.resize(at + size_t(n) * 6);
+  out.resize(at + size_t(n) * 4);
   for (uint32_t i = 0; i < n; ++i)
-    for (int a = 0; a < 3; ++a) {
-      const float v = i < cloud.normals.size() ? cloud.normals[i][a] : 0.f;
-      Put<int16_t>(&out, at + (size_t(i) * 3 + a) * 2, static_cast<int16_t>(std::lround(std::clamp(v, -1.f, 1.f) * 32767.f)));
-    }
+    PutNormal(&out, at + size_t(i) * 4, i < cloud.normals.size() ? cloud.normals[i] : Eigen::Vector3f::Zero());
   return out;
 }
 
@@ -62,7 +95,7 @@ Result<GicpCloud> DeserializeGicpCloud(std::string_view blob, float expected_vox
   if (voxel != expected_voxel_m)
     return MakeError("registration cloud: prepared at " + std::to_string(voxel) + " m voxels, not the configured " +
                      std::to_string(expected_voxel_m));
-  if (packed_size > blob.size() - kHeader || (blob.size() - kHeader - packed_size) != size_t(n) * 6)
+  if (packed_size > blob.size() - kHeader || (blob.size() - kHeader - packed_size) != size_t(n) * 4)
     return MakeError("registration cloud: sizes do not add up; corrupt blob");
   PackedDecodeConfig limits;
   limits.max_points = n;
@@ -75,10 +108,7 @@ Result<GicpCloud> DeserializeGicpCloud(std::string_view blob, float expected_vox
   out.covariances.resize(n);
   const size_t at = kHeader + packed_size;
   for (uint32_t i = 0; i < n; ++i) {
-    Eigen::Vector3f v;
-    for (int a = 0; a < 3; ++a) v[a] = float(Get<int16_t>(blob, at + (size_t(i) * 3 + a) * 2)) / 32767.f;
-    const float norm = v.norm();
-    out.normals[i] = norm > 0.5f ? Eigen::Vector3f(v / norm) : Eigen::Vector3f::Zero();
+    out.normals[i] = GetNormal(blob, at + size_t(i) * 4);
     out.covariances[i] = PlaneCovariance(out.normals[i]);
   }
   out.tree = std::make_unique<KdTree3>(out.points);

@@ -8,8 +8,8 @@
 //
 // Layout (little-endian): "RGC1", u32 point count, f32 voxel_m the cloud
 // was prepared with, u32 size of the points blob, the points as a packed
-// blob (EncodePacked, 2 cm, order kept), then per point three i16 normal
-// components (x 1/32767; all zero: no normal).
+// blob (EncodePacked, 2 cm, order kept), then per point its normal as two
+// i16 of an octahedral map (x 1/32767; both -32768: no normal).
 #include <string>
 #include <string_view>
 
