@@ -11,7 +11,7 @@ RUN apt-get update -q \
       libgrpc++1.51 libprotobuf32 libdraco7 libpqxx-6.4 libsqlite3-0 libspdlog1.10 libfmt9 libyaml-cpp0.7 \
       libpcl-common1.13 libpcl-features1.13 libpcl-filters1.13 libpcl-kdtree1.13 libpcl-octree1.13 \
       libpcl-sample-consensus1.13 libpcl-search1.13 libgomp1 libjwt0 libcpp-httplib0.11 ca-certificates \
-      libopencv-calib3d406 libopencv-features2d406 libjpeg62-turbo libpng16-16 \
+      libopencv-calib3d406 libopencv-features2d406 libjpeg62-turbo libpng16-16 libzstd1 \
  && rm -rf /var/lib/apt/lists/*
 RUN useradd --no-log-init --uid 10001 --user-group --home-dir /var/lib/cairn --create-home --shell /usr/sbin/nologin cairn
 COPY bin/cairn-server bin/cairn /usr/local/bin/
