@@ -33,6 +33,15 @@ Eigen::Matrix3d CameraMatrix(const PinholeCamera& camera);
 
 // A 256-bit ORB descriptor, compared by Hamming distance.
 using OrbDescriptor = std::array<uint64_t, 4>;
+// For the loops over many Hamming distances (matching, word assignment):
+// GCC builds them twice, with and without POPCNT, and picks one when the
+// program loads. The build targets plain x86-64, where a popcount is a
+// dozen instructions; every x86-64 CPU since 2008 has the instruction.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define CAIRN_POPCNT_CLONES __attribute__((target_clones("popcnt", "default")))
+#else
+#define CAIRN_POPCNT_CLONES
+#endif
 inline int Hamming(const OrbDescriptor& a, const OrbDescriptor& b) {
   return __builtin_popcountll(a[0] ^ b[0]) + __builtin_popcountll(a[1] ^ b[1]) + __builtin_popcountll(a[2] ^ b[2]) +
          __builtin_popcountll(a[3] ^ b[3]);

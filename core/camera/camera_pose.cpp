@@ -13,7 +13,7 @@
 
 namespace cairn {
 
-std::vector<std::pair<int, int>> MatchFeatures(const std::vector<OrbDescriptor>& query,
+CAIRN_POPCNT_CLONES std::vector<std::pair<int, int>> MatchFeatures(const std::vector<OrbDescriptor>& query,
                                                const std::vector<OrbDescriptor>& map, const FeatureMatchConfig& c) {
   std::vector<std::pair<int, int>> out;
   if (query.empty() || map.size() < 2) return out;

@@ -15,7 +15,7 @@ namespace cairn {
 
 namespace {
 
-int Nearest(const std::vector<OrbDescriptor>& words, const OrbDescriptor& d, int* distance = nullptr) {
+CAIRN_POPCNT_CLONES int Nearest(const std::vector<OrbDescriptor>& words, const OrbDescriptor& d, int* distance = nullptr) {
   int best = 0, best_d = 257;
   for (size_t w = 0; w < words.size(); ++w) {
     const int h = Hamming(words[w], d);
