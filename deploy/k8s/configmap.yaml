@@ -21,6 +21,8 @@ data:
     # 0 would mean one thread per core of the node, not of the pod's CPU
     # limit: keep this equal to resources.limits.cpu in deployment.yaml.
     workers: 2
+    # The same for the threads that describe one ingest message's submaps.
+    ingest_threads: 2
     max_queued_jobs: 64
     max_concurrent_streams: 64
     max_message_bytes: 16777216
