@@ -147,10 +147,12 @@ log "open streams: $STREAMS_BEFORE before, $STREAMS_DURING with the second load,
 wait "$LOAD_PID" || true
 log "load finished: $(grep -c . "$OUT/events.csv") calls"
 
-# Disk full: a second server on SQLite in a 384 MiB tmpfs, ingest through
-# loopback while the filesystem is filled to the last byte, then freed.
+# Disk full: a second server on SQLite in a 1 GiB tmpfs, ingest through
+# loopback while the filesystem is filled to the last byte, then freed. The
+# mappers' 75 s write about 400 MB (11k submaps at 35 kB): a smaller disk
+# fills up again with acknowledged data after the fault and never recovers.
 mkdir -p "$OUT/small"
-mount -t tmpfs -o size=384m tmpfs "$OUT/small" || log "disk_full: no tmpfs mount here; the disk is not filled"
+mount -t tmpfs -o size=1024m tmpfs "$OUT/small" || log "disk_full: no tmpfs mount here; the disk is not filled"
 "$SERVER" --listen 127.0.0.1:0 --store "$OUT/small/map.db" --port-file "$OUT/small-server.port" \
   > "$OUT/small-server.log" 2>&1 &
 SMALL_PID=$!
