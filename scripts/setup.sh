@@ -33,7 +33,7 @@ PACKAGES=(
   libpcl-dev libspdlog-dev libfmt-dev libhnswlib-dev libsqlite3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
   libyaml-cpp-dev libembree-dev libnanoflann-dev libzstd-dev libtbb-dev
-  python3-numpy python3-grpcio python3-protobuf python3-matplotlib
+  python3-numpy python3-grpcio python3-protobuf python3-matplotlib python3-zstandard
   python3-torch libopenblas0-pthread
   libpqxx-dev postgresql-15 postgresql-15-postgis-3 procps
   libjwt-dev openssl faketime libcpp-httplib-dev prometheus clang

@@ -3,9 +3,11 @@
 
 Connects to a cairn-server, prints GetMapInfo, then runs one QueryPlace
 with a KITTI .bin scan (packed float32 x, y, z, intensity) sent as raw
-points, or with a camera image (--image: a JPEG or PNG sent as it is, with
-its intrinsics; the server extracts the features, so no image library is
-needed here). Needs Debian's python3-grpcio and python3-protobuf, and the stubs
+points or, with --packed, as a packed scan (docs/FORMATS.md, CRNP: 1 cm
+grid, zstd; numpy and python3-zstandard), or with a camera image (--image:
+a JPEG or PNG sent as it is, with its intrinsics; the server extracts the
+features, so no image library is needed here). Needs Debian's
+python3-grpcio and python3-protobuf, and the stubs
 generated from proto/cairn/v1/cairn.proto on PYTHONPATH (the build makes
 them in build/client/python/gen; see README.md next to this file).
 
@@ -43,6 +45,41 @@ def read_kitti_bin(path):
         return n, data
 
 
+def packed_scan(xyzi, max_error_m=0.01):
+    """A CRNP blob (docs/FORMATS.md) of little-endian float32 x, y, z, intensity
+    bytes: points on a grid whose step keeps every point within max_error_m,
+    in the order given (any order decodes), zig-zag deltas as byte planes, zstd."""
+    import zlib
+
+    import numpy as np
+    import zstandard
+
+    pts = np.frombuffer(xyzi, dtype="<f4").reshape(-1, 4)
+    xyz, inten = pts[:, :3], pts[:, 3]
+    n = len(pts)
+    lo = xyz.min(axis=0) if n else np.zeros(3, dtype="<f4")
+    step = np.float32(2.0 * max_error_m / math.sqrt(3.0) * 0.98)
+    # The grid index as the C++ encoder computes it: float32 offset, then double.
+    q = np.floor((xyz - lo).astype(np.float64) / np.float64(step) + 0.5).astype(np.int64)
+    if n and q.max() >= 2**31:
+        raise ValueError("the scan spans too much for the packed form; crop far points")
+    back = lo + q.astype(np.float32) * step  # float32, as the server decodes
+    err = np.linalg.norm(back.astype(np.float64) - xyz.astype(np.float64), axis=1)
+    if n and not (err <= max_error_m).all():
+        raise ValueError("float32 cannot keep the error bound at these coordinates; send the sensor frame")
+    d = np.diff(q, axis=0, prepend=np.zeros((1, 3), dtype=np.int64)).astype(np.int64) & 0xFFFFFFFF
+    d = d.astype(np.uint32).view(np.int32).astype(np.int64)
+    z = ((d << 1) ^ (d >> 31)) & 0xFFFFFFFF
+    planes = [((z[:, a] >> (8 * b)) & 0xFF).astype(np.uint8).tobytes() for a in range(3) for b in range(4)]
+    ilo, ihi = (float(inten.min()), float(inten.max())) if n else (0.0, 0.0)
+    t = (inten - ilo) / (ihi - ilo) if ihi > ilo else np.zeros(n)
+    planes.append(np.rint(np.clip(t, 0.0, 1.0) * 255.0).astype(np.uint8).tobytes())
+    payload = zstandard.ZstdCompressor(level=1, write_content_size=True).compress(b"".join(planes)) if n else b""
+    header = struct.pack("<4sHHIIIff3f2f", b"CRNP", 1, 1, n, len(payload), zlib.crc32(payload), max_error_m,
+                         float(step), *[float(v) for v in lo], ilo, ihi)
+    return header + payload
+
+
 def image_size(data):
     """(width, height) of a PNG (IHDR) or JPEG (start-of-frame marker)."""
     if data[:8] == b"\x89PNG\r\n\x1a\n":
@@ -78,6 +115,7 @@ def main():
     ap.add_argument("--fy", type=float, default=0.0, help="--image: focal length y, pixels")
     ap.add_argument("--cx", type=float, default=0.0, help="--image: principal point x, pixels")
     ap.add_argument("--cy", type=float, default=0.0, help="--image: principal point y, pixels")
+    ap.add_argument("--packed", action="store_true", help="--scan: send it packed (CRNP, 1 cm) instead of raw")
     ap.add_argument("--top-k", type=int, default=0, help="candidates to return (0: server default)")
     ap.add_argument("--deadline-s", type=float, default=60.0, help="per call")
     ap.add_argument("--connect-timeout-s", type=float, default=10.0)
@@ -109,10 +147,14 @@ def main():
             scan, desc = camera_scan(args.image, args.fx, args.fy, args.cx, args.cy, args.top_k)
         else:
             count, xyzi = read_kitti_bin(args.scan)
-            desc = f"{count} points"
-            scan = cairn_pb2.Scan(sequence=1, top_k=args.top_k,
-                                  cloud=cairn_pb2.PointCloud(raw=cairn_pb2.RawPoints(point_count=count,
-                                                                                     xyzi_f32le=xyzi)))
+            if args.packed:
+                blob = packed_scan(xyzi)
+                desc = f"{count} points, packed {len(blob)} bytes"
+                cloud = cairn_pb2.PointCloud(packed=cairn_pb2.PackedPoints(blob=blob))
+            else:
+                desc = f"{count} points"
+                cloud = cairn_pb2.PointCloud(raw=cairn_pb2.RawPoints(point_count=count, xyzi_f32le=xyzi))
+            scan = cairn_pb2.Scan(sequence=1, top_k=args.top_k, cloud=cloud)
         resp = stub.QueryPlace(cairn_pb2.QueryPlaceRequest(scan=scan), timeout=args.deadline_s)
     except grpc.RpcError as err:
         print(f"cairn_example: {err.code().name}: {err.details()}", file=sys.stderr)

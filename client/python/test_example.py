@@ -4,7 +4,8 @@ loopback port with a temporary store, ingests the KITTI 08 scan 000720 at
 the map origin plus a mirrored decoy 500 m away with the C++ `cairn` CLI,
 then runs the Python example client with scan 001500 (the loop closure of
 000720) and checks that it ranks kitti/000000 first with a pose prior
-~2.6 m from the origin (the documented geometry of the pair).
+~2.6 m from the origin (the documented geometry of the pair), sent raw and
+packed by the example's own encoder.
 
 usage: test_example.py SERVER_BIN CLI_BIN DATA_DIR EXAMPLE_PY
 """
@@ -84,6 +85,22 @@ def main():
                 failures.append(f"pose prior {dist:.2f} m from the origin, expected ~2.6 m")
         if not re.search(r"^  rank 1 kitti/000001", run.stdout, re.M):
             failures.append("the decoy is not ranked second")
+        # The same scan packed by the example's own encoder (docs/FORMATS.md):
+        # the server decodes it to the same answer.
+        packed = subprocess.run([sys.executable, example, "--server", target, "--scan",
+                                 os.path.join(pair, "001500.bin"), "--packed", "--expect-top", "kitti/000000"],
+                                capture_output=True, text=True, timeout=120)
+        print(packed.stdout + packed.stderr)
+        if packed.returncode != 0:
+            failures.append(f"cairn_example.py --packed exited with {packed.returncode}")
+        size = re.search(r"126\d+ points, packed (\d+) bytes", packed.stdout)
+        if not size or not 0 < int(size.group(1)) < 126458 * 16 // 4:
+            failures.append("the packed scan is missing or not 4x smaller than raw float32")
+        mp = re.search(r"pose prior vs kitti/000000: t = \(([-\d.]+), ([-\d.]+), ([-\d.]+)\) m", packed.stdout)
+        if not mp or not m:
+            failures.append("no pose prior against kitti/000000 for the packed scan")
+        elif max(abs(float(mp.group(k)) - float(m.group(k))) for k in (1, 2, 3)) > 0.1:
+            failures.append("the packed scan's pose prior differs from the raw scan's by more than 0.1 m")
         # The exit code for an unreachable server.
         bad = subprocess.run([sys.executable, example, "--server", "127.0.0.1:1", "--scan",
                               os.path.join(pair, "001500.bin"), "--connect-timeout-s", "1"], capture_output=True, text=True, timeout=60)
