@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "bench_util.h"
 #include "ingest/ingest.h"
 #include "io/kitti.h"
 #include "localize/camera_localizer.h"
@@ -21,11 +22,7 @@ namespace {
 using namespace cairn;
 namespace fs = std::filesystem;
 
-double Pct(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::Pct;
 
 }  // namespace
 

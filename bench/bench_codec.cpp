@@ -45,36 +45,43 @@ struct Row {
   int qp = 0;
 };
 
-Row RunCairn(const PointCloud& cloud, double err, int reps, int speed) {
+// One codec's row: `encode(with_intensity)` and `decode` of its blob; the
+// xyz figure counts the payload only (the header is framing, not
+// compression), the full figure the whole blob.
+template <class Encode, class Decode>
+Row RunCodec(const PointCloud& cloud, double err, int reps, size_t header_bytes, Encode encode, Decode decode) {
   Row row;
-  DracoEncodeConfig xyz_only;
-  xyz_only.max_error_m = err;
-  xyz_only.speed = speed;
-  xyz_only.intensity_bits = 0;
-  DracoEncodeConfig full = xyz_only;
-  full.intensity_bits = 8;
   std::vector<double> enc, dec;
-  std::string blob, blob_xyz;
+  std::string blob;
   PointCloud decoded;
   for (int r = 0; r < reps; ++r) {
     const double t0 = NowMs();
-    blob = EncodeDraco(cloud, full).value();
+    blob = encode(true).value();
     const double t1 = NowMs();
-    decoded = DecodeDraco(blob).value();
+    decoded = decode(blob).value();
     const double t2 = NowMs();
     enc.push_back(t1 - t0);
     dec.push_back(t2 - t1);
   }
-  blob_xyz = EncodeDraco(cloud, xyz_only).value();
-  // Payload only for the xyz comparison: the 24-byte Cairn header is
-  // framing, not compression; it is counted in the full figure.
-  row.bpp = 8.0 * (blob_xyz.size() - kDracoHeaderBytes) / cloud.size();
+  row.bpp = 8.0 * (encode(false).value().size() - header_bytes) / cloud.size();
   row.bpp_with_intensity = 8.0 * blob.size() / cloud.size();
   const auto stats = Summarize(NearestDistances(cloud, decoded, static_cast<float>(4 * err)));
   row.max_err = stats.beyond ? INFINITY : stats.max;
   row.mean_err = stats.mean;
   row.enc_ms = Median(enc);
   row.dec_ms = Median(dec);
+  return row;
+}
+
+Row RunCairn(const PointCloud& cloud, double err, int reps, int speed) {
+  auto encode = [&](bool intensity) {
+    DracoEncodeConfig c;
+    c.max_error_m = err;
+    c.speed = speed;
+    c.intensity_bits = intensity ? 8 : 0;
+    return EncodeDraco(cloud, c);
+  };
+  Row row = RunCodec(cloud, err, reps, kDracoHeaderBytes, encode, [](const std::string& b) { return DecodeDraco(b); });
   Eigen::Vector3f lo = cloud.xyz[0], hi = cloud.xyz[0];
   for (const auto& p : cloud.xyz) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
   row.qp = DracoQuantizationBits((hi - lo).maxCoeff(), err);
@@ -82,32 +89,13 @@ Row RunCairn(const PointCloud& cloud, double err, int reps, int speed) {
 }
 
 Row RunPacked(const PointCloud& cloud, double err, int reps) {
-  Row row;
-  PackedEncodeConfig xyz_only;
-  xyz_only.max_error_m = err;
-  xyz_only.intensity = false;
-  PackedEncodeConfig full = xyz_only;
-  full.intensity = true;
-  std::vector<double> enc, dec;
-  std::string blob;
-  PointCloud decoded;
-  for (int r = 0; r < reps; ++r) {
-    const double t0 = NowMs();
-    blob = EncodePacked(cloud, full).value();
-    const double t1 = NowMs();
-    decoded = DecodePacked(blob).value();
-    const double t2 = NowMs();
-    enc.push_back(t1 - t0);
-    dec.push_back(t2 - t1);
-  }
-  row.bpp = 8.0 * (EncodePacked(cloud, xyz_only).value().size() - kPackedHeaderBytes) / cloud.size();
-  row.bpp_with_intensity = 8.0 * blob.size() / cloud.size();
-  const auto stats = Summarize(NearestDistances(cloud, decoded, static_cast<float>(4 * err)));
-  row.max_err = stats.beyond ? INFINITY : stats.max;
-  row.mean_err = stats.mean;
-  row.enc_ms = Median(enc);
-  row.dec_ms = Median(dec);
-  return row;
+  auto encode = [&](bool intensity) {
+    PackedEncodeConfig c;
+    c.max_error_m = err;
+    c.intensity = intensity;
+    return EncodePacked(cloud, c);
+  };
+  return RunCodec(cloud, err, reps, kPackedHeaderBytes, encode, [](const std::string& b) { return DecodePacked(b); });
 }
 
 bool RunTool(const std::string& tool, const PointCloud& cloud, double err, int reps, const fs::path& tmp, Row* row) {

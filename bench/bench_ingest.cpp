@@ -14,6 +14,7 @@
 #include <map>
 #include <memory>
 
+#include "bench_util.h"
 #include "codec/draco_codec.h"
 #include "codec/latent_codec.h"
 #include "common/parallel.h"
@@ -29,12 +30,9 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+using bench::Ms;
 
-double Pct(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::Pct;
 
 [[noreturn]] void Die(const std::string& m) {
   std::fprintf(stderr, "bench_ingest: %s\n", m.c_str());
@@ -97,7 +95,9 @@ int main(int argc, char** argv) {
       GicpCloud surface;
       time("local features: registration cloud (voxel, covariances)",
            [&] { surface = PrepareGicpCloud(cloud, surface_config); });
-      time("registration target blob (stored for queries)", [&] { (void)SerializeGicpCloud(surface, surface_config.voxel_m); });
+      time("registration target blob (stored for queries)", [&] {
+        if (auto b = SerializeGicpCloud(surface, surface_config.voxel_m); !b) Die(b.error());
+      });
       time("local features: FPFH at the keypoints", [&] {
         auto f = ComputeSparseFpfh(surface, config.fpfh);
         if (!f) Die(f.error());

@@ -20,6 +20,7 @@
 #include <map>
 #include <random>
 
+#include "bench_util.h"
 #include "ingest/ingest.h"
 #include "io/kitti.h"
 #include "learned/learned_model.h"
@@ -29,10 +30,7 @@ using namespace cairn;
 
 namespace {
 
-double Pct(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::Pct;
 
 struct BenchConfig {
   std::string name;
@@ -78,9 +76,7 @@ int main(int argc, char** argv) {
 
   auto store = OpenSqliteStore({map_path});
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 2;
-  SubmapFilter blobs;
-  blobs.skip_kinds = {kRegistrationKind};
-  auto records = (*store)->ListSubmapBlobs(blobs);
+  auto records = (*store)->ListSubmapBlobs(IndexBlobs());
   if (!records || records->empty()) return std::fprintf(stderr, "no submaps in %s\n", map_path.c_str()), 2;
   MapStore& s = **store;
   PlaceConfig base;

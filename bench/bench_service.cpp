@@ -18,6 +18,7 @@
 #include <cstdio>
 #include <thread>
 
+#include "bench_util.h"
 #include "client/cairn_client.h"
 #include "api/convert.h"
 #include "codec/draco_codec.h"
@@ -35,12 +36,9 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+using bench::Ms;
 
-double Pct(std::vector<double> v, double p) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0 : v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::Pct;
 
 [[noreturn]] void Die(const std::string& m) {
   std::fprintf(stderr, "bench_service: %s\n", m.c_str());

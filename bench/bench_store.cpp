@@ -27,6 +27,7 @@
 
 #include <unistd.h>
 
+#include "bench_util.h"
 #include "store/map_store.h"
 #include "support/synthetic.h"
 #include "synthetic_map.h"
@@ -35,7 +36,7 @@ namespace cairn {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double Ms(Clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); }
+using bench::Ms;
 
 size_t RecordBytes(const SubmapRecord& r) {
   size_t n = r.geometry.size();

@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "bench_util.h"
 #include "api/convert.h"
 #include "client/cairn_client.h"
 #include "support/synthetic.h"
@@ -69,11 +70,7 @@ struct Waiting {
   std::map<int, std::pair<client::LocalizeStream*, Clock::time_point>> since;
 };
 
-double Pct(std::vector<double> v, double p) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(p * (v.size() - 1) + 0.5))];
-}
+using bench::Pct;
 
 long RssKb(int pid) {
   std::ifstream f("/proc/" + std::to_string(pid) + "/status");

@@ -96,9 +96,8 @@ Result<size_t> MapState::RefreshLocked(const ChangeCursor& now) {
   if (!sessions) return sessions.failure();
   size_t added = 0;
   for (const std::string& id : *sessions) {
-    SubmapFilter f;
+    SubmapFilter f = IndexBlobs();
     f.session_id = id;
-    f.skip_kinds = {kRegistrationKind};  // read per submap, at a query's cache miss
     auto records = store_->ListSubmapBlobs(f);  // read before taking the index: queries go on meanwhile
     if (!records) return records.failure();
     std::lock_guard write(index_lock_);

@@ -2,10 +2,12 @@
 
 #include <algorithm>
 
+#include "common/parallel.h"
+
 namespace cairn::server {
 
 WorkQueue::WorkQueue(int threads, size_t max_queued) : max_queued_(max_queued) {
-  const int n = threads > 0 ? threads : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int n = ThreadsOrCores(threads);
   threads_.reserve(n);
   for (int i = 0; i < n; ++i) threads_.emplace_back([this] { Run(); });
 }

@@ -234,7 +234,9 @@ TEST(Gicp, AStoredTargetAlignsAsThePreparedOne) {
   const PointCloud& scan = Kitti("000720.bin");
   const GicpConfig cfg;
   const GicpCloud prepared = PrepareGicpCloud(scan, cfg);
-  const std::string blob = SerializeGicpCloud(prepared, cfg.voxel_m);
+  auto serialized = SerializeGicpCloud(prepared, cfg.voxel_m);
+  ASSERT_TRUE(serialized.ok()) << serialized.error();
+  const std::string blob = *serialized;
   auto stored = DeserializeGicpCloud(blob, cfg.voxel_m);
   ASSERT_TRUE(stored.ok()) << stored.error();
   ASSERT_EQ(stored->points.size(), prepared.points.size());

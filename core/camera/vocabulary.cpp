@@ -6,9 +6,9 @@
 #include <fstream>
 #include <random>
 #include <sstream>
-#include <thread>
 
 #include "common/crc32.h"
+#include "common/parallel.h"
 #include "learned/safetensors.h"
 
 namespace cairn {
@@ -26,17 +26,6 @@ CAIRN_POPCNT_CLONES int Nearest(const std::vector<OrbDescriptor>& words, const O
   }
   if (distance) *distance = best_d;
   return best;
-}
-
-template <class Fn>
-void ParallelFor(size_t n, int threads, Fn fn) {
-  threads = std::max(1, threads);
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t)
-    pool.emplace_back([&, t] {
-      for (size_t i = t; i < n; i += threads) fn(i);
-    });
-  for (auto& th : pool) th.join();
 }
 
 uint32_t Fingerprint(const std::vector<OrbDescriptor>& words, const std::vector<float>& idf) {

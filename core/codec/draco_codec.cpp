@@ -26,8 +26,6 @@ constexpr double kStepMargin = 0.98;
 // axis, i.e. sqrt(3)/2 steps) stays within the Euclidean bound.
 double StepForError(double max_error_m) { return 2.0 * max_error_m / std::sqrt(3.0) * kStepMargin; }
 
-using codec_internal::Get;
-using codec_internal::Put;
 
 constexpr double kHalfDiagonal = 0.8660254037844386;  // sqrt(3) / 2: worst case of rounding on 3 axes
 
@@ -135,12 +133,12 @@ Result<std::string> EncodeDraco(const PointCloud& cloud, const DracoEncodeConfig
 
   std::string blob(kDracoHeaderBytes, '\0');
   std::memcpy(blob.data(), kMagic, 4);
-  Put<uint16_t>(&blob, 4, kVersion);
-  Put<uint16_t>(&blob, 6, with_intensity ? 1 : 0);
-  Put<uint32_t>(&blob, 8, n);
-  Put<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
-  Put<uint32_t>(&blob, 16, Crc32(payload));
-  Put<float>(&blob, 20, static_cast<float>(config.max_error_m));
+  PutAt<uint16_t>(&blob, 4, kVersion);
+  PutAt<uint16_t>(&blob, 6, with_intensity ? 1 : 0);
+  PutAt<uint32_t>(&blob, 8, n);
+  PutAt<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
+  PutAt<uint32_t>(&blob, 16, Crc32(payload));
+  PutAt<float>(&blob, 20, static_cast<float>(config.max_error_m));
   blob += payload;
   return blob;
 }
@@ -151,12 +149,12 @@ Result<PointCloud> DecodeDraco(std::string_view blob, const DracoDecodeConfig& c
                      std::to_string(kDracoHeaderBytes) + "-byte header; truncated?");
   if (std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("DecodeDraco: bad magic at byte 0 (expected 'CRND'); not a Cairn Draco blob");
-  const auto version = Get<uint16_t>(blob, 4);
+  const auto version = GetAt<uint16_t>(blob, 4);
   if (version != kVersion)
     return MakeError("DecodeDraco: unsupported version " + std::to_string(version) + " (this build reads 1)");
-  const auto flags = Get<uint16_t>(blob, 6);
-  const auto n = Get<uint32_t>(blob, 8);
-  const auto size = Get<uint32_t>(blob, 12);
+  const auto flags = GetAt<uint16_t>(blob, 6);
+  const auto n = GetAt<uint32_t>(blob, 8);
+  const auto size = GetAt<uint32_t>(blob, 12);
   if (n > config.max_points)
     return MakeError("DecodeDraco: blob claims " + std::to_string(n) + " points, over the limit of " +
                      std::to_string(config.max_points));
@@ -164,7 +162,7 @@ Result<PointCloud> DecodeDraco(std::string_view blob, const DracoDecodeConfig& c
     return MakeError("DecodeDraco: payload is " + std::to_string(blob.size() - kDracoHeaderBytes) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
   const std::string_view payload = blob.substr(kDracoHeaderBytes);
-  if (Crc32(payload) != Get<uint32_t>(blob, 16))
+  if (Crc32(payload) != GetAt<uint32_t>(blob, 16))
     return MakeError("DecodeDraco: payload checksum mismatch; corrupt blob");
   PointCloud cloud;
   if (n == 0) return cloud;
@@ -202,7 +200,7 @@ Result<PointCloud> DecodeDraco(std::string_view blob, const DracoDecodeConfig& c
     Quantization q{Eigen::Vector3f(transform.min_value(0), transform.min_value(1), transform.min_value(2)),
                    transform.range(), transform.quantization_bits()};
     if (!q.lo.allFinite()) return MakeError("DecodeDraco: payload has a NaN or infinite quantization origin");
-    const float claimed = Get<float>(blob, 20);
+    const float claimed = GetAt<float>(blob, 20);
     const double grid = kHalfDiagonal * q.Delta();
     if (!(claimed > 0) || grid > static_cast<double>(claimed) * (1 + 1e-5))
       return MakeError("DecodeDraco: the frame claims a " + std::to_string(claimed) +

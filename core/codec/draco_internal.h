@@ -12,20 +12,11 @@
 #include <string>
 #include <string_view>
 
+#include "common/bytes.h"
 #include "common/result.h"
 
 namespace cairn::codec_internal {
 
-template <class T>
-void Put(std::string* out, size_t at, T v) {
-  std::memcpy(out->data() + at, &v, sizeof v);
-}
-template <class T>
-T Get(std::string_view in, size_t at) {
-  T v;
-  std::memcpy(&v, in.data() + at, sizeof v);
-  return v;
-}
 
 // Speed 0 (smallest) .. 10 (fastest); kd-tree coding reorders points,
 // sequential coding keeps them. `who` names the caller in errors.

@@ -28,8 +28,6 @@ constexpr int kMaxKey = 1 << 23;
 // did not keep keys exact (it should be exact to the bit).
 constexpr float kKeyTolerance = 1e-3f;
 
-using codec_internal::Get;
-using codec_internal::Put;
 
 bool KeyLess(const Eigen::Vector3i& a, const Eigen::Vector3i& b) {
   return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
@@ -151,14 +149,14 @@ Result<std::string> EncodeLatentBlob(const LatentCloud& latent, const LatentEnco
 
   std::string blob(kLatentHeaderBytes, '\0');
   std::memcpy(blob.data(), kMagic, 4);
-  Put<uint16_t>(&blob, 4, kVersion);
-  Put<uint16_t>(&blob, 6, static_cast<uint16_t>(latent.code_bytes));
-  Put<uint32_t>(&blob, 8, n);
-  Put<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
-  Put<uint32_t>(&blob, 16, Crc32(payload));
-  Put<float>(&blob, 20, latent.voxel_m);
-  Put<uint32_t>(&blob, 24, latent.model);
-  Put<float>(&blob, 28, latent.travel_yaw_rad);
+  PutAt<uint16_t>(&blob, 4, kVersion);
+  PutAt<uint16_t>(&blob, 6, static_cast<uint16_t>(latent.code_bytes));
+  PutAt<uint32_t>(&blob, 8, n);
+  PutAt<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
+  PutAt<uint32_t>(&blob, 16, Crc32(payload));
+  PutAt<float>(&blob, 20, latent.voxel_m);
+  PutAt<uint32_t>(&blob, 24, latent.model);
+  PutAt<float>(&blob, 28, latent.travel_yaw_rad);
   blob += payload;
   return blob;
 }
@@ -169,29 +167,29 @@ Result<LatentCloud> DecodeLatentBlob(const std::string& blob, const LatentDecode
                      std::to_string(kV1HeaderBytes) + "-byte header; truncated?");
   if (std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("DecodeLatentBlob: bad magic at byte 0 (expected 'CRNL'); not a Cairn latent blob");
-  const auto version = Get<uint16_t>(blob, 4);
+  const auto version = GetAt<uint16_t>(blob, 4);
   if (version < 1 || version > kVersion)
     return MakeError("DecodeLatentBlob: unsupported version " + std::to_string(version) + " (this build reads 1 to 3)");
   const size_t header = version == 1 ? kV1HeaderBytes : version == 2 ? kV2HeaderBytes : kLatentHeaderBytes;
   if (blob.size() < header)
     return MakeError("DecodeLatentBlob: blob is " + std::to_string(blob.size()) + " bytes, shorter than the " +
                      std::to_string(header) + "-byte header; truncated?");
-  const int dc = Get<uint16_t>(blob, 6);
-  const auto n = Get<uint32_t>(blob, 8);
-  const auto size = Get<uint32_t>(blob, 12);
+  const int dc = GetAt<uint16_t>(blob, 6);
+  const auto n = GetAt<uint32_t>(blob, 8);
+  const auto size = GetAt<uint32_t>(blob, 12);
   if (blob.size() - header != size)
     return MakeError("DecodeLatentBlob: payload is " + std::to_string(blob.size() - header) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
   const std::string_view payload = std::string_view(blob).substr(header);
-  if (Crc32(payload) != Get<uint32_t>(blob, 16))
+  if (Crc32(payload) != GetAt<uint32_t>(blob, 16))
     return MakeError("DecodeLatentBlob: payload checksum mismatch; corrupt blob");
   if (n > config.max_cells)
     return MakeError("DecodeLatentBlob: blob claims " + std::to_string(n) + " cells, over the limit of " +
                      std::to_string(config.max_cells));
   LatentCloud latent;
-  latent.voxel_m = Get<float>(blob, 20);
-  latent.model = version == 1 ? 0 : Get<uint32_t>(blob, 24);
-  latent.travel_yaw_rad = version < 3 ? 0.f : Get<float>(blob, 28);
+  latent.voxel_m = GetAt<float>(blob, 20);
+  latent.model = version == 1 ? 0 : GetAt<uint32_t>(blob, 24);
+  latent.travel_yaw_rad = version < 3 ? 0.f : GetAt<float>(blob, 28);
   latent.code_bytes = dc;
   if (!(latent.voxel_m > 0) || !std::isfinite(latent.voxel_m) || dc > kMaxDc || (n > 0 && dc == 0) ||
       !std::isfinite(latent.travel_yaw_rad))

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <numeric>
 
+#include "common/bytes.h"
 #include "common/crc32.h"
 
 namespace cairn {
@@ -22,16 +23,6 @@ constexpr double kStepMargin = 0.98;
 // neighbours in the stream, so the deltas are small.
 constexpr int kCellShift = 4;
 
-template <class T>
-void Put(std::string* out, size_t at, T v) {
-  std::memcpy(out->data() + at, &v, sizeof v);
-}
-template <class T>
-T Get(std::string_view in, size_t at) {
-  T v;
-  std::memcpy(&v, in.data() + at, sizeof v);
-  return v;
-}
 
 uint64_t Spread21(uint32_t v) {
   uint64_t x = v & 0x1fffff;
@@ -93,19 +84,23 @@ Result<std::string> EncodePacked(const PointCloud& cloud, const PackedEncodeConf
                        " m, over the " + std::to_string(config.max_error_m) +
                        " m bound (float32 is too coarse at its coordinates); send clouds in the sensor frame");
   }
-  std::vector<std::pair<uint64_t, uint32_t>> order(n);
-  for (uint32_t i = 0; i < n; ++i) {
-    const auto c = [&](int a) { return static_cast<uint32_t>(q[i][a]) >> kCellShift; };
-    order[i] = {Spread21(c(0)) | Spread21(c(1)) << 1 | Spread21(c(2)) << 2, i};
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  if (!config.keep_order) {
+    std::vector<uint64_t> morton(n);
+    for (uint32_t i = 0; i < n; ++i) {
+      const auto c = [&](int a) { return static_cast<uint32_t>(q[i][a]) >> kCellShift; };
+      morton[i] = Spread21(c(0)) | Spread21(c(1)) << 1 | Spread21(c(2)) << 2;
+    }
+    std::stable_sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return morton[a] < morton[b]; });
   }
-  if (!config.keep_order) std::sort(order.begin(), order.end());
 
   std::string planes(PlaneBytes(n, config.intensity), '\0');
   auto* out = reinterpret_cast<uint8_t*>(planes.data());
   const float irange = ihi - ilo;
   int32_t prev[3] = {0, 0, 0};
   for (uint32_t j = 0; j < n; ++j) {
-    const uint32_t i = order[j].second;
+    const uint32_t i = order[j];
     for (int a = 0; a < 3; ++a) {
       // Two's-complement wrap-around is what the decoder undoes: indices are
       // non-negative and below 2^31, so every difference fits once wrapped.
@@ -129,16 +124,16 @@ Result<std::string> EncodePacked(const PointCloud& cloud, const PackedEncodeConf
   }
   std::string blob(kPackedHeaderBytes, '\0');
   std::memcpy(blob.data(), kMagic, 4);
-  Put<uint16_t>(&blob, 4, kVersion);
-  Put<uint16_t>(&blob, 6, config.intensity ? 1 : 0);
-  Put<uint32_t>(&blob, 8, n);
-  Put<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
-  Put<uint32_t>(&blob, 16, Crc32(payload));
-  Put<float>(&blob, 20, static_cast<float>(config.max_error_m));
-  Put<float>(&blob, 24, step);
-  for (int a = 0; a < 3; ++a) Put<float>(&blob, 28 + 4 * a, lo[a]);
-  Put<float>(&blob, 40, ilo);
-  Put<float>(&blob, 44, ihi);
+  PutAt<uint16_t>(&blob, 4, kVersion);
+  PutAt<uint16_t>(&blob, 6, config.intensity ? 1 : 0);
+  PutAt<uint32_t>(&blob, 8, n);
+  PutAt<uint32_t>(&blob, 12, static_cast<uint32_t>(payload.size()));
+  PutAt<uint32_t>(&blob, 16, Crc32(payload));
+  PutAt<float>(&blob, 20, static_cast<float>(config.max_error_m));
+  PutAt<float>(&blob, 24, step);
+  for (int a = 0; a < 3; ++a) PutAt<float>(&blob, 28 + 4 * a, lo[a]);
+  PutAt<float>(&blob, 40, ilo);
+  PutAt<float>(&blob, 44, ihi);
   blob += payload;
   return blob;
 }
@@ -149,14 +144,14 @@ Result<PointCloud> DecodePacked(std::string_view blob, const PackedDecodeConfig&
                      std::to_string(kPackedHeaderBytes) + "-byte header; truncated?");
   if (std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("DecodePacked: bad magic at byte 0 (expected 'CRNP'); not a Cairn packed blob");
-  const auto version = Get<uint16_t>(blob, 4);
+  const auto version = GetAt<uint16_t>(blob, 4);
   if (version != kVersion)
     return MakeError("DecodePacked: unsupported version " + std::to_string(version) + " (this build reads 1)");
-  const auto flags = Get<uint16_t>(blob, 6);
+  const auto flags = GetAt<uint16_t>(blob, 6);
   if (flags & ~1u) return MakeError("DecodePacked: unknown flags " + std::to_string(flags) + " (only bit 0 is defined)");
   const bool intensity = flags & 1;
-  const auto n = Get<uint32_t>(blob, 8);
-  const auto size = Get<uint32_t>(blob, 12);
+  const auto n = GetAt<uint32_t>(blob, 8);
+  const auto size = GetAt<uint32_t>(blob, 12);
   if (n > config.max_points)
     return MakeError("DecodePacked: blob claims " + std::to_string(n) + " points, over the limit of " +
                      std::to_string(config.max_points));
@@ -164,11 +159,11 @@ Result<PointCloud> DecodePacked(std::string_view blob, const PackedDecodeConfig&
     return MakeError("DecodePacked: payload is " + std::to_string(blob.size() - kPackedHeaderBytes) +
                      " bytes but the header says " + std::to_string(size) + "; truncated or padded");
   const std::string_view payload = blob.substr(kPackedHeaderBytes);
-  if (Crc32(payload) != Get<uint32_t>(blob, 16)) return MakeError("DecodePacked: payload checksum mismatch; corrupt blob");
-  const float max_error = Get<float>(blob, 20), step = Get<float>(blob, 24);
+  if (Crc32(payload) != GetAt<uint32_t>(blob, 16)) return MakeError("DecodePacked: payload checksum mismatch; corrupt blob");
+  const float max_error = GetAt<float>(blob, 20), step = GetAt<float>(blob, 24);
   Eigen::Vector3f lo;
-  for (int a = 0; a < 3; ++a) lo[a] = Get<float>(blob, 28 + 4 * a);
-  const float ilo = Get<float>(blob, 40), ihi = Get<float>(blob, 44);
+  for (int a = 0; a < 3; ++a) lo[a] = GetAt<float>(blob, 28 + 4 * a);
+  const float ilo = GetAt<float>(blob, 40), ihi = GetAt<float>(blob, 44);
   if (!(std::isfinite(max_error) && max_error > 0 && std::isfinite(step) && step > 0 && lo.allFinite() &&
         std::isfinite(ilo) && std::isfinite(ihi) && std::isfinite(ihi - ilo)))
     return MakeError("DecodePacked: the header's error bound, step, origin or intensity range is not finite and positive");

@@ -6,8 +6,8 @@
 namespace cairn {
 namespace {
 
-// Slicing by 8: eight bytes per step through eight tables, about 4x the
-// byte-at-a-time loop; every scan and blob on the wire pays this.
+// Slicing by 8: eight bytes per step through eight tables instead of one
+// byte through one; every scan and blob on the wire pays this.
 using Tables = std::array<std::array<uint32_t, 256>, 8>;
 constexpr Tables MakeTables() {
   Tables t{};

@@ -48,10 +48,14 @@ Result<GicpCloud> RegistrationTarget(const SubmapRecord& record, const PlaceConf
   return PrepareGicpCloud(*cloud, config.gicp);
 }
 
+SubmapFilter IndexBlobs() {
+  SubmapFilter f;
+  f.skip_kinds = {kRegistrationKind};  // read per submap, at a query's cache miss
+  return f;
+}
+
 Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config) {
-  SubmapFilter filter;
-  filter.skip_kinds = {kRegistrationKind};  // read per submap, at a query's cache miss
-  auto records = store.ListSubmapBlobs(filter);
+  auto records = store.ListSubmapBlobs(IndexBlobs());
   if (!records) return MakeError(records.error());
   auto loader = [&store](const std::string& id) -> Result<PointCloud> {
     auto r = store.GetSubmap(id);

@@ -29,6 +29,10 @@ Result<SubmapRecord> MakeSubmapRecord(const BuiltSubmap& built, const std::strin
 // else the geometry decoded and prepared.
 Result<GicpCloud> RegistrationTarget(const SubmapRecord& record, const PlaceConfig& config);
 
+// The ListSubmapBlobs filter of an index build: every blob but the large
+// ones a query reads per submap (kRegistrationKind).
+SubmapFilter IndexBlobs();
+
 // The query-side map of every committed submap in `store`, with geometry
 // decoded from the store on demand.
 Result<std::unique_ptr<PlaceMap>> LoadPlaceMap(MapStore& store, const PlaceConfig& config = {});

@@ -201,7 +201,8 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
   // The registration target a query's pose prior loads; fpfh_sparse's
   // features are computed on the same cloud.
   const GicpCloud target = PrepareGicpCloud(cloud, config.gicp);
-  out.local_features[kRegistrationKind] = SerializeGicpCloud(target, config.gicp.voxel_m);
+  // Without it (SerializeGicpCloud's one failure) queries prepare the target from the geometry.
+  if (auto blob = SerializeGicpCloud(target, config.gicp.voxel_m)) out.local_features[kRegistrationKind] = *blob;
   auto f = ComputeLocalFeatures(cloud, config, &target);
   if (!f) return MakeError(f.error());
   out.local_features[config.local_features] = SerializeLocalFeatures(*f);

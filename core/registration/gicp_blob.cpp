@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "codec/packed_codec.h"
+#include "common/bytes.h"
 
 namespace cairn {
 namespace {
@@ -15,16 +16,6 @@ constexpr size_t kHeader = 16;
 // Far below the 0.8 m voxels and the 0.5 m inlier distance registration works at.
 constexpr double kPointError = 0.02;
 
-template <class T>
-void Put(std::string* out, size_t at, T v) {
-  std::memcpy(out->data() + at, &v, sizeof v);
-}
-template <class T>
-T Get(std::string_view in, size_t at) {
-  T v;
-  std::memcpy(&v, in.data() + at, sizeof v);
-  return v;
-}
 
 // Octahedral unit vectors in two i16 (about 0.005 degrees; Cigolle et al.
 // 2014); (-32768, -32768): no normal.
@@ -48,7 +39,7 @@ void PutNormal(std::string* out, size_t at, const Eigen::Vector3f& n) {
 }
 
 Eigen::Vector3f GetNormal(std::string_view in, size_t at) {
-  const auto qx = Get<int16_t>(in, at), qy = Get<int16_t>(in, at + 2);
+  const auto qx = GetAt<int16_t>(in, at), qy = GetAt<int16_t>(in, at + 2);
   if (qx == kNoNormal && qy == kNoNormal) return Eigen::Vector3f::Zero();
   float x = qx / 32767.f, y = qy / 32767.f;
   const float z = 1.f - std::abs(x) - std::abs(y);
@@ -62,7 +53,7 @@ Eigen::Vector3f GetNormal(std::string_view in, size_t at) {
 
 }  // namespace
 
-std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
+Result<std::string> SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
   PointCloud pts;
   pts.xyz = cloud.points;
   pts.intensity.assign(pts.xyz.size(), 0.f);
@@ -71,13 +62,13 @@ std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
   codec.intensity = false;
   codec.keep_order = true;  // the normals follow the points
   auto packed = EncodePacked(pts, codec);
-  if (!packed) return {};  // a prepared cloud is finite and local; an empty blob reads as absent
+  if (!packed) return MakeError("registration cloud: " + packed.error());
   const uint32_t n = static_cast<uint32_t>(cloud.points.size());
   std::string out(kHeader, '\0');
   std::memcpy(out.data(), kMagic, 4);
-  Put<uint32_t>(&out, 4, n);
-  Put<float>(&out, 8, voxel_m);
-  Put<uint32_t>(&out, 12, static_cast<uint32_t>(packed->size()));
+  PutAt<uint32_t>(&out, 4, n);
+  PutAt<float>(&out, 8, voxel_m);
+  PutAt<uint32_t>(&out, 12, static_cast<uint32_t>(packed->size()));
   out += *packed;
   const size_t at = out.size();
   out.resize(at + size_t(n) * 4);
@@ -89,9 +80,9 @@ std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m) {
 Result<GicpCloud> DeserializeGicpCloud(std::string_view blob, float expected_voxel_m) {
   if (blob.size() < kHeader || std::memcmp(blob.data(), kMagic, 4) != 0)
     return MakeError("registration cloud: not an RGC1 blob");
-  const auto n = Get<uint32_t>(blob, 4);
-  const auto voxel = Get<float>(blob, 8);
-  const auto packed_size = Get<uint32_t>(blob, 12);
+  const auto n = GetAt<uint32_t>(blob, 4);
+  const auto voxel = GetAt<float>(blob, 8);
+  const auto packed_size = GetAt<uint32_t>(blob, 12);
   if (voxel != expected_voxel_m)
     return MakeError("registration cloud: prepared at " + std::to_string(voxel) + " m voxels, not the configured " +
                      std::to_string(expected_voxel_m));

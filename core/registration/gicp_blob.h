@@ -18,7 +18,9 @@
 
 namespace cairn {
 
-std::string SerializeGicpCloud(const GicpCloud& cloud, float voxel_m);
+// Fails only for points the packed codec cannot hold at 2 cm (far from the
+// cloud's origin); a submap then goes without a stored target.
+Result<std::string> SerializeGicpCloud(const GicpCloud& cloud, float voxel_m);
 // Fails on a malformed blob, and when the blob was prepared with another
 // voxel than `expected_voxel_m` (the caller then prepares from geometry).
 Result<GicpCloud> DeserializeGicpCloud(std::string_view blob, float expected_voxel_m);
