@@ -234,8 +234,25 @@ struct MapServiceImpl::IngestItem {
   std::vector<CameraFrame> frames;
   double travel_yaw = 0;
   SubmapRecord record;
+  std::optional<SubmapRecord> existing;  // stored under this id already
   Status status;
 };
+
+Status MapServiceImpl::DecodeGeometry(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const {
+  auto cloud = api::DecodeCloud(s.geometry(), wire, item->field + ".geometry");
+  if (!cloud) return Invalid(cloud.error());
+  if (s.geometry().has_draco()) {
+    item->record.geometry = s.geometry().draco().blob();
+  } else {
+    auto encoded = EncodeDraco(*cloud);
+    if (!encoded) return Invalid(item->field + ".geometry: " + encoded.error());
+    item->record.geometry = std::move(encoded).value();
+  }
+  item->cloud = std::move(cloud).value();
+  item->record.meta.bounds_map = MapBounds(item->cloud, item->record.meta.origin);
+  item->record.meta.point_count = item->cloud.size();
+  return Status::OK;
+}
 
 Status MapServiceImpl::ComputeDescriptors(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const {
   const std::string& field = item->field;
@@ -314,55 +331,62 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
                               : given                ? given->latent.travel_yaw_rad
                                                      : estimated_yaw[i];
 
-    // The points, checked; the blob to store: Draco bytes as sent (their
-    // frame, layout and claimed bound verified by decoding), or raw points
-    // encoded here.
-    auto cloud = api::DecodeCloud(s.geometry(), wire, field + ".geometry");
-    if (!cloud) return Invalid(cloud.error());
-    std::string blob;
-    if (s.geometry().has_draco()) {
-      blob = s.geometry().draco().blob();
-    } else {
-      auto encoded = EncodeDraco(*cloud);
-      if (!encoded) return Invalid(field + ".geometry: " + encoded.error());
-      blob = std::move(encoded).value();
-    }
-
-    // Idempotency without recomputing descriptors: an identical re-send is
-    // recognised from the stored record; a different one is refused.
     if (auto existing = store.GetSubmap(s.id(), /*include_uncommitted=*/true); existing.ok()) {
-      if (existing->meta.session_id == s.session_id() && existing->geometry == blob &&
-          existing->meta.time_ns == s.time_ns() && SamePose(existing->meta.origin, *origin)) {
-        present.push_back(s.id());
-        continue;
-      }
-      return {StatusCode::ALREADY_EXISTS,
-              field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
+      // Idempotency without recomputing descriptors: an identical re-send is
+      // recognised from the stored record (compared below, once decoded); a
+      // different one is refused.
+      IngestItem item;
+      item.index = i;
+      item.field = field;
+      item.existing = std::move(existing).value();
+      item.record.meta.origin = *origin;
+      items.push_back(std::move(item));
+      continue;
     }
-
-    if (cloud->size() < kMinCloudPoints)
-      return Invalid(field + ".geometry has " + std::to_string(cloud->size()) + " points; at least " +
-                     std::to_string(kMinCloudPoints) + " are needed");
     IngestItem item;
     item.index = i;
     item.field = field;
-    item.cloud = std::move(cloud).value();
     item.given = std::move(given);
     item.frames = std::move(frames).value();
     item.travel_yaw = travel_yaw;
     item.record.meta.id = s.id();
     item.record.meta.session_id = s.session_id();
     item.record.meta.origin = *origin;
-    item.record.meta.bounds_map = MapBounds(item.cloud, *origin);
-    item.record.meta.point_count = item.cloud.size();
     item.record.meta.time_ns = s.time_ns();
-    item.record.geometry = std::move(blob);
     items.push_back(std::move(item));
   }
 
+  // The points, checked, and the blob to store (Draco bytes as sent, their
+  // frame, layout and claimed bound verified by decoding; other forms
+  // encoded here), for all submaps at once: decoding is a tenth of the cost.
+  const int threads = ThreadsOrCores(config_.ingest_threads);
+  ParallelFor(items.size(), threads,
+              [&](size_t k) { items[k].status = DecodeGeometry(req.submaps(items[k].index), wire, &items[k]); });
+  std::vector<IngestItem> new_items;
+  new_items.reserve(items.size());
+  for (IngestItem& item : items) {
+    if (!item.status.ok()) return item.status;
+    const v1::Submap& s = req.submaps(item.index);
+    if (item.existing) {
+      const SubmapRecord& e = *item.existing;
+      if (e.meta.session_id == s.session_id() && e.geometry == item.record.geometry && e.meta.time_ns == s.time_ns() &&
+          SamePose(e.meta.origin, item.record.meta.origin)) {
+        present.push_back(s.id());
+        continue;
+      }
+      return {StatusCode::ALREADY_EXISTS,
+              item.field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
+    }
+    if (item.cloud.size() < kMinCloudPoints)
+      return Invalid(item.field + ".geometry has " + std::to_string(item.cloud.size()) + " points; at least " +
+                     std::to_string(kMinCloudPoints) + " are needed");
+    new_items.push_back(std::move(item));
+  }
+  items = std::move(new_items);
+
   // The descriptors, the costly part, for all new submaps at once; the
   // first failure in message order answers the call, as before.
-  ParallelFor(items.size(), ThreadsOrCores(config_.ingest_threads),
+  ParallelFor(items.size(), threads,
               [&](size_t k) { items[k].status = ComputeDescriptors(req.submaps(items[k].index), wire, &items[k]); });
   batch.reserve(items.size());
   for (IngestItem& item : items) {

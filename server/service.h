@@ -83,9 +83,11 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   grpc::Status IngestBatch(const v1::IngestSubmapsRequest& req, const Caller& caller,
                            google::protobuf::RepeatedPtrField<std::string>* stored,
                            google::protobuf::RepeatedPtrField<std::string>* present);
-  // The descriptors of one validated submap of such a message, into its
-  // record; IngestBatch runs these side by side (ingest_threads).
+  // Two steps of one validated submap of such a message, into its record;
+  // IngestBatch runs each side by side (ingest_threads): the geometry
+  // decoded and the blob to store, then the descriptors.
   struct IngestItem;
+  grpc::Status DecodeGeometry(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const;
   grpc::Status ComputeDescriptors(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const;
   // Stores submaps built from an IngestScans stream (one store transaction);
   // identical ones already stored are reported as present.

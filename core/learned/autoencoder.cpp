@@ -3,6 +3,8 @@
 // training/cairn_learned/data.py Cells, including its float64 steps.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <utility>
 
 #include "learned/learned_internal.h"
 #include "learned/nn.h"
@@ -53,9 +55,32 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
     const Eigen::Vector3i key(static_cast<int>(kx), static_cast<int>(ky), static_cast<int>(kz));
     entries.push_back({key, static_cast<int>(i)});
   }
-  std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
-    return KeyLess(a.key, b.key) || (a.key == b.key && a.index < b.index);
+  // Keys within +-2^20 (every cloud a sensor makes) sort as one packed
+  // integer each, in the same order: KeyLess, then point index.
+  static constexpr int kBias = 1 << 20;
+  const bool packable = std::all_of(entries.begin(), entries.end(), [](const Entry& e) {
+    return (e.key.array().abs() < kBias).all();
   });
+  if (packable) {
+    std::vector<std::pair<uint64_t, int>> packed(entries.size());
+    for (size_t i = 0; i < entries.size(); ++i) {
+      const Eigen::Vector3i& k = entries[i].key;
+      packed[i] = {(static_cast<uint64_t>(k.x() + kBias) << 42) | (static_cast<uint64_t>(k.y() + kBias) << 21) |
+                       static_cast<uint64_t>(k.z() + kBias),
+                   entries[i].index};
+    }
+    std::sort(packed.begin(), packed.end());
+    for (size_t i = 0; i < entries.size(); ++i) {
+      const uint64_t p = packed[i].first;
+      entries[i] = {Eigen::Vector3i(static_cast<int>(p >> 42) - kBias, static_cast<int>((p >> 21) & 0x1FFFFF) - kBias,
+                                    static_cast<int>(p & 0x1FFFFF) - kBias),
+                    packed[i].second};
+    }
+  } else {
+    std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
+      return KeyLess(a.key, b.key) || (a.key == b.key && a.index < b.index);
+    });
+  }
 
   EncodedCloud out;
   LatentCloud& lat = out.latent;
