@@ -9,7 +9,7 @@ target_link_libraries(bench_ann PRIVATE cairn_place CLI11::CLI11)
 
 # Learned codec and descriptor timings on models/cairn-learned*.safetensors.
 add_executable(bench_learned bench_learned.cpp)
-target_link_libraries(bench_learned PRIVATE cairn_learned CLI11::CLI11)
+target_link_libraries(bench_learned PRIVATE cairn_learned cairn_base CLI11::CLI11)
 target_compile_definitions(bench_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 
 # Learned codec (latent blobs) vs Draco: bits/point, Chamfer, timings.

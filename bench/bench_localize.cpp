@@ -20,6 +20,7 @@
 #include <map>
 #include <random>
 
+#include "common/allocator.h"
 #include "bench_util.h"
 #include "ingest/ingest.h"
 #include "io/kitti.h"
@@ -72,7 +73,15 @@ int main(int argc, char** argv) {
   app.add_option("--configs", config_names, "previous (before the fast path), default")
       ->delimiter(',')
       ->capture_default_str();
+  RetrieverQueryConfig rq;
+  app.add_option("--retriever-yaws", rq.yaw_hypotheses, "yaw hypotheses of a query (0: the model's)")
+      ->capture_default_str();
+  app.add_option("--retriever-tokens", rq.max_tokens, "tokens of a query (0: the model's)")->capture_default_str();
+  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
+  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
 
   auto store = OpenSqliteStore({map_path});
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 2;
@@ -80,6 +89,7 @@ int main(int argc, char** argv) {
   if (!records || records->empty()) return std::fprintf(stderr, "no submaps in %s\n", map_path.c_str()), 2;
   MapStore& s = **store;
   PlaceConfig base;
+  base.retriever_query = rq;
   if (!model_path.empty()) {
     auto m = LoadLearnedModel(model_path);
     if (!m) return std::fprintf(stderr, "%s\n", m.error().c_str()), 2;

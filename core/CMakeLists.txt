@@ -3,6 +3,7 @@
 
 # Geometry, domain types and file readers: Eigen only.
 add_library(cairn_base STATIC
+  common/allocator.cpp
   common/crc32.cpp
   geometry/point_cloud.cpp
   geometry/pose.cpp

@@ -95,6 +95,10 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "threads computing the descriptors of one ingest message's submaps (0: one per core)")
       ->capture_default_str()
       ->check(CLI::Range(0, 1024));
+  app.add_option("--keep-freed-mb", c->keep_freed_mb,
+                 "freed memory kept for reuse instead of returned to the system (0: the C library's default)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1 << 20));
   app.add_option("--max-queued-jobs", c->max_queued_jobs, "heavy jobs waiting for a worker")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));

@@ -29,6 +29,9 @@ struct ServerConfig {
   // Threads that compute the descriptors of one ingest message's submaps
   // side by side; 0 = one per core.
   int ingest_threads = 0;
+  // Freed memory the process keeps for reuse (common/allocator.h); 0 leaves
+  // glibc's defaults, which return it and fault it back in every query.
+  size_t keep_freed_mb = 512;
   size_t max_queued_jobs = 64;         // waiting heavy jobs; RESOURCE_EXHAUSTED past it
   uint32_t max_points_per_cloud = 2'000'000;
   // Finite is not enough: a point at 3e38 m or a pose at 1e300 m wrecks

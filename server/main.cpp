@@ -15,6 +15,7 @@
 #include <pthread.h>
 
 #include "camera/vocabulary.h"
+#include "common/allocator.h"
 #include "learned/learned_model.h"
 
 #include "server/config.h"
@@ -232,5 +233,7 @@ int main(int argc, char** argv) {
   if (exit_early) return 0;
   spdlog::set_level(spdlog::level::from_str(config.log_level));
   cairn::server::SetLogFormat(config.log_format);
+  if (auto why = cairn::ConfigureAllocator({config.keep_freed_mb}); !why.empty())
+    spdlog::warn("keep_freed_mb: {}", why);
   return Serve(config, signals);
 }

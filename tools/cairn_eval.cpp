@@ -14,6 +14,7 @@
 #include <optional>
 #include <set>
 
+#include "common/allocator.h"
 #include "common/progress.h"
 #include "eval/metrics.h"
 #include "eval/perturb.h"
@@ -287,6 +288,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--trigger-correspondences", a.localizer.trigger.correspondences, "correspondences the trigger scores")
       ->capture_default_str();
+  app.add_option("--retriever-yaws", a.place.retriever_query.yaw_hypotheses,
+                 "yaw hypotheses a query is described at (0: the model's)")
+      ->capture_default_str();
+  app.add_option("--retriever-tokens", a.place.retriever_query.max_tokens, "tokens of a query (0: the model's)")
+      ->capture_default_str();
   app.add_option("--fpfh-radius", a.place.fpfh.feature_radius_m, "FPFH radius, m (map rebuild)")->capture_default_str();
   app.add_option("--keypoint-voxel", a.place.fpfh.keypoint_voxel_m, "keypoint voxel, m (map rebuild)")
       ->capture_default_str();
@@ -333,7 +339,11 @@ int main(int argc, char** argv) {
   app.add_option("--camera-min-inliers", a.camera_localizer.reliability.min_inliers, "inliers a reliable prior needs")
       ->capture_default_str();
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
+  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
+  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
   if (auto pp = PlatformPreset(a.platform); pp) {
     a.profile = *pp;
     a.builder = SubmapBuilderConfigFor(a.profile, a.builder);

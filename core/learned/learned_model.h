@@ -198,9 +198,16 @@ Eigen::VectorXf RetrieverDescriptor(const LearnedModel& model, const LatentCloud
 // The stored (map-side) descriptor: the cloud in its travel frame, turned by
 // -latent.travel_yaw_rad so that travel points along x.
 Eigen::VectorXf MapRetrieverDescriptor(const LearnedModel& model, const LatentCloud& latent);
+// How finely a query is described; 0 keeps the model's own value. Fewer
+// yaws or tokens cost proportionally less (the cross blocks scale with both).
+struct RetrieverQueryConfig {
+  int yaw_hypotheses = 0;  // yaws 2 pi j / n searched
+  int max_tokens = 0;      // token cells kept by the fixed stride
+};
 // A query's descriptors, one per yaw hypothesis (one when !yaw_search()).
 // Tokens are built once; without az_freqs their features are computed once
 // too, and only the anchored latents' bias turns with the yaw.
-std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent);
+std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent,
+                                                       const RetrieverQueryConfig& config = {});
 
 }  // namespace cairn

@@ -132,7 +132,7 @@ struct TokenSet {
   std::vector<Eigen::Vector2d> xy;
 };
 
-TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
+TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full, int max_tokens = 0) {
   TokenSet out;
   const LearnedConfig& cfg = model.config;
   // Token cells: the visible shell, as a latent of its own (index order keeps keys sorted).
@@ -157,7 +157,7 @@ TokenSet BuildTokens(const LearnedModel& model, const LatentCloud& full) {
   const auto& r = model.retriever;
   const int dc = cfg.code_bytes;
   const size_t n = UsableCells(model, latent);
-  const size_t t_count = std::min(n, static_cast<size_t>(cfg.max_tokens));
+  const size_t t_count = std::min(n, static_cast<size_t>(max_tokens > 0 ? max_tokens : cfg.max_tokens));
   RowMatrixXf& tokens = out.tokens;
   tokens.resize(static_cast<Eigen::Index>(t_count), cfg.token_input_width());
   out.azimuth.assign(t_count, 0.0);
@@ -349,9 +349,11 @@ Eigen::VectorXf MapRetrieverDescriptor(const LearnedModel& model, const LatentCl
   return RetrieverDescriptor(model, latent, -static_cast<double>(latent.travel_yaw_rad));
 }
 
-std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent) {
-  const LearnedConfig& cfg = model.config;
-  TokenSet ts = BuildTokens(model, latent);
+std::vector<Eigen::VectorXf> RetrieverQueryDescriptors(const LearnedModel& model, const LatentCloud& latent,
+                                                       const RetrieverQueryConfig& query) {
+  LearnedConfig cfg = model.config;
+  if (query.yaw_hypotheses > 0) cfg.yaw_hypotheses = query.yaw_hypotheses;
+  TokenSet ts = BuildTokens(model, latent, query.max_tokens);
   const int hypotheses = cfg.yaw_search() ? cfg.yaw_hypotheses : 1;
   std::vector<Eigen::VectorXf> out;
   out.reserve(static_cast<size_t>(hypotheses));

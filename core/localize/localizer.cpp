@@ -258,7 +258,8 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   q.scan_context = ComputeScanContext(prepared.leveled, config.scan_context);
   lap(q.times.scan_context_ms);
   if (with_retriever && config.learned)
-    q.retriever = RetrieverQueryDescriptors(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent);
+    q.retriever = RetrieverQueryDescriptors(*config.learned, EncodeCloud(*config.learned, prepared.disc).latent,
+                                            config.retriever_query);
   lap(q.times.retriever_ms);
   PointCloud near;
   const float r2 = config.query_radius_m * config.query_radius_m;
@@ -303,7 +304,7 @@ Result<LocalizationResult> Localize(const PlaceMap& map, const PlaceQuery& query
   if (!qf) return MakeError(qf.error());
   if (query.latent && learned) {
     // The vehicle's own encoding is searched as sent: no decode-re-encode loss.
-    qf->retriever = RetrieverQueryDescriptors(*map.config().learned, query.latent->latent);
+    qf->retriever = RetrieverQueryDescriptors(*map.config().learned, query.latent->latent, map.config().retriever_query);
   }
   const double descriptor_ms = Ms(t0, std::chrono::steady_clock::now());
   auto res = LocalizeFeatures(map, *qf, query.options, config);

@@ -93,6 +93,7 @@ struct PlaceConfig {
   // The learned path (training/, models/): when set, ingest stores each
   // submap's latent cloud and Retriever descriptor, and queries may use them.
   std::shared_ptr<const LearnedModel> learned;
+  RetrieverQueryConfig retriever_query;  // how finely query scans are described (0s: the model's)
   // The camera path: with a vocabulary, submaps with keyframes are
   // retrievable by images. Features are anchored at ingest with or without one.
   std::shared_ptr<const Vocabulary> vocabulary;
