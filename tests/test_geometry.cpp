@@ -1,9 +1,12 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <map>
 #include <random>
 
+#include "common/allocator.h"
 #include "geometry/cloud_distance.h"
+#include "geometry/kdtree.h"
 #include "geometry/pose.h"
 #include "geometry/voxel.h"
 #include "map/types.h"
@@ -126,6 +129,102 @@ TEST(CloudDistance, NearestDistancesMatchBruteForce) {
       EXPECT_TRUE(std::isinf(d[i]));
     }
   }
+}
+
+
+// A cloud with what sorting must get right: clusters, negative and far
+// coordinates (wide keys), several points per cell.
+PointCloud AwkwardCloud(std::mt19937& rng) {
+  std::uniform_real_distribution<float> u(-1, 1);
+  PointCloud cloud;
+  for (int i = 0; i < 30000; ++i) cloud.push_back({40 * u(rng), 40 * u(rng), 3 * u(rng)}, u(rng));
+  for (int i = 0; i < 2000; ++i) cloud.push_back({0.3f * u(rng) - 7, 0.3f * u(rng) + 2, 0.2f * u(rng)}, u(rng));
+  for (int i = 0; i < 50; ++i) cloud.push_back({9000 * u(rng), -9000 * u(rng), 500 * u(rng)}, u(rng));
+  return cloud;
+}
+
+TEST(Voxel, EqualsAMapOfCellsBitForBit) {
+  std::mt19937 rng(7);
+  const PointCloud cloud = AwkwardCloud(rng);
+  for (float v : {0.2f, 0.8f}) {
+    // The definition: per voxel, the float64 mean of its points in input order; voxels in key order.
+    std::map<std::tuple<int64_t, int64_t, int64_t>, std::tuple<Eigen::Vector3d, double, int>> cells;
+    for (size_t i = 0; i < cloud.size(); ++i) {
+      const auto k = [&](float c) { return std::clamp<int64_t>(int64_t(std::floor(c * (1.f / v))) + (1 << 20), 0, (1 << 21) - 1); };
+      auto& [sum, in, n] = cells[{k(cloud.xyz[i].x()), k(cloud.xyz[i].y()), k(cloud.xyz[i].z())}];
+      if (n == 0) sum.setZero(), in = 0;
+      sum += cloud.xyz[i].cast<double>(), in += cloud.intensity[i], ++n;
+    }
+    const PointCloud out = VoxelDownsample(cloud, v);
+    ASSERT_EQ(out.size(), cells.size());
+    size_t i = 0;
+    for (const auto& [key, acc] : cells) {
+      const auto& [sum, in, n] = acc;
+      EXPECT_EQ(out.xyz[i], (sum / n).cast<float>()) << "voxel " << i;
+      EXPECT_EQ(out.intensity[i], static_cast<float>(in / n));
+      ++i;
+    }
+  }
+}
+
+TEST(Voxel, IsolatedPointsAreThoseAloneInTheirCell) {
+  std::mt19937 rng(8);
+  const PointCloud cloud = AwkwardCloud(rng);
+  const float cell = 0.5f;
+  std::map<std::tuple<int64_t, int64_t, int64_t>, int> count;
+  auto key = [&](const Eigen::Vector3f& p) {
+    const float inv = 1.f / cell;
+    return std::make_tuple(int64_t(std::floor(p.x() * inv)), int64_t(std::floor(p.y() * inv)),
+                           int64_t(std::floor(p.z() * inv)));
+  };
+  for (const auto& p : cloud.xyz) ++count[key(p)];
+  for (int min_points : {2, 3}) {
+    PointCloud expected;
+    for (size_t i = 0; i < cloud.size(); ++i)
+      if (count[key(cloud.xyz[i])] >= min_points) expected.push_back(cloud.xyz[i], cloud.intensity[i]);
+    const PointCloud out = RemoveIsolatedPoints(cloud, cell, min_points);
+    ASSERT_EQ(out.size(), expected.size());
+    EXPECT_LT(out.size(), cloud.size());
+    for (size_t i = 0; i < out.size(); ++i) ASSERT_EQ(out.xyz[i], expected.xyz[i]) << "point " << i;
+  }
+}
+
+TEST(KdTree, NearestWithinIsTheNearestPointInsideTheBound) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> u(-20, 20);
+  std::vector<Eigen::Vector3f> pts;
+  for (int i = 0; i < 5000; ++i) pts.emplace_back(u(rng), u(rng), 0.1f * u(rng));
+  const KdTree3 tree(pts);
+  int inside = 0, outside = 0;
+  for (int q = 0; q < 2000; ++q) {
+    const Eigen::Vector3f p(u(rng), u(rng), u(rng));
+    uint32_t knn_index, index;
+    float knn_d2, d2;
+    ASSERT_EQ(tree.Knn(p, 1, &knn_index, &knn_d2), 1u);
+    for (float bound : {0.25f, 4.f}) {
+      const bool found = tree.NearestWithin(p, bound, &index, &d2);
+      EXPECT_EQ(found, knn_d2 <= bound);
+      if (found) {
+        EXPECT_EQ(index, knn_index);
+        EXPECT_EQ(d2, knn_d2);
+        ++inside;
+      } else {
+        ++outside;
+      }
+    }
+  }
+  EXPECT_GT(inside, 100);
+  EXPECT_GT(outside, 100);
+  uint32_t index;
+  float d2;
+  EXPECT_FALSE(KdTree3(std::vector<Eigen::Vector3f>{}).NearestWithin(Eigen::Vector3f::Zero(), 1.f, &index, &d2));
+}
+
+TEST(Allocator, GlibcTakesTheConfiguration) {
+#if defined(__GLIBC__)
+  EXPECT_EQ(ConfigureAllocator({512}), "");
+#endif
+  EXPECT_EQ(ConfigureAllocator({0}), "");  // 0: nothing to set
 }
 
 }  // namespace

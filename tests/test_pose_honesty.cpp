@@ -6,6 +6,9 @@
 
 #include <Eigen/Geometry>
 
+#include <algorithm>
+#include <numeric>
+
 #include "kitti_place.h"
 #include "localize/localizer.h"
 #include "localize/stream_check.h"
@@ -54,6 +57,38 @@ TEST(SparseFpfh, RecoversAKnownTransformOnARealScan) {
   ASSERT_TRUE(t.ok());
   EXPECT_LT((t->translation() - truth.translation()).norm(), 1.0);
   EXPECT_LT(AngleDeg(*t, truth), 5.0);
+}
+
+// Each pair of two points is computed once and counted for both: right
+// only if that gives what each point's own pass gives, whatever the order
+// the points come in.
+TEST(SparseFpfh, FeaturesDoNotDependOnPointOrder) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  PlaceConfig pc;
+  const GicpCloud a = PrepareGicpCloud(Kitti("000720.bin"), pc.gicp);
+  std::vector<size_t> order(a.points.size());
+  std::iota(order.begin(), order.end(), 0);
+  std::reverse(order.begin(), order.end());
+  std::swap(order[0], order[order.size() / 2]);
+  GicpCloud b;
+  for (size_t i : order) {
+    b.points.push_back(a.points[i]);
+    b.normals.push_back(a.normals[i]);
+    b.covariances.push_back(a.covariances[i]);
+  }
+  b.tree = std::make_unique<KdTree3>(b.points);
+  auto fa = ComputeSparseFpfh(a, pc.fpfh), fb = ComputeSparseFpfh(b, pc.fpfh);
+  ASSERT_TRUE(fa.ok() && fb.ok());
+  ASSERT_GT(fa->size(), 60u);
+  ASSERT_EQ(fa->size(), fb->size());
+  for (size_t k = 0; k < fa->size(); ++k) {
+    ASSERT_EQ(fa->keypoints[k], fb->keypoints[k]) << "keypoint " << k;
+    EXPECT_LT((fa->features.row(static_cast<Eigen::Index>(k)) - fb->features.row(static_cast<Eigen::Index>(k)))
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-5f)
+        << "keypoint " << k;
+  }
 }
 
 TEST(SparseFpfh, MapOfTheOtherRecipeGetsItsFeaturesFromGeometry) {

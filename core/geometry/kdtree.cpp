@@ -2,6 +2,9 @@
 
 #include <nanoflann.hpp>
 
+#include <cmath>
+#include <limits>
+
 namespace cairn {
 
 struct KdTree3::Impl {
@@ -31,6 +34,33 @@ KdTree3::KdTree3(KdTree3&&) noexcept = default;
 size_t KdTree3::Knn(const Eigen::Vector3f& q, size_t k, uint32_t* idx, float* d2) const {
   if (impl_->adaptor.n == 0) return 0;
   return impl_->tree.knnSearch(q.data(), k, idx, d2);
+}
+
+namespace {
+
+// nanoflann result set for one neighbour that starts at a distance bound.
+struct NearestBelow {
+  float worst;
+  uint32_t index = 0;
+  bool found = false;
+  float worstDist() const { return worst; }
+  bool full() const { return found; }
+  bool addPoint(float d, uint32_t i) {
+    if (d < worst) worst = d, index = i, found = true;
+    return true;
+  }
+};
+
+}  // namespace
+
+bool KdTree3::NearestWithin(const Eigen::Vector3f& q, float max_d2, uint32_t* index, float* d2) const {
+  if (impl_->adaptor.n == 0) return false;
+  // Knn(q, 1) then d2 <= max_d2: the bound just above max_d2 keeps ties at it.
+  NearestBelow r{std::nextafter(max_d2, std::numeric_limits<float>::infinity())};
+  impl_->tree.findNeighbors(r, q.data(), nanoflann::SearchParams());
+  if (!r.found) return false;
+  *index = r.index, *d2 = r.worst;
+  return true;
 }
 
 size_t KdTree3::Radius(const Eigen::Vector3f& q, float radius_m, std::vector<std::pair<uint32_t, float>>* out) const {

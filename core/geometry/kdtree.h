@@ -15,6 +15,9 @@ class KdTree3 {
   KdTree3(KdTree3&&) noexcept;
   // Up to k nearest neighbours, nearest first; returns how many were found.
   size_t Knn(const Eigen::Vector3f& query, size_t k, uint32_t* indices, float* sq_distances) const;
+  // The nearest point closer than sqrt(max_sq_distance), if any: the same
+  // point Knn(query, 1) finds, but the search never leaves that ball.
+  bool NearestWithin(const Eigen::Vector3f& query, float max_sq_distance, uint32_t* index, float* sq_distance) const;
   // Every point within radius_m (unordered); returns how many. `out` is
   // cleared first and keeps its capacity across calls.
   size_t Radius(const Eigen::Vector3f& query, float radius_m, std::vector<std::pair<uint32_t, float>>* out) const;

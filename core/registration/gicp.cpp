@@ -85,7 +85,7 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
       const Eigen::Vector3f q = rp + t;
       uint32_t j;
       float d2;
-      if (tgt.tree->Knn(q, 1, &j, &d2) == 0 || d2 > max_d2) continue;
+      if (!tgt.tree->NearestWithin(q, max_d2, &j, &d2)) continue;
       const Eigen::Matrix3f c = tgt.covariances[j] + r * src.covariances[i] * r.transpose();
       const Eigen::Matrix3f omega = c.inverse();
       const Eigen::Vector3f e = tgt.points[j] - q;
@@ -122,7 +122,7 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
   for (const auto& p : src.points) {
     uint32_t j;
     float d2;
-    if (tgt.tree->Knn(tf * p, 1, &j, &d2) && d2 <= fit2) ++inl, se += d2;
+    if (tgt.tree->NearestWithin(tf * p, fit2, &j, &d2)) ++inl, se += d2;
   }
   res.fitness = static_cast<double>(inl) / src.points.size();
   res.rmse_m = inl ? std::sqrt(se / inl) : 0;
