@@ -45,6 +45,7 @@ struct BenchConfig {
 BenchConfig Previous(const PlaceConfig& base, const LocalizerConfig& lc) {
   BenchConfig c{"previous", base, lc};
   c.place.local_features = kFpfhKind;
+  c.place.retriever_query = {};  // the model's 24 yaws
   c.localizer.pose = PreviousPosePrior();
   return c;
 }
@@ -73,7 +74,7 @@ int main(int argc, char** argv) {
   app.add_option("--configs", config_names, "previous (before the fast path), default")
       ->delimiter(',')
       ->capture_default_str();
-  RetrieverQueryConfig rq;
+  RetrieverQueryConfig rq = PlaceConfig{}.retriever_query;
   app.add_option("--retriever-yaws", rq.yaw_hypotheses, "yaw hypotheses of a query (0: the model's)")
       ->capture_default_str();
   app.add_option("--retriever-tokens", rq.max_tokens, "tokens of a query (0: the model's)")->capture_default_str();

@@ -93,7 +93,11 @@ struct PlaceConfig {
   // The learned path (training/, models/): when set, ingest stores each
   // submap's latent cloud and Retriever descriptor, and queries may use them.
   std::shared_ptr<const LearnedModel> learned;
-  RetrieverQueryConfig retriever_query;  // how finely query scans are described (0s: the model's)
+  // How finely query scans are described (0: the model's). 16 yaws, two per
+  // anchor sector of the committed model, matched its 24 on the validation
+  // towns at two thirds of the cost; 8 lost up to 7 points under yaw180
+  // (docs/RESULTS.md, "Retriever query yaws").
+  RetrieverQueryConfig retriever_query{16, 0};
   // The camera path: with a vocabulary, submaps with keyframes are
   // retrievable by images. Features are anchored at ingest with or without one.
   std::shared_ptr<const Vocabulary> vocabulary;
