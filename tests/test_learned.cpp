@@ -501,6 +501,23 @@ TEST(LearnedGeometry, YawedCloudKeepsCellsAndGivesAUnitDescriptor) {
   EXPECT_GT((da - db).norm(), 10 * at90) << "the descriptor ignores the layout";
   std::printf("yaw 90: cosine %.3f as it lies, max abs %.3g at the +90 degree hypothesis\n", da.dot(db), at90);
   RecordProperty("yaw90_cosine", std::to_string(da.dot(db)));
+  // A coarser search (the server's 16 yaws) describes the shared yaws as the
+  // model's own grid does, and finds the turned cloud at +90 degrees too.
+  const std::vector<Eigen::VectorXf> q16 = RetrieverQueryDescriptors(model, a.latent, {16, 0});
+  ASSERT_EQ(q16.size(), 16u);
+  for (int j = 0; j < 16; ++j) {
+    const double yaw = 2 * M_PI * j / 16;
+    const double at = yaw * k / (2 * M_PI);
+    if (std::abs(at - std::round(at)) > 1e-9) continue;  // not on the model's grid
+    EXPECT_LT((q16[static_cast<size_t>(j)] - qa[static_cast<size_t>(std::lround(at)) % k]).cwiseAbs().maxCoeff(), 1e-5f)
+        << "yaw " << yaw;
+  }
+  EXPECT_LT((q16[4] - db).cwiseAbs().maxCoeff(), 1e-4f);
+  // Fewer tokens: another, still unit, descriptor.
+  const std::vector<Eigen::VectorXf> few = RetrieverQueryDescriptors(model, a.latent, {0, static_cast<int>(tokens / 2)});
+  ASSERT_EQ(few.size(), static_cast<size_t>(k));
+  EXPECT_NEAR(few[0].norm(), 1.f, 1e-5f);
+  EXPECT_GT((few[0] - qa[0]).norm(), 1e-3f);
 }
 
 TEST(LearnedGeometry, VisibleShellKeepsTheNearestCellPerDirection) {
