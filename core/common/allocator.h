@@ -2,10 +2,10 @@
 // How the C allocator hands memory back. By default glibc returns the top
 // of its heap to the system once free and maps large blocks separately, so
 // a query's big temporaries (attention scores, voxel keys: megabytes) are
-// faulted in again, page by page, on every query: a third of the
-// Retriever's time and half of preprocessing on the machines measured
-// (docs/RESULTS.md). Keeping freed memory in the process up to a bound
-// removes that; the cost is a resident size that stays near its peak.
+// faulted in again, page by page, on every query. Keeping freed memory in
+// the process up to a bound removes that (docs/RESULTS.md, "Kept memory":
+// 3% of a query on a quiet machine, a quarter with the other core busy);
+// the cost is a resident size that stays near its peak.
 #include <cstddef>
 #include <string>
 

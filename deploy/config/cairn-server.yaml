@@ -13,6 +13,9 @@ follow_ms: 250
 workers: 0
 store_workers: 2
 ingest_threads: 0
+# Freed memory kept for reuse instead of handed back to the system and
+# faulted in again by the next query (0: the C library's default).
+keep_freed_mb: 512
 max_queued_jobs: 64
 max_concurrent_streams: 64
 max_message_bytes: 16777216

@@ -23,6 +23,9 @@ data:
     workers: 2
     # The same for the threads that describe one ingest message's submaps.
     ingest_threads: 2
+    # Freed memory kept for reuse (the resident size stays near its peak):
+    # well inside resources.limits.memory in deployment.yaml.
+    keep_freed_mb: 256
     max_queued_jobs: 64
     max_concurrent_streams: 64
     max_message_bytes: 16777216
