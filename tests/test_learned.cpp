@@ -593,5 +593,40 @@ TEST(Gemm, Avx2KernelMatchesEigen) {
   }
 }
 
+
+// The AVX2 exponentials against libm's: softmax columns of every length
+// class (multiples of 8 and tails), with spreads that underflow, and the
+// anchored bias with its exp sum.
+TEST(Gemm, Avx2SoftmaxAndAnchorBiasMatchLibm) {
+  if (!nn::GemmAvx2Available()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: Eigen's exp runs instead";
+  std::srand(6);
+  for (int rows : {1, 7, 8, 9, 801, 1024}) {
+    Eigen::MatrixXf s = Eigen::MatrixXf::Random(rows, 5) * 40.f;  // exp(-80) and below: underflow
+    s(0, 1) = -1e30f;
+    Eigen::MatrixXf want = s;
+    for (Eigen::Index j = 0; j < want.cols(); ++j) {
+      double mx = -1e300, sum = 0;
+      for (Eigen::Index i = 0; i < rows; ++i) mx = std::max(mx, double{want(i, j)});
+      for (Eigen::Index i = 0; i < rows; ++i) sum += std::exp(double{want(i, j)} - mx);
+      for (Eigen::Index i = 0; i < rows; ++i) want(i, j) = static_cast<float>(std::exp(double{want(i, j)} - mx) / sum);
+    }
+    nn::SoftmaxColsAvx2(s.data(), rows, 5);
+    EXPECT_LT((s - want).cwiseAbs().maxCoeff(), 2e-6f) << rows << " rows";
+    for (Eigen::Index j = 0; j < s.cols(); ++j) EXPECT_NEAR(s.col(j).sum(), 1.f, 1e-5f) << rows << " rows";
+  }
+  for (int n : {1, 8, 13, 1024}) {
+    const Eigen::VectorXf px = Eigen::VectorXf::Random(n) * 30.f, py = Eigen::VectorXf::Random(n) * 30.f;
+    Eigen::VectorXf got(n);
+    const float mass = nn::AnchorBiasAvx2(px.data(), py.data(), n, 3.f, -4.f, 0.02f, got.data());
+    double want_mass = 0;
+    for (int t = 0; t < n; ++t) {
+      const double b = -((px(t) - 3.0) * (px(t) - 3.0) + (py(t) + 4.0) * (py(t) + 4.0)) * double{0.02f};
+      EXPECT_NEAR(got(t), b, 1e-5 * std::max(1.0, std::abs(b))) << t;
+      want_mass += std::exp(b);
+    }
+    EXPECT_NEAR(mass, want_mass, 1e-5 * std::max(1.0, want_mass)) << n << " tokens";
+  }
+}
+
 }  // namespace
 }  // namespace cairn

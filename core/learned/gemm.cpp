@@ -83,8 +83,113 @@ void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int 
     for (int i = m16; i < m; ++i) Edge(i, j, k, x, ldx, b, ldb, c, ldc);
   }
 }
+
+namespace {
+
+// exp(x) for 8 floats (Cephes' expf: x = n ln2 + r, |r| <= ln2 / 2, a
+// degree-5 polynomial in r, 2^n through the exponent bits). Below -87.3
+// it returns 0 and above 88.3 +inf, as expf's range does.
+inline __m256 Exp8(__m256 x) {
+  const __m256 hi = _mm256_set1_ps(88.3762626647949f), lo = _mm256_set1_ps(-87.3365447504019f);
+  const __m256 under = _mm256_cmp_ps(x, lo, _CMP_LT_OQ);
+  x = _mm256_min_ps(x, hi);
+  x = _mm256_max_ps(x, lo);
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
+  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
+  __m256 y = _mm256_set1_ps(1.9875691500e-4f);
+  y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.3981999507e-3f));
+  y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(8.3334519073e-3f));
+  y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(4.1665795894e-2f));
+  y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(1.6666665459e-1f));
+  y = _mm256_fmadd_ps(y, r, _mm256_set1_ps(5.0000001201e-1f));
+  y = _mm256_fmadd_ps(y, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.f)));
+  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  y = _mm256_mul_ps(y, _mm256_castsi256_ps(e));
+  return _mm256_andnot_ps(under, y);
+}
+
+inline float Sum8(__m256 v) {
+  __m128 s = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  s = _mm_add_ps(s, _mm_movehl_ps(s, s));
+  s = _mm_add_ss(s, _mm_shuffle_ps(s, s, 1));
+  return _mm_cvtss_f32(s);
+}
+
+inline float Max8(__m256 v) {
+  __m128 s = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  s = _mm_max_ps(s, _mm_movehl_ps(s, s));
+  s = _mm_max_ss(s, _mm_shuffle_ps(s, s, 1));
+  return _mm_cvtss_f32(s);
+}
+
+// exp of the tail (fewer than 8 floats) through a padded vector.
+inline __m256 LoadTail(const float* p, int n, float fill) {
+  alignas(32) float buf[8];
+  for (int i = 0; i < 8; ++i) buf[i] = i < n ? p[i] : fill;
+  return _mm256_load_ps(buf);
+}
+
+inline void StoreTail(float* p, int n, __m256 v) {
+  alignas(32) float buf[8];
+  _mm256_store_ps(buf, v);
+  for (int i = 0; i < n; ++i) p[i] = buf[i];
+}
+
+}  // namespace
+
+void SoftmaxColsAvx2(float* data, int rows, int cols) {
+  const int r8 = rows - rows % 8, tail = rows - r8;
+  for (int j = 0; j < cols; ++j) {
+    float* c = data + static_cast<long>(j) * rows;
+    __m256 mx = _mm256_set1_ps(-__builtin_inff());
+    for (int i = 0; i < r8; i += 8) mx = _mm256_max_ps(mx, _mm256_loadu_ps(c + i));
+    if (tail) mx = _mm256_max_ps(mx, LoadTail(c + r8, tail, -__builtin_inff()));
+    const __m256 m = _mm256_set1_ps(Max8(mx));
+    __m256 sum = _mm256_setzero_ps();
+    for (int i = 0; i < r8; i += 8) {
+      const __m256 e = Exp8(_mm256_sub_ps(_mm256_loadu_ps(c + i), m));
+      _mm256_storeu_ps(c + i, e);
+      sum = _mm256_add_ps(sum, e);
+    }
+    float total = Sum8(sum);
+    if (tail) {
+      const __m256 e = Exp8(_mm256_sub_ps(LoadTail(c + r8, tail, 0.f), m));
+      StoreTail(c + r8, tail, e);
+      for (int i = r8; i < rows; ++i) total += c[i];
+    }
+    const __m256 inv = _mm256_set1_ps(1.f / total);
+    for (int i = 0; i < r8; i += 8) _mm256_storeu_ps(c + i, _mm256_mul_ps(_mm256_loadu_ps(c + i), inv));
+    for (int i = r8; i < rows; ++i) c[i] *= 1.f / total;
+  }
+}
+
+float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay, float inv2s2, float* out) {
+  const __m256 vax = _mm256_set1_ps(ax), vay = _mm256_set1_ps(ay), vs = _mm256_set1_ps(-inv2s2);
+  const int n8 = n - n % 8;
+  __m256 sum = _mm256_setzero_ps();
+  for (int t = 0; t < n8; t += 8) {
+    const __m256 dx = _mm256_sub_ps(_mm256_loadu_ps(px + t), vax), dy = _mm256_sub_ps(_mm256_loadu_ps(py + t), vay);
+    const __m256 b = _mm256_mul_ps(_mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)), vs);
+    _mm256_storeu_ps(out + t, b);
+    sum = _mm256_add_ps(sum, Exp8(b));
+  }
+  float total = Sum8(sum);
+  for (int t = n8; t < n; ++t) {
+    const float dx = px[t] - ax, dy = py[t] - ay;
+    out[t] = (dx * dx + dy * dy) * -inv2s2;
+    alignas(32) float buf[8] = {out[t], -1e30f, -1e30f, -1e30f, -1e30f, -1e30f, -1e30f, -1e30f};
+    alignas(32) float e[8];
+    _mm256_store_ps(e, Exp8(_mm256_load_ps(buf)));
+    total += e[0];
+  }
+  return total;
+}
 #else
 void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int) {}
+void SoftmaxColsAvx2(float*, int, int) {}
+float AnchorBiasAvx2(const float*, const float*, int, float, float, float, float*) { return 0.f; }
 #endif
 
 }  // namespace cairn::nn

@@ -1,6 +1,7 @@
 #pragma once
-// A float matrix product for the Retriever's products over the tokens
-// (gemm.cpp): AVX2 + FMA, chosen at run time. No Eigen here on purpose.
+// A float matrix product for the Retriever's products over the tokens, and
+// the exponentials of its attention (gemm.cpp): AVX2 + FMA, chosen at run
+// time. No Eigen here on purpose.
 namespace cairn::nn {
 
 // True when this CPU runs GemmAvx2 (AVX2 and FMA, and a build for x86-64).
@@ -9,5 +10,14 @@ bool GemmAvx2Available();
 // C[m x n] = X[m x k] B[k x n], column-major with leading dimensions ldx,
 // ldb, ldc. Only when GemmAvx2Available().
 void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc);
+
+// Softmax down each of `cols` contiguous columns of `rows` floats, in place
+// (exp to within 2 ulp of libm's). Only when GemmAvx2Available().
+void SoftmaxColsAvx2(float* data, int rows, int cols);
+
+// out[t] = -((px[t] - ax)^2 + (py[t] - ay)^2) * inv2s2 for t < n; returns
+// the sum of exp(out[t]) (an anchored latent's bias and its mass). Only
+// when GemmAvx2Available().
+float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay, float inv2s2, float* out);
 
 }  // namespace cairn::nn

@@ -57,6 +57,8 @@ inline void Gelu(Eigen::MatrixXf* y) {
 
 // Softmax down each column, max-shifted for range.
 inline void SoftmaxCols(Eigen::MatrixXf* s) {
+  if (s->size() > 0 && GemmAvx2Available())
+    return SoftmaxColsAvx2(s->data(), static_cast<int>(s->rows()), static_cast<int>(s->cols()));
   for (Eigen::Index j = 0; j < s->cols(); ++j) {
     auto c = s->col(j).array();
     c = (c - c.maxCoeff()).exp();

@@ -277,14 +277,23 @@ std::vector<Eigen::VectorXf> PerceiverDescriptors(const LearnedModel& model, con
   if (anchored) {
     // model.py Retriever.anchor_bias, float32: bias [tokens x latents], mass per latent.
     bias.resize(n, groups * l_count);
+    const bool avx2 = nn::GemmAvx2Available();
+    Eigen::VectorXf px, py;
     for (int g = 0; g < groups; ++g) {
       const Eigen::Matrix2Xf& p = positions[static_cast<size_t>(g)];
+      px = p.row(0).transpose(), py = p.row(1).transpose();
       for (Eigen::Index l = 0; l < l_count; ++l) {
-        auto col = bias.col(g * l_count + l).array();
-        col = -((p.row(0).transpose().array() - r.anchors(0, l)).square() +
-                (p.row(1).transpose().array() - r.anchors(1, l)).square()) *
-              r.anchor_inv2s2(l);
-        lat.col(g * l_count + l) += std::log1p(col.exp().sum()) * r.mass;
+        auto col = bias.col(g * l_count + l);
+        float mass;
+        if (avx2) {
+          mass = nn::AnchorBiasAvx2(px.data(), py.data(), static_cast<int>(n), r.anchors(0, l), r.anchors(1, l),
+                                    r.anchor_inv2s2(l), col.data());
+        } else {
+          col.array() = -((px.array() - r.anchors(0, l)).square() + (py.array() - r.anchors(1, l)).square()) *
+                        r.anchor_inv2s2(l);
+          mass = col.array().exp().sum();
+        }
+        lat.col(g * l_count + l) += std::log1p(mass) * r.mass;
       }
     }
   }
