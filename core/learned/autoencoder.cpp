@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <utility>
 
+#include "common/cell_order.h"
 #include "learned/learned_internal.h"
 #include "learned/nn.h"
 
@@ -55,27 +56,16 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
     const Eigen::Vector3i key(static_cast<int>(kx), static_cast<int>(ky), static_cast<int>(kz));
     entries.push_back({key, static_cast<int>(i)});
   }
-  // Keys within +-2^20 (every cloud a sensor makes) sort as one packed
-  // integer each, in the same order: KeyLess, then point index.
-  static constexpr int kBias = 1 << 20;
-  const bool packable = std::all_of(entries.begin(), entries.end(), [](const Entry& e) {
-    return (e.key.array().abs() < kBias).all();
+  // KeyLess order, then point index: a stable radix sort of packed keys
+  // (common/cell_order.h) when they fit one integer, as every sensor cloud's do.
+  const PackedCellKeys packed = PackCellKeys(entries.size(), [&](size_t i, int a) {
+    return static_cast<uint32_t>(static_cast<int64_t>(entries[i].key[a]) + (int64_t{1} << 30));
   });
-  if (packable) {
-    std::vector<std::pair<uint64_t, int>> packed(entries.size());
-    for (size_t i = 0; i < entries.size(); ++i) {
-      const Eigen::Vector3i& k = entries[i].key;
-      packed[i] = {(static_cast<uint64_t>(k.x() + kBias) << 42) | (static_cast<uint64_t>(k.y() + kBias) << 21) |
-                       static_cast<uint64_t>(k.z() + kBias),
-                   entries[i].index};
-    }
-    std::sort(packed.begin(), packed.end());
-    for (size_t i = 0; i < entries.size(); ++i) {
-      const uint64_t p = packed[i].first;
-      entries[i] = {Eigen::Vector3i(static_cast<int>(p >> 42) - kBias, static_cast<int>((p >> 21) & 0x1FFFFF) - kBias,
-                                    static_cast<int>(p & 0x1FFFFF) - kBias),
-                    packed[i].second};
-    }
+  if (!packed.key.empty() || entries.empty()) {
+    const std::vector<uint32_t> order = StableCellOrder(packed);
+    std::vector<Entry> sorted(entries.size());
+    for (size_t i = 0; i < order.size(); ++i) sorted[i] = entries[order[i]];
+    entries.swap(sorted);
   } else {
     std::sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) {
       return KeyLess(a.key, b.key) || (a.key == b.key && a.index < b.index);
