@@ -239,6 +239,15 @@ struct MapServiceImpl::IngestItem {
 };
 
 Status MapServiceImpl::DecodeGeometry(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const {
+  // The sender's own latent cloud: stored instead of encoding the geometry
+  // here, once checked against it (ComputeSubmapDescriptors). Like
+  // reference_scan_features, ignored by a server without a learned model.
+  if (s.learned_features_size() == 1 && state_.place_config().learned && !item->existing) {
+    auto checked = api::CheckedLatent(s.learned_features(0), *state_.place_config().learned,
+                                      item->field + ".learned_features[0]", wire.max_points);
+    if (!checked) return Invalid(checked.error());
+    item->given = GivenLatent{std::move(checked->latent), checked->leveling.cast<float>()};
+  }
   auto cloud = api::DecodeCloud(s.geometry(), wire, item->field + ".geometry");
   if (!cloud) return Invalid(cloud.error());
   if (s.geometry().has_draco()) {
@@ -312,24 +321,9 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
     if (!s.has_geometry()) return Invalid(field + ".geometry is missing");
     if (s.has_travel_yaw_rad() && !std::isfinite(s.travel_yaw_rad()))
       return Invalid(field + ".travel_yaw_rad must be a finite angle in radians");
-    // The sender's own latent cloud: stored instead of encoding the geometry
-    // here, once checked against it (ComputeSubmapDescriptors). Like
-    // reference_scan_features, ignored by a server without a learned model.
-    std::optional<GivenLatent> given;
     if (s.learned_features_size() > 1)
       return Invalid(field + ".learned_features has " + std::to_string(s.learned_features_size()) +
                      " entries; send one (kind '" + api::kLatentFeaturesKind + "') or none");
-    if (s.learned_features_size() == 1 && state_.place_config().learned) {
-      auto checked = api::CheckedLatent(s.learned_features(0), *state_.place_config().learned,
-                                        field + ".learned_features[0]", wire.max_points);
-      if (!checked) return Invalid(checked.error());
-      given = GivenLatent{std::move(checked->latent), checked->leveling.cast<float>()};
-    }
-    // Travel yaw: as sent, else the one the sent latent carries (a submap
-    // copied from another server), else estimated from the batch.
-    const double travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad()
-                              : given                ? given->latent.travel_yaw_rad
-                                                     : estimated_yaw[i];
 
     if (auto existing = store.GetSubmap(s.id(), /*include_uncommitted=*/true); existing.ok()) {
       // Idempotency without recomputing descriptors: an identical re-send is
@@ -346,9 +340,7 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
     IngestItem item;
     item.index = i;
     item.field = field;
-    item.given = std::move(given);
     item.frames = std::move(frames).value();
-    item.travel_yaw = travel_yaw;
     item.record.meta.id = s.id();
     item.record.meta.session_id = s.session_id();
     item.record.meta.origin = *origin;
@@ -358,7 +350,8 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
 
   // The points, checked, and the blob to store (Draco bytes as sent, their
   // frame, layout and claimed bound verified by decoding; other forms
-  // encoded here), for all submaps at once: decoding is a tenth of the cost.
+  // encoded here), and a sent latent checked, for all submaps at once:
+  // decoding is a tenth of the cost.
   const int threads = ThreadsOrCores(config_.ingest_threads);
   ParallelFor(items.size(), threads,
               [&](size_t k) { items[k].status = DecodeGeometry(req.submaps(items[k].index), wire, &items[k]); });
@@ -380,6 +373,11 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
     if (item.cloud.size() < kMinCloudPoints)
       return Invalid(item.field + ".geometry has " + std::to_string(item.cloud.size()) + " points; at least " +
                      std::to_string(kMinCloudPoints) + " are needed");
+    // Travel yaw: as sent, else the one the sent latent carries (a submap
+    // copied from another server), else estimated from the batch.
+    item.travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad()
+                      : item.given           ? item.given->latent.travel_yaw_rad
+                                             : estimated_yaw[static_cast<size_t>(item.index)];
     new_items.push_back(std::move(item));
   }
   items = std::move(new_items);
