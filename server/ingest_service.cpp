@@ -242,7 +242,9 @@ Status MapServiceImpl::DecodeGeometry(const v1::Submap& s, const api::WireLimits
   // The sender's own latent cloud: stored instead of encoding the geometry
   // here, once checked against it (ComputeSubmapDescriptors). Like
   // reference_scan_features, ignored by a server without a learned model.
-  if (s.learned_features_size() == 1 && state_.place_config().learned && !item->existing) {
+  // A re-send's is checked too: bad input is refused whether or not the
+  // submap is stored already.
+  if (s.learned_features_size() == 1 && state_.place_config().learned) {
     auto checked = api::CheckedLatent(s.learned_features(0), *state_.place_config().learned,
                                       item->field + ".learned_features[0]", wire.max_points);
     if (!checked) return Invalid(checked.error());
