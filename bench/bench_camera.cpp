@@ -12,7 +12,6 @@
 #include <cstdio>
 #include <filesystem>
 
-#include "common/allocator.h"
 #include "bench_util.h"
 #include "ingest/ingest.h"
 #include "io/kitti.h"
@@ -36,11 +35,8 @@ int main(int argc, char** argv) {
   app.add_option("--vocabulary", vocab, "visual vocabulary")->required();
   app.add_option("--jpeg-quality", quality, "JPEG quality of the sent images")->capture_default_str();
   app.add_option("--max-queries", max_queries, "images timed (spread over the session)")->capture_default_str();
-  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
-  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
-      ->capture_default_str();
+  bench::AddKeepFreedMbOption(app);
   CLI11_PARSE(app, argc, argv);
-  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
 
   auto v = LoadVocabulary(vocab);
   if (!v) return std::fprintf(stderr, "%s\n", v.error().c_str()), 1;

@@ -14,7 +14,6 @@
 #include <map>
 #include <memory>
 
-#include "common/allocator.h"
 #include "bench_util.h"
 #include "codec/draco_codec.h"
 #include "codec/latent_codec.h"
@@ -55,11 +54,8 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "threads of the parallel throughput run")
       ->capture_default_str()
       ->check(CLI::Range(1, 256));
-  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
-  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
-      ->capture_default_str();
+  bench::AddKeepFreedMbOption(app);
   CLI11_PARSE(app, argc, argv);
-  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
 
   auto scan = ReadKittiBin(data + "/kitti08_loop_pair/000720.bin");
   if (!scan) Die(scan.error());

@@ -16,7 +16,7 @@
 #include <string>
 #include <vector>
 
-#include "common/allocator.h"
+#include "bench_util.h"
 #include "learned/learned_model.h"
 #include "learned/safetensors.h"
 
@@ -70,11 +70,8 @@ int main(int argc, char** argv) {
   app.add_option("--golden", golden_path, "golden file whose input.points is the benchmark cloud");
   app.add_option("--reps", reps, "repetitions (median reported)")->check(CLI::PositiveNumber);
   app.add_option("--synthetic", synthetic, "points in the synthetic cloud (0: none)");
-  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
-  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
-      ->capture_default_str();
+  bench::AddKeepFreedMbOption(app);
   CLI11_PARSE(app, argc, argv);
-  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
 
   auto model = LoadLearnedModel(model_path);
   if (!model.ok()) {

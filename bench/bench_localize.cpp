@@ -20,7 +20,6 @@
 #include <map>
 #include <random>
 
-#include "common/allocator.h"
 #include "bench_util.h"
 #include "ingest/ingest.h"
 #include "io/kitti.h"
@@ -78,11 +77,8 @@ int main(int argc, char** argv) {
   app.add_option("--retriever-yaws", rq.yaw_hypotheses, "yaw hypotheses of a query (0: the model's)")
       ->capture_default_str();
   app.add_option("--retriever-tokens", rq.max_tokens, "tokens of a query (0: the model's)")->capture_default_str();
-  size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
-  app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")
-      ->capture_default_str();
+  bench::AddKeepFreedMbOption(app);
   CLI11_PARSE(app, argc, argv);
-  if (auto why = ConfigureAllocator({keep_freed_mb}); !why.empty()) std::fprintf(stderr, "keep-freed-mb: %s\n", why.c_str());
 
   auto store = OpenSqliteStore({map_path});
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 2;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <vector>
 
+#include "common/allocator.h"
 #include "map/platform.h"
 
 namespace cairn::server {
@@ -98,7 +99,7 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
   app.add_option("--keep-freed-mb", c->keep_freed_mb,
                  "freed memory kept for reuse instead of returned to the system (0: the C library's default)")
       ->capture_default_str()
-      ->check(CLI::Range(0, 1 << 20));
+      ->check(CLI::Range(size_t{0}, cairn::kMaxKeepFreedMb));
   app.add_option("--max-queued-jobs", c->max_queued_jobs, "heavy jobs waiting for a worker")
       ->capture_default_str()
       ->check(CLI::Range(1, 1000000));

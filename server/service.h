@@ -85,7 +85,8 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
                            google::protobuf::RepeatedPtrField<std::string>* present);
   // Two steps of one validated submap of such a message, into its record;
   // IngestBatch runs each side by side (ingest_threads): the geometry
-  // decoded and the blob to store, then the descriptors.
+  // decoded with the blob to store (and a sent latent checked), then the
+  // descriptors.
   struct IngestItem;
   grpc::Status DecodeGeometry(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const;
   grpc::Status ComputeDescriptors(const v1::Submap& s, const api::WireLimits& wire, IngestItem* item) const;

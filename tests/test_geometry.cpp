@@ -225,6 +225,7 @@ TEST(Allocator, GlibcTakesTheConfiguration) {
   EXPECT_EQ(ConfigureAllocator({512}), "");
 #endif
   EXPECT_EQ(ConfigureAllocator({0}), "");  // 0: nothing to set
+  EXPECT_NE(ConfigureAllocator({kMaxKeepFreedMb + 1}), "") << "over the bound: refused, nothing set";
 }
 
 }  // namespace

@@ -11,10 +11,12 @@
 
 namespace cairn {
 
+inline constexpr size_t kMaxKeepFreedMb = 1024;  // mallopt takes an int of bytes
+
 struct AllocatorConfig {
-  // Freed memory kept for reuse before glibc trims its heap (0: glibc's
-  // defaults, nothing changed). Blocks up to 32 MiB then come from the
-  // heap too, instead of fresh mappings.
+  // Freed memory kept for reuse before glibc trims its heap, at most
+  // kMaxKeepFreedMb (0: glibc's defaults, nothing changed). Blocks up to
+  // 32 MiB then come from the heap too, instead of fresh mappings.
   size_t keep_freed_mb = 512;
 };
 

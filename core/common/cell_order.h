@@ -16,7 +16,8 @@ namespace cairn {
 
 struct PackedCellKeys {
   std::vector<uint64_t> key;
-  int bits = 0;  // above 64 the coordinates do not fit one key: key is empty
+  int bits = 0;  // over 63 the coordinates do not fit one key, and key is left empty
+  bool fits() const { return bits <= 63; }
 };
 
 // cell(i, axis) is point i's cell coordinate on axis 0, 1, 2.
@@ -34,12 +35,11 @@ PackedCellKeys PackCellKeys(size_t n, Cell cell) {
   for (int a = 0; a < 3 && n > 0; ++a)
     while (w[a] < 32 && (static_cast<uint64_t>(hi[a] - lo[a]) >> w[a]) != 0) ++w[a];
   out.bits = w[0] + w[1] + w[2];
-  if (out.bits > 64) return out;
+  if (!out.fits()) return out;
   out.key.resize(n);
-  for (size_t i = 0; i < n; ++i) {
-    const uint64_t x = cell(i, 0) - lo[0], y = cell(i, 1) - lo[1], z = cell(i, 2) - lo[2];
-    out.key[i] = (w[1] + w[2] < 64 ? x << (w[1] + w[2]) : 0) | (w[2] < 64 ? y << w[2] : 0) | z;
-  }
+  for (size_t i = 0; i < n; ++i)
+    out.key[i] = (static_cast<uint64_t>(cell(i, 0) - lo[0]) << (w[1] + w[2])) |
+                 (static_cast<uint64_t>(cell(i, 1) - lo[1]) << w[2]) | static_cast<uint64_t>(cell(i, 2) - lo[2]);
   return out;
 }
 
@@ -60,6 +60,17 @@ inline std::vector<uint32_t> StableCellOrder(const PackedCellKeys& k) {
     order.swap(next);
   }
   return order;
+}
+
+// Calls run(first, last) for each cell's indices [first, last) of `order`.
+template <class Run>
+void ForEachCell(const PackedCellKeys& k, const std::vector<uint32_t>& order, Run run) {
+  for (size_t a = 0; a < order.size();) {
+    size_t b = a + 1;
+    while (b < order.size() && k.key[order[b]] == k.key[order[a]]) ++b;
+    run(order.data() + a, order.data() + b);
+    a = b;
+  }
 }
 
 }  // namespace cairn

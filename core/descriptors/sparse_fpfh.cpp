@@ -90,10 +90,10 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
   // SPFH of every needed point. A pair's features do not depend on its
   // order and radius neighbourhoods are symmetric, so a pair of two needed
   // points is computed once, by the first, and counted in both histograms.
-  std::vector<Histogram> spfh(n);
+  std::vector<Histogram> spfh(n, Histogram::Zero());
   std::vector<int> pairs(n, 0);
   std::vector<std::pair<uint32_t, float>> nn;
-  auto PairBins = [&](uint32_t a, uint32_t b, std::array<int, 3>* bins, bool* tie) {
+  auto pair_bins = [&](uint32_t a, uint32_t b, std::array<int, 3>* bins, bool* tie) {
     float f1, f2, f3;
     if (!PairFeatures(surface.points[a], surface.normals[a], surface.points[b], surface.normals[b], &f1, &f2, &f3, tie))
       return false;
@@ -105,25 +105,22 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
     if (!needed[i]) continue;
     surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
     Histogram& h = spfh[i];
-    if (pairs[i] == 0) h.setZero();
     for (const auto& [j, d2] : nn) {
       if (j == i || !valid(j) || (needed[j] && j < i)) continue;
       std::array<int, 3> bins;
       bool tie = false;
-      const bool ok = PairBins(i, j, &bins, &tie);
+      const bool ok = pair_bins(i, j, &bins, &tie);
       if (ok) {
         for (int b : bins) h[b] += 1.f;
         ++pairs[i];
       }
       // From j's side the pair is the same unless its angles tie.
-      if (needed[j] && (tie ? PairBins(j, i, &bins, nullptr) : ok)) {
-        Histogram& hj = spfh[j];
-        if (pairs[j] == 0) hj.setZero();
-        for (int b : bins) hj[b] += 1.f;
+      if (needed[j] && (tie ? pair_bins(j, i, &bins, nullptr) : ok)) {
+        for (int b : bins) spfh[j][b] += 1.f;
         ++pairs[j];
       }
     }
-    spfh[i] *= pairs[i] > 0 ? 100.f / pairs[i] : 0.f;  // every pair with an earlier point is in by now
+    if (pairs[i] > 0) h *= 100.f / pairs[i];  // every pair with an earlier point is in by now
   }
 
   out.features.resize(static_cast<Eigen::Index>(keys.size()), 3 * kBins);

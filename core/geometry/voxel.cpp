@@ -25,19 +25,13 @@ PointCloud VoxelDownsample(const PointCloud& cloud, float voxel_size_m) {
   // Points of a voxel summed in input order, voxels emitted in key order:
   // the result does not depend on input order.
   PointCloud out;
-  const std::vector<uint32_t> order = StableCellOrder(keys);
-  for (size_t a = 0; a < order.size();) {
+  ForEachCell(keys, StableCellOrder(keys), [&](const uint32_t* first, const uint32_t* last) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     double intensity = 0;
-    size_t b = a;
-    for (; b < order.size() && keys.key[order[b]] == keys.key[order[a]]; ++b) {
-      sum += cloud.xyz[order[b]].cast<double>();
-      intensity += cloud.intensity[order[b]];
-    }
-    const double n = static_cast<double>(b - a);
+    for (const uint32_t* i = first; i != last; ++i) sum += cloud.xyz[*i].cast<double>(), intensity += cloud.intensity[*i];
+    const double n = static_cast<double>(last - first);
     out.push_back((sum / n).cast<float>(), static_cast<float>(intensity / n));
-    a = b;
-  }
+  });
   return out;
 }
 
@@ -46,15 +40,11 @@ PointCloud RemoveIsolatedPoints(const PointCloud& cloud, float cell_m, int min_p
   const PackedCellKeys keys = PackCellKeys(cloud.size(), [&](size_t i, int a) {
     return static_cast<uint32_t>((static_cast<int64_t>(std::floor(cloud.xyz[i][a] * inv)) + (1 << 20)) & 0x1FFFFF);
   });
-  const std::vector<uint32_t> order = StableCellOrder(keys);
   std::vector<char> keep(cloud.size(), 0);
-  for (size_t a = 0; a < order.size();) {
-    size_t b = a;
-    while (b < order.size() && keys.key[order[b]] == keys.key[order[a]]) ++b;
-    if (static_cast<int64_t>(b - a) >= min_points)
-      for (size_t j = a; j < b; ++j) keep[order[j]] = 1;
-    a = b;
-  }
+  ForEachCell(keys, StableCellOrder(keys), [&](const uint32_t* first, const uint32_t* last) {
+    if (last - first >= min_points)
+      for (const uint32_t* i = first; i != last; ++i) keep[*i] = 1;
+  });
   PointCloud out;
   out.reserve(cloud.size());
   for (size_t i = 0; i < cloud.size(); ++i)

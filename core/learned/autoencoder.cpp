@@ -61,7 +61,7 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
   const PackedCellKeys packed = PackCellKeys(entries.size(), [&](size_t i, int a) {
     return static_cast<uint32_t>(static_cast<int64_t>(entries[i].key[a]) + (int64_t{1} << 30));
   });
-  if (!packed.key.empty() || entries.empty()) {
+  if (packed.fits()) {
     const std::vector<uint32_t> order = StableCellOrder(packed);
     std::vector<Entry> sorted(entries.size());
     for (size_t i = 0; i < order.size(); ++i) sorted[i] = entries[order[i]];

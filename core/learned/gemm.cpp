@@ -124,7 +124,7 @@ inline float Max8(__m256 v) {
   return _mm_cvtss_f32(s);
 }
 
-// exp of the tail (fewer than 8 floats) through a padded vector.
+// The tail of a row (fewer than 8 floats) as a vector padded with `fill`.
 inline __m256 LoadTail(const float* p, int n, float fill) {
   alignas(32) float buf[8];
   for (int i = 0; i < 8; ++i) buf[i] = i < n ? p[i] : fill;
@@ -175,16 +175,14 @@ float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay
     _mm256_storeu_ps(out + t, b);
     sum = _mm256_add_ps(sum, Exp8(b));
   }
-  float total = Sum8(sum);
-  for (int t = n8; t < n; ++t) {
-    const float dx = px[t] - ax, dy = py[t] - ay;
-    out[t] = (dx * dx + dy * dy) * -inv2s2;
-    alignas(32) float buf[8] = {out[t], -1e30f, -1e30f, -1e30f, -1e30f, -1e30f, -1e30f, -1e30f};
-    alignas(32) float e[8];
-    _mm256_store_ps(e, Exp8(_mm256_load_ps(buf)));
-    total += e[0];
+  if (n > n8) {  // padded lanes sit far from the anchor: their exp is 0
+    const __m256 dx = _mm256_sub_ps(LoadTail(px + n8, n - n8, 1e18f), vax);
+    const __m256 dy = _mm256_sub_ps(LoadTail(py + n8, n - n8, 1e18f), vay);
+    const __m256 b = _mm256_mul_ps(_mm256_fmadd_ps(dx, dx, _mm256_mul_ps(dy, dy)), vs);
+    StoreTail(out + n8, n - n8, b);
+    sum = _mm256_add_ps(sum, Exp8(b));
   }
-  return total;
+  return Sum8(sum);
 }
 #else
 void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int) {}
