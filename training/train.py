@@ -11,7 +11,7 @@
    the training towns (Chamfer loss, 8-bit feature noise);
 3. freezes the encoder, encodes every cloud, and trains the Retriever
    descriptor with the lazy quadruplet loss on scan -> submap tuples across
-   sessions, with yaw / downsampling /
+   sessions, with yaw / thinning / fewer-beam / narrower-field /
    outlier augmentation and periodic hard-negative mining;
 4. fits a PCA whitening of the descriptor on the training sessions'
    submaps and scans (no labels; --whiten-shrink) and installs it after
@@ -70,12 +70,16 @@ def run(cmd):
 # and 0.505 on sim-boreas (mostly residential blocks); they had seen 12
 # layouts, so they could learn those streets rather than what tells
 # streets apart.
+# The third session of towns a and c is driven with a 32-beam XT32: a fleet
+# mixes sensors, and weights that saw only 64 beams lost 10-20 points on
+# 16-beam revisits (docs/RESULTS.md, the suite). The VLP-16 and the OS2-128
+# stay out of training, so the suite keeps sensors never trained on.
 TRAIN_SESSIONS = [("a0", 0, "hdl64", 0.0, 0.0, False), ("a1", 0, "os1-64", 1.3, 1.2, False),
-                  ("a2", 0, "hdl64", 0.7, -0.9, False),
+                  ("a2", 0, "xt32", 0.7, -0.9, False),
                   ("b0", 1, "os1-64", 0.0, 0.0, False), ("b1", 1, "hdl64", 0.6, -1.1, False),
                   ("b2", 1, "hdl64", 1.5, 0.7, True),
                   ("c0", 3, "hdl64", 0.0, 0.0, False), ("c1", 3, "os1-64", 0.9, -1.0, False),
-                  ("c2", 3, "os1-64", 1.1, 0.8, True)]
+                  ("c2", 3, "xt32", 1.1, 0.8, True)]
 # A town never trained on, laid out like the sim-boreas benchmark (an
 # HDL-64 database, OS1-64 and HDL-64 revisits): the held-out probe, and where
 # the fusion weight is chosen (cairn-eval --database v0 --query v1 --query v2).
@@ -204,13 +208,27 @@ def yaw_of(pose):
 
 
 def perturb(xyz, rng):
-    """Robustness augmentation of a query: any yaw, 80% downsampling, 256 outliers near structure.
+    """Robustness augmentation of a query: any yaw; then one of: random
+    thinning to 15-80% of the points (as down80 and sparse units leave),
+    every second or third band of elevation kept (a unit with fewer beams),
+    or the elevation cut to +-15 degrees (a narrower vertical field); then,
+    half the time, 256 outliers near structure.
     Returns the cloud and the yaw [rad] it was rotated by."""
     t = rng.uniform(-np.pi, np.pi)
     c, s = np.cos(t), np.sin(t)
     out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
-    if rng.random() < 0.5:
-        out = out[rng.random(len(out)) < 0.8]
+    kind = rng.random()
+    if kind < 0.35:
+        out = out[rng.random(len(out)) < rng.uniform(0.15, 0.8)]
+    elif kind < 0.6:
+        elev = np.degrees(np.arctan2(out[:, 2], np.hypot(out[:, 0], out[:, 1])))
+        band = np.floor((elev + rng.uniform(0, 2)) / rng.uniform(0.6, 1.6)).astype(np.int64)
+        out = out[band % rng.integers(2, 4) == 0]
+    elif kind < 0.75:
+        elev = np.degrees(np.arctan2(out[:, 2], np.hypot(out[:, 0], out[:, 1])))
+        out = out[np.abs(elev) <= 15.0]
+    if len(out) < 64:  # too little left to describe: keep the rotated cloud
+        out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
     if rng.random() < 0.5:
         base = out[rng.choice(len(out), 256)]
         out = np.concatenate([out, base + rng.normal(0, 0.05, base.shape).astype(np.float32)])
