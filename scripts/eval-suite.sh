@@ -74,6 +74,9 @@ if [ "$SUITE" = validation ]; then COMBOS=("${VALIDATION[@]}"); else COMBOS=("${
 MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
 DESC=(--descriptors scan_context --variants none,trigger)
 [ -f "$MODEL" ] && DESC=(--learned-model "$MODEL" --descriptors scan_context,retriever,fusion --variants none,trigger)
+# A map holds the descriptors of the weights it was built with: one map per weights file.
+MAPNAME=map.db
+[ -f "$MODEL" ] && MAPNAME=map-$(sha256sum "$MODEL" | cut -c1-12).db
 # CAIRN_SUITE_VARIANTS=none,always,trigger with CAIRN_SUITE_DUMP=1 keeps every
 # candidate in OUTDIR/<combination>-candidates.csv (training/trigger_probe.py).
 [ -n "${CAIRN_SUITE_VARIANTS:-}" ] && DESC=("${DESC[@]:0:${#DESC[@]}-2}" --variants "$CAIRN_SUITE_VARIANTS")
@@ -114,7 +117,7 @@ for combo in "${COMBOS[@]}"; do
     gen "$d/q1" "${R[@]}" --route "$Q" --session-index 1 --preset "$r1" --every-m 10 "${CH[@]}"
     gen "$d/q2" "${R[@]}" --route "$Q" --session-index 2 --preset "$r2" --every-m 10 "${CH[@]}"
   fi
-  build/tools/cairn-eval --benchmark "$name" --map "$d/map.db" --database "$d/db" --query "$d/q1" --query "$d/q2" \
+  build/tools/cairn-eval --benchmark "$name" --map "$d/$MAPNAME" --database "$d/db" --query "$d/q1" --query "$d/q2" \
     --out "$OUT" "${PLAT[@]}" "${DESC[@]}" "${COND[@]}" "${EXTRA[@]}" \
     ${CAIRN_SUITE_DUMP:+--dump-candidates "$OUT/$name-candidates.csv"} > "$OUT/$name.md"
   tail -n 12 "$OUT/$name.md"
