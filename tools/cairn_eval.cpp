@@ -420,6 +420,11 @@ int main(int argc, char** argv) {
   auto map = LoadPlaceMap(**store, place);
   if (!map) return Fail(map.error());
   if ((*map)->size() == 0) return Fail("the map has no submaps");
+  // A reused map built with other weights would be searched without its
+  // Retriever entries: every learned row would measure the wrong thing.
+  if ((*map)->stale_learned() > 0)
+    return Fail(map_path + " was built with other learned weights (" + std::to_string((*map)->stale_learned()) +
+                " submaps' descriptors are stale); remove it or give another --map");
   std::vector<Eigen::Vector3d> db_positions;
   for (uint32_t l = 0; l < (*map)->size(); ++l) db_positions.push_back((*map)->submap(l).meta.origin.translation());
   auto summary = (**store).Summary();

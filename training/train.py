@@ -216,19 +216,18 @@ def perturb(xyz, rng):
     Returns the cloud and the yaw [rad] it was rotated by."""
     t = rng.uniform(-np.pi, np.pi)
     c, s = np.cos(t), np.sin(t)
-    out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
-    kind = rng.random()
+    rotated = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
+    elevation_deg = lambda p: np.degrees(np.arctan2(p[:, 2], np.hypot(p[:, 0], p[:, 1])))  # noqa: E731
+    out, kind = rotated, rng.random()
     if kind < 0.35:
-        out = out[rng.random(len(out)) < rng.uniform(0.15, 0.8)]
+        out = rotated[rng.random(len(rotated)) < rng.uniform(0.15, 0.8)]
     elif kind < 0.6:
-        elev = np.degrees(np.arctan2(out[:, 2], np.hypot(out[:, 0], out[:, 1])))
-        band = np.floor((elev + rng.uniform(0, 2)) / rng.uniform(0.6, 1.6)).astype(np.int64)
-        out = out[band % rng.integers(2, 4) == 0]
+        band = np.floor((elevation_deg(rotated) + rng.uniform(0, 2)) / rng.uniform(0.6, 1.6)).astype(np.int64)
+        out = rotated[band % rng.integers(2, 4) == 0]
     elif kind < 0.75:
-        elev = np.degrees(np.arctan2(out[:, 2], np.hypot(out[:, 0], out[:, 1])))
-        out = out[np.abs(elev) <= 15.0]
+        out = rotated[np.abs(elevation_deg(rotated)) <= 15.0]
     if len(out) < 64:  # too little left to describe: keep the rotated cloud
-        out = xyz @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]], np.float32).T
+        out = rotated
     if rng.random() < 0.5:
         base = out[rng.choice(len(out), 256)]
         out = np.concatenate([out, base + rng.normal(0, 0.05, base.shape).astype(np.float32)])
