@@ -74,6 +74,7 @@ add_library(cairn_place STATIC
   descriptors/keypoints.cpp
   descriptors/local_features.cpp
   index/descriptor_index.cpp
+  index/inverted_index.cpp
   rerank/spectral.cpp
   registration/umeyama.cpp
   registration/gicp.cpp

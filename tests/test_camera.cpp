@@ -336,13 +336,13 @@ TEST(Vocabulary, RetrievesTheSameSceneAcrossLighting) {
   vc.iterations = 8;
   auto v = TrainVocabulary(train, vc);
   ASSERT_TRUE(v.ok()) << v.error();
-  std::vector<Eigen::VectorXf> bows;
+  std::vector<SparseVector> bows;
   for (const auto& f : feats) bows.push_back(BagOfWords(*v, f.descriptors));
   for (size_t i = 0; i < bows.size(); ++i) {
-    EXPECT_NEAR(bows[i].norm(), 1.0f, 1e-4);
+    EXPECT_NEAR(Dot(bows[i], bows[i]), 1.0f, 1e-4);
     size_t best = 0;
     for (size_t j = 0; j < bows.size(); ++j)
-      if (bows[j].dot(bows[i]) > bows[best].dot(bows[i])) best = j;
+      if (Dot(bows[j], bows[i]) > Dot(bows[best], bows[i])) best = j;
     EXPECT_EQ(best, i);
   }
   // leuvenB was not trained on: it is nearest to leuvenA.
@@ -350,10 +350,10 @@ TEST(Vocabulary, RetrievesTheSameSceneAcrossLighting) {
   const PinholeCamera c = CameraOfSize(bbytes);
   auto fb = ExtractImageFeatures(bbytes, c);
   ASSERT_TRUE(fb.ok()) << fb.error();
-  const Eigen::VectorXf qb = BagOfWords(*v, fb->descriptors);
+  const SparseVector qb = BagOfWords(*v, fb->descriptors);
   size_t best = 0;
   for (size_t j = 0; j < bows.size(); ++j)
-    if (bows[j].dot(qb) > bows[best].dot(qb)) best = j;
+    if (Dot(bows[j], qb) > Dot(bows[best], qb)) best = j;
   EXPECT_EQ(files[best], kOpencvData + "leuvenA.jpg");
 
   test::TempDir dir;

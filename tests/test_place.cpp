@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
 #include <map>
 #include <random>
 
@@ -8,6 +10,7 @@
 #include "codec/packed_codec.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
+#include "index/inverted_index.h"
 #include "io/kitti.h"
 #include "kitti_place.h"
 #include "localize/localizer.h"
@@ -374,3 +377,156 @@ TEST(ImageBags, SeveralVectorsRoundTripAndTruncationFails) {
   EXPECT_EQ(cairn::SubmapOfImageBag(cairn::ImageBagId("s/000001", 1)), "s/000001");
 }
 }  // namespace
+
+namespace cairn {
+namespace {
+
+SparseVector RandomBag(std::mt19937& rng, int dim, int words) {
+  std::uniform_int_distribution<int> w(0, dim - 1);
+  std::uniform_real_distribution<float> u(0.1f, 1.f);
+  std::map<uint32_t, float> m;
+  for (int i = 0; i < words; ++i) m[static_cast<uint32_t>(w(rng))] += u(rng);
+  SparseVector v;
+  float n2 = 0;
+  for (const auto& [k, x] : m) v.index.push_back(k), v.value.push_back(x), n2 += x * x;
+  for (float& x : v.value) x /= std::sqrt(n2);
+  return v;
+}
+
+// The inverted file ranks as an exact dense search of the same unit
+// vectors: distance 2 - 2 cos, ties and vectors sharing no word included.
+TEST(InvertedIndex, RanksAsAnExactDenseSearch) {
+  std::mt19937 rng(5);
+  constexpr int dim = 2000;
+  InvertedIndex index(dim);
+  std::vector<Eigen::VectorXf> dense;
+  for (int i = 0; i < 300; ++i) {
+    const SparseVector v = RandomBag(rng, dim, 40);
+    ASSERT_TRUE(index.Add("bag" + std::to_string(i), v).ok());
+    Eigen::VectorXf d = Eigen::VectorXf::Zero(dim);
+    for (size_t j = 0; j < v.size(); ++j) d[v.index[j]] = v.value[j];
+    dense.push_back(d);
+  }
+  for (int q = 0; q < 20; ++q) {
+    const SparseVector qv = RandomBag(rng, dim, 40);
+    Eigen::VectorXf qd = Eigen::VectorXf::Zero(dim);
+    for (size_t j = 0; j < qv.size(); ++j) qd[qv.index[j]] = qv.value[j];
+    std::vector<std::pair<float, uint32_t>> ref;
+    for (uint32_t l = 0; l < dense.size(); ++l) ref.emplace_back((dense[l] - qd).squaredNorm(), l);
+    std::stable_sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+    const auto hits = index.Search(qv, 300);
+    ASSERT_EQ(hits.size(), 300u) << "every bag, those sharing no word last";
+    for (size_t i = 0; i < 30; ++i) {
+      EXPECT_NEAR(hits[i].distance, ref[i].first, 1e-4);
+      if (std::abs(ref[i].first - ref[i + 1].first) > 1e-4 && (i == 0 || std::abs(ref[i].first - ref[i - 1].first) > 1e-4))
+        EXPECT_EQ(hits[i].label, ref[i].second) << "rank " << i;
+    }
+    EXPECT_FLOAT_EQ(hits.back().distance, 2.f);
+    // Restricted to some labels: the same order among them.
+    const std::vector<uint32_t> among = {ref[5].second, ref[1].second, ref[200].second};
+    const auto some = index.SearchAmong(qv, 10, among);
+    ASSERT_EQ(some.size(), 3u);
+    EXPECT_EQ(some[0].label, ref[1].second);
+    EXPECT_EQ(some[1].label, ref[5].second);
+    EXPECT_EQ(some[2].label, ref[200].second);
+  }
+  // A replaced vector is found under its id at its new place only.
+  const SparseVector moved = RandomBag(rng, dim, 40);
+  ASSERT_TRUE(index.Add("bag7", moved).ok());
+  EXPECT_EQ(index.size(), 300u);
+  const auto hits = index.Search(moved, 2);
+  ASSERT_FALSE(hits.empty());
+  EXPECT_EQ(index.id(hits[0].label), "bag7");
+  EXPECT_NEAR(hits[0].distance, 0.f, 1e-5);
+  EXPECT_EQ(index.Search(moved, 300).size(), 300u) << "the old vector is gone";
+  // What it refuses: indices past its dimensions, unsorted indices.
+  SparseVector bad;
+  bad.index = {3, dim};
+  bad.value = {0.6f, 0.8f};
+  EXPECT_FALSE(index.Add("bad", bad).ok());
+  bad.index = {5, 3};
+  EXPECT_FALSE(index.Add("bad", bad).ok());
+  EXPECT_EQ(index.label("bad"), -1);
+}
+
+TEST(InvertedIndex, SparseVectorBlobRoundTrip) {
+  std::mt19937 rng(6);
+  std::vector<SparseVector> bags = {RandomBag(rng, 16384, 900), RandomBag(rng, 16384, 1200), SparseVector{}};
+  auto blob = SerializeSparseVectors(bags, 0xabcd1234u);
+  ASSERT_TRUE(blob.ok()) << blob.error();
+  EXPECT_LT(blob->size(), 12u + 4u * 3 + 4u * (bags[0].size() + bags[1].size()) + 1) << "4 bytes a word";
+  auto back = DeserializeSparseVectors(*blob);
+  ASSERT_TRUE(back.ok()) << back.error();
+  EXPECT_EQ(back->fingerprint, 0xabcd1234u);
+  ASSERT_EQ(back->vectors.size(), bags.size());
+  for (size_t b = 0; b < bags.size(); ++b) {
+    ASSERT_EQ(back->vectors[b].index, bags[b].index);
+    for (size_t i = 0; i < bags[b].size(); ++i) EXPECT_NEAR(back->vectors[b].value[i], bags[b].value[i], 2e-5);
+  }
+  EXPECT_FALSE(DeserializeSparseVectors(blob->substr(0, blob->size() - 2)).ok()) << "truncated";
+  EXPECT_FALSE(DeserializeSparseVectors("SPV0" + blob->substr(4)).ok()) << "magic";
+  SparseVector wide;
+  wide.index = {70000};
+  wide.value = {1.f};
+  EXPECT_FALSE(SerializeSparseVectors({wide}, 1).ok()) << "16-bit word ids";
+}
+
+}  // namespace
+}  // namespace cairn
+
+namespace cairn {
+namespace {
+
+// A map stored before bags were sparse (dense GDV1 vectors, one per
+// keyframe) loads them under its own vocabulary; under another one the
+// bag is computed again from the anchored features.
+TEST(InvertedIndex, AMapStoredWithDenseBagsLoadsThem) {
+  std::mt19937_64 rng(3);
+  auto vocabulary = std::make_shared<Vocabulary>();
+  for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
+  vocabulary->idf.assign(8, 1.f);
+  vocabulary->fingerprint = 77;
+  PlaceConfig pc;
+  pc.vocabulary = vocabulary;
+  std::mt19937 prng(4);
+  std::uniform_real_distribution<float> u(-20.f, 20.f);
+  PointCloud cloud;
+  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
+  AnchoredFeatures anchored;
+  for (int w : {2, 5, 5}) anchored.points.emplace_back(1.f, 2.f, 3.f), anchored.descriptors.push_back(vocabulary->words[w]);
+  Eigen::VectorXf front = Eigen::VectorXf::Zero(8), rear = Eigen::VectorXf::Zero(8);
+  front[2] = 0.6f, front[5] = 0.8f, rear[1] = 1.f;
+  const std::string dense = SerializeDescriptorVector({front, 77}) + SerializeDescriptorVector({rear, 77});
+  LocalFeatures features;
+  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
+  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
+  auto add = [&](PlaceMap& map, const std::string& bags) {
+    Submap meta;
+    meta.id = "s";
+    meta.session_id = "a";
+    return map.Add(meta,
+                   {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)}, {kImageBowKind, bags}},
+                   {{pc.local_features, SerializeLocalFeatures(features)}, {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
+  };
+  PlaceMap own(pc);
+  const Status added = add(own, dense);
+  ASSERT_TRUE(added.ok()) << added.error();
+  ASSERT_EQ(own.image_index().size(), 2u);
+  const SparseVector q{{2, 5}, {0.6f, 0.8f}};
+  auto hits = own.image_index().Search(q, 2);
+  ASSERT_EQ(hits.size(), 2u);
+  EXPECT_EQ(own.image_index().id(hits[0].label), ImageBagId("s", 0));
+  EXPECT_NEAR(hits[0].distance, 0.f, 1e-6);
+  EXPECT_NEAR(hits[1].distance, 2.f, 1e-6);
+
+  vocabulary->fingerprint = 78;  // another vocabulary: one bag of the anchored words
+  PlaceMap other(pc);
+  ASSERT_TRUE(add(other, dense).ok());
+  ASSERT_EQ(other.image_index().size(), 1u);
+  hits = other.image_index().Search(BagOfWords(*vocabulary, anchored.descriptors), 1);
+  ASSERT_EQ(hits.size(), 1u);
+  EXPECT_NEAR(hits[0].distance, 0.f, 1e-6);
+}
+
+}  // namespace
+}  // namespace cairn

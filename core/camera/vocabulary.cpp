@@ -39,7 +39,8 @@ uint32_t Fingerprint(const std::vector<OrbDescriptor>& words, const std::vector<
 
 Result<Vocabulary> TrainVocabulary(const std::vector<std::vector<OrbDescriptor>>& images,
                                    const VocabularyTrainConfig& config, const TrainProgress& progress) {
-  if (config.words < 2) return Error{"vocabulary: words must be at least 2"};
+  if (config.words < 2 || config.words > 65536)
+    return Error{"vocabulary: words must be 2 to 65536 (bags store 16-bit word ids)"};
   size_t total = 0;
   for (const auto& im : images) total += im.size();
   if (total < static_cast<size_t>(config.words) * 4)
@@ -133,11 +134,26 @@ std::vector<int> AssignWords(const Vocabulary& v, const std::vector<OrbDescripto
   return out;
 }
 
-Eigen::VectorXf BagOfWords(const Vocabulary& v, const std::vector<OrbDescriptor>& descriptors) {
-  Eigen::VectorXf bow = Eigen::VectorXf::Zero(static_cast<int>(v.size()));
-  for (int w : AssignWords(v, descriptors)) bow[w] += v.idf[w];
-  const float n = bow.norm();
-  if (n > 0) bow /= n;
+SparseVector BagOfWords(const Vocabulary& v, const std::vector<OrbDescriptor>& descriptors) {
+  std::vector<int> words = AssignWords(v, descriptors);
+  std::sort(words.begin(), words.end());
+  SparseVector bow;
+  double norm2 = 0;
+  for (size_t i = 0; i < words.size();) {
+    size_t j = i;
+    while (j < words.size() && words[j] == words[i]) ++j;
+    const float w = static_cast<float>(j - i) * v.idf[static_cast<size_t>(words[i])];
+    if (w > 0.f) {  // a word every training image has weighs nothing
+      bow.index.push_back(static_cast<uint32_t>(words[i]));
+      bow.value.push_back(w);
+      norm2 += static_cast<double>(w) * w;
+    }
+    i = j;
+  }
+  if (norm2 > 0) {
+    const float s = static_cast<float>(1.0 / std::sqrt(norm2));
+    for (float& x : bow.value) x *= s;
+  }
   return bow;
 }
 
@@ -177,6 +193,8 @@ Result<Vocabulary> LoadVocabulary(const std::string& path) {
   if (!idf.ok()) return Error{"vocabulary " + path + ": " + idf.error()};
   if (words->size() != idf->size() * sizeof(OrbDescriptor) || idf->empty())
     return Error{"vocabulary " + path + ": words and idf disagree in count"};
+  if (idf->size() > 65536)
+    return Error{"vocabulary " + path + ": " + std::to_string(idf->size()) + " words, over the 65536 bags can name"};
   Vocabulary v;
   v.words.resize(idf->size());
   std::memcpy(v.words.data(), words->data(), words->size());

@@ -2,7 +2,8 @@
 // A visual vocabulary for image retrieval: ORB descriptors clustered by
 // k-majority (k-means under Hamming distance), with IDF weights from the
 // training images. An image is described by its TF-IDF bag of words, L2
-// normalised, so that the squared L2 distance of two images is 2 - 2 cos.
+// normalised and sparse (an image has ~1,000 of the vocabulary's words), so
+// that the squared L2 distance of two images is 2 - 2 cos.
 #include <Eigen/Core>
 #include <functional>
 #include <string>
@@ -10,6 +11,7 @@
 
 #include "camera/camera.h"
 #include "common/result.h"
+#include "index/inverted_index.h"
 
 namespace cairn {
 
@@ -35,11 +37,11 @@ using TrainProgress = std::function<void(int iteration, int total, double moved_
 Result<Vocabulary> TrainVocabulary(const std::vector<std::vector<OrbDescriptor>>& images,
                                    const VocabularyTrainConfig& config = {}, const TrainProgress& progress = {});
 
-// Nearest word of each descriptor (brute force: 1500 x 1024 Hamming
-// distances are a few milliseconds).
+// Nearest word of each descriptor (brute force on POPCNT: 1,500 x 16,384
+// Hamming distances take about 25 ms).
 std::vector<int> AssignWords(const Vocabulary& vocabulary, const std::vector<OrbDescriptor>& descriptors);
-// TF-IDF bag of words, unit length (zero when there are no descriptors).
-Eigen::VectorXf BagOfWords(const Vocabulary& vocabulary, const std::vector<OrbDescriptor>& descriptors);
+// TF-IDF bag of words, unit length (empty when there are no descriptors).
+SparseVector BagOfWords(const Vocabulary& vocabulary, const std::vector<OrbDescriptor>& descriptors);
 
 // safetensors: "words" U8 [K, 32], "idf" F32 [K], metadata format
 // "cairn-vocab-1" and trained_on.

@@ -39,7 +39,7 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
   SubmapDescriptors out;
   if (frames.empty()) return out;
   AnchoredFeatures anchored;
-  std::string bags;
+  std::vector<SparseVector> bags;
   for (size_t i = 0; i < frames.size(); ++i) {
     auto f = ExtractImageFeatures(frames[i].image, frames[i].camera, config.image_features);
     if (!f) return MakeError("images[" + std::to_string(i) + "]." + f.error());
@@ -49,11 +49,14 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
                                      : LiftByDepth(frames[i], *f, config.lift, i);
     if (!a) return MakeError(a.error());
     Append(anchored, *a);
-    if (config.vocabulary)
-      bags += SerializeDescriptorVector({BagOfWords(*config.vocabulary, f->descriptors), config.vocabulary->fingerprint});
+    if (config.vocabulary) bags.push_back(BagOfWords(*config.vocabulary, f->descriptors));
   }
   out.local_features[kImageFeaturesKind] = SerializeAnchoredFeatures(anchored);
-  if (config.vocabulary) out.descriptors[kImageBowKind] = std::move(bags);
+  if (config.vocabulary) {
+    auto blob = SerializeSparseVectors(bags, config.vocabulary->fingerprint);
+    if (!blob) return MakeError(blob.error());
+    out.descriptors[kImageBowKind] = std::move(blob).value();
+  }
   return out;
 }
 
@@ -86,7 +89,8 @@ Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFra
 Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryFeatures& query,
                                           const QueryOptions& options, const CameraLocalizerConfig& config) {
   if (map.image_index().size() == 0) return MakeError("no submap of this map has camera keyframes to match images against");
-  if (query.bow.size() != map.image_index().dim()) return MakeError("the query's bag of words has another vocabulary");
+  if (!query.bow.index.empty() && query.bow.index.back() >= static_cast<uint32_t>(map.image_index().dim()))
+    return MakeError("the query's bag of words has another vocabulary");
   LocalizationResult result;
   auto t0 = std::chrono::steady_clock::now();
   const size_t top_k = options.top_k > 0 ? options.top_k : 25;

@@ -35,9 +35,12 @@ struct CameraLocalizerConfig {
   size_t shortlist = 30;  // bag-of-words neighbours considered
   size_t verify = 8;      // of those, registered by PnP
   // Only a candidate with this many PnP inliers moves ahead of the bag of
-  // words' order: a handful of inliers is what a wrong place also reaches,
-  // and reranking on it loses more right answers than it gains.
-  int rerank_min_inliers = 15;
+  // words' order: a look-alike facade of another place fits a PnP pose too
+  // (tens of inliers), and with 16,384 words the bags rank better than such
+  // inliers do. On the validation town: 15 lost 4.8 points of Recall@1
+  // against the bags' order, 30 lost 1.6, 60 none (reliable 8.9% of the
+  // queries, 8.1% never reranking).
+  int rerank_min_inliers = 60;
   CameraPoseConfig pose;
   CameraReliabilityConfig reliability;
   // A candidate of another place (origins farther apart than place_radius_m,
@@ -60,7 +63,7 @@ struct ImageQueryFeatures {
   std::vector<PinholeCamera> cameras;
   std::vector<AnchoredFeatures> lifted;  // per image: keypoints lifted by its depth image (empty without one)
   std::vector<bool> lifted_from_depth;    // per image: whether it came with a depth image
-  Eigen::VectorXf bow;  // of all the query's images
+  SparseVector bow;  // of all the query's images
   double ms = 0;
 };
 Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFrame>& frames, const PlaceConfig& config);

@@ -235,7 +235,7 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader, Registratio
       ring_index_(RingKeySize(config.scan_context), config.hnsw),
       retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
       retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
-      image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1, config.hnsw) {}
+      image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -292,17 +292,25 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
     if (d->model == config_.learned->fingerprint && d->v.size() == retriever.size()) retriever_scan = std::move(d->v);
   }
   std::shared_ptr<const AnchoredFeatures> image_features;
-  std::vector<Eigen::VectorXf> bags;
+  std::vector<SparseVector> bags;
   if (auto ib = local_features.find(kImageFeaturesKind); ib != local_features.end()) {
     auto f = DeserializeAnchoredFeatures(ib->second);
     if (!f) return MakeError("submap '" + meta.id + "': " + f.error());
     image_features = std::make_shared<const AnchoredFeatures>(std::move(f).value());
     if (config_.vocabulary) {
-      auto bb = descriptors.find(kImageBowKind);
-      if (bb != descriptors.end())
-        if (auto d = DeserializeDescriptorVectors(bb->second); d.ok())
-          for (auto& v : *d)
-            if (v.model == config_.vocabulary->fingerprint && v.v.size() == image_index_.dim()) bags.push_back(std::move(v.v));
+      if (auto bb = descriptors.find(kImageBowKind); bb != descriptors.end()) {
+        if (auto d = DeserializeSparseVectors(bb->second); d.ok()) {
+          if (d->fingerprint == config_.vocabulary->fingerprint) bags = std::move(d->vectors);
+        } else if (auto dense = DeserializeDescriptorVectors(bb->second); dense.ok()) {
+          for (const auto& v : *dense)  // a map stored before bags were sparse
+            if (v.model == config_.vocabulary->fingerprint && v.v.size() == image_index_.dim()) {
+              SparseVector sv;
+              for (Eigen::Index w = 0; w < v.v.size(); ++w)
+                if (v.v[w] != 0.f) sv.index.push_back(static_cast<uint32_t>(w)), sv.value.push_back(v.v[w]);
+              bags.push_back(std::move(sv));
+            }
+        }
+      }
       if (bags.empty())  // another vocabulary's words: one bag again from the anchored features
         bags.push_back(BagOfWords(*config_.vocabulary, image_features->descriptors));
     }

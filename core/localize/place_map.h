@@ -16,6 +16,7 @@
 #include "descriptors/local_features.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
+#include "index/inverted_index.h"
 #include "learned/learned_model.h"
 #include "map/query_cloud.h"
 #include "map/types.h"
@@ -184,7 +185,9 @@ struct DescriptorVector {
 };
 std::string SerializeDescriptorVector(const DescriptorVector& d);
 Result<DescriptorVector> DeserializeDescriptorVector(std::string_view blob);
-// The image_bow blob: one or more descriptor vectors back to back.
+// The image_bow blob as maps before sparse bags stored it: one or more
+// dense descriptor vectors back to back (the bags of today are
+// SerializeSparseVectors with the vocabulary's fingerprint).
 Result<std::vector<DescriptorVector>> DeserializeDescriptorVectors(std::string_view blob);
 // The image_index() id of a submap's k-th keyframe bag, and back.
 std::string ImageBagId(const std::string& submap_id, int k);
@@ -232,7 +235,7 @@ class PlaceMap {
   const DescriptorIndex& retriever_scan_index() const { return retriever_scan_index_; }
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Bags of words of the submaps' keyframes (ids ImageBagId; SubmapOfImageBag, then label()).
-  const DescriptorIndex& image_index() const { return image_index_; }
+  const InvertedIndex& image_index() const { return image_index_; }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it),
   // and "image_bow" when any submap has camera keyframes.
   std::vector<std::string> descriptor_kinds() const;
@@ -255,7 +258,7 @@ class PlaceMap {
   DescriptorIndex ring_index_;
   DescriptorIndex retriever_index_;
   DescriptorIndex retriever_scan_index_;
-  DescriptorIndex image_index_;
+  InvertedIndex image_index_;
   size_t stale_learned_ = 0;
   size_t recomputed_features_ = 0;
 
