@@ -37,8 +37,8 @@ using TrainProgress = std::function<void(int iteration, int total, double moved_
 Result<Vocabulary> TrainVocabulary(const std::vector<std::vector<OrbDescriptor>>& images,
                                    const VocabularyTrainConfig& config = {}, const TrainProgress& progress = {});
 
-// Nearest word of each descriptor (brute force on POPCNT: 1,500 x 16,384
-// Hamming distances take about 25 ms).
+// Nearest word of each descriptor (brute force on POPCNT: 1,500 x 4,096
+// Hamming distances take a few milliseconds).
 std::vector<int> AssignWords(const Vocabulary& vocabulary, const std::vector<OrbDescriptor>& descriptors);
 // TF-IDF bag of words, unit length (empty when there are no descriptors).
 SparseVector BagOfWords(const Vocabulary& vocabulary, const std::vector<OrbDescriptor>& descriptors);

@@ -35,12 +35,9 @@ struct CameraLocalizerConfig {
   size_t shortlist = 30;  // bag-of-words neighbours considered
   size_t verify = 8;      // of those, registered by PnP
   // Only a candidate with this many PnP inliers moves ahead of the bag of
-  // words' order: a look-alike facade of another place fits a PnP pose too
-  // (tens of inliers), and with 16,384 words the bags rank better than such
-  // inliers do. On the validation town: 15 lost 4.8 points of Recall@1
-  // against the bags' order, 30 lost 1.6, 60 none (reliable 8.9% of the
-  // queries, 8.1% never reranking).
-  int rerank_min_inliers = 60;
+  // words' order: a handful of inliers is what a wrong place also reaches,
+  // and reranking on it loses more right answers than it gains.
+  int rerank_min_inliers = 15;
   CameraPoseConfig pose;
   CameraReliabilityConfig reliability;
   // A candidate of another place (origins farther apart than place_radius_m,
