@@ -15,12 +15,14 @@ if [ ! -f "$S1" ]; then
   if [ "${CAIRN_REQUIRE_DATA:-0}" = 1 ]; then echo "CAIRN_REQUIRE_DATA=1: failing"; exit 1; fi
   exit 77  # ctest: skipped
 fi
+# The tools' progress goes to a log; a tool that fails shows its end and the free space.
+failed() { echo "$1 failed:"; tail -n 20 "$WORK/log"; df -h "$WORK" | tail -n 1; exit 1; }
 "$BIN/cairn-sim" generate --route "$S1" --session-index 0 --preset hdl64 --every-m 1 --start-m 1000 \
-  --max-distance-m 300 --out "$WORK/db" 2>/dev/null
+  --max-distance-m 300 --out "$WORK/db" >> "$WORK/log" 2>&1 || failed "cairn-sim (database)"
 "$BIN/cairn-sim" generate --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 5 \
-  --start-m 1000 --max-distance-m 300 --out "$WORK/q" 2>/dev/null
+  --start-m 1000 --max-distance-m 300 --out "$WORK/q" >> "$WORK/log" 2>&1 || failed "cairn-sim (queries)"
 "$BIN/cairn-eval" --benchmark e2e --database "$WORK/db" --query "$WORK/q" --out "$WORK/out" \
-  --quick --variants none,trigger --query-every-m 15 2>/dev/null
+  --quick --variants none,trigger --query-every-m 15 2>> "$WORK/log" || failed cairn-eval
 /usr/bin/python3 - "$WORK/out/e2e.json" <<'PY'
 import json, sys
 rep = {r["rerank"]: r for r in json.load(open(sys.argv[1]))}
