@@ -430,16 +430,17 @@ TEST(InvertedIndex, RanksAsAnExactDenseSearch) {
     EXPECT_EQ(some[1].label, ref[5].second);
     EXPECT_EQ(some[2].label, ref[200].second);
   }
-  // A replaced vector is found under its id at its new place only.
-  const SparseVector moved = RandomBag(rng, dim, 40);
-  ASSERT_TRUE(index.Add("bag7", moved).ok());
+  // An id is added once: a second vector under it is refused, the first kept.
+  EXPECT_FALSE(index.Add("bag7", RandomBag(rng, dim, 40)).ok());
   EXPECT_EQ(index.size(), 300u);
-  const auto hits = index.Search(moved, 2);
-  ASSERT_FALSE(hits.empty());
-  EXPECT_EQ(index.id(hits[0].label), "bag7");
-  EXPECT_NEAR(hits[0].distance, 0.f, 1e-5);
-  EXPECT_EQ(index.Search(moved, 300).size(), 300u) << "the old vector is gone";
-  // What it refuses: indices past its dimensions, unsorted indices.
+  SparseVector first;
+  for (int w = 0; w < dim; ++w)
+    if (dense[7][w] != 0.f) first.index.push_back(static_cast<uint32_t>(w)), first.value.push_back(dense[7][w]);
+  const auto own = index.Search(first, 1);
+  ASSERT_EQ(own.size(), 1u);
+  EXPECT_EQ(index.id(own[0].label), "bag7");
+  EXPECT_NEAR(own[0].distance, 0.f, 1e-5);
+  // What else it refuses: indices past its dimensions, unsorted indices.
   SparseVector bad;
   bad.index = {3, dim};
   bad.value = {0.6f, 0.8f};

@@ -39,8 +39,8 @@ uint32_t Fingerprint(const std::vector<OrbDescriptor>& words, const std::vector<
 
 Result<Vocabulary> TrainVocabulary(const std::vector<std::vector<OrbDescriptor>>& images,
                                    const VocabularyTrainConfig& config, const TrainProgress& progress) {
-  if (config.words < 2 || config.words > 65536)
-    return Error{"vocabulary: words must be 2 to 65536 (bags store 16-bit word ids)"};
+  if (config.words < 2 || static_cast<size_t>(config.words) > kMaxSparseDim)
+    return Error{"vocabulary: words must be 2 to " + std::to_string(kMaxSparseDim) + " (bags store 16-bit word ids)"};
   size_t total = 0;
   for (const auto& im : images) total += im.size();
   if (total < static_cast<size_t>(config.words) * 4)
@@ -193,8 +193,9 @@ Result<Vocabulary> LoadVocabulary(const std::string& path) {
   if (!idf.ok()) return Error{"vocabulary " + path + ": " + idf.error()};
   if (words->size() != idf->size() * sizeof(OrbDescriptor) || idf->empty())
     return Error{"vocabulary " + path + ": words and idf disagree in count"};
-  if (idf->size() > 65536)
-    return Error{"vocabulary " + path + ": " + std::to_string(idf->size()) + " words, over the 65536 bags can name"};
+  if (idf->size() > kMaxSparseDim)
+    return Error{"vocabulary " + path + ": " + std::to_string(idf->size()) + " words, over the " +
+                 std::to_string(kMaxSparseDim) + " bags can name"};
   Vocabulary v;
   v.words.resize(idf->size());
   std::memcpy(v.words.data(), words->data(), words->size());

@@ -11,7 +11,7 @@
 
 #include "camera/camera.h"
 #include "common/result.h"
-#include "index/inverted_index.h"
+#include "index/sparse_vector.h"
 
 namespace cairn {
 

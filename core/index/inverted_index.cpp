@@ -16,21 +16,10 @@ Status InvertedIndex::Add(const std::string& id, const SparseVector& v) {
       return Error{"sparse vector of '" + id + "': indices are not sorted and unique"};
     if (!std::isfinite(v.value[i])) return Error{"sparse vector of '" + id + "': a value is not finite"};
   }
+  if (labels_.count(id)) return Error{"sparse vector of '" + id + "': the id is already in the index"};
   if (postings_.empty()) postings_.resize(static_cast<size_t>(dim_));
-  if (auto it = labels_.find(id); it != labels_.end()) {  // replace: unlink the old vector
-    const uint32_t old = it->second;
-    for (uint32_t w : vectors_[old].index) {
-      auto& p = postings_[w];
-      p.erase(std::remove_if(p.begin(), p.end(), [&](const Posting& e) { return e.label == old; }), p.end());
-    }
-    vectors_[old] = {};
-    live_[old] = 0;
-    labels_.erase(it);
-  }
   const uint32_t label = static_cast<uint32_t>(ids_.size());
   ids_.push_back(id);
-  vectors_.push_back(v);
-  live_.push_back(1);
   labels_.emplace(id, label);
   for (size_t i = 0; i < v.size(); ++i) postings_[v.index[i]].push_back({label, v.value[i]});
   return Status::Ok();
@@ -58,7 +47,7 @@ std::vector<Neighbor> InvertedIndex::Rank(const SparseVector& q, size_t k, const
   // Vectors sharing no index with the query are at distance 2; they come
   // after the others, as a dense exact search would rank them.
   for (uint32_t l = 0; l < ids_.size() && touched.size() < k; ++l)
-    if (live_[l] && !seen[l] && (!allowed || (*allowed)[l])) seen[l] = 1, touched.push_back(l);
+    if (!seen[l] && (!allowed || (*allowed)[l])) seen[l] = 1, touched.push_back(l);
   auto nearer = [&](uint32_t a, uint32_t b) { return score[a] != score[b] ? score[a] > score[b] : a < b; };
   const size_t n = std::min(k, touched.size());
   std::partial_sort(touched.begin(), touched.begin() + static_cast<std::ptrdiff_t>(n), touched.end(), nearer);
@@ -73,16 +62,8 @@ std::vector<Neighbor> InvertedIndex::SearchAmong(const SparseVector& q, size_t k
                                                  const std::vector<uint32_t>& labels) const {
   std::vector<char> allowed(ids_.size(), 0);
   for (uint32_t l : labels)
-    if (l < allowed.size() && live_[l]) allowed[l] = 1;
+    if (l < allowed.size()) allowed[l] = 1;
   return Rank(q, k, &allowed);
-}
-
-size_t InvertedIndex::MemoryBytes() const {
-  size_t bytes = postings_.size() * sizeof(std::vector<Posting>);
-  for (const auto& p : postings_) bytes += p.capacity() * sizeof(Posting);
-  for (const auto& v : vectors_) bytes += v.index.capacity() * 4 + v.value.capacity() * 4;
-  for (const auto& id : ids_) bytes += id.capacity() + sizeof(std::string);
-  return bytes;
 }
 
 namespace {
@@ -108,7 +89,7 @@ Result<std::string> SerializeSparseVectors(const std::vector<SparseVector>& vect
   for (const SparseVector& v : vectors) {
     Put<uint32_t>(&out, static_cast<uint32_t>(v.size()));
     for (size_t i = 0; i < v.size(); ++i) {
-      if (v.index[i] > 0xffff)
+      if (v.index[i] >= kMaxSparseDim)
         return MakeError("sparse vector blob: index " + std::to_string(v.index[i]) + " does not fit 16 bits");
       Put<uint16_t>(&out, static_cast<uint16_t>(v.index[i]));
       Put<uint16_t>(&out, static_cast<uint16_t>(std::lround(std::clamp(v.value[i], 0.f, 1.f) * 65535.f)));

@@ -10,36 +10,16 @@
 
 #include "common/result.h"
 #include "index/descriptor_index.h"
+#include "index/sparse_vector.h"
 
 namespace cairn {
-
-// Entries sorted by index, no repeats; unit L2 norm when not empty.
-struct SparseVector {
-  std::vector<uint32_t> index;
-  std::vector<float> value;
-  size_t size() const { return index.size(); }
-  bool operator==(const SparseVector&) const = default;
-};
-inline float Dot(const SparseVector& a, const SparseVector& b) {
-  float s = 0.f;
-  for (size_t i = 0, j = 0; i < a.size() && j < b.size();) {
-    if (a.index[i] < b.index[j]) {
-      ++i;
-    } else if (b.index[j] < a.index[i]) {
-      ++j;
-    } else {
-      s += a.value[i++] * b.value[j++];
-    }
-  }
-  return s;
-}
 
 class InvertedIndex {
  public:
   explicit InvertedIndex(int dim = 0) : dim_(dim) {}
 
-  // Inserts, or replaces the vector of an existing id. Indices must be
-  // below dim() and sorted.
+  // Indices must be below dim() and sorted; an id is added once (a map's
+  // bags never change: a submap is immutable).
   Status Add(const std::string& id, const SparseVector& v);
   // Nearest first by distance 2 - 2 cos (the squared L2 distance of unit
   // vectors, as DescriptorIndex reports); ties by insertion order.
@@ -51,7 +31,6 @@ class InvertedIndex {
   int64_t label(const std::string& id) const;  // -1 when absent
   size_t size() const { return labels_.size(); }
   int dim() const { return dim_; }
-  size_t MemoryBytes() const;
 
  private:
   struct Posting {
@@ -63,15 +42,13 @@ class InvertedIndex {
   int dim_;
   std::vector<std::vector<Posting>> postings_;  // per index
   std::vector<std::string> ids_;                // per label
-  std::vector<SparseVector> vectors_;           // per label (to unlink on replace)
-  std::vector<char> live_;
   std::unordered_map<std::string, uint32_t> labels_;
 };
 
 // Blob of one or more sparse vectors with the fingerprint of what made them
 // (the vocabulary): magic "SPV1", u32 fingerprint, u32 count, then per
-// vector u32 n and n x (u16 index, u16 value x 65535). Indices past 65535
-// are refused. Values are quantized to 1.5e-5, far below what ranks bags.
+// vector u32 n and n x (u16 index, u16 value x 65535). Indices from
+// kMaxSparseDim on are refused. Values are quantized to 1.5e-5, far below what ranks bags.
 Result<std::string> SerializeSparseVectors(const std::vector<SparseVector>& vectors, uint32_t fingerprint);
 struct SparseVectors {
   uint32_t fingerprint = 0;

@@ -228,6 +228,29 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
   return out;
 }
 
+namespace {
+
+// The keyframes' bags an image_bow blob holds for this vocabulary: none
+// when they were made with other words (or the blob is damaged). Maps
+// stored before bags were sparse hold dense GDV1 vectors.
+std::vector<SparseVector> StoredBags(std::string_view blob, const Vocabulary& vocabulary) {
+  if (auto d = DeserializeSparseVectors(blob); d.ok())
+    return d->fingerprint == vocabulary.fingerprint ? std::move(d->vectors) : std::vector<SparseVector>{};
+  std::vector<SparseVector> bags;
+  auto dense = DeserializeDescriptorVectors(blob);
+  if (!dense) return bags;
+  for (const auto& v : *dense) {
+    if (v.model != vocabulary.fingerprint || static_cast<size_t>(v.v.size()) != vocabulary.size()) continue;
+    SparseVector sv;
+    for (Eigen::Index w = 0; w < v.v.size(); ++w)
+      if (v.v[w] != 0.f) sv.index.push_back(static_cast<uint32_t>(w)), sv.value.push_back(v.v[w]);
+    bags.push_back(std::move(sv));
+  }
+  return bags;
+}
+
+}  // namespace
+
 PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader, RegistrationLoader registration)
     : config_(config),
       loader_(std::move(loader)),
@@ -298,19 +321,8 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
     if (!f) return MakeError("submap '" + meta.id + "': " + f.error());
     image_features = std::make_shared<const AnchoredFeatures>(std::move(f).value());
     if (config_.vocabulary) {
-      if (auto bb = descriptors.find(kImageBowKind); bb != descriptors.end()) {
-        if (auto d = DeserializeSparseVectors(bb->second); d.ok()) {
-          if (d->fingerprint == config_.vocabulary->fingerprint) bags = std::move(d->vectors);
-        } else if (auto dense = DeserializeDescriptorVectors(bb->second); dense.ok()) {
-          for (const auto& v : *dense)  // a map stored before bags were sparse
-            if (v.model == config_.vocabulary->fingerprint && v.v.size() == image_index_.dim()) {
-              SparseVector sv;
-              for (Eigen::Index w = 0; w < v.v.size(); ++w)
-                if (v.v[w] != 0.f) sv.index.push_back(static_cast<uint32_t>(w)), sv.value.push_back(v.v[w]);
-              bags.push_back(std::move(sv));
-            }
-        }
-      }
+      if (auto bb = descriptors.find(kImageBowKind); bb != descriptors.end())
+        bags = StoredBags(bb->second, *config_.vocabulary);
       if (bags.empty())  // another vocabulary's words: one bag again from the anchored features
         bags.push_back(BagOfWords(*config_.vocabulary, image_features->descriptors));
     }
