@@ -2,6 +2,9 @@
 // a vehicle would; the simulator writes PNG, re-encoded here at --jpeg-quality),
 // decoded and described (ORB + bag of words), retrieved, verified by PnP and
 // turned into a prior. One core; a map with keyframes from cairn-eval --camera.
+// Each image is answered by the configurations of --configs in turn: "default"
+// (CameraLocalizerConfig{}) and "previous" (as before the ratio test went: 0.85,
+// 4 px, covariance 4, 40 inliers), and the ratio of their totals is printed.
 //
 //   bench_camera --map OUT/sim-camera-map.db --queries OUT/sim/q1 --vocabulary models/cairn-vocab.safetensors
 #include <CLI/CLI.hpp>
@@ -35,8 +38,30 @@ int main(int argc, char** argv) {
   app.add_option("--vocabulary", vocab, "visual vocabulary")->required();
   app.add_option("--jpeg-quality", quality, "JPEG quality of the sent images")->capture_default_str();
   app.add_option("--max-queries", max_queries, "images timed (spread over the session)")->capture_default_str();
+  std::vector<std::string> configs{"previous", "default"};
+  app.add_option("--configs", configs, "camera localizer configurations timed, in turn per image (previous, default)")
+      ->delimiter(',')
+      ->capture_default_str();
   bench::AddKeepFreedMbOption(app);
   CLI11_PARSE(app, argc, argv);
+  struct Timed {
+    std::string name;
+    CameraLocalizerConfig config;
+    std::vector<double> total, features, retrieval, pnp;
+  };
+  std::vector<Timed> timed;
+  for (const auto& name : configs) {
+    Timed t{name, {}, {}, {}, {}, {}};
+    if (name == "previous") {
+      t.config.pose.match.ratio = 0.85f;
+      t.config.pose.reprojection_px = 4.0;
+      t.config.pose.covariance_scale = 4.0;
+      t.config.reliability.min_inliers = 40;
+    } else if (name != "default") {
+      return std::fprintf(stderr, "--configs: unknown configuration '%s' (known: previous, default)\n", name.c_str()), 1;
+    }
+    timed.push_back(std::move(t));
+  }
 
   auto v = LoadVocabulary(vocab);
   if (!v) return std::fprintf(stderr, "%s\n", v.error().c_str()), 1;
@@ -56,7 +81,7 @@ int main(int argc, char** argv) {
   for (int i = 0; i < max_queries && i < static_cast<int>(files.size()); ++i)
     picked.push_back(files[i * files.size() / std::min<size_t>(max_queries, files.size())]);
 
-  std::vector<double> total, features, retrieval, pnp, bytes;
+  std::vector<double> bytes;
   int width = 0, height = 0;
   for (size_t i = 0; i < picked.size(); ++i) {
     const cv::Mat img = cv::imread(picked[i], cv::IMREAD_COLOR);
@@ -73,26 +98,41 @@ int main(int argc, char** argv) {
     f.camera.cx = cam->cx;
     f.camera.cy = cam->cy;
     f.camera.camera_in_sensor = cam->camera_in_lidar;
-    const auto t0 = std::chrono::steady_clock::now();
-    auto q = ComputeImageQueryFeatures({f}, place);
-    if (!q) return std::fprintf(stderr, "%s\n", q.error().c_str()), 1;
-    auto r = LocalizeImages(**map, *q, {});
-    if (!r) return std::fprintf(stderr, "%s\n", r.error().c_str()), 1;
-    total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-    features.push_back(q->ms);
-    retrieval.push_back(r->times.retrieval_ms);
-    pnp.push_back(r->times.verification_ms + r->times.pose_ms);
     bytes.push_back(static_cast<double>(jpeg.size()));
-    std::fprintf(stderr, "\rquery %zu/%zu  %.1f ms   ", i + 1, picked.size(), total.back());
+    for (Timed& t : timed) {
+      const auto t0 = std::chrono::steady_clock::now();
+      auto q = ComputeImageQueryFeatures({f}, place);
+      if (!q) return std::fprintf(stderr, "%s\n", q.error().c_str()), 1;
+      auto r = LocalizeImages(**map, *q, {}, t.config);
+      if (!r) return std::fprintf(stderr, "%s\n", r.error().c_str()), 1;
+      t.total.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      t.features.push_back(q->ms);
+      t.retrieval.push_back(r->times.retrieval_ms);
+      t.pnp.push_back(r->times.verification_ms + r->times.pose_ms);
+    }
+    std::fprintf(stderr, "\rquery %zu/%zu  %.1f ms   ", i + 1, picked.size(), timed.back().total.back());
   }
   std::fprintf(stderr, "\n");
   std::printf("camera queries: %zu images %dx%d (JPEG quality %d) against %zu submaps (%zu keyframe bags), one core\n",
               picked.size(), width, height, quality, (*map)->size(), (*map)->image_index().size());
-  std::printf("| stage | p50 ms | p99 ms |\n|---|---|---|\n");
-  std::printf("| decode + ORB + bag of words | %.1f | %.1f |\n", Pct(features, 0.5), Pct(features, 0.99));
-  std::printf("| retrieval | %.2f | %.2f |\n", Pct(retrieval, 0.5), Pct(retrieval, 0.99));
-  std::printf("| matching + PnP + prior | %.1f | %.1f |\n", Pct(pnp, 0.5), Pct(pnp, 0.99));
-  std::printf("| total | %.1f | %.1f |\n", Pct(total, 0.5), Pct(total, 0.99));
+  std::printf("| stage, p50 / p99 ms |");
+  for (const Timed& t : timed) std::printf(" %s |", t.name.c_str());
+  std::printf("\n|---|");
+  for (size_t k = 0; k < timed.size(); ++k) std::printf("---|");
+  std::printf("\n");
+  auto row = [&](const char* stage, std::vector<double> Timed::*v, const char* fmt) {
+    std::printf("| %s |", stage);
+    for (const Timed& t : timed) std::printf(fmt, Pct(t.*v, 0.5), Pct(t.*v, 0.99));
+    std::printf("\n");
+  };
+  row("decode + ORB + bag of words", &Timed::features, " %.1f / %.1f |");
+  row("retrieval", &Timed::retrieval, " %.2f / %.2f |");
+  row("matching + PnP + prior", &Timed::pnp, " %.1f / %.1f |");
+  row("total", &Timed::total, " %.1f / %.1f |");
+  if (timed.size() >= 2)
+    std::printf("%s against %s, same run: %.2fx at p50, %.2fx at p99\n", timed.back().name.c_str(),
+                timed.front().name.c_str(), Pct(timed.back().total, 0.5) / Pct(timed.front().total, 0.5),
+                Pct(timed.back().total, 0.99) / Pct(timed.front().total, 0.99));
   std::printf("bytes per query: median %.1f kB, max %.1f kB\n", Pct(bytes, 0.5) / 1e3, Pct(bytes, 1.0) / 1e3);
   return 0;
 }

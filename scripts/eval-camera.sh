@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Camera queries on sim-boreas: scripts/eval-camera.sh OUTDIR
+# Camera queries on sim-boreas: scripts/eval-camera.sh OUTDIR [--validation]
 #  map      the 2021-08-05 Boreas drive simulated with an HDL-64E, day light,
 #           front and rear 1280x960 keyframes every third scan (6 m)
 #  queries  the 2021-09-02 drive in a changed world: an OS1-64 at dusk and an
@@ -8,9 +8,16 @@
 # (the LiDAR answer checked by the camera); then bench_camera's latency per
 # 1280x960 JPEG. Rendering takes about 30 minutes on 2 cores (once: OUTDIR/sim
 # is reused), the evaluation about 10.
+# --validation: the camera path's validation town instead, where its settings
+# are chosen (never on the benchmark): a generated 4 km town with bent streets
+# (world seed 78, which no benchmark or training uses) mapped and revisited the
+# same way (HDL-64E day map with rear keyframes; OS1-64 dusk and HDL-64E
+# overcast revisits in a changed world). About 20 minutes of rendering, 2 of
+# evaluation; extra arguments go to cairn-eval (e.g. --camera-ratio 0.85).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-OUT=${1:?usage: scripts/eval-camera.sh OUTDIR}
+OUT=${1:?usage: scripts/eval-camera.sh OUTDIR [--validation [cairn-eval args]]}
+shift
 BOREAS=../shared/data/boreas_2session_poses
 S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
@@ -20,6 +27,19 @@ start=$(date +%s)
 scripts/build.sh --target cairn-sim cairn-eval bench_camera
 mkdir -p "$OUT/sim"
 gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --threads 2; }
+if [ "${1:-}" = "--validation" ]; then
+  shift
+  V=(--generate-route 4000 --bend-deg 20 --seed 78)
+  gen "$OUT/sim/val-map" "${V[@]}" --session-index 0 --lighting day --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
+  gen "$OUT/sim/val-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
+  gen "$OUT/sim/val-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2
+  build/tools/cairn-eval --benchmark val-camera --database "$OUT/sim/val-map" --query "$OUT/sim/val-q1" \
+    --query "$OUT/sim/val-q2" --map "$OUT/val-camera-map.db" --query-every-m 40 --camera --vocabulary "$VOCAB" \
+    --descriptors scan_context --variants trigger --out "$OUT" --dump-priors "$OUT/val-camera-priors.csv" \
+    --dump-candidates "$OUT/val-camera-candidates.csv" "$@" | tee "$OUT/val-camera.md"
+  echo "eval-camera.sh --validation: done in $(( $(date +%s) - start )) s"
+  exit 0
+fi
 gen "$OUT/sim/dbr" --route "$S1" --session-index 0 --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
 gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10 --camera --camera-every 2
 gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10 --camera --camera-every 2

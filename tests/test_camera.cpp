@@ -76,8 +76,9 @@ TEST(ImageFeatures, DecodesTumFramesAndRejectsBadInput) {
   EXPECT_NE(CheckCamera(bad).error().find("distortion"), std::string::npos);
 }
 
-// Graffiti 1 -> 3 (a 40 degree viewpoint change): the matches that survive
-// the ratio and mutual tests agree with the ground-truth homography.
+// Graffiti 1 -> 3 (a 40 degree viewpoint change): the mutual nearest
+// matches agree with the ground-truth homography well enough for RANSAC,
+// and a ratio test, when configured, keeps a cleaner subset.
 TEST(FeatureMatching, GraffitiMatchesFollowTheHomography) {
   CAIRN_NEED_DATA(fs::exists(kOpencvData + "graf1.png"), kOpencvData << "graf1.png (apt opencv-doc)");
   const Eigen::Matrix3d h = (Eigen::Matrix3d() << 7.6285898e-01, -2.9922929e-01, 2.2567123e+02, 3.3443473e-01,
@@ -90,14 +91,26 @@ TEST(FeatureMatching, GraffitiMatchesFollowTheHomography) {
   auto b = ExtractImageFeatures(FileBytes(kOpencvData + "graf3.png"), c, fc);
   ASSERT_TRUE(a.ok()) << a.error();
   ASSERT_TRUE(b.ok()) << b.error();
+  auto on_homography = [&](const std::vector<std::pair<int, int>>& m) {
+    int good = 0;
+    for (auto [i, j] : m) {
+      const Eigen::Vector3d p = h * a->keypoints[i].cast<double>().homogeneous();
+      if ((p.hnormalized() - b->keypoints[j].cast<double>()).norm() < 4.0) ++good;
+    }
+    return good;
+  };
   const auto m = MatchFeatures(a->descriptors, b->descriptors);
-  int good = 0;
-  for (auto [i, j] : m) {
-    const Eigen::Vector3d p = h * a->keypoints[i].cast<double>().homogeneous();
-    if ((p.hnormalized() - b->keypoints[j].cast<double>()).norm() < 4.0) ++good;
-  }
+  const int good = on_homography(m);
   EXPECT_GE(good, 60) << m.size() << " matches";
-  EXPECT_GE(good, 0.5 * m.size()) << good << " of " << m.size();
+  EXPECT_GE(good, 0.35 * m.size()) << good << " of " << m.size();
+  FeatureMatchConfig strict;
+  strict.ratio = 0.8f;
+  const auto ms = MatchFeatures(a->descriptors, b->descriptors, strict);
+  const int good_strict = on_homography(ms);
+  EXPECT_LT(ms.size(), m.size());
+  EXPECT_GE(good_strict, 60) << ms.size() << " matches";
+  EXPECT_GE(good_strict, 0.5 * ms.size()) << good_strict << " of " << ms.size();
+  EXPECT_GT(static_cast<double>(good_strict) / ms.size(), static_cast<double>(good) / m.size());
 }
 
 // Synthetic scene with known pose: PnP finds it through 40% outliers, and

@@ -338,6 +338,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--camera-min-inliers", a.camera_localizer.reliability.min_inliers, "inliers a reliable prior needs")
       ->capture_default_str();
+  app.add_option("--camera-min-inlier-ratio", a.camera_localizer.reliability.min_inlier_ratio,
+                 "share of the matches a reliable prior's inliers must be")
+      ->capture_default_str();
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;
   app.add_option("--keep-freed-mb", keep_freed_mb, "freed memory kept for reuse, as cairn-server (0: the C library's default)")

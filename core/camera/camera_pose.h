@@ -13,7 +13,12 @@
 namespace cairn {
 
 struct FeatureMatchConfig {
-  float ratio = 0.85f;   // best / second-best Hamming distance
+  // Best / second-best Hamming distance. 1 drops only ties: in a street of
+  // repeated facades a right match's runner-up is as near as a wrong one's,
+  // so a stricter test dropped most right matches (a right place within
+  // 10 m met PnP with a median 8 inliers at 0.85, 15 without; chosen on
+  // the camera validation towns, see docs/RESULTS.md).
+  float ratio = 1.0f;
   int max_hamming = 70;  // of 256 bits
   bool mutual = true;    // the map feature's nearest query feature is this one too
 };
@@ -25,16 +30,16 @@ std::vector<std::pair<int, int>> MatchFeatures(const std::vector<OrbDescriptor>&
 struct CameraPoseConfig {
   FeatureMatchConfig match;
   int min_matches = 12;             // fewer: no pose is tried
-  double reprojection_px = 4.0;     // inlier threshold, at the image's own resolution
+  double reprojection_px = 6.0;     // inlier threshold, at the image's own resolution
   double confidence = 0.9999;
   int max_iterations = 2000;
   double min_pixel_sigma = 0.5;     // keypoints are not located better than this
   // The reprojection covariance assumes independent keypoint errors (and
-  // exact anchors); this inflation calibrates it against ground truth. 4 put
-  // 92% of the reliable right priors within the chi2(6) 95% bound on the
-  // validation town (scripts/train-vocab.sh's sessions, which no benchmark
-  // uses; 1: 23%, 2: 46%).
-  double covariance_scale = 4.0;
+  // exact anchors); this inflation calibrates it against ground truth. 6 put
+  // 93% of the reliable right priors within the chi2(6) 95% bound on the
+  // camera validation town of scripts/eval-camera.sh --validation (which no
+  // benchmark uses; 4: 87%).
+  double covariance_scale = 6.0;
 };
 
 struct CameraPose {
@@ -60,7 +65,10 @@ CameraPose EstimateCameraPose(const ImageFeatures& query, const AnchoredFeatures
 // When a found pose is still not to be trusted. Thresholds are the
 // inliers a pose needs and how much its covariance may claim.
 struct CameraReliabilityConfig {
-  int min_inliers = 40;
+  // Matched without a ratio test, a look-alike facade of another block
+  // reaches 48-55 PnP inliers on the validation towns; 60 flagged none of
+  // them reliable.
+  int min_inliers = 60;
   double min_inlier_ratio = 0.25;  // of the matches
   double max_position_sigma_m = 0.5;
   double max_rotation_sigma_deg = 2.0;
