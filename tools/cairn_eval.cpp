@@ -338,6 +338,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--camera-min-inliers", a.camera_localizer.reliability.min_inliers, "inliers a reliable prior needs")
       ->capture_default_str();
+  app.add_option("--camera-blur-sigma", a.place.image_features.blur_sigma_px,
+                 "Gaussian blur before ORB, px, keyframes and queries (map rebuild; the vocabulary must match)")
+      ->capture_default_str();
+  app.add_option("--camera-clahe", a.place.image_features.equalize,
+                 "CLAHE before ORB, keyframes and queries (map rebuild; the vocabulary must match)")
+      ->capture_default_str();
   app.add_option("--camera-min-inlier-ratio", a.camera_localizer.reliability.min_inlier_ratio,
                  "share of the matches a reliable prior's inliers must be")
       ->capture_default_str();

@@ -55,6 +55,9 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-features", fc.max_features, "ORB features per image (as the server extracts)")
       ->capture_default_str();
+  app.add_option("--blur-sigma", fc.blur_sigma_px, "Gaussian blur before ORB, px (as the server extracts; 0: none)")
+      ->capture_default_str();
+  app.add_option("--clahe", fc.equalize, "CLAHE before ORB (as the server extracts)")->capture_default_str();
   app.add_option("--seed", vc.seed, "seeding of k-means++")->capture_default_str();
   app.add_option("--threads", vc.threads, "threads")->capture_default_str();
   app.add_option("--out", out, "vocabulary file (safetensors)")->required();
@@ -107,7 +110,8 @@ int main(int argc, char** argv) {
     m << "{\n  \"format\": \"cairn-vocab-1: safetensors, words U8 [K, 32] (ORB, 256 bits), idf F32 [K]\",\n"
       << "  \"words\": " << v->size() << ",\n  \"fingerprint\": \"" << std::hex << v->fingerprint << std::dec
       << "\",\n  \"images\": " << files.size() << ",\n  \"descriptors\": " << total << ",\n  \"every\": " << every
-      << ",\n  \"max_features\": " << fc.max_features << ",\n  \"iterations\": " << vc.iterations
+      << ",\n  \"max_features\": " << fc.max_features << ",\n  \"blur_sigma_px\": " << fc.blur_sigma_px
+      << ",\n  \"clahe\": " << (fc.equalize ? "true" : "false") << ",\n  \"iterations\": " << vc.iterations
       << ",\n  \"seed\": " << vc.seed << ",\n  \"trained_on\": \"" << v->trained_on << "\"\n}\n";
   }
   return 0;

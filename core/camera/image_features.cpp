@@ -57,6 +57,7 @@ Result<ImageFeatures> ExtractImageFeatures(std::string_view encoded, const Pinho
     scale = static_cast<double>(config.max_width_px) / gray.cols;
     cv::resize(gray, gray, cv::Size(), scale, scale, cv::INTER_AREA);
   }
+  if (config.blur_sigma_px > 0) cv::GaussianBlur(gray, gray, cv::Size(0, 0), config.blur_sigma_px);
   if (config.equalize) cv::createCLAHE(config.clahe_clip, cv::Size(config.clahe_tiles, config.clahe_tiles))->apply(gray, gray);
   auto orb = cv::ORB::create(config.max_features, config.scale_factor, config.levels, 31, 0, 2, cv::ORB::HARRIS_SCORE,
                              31, config.fast_threshold);
