@@ -344,6 +344,9 @@ int main(int argc, char** argv) {
   app.add_option("--camera-clahe", a.place.image_features.equalize,
                  "CLAHE before ORB, keyframes and queries (map rebuild; the vocabulary must match)")
       ->capture_default_str();
+  app.add_option("--camera-lift-window", a.place.lift.window_px,
+                 "radius of the window a keyframe's keypoint takes its depth from, px (map rebuild)")
+      ->capture_default_str();
   app.add_option("--camera-min-inlier-ratio", a.camera_localizer.reliability.min_inlier_ratio,
                  "share of the matches a reliable prior's inliers must be")
       ->capture_default_str();
