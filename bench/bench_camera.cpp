@@ -2,9 +2,10 @@
 // a vehicle would; the simulator writes PNG, re-encoded here at --jpeg-quality),
 // decoded and described (ORB + bag of words), retrieved, verified by PnP and
 // turned into a prior. One core; a map with keyframes from cairn-eval --camera.
-// Each image is answered by the configurations of --configs in turn: "default"
-// (CameraLocalizerConfig{}) and "previous" (as before the ratio test went: 0.85,
-// 4 px, covariance 4, 40 inliers), and the ratio of their totals is printed.
+// Each image is answered by the configurations of --configs, the order
+// alternating per image: "default" (CameraLocalizerConfig{}) and "ratio-0.85"
+// (ORB matches with a 0.85 ratio test, 4 px, covariance 4, 40 inliers); the
+// ratio of the last to the first is printed.
 //
 //   bench_camera --map OUT/sim-camera-map.db --queries OUT/sim/q1 --vocabulary models/cairn-vocab.safetensors
 #include <CLI/CLI.hpp>
@@ -38,8 +39,8 @@ int main(int argc, char** argv) {
   app.add_option("--vocabulary", vocab, "visual vocabulary")->required();
   app.add_option("--jpeg-quality", quality, "JPEG quality of the sent images")->capture_default_str();
   app.add_option("--max-queries", max_queries, "images timed (spread over the session)")->capture_default_str();
-  std::vector<std::string> configs{"previous", "default"};
-  app.add_option("--configs", configs, "camera localizer configurations timed, in turn per image (previous, default)")
+  std::vector<std::string> configs{"ratio-0.85", "default"};
+  app.add_option("--configs", configs, "camera localizer configurations timed on every image (ratio-0.85, default)")
       ->delimiter(',')
       ->capture_default_str();
   bench::AddKeepFreedMbOption(app);
@@ -52,13 +53,13 @@ int main(int argc, char** argv) {
   std::vector<Timed> timed;
   for (const auto& name : configs) {
     Timed t{name, {}, {}, {}, {}, {}};
-    if (name == "previous") {
+    if (name == "ratio-0.85") {
       t.config.pose.match.ratio = 0.85f;
       t.config.pose.reprojection_px = 4.0;
       t.config.pose.covariance_scale = 4.0;
       t.config.reliability.min_inliers = 40;
     } else if (name != "default") {
-      return std::fprintf(stderr, "--configs: unknown configuration '%s' (known: previous, default)\n", name.c_str()), 1;
+      return std::fprintf(stderr, "--configs: unknown configuration '%s' (known: ratio-0.85, default)\n", name.c_str()), 1;
     }
     timed.push_back(std::move(t));
   }
@@ -99,7 +100,8 @@ int main(int argc, char** argv) {
     f.camera.cy = cam->cy;
     f.camera.camera_in_sensor = cam->camera_in_lidar;
     bytes.push_back(static_cast<double>(jpeg.size()));
-    for (Timed& t : timed) {
+    for (size_t k = 0; k < timed.size(); ++k) {
+      Timed& t = timed[i % 2 ? timed.size() - 1 - k : k];  // alternating: neither always runs on warm caches
       const auto t0 = std::chrono::steady_clock::now();
       auto q = ComputeImageQueryFeatures({f}, place);
       if (!q) return std::fprintf(stderr, "%s\n", q.error().c_str()), 1;

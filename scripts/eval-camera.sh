@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Camera queries on sim-boreas: scripts/eval-camera.sh OUTDIR [--validation]
+# Camera queries on sim-boreas: scripts/eval-camera.sh OUTDIR [--validation [cairn-eval args]]
 #  map      the 2021-08-05 Boreas drive simulated with an HDL-64E, day light,
 #           front and rear 1280x960 keyframes every third scan (6 m)
 #  queries  the 2021-09-02 drive in a changed world: an OS1-64 at dusk and an
@@ -40,6 +40,7 @@ if [ "${1:-}" = "--validation" ]; then
   echo "eval-camera.sh --validation: done in $(( $(date +%s) - start )) s"
   exit 0
 fi
+[ $# -eq 0 ] || { echo "eval-camera.sh: unexpected arguments '$*' (cairn-eval arguments go after --validation)" >&2; exit 2; }
 gen "$OUT/sim/dbr" --route "$S1" --session-index 0 --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
 gen "$OUT/sim/q1" --route "$S2" --origin-from "$S1" --session-index 1 --preset os1-64 --every-m 10 --camera --camera-every 2
 gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset hdl64 --every-m 10 --camera --camera-every 2

@@ -107,10 +107,31 @@ TEST(FeatureMatching, GraffitiMatchesFollowTheHomography) {
   strict.ratio = 0.8f;
   const auto ms = MatchFeatures(a->descriptors, b->descriptors, strict);
   const int good_strict = on_homography(ms);
-  EXPECT_LT(ms.size(), m.size());
   EXPECT_GE(good_strict, 60) << ms.size() << " matches";
   EXPECT_GE(good_strict, 0.5 * ms.size()) << good_strict << " of " << ms.size();
   EXPECT_GT(static_cast<double>(good_strict) / ms.size(), static_cast<double>(good) / m.size());
+}
+
+// Ties are ambiguous: a query feature whose two nearest map features are
+// equally near is not matched (a repeated facade's windows); one nearer
+// than its runner-up is, without a ratio test.
+TEST(FeatureMatching, TiesAreDroppedAndNearWinnersKept) {
+  const OrbDescriptor window{0x0123456789abcdefull, 0x0f0f0f0f0f0f0f0full, 0x1111222233334444ull, 0x5555666677778888ull};
+  OrbDescriptor other = window;
+  other[0] ^= 0xffffull;  // 16 bits from `window`
+  OrbDescriptor near = window;
+  near[1] ^= 0x3full;  // 6 bits from `window`
+  OrbDescriptor far = window;
+  far[2] ^= 0x7full;  // 7 bits from `window`
+  // Two identical map features: the query's nearest two tie.
+  EXPECT_TRUE(MatchFeatures({window}, {window, window, other}).empty());
+  // 6 against 7 bits: a 0.85 ratio test drops it, the default keeps it.
+  const auto kept = MatchFeatures({window}, {near, far, other});
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_EQ(kept[0], std::make_pair(0, 0));
+  FeatureMatchConfig strict;
+  strict.ratio = 0.85f;
+  EXPECT_TRUE(MatchFeatures({window}, {near, far, other}, strict).empty());
 }
 
 // Synthetic scene with known pose: PnP finds it through 40% outliers, and

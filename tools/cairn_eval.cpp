@@ -340,15 +340,22 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--camera-blur-sigma", a.place.image_features.blur_sigma_px,
                  "Gaussian blur before ORB, px, keyframes and queries (map rebuild; the vocabulary must match)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--camera-clahe", a.place.image_features.equalize,
                  "CLAHE before ORB, keyframes and queries (map rebuild; the vocabulary must match)")
       ->capture_default_str();
+  app.add_option("--camera-clahe-clip", a.place.image_features.clahe_clip,
+                 "CLAHE clip limit, keyframes and queries (map rebuild; the vocabulary must match)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--camera-lift-window", a.place.lift.window_px,
                  "radius of the window a keyframe's keypoint takes its depth from, px (map rebuild)")
+      ->check(CLI::Range(0, 64))
       ->capture_default_str();
   app.add_option("--camera-min-inlier-ratio", a.camera_localizer.reliability.min_inlier_ratio,
                  "share of the matches a reliable prior's inliers must be")
+      ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   app.add_flag("--quick", a.quick, "short run for tests: clean and yaw180 only, at most 20 queries per session");
   size_t keep_freed_mb = AllocatorConfig{}.keep_freed_mb;

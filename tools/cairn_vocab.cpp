@@ -56,8 +56,12 @@ int main(int argc, char** argv) {
   app.add_option("--max-features", fc.max_features, "ORB features per image (as the server extracts)")
       ->capture_default_str();
   app.add_option("--blur-sigma", fc.blur_sigma_px, "Gaussian blur before ORB, px (as the server extracts; 0: none)")
+      ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--clahe", fc.equalize, "CLAHE before ORB (as the server extracts)")->capture_default_str();
+  app.add_option("--clahe-clip", fc.clahe_clip, "CLAHE clip limit (as the server extracts)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--seed", vc.seed, "seeding of k-means++")->capture_default_str();
   app.add_option("--threads", vc.threads, "threads")->capture_default_str();
   app.add_option("--out", out, "vocabulary file (safetensors)")->required();
@@ -111,7 +115,8 @@ int main(int argc, char** argv) {
       << "  \"words\": " << v->size() << ",\n  \"fingerprint\": \"" << std::hex << v->fingerprint << std::dec
       << "\",\n  \"images\": " << files.size() << ",\n  \"descriptors\": " << total << ",\n  \"every\": " << every
       << ",\n  \"max_features\": " << fc.max_features << ",\n  \"blur_sigma_px\": " << fc.blur_sigma_px
-      << ",\n  \"clahe\": " << (fc.equalize ? "true" : "false") << ",\n  \"iterations\": " << vc.iterations
+      << ",\n  \"clahe\": " << (fc.equalize ? "true" : "false") << ",\n  \"clahe_clip\": " << fc.clahe_clip
+      << ",\n  \"iterations\": " << vc.iterations
       << ",\n  \"seed\": " << vc.seed << ",\n  \"trained_on\": \"" << v->trained_on << "\"\n}\n";
   }
   return 0;

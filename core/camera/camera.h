@@ -65,9 +65,11 @@ struct ImageFeatureConfig {
   // Local contrast equalised first (CLAHE): ORB's binary tests then see the
   // same texture at dusk as by day, and maps and queries of other light meet.
   bool equalize = true;
-  // A Gaussian blur before it (0: none). Tried at 1 px against sensor noise
-  // at dusk, with and without CLAHE: no better (docs/RESULTS.md).
+  // A Gaussian blur before CLAHE (0: none). Tried at 1 px against sensor
+  // noise at dusk, with and without CLAHE: no better (docs/RESULTS.md).
   double blur_sigma_px = 0.0;
+  // 1 raised Recall@1 on the validation towns but let a pose 1.2 m off pass
+  // as reliable on the seed-77 town (docs/RESULTS.md): 2 kept.
   double clahe_clip = 2.0;
   int clahe_tiles = 8;
 };

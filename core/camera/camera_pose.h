@@ -1,6 +1,6 @@
 #pragma once
 // The pose of a query image against one candidate's anchored features:
-// ORB matches (mutual nearest, ratio test), PnP with USAC/MAGSAC, then
+// ORB matches (mutual nearest, ties dropped), PnP with USAC/MAGSAC, then
 // Levenberg-Marquardt on the inliers, and the pose covariance from the
 // reprojection Jacobian and the inliers' residual.
 #include <Eigen/Core>
@@ -38,7 +38,7 @@ struct CameraPoseConfig {
   // exact anchors); this inflation calibrates it against ground truth. 6 put
   // 93% of the reliable right priors within the chi2(6) 95% bound on the
   // camera validation town of scripts/eval-camera.sh --validation (which no
-  // benchmark uses; 4: 87%).
+  // benchmark uses; 4: 87%, docs/RESULTS.md).
   double covariance_scale = 6.0;
 };
 
@@ -65,9 +65,9 @@ CameraPose EstimateCameraPose(const ImageFeatures& query, const AnchoredFeatures
 // When a found pose is still not to be trusted. Thresholds are the
 // inliers a pose needs and how much its covariance may claim.
 struct CameraReliabilityConfig {
-  // Matched without a ratio test, a look-alike facade of another block
-  // reaches 48-55 PnP inliers on the validation towns; 60 flagged none of
-  // them reliable.
+  // Matched without a ratio test, two wrong priors on the seed-77 town had
+  // 48 and 55 inliers (a look-alike facade 70 m away, a pose 3.5 m off);
+  // 60 flagged neither reliable.
   int min_inliers = 60;
   double min_inlier_ratio = 0.25;  // of the matches
   double max_position_sigma_m = 0.5;

@@ -197,7 +197,7 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
     prior.rmse_m = 0;  // image residuals are in pixels: see rmse_px of the pose
   }
   std::string reason = CameraPoseUnreliableReason(best.pose, config.reliability);
-  if (reason.empty() && best.depth_inliers >= 0 && best.depth_inliers < config.reliability.min_inliers / 2)
+  if (reason.empty() && best.depth_inliers >= 0 && best.depth_inliers < config.min_depth_inliers)
     reason = "depth_disagrees";
   if (reason.empty() && (prior.pose.translation() - origin.translation()).head<2>().norm() > options.platform.max_prior_offset_m)
     reason = "prior_far_from_submap";
