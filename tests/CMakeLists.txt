@@ -67,6 +67,11 @@ set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600})
 add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})
 set_tests_properties(plot_eval_smoke PROPERTIES LABELS unit TIMEOUT ${CAIRN_T120} SKIP_RETURN_CODE 77)
 
+# tools/camera_candidates.py (the camera rerank's candidates, from cairn-eval
+# --dump-candidates) on a committed sample: its figures as worked out by hand.
+add_test(NAME camera_candidates_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/camera_candidates_smoke.sh ${CMAKE_SOURCE_DIR})
+set_tests_properties(camera_candidates_smoke PROPERTIES LABELS unit TIMEOUT ${CAIRN_T120})
+
 # The Kubernetes base deploy/k8s, offline: kubernetes-models schemas, unknown
 # keys, Cairn's rules, and proof that the validator rejects broken copies.
 # Exit status 77 means skipped (no node, or npm packages not installable);

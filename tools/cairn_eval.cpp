@@ -20,6 +20,7 @@
 #include "eval/perturb.h"
 #include "eval/report.h"
 #include "camera/vocabulary.h"
+#include "image_feature_options.h"
 #include "io/kitti.h"
 #include "io/text.h"
 #include "learned/learned_model.h"
@@ -338,17 +339,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--camera-min-inliers", a.camera_localizer.reliability.min_inliers, "inliers a reliable prior needs")
       ->capture_default_str();
-  app.add_option("--camera-blur-sigma", a.place.image_features.blur_sigma_px,
-                 "Gaussian blur before ORB, px, keyframes and queries (map rebuild; the vocabulary must match)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  app.add_option("--camera-clahe", a.place.image_features.equalize,
-                 "CLAHE before ORB, keyframes and queries (map rebuild; the vocabulary must match)")
-      ->capture_default_str();
-  app.add_option("--camera-clahe-clip", a.place.image_features.clahe_clip,
-                 "CLAHE clip limit, keyframes and queries (map rebuild; the vocabulary must match)")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  tools::AddImageFeatureOptions(app, a.place.image_features, "camera-",
+                                ", keyframes and queries (map rebuild; the vocabulary must match)");
   app.add_option("--camera-lift-window", a.place.lift.window_px,
                  "radius of the window a keyframe's keypoint takes its depth from, px (map rebuild)")
       ->check(CLI::Range(0, 64))

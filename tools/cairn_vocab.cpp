@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "camera/vocabulary.h"
+#include "image_feature_options.h"
 #include "io/text.h"
 
 namespace {
@@ -53,15 +54,7 @@ int main(int argc, char** argv) {
   app.add_option("--iterations", vc.iterations, "k-majority iterations")->capture_default_str();
   app.add_option("--max-descriptors", vc.max_descriptors, "descriptors clustered (sampled evenly)")
       ->capture_default_str();
-  app.add_option("--max-features", fc.max_features, "ORB features per image (as the server extracts)")
-      ->capture_default_str();
-  app.add_option("--blur-sigma", fc.blur_sigma_px, "Gaussian blur before ORB, px (as the server extracts; 0: none)")
-      ->check(CLI::NonNegativeNumber)
-      ->capture_default_str();
-  app.add_option("--clahe", fc.equalize, "CLAHE before ORB (as the server extracts)")->capture_default_str();
-  app.add_option("--clahe-clip", fc.clahe_clip, "CLAHE clip limit (as the server extracts)")
-      ->check(CLI::PositiveNumber)
-      ->capture_default_str();
+  tools::AddImageFeatureOptions(app, fc, "", ", as the server extracts");
   app.add_option("--seed", vc.seed, "seeding of k-means++")->capture_default_str();
   app.add_option("--threads", vc.threads, "threads")->capture_default_str();
   app.add_option("--out", out, "vocabulary file (safetensors)")->required();

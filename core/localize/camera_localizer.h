@@ -48,14 +48,14 @@ struct CameraLocalizerConfig {
   // Queries with depth (depth_png16_mm): the matches are also verified in
   // 3D, query keypoints lifted by the depth against the anchored features,
   // by spectral verification (lengths kept to within this threshold).
-  // A reliable prior from a query with depth needs this many matches that
-  // also keep their lengths in 3D.
-  int min_depth_inliers = 20;
   SpectralConfig depth_verification = [] {
     SpectralConfig c;
     c.length_threshold_m = 0.25f;
     return c;
   }();
+  // A reliable prior from a query with depth needs this many matches that
+  // also keep their lengths in 3D.
+  int min_depth_inliers = 20;
 };
 
 struct ImageQueryFeatures {
