@@ -3,11 +3,14 @@
 // decoded and described (ORB + bag of words), retrieved, verified by PnP and
 // turned into a prior. One core; a map with keyframes from cairn-eval --camera.
 // Each image is answered by the configurations of --configs, the order
-// alternating per image: "default" (CameraLocalizerConfig{}) and "ratio-0.85"
-// (ORB matches with a 0.85 ratio test, 4 px, covariance 4, 40 inliers); the
-// ratio of the last to the first is printed.
+// alternating per image: "default" (CameraLocalizerConfig{}, with
+// --image-model the learned descriptor fused with the bag of words), "bow"
+// (the bag of words alone, the query not described by the model) and
+// "ratio-0.85" (bow, ORB matches with a 0.85 ratio test, 4 px, covariance 4,
+// 40 inliers); the ratio of the last to the first is printed.
 //
 //   bench_camera --map OUT/sim-camera-map.db --queries OUT/sim/q1 --vocabulary models/cairn-vocab.safetensors
+//     --image-model models/cairn-image.safetensors
 #include <CLI/CLI.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -31,16 +34,17 @@ using bench::Pct;
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string map_path, queries, vocab;
+  std::string map_path, queries, vocab, image_model;
   int quality = 90, max_queries = 60;
   CLI::App app{"bench_camera: camera query latency per JPEG, in process"};
   app.add_option("--map", map_path, "store with camera keyframes (cairn-eval --camera writes one)")->required();
   app.add_option("--queries", queries, "KITTI-layout session with image_2/ and calib.txt")->required();
   app.add_option("--vocabulary", vocab, "visual vocabulary")->required();
+  app.add_option("--image-model", image_model, "learned image descriptor (the map must have been built with it)");
   app.add_option("--jpeg-quality", quality, "JPEG quality of the sent images")->capture_default_str();
   app.add_option("--max-queries", max_queries, "images timed (spread over the session)")->capture_default_str();
-  std::vector<std::string> configs{"ratio-0.85", "default"};
-  app.add_option("--configs", configs, "camera localizer configurations timed on every image (ratio-0.85, default)")
+  std::vector<std::string> configs{"bow", "default"};
+  app.add_option("--configs", configs, "camera localizer configurations timed on every image (bow, ratio-0.85, default)")
       ->delimiter(',')
       ->capture_default_str();
   bench::AddKeepFreedMbOption(app);
@@ -48,18 +52,25 @@ int main(int argc, char** argv) {
   struct Timed {
     std::string name;
     CameraLocalizerConfig config;
+    bool learned = true;  // the query described by the image model (when there is one)
     std::vector<double> total, features, retrieval, pnp;
   };
   std::vector<Timed> timed;
   for (const auto& name : configs) {
-    Timed t{name, {}, {}, {}, {}, {}};
+    Timed t{name, {}, true, {}, {}, {}, {}};
+    if (name == "bow" || name == "ratio-0.85") {
+      t.config.retrieval = ImageRetrieval::kBow;
+      t.learned = false;
+    }
     if (name == "ratio-0.85") {
       t.config.pose.match.ratio = 0.85f;
       t.config.pose.reprojection_px = 4.0;
       t.config.pose.covariance_scale = 4.0;
       t.config.reliability.min_inliers = 40;
-    } else if (name != "default") {
-      return std::fprintf(stderr, "--configs: unknown configuration '%s' (known: ratio-0.85, default)\n", name.c_str()), 1;
+    } else if (name != "default" && name != "bow") {
+      return std::fprintf(stderr, "--configs: unknown configuration '%s' (known: bow, ratio-0.85, default)\n",
+                          name.c_str()),
+             1;
     }
     timed.push_back(std::move(t));
   }
@@ -68,10 +79,21 @@ int main(int argc, char** argv) {
   if (!v) return std::fprintf(stderr, "%s\n", v.error().c_str()), 1;
   PlaceConfig place;
   place.vocabulary = std::make_shared<const Vocabulary>(std::move(v).value());
+  if (!image_model.empty()) {
+    auto m = LoadImageDescriptorModel(image_model);
+    if (!m) return std::fprintf(stderr, "%s\n", m.error().c_str()), 1;
+    place.image_model = std::make_shared<const ImageDescriptorModel>(std::move(m).value());
+  }
+  PlaceConfig bow_place = place;
+  bow_place.image_model.reset();
   auto store = OpenSqliteStore({map_path, false});
   if (!store) return std::fprintf(stderr, "%s\n", store.error().c_str()), 1;
   auto map = LoadPlaceMap(**store, place);
   if (!map) return std::fprintf(stderr, "%s\n", map.error().c_str()), 1;
+  if (place.image_model && (*map)->stale_image_global() > 0)
+    return std::fprintf(stderr, "%s: %zu submaps lack keyframe descriptors of --image-model; build the map with it\n",
+                        map_path.c_str(), (*map)->stale_image_global()),
+           1;
   auto cam = ReadKittiCamera((fs::path(queries) / "calib.txt").string());
   if (!cam) return std::fprintf(stderr, "%s\n", cam.error().c_str()), 1;
   std::vector<std::string> files;
@@ -103,7 +125,7 @@ int main(int argc, char** argv) {
     for (size_t k = 0; k < timed.size(); ++k) {
       Timed& t = timed[i % 2 ? timed.size() - 1 - k : k];  // alternating: neither always runs on warm caches
       const auto t0 = std::chrono::steady_clock::now();
-      auto q = ComputeImageQueryFeatures({f}, place);
+      auto q = ComputeImageQueryFeatures({f}, t.learned ? place : bow_place);
       if (!q) return std::fprintf(stderr, "%s\n", q.error().c_str()), 1;
       auto r = LocalizeImages(**map, *q, {}, t.config);
       if (!r) return std::fprintf(stderr, "%s\n", r.error().c_str()), 1;
@@ -115,8 +137,10 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "\rquery %zu/%zu  %.1f ms   ", i + 1, picked.size(), timed.back().total.back());
   }
   std::fprintf(stderr, "\n");
-  std::printf("camera queries: %zu images %dx%d (JPEG quality %d) against %zu submaps (%zu keyframe bags), one core\n",
-              picked.size(), width, height, quality, (*map)->size(), (*map)->image_index().size());
+  std::printf("camera queries: %zu images %dx%d (JPEG quality %d) against %zu submaps (%zu keyframe bags, %zu learned), one "
+              "core\n",
+              picked.size(), width, height, quality, (*map)->size(), (*map)->image_index().size(),
+              (*map)->image_global_index().size());
   std::printf("| stage, p50 / p99 ms |");
   for (const Timed& t : timed) std::printf(" %s |", t.name.c_str());
   std::printf("\n|---|");
@@ -127,7 +151,7 @@ int main(int argc, char** argv) {
     for (const Timed& t : timed) std::printf(fmt, Pct(t.*v, 0.5), Pct(t.*v, 0.99));
     std::printf("\n");
   };
-  row("decode + ORB + bag of words", &Timed::features, " %.1f / %.1f |");
+  row("decode + ORB + bag of words (+ learned descriptor)", &Timed::features, " %.1f / %.1f |");
   row("retrieval", &Timed::retrieval, " %.2f / %.2f |");
   row("matching + PnP + prior", &Timed::pnp, " %.1f / %.1f |");
   row("total", &Timed::total, " %.1f / %.1f |");

@@ -58,9 +58,11 @@ add_library(cairn_image STATIC camera/image_codec.cpp)
 target_include_directories(cairn_image PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(cairn_image PRIVATE JPEG::JPEG PNG::PNG)
 
-# Camera images: ORB features, lifting to 3D, the visual vocabulary and PnP.
+# Camera images: ORB features, lifting to 3D, the visual vocabulary, the
+# learned image descriptor and PnP.
 # OpenCV's headers stay in image_features.cpp and camera_pose.cpp.
-add_library(cairn_camera STATIC camera/image_features.cpp camera/lift.cpp camera/vocabulary.cpp camera/camera_pose.cpp)
+add_library(cairn_camera STATIC camera/image_features.cpp camera/lift.cpp camera/vocabulary.cpp camera/camera_pose.cpp
+            camera/image_descriptor.cpp)
 target_link_libraries(cairn_camera PUBLIC cairn_base PRIVATE cairn_image cairn_learned opencv_core opencv_imgproc
                       opencv_features2d opencv_calib3d)
 target_include_directories(cairn_camera SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

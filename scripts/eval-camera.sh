@@ -23,6 +23,16 @@ S1=$BOREAS/boreas-2021-08-05-13-34/applanix/lidar_poses.csv
 S2=$BOREAS/boreas-2021-09-02-11-42/applanix/lidar_poses.csv
 VOCAB=${CAIRN_VOCABULARY:-models/cairn-vocab.safetensors}
 MODEL=${CAIRN_LEARNED_MODEL:-models/cairn-learned.safetensors}
+# The learned image descriptor (CAIRN_IMAGE_MODEL=none: the bag of words
+# alone). A map holds its keyframe descriptors, so each weights file gets its
+# own map, named by a prefix of its sha256.
+IMAGE=${CAIRN_IMAGE_MODEL:-models/cairn-image.safetensors}
+IMG=()
+TAG=bow
+if [ "$IMAGE" != none ]; then
+  IMG=(--image-model "$IMAGE")
+  TAG=$(sha256sum "$IMAGE" | cut -c1-8)
+fi
 start=$(date +%s)
 scripts/build.sh --target cairn-sim cairn-eval bench_camera
 mkdir -p "$OUT/sim"
@@ -34,7 +44,7 @@ if [ "${1:-}" = "--validation" ]; then
   gen "$OUT/sim/val-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
   gen "$OUT/sim/val-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2
   build/tools/cairn-eval --benchmark val-camera --database "$OUT/sim/val-map" --query "$OUT/sim/val-q1" \
-    --query "$OUT/sim/val-q2" --map "$OUT/val-camera-map.db" --query-every-m 40 --camera --vocabulary "$VOCAB" \
+    --query "$OUT/sim/val-q2" --map "$OUT/val-camera-map-$TAG.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${IMG[@]}" \
     --descriptors scan_context --variants trigger --out "$OUT" --dump-priors "$OUT/val-camera-priors.csv" \
     --dump-candidates "$OUT/val-camera-candidates.csv" "$@" | tee "$OUT/val-camera.md"
   echo "eval-camera.sh --validation: done in $(( $(date +%s) - start )) s"
@@ -47,8 +57,8 @@ gen "$OUT/sim/q2" --route "$S2" --origin-from "$S1" --session-index 2 --preset h
 DESC=(--descriptors scan_context --variants trigger)
 [ -f "$MODEL" ] && DESC=(--learned-model "$MODEL" --descriptors scan_context,fusion --variants trigger)
 build/tools/cairn-eval --benchmark sim-camera --database "$OUT/sim/dbr" --query "$OUT/sim/q1" --query "$OUT/sim/q2" \
-  --map "$OUT/sim-camera-map.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${DESC[@]}" \
+  --map "$OUT/sim-camera-map-$TAG.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${IMG[@]}" "${DESC[@]}" \
   --out "$OUT" --dump-priors "$OUT/sim-camera-priors.csv" | tee "$OUT/sim-camera.md"
-build/bench/bench_camera --map "$OUT/sim-camera-map.db" --queries "$OUT/sim/q1" --vocabulary "$VOCAB" \
+build/bench/bench_camera --map "$OUT/sim-camera-map-$TAG.db" --queries "$OUT/sim/q1" --vocabulary "$VOCAB" "${IMG[@]}" \
   | tee "$OUT/bench-camera.md"
 echo "eval-camera.sh: done in $(( $(date +%s) - start )) s"

@@ -168,6 +168,10 @@ Status ParseFlags(int argc, char** argv, ServerConfig* c, bool* exit_early) {
                  "visual vocabulary of the camera path (models/cairn-vocab.safetensors): submaps with keyframes "
                  "become retrievable by images and camera queries are answered")
       ->check(CLI::ExistingFile);
+  app.add_option("--image-model", c->image_model,
+                 "learned image descriptor of the camera path (models/cairn-image.safetensors, with --vocabulary): "
+                 "ingest describes keyframes with it and camera queries retrieve keyframes by it")
+      ->check(CLI::ExistingFile);
   app.add_option("--default-descriptor", c->default_descriptor,
                  "retrieval descriptor when a query names none (auto: fusion with a learned model and a map "
                  "described by it, else scan_context)")

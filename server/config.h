@@ -46,6 +46,7 @@ struct ServerConfig {
   std::string port_file;           // if set, the bound port is written here once serving
   std::string learned_model;       // models/cairn-learned.safetensors: enables the learned path
   std::string vocabulary;          // models/cairn-vocab.safetensors: enables camera queries
+  std::string image_model;         // models/cairn-image.safetensors: keyframes also retrieved by it
   // scan_context, retriever, fusion, or auto: fusion where the server has a
   // learned model and every submap a Retriever descriptor (it measured best,
   // README), else scan_context.

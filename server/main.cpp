@@ -14,6 +14,7 @@
 #include <fstream>
 #include <pthread.h>
 
+#include "camera/image_descriptor.h"
 #include "camera/vocabulary.h"
 #include "common/allocator.h"
 #include "learned/learned_model.h"
@@ -68,6 +69,20 @@ int Serve(const ServerConfig& config, const sigset_t& signals) {
     place.vocabulary = std::make_shared<const cairn::Vocabulary>(std::move(vocabulary).value());
     spdlog::info("visual vocabulary {}: {} words ({})", config.vocabulary, place.vocabulary->size(),
                  place.vocabulary->trained_on);
+  }
+  if (!config.image_model.empty()) {
+    if (config.vocabulary.empty()) {
+      spdlog::error("--image-model needs --vocabulary: camera queries are verified with ORB words and PnP");
+      return 1;
+    }
+    auto model = cairn::LoadImageDescriptorModel(config.image_model);
+    if (!model) {
+      spdlog::error("cannot load the image descriptor: {}", model.error());
+      return 1;
+    }
+    place.image_model = std::make_shared<const cairn::ImageDescriptorModel>(std::move(model).value());
+    spdlog::info("image descriptor {}: {}-d from {}x{} thumbnails ({})", config.image_model, place.image_model->dim(),
+                 place.image_model->width, place.image_model->height, place.image_model->trained_on);
   }
   auto state = cairn::server::MapState::Open(store_config, place);
   if (!state) {

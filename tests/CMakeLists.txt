@@ -29,6 +29,10 @@ cairn_add_test(test_eval test_eval.cpp cairn_eval nlohmann_json::nlohmann_json)
 cairn_add_test(test_place test_place.cpp cairn_place cairn_codec)
 cairn_add_test(test_pose_honesty test_pose_honesty.cpp cairn_place cairn_codec)
 cairn_add_test(test_camera test_camera.cpp cairn_camera cairn_image ${OpenCV_LIBS})  # OpenCV: reads the 8-bit disparity ground truth
+# Parity with PyTorch of the learned image descriptor (models/cairn-image.safetensors).
+cairn_add_test(test_image_descriptor test_image_descriptor.cpp cairn_camera cairn_image nlohmann_json::nlohmann_json
+               ${OpenCV_LIBS})
+target_compile_definitions(test_image_descriptor PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")
 cairn_add_test(test_platform_sim test_platform_sim.cpp cairn_sim cairn_eval cairn_ingest)
 cairn_add_test(test_place_learned test_place_learned.cpp cairn_ingest cairn_place cairn_codec)
 target_compile_definitions(test_place_learned PRIVATE CAIRN_SOURCE_DIR="${CMAKE_SOURCE_DIR}")

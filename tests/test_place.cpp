@@ -529,5 +529,61 @@ TEST(InvertedIndex, AMapStoredWithDenseBagsLoadsThem) {
   EXPECT_NEAR(hits[0].distance, 0.f, 1e-6);
 }
 
+// Learned keyframe descriptors load under the weights that made them (one
+// index entry per keyframe) and are counted stale under other weights.
+TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
+  auto model = std::make_shared<ImageDescriptorModel>();
+  model->fc_b = Eigen::VectorXf::Zero(4);
+  model->fingerprint = 5;
+  PlaceConfig pc;
+  pc.image_model = model;
+  std::mt19937 prng(4);
+  std::uniform_real_distribution<float> u(-20.f, 20.f);
+  PointCloud cloud;
+  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
+  AnchoredFeatures anchored;
+  anchored.points.emplace_back(1.f, 2.f, 3.f);
+  anchored.descriptors.push_back({1, 2, 3, 4});
+  LocalFeatures features;
+  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
+  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
+  const Eigen::Vector4f front(1.f, 0.f, 0.f, 0.f), rear(0.f, 1.f, 0.f, 0.f);
+  auto add = [&](PlaceMap& map, const std::string& id, uint32_t fingerprint) {
+    Submap meta;
+    meta.id = id;
+    meta.session_id = "a";
+    const std::string globals =
+        SerializeDescriptorVector({front, fingerprint}) + SerializeDescriptorVector({rear, fingerprint});
+    return map.Add(meta,
+                   {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
+                    {kImageGlobalKind, globals}},
+                   {{pc.local_features, SerializeLocalFeatures(features)},
+                    {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
+  };
+  PlaceMap map(pc);
+  ASSERT_TRUE(add(map, "s", 5).ok());
+  ASSERT_TRUE(add(map, "t", 6).ok());  // other weights
+  EXPECT_EQ(map.image_global_index().size(), 2u);
+  EXPECT_EQ(map.submap(0).image_globals, 2);
+  EXPECT_EQ(map.submap(1).image_globals, 0);
+  EXPECT_EQ(map.stale_image_global(), 1u);
+  auto hits = map.image_global_index().SearchExact(Eigen::Vector4f(0.f, 1.f, 0.f, 0.f), 1);
+  ASSERT_EQ(hits.size(), 1u);
+  EXPECT_EQ(map.image_global_index().id(hits[0].label), ImageBagId("s", 1));
+  const auto kinds = map.descriptor_kinds();
+  EXPECT_NE(std::find(kinds.begin(), kinds.end(), kImageGlobalKind), kinds.end());
+  // A damaged blob is an error naming the submap, not a silent skip.
+  Submap meta;
+  meta.id = "u";
+  meta.session_id = "a";
+  const Status bad = map.Add(meta,
+                             {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
+                              {kImageGlobalKind, "GDV1xx"}},
+                             {{pc.local_features, SerializeLocalFeatures(features)},
+                              {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().find("'u'"), std::string::npos) << bad.error();
+}
+
 }  // namespace
 }  // namespace cairn

@@ -57,6 +57,8 @@ struct Args {
   // send their image (camera-only) or image and scan (LiDAR checked by the camera).
   bool camera = false;
   std::string vocabulary;
+  std::string image_model;
+  std::string camera_retrieval = "global";
   CameraLocalizerConfig camera_localizer;
 };
 
@@ -326,6 +328,14 @@ int main(int argc, char** argv) {
                "camera rows: database sessions' image_2/ keyframes go into the map; adds the variants image "
                "(camera-only queries) and <descriptor>+camera (the LiDAR answer checked by the camera); clean only");
   app.add_option("--vocabulary", a.vocabulary, "visual vocabulary for --camera (models/cairn-vocab.safetensors)");
+  app.add_option("--image-model", a.image_model,
+                 "learned image descriptor for --camera (models/cairn-image.safetensors; a map built without it "
+                 "retrieves by the bag of words)");
+  app.add_option("--camera-retrieval", a.camera_retrieval, "camera keyframe retrieval: bow, global or fused")
+      ->capture_default_str();
+  app.add_option("--camera-fusion-k", a.camera_localizer.fusion_k, "reciprocal rank fusion constant")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1000.0));
   app.add_option("--camera-covariance-scale", a.camera_localizer.pose.covariance_scale,
                  "camera pose covariance inflation")
       ->capture_default_str();
@@ -370,6 +380,14 @@ int main(int argc, char** argv) {
     auto v = LoadVocabulary(a.vocabulary);
     if (!v) return Fail(v.error());
     a.place.vocabulary = std::make_shared<const Vocabulary>(std::move(v).value());
+    if (!a.image_model.empty()) {
+      auto m = LoadImageDescriptorModel(a.image_model);
+      if (!m) return Fail(m.error());
+      a.place.image_model = std::make_shared<const ImageDescriptorModel>(std::move(m).value());
+    }
+    auto r = ParseImageRetrieval(a.camera_retrieval);
+    if (!r) return Fail("--camera-retrieval: " + r.error());
+    a.camera_localizer.retrieval = *r;
     // LiDAR perturbations have no camera counterpart: camera rows are clean only.
     a.conditions = {"clean"};
   }
@@ -436,6 +454,11 @@ int main(int argc, char** argv) {
   if ((*map)->stale_learned() > 0)
     return Fail(map_path + " was built with other learned weights (" + std::to_string((*map)->stale_learned()) +
                 " submaps' descriptors are stale); remove it or give another --map");
+  // Likewise a map whose keyframes were described by other image weights.
+  if (a.place.image_model && (*map)->stale_image_global() > 0)
+    return Fail(map_path + " has " + std::to_string((*map)->stale_image_global()) +
+                " submaps with keyframes but no learned image descriptors of --image-model; remove it or give "
+                "another --map");
   std::vector<Eigen::Vector3d> db_positions;
   for (uint32_t l = 0; l < (*map)->size(); ++l) db_positions.push_back((*map)->submap(l).meta.origin.translation());
   auto summary = (**store).Summary();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
 #include <set>
 
 namespace cairn {
@@ -34,12 +35,28 @@ Result<AnchoredFeatures> LiftByDepth(const CameraFrame& frame, const ImageFeatur
 
 }  // namespace
 
+const char* ToString(ImageRetrieval r) {
+  switch (r) {
+    case ImageRetrieval::kBow: return "bow";
+    case ImageRetrieval::kGlobal: return "global";
+    case ImageRetrieval::kFused: return "fused";
+  }
+  return "?";
+}
+
+Result<ImageRetrieval> ParseImageRetrieval(const std::string& name) {
+  for (ImageRetrieval r : {ImageRetrieval::kBow, ImageRetrieval::kGlobal, ImageRetrieval::kFused})
+    if (name == ToString(r)) return r;
+  return MakeError("image retrieval '" + name + "': use bow, global or fused");
+}
+
 Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const std::vector<CameraFrame>& frames,
                                                   const PlaceConfig& config) {
   SubmapDescriptors out;
   if (frames.empty()) return out;
   AnchoredFeatures anchored;
   std::vector<SparseVector> bags;
+  std::string globals;
   for (size_t i = 0; i < frames.size(); ++i) {
     auto f = ExtractImageFeatures(frames[i].image, frames[i].camera, config.image_features);
     if (!f) return MakeError("images[" + std::to_string(i) + "]." + f.error());
@@ -50,7 +67,13 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
     if (!a) return MakeError(a.error());
     Append(anchored, *a);
     if (config.vocabulary) bags.push_back(BagOfWords(*config.vocabulary, f->descriptors));
+    if (config.image_model) {
+      auto g = DescribeImage(*config.image_model, frames[i].image);
+      if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
+      globals += SerializeDescriptorVector({std::move(g).value(), config.image_model->fingerprint});
+    }
   }
+  if (!globals.empty()) out.descriptors[kImageGlobalKind] = std::move(globals);
   out.local_features[kImageFeaturesKind] = SerializeAnchoredFeatures(anchored);
   if (config.vocabulary) {
     auto blob = SerializeSparseVectors(bags, config.vocabulary->fingerprint);
@@ -80,6 +103,11 @@ Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFra
     q.lifted.push_back(std::move(lifted));
     q.images.push_back(std::move(f).value());
     q.cameras.push_back(frames[i].camera);
+    if (config.image_model) {
+      auto g = DescribeImage(*config.image_model, frames[i].image);
+      if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
+      q.global.push_back(std::move(g).value());
+    }
   }
   q.bow = BagOfWords(*config.vocabulary, all);
   q.ms = Ms(t0);
@@ -95,18 +123,74 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
   auto t0 = std::chrono::steady_clock::now();
   const size_t top_k = options.top_k > 0 ? options.top_k : 25;
   const size_t k = std::max(config.shortlist, top_k);
-  // Keyframe bags; a submap with several keyframes counts once, at its nearest bag.
-  const size_t bags_k = 3 * k;
-  std::vector<Neighbor> hits;
-  if (options.approx_position) {
+  std::vector<uint32_t> near;  // with an approximate position: the submaps around it
+  if (options.approx_position)
+    near = map.Near(options.approx_position->x(), options.approx_position->y(), options.approx_radius_m);
+  // Keyframe neighbours, each submap ranked once, at its nearest keyframe.
+  const size_t keyframes_k = 3 * k;
+  auto ranked = [&](const std::vector<Neighbor>& hits, auto&& id_of) {
+    std::vector<std::pair<uint32_t, float>> out;
+    std::set<int64_t> seen;
+    for (const Neighbor& h : hits) {
+      const int64_t label = map.label(SubmapOfImageBag(id_of(h.label)));
+      if (label >= 0 && seen.insert(label).second) out.push_back({static_cast<uint32_t>(label), h.distance});
+    }
+    return out;
+  };
+  auto keyframes_near = [&](auto&& label_of, auto&& count_of) {
     std::vector<uint32_t> labels;
-    for (uint32_t l : map.Near(options.approx_position->x(), options.approx_position->y(), options.approx_radius_m))
-      for (int b = 0; b < map.submap(l).image_bags; ++b)
-        if (int64_t il = map.image_index().label(ImageBagId(map.submap(l).meta.id, b)); il >= 0)
-          labels.push_back(static_cast<uint32_t>(il));
-    hits = map.image_index().SearchAmong(query.bow, bags_k, labels);
+    for (uint32_t l : near)
+      for (int b = 0; b < count_of(map.submap(l)); ++b)
+        if (int64_t il = label_of(ImageBagId(map.submap(l).meta.id, b)); il >= 0) labels.push_back(static_cast<uint32_t>(il));
+    return labels;
+  };
+  const bool use_global = config.retrieval != ImageRetrieval::kBow && !query.global.empty() &&
+                          map.image_global_index().size() > 0 &&
+                          query.global.front().size() == map.image_global_index().dim();
+  const bool use_bow = config.retrieval != ImageRetrieval::kGlobal || !use_global;
+  std::vector<std::pair<uint32_t, float>> by_bow, by_global;
+  if (use_bow) {
+    const std::vector<Neighbor> hits =
+        options.approx_position
+            ? map.image_index().SearchAmong(
+                  query.bow, keyframes_k,
+                  keyframes_near([&](const std::string& id) { return map.image_index().label(id); },
+                                 [](const MapSubmap& s) { return s.image_bags; }))
+            : map.image_index().Search(query.bow, keyframes_k);
+    by_bow = ranked(hits, [&](uint32_t l) { return map.image_index().id(l); });
+  }
+  if (use_global) {
+    const DescriptorIndex& index = map.image_global_index();
+    std::vector<uint32_t> labels;
+    if (options.approx_position)
+      labels = keyframes_near([&](const std::string& id) { return index.label(id); },
+                              [](const MapSubmap& s) { return s.image_globals; });
+    std::vector<Neighbor> hits;  // of every query image, nearest first
+    for (const Eigen::VectorXf& g : query.global) {
+      auto h = options.approx_position ? index.SearchAmong(g, keyframes_k, labels) : index.Search(g, keyframes_k);
+      hits.insert(hits.end(), h.begin(), h.end());
+    }
+    std::stable_sort(hits.begin(), hits.end(), [](const Neighbor& a, const Neighbor& b) { return a.distance < b.distance; });
+    by_global = ranked(hits, [&](uint32_t l) { return index.id(l); });
+  }
+  // One list of submaps: either ranking alone, or both fused by reciprocal rank.
+  std::vector<std::pair<uint32_t, float>> order;  // label, descriptor distance shown
+  if (!use_global) {
+    order = std::move(by_bow);
+  } else if (!use_bow) {
+    order = std::move(by_global);
   } else {
-    hits = map.image_index().Search(query.bow, bags_k);
+    std::map<uint32_t, double> score;
+    std::map<uint32_t, float> distance;
+    for (size_t r = 0; r < by_bow.size(); ++r) score[by_bow[r].first] += 1.0 / (config.fusion_k + static_cast<double>(r));
+    for (size_t r = 0; r < by_global.size(); ++r) {
+      score[by_global[r].first] += 1.0 / (config.fusion_k + static_cast<double>(r));
+      distance[by_global[r].first] = by_global[r].second;
+    }
+    for (const auto& [label, sc] : score) order.push_back({label, static_cast<float>(-sc)});
+    // Highest fused score first; ties by label, so the order is deterministic.
+    std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+    for (auto& o : order) o.second = distance.count(o.first) ? distance[o.first] : 4.f;  // unit vectors: at most 4
   }
   result.times.retrieval_ms = Ms(t0);
   struct Scored {
@@ -116,16 +200,14 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
     int depth_inliers = -1;  // -1: the query has no depth
   };
   std::vector<Scored> scored;
-  std::set<int64_t> seen;
-  for (const Neighbor& h : hits) {
-    const int64_t label = map.label(SubmapOfImageBag(map.image_index().id(h.label)));
-    if (label < 0 || !seen.insert(label).second || scored.size() >= k) continue;
-    const MapSubmap& s = map.submap(static_cast<uint32_t>(label));
+  for (const auto& [label, distance] : order) {
+    if (scored.size() >= k) break;
+    const MapSubmap& s = map.submap(label);
     Scored sc;
-    sc.c.label = static_cast<uint32_t>(label);
+    sc.c.label = label;
     sc.c.submap_id = s.meta.id;
     sc.c.session_id = s.meta.session_id;
-    sc.c.descriptor_distance = h.distance;
+    sc.c.descriptor_distance = distance;
     sc.c.scan_context_distance = -1.f;
     scored.push_back(std::move(sc));
   }

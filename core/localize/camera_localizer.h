@@ -31,8 +31,21 @@ struct CameraFrame {
 Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const std::vector<CameraFrame>& frames,
                                                   const PlaceConfig& config);
 
+// How keyframes are retrieved: the bag of words, the learned global
+// descriptor (with an image model), or both, their submap rankings fused by
+// reciprocal rank (1 / (fusion_k + rank) summed). Without learned
+// descriptors on both sides, the bag of words.
+enum class ImageRetrieval { kBow, kGlobal, kFused };
+const char* ToString(ImageRetrieval r);
+Result<ImageRetrieval> ParseImageRetrieval(const std::string& name);
+
 struct CameraLocalizerConfig {
-  size_t shortlist = 30;  // bag-of-words neighbours considered
+  // The learned descriptor alone: on the camera validation town it ranked
+  // the right place first for 0.967 of the queries, fused with the bag of
+  // words 0.922 (k 10; 0.894 at 60), the bag alone 0.767 (docs/RESULTS.md).
+  ImageRetrieval retrieval = ImageRetrieval::kGlobal;
+  double fusion_k = 10.0;
+  size_t shortlist = 30;  // retrieved neighbours considered
   size_t verify = 8;      // of those, registered by PnP
   // Only a candidate with this many PnP inliers moves ahead of the bag of
   // words' order: a handful of inliers is what a wrong place also reaches,
@@ -64,6 +77,7 @@ struct ImageQueryFeatures {
   std::vector<AnchoredFeatures> lifted;  // per image: keypoints lifted by its depth image (empty without one)
   std::vector<bool> lifted_from_depth;    // per image: whether it came with a depth image
   SparseVector bow;  // of all the query's images
+  std::vector<Eigen::VectorXf> global;  // per image, with an image model
   double ms = 0;
 };
 Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFrame>& frames, const PlaceConfig& config);

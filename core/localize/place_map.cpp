@@ -258,7 +258,8 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader, Registratio
       ring_index_(RingKeySize(config.scan_context), config.hnsw),
       retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
       retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
-      image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1) {}
+      image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1),
+      image_global_index_(config.image_model ? config.image_model->dim() : 1, config.hnsw) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {
@@ -316,6 +317,7 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
   }
   std::shared_ptr<const AnchoredFeatures> image_features;
   std::vector<SparseVector> bags;
+  std::vector<Eigen::VectorXf> globals;
   if (auto ib = local_features.find(kImageFeaturesKind); ib != local_features.end()) {
     auto f = DeserializeAnchoredFeatures(ib->second);
     if (!f) return MakeError("submap '" + meta.id + "': " + f.error());
@@ -326,16 +328,29 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
       if (bags.empty())  // another vocabulary's words: one bag again from the anchored features
         bags.push_back(BagOfWords(*config_.vocabulary, image_features->descriptors));
     }
+    if (config_.image_model) {
+      if (auto gb = descriptors.find(kImageGlobalKind); gb != descriptors.end()) {
+        auto d = DeserializeDescriptorVectors(gb->second);
+        if (!d) return MakeError("submap '" + meta.id + "': " + kImageGlobalKind + ": " + d.error());
+        for (auto& v : *d)
+          if (v.model == config_.image_model->fingerprint && v.v.size() == config_.image_model->dim())
+            globals.push_back(std::move(v.v));
+      }
+      if (globals.empty()) ++stale_image_global_;
+    }
   }
   if (auto st = ring_index_.Add(meta.id, sc->ring_key); !st) return st;
   for (size_t k = 0; k < bags.size(); ++k)
     if (auto st = image_index_.Add(ImageBagId(meta.id, static_cast<int>(k)), bags[k]); !st) return st;
+  for (size_t k = 0; k < globals.size(); ++k)
+    if (auto st = image_global_index_.Add(ImageBagId(meta.id, static_cast<int>(k)), globals[k]); !st) return st;
   if (retriever.size() > 0)
     if (auto st = retriever_index_.Add(meta.id, retriever); !st) return st;
   if (retriever_scan.size() > 0)
     if (auto st = retriever_scan_index_.Add(meta.id, retriever_scan); !st) return st;
   submaps_.push_back({meta, std::move(sc).value(), std::move(lf).value(), std::move(retriever),
-                      std::move(retriever_scan), std::move(image_features), static_cast<int>(bags.size())});
+                      std::move(retriever_scan), std::move(image_features), static_cast<int>(bags.size()),
+                      static_cast<int>(globals.size())});
   return Status::Ok();
 }
 
@@ -345,6 +360,7 @@ std::vector<std::string> PlaceMap::descriptor_kinds() const {
   if (retriever_complete()) kinds.push_back(kRetrieverKind);
   if (retriever_complete() && retriever_scan_index_.size() == submaps_.size()) kinds.push_back(kRetrieverScanKind);
   if (image_index_.size() > 0) kinds.push_back(kImageBowKind);
+  if (image_global_index_.size() > 0) kinds.push_back(kImageGlobalKind);
   return kinds;
 }
 

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "camera/camera.h"
+#include "camera/image_descriptor.h"
 #include "camera/vocabulary.h"
 #include "descriptors/local_features.h"
 #include "descriptors/scan_context.h"
@@ -51,6 +52,11 @@ inline constexpr const char* kRegistrationKind = "registration";
 // are two bags: a query sees one view, and a merged bag would be neither.
 inline constexpr const char* kImageFeaturesKind = "orb_anchored";
 inline constexpr const char* kImageBowKind = "image_bow";
+// The learned global descriptor of each keyframe (camera/image_descriptor.h):
+// one DescriptorVector per keyframe, concatenated, their model the weights'
+// fingerprint. Keyframe images are not stored, so a map described by other
+// weights has none until its sessions are ingested again.
+inline constexpr const char* kImageGlobalKind = "image_global";
 
 // Which global descriptor retrieves candidates. kImage: the query's camera
 // images against the submaps' keyframes (bag of words, then PnP).
@@ -102,6 +108,9 @@ struct PlaceConfig {
   // The camera path: with a vocabulary, submaps with keyframes are
   // retrievable by images. Features are anchored at ingest with or without one.
   std::shared_ptr<const Vocabulary> vocabulary;
+  // With a learned image descriptor, keyframes are retrieved by it
+  // (CameraLocalizerConfig::retrieval).
+  std::shared_ptr<const ImageDescriptorModel> image_model;
   ImageFeatureConfig image_features;
   LiftConfig lift;
 };
@@ -175,6 +184,7 @@ struct MapSubmap {
   Eigen::VectorXf retriever_scan;  // of its reference scan; empty when not stored
   std::shared_ptr<const AnchoredFeatures> image_features;  // null: no keyframes
   int image_bags = 0;  // keyframe bags in image_index(), ids "<submap id>#<k>"
+  int image_globals = 0;  // keyframe descriptors in image_global_index(), ids as the bags'
 };
 
 // Blob of a learned global descriptor: magic "GDV1", u32 dim, u32 model
@@ -236,12 +246,16 @@ class PlaceMap {
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Bags of words of the submaps' keyframes (ids ImageBagId; SubmapOfImageBag, then label()).
   const InvertedIndex& image_index() const { return image_index_; }
+  // Learned global descriptors of the keyframes (ids ImageBagId), with an image model.
+  const DescriptorIndex& image_global_index() const { return image_global_index_; }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it),
-  // and "image_bow" when any submap has camera keyframes.
+  // "image_bow" when any submap has camera keyframes, "image_global" when any has learned ones.
   std::vector<std::string> descriptor_kinds() const;
   // Whether every submap (at least one) has a Retriever descriptor of the configured weights.
   bool retriever_complete() const { return !submaps_.empty() && retriever_index_.size() == submaps_.size(); }
   size_t stale_learned() const { return stale_learned_; }
+  // Submaps with keyframes whose learned image descriptors are missing or of other weights.
+  size_t stale_image_global() const { return stale_image_global_; }
   size_t recomputed_features() const { return recomputed_features_; }
   const PlaceConfig& config() const { return config_; }
   // Labels of submaps whose origin lies within radius_m of (x, y).
@@ -259,7 +273,9 @@ class PlaceMap {
   DescriptorIndex retriever_index_;
   DescriptorIndex retriever_scan_index_;
   InvertedIndex image_index_;
+  DescriptorIndex image_global_index_;
   size_t stale_learned_ = 0;
+  size_t stale_image_global_ = 0;
   size_t recomputed_features_ = 0;
 
   mutable std::mutex cache_mu_;

@@ -75,7 +75,9 @@ class CameraServiceTest : public ::testing::Test {
     fs::create_directories(*vocab_dir_);
     const std::string vocab = (*vocab_dir_ / "vocab.safetensors").string();
     ASSERT_TRUE(SaveVocabulary(*v, vocab).ok());
-    server_ = new testing::ServerProcess({"--log-level", "warn", "--vocabulary", vocab});
+    // The committed image descriptor: keyframes are retrieved by it.
+    server_ = new testing::ServerProcess({"--log-level", "warn", "--vocabulary", vocab, "--image-model",
+                                          std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors"});
     ASSERT_TRUE(server_->started()) << server_->error();
     ClientConfig cc;
     cc.target = server_->target();
@@ -141,6 +143,7 @@ TEST_F(CameraServiceTest, MapRecordsTheImageKind) {
   ASSERT_TRUE(client_->GetMapInfo(&info).ok());
   std::set<std::string> kinds(info.descriptor_kinds().begin(), info.descriptor_kinds().end());
   EXPECT_TRUE(kinds.count("image_bow"));
+  EXPECT_TRUE(kinds.count("image_global"));
 }
 
 // A keyframe's own image: its submap ranks first and the prior is the

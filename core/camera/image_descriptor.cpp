@@ -1,0 +1,221 @@
+#include "camera/image_descriptor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+
+#include "camera/image_codec.h"
+#include "common/crc32.h"
+#include "learned/safetensors.h"
+
+namespace cairn {
+
+namespace {
+
+int MetaInt(const std::map<std::string, std::string>& meta, const std::string& key, int fallback) {
+  auto it = meta.find(key);
+  if (it == meta.end()) return fallback;
+  try {
+    return std::stoi(it->second);
+  } catch (...) {
+    return -1;
+  }
+}
+
+// [channels, rows, cols] row-major feature maps.
+struct Maps {
+  int c = 0, h = 0, w = 0;
+  Eigen::MatrixXf x;  // [c, h * w]
+};
+
+// 3x3, stride 2, padding 1, then ReLU: im2col and one product.
+Maps ConvStride2Relu(const Maps& in, const ImageDescriptorModel::Conv& conv) {
+  const int ho = (in.h - 1) / 2 + 1, wo = (in.w - 1) / 2 + 1;
+  Eigen::MatrixXf cols = Eigen::MatrixXf::Zero(static_cast<Eigen::Index>(in.c) * 9, static_cast<Eigen::Index>(ho) * wo);
+  for (int c = 0; c < in.c; ++c)
+    for (int ky = 0; ky < 3; ++ky)
+      for (int kx = 0; kx < 3; ++kx) {
+        const Eigen::Index row = (static_cast<Eigen::Index>(c) * 3 + ky) * 3 + kx;
+        for (int y = 0; y < ho; ++y) {
+          const int sy = 2 * y + ky - 1;
+          if (sy < 0 || sy >= in.h) continue;
+          for (int x = 0; x < wo; ++x) {
+            const int sx = 2 * x + kx - 1;
+            if (sx < 0 || sx >= in.w) continue;
+            cols(row, static_cast<Eigen::Index>(y) * wo + x) = in.x(c, static_cast<Eigen::Index>(sy) * in.w + sx);
+          }
+        }
+      }
+  Maps out;
+  out.c = static_cast<int>(conv.w.rows());
+  out.h = ho;
+  out.w = wo;
+  out.x.noalias() = conv.w * cols;
+  out.x.colwise() += conv.b;
+  out.x = out.x.cwiseMax(0.f);
+  return out;
+}
+
+// PyTorch's adaptive average pool: bin i covers [floor(i n / k), ceil((i + 1) n / k)).
+Eigen::VectorXf AdaptivePool(const Maps& m, int rows, int cols) {
+  Eigen::VectorXf out(static_cast<Eigen::Index>(m.c) * rows * cols);
+  for (int c = 0; c < m.c; ++c)
+    for (int i = 0; i < rows; ++i) {
+      const int y0 = i * m.h / rows, y1 = ((i + 1) * m.h + rows - 1) / rows;
+      for (int j = 0; j < cols; ++j) {
+        const int x0 = j * m.w / cols, x1 = ((j + 1) * m.w + cols - 1) / cols;
+        float s = 0;
+        for (int y = y0; y < y1; ++y)
+          for (int x = x0; x < x1; ++x) s += m.x(c, static_cast<Eigen::Index>(y) * m.w + x);
+        out((static_cast<Eigen::Index>(c) * rows + i) * cols + j) = s / static_cast<float>((y1 - y0) * (x1 - x0));
+      }
+    }
+  return out;
+}
+
+// Area averaging down to w x h (OpenCV's INTER_AREA when shrinking, which
+// training used): each output pixel is the mean of the source rectangle it
+// covers, partial pixels weighted by their covered share.
+std::vector<uint8_t> AreaResize(const Image8& im, int w, int h) {
+  auto weights = [](int n_in, int n_out) {
+    // For each output index: (source index, weight) pairs summing to 1.
+    std::vector<std::vector<std::pair<int, float>>> wt(static_cast<size_t>(n_out));
+    const double scale = static_cast<double>(n_in) / n_out;
+    for (int o = 0; o < n_out; ++o) {
+      const double a = o * scale, b = (o + 1) * scale;
+      for (int s = static_cast<int>(std::floor(a)); s < std::min(n_in, static_cast<int>(std::ceil(b))); ++s) {
+        const double cover = std::min<double>(b, s + 1) - std::max<double>(a, s);
+        if (cover > 1e-9) wt[static_cast<size_t>(o)].push_back({s, static_cast<float>(cover / scale)});
+      }
+    }
+    return wt;
+  };
+  const auto wx = weights(im.width, w), wy = weights(im.height, h);
+  const int ch = im.channels;
+  // Rows first into floats, then columns.
+  std::vector<float> rows(static_cast<size_t>(h) * im.width * ch, 0.f);
+  for (int y = 0; y < h; ++y)
+    for (auto [sy, wgt] : wy[static_cast<size_t>(y)]) {
+      const uint8_t* src = im.pixels.data() + static_cast<size_t>(sy) * im.width * ch;
+      float* dst = rows.data() + static_cast<size_t>(y) * im.width * ch;
+      for (int i = 0; i < im.width * ch; ++i) dst[i] += wgt * src[i];
+    }
+  std::vector<uint8_t> out(static_cast<size_t>(w) * h * 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int c = 0; c < 3; ++c) {
+        float s = 0;
+        for (auto [sx, wgt] : wx[static_cast<size_t>(x)])
+          s += wgt * rows[(static_cast<size_t>(y) * im.width + sx) * ch + (ch == 3 ? c : 0)];
+        out[(static_cast<size_t>(y) * w + x) * 3 + c] = static_cast<uint8_t>(std::clamp(std::lround(s), 0L, 255L));
+      }
+  return out;
+}
+
+}  // namespace
+
+Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
+  auto st = ReadSafeTensors(path);
+  if (!st) return Error{"image descriptor " + path + ": " + st.error()};
+  auto fail = [&](const std::string& what) { return Error{"image descriptor " + path + ": " + what}; };
+  auto fmt = st->metadata.find("format");
+  if (fmt == st->metadata.end() || fmt->second != "cairn-image-1")
+    return fail("not a cairn-image-1 file (train one with scripts/train-image.sh)");
+  ImageDescriptorModel m;
+  m.width = MetaInt(st->metadata, "width", 128);
+  m.height = MetaInt(st->metadata, "height", 96);
+  m.pool_rows = MetaInt(st->metadata, "pool_rows", 2);
+  m.pool_cols = MetaInt(st->metadata, "pool_cols", 3);
+  const int convs = MetaInt(st->metadata, "convs", 4);
+  if (m.width < 8 || m.width > 1024 || m.height < 8 || m.height > 1024)
+    return fail("width and height must be 8..1024 pixels");
+  if (m.pool_rows < 1 || m.pool_rows > 16 || m.pool_cols < 1 || m.pool_cols > 16) return fail("pool_rows and pool_cols must be 1..16");
+  if (convs < 1 || convs > 8) return fail("convs must be 1..8");
+  std::vector<float> all;
+  int channels = 3, h = m.height, w = m.width;
+  for (int i = 0; i < convs; ++i) {
+    const std::string name = "conv" + std::to_string(i);
+    const TensorInfo* wt = st->Find(name + ".weight");
+    const TensorInfo* bt = st->Find(name + ".bias");
+    if (!wt || !bt) return fail(name + ".weight and " + name + ".bias are needed");
+    if (wt->shape.size() != 4 || wt->shape[1] != channels || wt->shape[2] != 3 || wt->shape[3] != 3 ||
+        wt->shape[0] < 1 || wt->shape[0] > 1024 || bt->shape != std::vector<int64_t>{wt->shape[0]})
+      return fail(name + ": weight " + ShapeString(wt->shape) + " and bias " + ShapeString(bt->shape) +
+                  " do not make a 3x3 convolution of " + std::to_string(channels) + " channels");
+    auto wv = st->Floats(name + ".weight");
+    auto bv = st->Floats(name + ".bias");
+    if (!wv) return fail(wv.error());
+    if (!bv) return fail(bv.error());
+    ImageDescriptorModel::Conv c;
+    c.w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        wv->data(), wt->shape[0], channels * 9);
+    c.b = Eigen::Map<const Eigen::VectorXf>(bv->data(), wt->shape[0]);
+    all.insert(all.end(), wv->begin(), wv->end());
+    all.insert(all.end(), bv->begin(), bv->end());
+    channels = static_cast<int>(wt->shape[0]);
+    h = (h - 1) / 2 + 1;
+    w = (w - 1) / 2 + 1;
+    m.convs.push_back(std::move(c));
+  }
+  if (h < m.pool_rows || w < m.pool_cols) return fail("the last feature map is smaller than the pooling grid");
+  const TensorInfo* fw = st->Find("fc.weight");
+  const TensorInfo* fb = st->Find("fc.bias");
+  const int64_t in = static_cast<int64_t>(channels) * m.pool_rows * m.pool_cols;
+  if (!fw || !fb || fw->shape.size() != 2 || fw->shape[1] != in || fw->shape[0] < 1 || fw->shape[0] > 4096 ||
+      fb->shape != std::vector<int64_t>{fw->shape[0]})
+    return fail("fc.weight must be [out, " + std::to_string(in) + "] and fc.bias [out]");
+  auto fwv = st->Floats("fc.weight");
+  auto fbv = st->Floats("fc.bias");
+  if (!fwv) return fail(fwv.error());
+  if (!fbv) return fail(fbv.error());
+  m.fc_w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(fwv->data(),
+                                                                                                   fw->shape[0], in);
+  m.fc_b = Eigen::Map<const Eigen::VectorXf>(fbv->data(), fw->shape[0]);
+  all.insert(all.end(), fwv->begin(), fwv->end());
+  all.insert(all.end(), fbv->begin(), fbv->end());
+  for (float x : all)
+    if (!std::isfinite(x)) return fail("weights must be finite");
+  if (auto t = st->metadata.find("trained_on"); t != st->metadata.end()) m.trained_on = t->second;
+  m.fingerprint = Crc32(std::string_view(reinterpret_cast<const char*>(all.data()), all.size() * sizeof(float)));
+  return m;
+}
+
+Eigen::VectorXf DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& rgb) {
+  const Eigen::Index n = static_cast<Eigen::Index>(model.width) * model.height;
+  Maps x;
+  x.c = 3;
+  x.h = model.height;
+  x.w = model.width;
+  x.x.resize(3, n);
+  for (Eigen::Index i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) x.x(c, i) = rgb[static_cast<size_t>(i) * 3 + c];
+  // Per channel: minus the mean, over the sample standard deviation + 1.
+  for (int c = 0; c < 3; ++c) {
+    const double mean = x.x.row(c).cast<double>().mean();
+    const double var = (x.x.row(c).cast<double>().array() - mean).square().sum() / std::max<Eigen::Index>(1, n - 1);
+    x.x.row(c) = ((x.x.row(c).array() - static_cast<float>(mean)) / static_cast<float>(std::sqrt(var) + 1.0)).matrix();
+  }
+  for (const auto& conv : model.convs) x = ConvStride2Relu(x, conv);
+  Eigen::VectorXf d = model.fc_w * AdaptivePool(x, model.pool_rows, model.pool_cols) + model.fc_b;
+  const float norm = d.norm();
+  if (norm > 0) d /= norm;
+  return d;
+}
+
+Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height) {
+  auto im = DecodeImage(encoded, 3);
+  if (!im) return Error{im.error()};
+  if (im->width < width || im->height < height)
+    return Error{"the image is " + std::to_string(im->width) + "x" + std::to_string(im->height) +
+                 ", smaller than the image descriptor's " + std::to_string(width) + "x" + std::to_string(height) +
+                 " thumbnail"};
+  return AreaResize(*im, width, height);
+}
+
+Result<Eigen::VectorXf> DescribeImage(const ImageDescriptorModel& model, std::string_view encoded) {
+  auto thumb = ImageThumbnail(encoded, model.width, model.height);
+  if (!thumb) return Error{thumb.error()};
+  return DescribeThumbnail(model, *thumb);
+}
+
+}  // namespace cairn

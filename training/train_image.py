@@ -1,0 +1,207 @@
+#!/usr/bin/python3
+"""Trains the camera path's learned global image descriptor (models/cairn-image.safetensors).
+
+    training/train_image.py --sessions S1 S2 ... --out models/cairn-image.safetensors
+        [--validate MAP Q1 Q2] [--epochs 40]
+
+Sessions are simulated drives in KITTI layout (image_2/ and optionally image_rear/,
+poses.txt, calib.txt), the same towns under other light. A training pair is one
+view and a view of the same place from another session (within 6 m, facing within
+30 degrees); the other views of the batch farther than 25 m are its negatives
+(InfoNCE). Exposure, white balance, gamma, noise and a small shift are randomised.
+The network is what core/camera/image_descriptor.cpp runs: four 3x3 stride-2
+convolutions with ReLU on a 128 x 96 RGB thumbnail standardised per channel, an
+average pool onto 2 x 3 cells, a linear layer to 256, unit length.
+
+--validate prints Recall@1/5/10/25 at 25 m of the query sessions' views against the
+map session's (front and rear) every 10 epochs; --golden writes one image's
+descriptor for the C++ parity test. Deterministic on the same machine: seeds fixed,
+two threads.
+"""
+import argparse
+import hashlib
+import json
+import os
+import sys
+import time
+
+import cv2
+import numpy as np
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from cairn_learned.export import write_safetensors  # noqa: E402
+
+W, H = 128, 96
+CHANNELS = [3, 32, 64, 96, 128]
+POOL = (2, 3)
+
+
+def thumbnail(path):
+    im = cv2.imread(path, cv2.IMREAD_COLOR)
+    if im is None:
+        sys.exit(f"train_image.py: cannot read {path}")
+    return cv2.resize(im, (W, H), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy()  # RGB, as the server decodes
+
+
+def load_views(session):
+    """Thumbnails, positions and viewing headings of a session's front and rear views."""
+    poses = np.loadtxt(os.path.join(session, "poses.txt")).reshape(-1, 3, 4)
+    ims, pos, heading = [], [], []
+    for sub, turn in (("image_2", 0.0), ("image_rear", np.pi)):
+        d = os.path.join(session, sub)
+        if not os.path.isdir(d):
+            continue
+        idx = sorted(int(f[:-4]) for f in os.listdir(d) if f.endswith((".png", ".jpg")))
+        ext = {f[-4:] for f in os.listdir(d)}.pop()
+        for i in idx:
+            ims.append(thumbnail(os.path.join(d, f"{i:06d}{ext}")))
+            pos.append(poses[i][:2, 3])
+            heading.append(np.arctan2(poses[i][1, 0], poses[i][0, 0]) + turn)
+    return np.stack(ims), np.array(pos), np.array(heading)
+
+
+def standardise(x):
+    m = x.mean((2, 3), keepdim=True)
+    s = x.std((2, 3), keepdim=True) + 1
+    return (x - m) / s
+
+
+def as_input(ims):
+    return standardise(torch.from_numpy(ims).float().permute(0, 3, 1, 2))
+
+
+class ImageNet(nn.Module):
+    def __init__(self, out=256):
+        super().__init__()
+        self.convs = nn.ModuleList([nn.Conv2d(CHANNELS[i], CHANNELS[i + 1], 3, 2, 1) for i in range(len(CHANNELS) - 1)])
+        self.fc = nn.Linear(CHANNELS[-1] * POOL[0] * POOL[1], out)
+
+    def forward(self, x):
+        for conv in self.convs:
+            x = F.relu(conv(x))
+        x = F.adaptive_avg_pool2d(x, POOL).flatten(1)
+        return F.normalize(self.fc(x), dim=1)
+
+
+def augment(x, gen):
+    b = x.shape[0]
+    u = lambda lo, hi, *shape: torch.rand(*shape, generator=gen) * (hi - lo) + lo  # noqa: E731
+    x = (x * u(0.6, 1.4, b, 3, 1, 1) + u(-60, 60, b, 3, 1, 1)).clamp(0, 255)
+    x = 255 * (x / 255) ** u(0.6, 1.6, b, 1, 1, 1)
+    dy, dx = (int(v) for v in torch.randint(-4, 5, (2,), generator=gen))
+    x = torch.roll(x, (dy, int(dx * 1.5)), (2, 3))
+    x = x + torch.randn(x.shape, generator=gen) * 4
+    return standardise(x)
+
+
+def recall(net, map_views, queries):
+    with torch.no_grad():
+        md = net(as_input(map_views[0]))
+        out = []
+        for q in queries:
+            order = (net(as_input(q[0])) @ md.T).argsort(1, descending=True).numpy()
+            d = np.linalg.norm(q[1][:, None] - map_views[1][None], axis=2)
+            ok = np.take_along_axis(d, order, 1) < 25
+            out.append([float(ok[:, :n].any(1).mean()) for n in (1, 5, 10, 25)])
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sessions", nargs="+", required=True)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--manifest")
+    ap.add_argument("--epochs", type=int, default=40)
+    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--temperature", type=float, default=0.07)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--validate", nargs=3, metavar=("MAP", "Q1", "Q2"))
+    ap.add_argument("--golden", nargs=2, metavar=("IMAGE", "JSON"), help="write this image's descriptor")
+    a = ap.parse_args()
+    torch.set_num_threads(2)
+    torch.manual_seed(a.seed)
+    torch.use_deterministic_algorithms(True)
+    rng = np.random.default_rng(a.seed)
+    gen = torch.Generator().manual_seed(a.seed)
+    t0 = time.time()
+
+    views = [load_views(s) for s in a.sessions]
+    ims = np.concatenate([v[0] for v in views])
+    pos = np.concatenate([v[1] for v in views])
+    heading = np.concatenate([v[2] for v in views])
+    session = np.concatenate([np.full(len(v[0]), i) for i, v in enumerate(views)])
+    dist = np.linalg.norm(pos[:, None] - pos[None], axis=2)
+    turn = np.abs(np.angle(np.exp(1j * (heading[:, None] - heading[None]))))
+    positive = (dist < 6) & (turn < np.radians(30)) & (session[:, None] != session[None])
+    near = dist < 25
+    anchors = np.where(positive.any(1))[0]
+    print(f"train_image.py: {len(ims)} views from {len(views)} sessions, {len(anchors)} with a view of the same "
+          f"place from another session ({time.time() - t0:.0f} s)", flush=True)
+    val = None
+    if a.validate:
+        m, *qs = a.validate
+        val = (load_views(m), [load_views(q) for q in qs])
+
+    x_all = torch.from_numpy(ims).float().permute(0, 3, 1, 2)
+    net = ImageNet()
+    opt = torch.optim.Adam(net.parameters(), a.lr)
+    steps = a.epochs * (len(anchors) // a.batch)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=max(1, steps), pct_start=0.1)
+    for ep in range(a.epochs):
+        perm = rng.permutation(anchors)
+        total = 0.0
+        for k in range(0, len(perm) - a.batch + 1, a.batch):
+            anc = perm[k:k + a.batch]
+            pos_i = np.array([rng.choice(np.where(positive[i])[0]) for i in anc])
+            za, zp = net(augment(x_all[anc], gen)), net(augment(x_all[pos_i], gen))
+            logits = za @ zp.T / a.temperature
+            same = torch.from_numpy(near[anc][:, pos_i]) & ~torch.eye(len(anc), dtype=torch.bool)
+            loss = F.cross_entropy(logits.masked_fill(same, -1e4), torch.arange(len(anc)))
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            total += loss.item()
+        line = f"epoch {ep + 1}/{a.epochs} loss {total:.2f} ({time.time() - t0:.0f} s)"
+        if val and ((ep + 1) % 10 == 0 or ep + 1 == a.epochs):
+            net.eval()
+            r = recall(net, *val)
+            net.train()
+            line += "  validation R@1/5/10/25 " + "  ".join(" ".join(f"{v:.3f}" for v in q) for q in r)
+        print(line, flush=True)
+
+    net.eval()
+    tensors = {f"conv{i}.weight": c.weight for i, c in enumerate(net.convs)}
+    tensors.update({f"conv{i}.bias": c.bias for i, c in enumerate(net.convs)})
+    tensors.update({"fc.weight": net.fc.weight, "fc.bias": net.fc.bias})
+    trained_on = f"{len(ims)} views from " + " ".join(os.path.basename(os.path.normpath(s)) for s in a.sessions)
+    meta = {"format": "cairn-image-1", "width": W, "height": H, "pool_rows": POOL[0], "pool_cols": POOL[1],
+            "convs": len(net.convs), "trained_on": trained_on}
+    write_safetensors(a.out, tensors, meta)
+    if a.manifest:
+        with open(a.out, "rb") as f:
+            digest = hashlib.sha256(f.read()).hexdigest()
+        manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
+                        "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
+                        temperature=a.temperature, seed=a.seed, views=len(ims),
+                        sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])
+        if val:
+            manifest["validation_recall_at_1_5_10_25"] = recall(net, *val)
+        with open(a.manifest, "w") as f:
+            json.dump(manifest, f, indent=2)
+            f.write("\n")
+    if a.golden:
+        with torch.no_grad():
+            d = net(as_input(thumbnail(a.golden[0])[None]))[0]
+        with open(a.golden[1], "w") as f:
+            json.dump({"image": os.path.basename(a.golden[0]), "descriptor": [round(float(v), 7) for v in d]}, f)
+            f.write("\n")
+    print(f"train_image.py: wrote {a.out} in {time.time() - t0:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
