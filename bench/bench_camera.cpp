@@ -3,8 +3,8 @@
 // decoded and described (ORB + bag of words), retrieved, verified by PnP and
 // turned into a prior. One core; a map with keyframes from cairn-eval --camera.
 // Each image is answered by the configurations of --configs, the order
-// alternating per image: "default" (CameraLocalizerConfig{}, with
-// --image-model the learned descriptor fused with the bag of words), "bow"
+// alternating per image: "default" (CameraLocalizerConfig{}: with
+// --image-model, retrieval by the learned descriptor), "bow"
 // (the bag of words alone, the query not described by the model) and
 // "ratio-0.85" (bow, ORB matches with a 0.85 ratio test, 4 px, covariance 4,
 // 40 inliers); the ratio of the last to the first is printed.

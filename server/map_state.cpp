@@ -65,6 +65,11 @@ Result<size_t> MapState::RebuildLocked(const ChangeCursor& at) {
         "{} submaps were ingested with other learned weights than --learned-model; they are not in the "
         "Retriever index (re-ingest them to search them with this model)",
         (*map)->stale_learned());
+  if ((*map)->stale_image_global() > 0)
+    spdlog::warn(
+        "{} submaps with camera keyframes have no image descriptors of --image-model (ingested without it or "
+        "with other weights); camera queries fuse it with the bag of words until they are re-ingested",
+        (*map)->stale_image_global());
   std::shared_ptr<PlaceMap> next(std::move(map).value());
   std::lock_guard lock(snapshot_mu_);
   map_ = std::move(next);

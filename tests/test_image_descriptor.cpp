@@ -42,6 +42,9 @@ TEST(ImageDescriptor, MatchesPyTorchOnARealImage) {
   Eigen::VectorXf want(d->size());
   for (Eigen::Index i = 0; i < want.size(); ++i) want[i] = golden["descriptor"][static_cast<size_t>(i)].get<float>();
   EXPECT_NEAR(d->norm(), 1.f, 1e-5);
+  EXPECT_TRUE(CanDescribe(*model, 128, 96));
+  EXPECT_FALSE(CanDescribe(*model, 64, 480));  // smaller images: the bag of words only
+  EXPECT_FALSE(DescribeThumbnail(*model, std::vector<uint8_t>(10)).ok());
   EXPECT_LT((*d - want).cwiseAbs().maxCoeff(), 2e-4) << "C++ and PyTorch descriptors differ";
   // Exposure and white balance drop out: a darker, bluer copy of the image
   // stays far nearer to it than another TUM frame.
@@ -99,6 +102,15 @@ TEST(ImageDescriptor, FilesThatAreNotAModelAreRefused) {
   auto m = LoadImageDescriptorModel(dir.file("grid.safetensors"));
   ASSERT_FALSE(m.ok());
   EXPECT_NE(m.error().find("fc.weight"), std::string::npos) << m.error();
+  // A metadata value that is not a number is named.
+  bytes[at + 13] = '2';
+  const size_t w = bytes.find("\"width\":\"128\"");
+  ASSERT_NE(w, std::string::npos);
+  bytes[w + 11] = 'x';
+  std::ofstream(dir.file("width.safetensors"), std::ios::binary) << bytes;
+  auto mw = LoadImageDescriptorModel(dir.file("width.safetensors"));
+  ASSERT_FALSE(mw.ok());
+  EXPECT_NE(mw.error().find("width: '12x' is not an integer"), std::string::npos) << mw.error();
   auto v = LoadImageDescriptorModel(std::string(CAIRN_SOURCE_DIR) + "/models/cairn-vocab.safetensors");
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.error().find("cairn-image-1"), std::string::npos) << v.error();

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <map>
 #include <random>
+#include <set>
 
 #include "codec/draco_codec.h"
 #include "codec/packed_codec.h"
@@ -13,6 +14,7 @@
 #include "index/inverted_index.h"
 #include "io/kitti.h"
 #include "kitti_place.h"
+#include "localize/camera_localizer.h"
 #include "localize/localizer.h"
 #include "map/platform.h"
 #include "registration/gicp.h"
@@ -583,6 +585,69 @@ TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
                               {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().find("'u'"), std::string::npos) << bad.error();
+}
+
+// A submap whose keyframes lack learned descriptors is still retrieved, by
+// its bag: on such a map the learned ranking is fused with the bags'.
+TEST(ImageGlobalIndex, KeyframesWithoutLearnedDescriptorsAreStillRetrieved) {
+  std::mt19937_64 rng(3);
+  auto vocabulary = std::make_shared<Vocabulary>();
+  for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
+  vocabulary->idf.assign(8, 1.f);
+  vocabulary->fingerprint = 77;
+  auto model = std::make_shared<ImageDescriptorModel>();
+  model->fc_b = Eigen::VectorXf::Zero(4);
+  model->fingerprint = 5;
+  PlaceConfig pc;
+  pc.vocabulary = vocabulary;
+  pc.image_model = model;
+  std::mt19937 prng(4);
+  std::uniform_real_distribution<float> u(-20.f, 20.f);
+  PointCloud cloud;
+  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
+  LocalFeatures features;
+  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
+  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
+  auto add = [&](PlaceMap& map, const std::string& id, int word, bool learned) {
+    AnchoredFeatures anchored;
+    anchored.points.emplace_back(1.f, 2.f, 3.f);
+    anchored.descriptors.push_back(vocabulary->words[word]);
+    Submap meta;
+    meta.id = id;
+    meta.session_id = "a";
+    std::map<std::string, std::string> d{{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)}};
+    if (learned) d[kImageGlobalKind] = SerializeDescriptorVector({Eigen::Vector4f(1.f, 0.f, 0.f, 0.f), 5});
+    return map.Add(meta, d,
+                   {{pc.local_features, SerializeLocalFeatures(features)},
+                    {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
+  };
+  ImageQueryFeatures q;  // one image without features: nothing for PnP, only retrieval to check
+  q.images.resize(1);
+  PinholeCamera camera;
+  camera.width = 640, camera.height = 480, camera.fx = camera.fy = 500, camera.cx = 320, camera.cy = 240;
+  q.cameras = {camera};
+  q.lifted.resize(1);
+  q.lifted_from_depth = {false};
+  q.bow = BagOfWords(*vocabulary, {vocabulary->words[3]});
+  q.global = {Eigen::Vector4f(1.f, 0.f, 0.f, 0.f)};
+  CameraLocalizerConfig config;  // the learned ranking
+  auto ids = [&](const PlaceMap& map) {
+    auto r = LocalizeImages(map, q, {}, config);
+    EXPECT_TRUE(r.ok()) << r.error();
+    std::set<std::string> out;
+    if (r.ok())
+      for (const auto& c : r->candidates) out.insert(c.submap_id);
+    return out;
+  };
+  PlaceMap complete(pc);
+  ASSERT_TRUE(add(complete, "s", 1, true).ok());
+  ASSERT_TRUE(add(complete, "t", 3, true).ok());
+  EXPECT_EQ(ids(complete), (std::set<std::string>{"s", "t"}));
+  PlaceMap partial(pc);
+  ASSERT_TRUE(add(partial, "s", 1, true).ok());
+  ASSERT_TRUE(add(partial, "t", 3, false).ok());
+  EXPECT_EQ(partial.stale_image_global(), 1u);
+  EXPECT_EQ(ids(partial), (std::set<std::string>{"s", "t"}));  // the learned index alone holds only s
 }
 
 }  // namespace

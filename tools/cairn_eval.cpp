@@ -335,7 +335,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--camera-fusion-k", a.camera_localizer.fusion_k, "reciprocal rank fusion constant")
       ->capture_default_str()
-      ->check(CLI::Range(0.0, 1000.0));
+      ->check(CLI::Range(0.001, 1000.0));
   app.add_option("--camera-covariance-scale", a.camera_localizer.pose.covariance_scale,
                  "camera pose covariance inflation")
       ->capture_default_str();

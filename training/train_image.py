@@ -46,20 +46,36 @@ def thumbnail(path):
     return cv2.resize(im, (W, H), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy()  # RGB, as the server decodes
 
 
+def calib_tr(session):
+    """KITTI's Tr of calib.txt: LiDAR frame -> camera frame, 4 x 4."""
+    with open(os.path.join(session, "calib.txt")) as f:
+        for line in f:
+            if line.startswith(("Tr:", "Tr_velo_cam:")):
+                m = np.eye(4)
+                m[:3] = np.array(line.split(":", 1)[1].split(), dtype=float).reshape(3, 4)
+                return m
+    sys.exit(f"train_image.py: {session}/calib.txt has no Tr")
+
+
 def load_views(session):
-    """Thumbnails, positions and viewing headings of a session's front and rear views."""
-    poses = np.loadtxt(os.path.join(session, "poses.txt")).reshape(-1, 3, 4)
+    """Thumbnails, positions and viewing headings of a session's front and rear views.
+
+    KITTI's poses.txt holds camera poses (Tr P_lidar Tr^-1): positions and headings are
+    taken from the LiDAR poses, whose z is up."""
+    rows = np.loadtxt(os.path.join(session, "poses.txt")).reshape(-1, 3, 4)
+    cam = np.concatenate([rows, np.tile([[[0, 0, 0, 1.0]]], (len(rows), 1, 1))], axis=1)
+    tr = calib_tr(session)
+    lidar = np.linalg.inv(tr) @ cam @ tr
     ims, pos, heading = [], [], []
     for sub, turn in (("image_2", 0.0), ("image_rear", np.pi)):
         d = os.path.join(session, sub)
         if not os.path.isdir(d):
             continue
-        idx = sorted(int(f[:-4]) for f in os.listdir(d) if f.endswith((".png", ".jpg")))
-        ext = {f[-4:] for f in os.listdir(d)}.pop()
-        for i in idx:
-            ims.append(thumbnail(os.path.join(d, f"{i:06d}{ext}")))
-            pos.append(poses[i][:2, 3])
-            heading.append(np.arctan2(poses[i][1, 0], poses[i][0, 0]) + turn)
+        for name in sorted(f for f in os.listdir(d) if f.endswith((".png", ".jpg"))):
+            i = int(name[:-4])
+            ims.append(thumbnail(os.path.join(d, name)))
+            pos.append(lidar[i][:2, 3])
+            heading.append(np.arctan2(lidar[i][1, 0], lidar[i][0, 0]) + turn)
     return np.stack(ims), np.array(pos), np.array(heading)
 
 

@@ -1,8 +1,10 @@
 #include "camera/image_descriptor.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstring>
+#include <tuple>
 
 #include "camera/image_codec.h"
 #include "common/crc32.h"
@@ -12,14 +14,19 @@ namespace cairn {
 
 namespace {
 
-int MetaInt(const std::map<std::string, std::string>& meta, const std::string& key, int fallback) {
+// An integer metadata value; absent: the fallback. Errors name the key.
+Result<int> MetaInt(const std::map<std::string, std::string>& meta, const std::string& key, int fallback) {
   auto it = meta.find(key);
   if (it == meta.end()) return fallback;
-  try {
-    return std::stoi(it->second);
-  } catch (...) {
-    return -1;
-  }
+  int v = 0;
+  const char* end = it->second.data() + it->second.size();
+  auto [p, ec] = std::from_chars(it->second.data(), end, v);
+  if (ec != std::errc() || p != end) return Error{"metadata " + key + ": '" + it->second + "' is not an integer"};
+  return v;
+}
+
+bool AllFinite(const std::vector<float>& v) {
+  return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
 }
 
 // [channels, rows, cols] row-major feature maps.
@@ -122,11 +129,14 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
   if (fmt == st->metadata.end() || fmt->second != "cairn-image-1")
     return fail("not a cairn-image-1 file (train one with scripts/train-image.sh)");
   ImageDescriptorModel m;
-  m.width = MetaInt(st->metadata, "width", 128);
-  m.height = MetaInt(st->metadata, "height", 96);
-  m.pool_rows = MetaInt(st->metadata, "pool_rows", 2);
-  m.pool_cols = MetaInt(st->metadata, "pool_cols", 3);
-  const int convs = MetaInt(st->metadata, "convs", 4);
+  int convs = 4;
+  for (auto [key, out, fallback] : {std::tuple{"width", &m.width, 128}, std::tuple{"height", &m.height, 96},
+                                    std::tuple{"pool_rows", &m.pool_rows, 2}, std::tuple{"pool_cols", &m.pool_cols, 3},
+                                    std::tuple{"convs", &convs, 4}}) {
+    auto v = MetaInt(st->metadata, key, fallback);
+    if (!v) return fail(v.error());
+    *out = *v;
+  }
   if (m.width < 8 || m.width > 1024 || m.height < 8 || m.height > 1024)
     return fail("width and height must be 8..1024 pixels");
   if (m.pool_rows < 1 || m.pool_rows > 16 || m.pool_cols < 1 || m.pool_cols > 16) return fail("pool_rows and pool_cols must be 1..16");
@@ -146,6 +156,7 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
     auto bv = st->Floats(name + ".bias");
     if (!wv) return fail(wv.error());
     if (!bv) return fail(bv.error());
+    if (!AllFinite(*wv) || !AllFinite(*bv)) return fail(name + ": weights must be finite");
     ImageDescriptorModel::Conv c;
     c.w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
         wv->data(), wt->shape[0], channels * 9);
@@ -168,20 +179,28 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
   auto fbv = st->Floats("fc.bias");
   if (!fwv) return fail(fwv.error());
   if (!fbv) return fail(fbv.error());
+  if (!AllFinite(*fwv) || !AllFinite(*fbv)) return fail("fc: weights must be finite");
   m.fc_w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(fwv->data(),
                                                                                                    fw->shape[0], in);
   m.fc_b = Eigen::Map<const Eigen::VectorXf>(fbv->data(), fw->shape[0]);
   all.insert(all.end(), fwv->begin(), fwv->end());
   all.insert(all.end(), fbv->begin(), fbv->end());
-  for (float x : all)
-    if (!std::isfinite(x)) return fail("weights must be finite");
   if (auto t = st->metadata.find("trained_on"); t != st->metadata.end()) m.trained_on = t->second;
+  // The thumbnail and pooling shape the descriptor as much as the weights do.
+  for (int v : {m.width, m.height, m.pool_rows, m.pool_cols, convs}) all.push_back(static_cast<float>(v));
   m.fingerprint = Crc32(std::string_view(reinterpret_cast<const char*>(all.data()), all.size() * sizeof(float)));
   return m;
 }
 
-Eigen::VectorXf DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& rgb) {
+bool CanDescribe(const ImageDescriptorModel& model, int width, int height) {
+  return width >= model.width && height >= model.height;
+}
+
+Result<Eigen::VectorXf> DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& rgb) {
   const Eigen::Index n = static_cast<Eigen::Index>(model.width) * model.height;
+  if (rgb.size() != static_cast<size_t>(n) * 3)
+    return Error{"thumbnail: " + std::to_string(rgb.size()) + " bytes, the model reads " + std::to_string(model.width) +
+                 "x" + std::to_string(model.height) + " RGB (" + std::to_string(n * 3) + ")"};
   Maps x;
   x.c = 3;
   x.h = model.height;
@@ -199,7 +218,7 @@ Eigen::VectorXf DescribeThumbnail(const ImageDescriptorModel& model, const std::
   Eigen::VectorXf d = model.fc_w * AdaptivePool(x, model.pool_rows, model.pool_cols) + model.fc_b;
   const float norm = d.norm();
   if (norm > 0) d /= norm;
-  return d;
+  return Result<Eigen::VectorXf>(std::move(d));
 }
 
 Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height) {

@@ -27,7 +27,7 @@ struct ImageDescriptorModel {
   Eigen::MatrixXf fc_w;  // [out, channels * pool_rows * pool_cols]
   Eigen::VectorXf fc_b;
   std::string trained_on;
-  uint32_t fingerprint = 0;  // CRC of the weights: descriptors made by other weights are stale
+  uint32_t fingerprint = 0;  // CRC of the shapes and weights: descriptors made by others are stale
   int dim() const { return static_cast<int>(fc_b.size()); }
 };
 
@@ -36,10 +36,14 @@ struct ImageDescriptorModel {
 // conv<i>.bias, fc.weight, fc.bias. Shapes are checked against each other.
 Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path);
 
+// Whether an image of this size can be described (it is at least the
+// thumbnail's size; smaller images are retrieved by the bag of words only).
+bool CanDescribe(const ImageDescriptorModel& model, int width, int height);
+
 // The descriptor of a colour thumbnail (row-major RGB bytes, width x height
 // of the model): per channel standardised first, so exposure and white
 // balance drop out. Unit length.
-Eigen::VectorXf DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& bgr);
+Result<Eigen::VectorXf> DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& rgb);
 
 // A JPEG or PNG decoded and area-averaged down to width x height RGB (as
 // OpenCV's INTER_AREA shrinks, which training used; the aspect ratio is not

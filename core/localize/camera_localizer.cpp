@@ -67,7 +67,7 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
     if (!a) return MakeError(a.error());
     Append(anchored, *a);
     if (config.vocabulary) bags.push_back(BagOfWords(*config.vocabulary, f->descriptors));
-    if (config.image_model) {
+    if (config.image_model && CanDescribe(*config.image_model, frames[i].camera.width, frames[i].camera.height)) {
       auto g = DescribeImage(*config.image_model, frames[i].image);
       if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
       globals += SerializeDescriptorVector({std::move(g).value(), config.image_model->fingerprint});
@@ -103,7 +103,7 @@ Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFra
     q.lifted.push_back(std::move(lifted));
     q.images.push_back(std::move(f).value());
     q.cameras.push_back(frames[i].camera);
-    if (config.image_model) {
+    if (config.image_model && CanDescribe(*config.image_model, frames[i].camera.width, frames[i].camera.height)) {
       auto g = DescribeImage(*config.image_model, frames[i].image);
       if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
       q.global.push_back(std::move(g).value());
@@ -117,6 +117,7 @@ Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFra
 Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryFeatures& query,
                                           const QueryOptions& options, const CameraLocalizerConfig& config) {
   if (map.image_index().size() == 0) return MakeError("no submap of this map has camera keyframes to match images against");
+  if (!(config.fusion_k > 0)) return MakeError("camera localizer: fusion_k must be > 0");
   if (!query.bow.index.empty() && query.bow.index.back() >= static_cast<uint32_t>(map.image_index().dim()))
     return MakeError("the query's bag of words has another vocabulary");
   LocalizationResult result;
@@ -147,7 +148,9 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
   const bool use_global = config.retrieval != ImageRetrieval::kBow && !query.global.empty() &&
                           map.image_global_index().size() > 0 &&
                           query.global.front().size() == map.image_global_index().dim();
-  const bool use_bow = config.retrieval != ImageRetrieval::kGlobal || !use_global;
+  // Submaps whose keyframes lack learned descriptors are found by their
+  // bags only: the learned ranking alone would never return them.
+  const bool use_bow = config.retrieval != ImageRetrieval::kGlobal || !use_global || map.stale_image_global() > 0;
   std::vector<std::pair<uint32_t, float>> by_bow, by_global;
   if (use_bow) {
     const std::vector<Neighbor> hits =
@@ -167,7 +170,8 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
                               [](const MapSubmap& s) { return s.image_globals; });
     std::vector<Neighbor> hits;  // of every query image, nearest first
     for (const Eigen::VectorXf& g : query.global) {
-      auto h = options.approx_position ? index.SearchAmong(g, keyframes_k, labels) : index.Search(g, keyframes_k);
+      // Exact: a few thousand keyframes cost well under a millisecond, and the order is deterministic.
+      auto h = options.approx_position ? index.SearchAmong(g, keyframes_k, labels) : index.SearchExact(g, keyframes_k);
       hits.insert(hits.end(), h.begin(), h.end());
     }
     std::stable_sort(hits.begin(), hits.end(), [](const Neighbor& a, const Neighbor& b) { return a.distance < b.distance; });
@@ -190,7 +194,9 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
     for (const auto& [label, sc] : score) order.push_back({label, static_cast<float>(-sc)});
     // Highest fused score first; ties by label, so the order is deterministic.
     std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
-    for (auto& o : order) o.second = distance.count(o.first) ? distance[o.first] : 4.f;  // unit vectors: at most 4
+    // Shown: the learned distance, else the bag's (both squared L2 of unit vectors).
+    std::map<uint32_t, float> bow_distance(by_bow.begin(), by_bow.end());
+    for (auto& o : order) o.second = distance.count(o.first) ? distance[o.first] : bow_distance[o.first];
   }
   result.times.retrieval_ms = Ms(t0);
   struct Scored {
@@ -255,7 +261,7 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
   std::stable_sort(scored.begin(), scored.begin() + static_cast<long>(verify), [&](const Scored& a, const Scored& b) {
     const bool sa = a.c.verification_score >= strong, sb = b.c.verification_score >= strong;
     if (sa != sb) return sa;
-    return sa && a.c.verification_score > b.c.verification_score;  // the weak keep the bag-of-words order
+    return sa && a.c.verification_score > b.c.verification_score;  // the weak keep the retrieval order
   });
   for (size_t i = 0; i < scored.size() && i < top_k; ++i) {
     scored[i].c.rank = static_cast<int>(i);

@@ -34,7 +34,8 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
 // How keyframes are retrieved: the bag of words, the learned global
 // descriptor (with an image model), or both, their submap rankings fused by
 // reciprocal rank (1 / (fusion_k + rank) summed). Without learned
-// descriptors on both sides, the bag of words.
+// descriptors on both sides, the bag of words; kGlobal on a map where some
+// keyframes lack them (PlaceMap::stale_image_global), fused.
 enum class ImageRetrieval { kBow, kGlobal, kFused };
 const char* ToString(ImageRetrieval r);
 Result<ImageRetrieval> ParseImageRetrieval(const std::string& name);

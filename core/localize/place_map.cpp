@@ -333,8 +333,10 @@ Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string
         auto d = DeserializeDescriptorVectors(gb->second);
         if (!d) return MakeError("submap '" + meta.id + "': " + kImageGlobalKind + ": " + d.error());
         for (auto& v : *d)
-          if (v.model == config_.image_model->fingerprint && v.v.size() == config_.image_model->dim())
+          if (v.model == config_.image_model->fingerprint && v.v.size() == config_.image_model->dim()) {
+            if (!v.v.allFinite()) return MakeError("submap '" + meta.id + "': " + kImageGlobalKind + ": not finite");
             globals.push_back(std::move(v.v));
+          }
       }
       if (globals.empty()) ++stale_image_global_;
     }
