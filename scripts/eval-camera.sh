@@ -4,6 +4,8 @@
 #           front and rear 1280x960 keyframes every third scan (6 m)
 #  queries  the 2021-09-02 drive in a changed world: an OS1-64 at dusk and an
 #           HDL-64E under overcast sky, one front camera (image every 2nd scan)
+# Keyframes are retrieved by the learned image descriptor (CAIRN_IMAGE_MODEL,
+# default models/cairn-image.safetensors; none: the bag of words alone).
 # Rows: image (camera only), <descriptor>/trigger (LiDAR), <descriptor>/trigger+camera
 # (the LiDAR answer checked by the camera); then bench_camera's latency per
 # 1280x960 JPEG. Rendering takes about 30 minutes on 2 cores (once: OUTDIR/sim
