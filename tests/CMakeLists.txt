@@ -66,6 +66,11 @@ set_tests_properties(e2e_suite PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600} SKIP_
 add_test(NAME training_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/training_smoke.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(training_smoke PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T600})
 
+# training/train_image.py on a tiny simulated town, then the C++ parity test
+# against the weights and golden descriptor it exported (77: skipped, no data).
+add_test(NAME train_image_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/train_image_smoke.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(train_image_smoke PROPERTIES LABELS e2e TIMEOUT ${CAIRN_T300} SKIP_RETURN_CODE 77)
+
 # tools/plot_eval.py on committed curve data (tests/data/): every figure is
 # written and is a PNG. Exit status 77 means skipped (no matplotlib).
 add_test(NAME plot_eval_smoke COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/plot_eval_smoke.sh ${CMAKE_SOURCE_DIR})

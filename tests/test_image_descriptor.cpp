@@ -4,6 +4,7 @@
 // are not a cairn-image-1 model refused with the reason.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -22,8 +23,13 @@ using namespace cairn;
 namespace fs = std::filesystem;
 using cairn::testing::FileBytes;
 
-const std::string kModel = std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors";
-const std::string kGolden = std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image-golden.json";
+// CAIRN_IMAGE_MODEL / CAIRN_IMAGE_GOLDEN: another run's export (tests/train_image_smoke.sh).
+std::string EnvOr(const char* name, const std::string& fallback) {
+  const char* v = std::getenv(name);
+  return v && *v ? v : fallback;
+}
+const std::string kModel = EnvOr("CAIRN_IMAGE_MODEL", std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors");
+const std::string kGolden = EnvOr("CAIRN_IMAGE_GOLDEN", std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image-golden.json");
 const std::string kOpencvData = "/usr/share/doc/opencv-doc/examples/data/";
 
 TEST(ImageDescriptor, MatchesPyTorchOnARealImage) {

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Keeps training/train_image.py working without training for real: three
+# 60 m drives of one small town under day, dusk and overcast light, two
+# epochs, then the C++ parity test against what this very run exported
+# (weights, golden descriptor) and a check of the manifest.
+#   tests/train_image_smoke.sh BUILD_DIR
+set -euo pipefail
+BUILD=${1:?usage: train_image_smoke.sh BUILD_DIR}
+ROOT=$(cd "$(dirname "$0")/.." && pwd)
+TUM="$ROOT/../shared/data/tum_fr2_5frames/rgb/1311878194.338155.png"
+if [ ! -f "$TUM" ]; then
+  [ "${CAIRN_REQUIRE_DATA:-0}" = 1 ] && { echo "train_image_smoke: $TUM is missing"; exit 1; }
+  echo "train_image_smoke: skipped, no $TUM"; exit 77
+fi
+WORK=$(mktemp -d)
+trap 'rm -rf "$WORK"' EXIT
+T=(--generate-route 60 --seed 5 --preset vlp16 --every-m 10 --camera --camera-width 320 --camera-height 240 --threads 1)
+"$BUILD/tools/cairn-sim" generate --out "$WORK/s0" "${T[@]}" --session-index 0 --lighting day --camera-rear >/dev/null
+"$BUILD/tools/cairn-sim" generate --out "$WORK/s1" "${T[@]}" --session-index 1 --lighting dusk --start-m 3 >/dev/null
+"$BUILD/tools/cairn-sim" generate --out "$WORK/s2" "${T[@]}" --session-index 2 --lighting overcast --start-m 2 >/dev/null
+/usr/bin/python3 "$ROOT/training/train_image.py" --sessions "$WORK/s0" "$WORK/s1" "$WORK/s2" --epochs 2 --batch 4 \
+  --out "$WORK/image.safetensors" --manifest "$WORK/manifest.json" --validate "$WORK/s0" "$WORK/s1" "$WORK/s2" \
+  --golden "$TUM" "$WORK/golden.json"
+/usr/bin/python3 - "$WORK/manifest.json" <<'PY'
+import json, sys
+m = json.load(open(sys.argv[1]))
+assert m["format"].startswith("cairn-image-1"), m["format"]
+assert m["epochs"] == 2 and m["views"] > 0 and len(m["sessions"]) == 3
+for q in m["validation_recall_at_1_5_10_25"]:
+    assert all(0.0 <= r <= 1.0 for r in q) and q == sorted(q), q
+print("manifest ok:", m["trained_on"])
+PY
+CAIRN_IMAGE_MODEL="$WORK/image.safetensors" CAIRN_IMAGE_GOLDEN="$WORK/golden.json" \
+  "$BUILD/tests/test_image_descriptor" --gtest_filter='*MatchesPyTorch*'
