@@ -355,6 +355,15 @@ int main(int argc, char** argv) {
                  "radius of the window a keyframe's keypoint takes its depth from, px (map rebuild)")
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
+  app.add_option("--camera-consistency-min-inliers", a.camera_localizer.consistency_min_inliers,
+                 "inliers another keyframe of the same place needs for its pose to be checked against the prior's "
+                 "(a large number: no check)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
+  app.add_option("--camera-consistent-m", a.camera_localizer.consistent_m,
+                 "how far that pose may lie from the prior's, m")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 100.0));
   app.add_option("--camera-min-inlier-ratio", a.camera_localizer.reliability.min_inlier_ratio,
                  "share of the matches a reliable prior's inliers must be")
       ->check(CLI::Range(0.0, 1.0))

@@ -301,6 +301,19 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
         break;
       }
     }
+  if (reason.empty())
+    for (size_t i = 1; i < verify; ++i) {
+      const Scored& o = scored[i];
+      if (!o.pose.found || o.pose.inliers < config.consistency_min_inliers) continue;
+      const Pose oo = map.submap(o.c.label).meta.origin;
+      if ((oo.translation() - origin.translation()).head<2>().norm() > config.place_radius_m) continue;
+      const Pose other = oo * o.pose.sensor_in_frame;
+      if ((other.translation() - prior.pose.translation()).norm() > config.consistent_m ||
+          RotationAngle(other, prior.pose) * 180.0 / M_PI > config.consistent_deg) {
+        reason = "inconsistent_keyframes";
+        break;
+      }
+    }
   prior.reliable = reason.empty();
   prior.reason = reason;
   result.times.pose_ms = Ms(t0);

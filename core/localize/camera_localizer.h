@@ -59,6 +59,14 @@ struct CameraLocalizerConfig {
   // makes the prior ambiguous.
   double ambiguity_ratio = 0.7;
   double place_radius_m = 12.0, distinct_m = 2.0;
+  // Another keyframe of the same place (origins within place_radius_m) that
+  // anchors a pose with this many inliers must agree with the prior's to
+  // within consistent_m and consistent_deg, else one of the two is wrong
+  // ("inconsistent_keyframes"). Chosen on the camera validation town: 60 and
+  // 1 m flagged one right prior whose covariance claimed too much (NEES 39);
+  // 30 and 0.5 m flagged six good ones (docs/RESULTS.md).
+  int consistency_min_inliers = 60;
+  double consistent_m = 1.0, consistent_deg = 2.0;
   // Queries with depth (depth_png16_mm): the matches are also verified in
   // 3D, query keypoints lifted by the depth against the anchored features,
   // by spectral verification (lengths kept to within this threshold).

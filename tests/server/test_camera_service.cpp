@@ -344,5 +344,69 @@ TEST(CameraServiceWithoutVocabulary, CameraQueriesNeedAVocabulary) {
   EXPECT_NE(st.error_message().find("--vocabulary"), std::string::npos) << st.error_message();
 }
 
+// Two keyframes of one place whose poses in the map disagree (here the same
+// keyframe stored twice, once 2 m off: two sessions badly aligned there)
+// both anchor a PnP pose with many inliers. Neither is another place, so
+// only their disagreement can tell: the prior says it is unreliable.
+TEST(CameraServiceShiftedKeyframe, KeyframesOfOnePlaceThatDisagreeMakeThePriorUnreliable) {
+  CAIRN_NEED_DATA(HaveData(), kTum);
+  const std::vector<Frame> frames = Frames();
+  std::vector<std::vector<OrbDescriptor>> train;
+  for (const auto& f : frames) {
+    auto feats = ExtractImageFeatures(FileBytes(f.rgb), testing::TumCamera());
+    ASSERT_TRUE(feats.ok()) << feats.error();
+    train.push_back(feats->descriptors);
+  }
+  VocabularyTrainConfig vc;
+  vc.words = 256;
+  auto v = TrainVocabulary(train, vc);
+  ASSERT_TRUE(v.ok()) << v.error();
+  const fs::path dir = fs::temp_directory_path() / ("cairn-vocab-shift-" + std::to_string(getpid()));
+  fs::create_directories(dir);
+  const std::string vocab = (dir / "vocab.safetensors").string();
+  ASSERT_TRUE(SaveVocabulary(*v, vocab).ok());
+  testing::ServerProcess server({"--log-level", "warn", "--vocabulary", vocab, "--image-model",
+                                 std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors"});
+  ASSERT_TRUE(server.started()) << server.error();
+  ClientConfig cc;
+  cc.target = server.target();
+  Client c(cc);
+  ASSERT_TRUE(c.WaitConnected(std::chrono::seconds(10)));
+  ASSERT_TRUE(c.CreateSession(kSession, "TUM fr2", "Kinect").ok());
+  auto cloud = ReadPcd(frames[0].pcd);
+  ASSERT_TRUE(cloud.ok()) << cloud.error();
+  auto g = api::DracoCloud(*cloud);
+  ASSERT_TRUE(g.ok()) << g.error();
+  std::vector<v1::Submap> submaps;
+  for (double shift : {0.0, 2.0}) {
+    v1::Submap s;
+    s.set_id(kSession + "/shift" + std::to_string(static_cast<int>(shift)));
+    s.set_session_id(kSession);
+    Pose origin = frames[0].camera_in_world;
+    origin.translation().x() += shift;
+    *s.mutable_origin() = api::FromPose(origin);
+    s.set_time_ns(1'000'000'000LL * (1 + static_cast<int>(shift)));
+    *s.mutable_geometry() = *g;
+    *s.add_images() = Image(frames[0]);
+    submaps.push_back(std::move(s));
+  }
+  auto st = c.IngestSubmaps(submaps);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_TRUE(c.CommitSession(kSession).ok());
+  v1::Scan q;
+  *q.add_images() = Image(frames[0]);
+  v1::LocalizationResult r;
+  st = c.QueryPlace(q, &r);
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  ASSERT_GE(r.candidates_size(), 2);
+  EXPECT_GT(r.candidates(0).verification_score(), 100.f);
+  EXPECT_GT(r.candidates(1).verification_score(), 100.f);
+  EXPECT_TRUE(r.pose_prior().valid());
+  EXPECT_FALSE(r.pose_prior().reliable());
+  EXPECT_EQ(r.pose_prior().unreliable_reason(), "inconsistent_keyframes");
+  EXPECT_EQ(server.Stop(), 0);
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace cairn
