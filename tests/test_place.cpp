@@ -650,5 +650,64 @@ TEST(ImageGlobalIndex, KeyframesWithoutLearnedDescriptorsAreStillRetrieved) {
   EXPECT_EQ(ids(partial), (std::set<std::string>{"s", "t"}));  // the learned index alone holds only s
 }
 
+// An approximate position restricts the learned search to the keyframes
+// of the submaps around it, as it does the bags'.
+TEST(ImageGlobalIndex, AnApproximatePositionRestrictsTheLearnedSearch) {
+  auto vocabulary = std::make_shared<Vocabulary>();
+  std::mt19937_64 rng(3);
+  for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
+  vocabulary->idf.assign(8, 1.f);
+  auto model = std::make_shared<ImageDescriptorModel>();
+  model->fc_b = Eigen::VectorXf::Zero(4);
+  model->fingerprint = 5;
+  PlaceConfig pc;
+  pc.vocabulary = vocabulary;
+  pc.image_model = model;
+  std::mt19937 prng(4);
+  std::uniform_real_distribution<float> u(-20.f, 20.f);
+  PointCloud cloud;
+  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
+  LocalFeatures features;
+  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
+  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
+  PlaceMap map(pc);
+  for (int k = 0; k < 3; ++k) {  // at x = 0, 100, 200 m; the learned descriptor favours the first
+    AnchoredFeatures anchored;
+    anchored.points.emplace_back(1.f, 2.f, 3.f);
+    anchored.descriptors.push_back(vocabulary->words[k]);
+    Submap meta;
+    meta.id = "m" + std::to_string(k);
+    meta.session_id = "a";
+    meta.origin.translation() = Eigen::Vector3d(100.0 * k, 0, 0);
+    const Eigen::Vector4f g = Eigen::Vector4f(1.f, 0.3f * k, 0.f, 0.f).normalized();
+    ASSERT_TRUE(map.Add(meta,
+                        {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
+                         {kImageGlobalKind, SerializeDescriptorVector({g, 5})}},
+                        {{pc.local_features, SerializeLocalFeatures(features)},
+                         {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}})
+                    .ok());
+  }
+  ImageQueryFeatures q;  // one image without features: nothing for PnP
+  q.images.resize(1);
+  PinholeCamera camera;
+  camera.width = 640, camera.height = 480, camera.fx = camera.fy = 500, camera.cx = 320, camera.cy = 240;
+  q.cameras = {camera};
+  q.lifted.resize(1);
+  q.lifted_from_depth = {false};
+  q.bow = BagOfWords(*vocabulary, {vocabulary->words[0]});
+  q.global = {Eigen::Vector4f(1.f, 0.f, 0.f, 0.f)};
+  QueryOptions options;
+  auto r = LocalizeImages(map, q, options, {});
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_EQ(r->candidates.size(), 3u);
+  EXPECT_EQ(r->candidates[0].submap_id, "m0");
+  options.approx_position = Eigen::Vector2d(190.0, 5.0);
+  options.approx_radius_m = 30.0;
+  r = LocalizeImages(map, q, options, {});
+  ASSERT_TRUE(r.ok()) << r.error();
+  ASSERT_EQ(r->candidates.size(), 1u);
+  EXPECT_EQ(r->candidates[0].submap_id, "m2");
+}
+
 }  // namespace
 }  // namespace cairn
