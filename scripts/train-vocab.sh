@@ -11,10 +11,7 @@ cd "$(dirname "$0")/.."
 WORK=${1:-build/vocab-train}
 scripts/build.sh --target cairn-sim cairn-vocab
 mkdir -p "$WORK"
-gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --threads 2; }
-T=(--generate-route 2500 --seed 77 --preset hdl64 --every-m 10 --camera)
-gen "$WORK/train0" "${T[@]}" --session-index 0 --lighting day
-gen "$WORK/train1" "${T[@]}" --session-index 1 --lighting dusk --start-m 5
-gen "$WORK/train2" "${T[@]}" --session-index 2 --lighting overcast --start-m 3
+. scripts/camera-towns.sh
+render_vocab_town "$WORK"
 build/tools/cairn-vocab --images "$WORK/train0" "$WORK/train1" "$WORK/train2" --words 4096 \
   --out models/cairn-vocab.safetensors --manifest models/manifest-cairn-vocab.json

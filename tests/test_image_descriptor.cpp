@@ -13,6 +13,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "camera/camera.h"
 #include "camera/image_descriptor.h"
 #include "support/tum_frames.h"
 #include "test_util.h"
@@ -84,7 +85,7 @@ TEST(ImageDescriptor, ThumbnailIsOpenCvsAreaResize) {
       for (int c = 0; c < 3; ++c)  // ours is RGB, OpenCV's BGR
         worst = std::max(worst, std::abs(static_cast<int>((*thumb)[(y * 128 + x) * 3 + c]) -
                                          static_cast<int>(want.at<cv::Vec3b>(y, x)[2 - c])));
-  EXPECT_LE(worst, 1);
+  EXPECT_EQ(worst, 0);
   // Smaller than the thumbnail: refused, not upscaled.
   auto small = ImageThumbnail(bytes, 1024, 96);
   ASSERT_FALSE(small.ok());
@@ -95,28 +96,30 @@ TEST(ImageDescriptor, FilesThatAreNotAModelAreRefused) {
   test::TempDir dir;
   std::ofstream(dir.file("garbage.safetensors"), std::ios::binary) << "garbage";
   EXPECT_FALSE(LoadImageDescriptorModel(dir.file("garbage.safetensors")).ok());
-  // The committed file with its pooling grid changed: fc.weight no longer fits.
   std::ifstream in(kModel, std::ios::binary);
   ASSERT_TRUE(in) << kModel;
   std::stringstream ss;
   ss << in.rdbuf();
-  std::string bytes = ss.str();
-  const size_t at = bytes.find("\"pool_rows\":\"2\"");
-  ASSERT_NE(at, std::string::npos);
-  bytes[at + 13] = '3';
-  std::ofstream(dir.file("grid.safetensors"), std::ios::binary) << bytes;
-  auto m = LoadImageDescriptorModel(dir.file("grid.safetensors"));
-  ASSERT_FALSE(m.ok());
-  EXPECT_NE(m.error().find("fc.weight"), std::string::npos) << m.error();
+  const std::string committed = ss.str();
+  // The committed file with one metadata value's last character replaced
+  // (the header keeps its length): the load's error.
+  auto tampered = [&](const std::string& value, char last) -> std::string {
+    std::string bytes = committed;
+    const size_t at = bytes.find(value);
+    EXPECT_NE(at, std::string::npos) << value;
+    if (at == std::string::npos) return "";
+    bytes[at + value.size() - 2] = last;
+    std::ofstream(dir.file("tampered.safetensors"), std::ios::binary | std::ios::trunc) << bytes;
+    auto m = LoadImageDescriptorModel(dir.file("tampered.safetensors"));
+    EXPECT_FALSE(m.ok()) << value << " -> " << last;
+    return m.ok() ? "" : m.error();
+  };
+  // The pooling grid changed: fc.weight no longer fits.
+  const std::string grid = tampered("\"pool_rows\":\"2\"", '3');
+  EXPECT_NE(grid.find("fc.weight"), std::string::npos) << grid;
   // A metadata value that is not a number is named.
-  bytes[at + 13] = '2';
-  const size_t w = bytes.find("\"width\":\"128\"");
-  ASSERT_NE(w, std::string::npos);
-  bytes[w + 11] = 'x';
-  std::ofstream(dir.file("width.safetensors"), std::ios::binary) << bytes;
-  auto mw = LoadImageDescriptorModel(dir.file("width.safetensors"));
-  ASSERT_FALSE(mw.ok());
-  EXPECT_NE(mw.error().find("width: '12x' is not an integer"), std::string::npos) << mw.error();
+  const std::string width = tampered("\"width\":\"128\"", 'x');
+  EXPECT_NE(width.find("width: '12x' is not an integer"), std::string::npos) << width;
   auto v = LoadImageDescriptorModel(std::string(CAIRN_SOURCE_DIR) + "/models/cairn-vocab.safetensors");
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.error().find("cairn-image-1"), std::string::npos) << v.error();

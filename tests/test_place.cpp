@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <random>
 #include <set>
@@ -310,6 +311,26 @@ TEST(DescriptorIndex, AnnMatchesExactAndPersists) {
   ASSERT_EQ(a.size(), b.size());
   for (size_t i = 0; i < a.size(); ++i) EXPECT_EQ(index.id(a[i].label), back->id(b[i].label));
   EXPECT_FALSE(DescriptorIndex::Load(dir.file("missing")).ok());
+
+  // Without a graph every search is the exact one, through removals and a save.
+  HnswConfig exact_only;
+  exact_only.graph = false;
+  DescriptorIndex exact(dim, exact_only);
+  for (int i = 0; i < 500; ++i)
+    ASSERT_TRUE(exact.Add("s/" + std::to_string(i), centers[i % 30] + Eigen::VectorXf::Constant(dim, 0.01f * i)).ok());
+  ASSERT_TRUE(exact.Remove("s/3").ok());
+  const auto e1 = exact.Search(probe, 10), e2 = exact.SearchExact(probe, 10);
+  ASSERT_EQ(e1.size(), 10u);
+  for (size_t i = 0; i < e1.size(); ++i) EXPECT_EQ(e1[i].label, e2[i].label);
+  ASSERT_TRUE(exact.Save(dir.file("exact")).ok());
+  EXPECT_FALSE(std::filesystem::exists(dir.file("exact") + ".hnsw"));
+  auto exact_back = DescriptorIndex::Load(dir.file("exact"), exact_only);
+  ASSERT_TRUE(exact_back.ok()) << exact_back.error();
+  EXPECT_EQ(exact_back->size(), 499u);
+  const auto e3 = exact_back->Search(probe, 10);
+  ASSERT_EQ(e3.size(), 10u);
+  for (size_t i = 0; i < e3.size(); ++i) EXPECT_EQ(exact_back->id(e3[i].label), exact.id(e1[i].label));
+  EXPECT_GT(exact.MemoryBytes(), 0u);
 }
 
 TEST(KittiLoopPair, MatchedWithRelativePoseOfTheReference) {
@@ -531,40 +552,75 @@ TEST(InvertedIndex, AMapStoredWithDenseBagsLoadsThem) {
   EXPECT_NEAR(hits[0].distance, 0.f, 1e-6);
 }
 
-// Learned keyframe descriptors load under the weights that made them (one
-// index entry per keyframe) and are counted stale under other weights.
-TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
-  auto model = std::make_shared<ImageDescriptorModel>();
-  model->fc_b = Eigen::VectorXf::Zero(4);
-  model->fingerprint = 5;
-  PlaceConfig pc;
-  pc.image_model = model;
-  std::mt19937 prng(4);
-  std::uniform_real_distribution<float> u(-20.f, 20.f);
+// Small synthetic submaps with one keyframe feature each (a word of an
+// 8-word vocabulary) and 4-d learned keyframe descriptors (weights
+// fingerprint 5); queries with one image without features, so that what
+// LocalizeImages returns is the retrieval alone, nothing for PnP to verify.
+struct KeyframeMaps {
+  std::shared_ptr<Vocabulary> vocabulary = std::make_shared<Vocabulary>();
+  PlaceConfig config;
   PointCloud cloud;
-  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
-  AnchoredFeatures anchored;
-  anchored.points.emplace_back(1.f, 2.f, 3.f);
-  anchored.descriptors.push_back({1, 2, 3, 4});
   LocalFeatures features;
-  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
-  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
-  const Eigen::Vector4f front(1.f, 0.f, 0.f, 0.f), rear(0.f, 1.f, 0.f, 0.f);
-  auto add = [&](PlaceMap& map, const std::string& id, uint32_t fingerprint) {
+
+  KeyframeMaps() {
+    std::mt19937_64 rng(3);
+    for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
+    vocabulary->idf.assign(8, 1.f);
+    vocabulary->fingerprint = 77;
+    auto model = std::make_shared<ImageDescriptorModel>();
+    model->fc_b = Eigen::VectorXf::Zero(4);
+    model->fingerprint = 5;
+    config.vocabulary = vocabulary;
+    config.image_model = model;
+    std::mt19937 prng(4);
+    std::uniform_real_distribution<float> u(-20.f, 20.f);
+    for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
+    features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
+    features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
+  }
+  // globals: the kImageGlobalKind blob (empty: none); the origin at (x, 0).
+  Status Add(PlaceMap& map, const std::string& id, int word, const std::string& globals, double x = 0) const {
+    AnchoredFeatures anchored;
+    anchored.points.emplace_back(1.f, 2.f, 3.f);
+    anchored.descriptors.push_back(vocabulary->words[word]);
     Submap meta;
     meta.id = id;
     meta.session_id = "a";
-    const std::string globals =
-        SerializeDescriptorVector({front, fingerprint}) + SerializeDescriptorVector({rear, fingerprint});
-    return map.Add(meta,
-                   {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
-                    {kImageGlobalKind, globals}},
-                   {{pc.local_features, SerializeLocalFeatures(features)},
+    meta.origin.translation() = Eigen::Vector3d(x, 0, 0);
+    std::map<std::string, std::string> d{{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)}};
+    if (!globals.empty()) d[kImageGlobalKind] = globals;
+    return map.Add(meta, d,
+                   {{config.local_features, SerializeLocalFeatures(features)},
                     {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
-  };
-  PlaceMap map(pc);
-  ASSERT_TRUE(add(map, "s", 5).ok());
-  ASSERT_TRUE(add(map, "t", 6).ok());  // other weights
+  }
+  ImageQueryFeatures Query(int word, const Eigen::Vector4f& global) const {
+    ImageQueryFeatures q;
+    q.images.resize(1);
+    PinholeCamera camera;
+    camera.width = 640, camera.height = 480, camera.fx = camera.fy = 500, camera.cx = 320, camera.cy = 240;
+    q.cameras = {camera};
+    q.lifted.resize(1);
+    q.lifted_from_depth = {false};
+    q.bow = BagOfWords(*vocabulary, {vocabulary->words[word]});
+    q.global = {global};
+    return q;
+  }
+};
+
+std::string Globals(const std::vector<Eigen::Vector4f>& keyframes, uint32_t fingerprint) {
+  std::string blob;
+  for (const auto& g : keyframes) blob += SerializeDescriptorVector({g, fingerprint});
+  return blob;
+}
+
+// Learned keyframe descriptors load under the weights that made them (one
+// index entry per keyframe) and are counted stale under other weights.
+TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
+  const KeyframeMaps k;
+  const Eigen::Vector4f front(1.f, 0.f, 0.f, 0.f), rear(0.f, 1.f, 0.f, 0.f);
+  PlaceMap map(k.config);
+  ASSERT_TRUE(k.Add(map, "s", 0, Globals({front, rear}, 5)).ok());
+  ASSERT_TRUE(k.Add(map, "t", 1, Globals({front, rear}, 6)).ok());  // other weights
   EXPECT_EQ(map.image_global_index().size(), 2u);
   EXPECT_EQ(map.submap(0).image_globals, 2);
   EXPECT_EQ(map.submap(1).image_globals, 0);
@@ -575,14 +631,7 @@ TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
   const auto kinds = map.descriptor_kinds();
   EXPECT_NE(std::find(kinds.begin(), kinds.end(), kImageGlobalKind), kinds.end());
   // A damaged blob is an error naming the submap, not a silent skip.
-  Submap meta;
-  meta.id = "u";
-  meta.session_id = "a";
-  const Status bad = map.Add(meta,
-                             {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
-                              {kImageGlobalKind, "GDV1xx"}},
-                             {{pc.local_features, SerializeLocalFeatures(features)},
-                              {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
+  const Status bad = k.Add(map, "u", 2, "GDV1xx");
   ASSERT_FALSE(bad.ok());
   EXPECT_NE(bad.error().find("'u'"), std::string::npos) << bad.error();
 }
@@ -590,62 +639,24 @@ TEST(ImageGlobalIndex, KeyframeDescriptorsLoadUnderTheirWeights) {
 // A submap whose keyframes lack learned descriptors is still retrieved, by
 // its bag: on such a map the learned ranking is fused with the bags'.
 TEST(ImageGlobalIndex, KeyframesWithoutLearnedDescriptorsAreStillRetrieved) {
-  std::mt19937_64 rng(3);
-  auto vocabulary = std::make_shared<Vocabulary>();
-  for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
-  vocabulary->idf.assign(8, 1.f);
-  vocabulary->fingerprint = 77;
-  auto model = std::make_shared<ImageDescriptorModel>();
-  model->fc_b = Eigen::VectorXf::Zero(4);
-  model->fingerprint = 5;
-  PlaceConfig pc;
-  pc.vocabulary = vocabulary;
-  pc.image_model = model;
-  std::mt19937 prng(4);
-  std::uniform_real_distribution<float> u(-20.f, 20.f);
-  PointCloud cloud;
-  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
-  LocalFeatures features;
-  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
-  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
-  auto add = [&](PlaceMap& map, const std::string& id, int word, bool learned) {
-    AnchoredFeatures anchored;
-    anchored.points.emplace_back(1.f, 2.f, 3.f);
-    anchored.descriptors.push_back(vocabulary->words[word]);
-    Submap meta;
-    meta.id = id;
-    meta.session_id = "a";
-    std::map<std::string, std::string> d{{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)}};
-    if (learned) d[kImageGlobalKind] = SerializeDescriptorVector({Eigen::Vector4f(1.f, 0.f, 0.f, 0.f), 5});
-    return map.Add(meta, d,
-                   {{pc.local_features, SerializeLocalFeatures(features)},
-                    {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}});
-  };
-  ImageQueryFeatures q;  // one image without features: nothing for PnP, only retrieval to check
-  q.images.resize(1);
-  PinholeCamera camera;
-  camera.width = 640, camera.height = 480, camera.fx = camera.fy = 500, camera.cx = 320, camera.cy = 240;
-  q.cameras = {camera};
-  q.lifted.resize(1);
-  q.lifted_from_depth = {false};
-  q.bow = BagOfWords(*vocabulary, {vocabulary->words[3]});
-  q.global = {Eigen::Vector4f(1.f, 0.f, 0.f, 0.f)};
-  CameraLocalizerConfig config;  // the learned ranking
+  const KeyframeMaps k;
+  const Eigen::Vector4f g(1.f, 0.f, 0.f, 0.f);
+  const ImageQueryFeatures q = k.Query(3, g);
   auto ids = [&](const PlaceMap& map) {
-    auto r = LocalizeImages(map, q, {}, config);
+    auto r = LocalizeImages(map, q, {}, {});  // the default: the learned ranking
     EXPECT_TRUE(r.ok()) << r.error();
     std::set<std::string> out;
     if (r.ok())
       for (const auto& c : r->candidates) out.insert(c.submap_id);
     return out;
   };
-  PlaceMap complete(pc);
-  ASSERT_TRUE(add(complete, "s", 1, true).ok());
-  ASSERT_TRUE(add(complete, "t", 3, true).ok());
+  PlaceMap complete(k.config);
+  ASSERT_TRUE(k.Add(complete, "s", 1, Globals({g}, 5)).ok());
+  ASSERT_TRUE(k.Add(complete, "t", 3, Globals({g}, 5)).ok());
   EXPECT_EQ(ids(complete), (std::set<std::string>{"s", "t"}));
-  PlaceMap partial(pc);
-  ASSERT_TRUE(add(partial, "s", 1, true).ok());
-  ASSERT_TRUE(add(partial, "t", 3, false).ok());
+  PlaceMap partial(k.config);
+  ASSERT_TRUE(k.Add(partial, "s", 1, Globals({g}, 5)).ok());
+  ASSERT_TRUE(k.Add(partial, "t", 3, "").ok());
   EXPECT_EQ(partial.stale_image_global(), 1u);
   EXPECT_EQ(ids(partial), (std::set<std::string>{"s", "t"}));  // the learned index alone holds only s
 }
@@ -653,49 +664,13 @@ TEST(ImageGlobalIndex, KeyframesWithoutLearnedDescriptorsAreStillRetrieved) {
 // An approximate position restricts the learned search to the keyframes
 // of the submaps around it, as it does the bags'.
 TEST(ImageGlobalIndex, AnApproximatePositionRestrictsTheLearnedSearch) {
-  auto vocabulary = std::make_shared<Vocabulary>();
-  std::mt19937_64 rng(3);
-  for (int w = 0; w < 8; ++w) vocabulary->words.push_back({rng(), rng(), rng(), rng()});
-  vocabulary->idf.assign(8, 1.f);
-  auto model = std::make_shared<ImageDescriptorModel>();
-  model->fc_b = Eigen::VectorXf::Zero(4);
-  model->fingerprint = 5;
-  PlaceConfig pc;
-  pc.vocabulary = vocabulary;
-  pc.image_model = model;
-  std::mt19937 prng(4);
-  std::uniform_real_distribution<float> u(-20.f, 20.f);
-  PointCloud cloud;
-  for (int i = 0; i < 3000; ++i) cloud.push_back({u(prng), u(prng), 0.1f * std::abs(u(prng))}, 0.f);
-  LocalFeatures features;
-  features.keypoints = {Eigen::Vector3f(1.f, 0.f, 0.f)};
-  features.features = Eigen::MatrixXf::Constant(1, 33, 1.f / std::sqrt(33.f));
-  PlaceMap map(pc);
-  for (int k = 0; k < 3; ++k) {  // at x = 0, 100, 200 m; the learned descriptor favours the first
-    AnchoredFeatures anchored;
-    anchored.points.emplace_back(1.f, 2.f, 3.f);
-    anchored.descriptors.push_back(vocabulary->words[k]);
-    Submap meta;
-    meta.id = "m" + std::to_string(k);
-    meta.session_id = "a";
-    meta.origin.translation() = Eigen::Vector3d(100.0 * k, 0, 0);
-    const Eigen::Vector4f g = Eigen::Vector4f(1.f, 0.3f * k, 0.f, 0.f).normalized();
-    ASSERT_TRUE(map.Add(meta,
-                        {{kScanContextKind, SerializeScanContext(ComputeScanContext(cloud), 80.f)},
-                         {kImageGlobalKind, SerializeDescriptorVector({g, 5})}},
-                        {{pc.local_features, SerializeLocalFeatures(features)},
-                         {kImageFeaturesKind, SerializeAnchoredFeatures(anchored)}})
+  const KeyframeMaps k;
+  PlaceMap map(k.config);
+  for (int i = 0; i < 3; ++i)  // at x = 0, 100, 200 m; the learned descriptor favours the first
+    ASSERT_TRUE(k.Add(map, "m" + std::to_string(i), i,
+                      Globals({Eigen::Vector4f(1.f, 0.3f * i, 0.f, 0.f).normalized()}, 5), 100.0 * i)
                     .ok());
-  }
-  ImageQueryFeatures q;  // one image without features: nothing for PnP
-  q.images.resize(1);
-  PinholeCamera camera;
-  camera.width = 640, camera.height = 480, camera.fx = camera.fy = 500, camera.cx = 320, camera.cy = 240;
-  q.cameras = {camera};
-  q.lifted.resize(1);
-  q.lifted_from_depth = {false};
-  q.bow = BagOfWords(*vocabulary, {vocabulary->words[0]});
-  q.global = {Eigen::Vector4f(1.f, 0.f, 0.f, 0.f)};
+  const ImageQueryFeatures q = k.Query(0, Eigen::Vector4f(1.f, 0.f, 0.f, 0.f));
   QueryOptions options;
   auto r = LocalizeImages(map, q, options, {});
   ASSERT_TRUE(r.ok()) << r.error();

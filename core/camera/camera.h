@@ -79,6 +79,11 @@ struct ImageFeatureConfig {
 Result<ImageFeatures> ExtractImageFeatures(std::string_view encoded, const PinholeCamera& camera,
                                            const ImageFeatureConfig& config = {});
 
+// A JPEG or PNG decoded and shrunk to width x height RGB, row-major, by
+// OpenCV's INTER_AREA (as the image descriptor's training did; the aspect
+// ratio is not kept). The image must be at least that large.
+Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height);
+
 // Width and height of a JPEG or PNG (decodes it).
 Result<Eigen::Vector2i> EncodedImageSize(std::string_view encoded);
 

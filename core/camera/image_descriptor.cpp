@@ -6,7 +6,7 @@
 #include <cstring>
 #include <tuple>
 
-#include "camera/image_codec.h"
+#include "camera/camera.h"
 #include "common/crc32.h"
 #include "learned/safetensors.h"
 
@@ -77,45 +77,6 @@ Eigen::VectorXf AdaptivePool(const Maps& m, int rows, int cols) {
         out((static_cast<Eigen::Index>(c) * rows + i) * cols + j) = s / static_cast<float>((y1 - y0) * (x1 - x0));
       }
     }
-  return out;
-}
-
-// Area averaging down to w x h (OpenCV's INTER_AREA when shrinking, which
-// training used): each output pixel is the mean of the source rectangle it
-// covers, partial pixels weighted by their covered share.
-std::vector<uint8_t> AreaResize(const Image8& im, int w, int h) {
-  auto weights = [](int n_in, int n_out) {
-    // For each output index: (source index, weight) pairs summing to 1.
-    std::vector<std::vector<std::pair<int, float>>> wt(static_cast<size_t>(n_out));
-    const double scale = static_cast<double>(n_in) / n_out;
-    for (int o = 0; o < n_out; ++o) {
-      const double a = o * scale, b = (o + 1) * scale;
-      for (int s = static_cast<int>(std::floor(a)); s < std::min(n_in, static_cast<int>(std::ceil(b))); ++s) {
-        const double cover = std::min<double>(b, s + 1) - std::max<double>(a, s);
-        if (cover > 1e-9) wt[static_cast<size_t>(o)].push_back({s, static_cast<float>(cover / scale)});
-      }
-    }
-    return wt;
-  };
-  const auto wx = weights(im.width, w), wy = weights(im.height, h);
-  const int ch = im.channels;
-  // Rows first into floats, then columns.
-  std::vector<float> rows(static_cast<size_t>(h) * im.width * ch, 0.f);
-  for (int y = 0; y < h; ++y)
-    for (auto [sy, wgt] : wy[static_cast<size_t>(y)]) {
-      const uint8_t* src = im.pixels.data() + static_cast<size_t>(sy) * im.width * ch;
-      float* dst = rows.data() + static_cast<size_t>(y) * im.width * ch;
-      for (int i = 0; i < im.width * ch; ++i) dst[i] += wgt * src[i];
-    }
-  std::vector<uint8_t> out(static_cast<size_t>(w) * h * 3);
-  for (int y = 0; y < h; ++y)
-    for (int x = 0; x < w; ++x)
-      for (int c = 0; c < 3; ++c) {
-        float s = 0;
-        for (auto [sx, wgt] : wx[static_cast<size_t>(x)])
-          s += wgt * rows[(static_cast<size_t>(y) * im.width + sx) * ch + (ch == 3 ? c : 0)];
-        out[(static_cast<size_t>(y) * w + x) * 3 + c] = static_cast<uint8_t>(std::clamp(std::lround(s), 0L, 255L));
-      }
   return out;
 }
 
@@ -219,16 +180,6 @@ Result<Eigen::VectorXf> DescribeThumbnail(const ImageDescriptorModel& model, con
   const float norm = d.norm();
   if (norm > 0) d /= norm;
   return Result<Eigen::VectorXf>(std::move(d));
-}
-
-Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height) {
-  auto im = DecodeImage(encoded, 3);
-  if (!im) return Error{im.error()};
-  if (im->width < width || im->height < height)
-    return Error{"the image is " + std::to_string(im->width) + "x" + std::to_string(im->height) +
-                 ", smaller than the image descriptor's " + std::to_string(width) + "x" + std::to_string(height) +
-                 " thumbnail"};
-  return AreaResize(*im, width, height);
 }
 
 Result<Eigen::VectorXf> DescribeImage(const ImageDescriptorModel& model, std::string_view encoded) {

@@ -45,12 +45,7 @@ bool CanDescribe(const ImageDescriptorModel& model, int width, int height);
 // balance drop out. Unit length.
 Result<Eigen::VectorXf> DescribeThumbnail(const ImageDescriptorModel& model, const std::vector<uint8_t>& rgb);
 
-// A JPEG or PNG decoded and area-averaged down to width x height RGB (as
-// OpenCV's INTER_AREA shrinks, which training used; the aspect ratio is not
-// kept). The image must be at least that large.
-Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height);
-
-// DescribeThumbnail of the image's thumbnail.
+// DescribeThumbnail of the image's thumbnail (ImageThumbnail, camera/camera.h).
 Result<Eigen::VectorXf> DescribeImage(const ImageDescriptorModel& model, std::string_view encoded);
 
 }  // namespace cairn

@@ -1,5 +1,6 @@
-// ORB extraction: one of the two translation units of the camera path that
-// include OpenCV (decoding is image_codec's: no imgcodecs in the server).
+// ORB extraction and the image descriptor's thumbnail: one of the two
+// translation units of the camera path that include OpenCV (decoding is
+// image_codec's: no imgcodecs in the server).
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -91,6 +92,20 @@ Result<ImageFeatures> ExtractImageFeatures(std::string_view encoded, const Pinho
     out.keypoints.emplace_back(pts[i].x, pts[i].y);
     out.descriptors.push_back(d);
   }
+  return out;
+}
+
+Result<std::vector<uint8_t>> ImageThumbnail(std::string_view encoded, int width, int height) {
+  auto im = DecodeImage(encoded, 3);
+  if (!im) return Error{im.error()};
+  if (im->width < width || im->height < height)
+    return Error{"the image is " + std::to_string(im->width) + "x" + std::to_string(im->height) +
+                 ", smaller than the image descriptor's " + std::to_string(width) + "x" + std::to_string(height) +
+                 " thumbnail"};
+  const cv::Mat rgb(im->height, im->width, CV_8UC3, im->pixels.data());
+  std::vector<uint8_t> out(static_cast<size_t>(width) * height * 3);
+  cv::Mat thumb(height, width, CV_8UC3, out.data());
+  cv::resize(rgb, thumb, thumb.size(), 0, 0, cv::INTER_AREA);
   return out;
 }
 

@@ -15,13 +15,14 @@ struct DescriptorIndex::Impl {
   int dim;
   HnswConfig config;
   hnswlib::L2Space space;
-  std::unique_ptr<hnswlib::HierarchicalNSW<float>> hnsw;
+  std::unique_ptr<hnswlib::HierarchicalNSW<float>> hnsw;  // null: exact search only
   std::vector<std::string> ids;  // by label; empty string = deleted
   std::vector<float> vectors;    // by label, dim floats each
   std::unordered_map<std::string, uint32_t> labels;
   mutable std::shared_mutex mu;  // hnswlib search is safe concurrently; writes are not
 
   Impl(int d, const HnswConfig& c) : dim(d), config(c), space(d) {
+    if (!c.graph) return;
     hnsw = std::make_unique<hnswlib::HierarchicalNSW<float>>(&space, 1024, c.m, c.ef_construction, c.seed);
     hnsw->setEf(c.ef_search);
   }
@@ -48,10 +49,11 @@ Status DescriptorIndex::Add(const std::string& id, const Eigen::VectorXf& d) {
     impl_->ids.push_back(id);
     impl_->vectors.resize(impl_->vectors.size() + impl_->dim);
     impl_->labels.emplace(id, label);
-    if (impl_->ids.size() > impl_->hnsw->max_elements_) impl_->hnsw->resizeIndex(impl_->hnsw->max_elements_ * 2);
+    if (impl_->hnsw && impl_->ids.size() > impl_->hnsw->max_elements_)
+      impl_->hnsw->resizeIndex(impl_->hnsw->max_elements_ * 2);
   }
   std::memcpy(impl_->vectors.data() + static_cast<size_t>(label) * impl_->dim, d.data(), sizeof(float) * impl_->dim);
-  impl_->hnsw->addPoint(d.data(), label);  // updates in place when the label exists
+  if (impl_->hnsw) impl_->hnsw->addPoint(d.data(), label);  // updates in place when the label exists
   return Status::Ok();
 }
 
@@ -59,7 +61,7 @@ Status DescriptorIndex::Remove(const std::string& id) {
   std::unique_lock lock(impl_->mu);
   auto it = impl_->labels.find(id);
   if (it == impl_->labels.end()) return MakeError("DescriptorIndex::Remove: no id '" + id + "'");
-  impl_->hnsw->markDelete(it->second);
+  if (impl_->hnsw) impl_->hnsw->markDelete(it->second);
   impl_->ids[it->second].clear();
   impl_->labels.erase(it);
   return Status::Ok();
@@ -68,12 +70,13 @@ Status DescriptorIndex::Remove(const std::string& id) {
 void DescriptorIndex::SetEfSearch(size_t ef) {
   std::unique_lock lock(impl_->mu);
   impl_->config.ef_search = static_cast<int>(ef);
-  impl_->hnsw->setEf(ef);
+  if (impl_->hnsw) impl_->hnsw->setEf(ef);
 }
 
 std::vector<Neighbor> DescriptorIndex::Search(const Eigen::VectorXf& q, size_t k) const {
   std::vector<Neighbor> out;
   if (q.size() != impl_->dim || k == 0) return out;
+  if (!impl_->hnsw) return SearchExact(q, k);
   {
     // The beam must be at least k wide. hnswlib reads ef from the index, so
     // widen it (rarely) under the writer lock, never while searches run.
@@ -142,13 +145,15 @@ int DescriptorIndex::dim() const { return impl_->dim; }
 
 size_t DescriptorIndex::MemoryBytes() const {
   std::shared_lock lock(impl_->mu);
+  size_t names = 0;
+  for (const auto& s : impl_->ids) names += s.size() + sizeof(std::string);
+  const size_t own = impl_->vectors.size() * sizeof(float) + names * 2;
+  if (!impl_->hnsw) return own;
   const auto& h = *impl_->hnsw;
   size_t links = 0;
   for (size_t i = 0; i < h.cur_element_count; ++i)
     if (h.element_levels_[i] > 0) links += h.size_links_per_element_ * h.element_levels_[i];
-  size_t names = 0;
-  for (const auto& s : impl_->ids) names += s.size() + sizeof(std::string);
-  return h.max_elements_ * h.size_data_per_element_ + links + impl_->vectors.size() * sizeof(float) + names * 2;
+  return h.max_elements_ * h.size_data_per_element_ + links + own;
 }
 
 Status DescriptorIndex::Save(const std::string& path) const {
@@ -166,6 +171,7 @@ Status DescriptorIndex::Save(const std::string& path) const {
             static_cast<std::streamsize>(impl_->vectors.size() * sizeof(float)));
   out.close();
   if (!out) return MakeError(path + ": write failed");
+  if (!impl_->hnsw) return Status::Ok();
   try {
     impl_->hnsw->saveIndex(path + ".hnsw");
   } catch (const std::exception& e) {
@@ -197,6 +203,7 @@ Result<DescriptorIndex> DescriptorIndex::Load(const std::string& path, const Hns
   in.read(reinterpret_cast<char*>(impl.vectors.data()),
           static_cast<std::streamsize>(impl.vectors.size() * sizeof(float)));
   if (!in) return MakeError(path + ": truncated vectors");
+  if (!config.graph) return index;
   try {
     impl.hnsw = std::make_unique<hnswlib::HierarchicalNSW<float>>(&impl.space, path + ".hnsw", false,
                                                                   std::max<size_t>(n, 1024));

@@ -1,7 +1,8 @@
 #pragma once
 // Approximate nearest-neighbour index over fixed-size descriptors (HNSW via
 // hnswlib, L2), with a stable mapping to submap ids, incremental insert and
-// delete, persistence, and exact search as the reference for ANN recall.
+// delete, persistence, and exact search as the reference for ANN recall
+// (or the only search, HnswConfig::graph false).
 #include <Eigen/Core>
 #include <memory>
 #include <string>
@@ -16,6 +17,10 @@ struct HnswConfig {
   int ef_construction = 200;
   int ef_search = 128;  // raised to k when k is larger
   uint64_t seed = 100;  // level generator: a fixed seed keeps builds reproducible
+  // false: no graph, every search exact. For small sets searched often
+  // within a spatial prior (keyframe descriptors), where building the graph
+  // at every map load costs more than it saves.
+  bool graph = true;
 };
 
 struct Neighbor {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <optional>
 #include <set>
 
 namespace cairn {
@@ -31,6 +32,43 @@ Result<AnchoredFeatures> LiftByDepth(const CameraFrame& frame, const ImageFeatur
   if (d->width != frame.camera.width || d->height != frame.camera.height)
     return MakeError("images[" + std::to_string(i) + "].depth_png16_mm: its size differs from the image's");
   return LiftFeaturesWithDepth(f, frame.camera, *d, config);
+}
+
+// The frame's learned descriptor: none without an image model, or for an
+// image smaller than its thumbnail (the bag of words finds those). Errors
+// name images[i].
+Result<std::optional<Eigen::VectorXf>> LearnedDescriptor(const CameraFrame& frame, const PlaceConfig& config,
+                                                         size_t i) {
+  if (!config.image_model || !CanDescribe(*config.image_model, frame.camera.width, frame.camera.height))
+    return std::optional<Eigen::VectorXf>();
+  auto g = DescribeImage(*config.image_model, frame.image);
+  if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
+  return std::optional<Eigen::VectorXf>(std::move(g).value());
+}
+
+// The labels, in `index` (the bags' or the learned descriptors'), of the
+// keyframes of these submaps; `count` is how many each has there.
+template <typename Index>
+std::vector<uint32_t> KeyframesOf(const PlaceMap& map, const std::vector<uint32_t>& submaps, const Index& index,
+                                  int MapSubmap::*count) {
+  std::vector<uint32_t> labels;
+  for (uint32_t l : submaps)
+    for (int k = 0; k < map.submap(l).*count; ++k)
+      if (int64_t il = index.label(ImageBagId(map.submap(l).meta.id, k)); il >= 0) labels.push_back(static_cast<uint32_t>(il));
+  return labels;
+}
+
+// Keyframe hits of `index`, nearest first, as submaps: each once, at its nearest keyframe.
+template <typename Index>
+std::vector<std::pair<uint32_t, float>> SubmapsOf(const PlaceMap& map, const std::vector<Neighbor>& hits,
+                                                  const Index& index) {
+  std::vector<std::pair<uint32_t, float>> out;
+  std::set<int64_t> seen;
+  for (const Neighbor& h : hits) {
+    const int64_t label = map.label(SubmapOfImageBag(index.id(h.label)));
+    if (label >= 0 && seen.insert(label).second) out.push_back({static_cast<uint32_t>(label), h.distance});
+  }
+  return out;
 }
 
 }  // namespace
@@ -67,11 +105,9 @@ Result<SubmapDescriptors> ComputeImageDescriptors(const PointCloud& cloud, const
     if (!a) return MakeError(a.error());
     Append(anchored, *a);
     if (config.vocabulary) bags.push_back(BagOfWords(*config.vocabulary, f->descriptors));
-    if (config.image_model && CanDescribe(*config.image_model, frames[i].camera.width, frames[i].camera.height)) {
-      auto g = DescribeImage(*config.image_model, frames[i].image);
-      if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
-      globals += SerializeDescriptorVector({std::move(g).value(), config.image_model->fingerprint});
-    }
+    auto g = LearnedDescriptor(frames[i], config, i);
+    if (!g) return MakeError(g.error());
+    if (*g) globals += SerializeDescriptorVector({std::move(**g), config.image_model->fingerprint});
   }
   if (!globals.empty()) out.descriptors[kImageGlobalKind] = std::move(globals);
   out.local_features[kImageFeaturesKind] = SerializeAnchoredFeatures(anchored);
@@ -103,11 +139,9 @@ Result<ImageQueryFeatures> ComputeImageQueryFeatures(const std::vector<CameraFra
     q.lifted.push_back(std::move(lifted));
     q.images.push_back(std::move(f).value());
     q.cameras.push_back(frames[i].camera);
-    if (config.image_model && CanDescribe(*config.image_model, frames[i].camera.width, frames[i].camera.height)) {
-      auto g = DescribeImage(*config.image_model, frames[i].image);
-      if (!g) return MakeError("images[" + std::to_string(i) + "].image: " + g.error());
-      q.global.push_back(std::move(g).value());
-    }
+    auto g = LearnedDescriptor(frames[i], config, i);
+    if (!g) return MakeError(g.error());
+    if (*g) q.global.push_back(std::move(**g));
   }
   q.bow = BagOfWords(*config.vocabulary, all);
   q.ms = Ms(t0);
@@ -127,55 +161,33 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
   std::vector<uint32_t> near;  // with an approximate position: the submaps around it
   if (options.approx_position)
     near = map.Near(options.approx_position->x(), options.approx_position->y(), options.approx_radius_m);
-  // Keyframe neighbours, each submap ranked once, at its nearest keyframe.
-  const size_t keyframes_k = 3 * k;
-  auto ranked = [&](const std::vector<Neighbor>& hits, auto&& id_of) {
-    std::vector<std::pair<uint32_t, float>> out;
-    std::set<int64_t> seen;
-    for (const Neighbor& h : hits) {
-      const int64_t label = map.label(SubmapOfImageBag(id_of(h.label)));
-      if (label >= 0 && seen.insert(label).second) out.push_back({static_cast<uint32_t>(label), h.distance});
-    }
-    return out;
-  };
-  auto keyframes_near = [&](auto&& label_of, auto&& count_of) {
-    std::vector<uint32_t> labels;
-    for (uint32_t l : near)
-      for (int b = 0; b < count_of(map.submap(l)); ++b)
-        if (int64_t il = label_of(ImageBagId(map.submap(l).meta.id, b)); il >= 0) labels.push_back(static_cast<uint32_t>(il));
-    return labels;
-  };
+  const size_t keyframes_k = 3 * k;  // a submap has one or two keyframes
   const bool use_global = config.retrieval != ImageRetrieval::kBow && !query.global.empty() &&
                           map.image_global_index().size() > 0 &&
                           query.global.front().size() == map.image_global_index().dim();
   // Submaps whose keyframes lack learned descriptors are found by their
   // bags only: the learned ranking alone would never return them.
   const bool use_bow = config.retrieval != ImageRetrieval::kGlobal || !use_global || map.stale_image_global() > 0;
-  std::vector<std::pair<uint32_t, float>> by_bow, by_global;
+  std::vector<std::pair<uint32_t, float>> by_bow, by_global;  // submap label, distance; nearest first
   if (use_bow) {
-    const std::vector<Neighbor> hits =
-        options.approx_position
-            ? map.image_index().SearchAmong(
-                  query.bow, keyframes_k,
-                  keyframes_near([&](const std::string& id) { return map.image_index().label(id); },
-                                 [](const MapSubmap& s) { return s.image_bags; }))
-            : map.image_index().Search(query.bow, keyframes_k);
-    by_bow = ranked(hits, [&](uint32_t l) { return map.image_index().id(l); });
+    const InvertedIndex& index = map.image_index();
+    by_bow = SubmapsOf(map,
+                       options.approx_position
+                           ? index.SearchAmong(query.bow, keyframes_k, KeyframesOf(map, near, index, &MapSubmap::image_bags))
+                           : index.Search(query.bow, keyframes_k),
+                       index);
   }
   if (use_global) {
     const DescriptorIndex& index = map.image_global_index();
-    std::vector<uint32_t> labels;
-    if (options.approx_position)
-      labels = keyframes_near([&](const std::string& id) { return index.label(id); },
-                              [](const MapSubmap& s) { return s.image_globals; });
-    std::vector<Neighbor> hits;  // of every query image, nearest first
+    const std::vector<uint32_t> among =
+        options.approx_position ? KeyframesOf(map, near, index, &MapSubmap::image_globals) : std::vector<uint32_t>{};
+    std::vector<Neighbor> hits;  // of every query image
     for (const Eigen::VectorXf& g : query.global) {
-      // Exact: a few thousand keyframes cost well under a millisecond, and the order is deterministic.
-      auto h = options.approx_position ? index.SearchAmong(g, keyframes_k, labels) : index.SearchExact(g, keyframes_k);
+      auto h = options.approx_position ? index.SearchAmong(g, keyframes_k, among) : index.SearchExact(g, keyframes_k);
       hits.insert(hits.end(), h.begin(), h.end());
     }
     std::stable_sort(hits.begin(), hits.end(), [](const Neighbor& a, const Neighbor& b) { return a.distance < b.distance; });
-    by_global = ranked(hits, [&](uint32_t l) { return index.id(l); });
+    by_global = SubmapsOf(map, hits, index);
   }
   // One list of submaps: either ranking alone, or both fused by reciprocal rank.
   std::vector<std::pair<uint32_t, float>> order;  // label, descriptor distance shown
@@ -185,18 +197,16 @@ Result<LocalizationResult> LocalizeImages(const PlaceMap& map, const ImageQueryF
     order = std::move(by_global);
   } else {
     std::map<uint32_t, double> score;
-    std::map<uint32_t, float> distance;
-    for (size_t r = 0; r < by_bow.size(); ++r) score[by_bow[r].first] += 1.0 / (config.fusion_k + static_cast<double>(r));
-    for (size_t r = 0; r < by_global.size(); ++r) {
-      score[by_global[r].first] += 1.0 / (config.fusion_k + static_cast<double>(r));
-      distance[by_global[r].first] = by_global[r].second;
-    }
-    for (const auto& [label, sc] : score) order.push_back({label, static_cast<float>(-sc)});
+    std::map<uint32_t, float> shown;  // the learned distance, else the bag's (both squared L2 of unit vectors)
+    for (const auto* ranking : {&by_bow, &by_global})
+      for (size_t r = 0; r < ranking->size(); ++r) {
+        score[(*ranking)[r].first] += 1.0 / (config.fusion_k + static_cast<double>(r));
+        shown[(*ranking)[r].first] = (*ranking)[r].second;
+      }
+    std::vector<std::pair<uint32_t, double>> fused(score.begin(), score.end());
     // Highest fused score first; ties by label, so the order is deterministic.
-    std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
-    // Shown: the learned distance, else the bag's (both squared L2 of unit vectors).
-    std::map<uint32_t, float> bow_distance(by_bow.begin(), by_bow.end());
-    for (auto& o : order) o.second = distance.count(o.first) ? distance[o.first] : bow_distance[o.first];
+    std::stable_sort(fused.begin(), fused.end(), [](const auto& a, const auto& b) { return a.second > b.second; });
+    for (const auto& [label, sc] : fused) order.push_back({label, shown[label]});
   }
   result.times.retrieval_ms = Ms(t0);
   struct Scored {

@@ -259,7 +259,14 @@ PlaceMap::PlaceMap(const PlaceConfig& config, GeometryLoader loader, Registratio
       retriever_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
       retriever_scan_index_(config.learned ? config.learned->config.out : 256, config.hnsw),
       image_index_(config.vocabulary ? static_cast<int>(config.vocabulary->size()) : 1),
-      image_global_index_(config.image_model ? config.image_model->dim() : 1, config.hnsw) {}
+      // Searched exactly (camera queries restrict it to a GNSS prior, or rank a
+      // few thousand keyframes in well under a millisecond): no graph to build
+      // at every load.
+      image_global_index_(config.image_model ? config.image_model->dim() : 1, [&] {
+        HnswConfig exact = config.hnsw;
+        exact.graph = false;
+        return exact;
+      }()) {}
 
 Status PlaceMap::Add(const Submap& meta, const std::map<std::string, std::string>& descriptors,
                      const std::map<std::string, std::string>& local_features) {

@@ -246,7 +246,8 @@ class PlaceMap {
   int64_t label(const std::string& submap_id) const { return ring_index_.label(submap_id); }
   // Bags of words of the submaps' keyframes (ids ImageBagId; SubmapOfImageBag, then label()).
   const InvertedIndex& image_index() const { return image_index_; }
-  // Learned global descriptors of the keyframes (ids ImageBagId), with an image model.
+  // Learned global descriptors of the keyframes (ids ImageBagId), with an
+  // image model; exact search only (HnswConfig::graph false).
   const DescriptorIndex& image_global_index() const { return image_global_index_; }
   // Descriptor kinds every submap of this map has ("scan_context", and "retriever" when all have it),
   // "image_bow" when any submap has camera keyframes, "image_global" when any has learned ones.

@@ -53,31 +53,45 @@ v1::CameraImage Image(const Frame& f) {
   return im;
 }
 
+// A vocabulary trained on the frames (a map's own images, as cairn-vocab
+// does), saved in dir; "" (with a failure recorded) when that fails.
+std::string SaveTumVocabulary(const std::vector<Frame>& frames, const fs::path& dir) {
+  std::vector<std::vector<OrbDescriptor>> train;
+  for (const auto& f : frames) {
+    auto feats = ExtractImageFeatures(FileBytes(f.rgb), testing::TumCamera());
+    EXPECT_TRUE(feats.ok()) << feats.error();
+    if (!feats.ok()) return "";
+    train.push_back(feats->descriptors);
+  }
+  VocabularyTrainConfig vc;
+  vc.words = 256;
+  auto v = TrainVocabulary(train, vc);
+  EXPECT_TRUE(v.ok()) << v.error();
+  if (!v.ok()) return "";
+  fs::create_directories(dir);
+  const std::string path = (dir / "vocab.safetensors").string();
+  const Status saved = SaveVocabulary(*v, path);
+  EXPECT_TRUE(saved.ok()) << saved.error();
+  return saved.ok() ? path : "";
+}
+
+// A camera server: that vocabulary and the committed image descriptor, by
+// which keyframes are retrieved.
+std::vector<std::string> CameraServerArgs(const std::string& vocab) {
+  return {"--log-level", "warn", "--vocabulary", vocab, "--image-model",
+          std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors"};
+}
+
 class CameraServiceTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     if (!HaveData()) return;
     frames_ = new std::vector<Frame>(Frames());
     ASSERT_EQ(frames_->size(), 5u);
-    // A vocabulary trained on the frames (a map's own images, as cairn-vocab does).
-    std::vector<std::vector<OrbDescriptor>> train;
-    const PinholeCamera cam = testing::TumCamera();
-    for (const auto& f : *frames_) {
-      auto feats = ExtractImageFeatures(FileBytes(f.rgb), cam);
-      ASSERT_TRUE(feats.ok()) << feats.error();
-      train.push_back(feats->descriptors);
-    }
-    VocabularyTrainConfig vc;
-    vc.words = 256;
-    auto v = TrainVocabulary(train, vc);
-    ASSERT_TRUE(v.ok()) << v.error();
     vocab_dir_ = new fs::path(fs::temp_directory_path() / ("cairn-vocab-" + std::to_string(getpid())));
-    fs::create_directories(*vocab_dir_);
-    const std::string vocab = (*vocab_dir_ / "vocab.safetensors").string();
-    ASSERT_TRUE(SaveVocabulary(*v, vocab).ok());
-    // The committed image descriptor: keyframes are retrieved by it.
-    server_ = new testing::ServerProcess({"--log-level", "warn", "--vocabulary", vocab, "--image-model",
-                                          std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors"});
+    const std::string vocab = SaveTumVocabulary(*frames_, *vocab_dir_);
+    ASSERT_FALSE(vocab.empty());
+    server_ = new testing::ServerProcess(CameraServerArgs(vocab));
     ASSERT_TRUE(server_->started()) << server_->error();
     ClientConfig cc;
     cc.target = server_->target();
@@ -351,22 +365,10 @@ TEST(CameraServiceWithoutVocabulary, CameraQueriesNeedAVocabulary) {
 TEST(CameraServiceShiftedKeyframe, KeyframesOfOnePlaceThatDisagreeMakeThePriorUnreliable) {
   CAIRN_NEED_DATA(HaveData(), kTum);
   const std::vector<Frame> frames = Frames();
-  std::vector<std::vector<OrbDescriptor>> train;
-  for (const auto& f : frames) {
-    auto feats = ExtractImageFeatures(FileBytes(f.rgb), testing::TumCamera());
-    ASSERT_TRUE(feats.ok()) << feats.error();
-    train.push_back(feats->descriptors);
-  }
-  VocabularyTrainConfig vc;
-  vc.words = 256;
-  auto v = TrainVocabulary(train, vc);
-  ASSERT_TRUE(v.ok()) << v.error();
   const fs::path dir = fs::temp_directory_path() / ("cairn-vocab-shift-" + std::to_string(getpid()));
-  fs::create_directories(dir);
-  const std::string vocab = (dir / "vocab.safetensors").string();
-  ASSERT_TRUE(SaveVocabulary(*v, vocab).ok());
-  testing::ServerProcess server({"--log-level", "warn", "--vocabulary", vocab, "--image-model",
-                                 std::string(CAIRN_SOURCE_DIR) + "/models/cairn-image.safetensors"});
+  const std::string vocab = SaveTumVocabulary(frames, dir);
+  ASSERT_FALSE(vocab.empty());
+  testing::ServerProcess server(CameraServerArgs(vocab));
   ASSERT_TRUE(server.started()) << server.error();
   ClientConfig cc;
   cc.target = server.target();
