@@ -104,6 +104,11 @@ int main(int argc, char** argv) {
         if (!f) Die(f.error());
         (void)SerializeLocalFeatures(*f);
       });
+      time("local features: both in one pass (what ingest runs)", [&] {
+        auto f = ComputeRegistrationCloudAndFeatures(cloud, config);
+        if (!f) Die(f.error());
+        (void)SerializeLocalFeatures(f->features);
+      });
     } else {
       time("local features (" + config.local_features + ")", [&] {
         auto f = ComputeLocalFeatures(cloud, config);

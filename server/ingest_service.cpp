@@ -350,49 +350,46 @@ Status MapServiceImpl::IngestBatch(const v1::IngestSubmapsRequest& req, const Ca
     items.push_back(std::move(item));
   }
 
-  // The points, checked, and the blob to store (Draco bytes as sent, their
-  // frame, layout and claimed bound verified by decoding; other forms
-  // encoded here), and a sent latent checked, for all submaps at once:
-  // decoding is a tenth of the cost.
+  // Each submap on one thread from decoding to descriptors, so that its
+  // points are still in that core's cache: the points, checked, and the
+  // blob to store (Draco bytes as sent, their frame, layout and claimed
+  // bound verified by decoding; other forms encoded here), a sent latent
+  // checked, then (new submaps only) the descriptors, the costly part.
   const int threads = ThreadsOrCores(config_.ingest_threads);
-  ParallelFor(items.size(), threads,
-              [&](size_t k) { items[k].status = DecodeGeometry(req.submaps(items[k].index), wire, &items[k]); });
-  std::vector<IngestItem> new_items;
-  new_items.reserve(items.size());
-  for (IngestItem& item : items) {
-    if (!item.status.ok()) return item.status;
+  ParallelFor(items.size(), threads, [&](size_t k) {
+    IngestItem& item = items[k];
     const v1::Submap& s = req.submaps(item.index);
-    if (item.existing) {
-      const SubmapRecord& e = *item.existing;
-      if (e.meta.session_id == s.session_id() && e.geometry == item.record.geometry && e.meta.time_ns == s.time_ns() &&
-          SamePose(e.meta.origin, item.record.meta.origin)) {
-        present.push_back(s.id());
-        continue;
-      }
-      return {StatusCode::ALREADY_EXISTS,
-              item.field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
+    item.status = DecodeGeometry(s, wire, &item);
+    if (!item.status.ok() || item.existing) return;
+    if (item.cloud.size() < kMinCloudPoints) {
+      item.status = Invalid(item.field + ".geometry has " + std::to_string(item.cloud.size()) + " points; at least " +
+                            std::to_string(kMinCloudPoints) + " are needed");
+      return;
     }
-    if (item.cloud.size() < kMinCloudPoints)
-      return Invalid(item.field + ".geometry has " + std::to_string(item.cloud.size()) + " points; at least " +
-                     std::to_string(kMinCloudPoints) + " are needed");
     // Travel yaw: as sent, else the one the sent latent carries (a submap
     // copied from another server), else estimated from the batch.
     item.travel_yaw = s.has_travel_yaw_rad() ? s.travel_yaw_rad()
                       : item.given           ? item.given->latent.travel_yaw_rad
                                              : estimated_yaw[static_cast<size_t>(item.index)];
-    new_items.push_back(std::move(item));
-  }
-  items = std::move(new_items);
-
-  // The descriptors, the costly part, for all new submaps at once; the
-  // first failure in message order answers the call, as before.
-  ParallelFor(items.size(), threads,
-              [&](size_t k) { items[k].status = ComputeDescriptors(req.submaps(items[k].index), wire, &items[k]); });
-  batch.reserve(items.size());
+    item.status = ComputeDescriptors(s, wire, &item);
+  });
+  // The first failure in message order answers the call.
   for (IngestItem& item : items) {
     if (!item.status.ok()) return item.status;
-    batch.push_back(std::move(item.record));
+    if (!item.existing) continue;
+    const v1::Submap& s = req.submaps(item.index);
+    const SubmapRecord& e = *item.existing;
+    if (e.meta.session_id == s.session_id() && e.geometry == item.record.geometry && e.meta.time_ns == s.time_ns() &&
+        SamePose(e.meta.origin, item.record.meta.origin)) {
+      present.push_back(s.id());
+      continue;
+    }
+    return {StatusCode::ALREADY_EXISTS,
+            item.field + ".id: a different submap is already stored as '" + s.id() + "' (ids are immutable)"};
   }
+  batch.reserve(items.size());
+  for (IngestItem& item : items)
+    if (!item.existing) batch.push_back(std::move(item.record));
   if (!batch.empty()) {
     auto outcomes = store.PutSubmaps(batch);
     if (!outcomes) return StoreFailed(outcomes);

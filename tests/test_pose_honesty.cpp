@@ -91,6 +91,37 @@ TEST(SparseFpfh, FeaturesDoNotDependOnPointOrder) {
   }
 }
 
+// The one-pass preparation takes the k nearest neighbours from the radius
+// searches of the features: the same cloud, normals and features as
+// PrepareGicpCloud then ComputeSparseFpfh, on both KITTI scans.
+TEST(SparseFpfh, OnePassEqualsPreparingThenDescribing) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  PlaceConfig pc;
+  for (const char* name : {"000720.bin", "001500.bin"}) {
+    const PointCloud& scan = Kitti(name);
+    const GicpCloud a = PrepareGicpCloud(scan, pc.gicp);
+    auto fa = ComputeSparseFpfh(a, pc.fpfh);
+    auto b = ComputeSurfaceAndSparseFpfh(scan, pc.gicp, pc.fpfh);
+    ASSERT_TRUE(fa.ok() && b.ok());
+    ASSERT_EQ(a.points, b->surface.points) << name;
+    size_t differ = 0;
+    for (size_t i = 0; i < a.points.size(); ++i)
+      differ += (a.normals[i] - b->surface.normals[i]).norm() > 1e-5f ||
+                (a.covariances[i] - b->surface.covariances[i]).cwiseAbs().maxCoeff() > 1e-5f;
+    EXPECT_EQ(differ, 0u) << name << ": normals that differ";
+    ASSERT_GT(fa->size(), 60u);
+    ASSERT_EQ(fa->size(), b->features.size()) << name;
+    EXPECT_EQ(fa->keypoints, b->features.keypoints) << name;
+    EXPECT_LT((fa->features - b->features.features).cwiseAbs().maxCoeff(), 1e-5f) << name;
+    // And the search the registration runs finds the same points.
+    uint32_t ia = 0, ib = 0;
+    float da = 0, db = 0;
+    ASSERT_TRUE(a.tree->NearestWithin(scan.xyz[100], 4.f, &ia, &da));
+    ASSERT_TRUE(b->surface.tree->NearestWithin(scan.xyz[100], 4.f, &ib, &db));
+    EXPECT_EQ(ia, ib);
+  }
+}
+
 TEST(SparseFpfh, MapOfTheOtherRecipeGetsItsFeaturesFromGeometry) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
   PlaceConfig legacy;

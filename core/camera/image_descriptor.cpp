@@ -8,6 +8,7 @@
 
 #include "camera/camera.h"
 #include "common/crc32.h"
+#include "learned/gemm.h"
 #include "learned/safetensors.h"
 
 namespace cairn {
@@ -57,6 +58,13 @@ Maps ConvStride2Relu(const Maps& in, const ImageDescriptorModel::Conv& conv) {
   out.c = static_cast<int>(conv.w.rows());
   out.h = ho;
   out.w = wo;
+  out.x.resize(conv.w.rows(), cols.cols());
+  if (nn::GemmAvx2Available()) {
+    nn::GemmAvx2(static_cast<int>(conv.w.rows()), static_cast<int>(cols.cols()), static_cast<int>(conv.w.cols()),
+                 conv.w.data(), static_cast<int>(conv.w.rows()), cols.data(), static_cast<int>(cols.rows()),
+                 out.x.data(), static_cast<int>(out.x.rows()), nn::Epilogue{conv.b.data(), /*relu=*/true});
+    return out;
+  }
   out.x.noalias() = conv.w * cols;
   out.x.colwise() += conv.b;
   out.x = out.x.cwiseMax(0.f);

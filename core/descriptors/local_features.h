@@ -39,6 +39,16 @@ struct FpfhConfig {
 //    normal_radius_m are not used (the cloud's voxel and neighbours are).
 Result<LocalFeatures> ComputeFpfh(const PointCloud& cloud, const FpfhConfig& config = {});
 Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& config = {});
+// PrepareGicpCloud(cloud, gicp), then ComputeSparseFpfh on it, in one pass
+// that searches fewer neighbourhoods: a point whose SPFH the keypoints need
+// takes its k nearest neighbours from the radius search the SPFH makes
+// anyway. The same cloud and features, unless neighbour distances tie.
+struct SurfaceFeatures {
+  GicpCloud surface;
+  LocalFeatures features;
+};
+Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, const GicpConfig& gicp,
+                                                    const FpfhConfig& config = {});
 
 // Blob: magic "LFX1", u16 count, u16 dim, count x 3 f32 keypoints, then
 // count x dim u8 features (unit vectors of non-negative histograms, x 255).

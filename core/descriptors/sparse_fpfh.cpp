@@ -15,8 +15,10 @@ namespace {
 constexpr int kBins = 11;  // per angle; 3 x 11 = 33, as PCL's FPFHSignature33
 using Histogram = Eigen::Matrix<float, 1, 3 * kBins>;
 
+// Truncation is floor for the values that are not clamped to bin 0, and
+// std::floor is a call into libm on plain x86-64 (SSE2).
 int Bin(float unit) {  // unit in [0, 1]
-  return std::clamp(static_cast<int>(std::floor(kBins * unit)), 0, kBins - 1);
+  return std::clamp(static_cast<int>(kBins * unit), 0, kBins - 1);
 }
 
 // atan2 to within 1e-5 rad (an odd minimax polynomial on [0, 1]): the angle
@@ -64,35 +66,53 @@ bool PairFeatures(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Ei
   return true;
 }
 
-}  // namespace
+using Hood = std::vector<std::pair<uint32_t, float>>;  // (index, squared distance)
+struct HoodView {  // a run of a Hood or of a flat buffer of them
+  const std::pair<uint32_t, float>*first, *last;
+  const std::pair<uint32_t, float>* begin() const { return first; }
+  const std::pair<uint32_t, float>* end() const { return last; }
+};
+HoodView View(const Hood& h) { return {h.data(), h.data() + h.size()}; }
 
-Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& c) {
-  LocalFeatures out;
-  out.features.resize(0, 3 * kBins);
-  if (surface.points.size() < 10 || surface.normals.size() != surface.points.size() || !surface.tree) return out;
+// The keypoints of a prepared or thinned surface and their neighbourhoods,
+// and which points those reach (positions only: normals not needed yet).
+struct KeypointHoods {
+  std::vector<Eigen::Vector3f> keys;
+  std::vector<Hood> hoods;
+  std::vector<char> reached;
+};
+
+KeypointHoods FindKeypointHoods(const GicpCloud& surface, const FpfhConfig& c) {
+  KeypointHoods out;
   const float r2max = c.max_radius_m * c.max_radius_m;
   std::vector<Eigen::Vector3f> cropped;
   cropped.reserve(surface.points.size());
   for (const auto& p : surface.points)
     if (p.head<2>().squaredNorm() <= r2max) cropped.push_back(p);
-  const std::vector<Eigen::Vector3f> keys = SelectKeypoints(cropped, c);
-  if (keys.empty()) return out;
+  out.keys = SelectKeypoints(cropped, c);
+  out.hoods.resize(out.keys.size());
+  out.reached.assign(surface.points.size(), 0);
+  for (size_t k = 0; k < out.keys.size(); ++k) {
+    surface.tree->Radius(out.keys[k], c.feature_radius_m, &out.hoods[k]);
+    for (const auto& [j, d2] : out.hoods[k]) out.reached[j] = 1;
+  }
+  return out;
+}
 
+// FPFH at the keypoints. hood_of(i) gives point i's neighbours within the
+// feature radius (a HoodView), for every needed point, in increasing i.
+template <class HoodOf>
+LocalFeatures FpfhAtKeypoints(const GicpCloud& surface, const KeypointHoods& kh, HoodOf&& hood_of) {
+  LocalFeatures out;
   const size_t n = surface.points.size();
   auto valid = [&](uint32_t i) { return surface.normals[i].squaredNorm() > 0.5f; };
-  // The keypoints' neighbourhoods, and the points whose SPFH they need.
-  std::vector<std::vector<std::pair<uint32_t, float>>> hoods(keys.size());
   std::vector<char> needed(n, 0);
-  for (size_t k = 0; k < keys.size(); ++k) {
-    surface.tree->Radius(keys[k], c.feature_radius_m, &hoods[k]);
-    for (const auto& [j, d2] : hoods[k]) needed[j] = valid(j);
-  }
+  for (uint32_t i = 0; i < n; ++i) needed[i] = kh.reached[i] && valid(i);
   // SPFH of every needed point. A pair's features do not depend on its
   // order and radius neighbourhoods are symmetric, so a pair of two needed
   // points is computed once, by the first, and counted in both histograms.
   std::vector<Histogram> spfh(n, Histogram::Zero());
   std::vector<int> pairs(n, 0);
-  std::vector<std::pair<uint32_t, float>> nn;
   auto pair_bins = [&](uint32_t a, uint32_t b, std::array<int, 3>* bins, bool* tie) {
     float f1, f2, f3;
     if (!PairFeatures(surface.points[a], surface.normals[a], surface.points[b], surface.normals[b], &f1, &f2, &f3, tie))
@@ -103,7 +123,7 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
   };
   for (uint32_t i = 0; i < n; ++i) {
     if (!needed[i]) continue;
-    surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
+    const HoodView nn = hood_of(i);
     Histogram& h = spfh[i];
     for (const auto& [j, d2] : nn) {
       if (j == i || !valid(j) || (needed[j] && j < i)) continue;
@@ -123,11 +143,11 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
     if (pairs[i] > 0) h *= 100.f / pairs[i];  // every pair with an earlier point is in by now
   }
 
-  out.features.resize(static_cast<Eigen::Index>(keys.size()), 3 * kBins);
+  out.features.resize(static_cast<Eigen::Index>(kh.keys.size()), 3 * kBins);
   Eigen::Index rows = 0;
-  for (size_t k = 0; k < keys.size(); ++k) {
+  for (size_t k = 0; k < kh.keys.size(); ++k) {
     Histogram acc = Histogram::Zero();
-    for (const auto& [j, d2] : hoods[k]) {
+    for (const auto& [j, d2] : kh.hoods[k]) {
       if (!needed[j] || pairs[j] == 0) continue;
       acc += spfh[j] / std::max(std::sqrt(d2), 0.05f);  // nearer neighbours count more
     }
@@ -139,9 +159,68 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
     const float norm = acc.norm();
     if (!std::isfinite(norm) || norm == 0.f) continue;
     out.features.row(rows++) = acc / norm;
-    out.keypoints.push_back(keys[k]);
+    out.keypoints.push_back(kh.keys[k]);
   }
   out.features.conservativeResize(rows, 3 * kBins);
+  return out;
+}
+
+bool Featurable(const GicpCloud& surface) {
+  return surface.points.size() >= 10 && surface.normals.size() == surface.points.size() && surface.tree;
+}
+
+LocalFeatures NoFeatures() {
+  LocalFeatures out;
+  out.features.resize(0, 3 * kBins);
+  return out;
+}
+
+}  // namespace
+
+Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& c) {
+  if (!Featurable(surface)) return NoFeatures();
+  const KeypointHoods kh = FindKeypointHoods(surface, c);
+  if (kh.keys.empty()) return NoFeatures();
+  Hood nn;
+  return FpfhAtKeypoints(surface, kh, [&](uint32_t i) {
+    surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
+    return View(nn);
+  });
+}
+
+Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, const GicpConfig& gicp,
+                                                    const FpfhConfig& c) {
+  SurfaceFeatures out{ThinGicpCloud(cloud, gicp), NoFeatures()};
+  GicpCloud& surface = out.surface;
+  const size_t n = surface.points.size(), k = static_cast<size_t>(gicp.covariance_neighbors);
+  // Keypoints and their neighbourhoods need positions only; then each point
+  // a neighbourhood reaches keeps its radius search for its SPFH and takes
+  // its k nearest from it, when the radius holds k (the k nearest of the
+  // whole cloud then lie inside it). Other points search their k nearest.
+  const KeypointHoods kh = n >= 10 ? FindKeypointHoods(surface, c) : KeypointHoods{};
+  std::vector<size_t> first(n + 1, 0);  // point i's kept neighbourhood: flat[first[i], first[i + 1])
+  Hood flat, nn;
+  std::vector<uint32_t> idx(k);
+  std::vector<float> d2(k);
+  for (uint32_t i = 0; i < n; ++i) {
+    first[i] = flat.size();
+    if (!kh.keys.empty() && kh.reached[i]) {
+      surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
+      flat.insert(flat.end(), nn.begin(), nn.end());
+      if (nn.size() >= k) {
+        std::partial_sort(nn.begin(), nn.begin() + static_cast<long>(k), nn.end(),
+                          [](const auto& a, const auto& b) { return a.second < b.second; });
+        for (size_t j = 0; j < k; ++j) idx[j] = nn[j].first;
+        EstimateSurface(&surface, i, idx.data(), k);
+        continue;
+      }
+    }
+    EstimateSurface(&surface, i, idx.data(), surface.tree->Knn(surface.points[i], k, idx.data(), d2.data()));
+  }
+  first[n] = flat.size();
+  if (!Featurable(surface) || kh.keys.empty()) return out;
+  out.features =
+      FpfhAtKeypoints(surface, kh, [&](uint32_t i) { return HoodView{flat.data() + first[i], flat.data() + first[i + 1]}; });
   return out;
 }
 

@@ -136,8 +136,7 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
       x.col(static_cast<Eigen::Index>(j)) << static_cast<float>(f.c * d.x() + f.s * d.y()),
           static_cast<float>(-f.s * d.x() + f.c * d.y()), static_cast<float>(d.z());
     }
-    nn::Dense(enc.l1, x, &h1);
-    nn::Relu(&h1);
+    nn::Dense(enc.l1, x, &h1, /*relu=*/true);
     nn::Dense(enc.l2, h1, &h2);
     for (size_t j = 0; j < n; ++j) {
       auto col = pooled.col(cell_of[start + j]);
@@ -146,8 +145,7 @@ EncodedCloud EncodeCloud(const LearnedModel& model, const std::vector<Eigen::Vec
   }
 
   Eigen::MatrixXf h3, feat;
-  nn::Dense(enc.l3, pooled, &h3);
-  nn::Relu(&h3);
+  nn::Dense(enc.l3, pooled, &h3, /*relu=*/true);
   nn::Dense(enc.l4, h3, &feat);
   feat = feat.array().tanh().matrix();
   out.features = feat.transpose();
@@ -202,8 +200,7 @@ std::vector<Eigen::Vector3f> DecodeLatent(const LearnedModel& model, const Laten
     h1.resize(grid_part.rows(), cols);
     for (Eigen::Index c = 0; c < static_cast<Eigen::Index>(n); ++c)
       h1.middleCols(c * m, m) = (grid_part.colwise() + cell_a.col(c)).cwiseMax(0.f);
-    nn::Dense(dec.a2, h1, &h2);
-    nn::Relu(&h2);
+    nn::Dense(dec.a2, h1, &h2, /*relu=*/true);
     nn::Dense(dec.a3, h2, &q1);
     nn::Dense(b1_q, q1, &h3);
     for (Eigen::Index c = 0; c < static_cast<Eigen::Index>(n); ++c) h3.middleCols(c * m, m).colwise() += cell_b.col(c);

@@ -5,6 +5,8 @@
 // (GemmAvx2Available, defined in learned_model.cpp: built without AVX2).
 #include "learned/gemm.h"
 
+#include <algorithm>
+
 #if defined(__x86_64__) && defined(__AVX2__) && defined(__FMA__)
 #include <immintrin.h>
 #define CAIRN_GEMM_AVX2 1
@@ -15,11 +17,20 @@ namespace cairn::nn {
 #ifdef CAIRN_GEMM_AVX2
 namespace {
 
-// One scalar element of C += X B (the blocks' edges).
-inline void Edge(int i, int j, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc) {
+// One scalar element of C = X B + bias (the blocks' edges).
+inline void Edge(int i, int j, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc,
+                 const Epilogue& e) {
   float s = 0.f;
   for (int p = 0; p < k; ++p) s += x[i + p * ldx] * b[p + j * ldb];
-  c[i + j * ldc] = s;
+  if (e.bias) s += e.bias[i];
+  c[i + j * ldc] = e.relu ? std::max(s, 0.f) : s;
+}
+
+// What the epilogue does to 8 finished accumulators of rows i..i+7: the
+// same single rounding as adding the bias afterwards.
+inline __m256 Finish(__m256 acc, const Epilogue& e, int i) {
+  if (e.bias) acc = _mm256_add_ps(acc, _mm256_loadu_ps(e.bias + i));
+  return e.relu ? _mm256_max_ps(acc, _mm256_setzero_ps()) : acc;
 }
 
 }  // namespace
@@ -27,7 +38,8 @@ inline void Edge(int i, int j, int k, const float* x, int ldx, const float* b, i
 // C = X B, all column-major. Blocks of 16 rows x 6 columns keep their 12
 // accumulators in registers while p runs over the depth: per p two loads of
 // X, six broadcasts of B and twelve FMAs.
-void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc) {
+void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc,
+              const Epilogue& e) {
   const int m16 = m - m % 16, n6 = n - n % 6;
   for (int j = 0; j < n6; j += 6) {
     for (int i = 0; i < m16; i += 16) {
@@ -58,15 +70,13 @@ void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int 
         c50 = _mm256_fmadd_ps(x0, bv, c50), c51 = _mm256_fmadd_ps(x1, bv, c51);
       }
       float* cj = c + i + static_cast<long>(j) * ldc;
-      _mm256_storeu_ps(cj, c00), _mm256_storeu_ps(cj + 8, c01), cj += ldc;
-      _mm256_storeu_ps(cj, c10), _mm256_storeu_ps(cj + 8, c11), cj += ldc;
-      _mm256_storeu_ps(cj, c20), _mm256_storeu_ps(cj + 8, c21), cj += ldc;
-      _mm256_storeu_ps(cj, c30), _mm256_storeu_ps(cj + 8, c31), cj += ldc;
-      _mm256_storeu_ps(cj, c40), _mm256_storeu_ps(cj + 8, c41), cj += ldc;
-      _mm256_storeu_ps(cj, c50), _mm256_storeu_ps(cj + 8, c51);
+      auto put = [&](__m256 lo, __m256 hi) {
+        _mm256_storeu_ps(cj, Finish(lo, e, i)), _mm256_storeu_ps(cj + 8, Finish(hi, e, i + 8)), cj += ldc;
+      };
+      put(c00, c01), put(c10, c11), put(c20, c21), put(c30, c31), put(c40, c41), put(c50, c51);
     }
     for (int i = m16; i < m; ++i)
-      for (int jj = 0; jj < 6; ++jj) Edge(i, j + jj, k, x, ldx, b, ldb, c, ldc);
+      for (int jj = 0; jj < 6; ++jj) Edge(i, j + jj, k, x, ldx, b, ldb, c, ldc, e);
   }
   for (int j = n6; j < n; ++j) {  // the last columns one at a time, still 16 rows a step
     const float* bj = b + static_cast<long>(j) * ldb;
@@ -78,9 +88,9 @@ void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int 
         c0 = _mm256_fmadd_ps(_mm256_loadu_ps(xp), bv, c0), c1 = _mm256_fmadd_ps(_mm256_loadu_ps(xp + 8), bv, c1);
       }
       float* cj = c + i + static_cast<long>(j) * ldc;
-      _mm256_storeu_ps(cj, c0), _mm256_storeu_ps(cj + 8, c1);
+      _mm256_storeu_ps(cj, Finish(c0, e, i)), _mm256_storeu_ps(cj + 8, Finish(c1, e, i + 8));
     }
-    for (int i = m16; i < m; ++i) Edge(i, j, k, x, ldx, b, ldb, c, ldc);
+    for (int i = m16; i < m; ++i) Edge(i, j, k, x, ldx, b, ldb, c, ldc, e);
   }
 }
 
@@ -185,7 +195,7 @@ float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay
   return Sum8(sum);
 }
 #else
-void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int) {}
+void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int, const Epilogue&) {}
 void SoftmaxColsAvx2(float*, int, int) {}
 float AnchorBiasAvx2(const float*, const float*, int, float, float, float, float*) { return 0.f; }
 #endif

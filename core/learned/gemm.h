@@ -7,9 +7,17 @@ namespace cairn::nn {
 // True when this CPU runs GemmAvx2 (AVX2 and FMA, and a build for x86-64).
 bool GemmAvx2Available();
 
-// C[m x n] = X[m x k] B[k x n], column-major with leading dimensions ldx,
-// ldb, ldc. Only when GemmAvx2Available().
-void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc);
+// Applied to each finished element of C, in the kernel, where a separate
+// pass over C would read it back from memory: + bias[row], then max(., 0).
+struct Epilogue {
+  const float* bias = nullptr;  // m floats, or none
+  bool relu = false;
+};
+
+// C[m x n] = X[m x k] B[k x n] (then the epilogue), column-major with
+// leading dimensions ldx, ldb, ldc. Only when GemmAvx2Available().
+void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc,
+              const Epilogue& epilogue = {});
 
 // Softmax down each of `cols` contiguous columns of `rows` floats, in place
 // (exp to within 2 ulp of libm's). Only when GemmAvx2Available().

@@ -12,16 +12,19 @@ namespace cairn::nn {
 
 using ConstRef = Eigen::Ref<const Eigen::MatrixXf>;
 
-// y = w x + b (the product as Product's: the AVX2 kernel where the CPU has it).
-inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y) {
+// y = w x + b, then max(y, 0) with relu (the product as Product's: the AVX2
+// kernel where the CPU has it, which adds the bias and clamps as it stores).
+inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y, bool relu = false) {
   y->resize(l.w.rows(), x.cols());
-  if (l.w.size() > 0 && x.size() > 0 && GemmAvx2Available())
+  if (l.w.size() > 0 && x.size() > 0 && GemmAvx2Available()) {
     GemmAvx2(static_cast<int>(l.w.rows()), static_cast<int>(x.cols()), static_cast<int>(l.w.cols()), l.w.data(),
              static_cast<int>(l.w.rows()), x.data(), static_cast<int>(x.outerStride()), y->data(),
-             static_cast<int>(y->rows()));
-  else
-    y->noalias() = l.w * x;
+             static_cast<int>(y->rows()), Epilogue{l.b.data(), relu});  // l.b: w.rows() floats, checked at load
+    return;
+  }
+  y->noalias() = l.w * x;
   y->colwise() += l.b;
+  if (relu) y->array() = y->array().max(0.f);
 }
 
 // c = x b: the AVX2 kernel where the CPU has it (this build targets plain

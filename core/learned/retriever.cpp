@@ -246,18 +246,15 @@ Eigen::MatrixXf TokenFeatures(const LearnedModel& model, const RowMatrixXf& toke
   // T-Net: x' = x (I + T), i.e. per column x + T^T x. t4's output viewed as a
   // row-major [din, din] T is, read column-major, T^T.
   Eigen::MatrixXf h1, h2, g, t, xt, m1, m2, tok;
-  nn::Dense(r.t1, x, &h1);
-  nn::Relu(&h1);
+  nn::Dense(r.t1, x, &h1, /*relu=*/true);
   nn::Dense(r.t2, h1, &h2);
   const Eigen::VectorXf pooled = h2.rowwise().maxCoeff().cwiseMax(0.f);  // ReLU then max over tokens
-  nn::Dense(r.t3, pooled, &g);
-  nn::Relu(&g);
+  nn::Dense(r.t3, pooled, &g, /*relu=*/true);
   nn::Dense(r.t4, g, &t);
   const Eigen::Map<const Eigen::MatrixXf> t_transposed(t.data(), din, din);
   xt = x;
   xt.noalias() += t_transposed * x;
-  nn::Dense(r.m1, xt, &m1);
-  nn::Relu(&m1);
+  nn::Dense(r.m1, xt, &m1, /*relu=*/true);
   nn::Dense(r.m2, m1, &m2);
   nn::LayerNormCols(r.m_ln, m2, &tok);
   return tok;

@@ -265,14 +265,23 @@ Result<QueryFeatures> ComputeQueryFeatures(const PointCloud& scan, const PlaceCo
   const float r2 = config.query_radius_m * config.query_radius_m;
   for (size_t i = 0; i < thin.size(); ++i)
     if (thin.xyz[i].head<2>().squaredNorm() <= r2) near.push_back(thin.xyz[i], thin.intensity[i]);
-  q.gicp = PrepareGicpCloud(near, config.gicp);
-  lap(q.times.registration_source_ms);
-  if (with_local_features) {
-    auto f = ComputeLocalFeatures(thin, config, &q.gicp);
-    if (!f) return MakeError(f.error());
-    q.features = std::move(f).value();
+  if (with_local_features && FeaturesOnRegistrationCloud(config)) {
+    // Both from one pass, timed as local features.
+    auto both = ComputeRegistrationCloudAndFeatures(near, config);
+    if (!both) return MakeError(both.error());
+    q.gicp = std::move(both->surface);
+    q.features = std::move(both->features);
+    lap(q.times.local_features_ms);
+  } else {
+    q.gicp = PrepareGicpCloud(near, config.gicp);
+    lap(q.times.registration_source_ms);
+    if (with_local_features) {
+      auto f = ComputeLocalFeatures(thin, config, &q.gicp);
+      if (!f) return MakeError(f.error());
+      q.features = std::move(f).value();
+    }
+    lap(q.times.local_features_ms);
   }
-  lap(q.times.local_features_ms);
   return q;
 }
 

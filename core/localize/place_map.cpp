@@ -176,10 +176,24 @@ Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceC
   if (config.local_features == kFpfhKind) return ComputeFpfh(cloud, config.fpfh);
   if (config.local_features != kFpfhSparseKind)
     return MakeError("unknown local feature recipe '" + config.local_features + "'; use fpfh_sparse or fpfh");
-  if (prepared && config.sparse_surface_voxel_m == config.gicp.voxel_m) return ComputeSparseFpfh(*prepared, config.fpfh);
+  if (prepared && FeaturesOnRegistrationCloud(config)) return ComputeSparseFpfh(*prepared, config.fpfh);
   GicpConfig surface = config.gicp;
   surface.voxel_m = config.sparse_surface_voxel_m;
   return ComputeSparseFpfh(PrepareGicpCloud(cloud, surface), config.fpfh);
+}
+
+bool FeaturesOnRegistrationCloud(const PlaceConfig& config) {
+  return config.local_features == kFpfhSparseKind && config.sparse_surface_voxel_m == config.gicp.voxel_m;
+}
+
+Result<SurfaceFeatures> ComputeRegistrationCloudAndFeatures(const PointCloud& cloud, const PlaceConfig& config) {
+  if (FeaturesOnRegistrationCloud(config))
+    return ComputeSurfaceAndSparseFpfh(cloud, config.gicp, config.fpfh);
+  SurfaceFeatures out{PrepareGicpCloud(cloud, config.gicp), {}};
+  auto f = ComputeLocalFeatures(cloud, config, &out.surface);
+  if (!f) return MakeError(f.error());
+  out.features = std::move(f).value();
+  return out;
 }
 
 Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointCloud& cloud, const PlaceConfig& config,
@@ -200,12 +214,12 @@ Result<SubmapDescriptors, DescriptorError> ComputeSubmapDescriptors(const PointC
   out.descriptors[kScanContextKind] = SerializeScanContext(sc, config.scan_context.max_radius_m);
   // The registration target a query's pose prior loads; fpfh_sparse's
   // features are computed on the same cloud.
-  const GicpCloud target = PrepareGicpCloud(cloud, config.gicp);
+  auto target = ComputeRegistrationCloudAndFeatures(cloud, config);
+  if (!target) return MakeError(target.error());
   // Without it (SerializeGicpCloud's one failure) queries prepare the target from the geometry.
-  if (auto blob = SerializeGicpCloud(target, config.gicp.voxel_m)) out.local_features[kRegistrationKind] = *blob;
-  auto f = ComputeLocalFeatures(cloud, config, &target);
-  if (!f) return MakeError(f.error());
-  out.local_features[config.local_features] = SerializeLocalFeatures(*f);
+  if (auto blob = SerializeGicpCloud(target->surface, config.gicp.voxel_m))
+    out.local_features[kRegistrationKind] = *blob;
+  out.local_features[config.local_features] = SerializeLocalFeatures(target->features);
   if (config.learned) {
     // The compressed representation and the descriptor computed from it.
     LatentCloud latent =

@@ -130,6 +130,13 @@ QueryCloudConfig QueryCloud(const PlaceConfig& config);
 // voxel matches).
 Result<LocalFeatures> ComputeLocalFeatures(const PointCloud& cloud, const PlaceConfig& config,
                                            const GicpCloud* prepared = nullptr);
+// Whether the local features are computed on the registration cloud
+// (fpfh_sparse with its surface voxel equal to the registration voxel).
+bool FeaturesOnRegistrationCloud(const PlaceConfig& config);
+// A cloud's registration cloud (PrepareGicpCloud with config.gicp) and its
+// local features computed on it, in one pass where FeaturesOnRegistrationCloud
+// (ComputeSurfaceAndSparseFpfh); the same as the two calls.
+Result<SurfaceFeatures> ComputeRegistrationCloudAndFeatures(const PointCloud& cloud, const PlaceConfig& config);
 
 // Descriptor and local-feature blobs of one submap cloud (in its own frame),
 // computed at ingest and stored with the submap. travel_yaw_rad is the

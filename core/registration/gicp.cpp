@@ -31,34 +31,44 @@ Eigen::Matrix3f PlaneCovariance(const Eigen::Vector3f& n) {
   return Eigen::Matrix3f::Identity() - (1.f - kPlaneSpread) * n * n.transpose();
 }
 
-GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
+GicpCloud ThinGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
   GicpCloud out;
   out.points = VoxelDownsample(cloud, config.voxel_m).xyz;
   out.tree = std::make_unique<KdTree3>(out.points);
+  out.covariances.assign(out.points.size(), Eigen::Matrix3f::Identity());  // PlaneCovariance of a zero normal
+  out.normals.assign(out.points.size(), Eigen::Vector3f::Zero());
+  return out;
+}
+
+void EstimateSurface(GicpCloud* c, size_t i, const uint32_t* idx, size_t n) {
+  Eigen::Vector3f mean = Eigen::Vector3f::Zero();
+  for (size_t j = 0; j < n; ++j) mean += c->points[idx[j]];
+  mean /= std::max<size_t>(n, 1);
+  Eigen::Matrix3f cov = Eigen::Matrix3f::Zero();
+  for (size_t j = 0; j < n; ++j) {
+    const Eigen::Vector3f d = c->points[idx[j]] - mean;
+    cov += d * d.transpose();
+  }
+  // Plane regularisation (GICP): keep the frame of the local surface and
+  // replace its spread by (1, 1, eps), so every point acts as a small plane.
+  if (n >= 3) {
+    // The closed form in double: a fifth of the iterative solver's time,
+    // and as exact for the smallest eigenvector of a flat neighbourhood.
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es;
+    es.computeDirect(cov.cast<double>());
+    const Eigen::Vector3f normal = es.eigenvectors().col(0).cast<float>();
+    c->normals[i] = normal.dot(c->points[i]) > 0.f ? -normal : normal;  // towards the sensor at the origin
+  }
+  c->covariances[i] = PlaneCovariance(c->normals[i]);  // as a stored cloud's (gicp_blob.h)
+}
+
+GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config) {
+  GicpCloud out = ThinGicpCloud(cloud, config);
   const size_t k = static_cast<size_t>(config.covariance_neighbors);
   std::vector<uint32_t> idx(k);
   std::vector<float> d2(k);
-  out.covariances.resize(out.points.size());
-  out.normals.assign(out.points.size(), Eigen::Vector3f::Zero());
-  for (size_t i = 0; i < out.points.size(); ++i) {
-    const size_t n = out.tree->Knn(out.points[i], k, idx.data(), d2.data());
-    Eigen::Vector3f mean = Eigen::Vector3f::Zero();
-    for (size_t j = 0; j < n; ++j) mean += out.points[idx[j]];
-    mean /= std::max<size_t>(n, 1);
-    Eigen::Matrix3f cov = Eigen::Matrix3f::Zero();
-    for (size_t j = 0; j < n; ++j) {
-      const Eigen::Vector3f d = out.points[idx[j]] - mean;
-      cov += d * d.transpose();
-    }
-    // Plane regularisation (GICP): keep the frame of the local surface and
-    // replace its spread by (1, 1, eps), so every point acts as a small plane.
-    if (n >= 3) {
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es(cov);
-      const Eigen::Vector3f normal = es.eigenvectors().col(0);
-      out.normals[i] = normal.dot(out.points[i]) > 0.f ? -normal : normal;  // towards the sensor at the origin
-    }
-    out.covariances[i] = PlaneCovariance(out.normals[i]);  // as a stored cloud's (gicp_blob.h)
-  }
+  for (size_t i = 0; i < out.points.size(); ++i)
+    EstimateSurface(&out, i, idx.data(), out.tree->Knn(out.points[i], k, idx.data(), d2.data()));
   return out;
 }
 

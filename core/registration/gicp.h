@@ -40,6 +40,12 @@ struct GicpCloud {
   std::unique_ptr<KdTree3> tree;
 };
 GicpCloud PrepareGicpCloud(const PointCloud& cloud, const GicpConfig& config = {});
+// PrepareGicpCloud's two steps, for a caller that searches neighbourhoods
+// of its own on the same cloud (ComputeSurfaceAndSparseFpfh): the thinned
+// points and their tree (normals zero, covariances identity), then point
+// i's normal and covariance from its n nearest neighbours, nearest first.
+GicpCloud ThinGicpCloud(const PointCloud& cloud, const GicpConfig& config);
+void EstimateSurface(GicpCloud* cloud, size_t i, const uint32_t* neighbours, size_t n);
 // The plane-regularised covariance of a point whose surface normal is n:
 // spread 1 in the plane, kPlaneSpread along n; identity for n = 0 (fewer
 // than 3 neighbours).
