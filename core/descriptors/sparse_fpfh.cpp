@@ -43,10 +43,11 @@ float BinAtan2(float y, float x) {
 bool PairFeatures(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Eigen::Vector3f& p2,
                   const Eigen::Vector3f& n2, float* f1, float* f2, float* f3, bool* tie = nullptr) {
   Eigen::Vector3f dp = p2 - p1;
-  const float len = dp.norm();
-  if (len == 0.f) return false;
+  const float len2 = dp.squaredNorm();
+  if (len2 == 0.f) return false;
+  const float inv_len = 1.f / std::sqrt(len2);
   Eigen::Vector3f a = n1, b = n2;
-  const float angle1 = n1.dot(dp) / len, angle2 = n2.dot(dp) / len;
+  const float angle1 = n1.dot(dp) * inv_len, angle2 = n2.dot(dp) * inv_len;
   if (tie) *tie = std::abs(angle1) == std::abs(angle2);
   // acos falls as its argument rises: acos|a1| > acos|a2| exactly when |a1| < |a2|.
   if (std::abs(angle1) < std::abs(angle2)) {
@@ -56,13 +57,15 @@ bool PairFeatures(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Ei
   } else {
     *f3 = angle1;
   }
-  Eigen::Vector3f v = dp.cross(a);
-  const float vn = v.norm();
-  if (vn == 0.f) return false;
-  v /= vn;
-  const Eigen::Vector3f w = a.cross(v);
-  *f2 = v.dot(b);
-  *f1 = BinAtan2(w.dot(b), a.dot(b));
+  // v = dp x a and w = a x v, both left unnormalised: f2 is v's unit vector
+  // dotted with b, and atan2 does not change when both of its arguments are
+  // scaled by |v| (one division instead of four).
+  const Eigen::Vector3f v = dp.cross(a);
+  const float vn2 = v.squaredNorm();
+  if (vn2 == 0.f) return false;
+  const float vn = std::sqrt(vn2);
+  *f2 = v.dot(b) / vn;
+  *f1 = BinAtan2(a.cross(v).dot(b), a.dot(b) * vn);
   return true;
 }
 
