@@ -134,6 +134,46 @@ TEST(SimRoute, BentStreetsCurveGentlyAndKeepTheirLength) {
   }
 }
 
+// A generated drive with attitude rolls and pitches as the Boreas drives
+// log (the median of |roll| and |pitch| near 0.7 deg, none beyond the
+// waves' bound), positions untouched, each seed its own way.
+TEST(SimRoute, AttitudeRollsAndPitchesLikeARealDrive) {
+  GeneratedRouteConfig g;
+  g.length_m = 2000;
+  const auto level = GenerateRoute(g);
+  auto tilts = [&](uint64_t seed, std::vector<double>* roll, std::vector<double>* pitch) {
+    CarryConfig c;
+    c.attitude_deg = 1.5;
+    c.seed = seed;
+    const auto driven = Carry(level, c);
+    EXPECT_EQ(driven.size(), level.size());
+    for (size_t i = 0; i < driven.size(); ++i) {
+      EXPECT_LT((driven[i].pose.translation() - level[i].pose.translation()).norm(), 1e-9);
+      const Eigen::Matrix3d r = level[i].pose.linear().transpose() * driven[i].pose.linear();
+      roll->push_back(std::atan2(r(2, 1), r(2, 2)) * 180 / M_PI);
+      pitch->push_back(-std::asin(std::clamp(r(2, 0), -1.0, 1.0)) * 180 / M_PI);
+    }
+  };
+  auto median_abs = [](std::vector<double> v) {
+    for (double& x : v) x = std::abs(x);
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  std::vector<double> r1, p1, r2, p2;
+  tilts(1, &r1, &p1);
+  tilts(2, &r2, &p2);
+  for (const auto* v : {&r1, &p1, &r2, &p2}) {
+    EXPECT_GT(median_abs(*v), 0.4);
+    EXPECT_LT(median_abs(*v), 1.2);
+    for (double x : *v) ASSERT_LE(std::abs(x), 2.25 + 1e-9);
+  }
+  double differ = 0;
+  for (size_t i = 0; i < r1.size(); ++i) differ = std::max(differ, std::abs(r1[i] - r2[i]));
+  EXPECT_GT(differ, 0.5) << "two drives roll the same way";
+  const auto unchanged = Carry(level, CarryConfig{});
+  for (size_t i = 0; i < level.size(); ++i) ASSERT_TRUE(unchanged[i].pose.isApprox(level[i].pose));
+}
+
 TEST(SimRoute, BoreasSessionsShareOrigin) {
   const std::string a = "boreas_2session_poses/boreas-2021-08-05-13-34/applanix/lidar_poses.csv";
   const std::string b = "boreas_2session_poses/boreas-2021-09-02-11-42/applanix/lidar_poses.csv";

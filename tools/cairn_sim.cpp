@@ -119,6 +119,10 @@ void AddRouteOptions(CLI::App* app, RouteArgs& a) {
   app->add_option("--lateral-offset-m", a.lateral_m,
                   "drive this far left (+) or right (-) of the route, another lane (road half width 5.5 m)");
   app->add_flag("--reverse", a.reverse, "drive the route in the opposite direction");
+  app->add_option("--attitude-deg", a.carry.attitude_deg,
+                  "generated route: the vehicle rolls and pitches slowly by about this much (camber, grade, "
+                  "suspension; 1.5 is what the Boreas drives log), its own waves per session")
+      ->check(CLI::Range(0.0, 10.0));
 }
 
 }  // namespace
@@ -233,6 +237,10 @@ int main(int argc, char** argv) {
       preset_cfg->fov_deg = plat->fov_deg;
       if (plat->crop_range_m > 0) preset_cfg->crop_range_m = plat->crop_range_m;
     }
+    if (ga.carry.attitude_deg > 0 && ga.generate_m <= 0)
+      return Fail("--attitude-deg needs --generate-route (a Boreas route logs its own roll and pitch)");
+    if (!plat->world.small_spaces && ga.carry.attitude_deg > 0)
+      ga.carry.seed = Hash(seed, 0xa771ull, session_index);  // each drive rolls and pitches its own way
     ga.world_step_m = wc.route_step_m;
     // Parked cars start ~2 m inside the curb; a footpath has only itself.
     const double free_m = wc.road_half_width_m - (wc.small_spaces ? 0.4 : 2.0);

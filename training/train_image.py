@@ -102,15 +102,44 @@ class ImageNet(nn.Module):
         return F.normalize(self.fc(x), dim=1)
 
 
-def augment(x, gen):
+def augment(x, gen, roll_deg=0.0, zoom=0.0):
     b = x.shape[0]
     u = lambda lo, hi, *shape: torch.rand(*shape, generator=gen) * (hi - lo) + lo  # noqa: E731
+    if roll_deg > 0 or zoom > 0:  # a camera rolled and zoomed a little, as a tilted or other mount sees
+        a = torch.deg2rad(u(-roll_deg, roll_deg, b))
+        k = 1.0 / u(1.0, 1.0 + zoom, b)
+        theta = torch.stack([torch.stack([k * torch.cos(a), -k * torch.sin(a) * H / W, torch.zeros(b)], 1),
+                             torch.stack([k * torch.sin(a) * W / H, k * torch.cos(a), torch.zeros(b)], 1)], 1)
+        grid = F.affine_grid(theta, list(x.shape), align_corners=False)
+        x = F.grid_sample(x, grid, padding_mode="border", align_corners=False)
     x = (x * u(0.6, 1.4, b, 3, 1, 1) + u(-60, 60, b, 3, 1, 1)).clamp(0, 255)
     x = 255 * (x / 255) ** u(0.6, 1.6, b, 1, 1, 1)
     dy, dx = (int(v) for v in torch.randint(-4, 5, (2,), generator=gen))
     x = torch.roll(x, (dy, int(dx * 1.5)), (2, 3))
     x = x + torch.randn(x.shape, generator=gen) * 4
     return standardise(x)
+
+
+def mine_hardest(net, x_all, anchors, far):
+    """Per anchor, the anchor of another place (far) whose descriptor is most alike."""
+    net.eval()
+    with torch.no_grad():
+        z = torch.cat([net(standardise(x_all[anchors[k:k + 256]])) for k in range(0, len(anchors), 256)])
+    net.train()
+    sim = (z @ z.T).masked_fill(~far, -2.0)
+    return sim.argmax(1).numpy()  # indices into anchors
+
+
+def hard_batches(rng, anchors, hardest):
+    """Anchors in an order where each view is followed by its hardest other place, so that both mostly
+    land in one batch, each the other's in-batch negative."""
+    order, used = [], np.zeros(len(anchors), bool)
+    for i in rng.permutation(len(anchors)):
+        for j in (i, hardest[i]):
+            if not used[j]:
+                used[j] = True
+                order.append(j)
+    return anchors[np.array(order)]
 
 
 def recall(net, map_views, queries):
@@ -135,6 +164,12 @@ def main():
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--temperature", type=float, default=0.07)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--hard-from", type=int, default=0,
+                    help="from this epoch on (0: never), batches pair each view with the view of another place "
+                         "(beyond 25 m) the network finds most alike, re-mined every --hard-every epochs")
+    ap.add_argument("--hard-every", type=int, default=5)
+    ap.add_argument("--roll-deg", type=float, default=0.0, help="augmentation: roll within +-this many degrees")
+    ap.add_argument("--zoom", type=float, default=0.0, help="augmentation: zoom in by up to this fraction")
     ap.add_argument("--validate", nargs=3, metavar=("MAP", "Q1", "Q2"))
     ap.add_argument("--golden", nargs=2, metavar=("IMAGE", "JSON"), help="write this image's descriptor")
     a = ap.parse_args()
@@ -167,13 +202,18 @@ def main():
     opt = torch.optim.Adam(net.parameters(), a.lr)
     steps = a.epochs * (len(anchors) // a.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=max(1, steps), pct_start=0.1)
+    far_anchors = torch.from_numpy(~near[np.ix_(anchors, anchors)])
+    hardest = None
     for ep in range(a.epochs):
-        perm = rng.permutation(anchors)
+        if a.hard_from and ep + 1 >= a.hard_from and (ep + 1 - a.hard_from) % a.hard_every == 0:
+            hardest = mine_hardest(net, x_all, anchors, far_anchors)
+        perm = rng.permutation(anchors) if hardest is None else hard_batches(rng, anchors, hardest)
         total = 0.0
         for k in range(0, len(perm) - a.batch + 1, a.batch):
             anc = perm[k:k + a.batch]
             pos_i = np.array([rng.choice(np.where(positive[i])[0]) for i in anc])
-            za, zp = net(augment(x_all[anc], gen)), net(augment(x_all[pos_i], gen))
+            za = net(augment(x_all[anc], gen, a.roll_deg, a.zoom))
+            zp = net(augment(x_all[pos_i], gen, a.roll_deg, a.zoom))
             logits = za @ zp.T / a.temperature
             same = torch.from_numpy(near[anc][:, pos_i]) & ~torch.eye(len(anc), dtype=torch.bool)
             loss = F.cross_entropy(logits.masked_fill(same, -1e4), torch.arange(len(anc)))

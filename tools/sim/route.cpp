@@ -171,11 +171,21 @@ std::vector<StampedPose> Carry(std::vector<StampedPose> route, const CarryConfig
   const double ph_roll = Uniform(Hash(c.seed, 0xca2ull), 0, 2 * M_PI);
   const double ph_yaw = Uniform(Hash(c.seed, 0xca3ull), 0, 2 * M_PI);
   const int64_t t0 = route.front().time_ns;
-  for (StampedPose& sp : route) {
+  const std::vector<double> travelled = TravelledDistance(route);
+  // The attitude's waves: wavelengths in metres, phases per axis and wave.
+  const double waves_m[3] = {41.0, 97.0, 251.0};
+  auto attitude = [&](uint64_t axis, double s) {
+    double a = 0.0;
+    for (uint64_t k = 0; k < 3; ++k)
+      a += std::sin(2 * M_PI * s / waves_m[k] + Uniform(Hash(c.seed, 0xa771ull + axis, k), 0, 2 * M_PI));
+    return 0.5 * c.attitude_deg * a;
+  };
+  for (size_t i = 0; i < route.size(); ++i) {
+    StampedPose& sp = route[i];
     const double w = 2 * M_PI * c.step_hz * (sp.time_ns - t0) * 1e-9;
-    const double pitch = (c.pitch_deg + c.sway_deg * std::sin(w + ph_pitch)) * deg;
+    const double pitch = (c.pitch_deg + c.sway_deg * std::sin(w + ph_pitch) + attitude(0, travelled[i])) * deg;
     // Roll and yaw sway once per stride (two steps).
-    const double roll = (c.roll_deg + 0.6 * c.sway_deg * std::sin(0.5 * w + ph_roll)) * deg;
+    const double roll = (c.roll_deg + 0.6 * c.sway_deg * std::sin(0.5 * w + ph_roll) + attitude(1, travelled[i])) * deg;
     const double yaw = c.yaw_sway_deg * std::sin(0.5 * w + ph_yaw) * deg;
     const Eigen::Matrix3d tilt = (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
                                   Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *

@@ -65,7 +65,12 @@ struct CarryConfig {
   double yaw_sway_deg = 0.0;               // heading wobble about the direction of travel
   double step_hz = 1.8;                    // gait frequency
   double bob_m = 0.0;                      // vertical bounce
-  uint64_t seed = 1;                       // phases of the gait
+  // A vehicle's slow roll and pitch (camber, grade, suspension) over the
+  // distance driven: per axis three waves of 40-250 m with random phases,
+  // each of half this amplitude. 1.5 gives what the two Boreas drives
+  // log (|roll| and |pitch| median 0.7-0.8 deg, p95 1.8-2.2).
+  double attitude_deg = 0.0;
+  uint64_t seed = 1;  // phases of the gait and of the attitude
 };
 
 // The route as a carried sensor follows it: positions stay on the route
