@@ -10,12 +10,14 @@
 # (the LiDAR answer checked by the camera); then bench_camera's latency per
 # 1280x960 JPEG. Rendering takes about 30 minutes on 2 cores (once: OUTDIR/sim
 # is reused), the evaluation about 10.
-# --validation: the camera path's validation town instead, where its settings
-# are chosen (never on the benchmark): a generated 4 km town with bent streets
-# (world seed 78, which no benchmark or training uses) mapped and revisited the
-# same way (HDL-64E day map with rear keyframes; OS1-64 dusk and HDL-64E
-# overcast revisits in a changed world). About 20 minutes of rendering, 2 of
-# evaluation; extra arguments go to cairn-eval (e.g. --camera-ratio 0.85).
+# --validation: the camera path's two validation towns instead, where its
+# settings are chosen (never on the benchmark): generated 4 km towns with bent
+# streets (world seeds 78 and 82, which no benchmark or training uses) mapped
+# and revisited the same way (HDL-64E day map with rear keyframes; OS1-64 dusk
+# and HDL-64E overcast revisits in a changed world). Town 78 drives level; town
+# 82 rolls and pitches by a degree or two as the Boreas drives do. About 35
+# minutes of rendering, 5 of evaluation; extra arguments go to cairn-eval (e.g.
+# --camera-ratio 0.85).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:?usage: scripts/eval-camera.sh OUTDIR [--validation [cairn-eval args]]}
@@ -41,14 +43,19 @@ mkdir -p "$OUT/sim"
 gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --threads 2; }
 if [ "${1:-}" = "--validation" ]; then
   shift
-  V=(--generate-route 4000 --bend-deg 20 --seed 78)
-  gen "$OUT/sim/val-map" "${V[@]}" --session-index 0 --lighting day --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
-  gen "$OUT/sim/val-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
-  gen "$OUT/sim/val-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2
-  build/tools/cairn-eval --benchmark val-camera --database "$OUT/sim/val-map" --query "$OUT/sim/val-q1" \
-    --query "$OUT/sim/val-q2" --map "$OUT/val-camera-map-$TAG.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${IMG[@]}" \
-    --descriptors scan_context --variants trigger --out "$OUT" --dump-priors "$OUT/val-camera-priors.csv" \
-    --dump-candidates "$OUT/val-camera-candidates.csv" "$@" | tee "$OUT/val-camera.md"
+  # Town val: level drives (seed 78); town val82: drives that roll and pitch
+  # as the Boreas drives do (seed 82, --attitude-deg 1.5).
+  for town in val val82; do
+    V=(--generate-route 4000 --bend-deg 20 --seed 78)
+    [ $town = val82 ] && V=(--generate-route 4000 --bend-deg 20 --seed 82 --attitude-deg 1.5)
+    gen "$OUT/sim/$town-map" "${V[@]}" --session-index 0 --lighting day --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
+    gen "$OUT/sim/$town-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
+    gen "$OUT/sim/$town-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2
+    build/tools/cairn-eval --benchmark $town-camera --database "$OUT/sim/$town-map" --query "$OUT/sim/$town-q1" \
+      --query "$OUT/sim/$town-q2" --map "$OUT/$town-camera-map-$TAG.db" --query-every-m 40 --camera --vocabulary "$VOCAB" "${IMG[@]}" \
+      --descriptors scan_context --variants trigger --out "$OUT" --dump-priors "$OUT/$town-camera-priors.csv" \
+      --dump-candidates "$OUT/$town-camera-candidates.csv" "$@" | tee "$OUT/$town-camera.md"
+  done
   echo "eval-camera.sh --validation: done in $(( $(date +%s) - start )) s"
   exit 0
 fi

@@ -6,9 +6,11 @@
 # streets, world seed 77, the sessions of scripts/train-vocab.sh, reused when
 # WORKDIR is its folder) and a town of bent streets (seed 79, a view every
 # 5 m, the day drive with a rear camera and the dusk drive the other way, so
-# that rear keyframes meet vehicles driving either way). Chosen on the camera
-# validation town (scripts/eval-camera.sh VAL --validation, seed 78). About
-# 31 minutes on 2 cores (simulation 25, training 6). Writes the manifest and the
+# that rear keyframes meet vehicles driving either way). The towns are level,
+# so the camera's roll (+-3 deg) and zoom (up to 10%) are randomised. Chosen on
+# the camera validation towns (scripts/eval-camera.sh VAL --validation: seed 78,
+# level, and seed 82, rolling and pitching as the Boreas drives do). About
+# 35 minutes on 2 cores (simulation 25, training 9). Writes the manifest and the
 # golden descriptor of the C++ parity test (tests/test_image_descriptor.cpp).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,5 +22,6 @@ mkdir -p "$WORK"
 render_vocab_town "$WORK"
 render_bent_town "$WORK"
 /usr/bin/python3 training/train_image.py --sessions "$WORK"/train0 "$WORK"/train1 "$WORK"/train2 "$WORK"/t79a \
-  "$WORK"/t79b "$WORK"/t79c --out models/cairn-image.safetensors --manifest models/manifest-cairn-image.json \
+  "$WORK"/t79b "$WORK"/t79c --roll-deg 3 --zoom 0.1 --out models/cairn-image.safetensors \
+  --manifest models/manifest-cairn-image.json \
   --golden ../shared/data/tum_fr2_5frames/rgb/1311878194.338155.png models/cairn-image-golden.json "$@"

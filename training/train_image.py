@@ -8,7 +8,9 @@ Sessions are simulated drives in KITTI layout (image_2/ and optionally image_rea
 poses.txt, calib.txt), the same towns under other light. A training pair is one
 view and a view of the same place from another session (within 6 m, facing within
 30 degrees); the other views of the batch farther than 25 m are its negatives
-(InfoNCE). Exposure, white balance, gamma, noise and a small shift are randomised.
+(InfoNCE). Exposure, white balance, gamma, noise and a small shift are randomised, and
+with --roll-deg / --zoom the camera's roll and zoom (the training towns are level; real
+drives roll and pitch by a degree or two).
 The network is what core/camera/image_descriptor.cpp runs: four 3x3 stride-2
 convolutions with ReLU on a 128 x 96 RGB thumbnail standardised per channel, an
 average pool onto 2 x 3 cells, a linear layer to 256, unit length.
@@ -243,7 +245,8 @@ def main():
             digest = hashlib.sha256(f.read()).hexdigest()
         manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
                         "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
-                        temperature=a.temperature, seed=a.seed, views=len(ims),
+                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom,
+                        hard_from=a.hard_from, views=len(ims),
                         sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])
         if val:
             manifest["validation_recall_at_1_5_10_25"] = recall(net, *val)
