@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <span>
 
 #include "descriptors/keypoints.h"
 #include "descriptors/local_features.h"
@@ -70,12 +71,7 @@ bool PairFeatures(const Eigen::Vector3f& p1, const Eigen::Vector3f& n1, const Ei
 }
 
 using Hood = std::vector<std::pair<uint32_t, float>>;  // (index, squared distance)
-struct HoodView {  // a run of a Hood or of a flat buffer of them
-  const std::pair<uint32_t, float>*first, *last;
-  const std::pair<uint32_t, float>* begin() const { return first; }
-  const std::pair<uint32_t, float>* end() const { return last; }
-};
-HoodView View(const Hood& h) { return {h.data(), h.data() + h.size()}; }
+using HoodView = std::span<const std::pair<uint32_t, float>>;  // a Hood, or a run of a flat buffer of them
 
 // The keypoints of a prepared or thinned surface and their neighbourhoods,
 // and which points those reach (positions only: normals not needed yet).
@@ -187,7 +183,7 @@ Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConf
   Hood nn;
   return FpfhAtKeypoints(surface, kh, [&](uint32_t i) {
     surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
-    return View(nn);
+    return HoodView(nn);
   });
 }
 
@@ -221,9 +217,9 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
     EstimateSurface(&surface, i, idx.data(), surface.tree->Knn(surface.points[i], k, idx.data(), d2.data()));
   }
   first[n] = flat.size();
-  if (!Featurable(surface) || kh.keys.empty()) return out;
+  if (kh.keys.empty()) return out;  // also when n < 10, as ComputeSparseFpfh
   out.features =
-      FpfhAtKeypoints(surface, kh, [&](uint32_t i) { return HoodView{flat.data() + first[i], flat.data() + first[i + 1]}; });
+      FpfhAtKeypoints(surface, kh, [&](uint32_t i) { return HoodView(flat).subspan(first[i], first[i + 1] - first[i]); });
   return out;
 }
 

@@ -172,12 +172,14 @@ std::vector<StampedPose> Carry(std::vector<StampedPose> route, const CarryConfig
   const double ph_yaw = Uniform(Hash(c.seed, 0xca3ull), 0, 2 * M_PI);
   const int64_t t0 = route.front().time_ns;
   const std::vector<double> travelled = TravelledDistance(route);
-  // The attitude's waves: wavelengths in metres, phases per axis and wave.
+  // The attitude's waves: wavelengths in metres, a phase per axis and wave.
   const double waves_m[3] = {41.0, 97.0, 251.0};
-  auto attitude = [&](uint64_t axis, double s) {
+  double phase[2][3];
+  for (uint64_t axis = 0; axis < 2; ++axis)
+    for (uint64_t k = 0; k < 3; ++k) phase[axis][k] = Uniform(Hash(c.seed, 0xa771ull + axis, k), 0, 2 * M_PI);
+  auto attitude = [&](int axis, double s) {
     double a = 0.0;
-    for (uint64_t k = 0; k < 3; ++k)
-      a += std::sin(2 * M_PI * s / waves_m[k] + Uniform(Hash(c.seed, 0xa771ull + axis, k), 0, 2 * M_PI));
+    for (int k = 0; k < 3; ++k) a += std::sin(2 * M_PI * s / waves_m[k] + phase[axis][k]);
     return 0.5 * c.attitude_deg * a;
   };
   for (size_t i = 0; i < route.size(); ++i) {
