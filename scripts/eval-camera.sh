@@ -10,13 +10,13 @@
 # (the LiDAR answer checked by the camera); then bench_camera's latency per
 # 1280x960 JPEG. Rendering takes about 30 minutes on 2 cores (once: OUTDIR/sim
 # is reused), the evaluation about 10.
-# --validation: the camera path's two validation towns instead, where its
+# --validation: the camera path's three validation towns instead, where its
 # settings are chosen (never on the benchmark): generated 4 km towns with bent
-# streets (world seeds 78 and 82, which no benchmark or training uses) mapped
-# and revisited the same way (HDL-64E day map with rear keyframes; OS1-64 dusk
-# and HDL-64E overcast revisits in a changed world). Town 78 drives level; town
-# 82 rolls and pitches by a degree or two as the Boreas drives do. About 35
-# minutes of rendering, 5 of evaluation; extra arguments go to cairn-eval (e.g.
+# streets (world seeds 78, 82 and 89, which no benchmark or training uses)
+# mapped and revisited the same way (HDL-64E day map with rear keyframes; OS1-64
+# dusk and HDL-64E overcast revisits in a changed world). Town 78 drives level;
+# towns 82 and 89 roll and pitch by a degree or two as the Boreas drives do.
+# About 55 minutes of rendering, 10 of evaluation; extra arguments go to cairn-eval (e.g.
 # --camera-ratio 0.85).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -44,10 +44,13 @@ gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim ge
 if [ "${1:-}" = "--validation" ]; then
   shift
   # Town val: level drives (seed 78); town val82: drives that roll and pitch
-  # as the Boreas drives do (seed 82, --attitude-deg 1.5).
-  for town in val val82; do
+  # as the Boreas drives do (seed 82, --attitude-deg 1.5); town val89 as
+  # val82, its blocks of the benchmark world's styles in about its shares
+  # (four residential templates, one of apartments, one commercial).
+  for town in val val82 val89; do
     V=(--generate-route 4000 --bend-deg 20 --seed 78)
     [ $town = val82 ] && V=(--generate-route 4000 --bend-deg 20 --seed 82 --attitude-deg 1.5)
+    [ $town = val89 ] && V=(--generate-route 4000 --bend-deg 20 --seed 89 --attitude-deg 1.5)
     gen "$OUT/sim/$town-map" "${V[@]}" --session-index 0 --lighting day --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
     gen "$OUT/sim/$town-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
     gen "$OUT/sim/$town-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2

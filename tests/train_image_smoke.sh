@@ -2,7 +2,9 @@
 # Keeps training/train_image.py working without training for real: three
 # 60 m drives of one small town under day, dusk and overcast light, two
 # epochs, then the C++ parity test against what this very run exported
-# (weights, golden descriptor) and a check of the manifest.
+# (weights, golden descriptor) and a check of the manifest; then one epoch
+# of another network shape (thumbnail, channels, pooling grid), which the C++
+# side must read from the file alone.
 #   tests/train_image_smoke.sh BUILD_DIR
 set -euo pipefail
 BUILD=${1:?usage: train_image_smoke.sh BUILD_DIR}
@@ -31,4 +33,10 @@ for q in m["validation_recall_at_1_5_10_25"]:
 print("manifest ok:", m["trained_on"])
 PY
 CAIRN_IMAGE_MODEL="$WORK/image.safetensors" CAIRN_IMAGE_GOLDEN="$WORK/golden.json" \
+  "$BUILD/tests/test_image_descriptor" --gtest_filter='*MatchesPyTorch*'
+/usr/bin/python3 "$ROOT/training/train_image.py" --sessions "$WORK/s0" "$WORK/s1" "$WORK/s2" --epochs 1 --batch 4 \
+  --thumbnail 96x72 --channels 16,24,32 --pool 3x4 --out "$WORK/shape.safetensors" --manifest "$WORK/shape.json" \
+  --golden "$TUM" "$WORK/shape-golden.json"
+/usr/bin/python3 -c 'import json, sys; m = json.load(open(sys.argv[1])); assert (m["width"], m["height"], m["pool_rows"], m["pool_cols"], m["convs"], m["channels"]) == (96, 72, 3, 4, 3, [16, 24, 32]), m' "$WORK/shape.json"
+CAIRN_IMAGE_MODEL="$WORK/shape.safetensors" CAIRN_IMAGE_GOLDEN="$WORK/shape-golden.json" \
   "$BUILD/tests/test_image_descriptor" --gtest_filter='*MatchesPyTorch*'

@@ -36,6 +36,8 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.export import write_safetensors  # noqa: E402
 
+# The network's shape; --thumbnail, --channels and --pool set them (the file's metadata
+# records them, and the C++ side reads any shape from there).
 W, H = 128, 96
 CHANNELS = [3, 32, 64, 96, 128]
 POOL = (2, 3)
@@ -172,9 +174,22 @@ def main():
     ap.add_argument("--hard-every", type=int, default=5)
     ap.add_argument("--roll-deg", type=float, default=0.0, help="augmentation: roll within +-this many degrees")
     ap.add_argument("--zoom", type=float, default=0.0, help="augmentation: zoom in by up to this fraction")
+    ap.add_argument("--thumbnail", default="128x96", help="network input, WIDTHxHEIGHT pixels")
+    ap.add_argument("--channels", default="32,64,96,128", help="output channels of the stride-2 convolutions")
+    ap.add_argument("--pool", default="2x3", help="average-pooling grid, ROWSxCOLS")
     ap.add_argument("--validate", nargs=3, metavar=("MAP", "Q1", "Q2"))
     ap.add_argument("--golden", nargs=2, metavar=("IMAGE", "JSON"), help="write this image's descriptor")
     a = ap.parse_args()
+    global W, H, CHANNELS, POOL
+    try:
+        W, H = (int(v) for v in a.thumbnail.split("x"))
+        CHANNELS = [3] + [int(v) for v in a.channels.split(",")]
+        POOL = tuple(int(v) for v in a.pool.split("x"))
+    except ValueError:
+        sys.exit(f"train_image.py: --thumbnail {a.thumbnail}, --channels {a.channels} or --pool {a.pool} "
+                 "is not WxH, c1,c2,... or RxC integers")
+    if len(POOL) != 2 or min(W, H, *CHANNELS, *POOL) < 1:
+        sys.exit("train_image.py: --thumbnail, --channels and --pool need positive integers (--pool ROWSxCOLS)")
     torch.set_num_threads(2)
     torch.manual_seed(a.seed)
     torch.use_deterministic_algorithms(True)
@@ -245,7 +260,7 @@ def main():
             digest = hashlib.sha256(f.read()).hexdigest()
         manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
                         "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
-                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom,
+                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom, channels=CHANNELS[1:],
                         hard_from=a.hard_from, views=len(ims),
                         sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])
         if val:
