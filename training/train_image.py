@@ -11,9 +11,10 @@ view and a view of the same place from another session (within 6 m, facing withi
 (InfoNCE). Exposure, white balance, gamma, noise and a small shift are randomised, and
 with --roll-deg / --zoom the camera's roll and zoom (the training towns are level; real
 drives roll and pitch by a degree or two).
-The network is what core/camera/image_descriptor.cpp runs: four 3x3 stride-2
-convolutions with ReLU on a 128 x 96 RGB thumbnail standardised per channel, an
-average pool onto 2 x 3 cells, a linear layer to 256, unit length.
+The network is what core/camera/image_descriptor.cpp runs: by default four 3x3
+stride-2 convolutions with ReLU on a 128 x 96 RGB thumbnail standardised per channel,
+an average pool onto 2 x 3 cells, a linear layer to 256, unit length (--thumbnail,
+--channels and --pool change the shape; the C++ side reads it from the file).
 
 --validate prints Recall@1/5/10/25 at 25 m of the query sessions' views against the
 map session's (front and rear) every 10 epochs; --golden writes one image's
