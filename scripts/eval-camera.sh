@@ -16,8 +16,8 @@
 # mapped and revisited the same way (HDL-64E day map with rear keyframes; OS1-64
 # dusk and HDL-64E overcast revisits in a changed world). Town 78 drives level;
 # towns 82 and 89 roll and pitch by a degree or two as the Boreas drives do.
-# About 55 minutes of rendering, 10 of evaluation; extra arguments go to cairn-eval (e.g.
-# --camera-ratio 0.85).
+# About 55 minutes of rendering, 10 of evaluation; extra arguments go to
+# cairn-eval (e.g. --camera-ratio 0.85).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:?usage: scripts/eval-camera.sh OUTDIR [--validation [cairn-eval args]]}
@@ -43,14 +43,13 @@ mkdir -p "$OUT/sim"
 gen() { local out=$1; shift; [ -f "$out/poses.txt" ] || build/tools/cairn-sim generate --out "$out" "$@" --threads 2; }
 if [ "${1:-}" = "--validation" ]; then
   shift
-  # Town val: level drives (seed 78); town val82: drives that roll and pitch
-  # as the Boreas drives do (seed 82, --attitude-deg 1.5); town val89 as
-  # val82, its blocks of the benchmark world's styles in about its shares
-  # (four residential templates, one of apartments, one commercial).
-  for town in val val82 val89; do
-    V=(--generate-route 4000 --bend-deg 20 --seed 78)
-    [ $town = val82 ] && V=(--generate-route 4000 --bend-deg 20 --seed 82 --attitude-deg 1.5)
-    [ $town = val89 ] && V=(--generate-route 4000 --bend-deg 20 --seed 89 --attitude-deg 1.5)
+  # town:seed:attitude. val drives level; val82 rolls and pitches as the
+  # Boreas drives do; val89 as val82, its block templates of the benchmark
+  # world's styles in its shares (four residential, one of apartments, one
+  # commercial).
+  for spec in val:78:0 val82:82:1.5 val89:89:1.5; do
+    IFS=: read -r town seed attitude <<< "$spec"
+    V=(--generate-route 4000 --bend-deg 20 --seed "$seed" --attitude-deg "$attitude")
     gen "$OUT/sim/$town-map" "${V[@]}" --session-index 0 --lighting day --preset hdl64 --every-m 2 --camera --camera-every 3 --camera-rear
     gen "$OUT/sim/$town-q1" "${V[@]}" --session-index 1 --lighting dusk --preset os1-64 --every-m 10 --start-m 5 --camera --camera-every 2
     gen "$OUT/sim/$town-q2" "${V[@]}" --session-index 2 --lighting overcast --preset hdl64 --every-m 10 --start-m 3 --camera --camera-every 2

@@ -10,7 +10,7 @@
 # so the camera's roll (+-3 deg) and zoom (up to 10%) are randomised. Chosen on
 # the camera validation towns (scripts/eval-camera.sh VAL --validation: seed 78,
 # level, and seed 82, rolling and pitching as the Boreas drives do). About
-# 35 minutes on 2 cores (simulation 25, training 9). Writes the manifest and the
+# 33 minutes on 2 cores (simulation 25, training 8). Writes the manifest and the
 # golden descriptor of the C++ parity test (tests/test_image_descriptor.cpp).
 set -euo pipefail
 cd "$(dirname "$0")/.."

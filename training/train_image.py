@@ -37,18 +37,14 @@ import torch.nn.functional as F
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from cairn_learned.export import write_safetensors  # noqa: E402
 
-# The network's shape; --thumbnail, --channels and --pool set them (the file's metadata
-# records them, and the C++ side reads any shape from there).
-W, H = 128, 96
-CHANNELS = [3, 32, 64, 96, 128]
-POOL = (2, 3)
 
 
-def thumbnail(path):
+def thumbnail(path, size):
+    """size: (width, height) of the network's input."""
     im = cv2.imread(path, cv2.IMREAD_COLOR)
     if im is None:
         sys.exit(f"train_image.py: cannot read {path}")
-    return cv2.resize(im, (W, H), interpolation=cv2.INTER_AREA)[:, :, ::-1].copy()  # RGB, as the server decodes
+    return cv2.resize(im, size, interpolation=cv2.INTER_AREA)[:, :, ::-1].copy()  # RGB, as the server decodes
 
 
 def calib_tr(session):
@@ -62,7 +58,7 @@ def calib_tr(session):
     sys.exit(f"train_image.py: {session}/calib.txt has no Tr")
 
 
-def load_views(session):
+def load_views(session, size):
     """Thumbnails, positions and viewing headings of a session's front and rear views.
 
     KITTI's poses.txt holds camera poses (Tr P_lidar Tr^-1): positions and headings are
@@ -78,7 +74,7 @@ def load_views(session):
             continue
         for name in sorted(f for f in os.listdir(d) if f.endswith((".png", ".jpg"))):
             i = int(name[:-4])
-            ims.append(thumbnail(os.path.join(d, name)))
+            ims.append(thumbnail(os.path.join(d, name), size))
             pos.append(lidar[i][:2, 3])
             heading.append(np.arctan2(lidar[i][1, 0], lidar[i][0, 0]) + turn)
     return np.stack(ims), np.array(pos), np.array(heading)
@@ -95,26 +91,29 @@ def as_input(ims):
 
 
 class ImageNet(nn.Module):
-    def __init__(self, out=256):
+    def __init__(self, channels, pool, out=256):
+        """channels: the convolutions' outputs (the input is RGB); pool: the pooling grid (rows, cols)."""
         super().__init__()
-        self.convs = nn.ModuleList([nn.Conv2d(CHANNELS[i], CHANNELS[i + 1], 3, 2, 1) for i in range(len(CHANNELS) - 1)])
-        self.fc = nn.Linear(CHANNELS[-1] * POOL[0] * POOL[1], out)
+        c = [3] + list(channels)
+        self.pool = tuple(pool)
+        self.convs = nn.ModuleList([nn.Conv2d(c[i], c[i + 1], 3, 2, 1) for i in range(len(c) - 1)])
+        self.fc = nn.Linear(c[-1] * self.pool[0] * self.pool[1], out)
 
     def forward(self, x):
         for conv in self.convs:
             x = F.relu(conv(x))
-        x = F.adaptive_avg_pool2d(x, POOL).flatten(1)
+        x = F.adaptive_avg_pool2d(x, self.pool).flatten(1)
         return F.normalize(self.fc(x), dim=1)
 
 
 def augment(x, gen, roll_deg=0.0, zoom=0.0):
-    b = x.shape[0]
+    b, h, w = x.shape[0], x.shape[2], x.shape[3]
     u = lambda lo, hi, *shape: torch.rand(*shape, generator=gen) * (hi - lo) + lo  # noqa: E731
     if roll_deg > 0 or zoom > 0:  # a camera rolled and zoomed a little, as a tilted or other mount sees
         a = torch.deg2rad(u(-roll_deg, roll_deg, b))
         k = 1.0 / u(1.0, 1.0 + zoom, b)
-        theta = torch.stack([torch.stack([k * torch.cos(a), -k * torch.sin(a) * H / W, torch.zeros(b)], 1),
-                             torch.stack([k * torch.sin(a) * W / H, k * torch.cos(a), torch.zeros(b)], 1)], 1)
+        theta = torch.stack([torch.stack([k * torch.cos(a), -k * torch.sin(a) * h / w, torch.zeros(b)], 1),
+                             torch.stack([k * torch.sin(a) * w / h, k * torch.cos(a), torch.zeros(b)], 1)], 1)
         grid = F.affine_grid(theta, list(x.shape), align_corners=False)
         x = F.grid_sample(x, grid, padding_mode="border", align_corners=False)
     x = (x * u(0.6, 1.4, b, 3, 1, 1) + u(-60, 60, b, 3, 1, 1)).clamp(0, 255)
@@ -181,16 +180,21 @@ def main():
     ap.add_argument("--validate", nargs=3, metavar=("MAP", "Q1", "Q2"))
     ap.add_argument("--golden", nargs=2, metavar=("IMAGE", "JSON"), help="write this image's descriptor")
     a = ap.parse_args()
-    global W, H, CHANNELS, POOL
     try:
-        W, H = (int(v) for v in a.thumbnail.split("x"))
-        CHANNELS = [3] + [int(v) for v in a.channels.split(",")]
-        POOL = tuple(int(v) for v in a.pool.split("x"))
+        size = tuple(int(v) for v in a.thumbnail.split("x"))
+        channels = [int(v) for v in a.channels.split(",")]
+        pool = tuple(int(v) for v in a.pool.split("x"))
     except ValueError:
         sys.exit(f"train_image.py: --thumbnail {a.thumbnail}, --channels {a.channels} or --pool {a.pool} "
                  "is not WxH, c1,c2,... or RxC integers")
-    if len(POOL) != 2 or min(W, H, *CHANNELS, *POOL) < 1:
-        sys.exit("train_image.py: --thumbnail, --channels and --pool need positive integers (--pool ROWSxCOLS)")
+    if len(size) != 2 or len(pool) != 2 or min(*size, *channels, *pool) < 1:
+        sys.exit("train_image.py: --thumbnail WxH, --channels c1,c2,... and --pool RxC need positive integers")
+    last = size
+    for _ in channels:  # what each 3x3 stride-2 convolution (padding 1) leaves
+        last = tuple((v - 1) // 2 + 1 for v in last)
+    if last[1] < pool[0] or last[0] < pool[1]:
+        sys.exit(f"train_image.py: {len(channels)} stride-2 convolutions leave {last[0]}x{last[1]} of a "
+                 f"{a.thumbnail} thumbnail, less than the {a.pool} pooling grid (core/camera reads no such file)")
     torch.set_num_threads(2)
     torch.manual_seed(a.seed)
     torch.use_deterministic_algorithms(True)
@@ -198,7 +202,7 @@ def main():
     gen = torch.Generator().manual_seed(a.seed)
     t0 = time.time()
 
-    views = [load_views(s) for s in a.sessions]
+    views = [load_views(s, size) for s in a.sessions]
     ims = np.concatenate([v[0] for v in views])
     pos = np.concatenate([v[1] for v in views])
     heading = np.concatenate([v[2] for v in views])
@@ -213,10 +217,10 @@ def main():
     val = None
     if a.validate:
         m, *qs = a.validate
-        val = (load_views(m), [load_views(q) for q in qs])
+        val = (load_views(m, size), [load_views(q, size) for q in qs])
 
     x_all = torch.from_numpy(ims).float().permute(0, 3, 1, 2)
-    net = ImageNet()
+    net = ImageNet(channels, pool)
     opt = torch.optim.Adam(net.parameters(), a.lr)
     steps = a.epochs * (len(anchors) // a.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=max(1, steps), pct_start=0.1)
@@ -253,7 +257,7 @@ def main():
     tensors.update({f"conv{i}.bias": c.bias for i, c in enumerate(net.convs)})
     tensors.update({"fc.weight": net.fc.weight, "fc.bias": net.fc.bias})
     trained_on = f"{len(ims)} views from " + " ".join(os.path.basename(os.path.normpath(s)) for s in a.sessions)
-    meta = {"format": "cairn-image-1", "width": W, "height": H, "pool_rows": POOL[0], "pool_cols": POOL[1],
+    meta = {"format": "cairn-image-1", "width": size[0], "height": size[1], "pool_rows": pool[0], "pool_cols": pool[1],
             "convs": len(net.convs), "trained_on": trained_on}
     write_safetensors(a.out, tensors, meta)
     if a.manifest:
@@ -261,7 +265,7 @@ def main():
             digest = hashlib.sha256(f.read()).hexdigest()
         manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
                         "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
-                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom, channels=CHANNELS[1:],
+                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom, channels=channels,
                         hard_from=a.hard_from, views=len(ims),
                         sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])
         if val:
@@ -271,7 +275,7 @@ def main():
             f.write("\n")
     if a.golden:
         with torch.no_grad():
-            d = net(as_input(thumbnail(a.golden[0])[None]))[0]
+            d = net(as_input(thumbnail(a.golden[0], size)[None]))[0]
         with open(a.golden[1], "w") as f:
             json.dump({"image": os.path.basename(a.golden[0]), "descriptor": [round(float(v), 7) for v in d]}, f)
             f.write("\n")
