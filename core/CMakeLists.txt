@@ -10,6 +10,7 @@ add_library(cairn_base STATIC
   geometry/voxel.cpp
   geometry/cloud_distance.cpp
   geometry/kdtree.cpp
+  geometry/radius_grid.cpp
   geometry/ground.cpp
   map/types.cpp
   map/platform.cpp

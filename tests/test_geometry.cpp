@@ -1,6 +1,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <limits>
 #include <map>
 #include <random>
 
@@ -8,6 +9,7 @@
 #include "geometry/cloud_distance.h"
 #include "geometry/kdtree.h"
 #include "geometry/pose.h"
+#include "geometry/radius_grid.h"
 #include "geometry/voxel.h"
 #include "map/types.h"
 
@@ -218,6 +220,48 @@ TEST(KdTree, NearestWithinIsTheNearestPointInsideTheBound) {
   uint32_t index;
   float d2;
   EXPECT_FALSE(KdTree3(std::vector<Eigen::Vector3f>{}).NearestWithin(Eigen::Vector3f::Zero(), 1.f, &index, &d2));
+}
+
+// The grid finds exactly the kd-tree's radius neighbours, with the same
+// squared distances, for queries inside, at the edge of and outside the
+// cloud, and for radii that force wider cubes on a long thin cloud.
+TEST(RadiusGrid, FindsTheKdTreesRadiusNeighbours) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-20, 20);
+  auto sorted = [](std::vector<std::pair<uint32_t, float>> v) {
+    std::sort(v.begin(), v.end());
+    return v;
+  };
+  struct Case {
+    float sx, sy, sz, radius;
+  };
+  for (const Case c : {Case{1, 1, 0.1f, 2.5f}, Case{1, 1, 1, 0.7f}, Case{500, 0.02f, 0.02f, 0.05f}}) {
+    std::vector<Eigen::Vector3f> pts;
+    for (int i = 0; i < 4000; ++i) pts.emplace_back(c.sx * u(rng), c.sy * u(rng), c.sz * u(rng));
+    pts.push_back(pts[6]);  // a duplicate of a query point: both are found
+    const KdTree3 tree(pts);
+    const RadiusGrid grid(pts, c.radius);
+    std::vector<std::pair<uint32_t, float>> a, b;
+    size_t found = 0;
+    for (int q = 0; q < 1500; ++q) {
+      // Cloud points, random points, and points beyond the cloud's box.
+      const Eigen::Vector3f p = q % 3 == 0   ? pts[static_cast<size_t>(q)]
+                                : q % 3 == 1 ? Eigen::Vector3f(c.sx * u(rng), c.sy * u(rng), c.sz * u(rng))
+                                             : Eigen::Vector3f(1.1f * c.sx * u(rng), 1.1f * c.sy * u(rng), 1.5f * u(rng));
+      tree.Radius(p, c.radius, &a);
+      const size_t n = grid.Radius(p, &b);
+      ASSERT_EQ(n, b.size());
+      ASSERT_EQ(sorted(a), sorted(b)) << "query " << q << " radius " << c.radius;
+      found += b.size();
+    }
+    EXPECT_GT(found, 500u) << "radius " << c.radius;  // each cloud point finds itself
+  }
+  std::vector<std::pair<uint32_t, float>> out{{1, 1.f}};
+  EXPECT_EQ(RadiusGrid({}, 1.f).Radius(Eigen::Vector3f::Zero(), &out), 0u);
+  EXPECT_TRUE(out.empty());
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_EQ(RadiusGrid({{0, 0, 0}}, 1.f).Radius(Eigen::Vector3f(nan, 0, 0), &out), 0u);
+  EXPECT_EQ(RadiusGrid({{0, 0, 0}, {nan, 0, 0}}, 1.f).Radius(Eigen::Vector3f(0.5f, 0, 0), &out), 1u);
 }
 
 TEST(Allocator, GlibcTakesTheConfiguration) {

@@ -441,8 +441,9 @@ TEST(InvertedIndex, RanksAsAnExactDenseSearch) {
     ASSERT_EQ(hits.size(), 300u) << "every bag, those sharing no word last";
     for (size_t i = 0; i < 30; ++i) {
       EXPECT_NEAR(hits[i].distance, ref[i].first, 1e-4);
-      if (std::abs(ref[i].first - ref[i + 1].first) > 1e-4 && (i == 0 || std::abs(ref[i].first - ref[i - 1].first) > 1e-4))
+      if (std::abs(ref[i].first - ref[i + 1].first) > 1e-4 && (i == 0 || std::abs(ref[i].first - ref[i - 1].first) > 1e-4)) {
         EXPECT_EQ(hits[i].label, ref[i].second) << "rank " << i;
+      }
     }
     EXPECT_FLOAT_EQ(hits.back().distance, 2.f);
     // Restricted to some labels: the same order among them.

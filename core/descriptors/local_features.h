@@ -40,9 +40,10 @@ struct FpfhConfig {
 Result<LocalFeatures> ComputeFpfh(const PointCloud& cloud, const FpfhConfig& config = {});
 Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& config = {});
 // PrepareGicpCloud(cloud, gicp), then ComputeSparseFpfh on it, in one pass
-// that searches fewer neighbourhoods: a point whose SPFH the keypoints need
-// takes its k nearest neighbours from the radius search the SPFH makes
-// anyway. The same cloud and features, unless neighbour distances tie.
+// that searches fewer neighbourhoods: one radius search a point (a grid,
+// RadiusGrid) gives its SPFH neighbours where the keypoints need them and
+// its k nearest wherever the radius holds k. The same cloud and features,
+// unless neighbour distances tie.
 struct SurfaceFeatures {
   GicpCloud surface;
   LocalFeatures features;

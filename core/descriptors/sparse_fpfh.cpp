@@ -9,6 +9,7 @@
 
 #include "descriptors/keypoints.h"
 #include "descriptors/local_features.h"
+#include "geometry/radius_grid.h"
 
 namespace cairn {
 namespace {
@@ -81,7 +82,7 @@ struct KeypointHoods {
   std::vector<char> reached;
 };
 
-KeypointHoods FindKeypointHoods(const GicpCloud& surface, const FpfhConfig& c) {
+KeypointHoods FindKeypointHoods(const GicpCloud& surface, const RadiusGrid& grid, const FpfhConfig& c) {
   KeypointHoods out;
   const float r2max = c.max_radius_m * c.max_radius_m;
   std::vector<Eigen::Vector3f> cropped;
@@ -92,7 +93,7 @@ KeypointHoods FindKeypointHoods(const GicpCloud& surface, const FpfhConfig& c) {
   out.hoods.resize(out.keys.size());
   out.reached.assign(surface.points.size(), 0);
   for (size_t k = 0; k < out.keys.size(); ++k) {
-    surface.tree->Radius(out.keys[k], c.feature_radius_m, &out.hoods[k]);
+    grid.Radius(out.keys[k], &out.hoods[k]);
     for (const auto& [j, d2] : out.hoods[k]) out.reached[j] = 1;
   }
   return out;
@@ -164,6 +165,20 @@ LocalFeatures FpfhAtKeypoints(const GicpCloud& surface, const KeypointHoods& kh,
   return out;
 }
 
+// The k nearest of a neighbourhood (size >= k), nearest first, by insertion
+// into a sorted run as a k-nearest search keeps its result: on a
+// neighbourhood of about 35, faster than nth_element alone. A later
+// neighbour at the same distance stays behind an earlier one.
+void NearestK(const Hood& hood, size_t k, uint32_t* idx, float* d2) {
+  size_t m = 0;
+  for (const auto& [j, d] : hood) {
+    if (m == k && d >= d2[k - 1]) continue;
+    size_t at = m < k ? m++ : k - 1;
+    for (; at > 0 && d2[at - 1] > d; --at) idx[at] = idx[at - 1], d2[at] = d2[at - 1];
+    idx[at] = j, d2[at] = d;
+  }
+}
+
 bool Featurable(const GicpCloud& surface) {
   return surface.points.size() >= 10 && surface.normals.size() == surface.points.size() && surface.tree;
 }
@@ -178,11 +193,12 @@ LocalFeatures NoFeatures() {
 
 Result<LocalFeatures> ComputeSparseFpfh(const GicpCloud& surface, const FpfhConfig& c) {
   if (!Featurable(surface)) return NoFeatures();
-  const KeypointHoods kh = FindKeypointHoods(surface, c);
+  const RadiusGrid grid(surface.points, c.feature_radius_m);
+  const KeypointHoods kh = FindKeypointHoods(surface, grid, c);
   if (kh.keys.empty()) return NoFeatures();
   Hood nn;
   return FpfhAtKeypoints(surface, kh, [&](uint32_t i) {
-    surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
+    grid.Radius(surface.points[i], &nn);
     return HoodView(nn);
   });
 }
@@ -192,24 +208,24 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
   SurfaceFeatures out{ThinGicpCloud(cloud, gicp), NoFeatures()};
   GicpCloud& surface = out.surface;
   const size_t n = surface.points.size(), k = static_cast<size_t>(gicp.covariance_neighbors);
-  // Keypoints and their neighbourhoods need positions only; then each point
-  // a neighbourhood reaches keeps its radius search for its SPFH and takes
-  // its k nearest from it, when the radius holds k (the k nearest of the
-  // whole cloud then lie inside it). Other points search their k nearest.
-  const KeypointHoods kh = n >= 10 ? FindKeypointHoods(surface, c) : KeypointHoods{};
+  // Keypoints and their neighbourhoods need positions only. Then every point
+  // searches the feature radius on the grid: a point a neighbourhood
+  // reaches keeps that search for its SPFH, and every point takes its k
+  // nearest from it when the radius holds k (the k nearest of the whole
+  // cloud then lie inside it); the others ask the tree.
+  const RadiusGrid grid(n >= 10 ? surface.points : std::vector<Eigen::Vector3f>{}, c.feature_radius_m);
+  const KeypointHoods kh = n >= 10 ? FindKeypointHoods(surface, grid, c) : KeypointHoods{};
   std::vector<size_t> first(n + 1, 0);  // point i's kept neighbourhood: flat[first[i], first[i + 1])
   Hood flat, nn;
   std::vector<uint32_t> idx(k);
   std::vector<float> d2(k);
   for (uint32_t i = 0; i < n; ++i) {
     first[i] = flat.size();
-    if (!kh.keys.empty() && kh.reached[i]) {
-      surface.tree->Radius(surface.points[i], c.feature_radius_m, &nn);
-      flat.insert(flat.end(), nn.begin(), nn.end());
+    if (n >= 10) {
+      grid.Radius(surface.points[i], &nn);
+      if (!kh.keys.empty() && kh.reached[i]) flat.insert(flat.end(), nn.begin(), nn.end());
       if (nn.size() >= k) {
-        std::partial_sort(nn.begin(), nn.begin() + static_cast<long>(k), nn.end(),
-                          [](const auto& a, const auto& b) { return a.second < b.second; });
-        for (size_t j = 0; j < k; ++j) idx[j] = nn[j].first;
+        NearestK(nn, k, idx.data(), d2.data());
         EstimateSurface(&surface, i, idx.data(), k);
         continue;
       }
