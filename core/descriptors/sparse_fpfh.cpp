@@ -165,13 +165,23 @@ LocalFeatures FpfhAtKeypoints(const GicpCloud& surface, const KeypointHoods& kh,
   return out;
 }
 
-// The k nearest of a neighbourhood (size >= k), nearest first, by insertion
-// into a sorted run as a k-nearest search keeps its result: on a
-// neighbourhood of about 35, faster than nth_element alone. A later
-// neighbour at the same distance stays behind an earlier one.
-void NearestK(const Hood& hood, size_t k, uint32_t* idx, float* d2) {
+// The k nearest of a neighbourhood (size >= k), nearest first. Most of a
+// feature neighbourhood lies beyond the k nearest: those within near2 are
+// gathered first (no branch), and when they hold k the k nearest are among
+// them. Then insertion into a sorted run, as a k-nearest search keeps its
+// result; a later neighbour at the same distance stays behind an earlier one.
+void NearestK(const Hood& hood, size_t k, float near2, Hood* scratch, uint32_t* idx, float* d2) {
+  scratch->resize(hood.size());
+  size_t near = 0;
+  for (const auto& e : hood) {
+    (*scratch)[near] = e;
+    near += e.second < near2;
+  }
+  const auto* from = near >= k ? scratch->data() : hood.data();
+  const size_t count = near >= k ? near : hood.size();
   size_t m = 0;
-  for (const auto& [j, d] : hood) {
+  for (size_t e = 0; e < count; ++e) {
+    const auto [j, d] = from[e];
     if (m == k && d >= d2[k - 1]) continue;
     size_t at = m < k ? m++ : k - 1;
     for (; at > 0 && d2[at - 1] > d; --at) idx[at] = idx[at - 1], d2[at] = d2[at - 1];
@@ -216,7 +226,10 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
   const RadiusGrid grid(n >= 10 ? surface.points : std::vector<Eigen::Vector3f>{}, c.feature_radius_m);
   const KeypointHoods kh = n >= 10 ? FindKeypointHoods(surface, grid, c) : KeypointHoods{};
   std::vector<size_t> first(n + 1, 0);  // point i's kept neighbourhood: flat[first[i], first[i + 1])
-  Hood flat, nn;
+  Hood flat, nn, scratch;
+  // About the k nearest's reach on a cloud thinned to voxel_m (10 nearest
+  // within 2 voxels on a surface); only a shortcut, never a bound.
+  const float near2 = 4.f * gicp.voxel_m * gicp.voxel_m;
   std::vector<uint32_t> idx(k);
   std::vector<float> d2(k);
   for (uint32_t i = 0; i < n; ++i) {
@@ -225,7 +238,7 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
       grid.Radius(surface.points[i], &nn);
       if (!kh.keys.empty() && kh.reached[i]) flat.insert(flat.end(), nn.begin(), nn.end());
       if (nn.size() >= k) {
-        NearestK(nn, k, idx.data(), d2.data());
+        NearestK(nn, k, near2, &scratch, idx.data(), d2.data());
         EstimateSurface(&surface, i, idx.data(), k);
         continue;
       }
