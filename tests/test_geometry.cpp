@@ -262,6 +262,14 @@ TEST(RadiusGrid, FindsTheKdTreesRadiusNeighbours) {
   const float nan = std::numeric_limits<float>::quiet_NaN();
   EXPECT_EQ(RadiusGrid({{0, 0, 0}}, 1.f).Radius(Eigen::Vector3f(nan, 0, 0), &out), 0u);
   EXPECT_EQ(RadiusGrid({{0, 0, 0}, {nan, 0, 0}}, 1.f).Radius(Eigen::Vector3f(0.5f, 0, 0), &out), 1u);
+  // Extents near float's limit: cubes widened until the grid fits (finite),
+  // or one cube searched whole (an extent that overflows to infinity).
+  for (const float big : {std::numeric_limits<float>::max() / 4, std::numeric_limits<float>::max()}) {
+    const RadiusGrid wide({{-big, 0, 0}, {big, 0, 0}, {1, 0, 0}}, 1.f);
+    EXPECT_EQ(wide.Radius(Eigen::Vector3f(1.5f, 0, 0), &out), 1u) << big;
+    EXPECT_EQ(wide.Radius(Eigen::Vector3f(big, 0, 0), &out), 1u) << big;
+    EXPECT_EQ(wide.Radius(Eigen::Vector3f(0, 5, 0), &out), 0u) << big;
+  }
 }
 
 TEST(Allocator, GlibcTakesTheConfiguration) {

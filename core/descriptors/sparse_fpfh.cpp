@@ -223,7 +223,7 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
   // reaches keeps that search for its SPFH, and every point takes its k
   // nearest from it when the radius holds k (the k nearest of the whole
   // cloud then lie inside it); the others ask the tree.
-  const RadiusGrid grid(n >= 10 ? surface.points : std::vector<Eigen::Vector3f>{}, c.feature_radius_m);
+  const RadiusGrid grid(surface.points, c.feature_radius_m);
   const KeypointHoods kh = n >= 10 ? FindKeypointHoods(surface, grid, c) : KeypointHoods{};
   std::vector<size_t> first(n + 1, 0);  // point i's kept neighbourhood: flat[first[i], first[i + 1])
   Hood flat, nn, scratch;

@@ -20,19 +20,20 @@ RadiusGrid::RadiusGrid(const std::vector<Eigen::Vector3f>& points, float radius_
   // A cube wider than the radius is still correct, just slower: widen it
   // until the grid fits in kMaxCells.
   Eigen::Vector3d extent = (hi - lo).cast<double>();
-  if (!extent.allFinite()) extent.setZero();  // non-finite points: one cell, searched whole
+  if (!extent.allFinite()) {  // an extent past float's range: one cube, searched whole
+    extent.setZero();
+    whole_ = true;
+  }
   // A hair wider than the radius, so that float rounding of a coordinate
   // near a cube's face never puts a neighbour two cubes away.
   double cell = radius_m * (1.0 + 1e-5);
-  auto cells = [&](double c) {
-    return (static_cast<int64_t>(extent.x() / c) + 1) * (static_cast<int64_t>(extent.y() / c) + 1) *
-           (static_cast<int64_t>(extent.z() / c) + 1);
-  };
-  while (cells(cell) > kMaxCells) cell *= 1.5;
+  // Cubes along one axis; no axis may hold more than kMaxCells, which also
+  // keeps the conversion and the product of three inside int64.
+  auto along = [](double e, double c) { return static_cast<int64_t>(e / c) + 1; };
+  auto cells = [&](double c) { return along(extent.x(), c) * along(extent.y(), c) * along(extent.z(), c); };
+  while (extent.maxCoeff() / cell >= static_cast<double>(kMaxCells) || cells(cell) > kMaxCells) cell *= 1.5;
   inv_cell_ = static_cast<float>(1.0 / cell);
-  nx_ = static_cast<int64_t>(extent.x() / cell) + 1;
-  ny_ = static_cast<int64_t>(extent.y() / cell) + 1;
-  nz_ = static_cast<int64_t>(extent.z() / cell) + 1;
+  nx_ = along(extent.x(), cell), ny_ = along(extent.y(), cell), nz_ = along(extent.z(), cell);
   auto coord = [&](float v, float l, int64_t m) -> int64_t {
     const float t = (v - l) * inv_cell_;
     if (!(t >= 0.f)) return 0;  // also NaN
@@ -67,7 +68,8 @@ size_t RadiusGrid::Radius(const Eigen::Vector3f& q, std::vector<std::pair<uint32
     if (!(t > -2.f)) return -2;  // also NaN: no cell within reach
     return t < static_cast<float>(kMaxCells) ? static_cast<int64_t>(t) : kMaxCells;
   };
-  const int64_t cx = cell_of(q.x(), lo_.x()), cy = cell_of(q.y(), lo_.y()), cz = cell_of(q.z(), lo_.z());
+  const int64_t cx = whole_ ? 0 : cell_of(q.x(), lo_.x()), cy = whole_ ? 0 : cell_of(q.y(), lo_.y()),
+                cz = whole_ ? 0 : cell_of(q.z(), lo_.z());
   const int64_t z0 = std::max<int64_t>(cz - 1, 0), z1 = std::min<int64_t>(cz + 1, nz_ - 1);
   if (z0 > z1) return 0;
   // Two passes: the candidate runs, then every candidate written and kept

@@ -24,6 +24,7 @@ class RadiusGrid {
   float radius_, r2_, inv_cell_;
   Eigen::Vector3f lo_;
   int64_t nx_ = 0, ny_ = 0, nz_ = 0;
+  bool whole_ = false;  // one cube that every query scans (non-finite extent)
   std::vector<uint32_t> start_;  // cell c's points: [start_[c], start_[c + 1]) of the sorted arrays
   std::vector<float> x_, y_, z_;  // the points in cell order
   std::vector<uint32_t> index_;   // their indices in the input
