@@ -61,6 +61,39 @@ TEST(ScanContext, InvariantToYawAndRecoversIt) {
   EXPECT_GT(MatchScanContext(other, base, cfg).distance, 0.2f);
 }
 
+// The exhaustive match is the definition, term for term: the mean column
+// cosine at every shift, with empty columns skipped; the same floats as a
+// plain implementation of it. Descriptors of another layout never match.
+TEST(ScanContext, ExhaustiveMatchIsTheMeanColumnCosineAtTheBestShift) {
+  CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
+  const ScanContext a = ComputeScanContext(Kitti("000720.bin"));
+  const ScanContext b = ComputeScanContext(Kitti("001500.bin"));
+  const int sectors = static_cast<int>(a.bins.cols());
+  float best = 1.f;
+  int best_shift = 0;
+  for (int shift = 0; shift < sectors; ++shift) {
+    double sum = 0;
+    int used = 0;
+    for (int j = 0; j < sectors; ++j) {
+      const Eigen::VectorXf qa = b.bins.col((j + shift) % sectors), cb = a.bins.col(j);
+      if (qa.norm() == 0.f || cb.norm() == 0.f) continue;
+      sum += qa.dot(cb) / (qa.norm() * cb.norm());
+      ++used;
+    }
+    const float d = used ? static_cast<float>(1.0 - sum / used) : 1.f;
+    if (d < best) best = d, best_shift = shift;
+  }
+  const ScanContextMatch m = MatchScanContextExhaustive(b, a);
+  EXPECT_EQ(m.distance, best);
+  EXPECT_EQ(m.shift, best_shift);
+  EXPECT_LT(best, 0.5f);  // the loop pair: the same place
+  ScanContext narrow = a;
+  narrow.bins = a.bins.leftCols(sectors / 2);
+  narrow.sector_key = a.sector_key.head(sectors / 2);
+  EXPECT_EQ(MatchScanContext(narrow, a).distance, 1.f);
+  EXPECT_EQ(MatchScanContextExhaustive(a, narrow).distance, 1.f);
+}
+
 TEST(ScanContext, SerializeRoundTrip) {
   CAIRN_REQUIRE_SHARED("kitti08_loop_pair/000720.bin");
   const ScanContext sc = ComputeScanContext(Kitti("000720.bin"));

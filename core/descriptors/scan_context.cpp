@@ -11,16 +11,28 @@ namespace {
 
 constexpr float kHeightStep = 0.125f;  // u8 quantization: 0 .. 31.9 m
 
-float ColumnDistance(const Eigen::MatrixXf& q, const Eigen::MatrixXf& c, int shift) {
+bool SameShape(const ScanContext& a, const ScanContext& b) {
+  return a.bins.rows() == b.bins.rows() && a.bins.cols() == b.bins.cols() && a.bins.cols() > 0 &&
+         a.sector_key.size() == a.bins.cols() && b.sector_key.size() == b.bins.cols();
+}
+
+Eigen::VectorXf ColumnNorms(const Eigen::MatrixXf& bins) {
+  Eigen::VectorXf n(bins.cols());
+  for (Eigen::Index j = 0; j < bins.cols(); ++j) n[j] = bins.col(j).norm();
+  return n;
+}
+
+// The mean cosine distance of the columns, q turned by `shift` sectors; the
+// columns' norms are computed once per match (qn, cn), not once per shift.
+float ColumnDistance(const Eigen::MatrixXf& q, const Eigen::VectorXf& qn, const Eigen::MatrixXf& c,
+                     const Eigen::VectorXf& cn, int shift) {
   const int sectors = static_cast<int>(c.cols());
   double sum = 0;
   int used = 0;
-  for (int j = 0; j < sectors; ++j) {
-    const auto a = q.col((j + shift) % sectors);
-    const auto b = c.col(j);
-    const float na = a.norm(), nb = b.norm();
+  for (int j = 0, k = shift; j < sectors; ++j, k = k + 1 == sectors ? 0 : k + 1) {  // k = (j + shift) % sectors
+    const float na = qn[k], nb = cn[j];
     if (na == 0.f || nb == 0.f) continue;
-    sum += a.dot(b) / (na * nb);
+    sum += q.col(k).dot(c.col(j)) / (na * nb);
     ++used;
   }
   return used ? static_cast<float>(1.0 - sum / used) : 1.f;
@@ -95,21 +107,28 @@ ScanContext ComputeScanContext(const PointCloud& cloud, const ScanContextConfig&
 ScanContextMatch MatchScanContext(const ScanContext& query, const ScanContext& candidate,
                                   const ScanContextConfig& config) {
   const int sectors = static_cast<int>(candidate.bins.cols());
+  if (!SameShape(query, candidate)) return {};  // descriptors of another layout do not match
   // Coarse: align the sector keys (one vector per cloud, cheap).
   int coarse = 0;
   float best_key = std::numeric_limits<float>::max();
+  // The query's key twice over: element j + s is key[(j + s) % sectors]
+  // without a division in the inner loop.
+  const Eigen::Index nk = query.sector_key.size();
+  Eigen::VectorXf twice(2 * nk);
+  twice << query.sector_key, query.sector_key;
   for (int s = 0; s < sectors; ++s) {
     float d = 0;
     for (int j = 0; j < sectors; ++j) {
-      const float diff = query.sector_key[(j + s) % sectors] - candidate.sector_key[j];
+      const float diff = twice[j + s] - candidate.sector_key[j];
       d += diff * diff;
     }
     if (d < best_key) best_key = d, coarse = s;
   }
+  const Eigen::VectorXf qn = ColumnNorms(query.bins), cn = ColumnNorms(candidate.bins);
   ScanContextMatch best;
   for (int o = -config.shift_search_radius; o <= config.shift_search_radius; ++o) {
     const int s = ((coarse + o) % sectors + sectors) % sectors;
-    const float d = ColumnDistance(query.bins, candidate.bins, s);
+    const float d = ColumnDistance(query.bins, qn, candidate.bins, cn, s);
     if (d < best.distance) best.distance = d, best.shift = s;
   }
   best.yaw_rad = YawFromShift(best.shift, sectors);
@@ -118,9 +137,11 @@ ScanContextMatch MatchScanContext(const ScanContext& query, const ScanContext& c
 
 ScanContextMatch MatchScanContextExhaustive(const ScanContext& query, const ScanContext& candidate) {
   const int sectors = static_cast<int>(candidate.bins.cols());
+  if (!SameShape(query, candidate)) return {};
+  const Eigen::VectorXf qn = ColumnNorms(query.bins), cn = ColumnNorms(candidate.bins);
   ScanContextMatch best;
   for (int s = 0; s < sectors; ++s) {
-    const float d = ColumnDistance(query.bins, candidate.bins, s);
+    const float d = ColumnDistance(query.bins, qn, candidate.bins, cn, s);
     if (d < best.distance) best.distance = d, best.shift = s;
   }
   best.yaw_rad = YawFromShift(best.shift, sectors);

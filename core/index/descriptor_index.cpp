@@ -9,12 +9,36 @@
 #include <shared_mutex>
 #include <unordered_map>
 
+#include "index/l2_avx2.h"
+#include "learned/gemm.h"
+
 namespace cairn {
+
+namespace {
+
+// hnswlib's L2 space with its distance chosen at run time: AVX2 + FMA where
+// the CPU has them (and the dimension is a multiple of 8), else hnswlib's own.
+class L2SpaceRuntime : public hnswlib::SpaceInterface<float> {
+ public:
+  explicit L2SpaceRuntime(int dim) : l2_(static_cast<size_t>(dim)), dim_(static_cast<size_t>(dim)) {}
+  size_t get_data_size() override { return l2_.get_data_size(); }
+  hnswlib::DISTFUNC<float> get_dist_func() override {
+    if (nn::GemmAvx2Available() && dim_ % 8 == 0 && dim_ > 0) return &L2SqrAvx2;
+    return l2_.get_dist_func();
+  }
+  void* get_dist_func_param() override { return &dim_; }
+
+ private:
+  hnswlib::L2Space l2_;
+  size_t dim_;
+};
+
+}  // namespace
 
 struct DescriptorIndex::Impl {
   int dim;
   HnswConfig config;
-  hnswlib::L2Space space;
+  L2SpaceRuntime space;
   std::unique_ptr<hnswlib::HierarchicalNSW<float>> hnsw;  // null: exact search only
   std::vector<std::string> ids;  // by label; empty string = deleted
   std::vector<float> vectors;    // by label, dim floats each
