@@ -12,6 +12,8 @@
 #include "codec/packed_codec.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
+#include "index/l2_avx2.h"
+#include "learned/gemm.h"
 #include "index/inverted_index.h"
 #include "io/kitti.h"
 #include "kitti_place.h"
@@ -304,6 +306,22 @@ TEST(Gicp, AStoredTargetAlignsAsThePreparedOne) {
   flipped[16 + kPackedHeaderBytes + 10] ^= 0x21;  // inside the packed points: their CRC fails
   EXPECT_FALSE(DeserializeGicpCloud(flipped, cfg.voxel_m).ok());
   EXPECT_FALSE(DeserializeGicpCloud("RGC1", cfg.voxel_m).ok());
+}
+
+// The index's AVX2 distance (where this CPU has it) against the sum in
+// double: within float rounding for every length the index may use.
+TEST(DescriptorIndex, Avx2DistanceIsTheSquaredL2Distance) {
+  if (!nn::GemmAvx2Available()) GTEST_SKIP() << "this CPU has no AVX2 + FMA";
+  std::mt19937 rng(5);
+  std::normal_distribution<float> g;
+  for (size_t dim : {8u, 16u, 24u, 64u, 256u, 1000u}) {
+    std::vector<float> a(dim), b(dim);
+    for (size_t i = 0; i < dim; ++i) a[i] = g(rng), b[i] = g(rng);
+    double ref = 0;
+    for (size_t i = 0; i < dim; ++i) ref += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
+    EXPECT_NEAR(L2SqrAvx2(a.data(), b.data(), &dim), ref, 1e-5 * ref) << dim;
+    EXPECT_EQ(L2SqrAvx2(a.data(), a.data(), &dim), 0.f) << dim;
+  }
 }
 
 TEST(DescriptorIndex, AnnMatchesExactAndPersists) {
