@@ -111,17 +111,14 @@ ScanContextMatch MatchScanContext(const ScanContext& query, const ScanContext& c
   // Coarse: align the sector keys (one vector per cloud, cheap).
   int coarse = 0;
   float best_key = std::numeric_limits<float>::max();
-  // The query's key twice over: element j + s is key[(j + s) % sectors]
-  // without a division in the inner loop.
-  const Eigen::Index nk = query.sector_key.size();
-  Eigen::VectorXf twice(2 * nk);
-  twice << query.sector_key, query.sector_key;
+  const Eigen::VectorXf& qk = query.sector_key;
+  const Eigen::VectorXf& ck = candidate.sector_key;
   for (int s = 0; s < sectors; ++s) {
+    // key[(j + s) % sectors] in two runs, j before and after the wrap: no
+    // division per element, the sum in the same order.
     float d = 0;
-    for (int j = 0; j < sectors; ++j) {
-      const float diff = twice[j + s] - candidate.sector_key[j];
-      d += diff * diff;
-    }
+    for (int j = 0; j < sectors - s; ++j) d += (qk[j + s] - ck[j]) * (qk[j + s] - ck[j]);
+    for (int j = sectors - s; j < sectors; ++j) d += (qk[j + s - sectors] - ck[j]) * (qk[j + s - sectors] - ck[j]);
     if (d < best_key) best_key = d, coarse = s;
   }
   const Eigen::VectorXf qn = ColumnNorms(query.bins), cn = ColumnNorms(candidate.bins);

@@ -234,14 +234,12 @@ Result<SurfaceFeatures> ComputeSurfaceAndSparseFpfh(const PointCloud& cloud, con
   std::vector<float> d2(k);
   for (uint32_t i = 0; i < n; ++i) {
     first[i] = flat.size();
-    if (n >= 10) {
-      grid.Radius(surface.points[i], &nn);
-      if (!kh.keys.empty() && kh.reached[i]) flat.insert(flat.end(), nn.begin(), nn.end());
-      if (nn.size() >= k) {
-        NearestK(nn, k, near2, &scratch, idx.data(), d2.data());
-        EstimateSurface(&surface, i, idx.data(), k);
-        continue;
-      }
+    grid.Radius(surface.points[i], &nn);
+    if (!kh.keys.empty() && kh.reached[i]) flat.insert(flat.end(), nn.begin(), nn.end());
+    if (nn.size() >= k) {
+      NearestK(nn, k, near2, &scratch, idx.data(), d2.data());
+      EstimateSurface(&surface, i, idx.data(), k);
+      continue;
     }
     EstimateSurface(&surface, i, idx.data(), surface.tree->Knn(surface.points[i], k, idx.data(), d2.data()));
   }

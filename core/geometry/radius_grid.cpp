@@ -11,7 +11,7 @@ constexpr int64_t kMaxCells = int64_t{1} << 21;  // 8 MB of cell starts at most
 }  // namespace
 
 RadiusGrid::RadiusGrid(const std::vector<Eigen::Vector3f>& points, float radius_m)
-    : radius_(radius_m), r2_(radius_m * radius_m) {
+    : r2_(radius_m * radius_m) {
   const size_t n = points.size();
   if (n == 0 || !(radius_m > 0.f)) return;
   Eigen::Vector3f lo = points[0], hi = points[0];

@@ -15,13 +15,12 @@ class RadiusGrid {
  public:
   // Copies the points. radius_m > 0.
   RadiusGrid(const std::vector<Eigen::Vector3f>& points, float radius_m);
-  float radius() const { return radius_; }
-  // Every point strictly within radius() of `query`, as (index, squared
+  // Every point strictly within the radius of `query`, as (index, squared
   // distance), unordered; returns how many. `out` is cleared first.
   size_t Radius(const Eigen::Vector3f& query, std::vector<std::pair<uint32_t, float>>* out) const;
 
  private:
-  float radius_, r2_, inv_cell_;
+  float r2_, inv_cell_ = 0;
   Eigen::Vector3f lo_;
   int64_t nx_ = 0, ny_ = 0, nz_ = 0;
   bool whole_ = false;  // one cube that every query scans (non-finite extent)
