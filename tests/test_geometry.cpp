@@ -191,6 +191,7 @@ TEST(Voxel, IsolatedPointsAreThoseAloneInTheirCell) {
   }
 }
 
+// AnyWithin answers as NearestWithin does.
 TEST(KdTree, NearestWithinIsTheNearestPointInsideTheBound) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> u(-20, 20);
@@ -206,6 +207,8 @@ TEST(KdTree, NearestWithinIsTheNearestPointInsideTheBound) {
     for (float bound : {0.25f, 4.f}) {
       const bool found = tree.NearestWithin(p, bound, &index, &d2);
       EXPECT_EQ(found, knn_d2 <= bound);
+      EXPECT_EQ(tree.AnyWithin(p, bound), found);
+      EXPECT_EQ(tree.AnyWithin(p, knn_d2), true) << "a point exactly at the bound counts";
       if (found) {
         EXPECT_EQ(index, knn_index);
         EXPECT_EQ(d2, knn_d2);
@@ -220,6 +223,7 @@ TEST(KdTree, NearestWithinIsTheNearestPointInsideTheBound) {
   uint32_t index;
   float d2;
   EXPECT_FALSE(KdTree3(std::vector<Eigen::Vector3f>{}).NearestWithin(Eigen::Vector3f::Zero(), 1.f, &index, &d2));
+  EXPECT_FALSE(KdTree3(std::vector<Eigen::Vector3f>{}).AnyWithin(Eigen::Vector3f::Zero(), 1.f));
 }
 
 // The grid finds exactly the kd-tree's radius neighbours, with the same

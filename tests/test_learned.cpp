@@ -581,12 +581,17 @@ TEST(Gemm, Avx2KernelMatchesEigen) {
   if (!nn::GemmAvx2Available()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: the Eigen product runs instead";
   std::srand(5);
   for (const auto& [m, n, k] : std::vector<std::array<int, 3>>{
-           {801, 960, 64}, {64, 40, 801}, {16, 6, 1}, {17, 7, 3}, {1, 1, 1}, {5, 13, 100}}) {
+           {801, 960, 64}, {64, 40, 801}, {16, 6, 1}, {17, 7, 3}, {1, 1, 1}, {5, 13, 100},
+           {40, 40, 64}, {24, 11, 9}, {256, 16, 2560}, {33, 5, 4096}}) {  // 8-row tiles, 1-5 columns, panels
     const Eigen::MatrixXf x = Eigen::MatrixXf::Random(m, k), b = Eigen::MatrixXf::Random(k, n);
     const Eigen::MatrixXf want = x * b;
     Eigen::MatrixXf got = Eigen::MatrixXf::Constant(m, n, 1e9f);
     nn::GemmAvx2(m, n, k, x.data(), m, b.data(), k, got.data(), m);
     EXPECT_LT((got - want).cwiseAbs().maxCoeff(), 1e-5f * std::max(1, k)) << m << " x " << n << " x " << k;
+    const Eigen::VectorXf bias = Eigen::VectorXf::Random(m);
+    Eigen::MatrixXf relu(m, n);
+    nn::GemmAvx2(m, n, k, x.data(), m, b.data(), k, relu.data(), m, nn::Epilogue{bias.data(), true});
+    EXPECT_EQ(relu, ((got.colwise() + bias).array().max(0.f)).matrix()) << "epilogue: one rounding, as after";
     Eigen::MatrixXf via;
     nn::Product(x, b, &via);
     EXPECT_EQ(via, got) << "nn::Product takes the kernel on this CPU";
@@ -610,6 +615,18 @@ TEST(Gemm, Avx2SoftmaxAndAnchorBiasMatchLibm) {
       for (Eigen::Index i = 0; i < rows; ++i) sum += std::exp(double{want(i, j)} - mx);
       for (Eigen::Index i = 0; i < rows; ++i) want(i, j) = static_cast<float>(std::exp(double{want(i, j)} - mx) / sum);
     }
+    // The same logits as a sum of three terms, added inside the softmax.
+    const Eigen::VectorXf col_add = Eigen::VectorXf::Random(5) * 3.f;
+    const Eigen::MatrixXf add = Eigen::MatrixXf::Random(rows, 5) * 3.f;
+    Eigen::MatrixXf parts = s;
+    parts.rowwise() -= col_add.transpose();
+    parts -= add;
+    Eigen::MatrixXf summed = parts;
+    summed.rowwise() += col_add.transpose();
+    summed += add;
+    nn::SoftmaxColsAvx2(summed.data(), rows, 5);
+    nn::SoftmaxColsAvx2(parts.data(), rows, 5, col_add.data(), add.data());
+    EXPECT_EQ(parts, summed) << rows << " rows: the fused terms, in the same order";
     nn::SoftmaxColsAvx2(s.data(), rows, 5);
     EXPECT_LT((s - want).cwiseAbs().maxCoeff(), 2e-6f) << rows << " rows";
     for (Eigen::Index j = 0; j < s.cols(); ++j) EXPECT_NEAR(s.col(j).sum(), 1.f, 1e-5f) << rows << " rows";
@@ -625,6 +642,24 @@ TEST(Gemm, Avx2SoftmaxAndAnchorBiasMatchLibm) {
       want_mass += std::exp(b);
     }
     EXPECT_NEAR(mass, want_mass, 1e-5 * std::max(1.0, want_mass)) << n << " tokens";
+  }
+}
+
+// GELU on AVX2 against x Phi(x) in double, over the range the Retriever's
+// feed-forward layers produce and beyond (and every tail length).
+TEST(Gemm, Avx2GeluMatchesTheExactForm) {
+  if (!nn::GemmAvx2Available()) GTEST_SKIP() << "this CPU has no AVX2 + FMA: libm's erf runs instead";
+  std::vector<float> x;
+  for (float v = -12.f; v <= 12.f; v += 1.f / 1024) x.push_back(v);
+  for (float v : {0.f, -0.f, 1e-30f, -1e-30f, 40.f, -40.f, 3e38f, -3e38f}) x.push_back(v);
+  for (long n : {1L, 7L, 8L, 9L, static_cast<long>(x.size())}) {
+    std::vector<float> y(x.begin(), x.begin() + n);
+    nn::GeluAvx2(y.data(), n);
+    for (long i = 0; i < n; ++i) {
+      const double v = x[static_cast<size_t>(i)];
+      const double want = 0.5 * v * (1.0 + std::erf(v / std::sqrt(2.0)));
+      ASSERT_NEAR(y[static_cast<size_t>(i)], want, 2e-7 * std::max(1.0, std::abs(v))) << "x = " << v;
+    }
   }
 }
 

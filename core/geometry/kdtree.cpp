@@ -51,7 +51,26 @@ struct NearestBelow {
   }
 };
 
+// nanoflann result set that ends the search at the first point below the bound.
+struct AnyBelow {
+  float worst;
+  bool found = false;
+  float worstDist() const { return worst; }
+  bool full() const { return found; }
+  bool addPoint(float d, uint32_t) {
+    if (d < worst) found = true;
+    return !found;
+  }
+};
+
 }  // namespace
+
+bool KdTree3::AnyWithin(const Eigen::Vector3f& q, float max_d2) const {
+  if (impl_->adaptor.n == 0) return false;
+  AnyBelow r{std::nextafter(max_d2, std::numeric_limits<float>::infinity())};
+  impl_->tree.findNeighbors(r, q.data(), nanoflann::SearchParams());
+  return r.found;
+}
 
 bool KdTree3::NearestWithin(const Eigen::Vector3f& q, float max_d2, uint32_t* index, float* d2) const {
   if (impl_->adaptor.n == 0) return false;

@@ -18,6 +18,9 @@ class KdTree3 {
   // The nearest point closer than sqrt(max_sq_distance), if any: the same
   // point Knn(query, 1) finds, but the search never leaves that ball.
   bool NearestWithin(const Eigen::Vector3f& query, float max_sq_distance, uint32_t* index, float* sq_distance) const;
+  // Whether any point lies within sqrt(max_sq_distance) (NearestWithin's
+  // answer), stopping at the first one found.
+  bool AnyWithin(const Eigen::Vector3f& query, float max_sq_distance) const;
   // Every point within radius_m (unordered); returns how many. `out` is
   // cleared first and keeps its capacity across calls.
   size_t Radius(const Eigen::Vector3f& query, float radius_m, std::vector<std::pair<uint32_t, float>>* out) const;

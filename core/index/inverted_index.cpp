@@ -114,9 +114,8 @@ Result<SparseVectors> DeserializeSparseVectors(std::string_view in) {
     v.value.resize(n);
     float norm2 = 0.f;
     for (uint32_t i = 0; i < n; ++i) {
-      uint16_t w, q;
-      Get(&in, &w);
-      Get(&in, &q);
+      uint16_t w = 0, q = 0;
+      if (!Get(&in, &w) || !Get(&in, &q)) return MakeError("sparse vector blob: truncated");
       if (i > 0 && w <= v.index[i - 1]) return MakeError("sparse vector blob: indices not sorted");
       v.index[i] = w;
       v.value[i] = q / 65535.f;

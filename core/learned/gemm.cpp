@@ -33,64 +33,72 @@ inline __m256 Finish(__m256 acc, const Epilogue& e, int i) {
   return e.relu ? _mm256_max_ps(acc, _mm256_setzero_ps()) : acc;
 }
 
+// A tile of C: V x 8 rows by C columns (at most 2 x 6, twelve accumulators
+// in registers) while p runs over the depth: per p, V loads of X, C
+// broadcasts of B and V x C FMAs. The loops have constant bounds and are
+// unrolled, so the accumulator array is kept in registers (GCC's scalar
+// replacement); a loop it cannot unroll would keep it in memory, a load and
+// a store per FMA.
+template <int V, int C>
+__attribute__((always_inline)) inline void Tile(int i, int j, int k, const float* x, int ldx, const float* b, int ldb,
+                                                float* c, int ldc, const Epilogue& e) {
+  __m256 acc[C][V];
+#pragma GCC unroll 6
+  for (int jj = 0; jj < C; ++jj)
+#pragma GCC unroll 2
+    for (int v = 0; v < V; ++v) acc[jj][v] = _mm256_setzero_ps();
+  const float* bj = b + static_cast<long>(j) * ldb;
+  for (int p = 0; p < k; ++p) {
+    const float* xp = x + i + static_cast<long>(p) * ldx;
+    __m256 xv[V];
+#pragma GCC unroll 2
+    for (int v = 0; v < V; ++v) xv[v] = _mm256_loadu_ps(xp + 8 * v);
+#pragma GCC unroll 6
+    for (int jj = 0; jj < C; ++jj) {
+      const __m256 bv = _mm256_broadcast_ss(bj + static_cast<long>(jj) * ldb + p);
+#pragma GCC unroll 2
+      for (int v = 0; v < V; ++v) acc[jj][v] = _mm256_fmadd_ps(xv[v], bv, acc[jj][v]);
+    }
+  }
+#pragma GCC unroll 6
+  for (int jj = 0; jj < C; ++jj)
+#pragma GCC unroll 2
+    for (int v = 0; v < V; ++v)
+      _mm256_storeu_ps(c + i + 8 * v + static_cast<long>(j + jj) * ldc, Finish(acc[jj][v], e, i + 8 * v));
+}
+
+// Columns j..j+C-1 of rows [i0, i1): tiles of 16 rows, one of 8, then single rows.
+template <int C>
+void Columns(int i0, int i1, int j, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc,
+             const Epilogue& e) {
+  int i = i0;
+  for (; i + 16 <= i1; i += 16) Tile<2, C>(i, j, k, x, ldx, b, ldb, c, ldc, e);
+  if (i + 8 <= i1) Tile<1, C>(i, j, k, x, ldx, b, ldb, c, ldc, e), i += 8;
+  for (; i < i1; ++i)
+    for (int jj = 0; jj < C; ++jj) Edge(i, j + jj, k, x, ldx, b, ldb, c, ldc, e);
+}
+
 }  // namespace
 
-// C = X B, all column-major. Blocks of 16 rows x 6 columns keep their 12
-// accumulators in registers while p runs over the depth: per p two loads of
-// X, six broadcasts of B and twelve FMAs.
+// C = X B, all column-major. X is walked in panels of rows that stay in
+// the L2 cache (128 kB) while every block of six columns passes over them,
+// so a wide X with few columns of B (the Retriever's head, 256 x 2560 against
+// 16 hypotheses) is read from memory once instead of once per column block.
 void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc,
               const Epilogue& e) {
-  const int m16 = m - m % 16, n6 = n - n % 6;
-  for (int j = 0; j < n6; j += 6) {
-    for (int i = 0; i < m16; i += 16) {
-      // Twelve named accumulators: an array indexed in a loop is kept in
-      // memory at -O2, which costs a load and a store per FMA.
-      __m256 c00 = _mm256_setzero_ps(), c01 = c00, c10 = c00, c11 = c00, c20 = c00, c21 = c00;
-      __m256 c30 = c00, c31 = c00, c40 = c00, c41 = c00, c50 = c00, c51 = c00;
-      const float* b0 = b + static_cast<long>(j) * ldb;
-      const float* b1 = b0 + ldb;
-      const float* b2 = b1 + ldb;
-      const float* b3 = b2 + ldb;
-      const float* b4 = b3 + ldb;
-      const float* b5 = b4 + ldb;
-      for (int p = 0; p < k; ++p) {
-        const float* xp = x + i + static_cast<long>(p) * ldx;
-        const __m256 x0 = _mm256_loadu_ps(xp), x1 = _mm256_loadu_ps(xp + 8);
-        __m256 bv = _mm256_broadcast_ss(b0 + p);
-        c00 = _mm256_fmadd_ps(x0, bv, c00), c01 = _mm256_fmadd_ps(x1, bv, c01);
-        bv = _mm256_broadcast_ss(b1 + p);
-        c10 = _mm256_fmadd_ps(x0, bv, c10), c11 = _mm256_fmadd_ps(x1, bv, c11);
-        bv = _mm256_broadcast_ss(b2 + p);
-        c20 = _mm256_fmadd_ps(x0, bv, c20), c21 = _mm256_fmadd_ps(x1, bv, c21);
-        bv = _mm256_broadcast_ss(b3 + p);
-        c30 = _mm256_fmadd_ps(x0, bv, c30), c31 = _mm256_fmadd_ps(x1, bv, c31);
-        bv = _mm256_broadcast_ss(b4 + p);
-        c40 = _mm256_fmadd_ps(x0, bv, c40), c41 = _mm256_fmadd_ps(x1, bv, c41);
-        bv = _mm256_broadcast_ss(b5 + p);
-        c50 = _mm256_fmadd_ps(x0, bv, c50), c51 = _mm256_fmadd_ps(x1, bv, c51);
-      }
-      float* cj = c + i + static_cast<long>(j) * ldc;
-      auto put = [&](__m256 lo, __m256 hi) {
-        _mm256_storeu_ps(cj, Finish(lo, e, i)), _mm256_storeu_ps(cj + 8, Finish(hi, e, i + 8)), cj += ldc;
-      };
-      put(c00, c01), put(c10, c11), put(c20, c21), put(c30, c31), put(c40, c41), put(c50, c51);
+  const int panel = std::max(16, (128 * 1024 / 4 / std::max(k, 1)) / 16 * 16);
+  for (int i0 = 0; i0 < m; i0 += panel) {
+    const int i1 = std::min(m, i0 + panel);
+    int j = 0;
+    for (; j + 6 <= n; j += 6) Columns<6>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e);
+    switch (n - j) {
+      case 5: Columns<5>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e); break;
+      case 4: Columns<4>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e); break;
+      case 3: Columns<3>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e); break;
+      case 2: Columns<2>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e); break;
+      case 1: Columns<1>(i0, i1, j, k, x, ldx, b, ldb, c, ldc, e); break;
+      default: break;
     }
-    for (int i = m16; i < m; ++i)
-      for (int jj = 0; jj < 6; ++jj) Edge(i, j + jj, k, x, ldx, b, ldb, c, ldc, e);
-  }
-  for (int j = n6; j < n; ++j) {  // the last columns one at a time, still 16 rows a step
-    const float* bj = b + static_cast<long>(j) * ldb;
-    for (int i = 0; i < m16; i += 16) {
-      __m256 c0 = _mm256_setzero_ps(), c1 = c0;
-      for (int p = 0; p < k; ++p) {
-        const float* xp = x + i + static_cast<long>(p) * ldx;
-        const __m256 bv = _mm256_broadcast_ss(bj + p);
-        c0 = _mm256_fmadd_ps(_mm256_loadu_ps(xp), bv, c0), c1 = _mm256_fmadd_ps(_mm256_loadu_ps(xp + 8), bv, c1);
-      }
-      float* cj = c + i + static_cast<long>(j) * ldc;
-      _mm256_storeu_ps(cj, Finish(c0, e, i)), _mm256_storeu_ps(cj + 8, Finish(c1, e, i + 8));
-    }
-    for (int i = m16; i < m; ++i) Edge(i, j, k, x, ldx, b, ldb, c, ldc, e);
   }
 }
 
@@ -149,10 +157,24 @@ inline void StoreTail(float* p, int n, __m256 v) {
 
 }  // namespace
 
-void SoftmaxColsAvx2(float* data, int rows, int cols) {
+void SoftmaxColsAvx2(float* data, int rows, int cols, const float* col_add, const float* add) {
   const int r8 = rows - rows % 8, tail = rows - r8;
   for (int j = 0; j < cols; ++j) {
     float* c = data + static_cast<long>(j) * rows;
+    if (col_add || add) {  // the logits' terms, added in the order (s + col_add[j]) + add
+      const __m256 cv = _mm256_set1_ps(col_add ? col_add[j] : 0.f);
+      const float* a = add ? add + static_cast<long>(j) * rows : nullptr;
+      for (int i = 0; i < r8; i += 8) {
+        __m256 v = _mm256_loadu_ps(c + i);
+        if (col_add) v = _mm256_add_ps(v, cv);
+        if (a) v = _mm256_add_ps(v, _mm256_loadu_ps(a + i));
+        _mm256_storeu_ps(c + i, v);
+      }
+      for (int i = r8; i < rows; ++i) {
+        if (col_add) c[i] += col_add[j];
+        if (a) c[i] += a[i];
+      }
+    }
     __m256 mx = _mm256_set1_ps(-__builtin_inff());
     for (int i = 0; i < r8; i += 8) mx = _mm256_max_ps(mx, _mm256_loadu_ps(c + i));
     if (tail) mx = _mm256_max_ps(mx, LoadTail(c + r8, tail, -__builtin_inff()));
@@ -173,6 +195,31 @@ void SoftmaxColsAvx2(float* data, int rows, int cols) {
     for (int i = 0; i < r8; i += 8) _mm256_storeu_ps(c + i, _mm256_mul_ps(_mm256_loadu_ps(c + i), inv));
     for (int i = r8; i < rows; ++i) c[i] *= 1.f / total;
   }
+}
+
+void GeluAvx2(float* data, long n) {
+  // Abramowitz and Stegun 7.1.26 for erf(|x| / sqrt 2), |error| <= 1.5e-7:
+  // erf(z) = 1 - t (a1 + t (a2 + ...)) e^(-z^2), t = 1 / (1 + p z); then
+  // x Phi(x) = 0.5 x (1 + sign(x) erf(|x| / sqrt 2)).
+  const __m256 half = _mm256_set1_ps(0.5f), one = _mm256_set1_ps(1.f), sign = _mm256_set1_ps(-0.f);
+  const __m256 inv_sqrt2 = _mm256_set1_ps(0.70710678118654752f), p = _mm256_set1_ps(0.3275911f);
+  const __m256 a1 = _mm256_set1_ps(0.254829592f), a2 = _mm256_set1_ps(-0.284496736f);
+  const __m256 a3 = _mm256_set1_ps(1.421413741f), a4 = _mm256_set1_ps(-1.453152027f);
+  const __m256 a5 = _mm256_set1_ps(1.061405429f);
+  const long n8 = n - n % 8;
+  auto gelu = [&](__m256 x) {
+    const __m256 z = _mm256_andnot_ps(sign, _mm256_mul_ps(x, inv_sqrt2));
+    const __m256 t = _mm256_div_ps(one, _mm256_fmadd_ps(p, z, one));
+    __m256 y = _mm256_fmadd_ps(a5, t, a4);
+    y = _mm256_fmadd_ps(y, t, a3);
+    y = _mm256_fmadd_ps(y, t, a2);
+    y = _mm256_fmadd_ps(y, t, a1);
+    y = _mm256_mul_ps(_mm256_mul_ps(y, t), Exp8(_mm256_mul_ps(_mm256_xor_ps(z, sign), z)));  // erfc(z)
+    const __m256 erf = _mm256_xor_ps(_mm256_sub_ps(one, y), _mm256_and_ps(sign, x));  // sign(x) erf(z)
+    return _mm256_mul_ps(_mm256_mul_ps(half, x), _mm256_add_ps(one, erf));
+  };
+  for (long i = 0; i < n8; i += 8) _mm256_storeu_ps(data + i, gelu(_mm256_loadu_ps(data + i)));
+  if (n > n8) StoreTail(data + n8, static_cast<int>(n - n8), gelu(LoadTail(data + n8, static_cast<int>(n - n8), 0.f)));
 }
 
 float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay, float inv2s2, float* out) {
@@ -196,7 +243,8 @@ float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay
 }
 #else
 void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int, const Epilogue&) {}
-void SoftmaxColsAvx2(float*, int, int) {}
+void SoftmaxColsAvx2(float*, int, int, const float*, const float*) {}
+void GeluAvx2(float*, long) {}
 float AnchorBiasAvx2(const float*, const float*, int, float, float, float, float*) { return 0.f; }
 #endif
 

@@ -20,8 +20,15 @@ void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int 
               const Epilogue& epilogue = {});
 
 // Softmax down each of `cols` contiguous columns of `rows` floats, in place
-// (exp to within 2 ulp of libm's). Only when GemmAvx2Available().
-void SoftmaxColsAvx2(float* data, int rows, int cols);
+// (exp to within 2 ulp of libm's). Each column first gets col_add[j] added
+// to every element and then `add` (rows x cols, column-major), where given:
+// the attention logits' bias terms, in the pass that reads them anyway.
+// Only when GemmAvx2Available().
+void SoftmaxColsAvx2(float* data, int rows, int cols, const float* col_add = nullptr, const float* add = nullptr);
+
+// x Phi(x) (F.gelu's exact form) in place, erf to within 2e-7 (Abramowitz
+// and Stegun 7.1.26). Only when GemmAvx2Available().
+void GeluAvx2(float* data, long n);
 
 // out[t] = -((px[t] - ax)^2 + (py[t] - ay)^2) * inv2s2 for t < n; returns
 // the sum of exp(out[t]) (an anchored latent's bias and its mass). Only

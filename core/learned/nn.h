@@ -38,6 +38,16 @@ inline void Product(const Eigen::MatrixXf& x, const Eigen::MatrixXf& b, Eigen::M
     c->noalias() = x * b;
 }
 
+// C[m x n] = X[m x k] B[k x n] on raw column-major blocks with leading
+// dimensions (parts of a larger matrix): the AVX2 kernel, else Eigen's.
+inline void ProductBlock(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc) {
+  if (m == 0 || n == 0) return;
+  if (k > 0 && GemmAvx2Available()) return GemmAvx2(m, n, k, x, ldx, b, ldb, c, ldc);
+  using Block = Eigen::Map<const Eigen::MatrixXf, 0, Eigen::OuterStride<>>;
+  Eigen::Map<Eigen::MatrixXf, 0, Eigen::OuterStride<>> out(c, m, n, Eigen::OuterStride<>(ldc));
+  out.noalias() = Block(x, m, k, Eigen::OuterStride<>(ldx)) * Block(b, k, n, Eigen::OuterStride<>(ldb));
+}
+
 inline void Relu(Eigen::MatrixXf* y) { y->array() = y->array().max(0.f); }
 
 // nn.LayerNorm over each column (biased variance, eps 1e-5 as PyTorch).
@@ -52,16 +62,20 @@ inline void LayerNormCols(const LayerNormLayer& ln, const ConstRef& x, Eigen::Ma
   }
 }
 
-// F.gelu's exact form: x * Phi(x).
+// F.gelu's exact form: x * Phi(x) (on AVX2, erf to within 2e-7).
 inline void Gelu(Eigen::MatrixXf* y) {
   float* p = y->data();
+  if (y->size() > 0 && GemmAvx2Available()) return GeluAvx2(p, static_cast<long>(y->size()));
   for (Eigen::Index i = 0; i < y->size(); ++i) p[i] = 0.5f * p[i] * (1.f + std::erf(p[i] * 0.70710678118654752f));
 }
 
-// Softmax down each column, max-shifted for range.
-inline void SoftmaxCols(Eigen::MatrixXf* s) {
+// Softmax down each column, max-shifted for range, of s + col_add (one term
+// per column) + add (s's shape), each where given.
+inline void SoftmaxCols(Eigen::MatrixXf* s, const float* col_add = nullptr, const float* add = nullptr) {
   if (s->size() > 0 && GemmAvx2Available())
-    return SoftmaxColsAvx2(s->data(), static_cast<int>(s->rows()), static_cast<int>(s->cols()));
+    return SoftmaxColsAvx2(s->data(), static_cast<int>(s->rows()), static_cast<int>(s->cols()), col_add, add);
+  if (col_add) s->rowwise() += Eigen::Map<const Eigen::RowVectorXf>(col_add, s->cols());
+  if (add) *s += Eigen::Map<const Eigen::MatrixXf>(add, s->rows(), s->cols());
   for (Eigen::Index j = 0; j < s->cols(); ++j) {
     auto c = s->col(j).array();
     c = (c - c.maxCoeff()).exp();

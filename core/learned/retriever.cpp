@@ -26,29 +26,34 @@ namespace {
 // (cross blocks only): both products over the tokens go through nn::Product.
 void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf* ctx, const Eigen::MatrixXf* ctx_t,
               const Eigen::MatrixXf* bias, int groups, Eigen::MatrixXf* lat) {
-  Eigen::MatrixXf h, q, kq, s, cs, a, o, f1, f2;
+  Eigen::MatrixXf h, q, wk_t, kq, s, cs, ht, a, o, f1, f2;
+  Eigen::VectorXf kb;
   nn::LayerNormCols(b.ln_x, *lat, &h);
   nn::Dense(b.q, h, &q);
-  kq.noalias() = b.k.w.transpose() * q;
+  // The scale goes into Wk^T Q and bk^T Q before the products over the
+  // tokens (at the model's width, 64, it is 1/8: the same floats).
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
+  wk_t = b.k.w.transpose();
+  nn::Product(wk_t, q, &kq);
+  kq *= scale;
+  kb.noalias() = q.transpose() * b.k.b;
+  kb *= scale;
   if (b.cross) {
     nn::Product(*ctx_t, kq, &s);  // [context x latents]: softmax runs down columns
-    s.rowwise() += b.k.b.transpose() * q;
-    s *= scale;
-    if (bias) s += *bias;  // anchored latents: [context x latents]
-    nn::SoftmaxCols(&s);
+    nn::SoftmaxCols(&s, kb.data(), bias ? bias->data() : nullptr);  // anchored latents: bias [context x latents]
     nn::Product(*ctx, s, &cs);
   } else {
-    const Eigen::Index n = lat->cols() / groups;
-    cs.resize(h.rows(), lat->cols());
-    for (int g = 0; g < groups; ++g) {
-      const auto hg = h.middleCols(g * n, n);
-      s.noalias() = hg.transpose() * kq.middleCols(g * n, n);
-      s.rowwise() += b.k.b.transpose() * q.middleCols(g * n, n);
-      s *= scale;
-      nn::SoftmaxCols(&s);
-      cs.middleCols(g * n, n).noalias() = hg * s;
-    }
+    const int w = static_cast<int>(h.rows()), n = static_cast<int>(lat->cols() / groups);
+    ht = h.transpose();  // group g's H^T: rows g n .. g n + n - 1
+    s.resize(n, lat->cols());
+    cs.resize(w, lat->cols());
+    for (int g = 0; g < groups; ++g)
+      nn::ProductBlock(n, n, w, ht.data() + static_cast<long>(g) * n, static_cast<int>(ht.rows()),
+                       kq.data() + static_cast<long>(g) * n * w, w, s.data() + static_cast<long>(g) * n * n, n);
+    nn::SoftmaxCols(&s, kb.data());
+    for (int g = 0; g < groups; ++g)
+      nn::ProductBlock(w, n, n, h.data() + static_cast<long>(g) * n * w, w, s.data() + static_cast<long>(g) * n * n,
+                       n, cs.data() + static_cast<long>(g) * n * w, w);
   }
   nn::Dense(b.v, cs, &a);
   nn::Dense(b.o, a, &o);

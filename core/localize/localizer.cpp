@@ -121,6 +121,7 @@ PosePrior EstimatePosePrior(const PlaceMap& map, const QueryFeatures& q, const s
     coarse.max_source_points = pc.coarse_source_points;
     coarse.max_iterations = pc.coarse_iterations;
     coarse.min_step_m *= 3, coarse.min_step_rad *= 3;
+    coarse.measure_rmse = false;  // starts are compared by fitness; the prior's RMSE is the final stage's
     std::vector<GicpResult> tried;
     size_t b = 0;
     for (const Pose& s : starts) {

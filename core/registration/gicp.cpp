@@ -132,7 +132,10 @@ GicpResult AlignGicp(const GicpCloud& src, const GicpCloud& tgt, const Pose& ini
   for (const auto& p : src.points) {
     uint32_t j;
     float d2;
-    if (tgt.tree->NearestWithin(tf * p, fit2, &j, &d2)) ++inl, se += d2;
+    if (!config.measure_rmse)
+      inl += tgt.tree->AnyWithin(tf * p, fit2);
+    else if (tgt.tree->NearestWithin(tf * p, fit2, &j, &d2))
+      ++inl, se += d2;
   }
   res.fitness = static_cast<double>(inl) / src.points.size();
   res.rmse_m = inl ? std::sqrt(se / inl) : 0;

@@ -27,6 +27,11 @@ struct GicpConfig {
   // fitness and RMSE are still measured over all of them. A coarse stage
   // that only has to tell hypotheses apart needs few points.
   size_t max_source_points = 0;
+  // false: the final fitness pass only asks whether a target point lies
+  // within fitness_inlier_m of each source point (the same fitness, the
+  // search stopping at the first such point) and rmse_m stays 0. For stages
+  // that compare fitness alone (the pose prior's coarse starts).
+  bool measure_rmse = true;
 };
 
 // A cloud ready for GICP: thinned points, their covariances and a kd-tree.
