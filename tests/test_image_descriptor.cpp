@@ -37,7 +37,8 @@ TEST(ImageDescriptor, MatchesPyTorchOnARealImage) {
   CAIRN_REQUIRE_SHARED("tum_fr2_5frames/rgb");
   auto model = LoadImageDescriptorModel(kModel);
   ASSERT_TRUE(model.ok()) << model.error();
-  EXPECT_EQ(model->dim(), 256);
+  ASSERT_FALSE(model->networks.empty());
+  EXPECT_EQ(model->dim(), 256 * static_cast<int>(model->networks.size()));  // an ensemble: theirs side by side
   EXPECT_NE(model->fingerprint, 0u);
   std::ifstream in(kGolden);
   ASSERT_TRUE(in) << kGolden;
@@ -120,6 +121,13 @@ TEST(ImageDescriptor, FilesThatAreNotAModelAreRefused) {
   // A metadata value that is not a number is named.
   const std::string width = tampered("\"width\":\"128\"", 'x');
   EXPECT_NE(width.find("width: '12x' is not an integer"), std::string::npos) << width;
+  // An ensemble that claims a network more than its tensors hold.
+  if (committed.find("\"networks\":\"2\"") != std::string::npos) {
+    const std::string more = tampered("\"networks\":\"2\"", '3');
+    EXPECT_NE(more.find("n2.conv0.weight and n2.conv0.bias are needed"), std::string::npos) << more;
+    const std::string fewer = tampered("\"networks\":\"2\"", '1');  // n1.* then belongs to no network
+    EXPECT_NE(fewer.find("conv0.weight and conv0.bias are needed"), std::string::npos) << fewer;
+  }
   auto v = LoadImageDescriptorModel(std::string(CAIRN_SOURCE_DIR) + "/models/cairn-vocab.safetensors");
   ASSERT_FALSE(v.ok());
   EXPECT_NE(v.error().find("cairn-image-1"), std::string::npos) << v.error();

@@ -620,7 +620,8 @@ struct KeyframeMaps {
     vocabulary->idf.assign(8, 1.f);
     vocabulary->fingerprint = 77;
     auto model = std::make_shared<ImageDescriptorModel>();
-    model->fc_b = Eigen::VectorXf::Zero(4);
+    model->networks.resize(1);
+    model->networks[0].fc_b = Eigen::VectorXf::Zero(4);
     model->fingerprint = 5;
     config.vocabulary = vocabulary;
     config.image_model = model;

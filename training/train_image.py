@@ -18,8 +18,9 @@ an average pool onto 2 x 3 cells, a linear layer to 256, unit length (--thumbnai
 
 --validate prints Recall@1/5/10/25 at 25 m of the query sessions' views against the
 map session's (front and rear) every 10 epochs; --golden writes one image's
-descriptor for the C++ parity test. Deterministic on the same machine: seeds fixed,
-two threads.
+descriptor for the C++ parity test. --seeds 1,2 trains one network per seed, each as
+--seed would, and writes them as an ensemble. Deterministic on the same machine: seeds
+fixed, two threads.
 """
 import argparse
 import hashlib
@@ -106,6 +107,18 @@ class ImageNet(nn.Module):
         return F.normalize(self.fc(x), dim=1)
 
 
+class Ensemble(nn.Module):
+    """Networks of one recipe trained from other seeds: their unit descriptors side by side over sqrt(n),
+    unit length, so that dot products average theirs (core/camera/image_descriptor.h)."""
+
+    def __init__(self, nets):
+        super().__init__()
+        self.nets = nn.ModuleList(nets)
+
+    def forward(self, x):
+        return torch.cat([n(x) for n in self.nets], 1) / len(self.nets) ** 0.5
+
+
 def augment(x, gen, roll_deg=0.0, zoom=0.0):
     b, h, w = x.shape[0], x.shape[2], x.shape[3]
     u = lambda lo, hi, *shape: torch.rand(*shape, generator=gen) * (hi - lo) + lo  # noqa: E731
@@ -168,6 +181,8 @@ def main():
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--temperature", type=float, default=0.07)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--seeds", help="comma-separated seeds: one network each, written as an ensemble (the file's "
+                    "metadata 'networks'); --seed is then unused")
     ap.add_argument("--hard-from", type=int, default=0,
                     help="from this epoch on (0: never), batches pair each view with the view of another place "
                          "(beyond 25 m) the network finds most alike, re-mined every --hard-every epochs")
@@ -198,8 +213,6 @@ def main():
     torch.set_num_threads(2)
     torch.manual_seed(a.seed)
     torch.use_deterministic_algorithms(True)
-    rng = np.random.default_rng(a.seed)
-    gen = torch.Generator().manual_seed(a.seed)
     t0 = time.time()
 
     views = [load_views(s, size) for s in a.sessions]
@@ -220,54 +233,77 @@ def main():
         val = (load_views(m, size), [load_views(q, size) for q in qs])
 
     x_all = torch.from_numpy(ims).float().permute(0, 3, 1, 2)
-    net = ImageNet(channels, pool)
-    opt = torch.optim.Adam(net.parameters(), a.lr)
-    steps = a.epochs * (len(anchors) // a.batch)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=max(1, steps), pct_start=0.1)
-    far_anchors = torch.from_numpy(~near[np.ix_(anchors, anchors)])
-    hardest = None
-    for ep in range(a.epochs):
-        if a.hard_from and ep + 1 >= a.hard_from and (ep + 1 - a.hard_from) % a.hard_every == 0:
-            hardest = mine_hardest(net, x_all, anchors, far_anchors)
-        perm = rng.permutation(anchors) if hardest is None else hard_batches(rng, anchors, hardest)
-        total = 0.0
-        for k in range(0, len(perm) - a.batch + 1, a.batch):
-            anc = perm[k:k + a.batch]
-            pos_i = np.array([rng.choice(np.where(positive[i])[0]) for i in anc])
-            za = net(augment(x_all[anc], gen, a.roll_deg, a.zoom))
-            zp = net(augment(x_all[pos_i], gen, a.roll_deg, a.zoom))
-            logits = za @ zp.T / a.temperature
-            same = torch.from_numpy(near[anc][:, pos_i]) & ~torch.eye(len(anc), dtype=torch.bool)
-            loss = F.cross_entropy(logits.masked_fill(same, -1e4), torch.arange(len(anc)))
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            sched.step()
-            total += loss.item()
-        line = f"epoch {ep + 1}/{a.epochs} loss {total:.2f} ({time.time() - t0:.0f} s)"
-        if val and ((ep + 1) % 10 == 0 or ep + 1 == a.epochs):
-            net.eval()
-            r = recall(net, *val)
-            net.train()
-            line += "  validation R@1/5/10/25 " + "  ".join(" ".join(f"{v:.3f}" for v in q) for q in r)
-        print(line, flush=True)
+    seeds = [int(v) for v in a.seeds.split(",")] if a.seeds else [a.seed]
 
-    net.eval()
-    tensors = {f"conv{i}.weight": c.weight for i, c in enumerate(net.convs)}
-    tensors.update({f"conv{i}.bias": c.bias for i, c in enumerate(net.convs)})
-    tensors.update({"fc.weight": net.fc.weight, "fc.bias": net.fc.bias})
+    def train(seed):
+        # Seeded here as a one-network run is (nothing before draws from these generators),
+        # so the first network of an ensemble is the one --seed would train.
+        torch.manual_seed(seed)
+        rng = np.random.default_rng(seed)
+        gen = torch.Generator().manual_seed(seed)
+        net = ImageNet(channels, pool)
+        opt = torch.optim.Adam(net.parameters(), a.lr)
+        steps = a.epochs * (len(anchors) // a.batch)
+        sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=max(1, steps), pct_start=0.1)
+        far_anchors = torch.from_numpy(~near[np.ix_(anchors, anchors)])
+        hardest = None
+        for ep in range(a.epochs):
+            if a.hard_from and ep + 1 >= a.hard_from and (ep + 1 - a.hard_from) % a.hard_every == 0:
+                hardest = mine_hardest(net, x_all, anchors, far_anchors)
+            perm = rng.permutation(anchors) if hardest is None else hard_batches(rng, anchors, hardest)
+            total = 0.0
+            for k in range(0, len(perm) - a.batch + 1, a.batch):
+                anc = perm[k:k + a.batch]
+                pos_i = np.array([rng.choice(np.where(positive[i])[0]) for i in anc])
+                za = net(augment(x_all[anc], gen, a.roll_deg, a.zoom))
+                zp = net(augment(x_all[pos_i], gen, a.roll_deg, a.zoom))
+                logits = za @ zp.T / a.temperature
+                same = torch.from_numpy(near[anc][:, pos_i]) & ~torch.eye(len(anc), dtype=torch.bool)
+                loss = F.cross_entropy(logits.masked_fill(same, -1e4), torch.arange(len(anc)))
+                opt.zero_grad()
+                loss.backward()
+                opt.step()
+                sched.step()
+                total += loss.item()
+            line = f"epoch {ep + 1}/{a.epochs} loss {total:.2f} ({time.time() - t0:.0f} s)"
+            if val and ((ep + 1) % 10 == 0 or ep + 1 == a.epochs):
+                net.eval()
+                r = recall(net, *val)
+                net.train()
+                line += "  validation R@1/5/10/25 " + "  ".join(" ".join(f"{v:.3f}" for v in q) for q in r)
+            print(line, flush=True)
+        net.eval()
+        return net
+
+    nets = []
+    for seed in seeds:
+        if len(seeds) > 1:
+            print(f"train_image.py: network {len(nets) + 1}/{len(seeds)}, seed {seed}", flush=True)
+        nets.append(train(seed))
+    net = nets[0] if len(nets) == 1 else Ensemble(nets)
+    tensors = {}
+    for k, n in enumerate(nets):
+        prefix = f"n{k}." if len(nets) > 1 else ""
+        tensors.update({f"{prefix}conv{i}.weight": c.weight for i, c in enumerate(n.convs)})
+        tensors.update({f"{prefix}conv{i}.bias": c.bias for i, c in enumerate(n.convs)})
+        tensors.update({f"{prefix}fc.weight": n.fc.weight, f"{prefix}fc.bias": n.fc.bias})
     trained_on = f"{len(ims)} views from " + " ".join(os.path.basename(os.path.normpath(s)) for s in a.sessions)
     meta = {"format": "cairn-image-1", "width": size[0], "height": size[1], "pool_rows": pool[0], "pool_cols": pool[1],
-            "convs": len(net.convs), "trained_on": trained_on}
+            "convs": len(channels), "trained_on": trained_on}
+    if len(nets) > 1:
+        meta["networks"] = len(nets)
     write_safetensors(a.out, tensors, meta)
     if a.manifest:
         with open(a.out, "rb") as f:
             digest = hashlib.sha256(f.read()).hexdigest()
         manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
                         "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
-                        temperature=a.temperature, seed=a.seed, roll_deg=a.roll_deg, zoom=a.zoom, channels=channels,
+                        temperature=a.temperature, seed=seeds[0], roll_deg=a.roll_deg, zoom=a.zoom, channels=channels,
                         hard_from=a.hard_from, views=len(ims),
                         sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])
+        if len(seeds) > 1:
+            manifest.pop("seed")
+            manifest["seeds"] = seeds
         if val:
             manifest["validation_recall_at_1_5_10_25"] = recall(net, *val)
         with open(a.manifest, "w") as f:

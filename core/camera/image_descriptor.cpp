@@ -98,10 +98,10 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
   if (fmt == st->metadata.end() || fmt->second != "cairn-image-1")
     return fail("not a cairn-image-1 file (train one with scripts/train-image.sh)");
   ImageDescriptorModel m;
-  int convs = 4;
+  int convs = 4, networks = 1;
   for (auto [key, out, fallback] : {std::tuple{"width", &m.width, 128}, std::tuple{"height", &m.height, 96},
                                     std::tuple{"pool_rows", &m.pool_rows, 2}, std::tuple{"pool_cols", &m.pool_cols, 3},
-                                    std::tuple{"convs", &convs, 4}}) {
+                                    std::tuple{"convs", &convs, 4}, std::tuple{"networks", &networks, 1}}) {
     auto v = MetaInt(st->metadata, key, fallback);
     if (!v) return fail(v.error());
     *out = *v;
@@ -110,53 +110,64 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
     return fail("width and height must be 8..1024 pixels");
   if (m.pool_rows < 1 || m.pool_rows > 16 || m.pool_cols < 1 || m.pool_cols > 16) return fail("pool_rows and pool_cols must be 1..16");
   if (convs < 1 || convs > 8) return fail("convs must be 1..8");
+  if (networks < 1 || networks > 8) return fail("networks must be 1..8");
   std::vector<float> all;
-  int channels = 3, h = m.height, w = m.width;
-  for (int i = 0; i < convs; ++i) {
-    const std::string name = "conv" + std::to_string(i);
-    const TensorInfo* wt = st->Find(name + ".weight");
-    const TensorInfo* bt = st->Find(name + ".bias");
-    if (!wt || !bt) return fail(name + ".weight and " + name + ".bias are needed");
-    if (wt->shape.size() != 4 || wt->shape[1] != channels || wt->shape[2] != 3 || wt->shape[3] != 3 ||
-        wt->shape[0] < 1 || wt->shape[0] > 1024 || bt->shape != std::vector<int64_t>{wt->shape[0]})
-      return fail(name + ": weight " + ShapeString(wt->shape) + " and bias " + ShapeString(bt->shape) +
-                  " do not make a 3x3 convolution of " + std::to_string(channels) + " channels");
-    auto wv = st->Floats(name + ".weight");
-    auto bv = st->Floats(name + ".bias");
-    if (!wv) return fail(wv.error());
-    if (!bv) return fail(bv.error());
-    if (!AllFinite(*wv) || !AllFinite(*bv)) return fail(name + ": weights must be finite");
-    ImageDescriptorModel::Conv c;
-    c.w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-        wv->data(), wt->shape[0], channels * 9);
-    c.b = Eigen::Map<const Eigen::VectorXf>(bv->data(), wt->shape[0]);
-    all.insert(all.end(), wv->begin(), wv->end());
-    all.insert(all.end(), bv->begin(), bv->end());
-    channels = static_cast<int>(wt->shape[0]);
-    h = (h - 1) / 2 + 1;
-    w = (w - 1) / 2 + 1;
-    m.convs.push_back(std::move(c));
+  for (int k = 0; k < networks; ++k) {
+    const std::string prefix = networks > 1 ? "n" + std::to_string(k) + "." : "";
+    ImageDescriptorModel::Network net;
+    int channels = 3, h = m.height, w = m.width;
+    for (int i = 0; i < convs; ++i) {
+      const std::string name = prefix + "conv" + std::to_string(i);
+      const TensorInfo* wt = st->Find(name + ".weight");
+      const TensorInfo* bt = st->Find(name + ".bias");
+      if (!wt || !bt) return fail(name + ".weight and " + name + ".bias are needed");
+      if (wt->shape.size() != 4 || wt->shape[1] != channels || wt->shape[2] != 3 || wt->shape[3] != 3 ||
+          wt->shape[0] < 1 || wt->shape[0] > 1024 || bt->shape != std::vector<int64_t>{wt->shape[0]})
+        return fail(name + ": weight " + ShapeString(wt->shape) + " and bias " + ShapeString(bt->shape) +
+                    " do not make a 3x3 convolution of " + std::to_string(channels) + " channels");
+      auto wv = st->Floats(name + ".weight");
+      auto bv = st->Floats(name + ".bias");
+      if (!wv) return fail(wv.error());
+      if (!bv) return fail(bv.error());
+      if (!AllFinite(*wv) || !AllFinite(*bv)) return fail(name + ": weights must be finite");
+      ImageDescriptorModel::Conv c;
+      c.w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+          wv->data(), wt->shape[0], channels * 9);
+      c.b = Eigen::Map<const Eigen::VectorXf>(bv->data(), wt->shape[0]);
+      all.insert(all.end(), wv->begin(), wv->end());
+      all.insert(all.end(), bv->begin(), bv->end());
+      channels = static_cast<int>(wt->shape[0]);
+      h = (h - 1) / 2 + 1;
+      w = (w - 1) / 2 + 1;
+      net.convs.push_back(std::move(c));
+    }
+    if (h < m.pool_rows || w < m.pool_cols) return fail("the last feature map is smaller than the pooling grid");
+    const TensorInfo* fw = st->Find(prefix + "fc.weight");
+    const TensorInfo* fb = st->Find(prefix + "fc.bias");
+    const int64_t in = static_cast<int64_t>(channels) * m.pool_rows * m.pool_cols;
+    if (!fw || !fb || fw->shape.size() != 2 || fw->shape[1] != in || fw->shape[0] < 1 || fw->shape[0] > 4096 ||
+        fb->shape != std::vector<int64_t>{fw->shape[0]})
+      return fail(prefix + "fc.weight must be [out, " + std::to_string(in) + "] and " + prefix + "fc.bias [out]");
+    auto fwv = st->Floats(prefix + "fc.weight");
+    auto fbv = st->Floats(prefix + "fc.bias");
+    if (!fwv) return fail(fwv.error());
+    if (!fbv) return fail(fbv.error());
+    if (!AllFinite(*fwv) || !AllFinite(*fbv)) return fail(prefix + "fc: weights must be finite");
+    net.fc_w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        fwv->data(), fw->shape[0], in);
+    net.fc_b = Eigen::Map<const Eigen::VectorXf>(fbv->data(), fw->shape[0]);
+    all.insert(all.end(), fwv->begin(), fwv->end());
+    all.insert(all.end(), fbv->begin(), fbv->end());
+    m.networks.push_back(std::move(net));
   }
-  if (h < m.pool_rows || w < m.pool_cols) return fail("the last feature map is smaller than the pooling grid");
-  const TensorInfo* fw = st->Find("fc.weight");
-  const TensorInfo* fb = st->Find("fc.bias");
-  const int64_t in = static_cast<int64_t>(channels) * m.pool_rows * m.pool_cols;
-  if (!fw || !fb || fw->shape.size() != 2 || fw->shape[1] != in || fw->shape[0] < 1 || fw->shape[0] > 4096 ||
-      fb->shape != std::vector<int64_t>{fw->shape[0]})
-    return fail("fc.weight must be [out, " + std::to_string(in) + "] and fc.bias [out]");
-  auto fwv = st->Floats("fc.weight");
-  auto fbv = st->Floats("fc.bias");
-  if (!fwv) return fail(fwv.error());
-  if (!fbv) return fail(fbv.error());
-  if (!AllFinite(*fwv) || !AllFinite(*fbv)) return fail("fc: weights must be finite");
-  m.fc_w = Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(fwv->data(),
-                                                                                                   fw->shape[0], in);
-  m.fc_b = Eigen::Map<const Eigen::VectorXf>(fbv->data(), fw->shape[0]);
-  all.insert(all.end(), fwv->begin(), fwv->end());
-  all.insert(all.end(), fbv->begin(), fbv->end());
+  if (networks > 1)
+    for (const auto& [name, info] : st->tensors)
+      if (name.rfind('n', 0) != 0 || name.find('.') == std::string::npos)
+        return fail("tensor '" + name + "' belongs to no network (an ensemble names them n<k>.)");
   if (auto t = st->metadata.find("trained_on"); t != st->metadata.end()) m.trained_on = t->second;
   // The thumbnail and pooling shape the descriptor as much as the weights do.
   for (int v : {m.width, m.height, m.pool_rows, m.pool_cols, convs}) all.push_back(static_cast<float>(v));
+  if (networks > 1) all.push_back(static_cast<float>(networks));  // one network keeps its fingerprint
   m.fingerprint = Crc32(std::string_view(reinterpret_cast<const char*>(all.data()), all.size() * sizeof(float)));
   return m;
 }
@@ -183,10 +194,19 @@ Result<Eigen::VectorXf> DescribeThumbnail(const ImageDescriptorModel& model, con
     const double var = (x.x.row(c).cast<double>().array() - mean).square().sum() / std::max<Eigen::Index>(1, n - 1);
     x.x.row(c) = ((x.x.row(c).array() - static_cast<float>(mean)) / static_cast<float>(std::sqrt(var) + 1.0)).matrix();
   }
-  for (const auto& conv : model.convs) x = ConvStride2Relu(x, conv);
-  Eigen::VectorXf d = model.fc_w * AdaptivePool(x, model.pool_rows, model.pool_cols) + model.fc_b;
-  const float norm = d.norm();
-  if (norm > 0) d /= norm;
+  Eigen::VectorXf d(model.dim());
+  Eigen::Index at = 0;
+  const float share = 1.f / std::sqrt(static_cast<float>(std::max<size_t>(1, model.networks.size())));
+  for (const auto& net : model.networks) {
+    Maps y = x;
+    for (const auto& conv : net.convs) y = ConvStride2Relu(y, conv);
+    Eigen::VectorXf part = net.fc_w * AdaptivePool(y, model.pool_rows, model.pool_cols) + net.fc_b;
+    const float norm = part.norm();
+    if (norm > 0) part /= norm;
+    if (model.networks.size() > 1) part *= share;
+    d.segment(at, part.size()) = part;
+    at += part.size();
+  }
   return Result<Eigen::VectorXf>(std::move(d));
 }
 

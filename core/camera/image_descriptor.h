@@ -21,19 +21,32 @@ struct ImageDescriptorModel {
     Eigen::MatrixXf w;  // [out, in * 3 * 3], PyTorch's weight flattened in (in, ky, kx) order
     Eigen::VectorXf b;
   };
-  int width = 128, height = 96;  // the thumbnail the network reads
+  struct Network {
+    std::vector<Conv> convs;
+    Eigen::MatrixXf fc_w;  // [out, channels * pool_rows * pool_cols]
+    Eigen::VectorXf fc_b;
+  };
+  int width = 128, height = 96;  // the thumbnail every network reads
   int pool_rows = 2, pool_cols = 3;
-  std::vector<Conv> convs;
-  Eigen::MatrixXf fc_w;  // [out, channels * pool_rows * pool_cols]
-  Eigen::VectorXf fc_b;
+  // One network, or an ensemble of the same recipe trained from other seeds:
+  // the descriptor is theirs side by side, each unit length, over sqrt(n),
+  // so its distances average their cosine similarities (a seed alone moves
+  // Recall@1 by several points; docs/RESULTS.md, Camera queries).
+  std::vector<Network> networks;
   std::string trained_on;
   uint32_t fingerprint = 0;  // CRC of the shapes and weights: descriptors made by others are stale
-  int dim() const { return static_cast<int>(fc_b.size()); }
+  int dim() const {
+    int d = 0;
+    for (const Network& n : networks) d += static_cast<int>(n.fc_b.size());
+    return d;
+  }
 };
 
 // safetensors, metadata format "cairn-image-1", width, height, pool_rows,
-// pool_cols, convs, trained_on; tensors conv<i>.weight [out, in, 3, 3],
-// conv<i>.bias, fc.weight, fc.bias. Shapes are checked against each other.
+// pool_cols, convs, trained_on, networks (1 when absent); tensors
+// conv<i>.weight [out, in, 3, 3], conv<i>.bias, fc.weight, fc.bias, each
+// prefixed "n<k>." for network k when there are several. Shapes are checked
+// against each other.
 Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path);
 
 // Whether an image of this size can be described (it is at least the
