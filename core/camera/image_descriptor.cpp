@@ -161,9 +161,17 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
     m.networks.push_back(std::move(net));
   }
   if (networks > 1)
-    for (const auto& [name, info] : st->tensors)
-      if (name.rfind('n', 0) != 0 || name.find('.') == std::string::npos)
-        return fail("tensor '" + name + "' belongs to no network (an ensemble names them n<k>.)");
+    for (const auto& [name, info] : st->tensors) {
+      const size_t dot = name.find('.');
+      int k = -1;
+      if (name.size() > 1 && name[0] == 'n' && dot != std::string::npos) {
+        auto [p, ec] = std::from_chars(name.data() + 1, name.data() + dot, k);
+        if (ec != std::errc() || p != name.data() + dot) k = -1;
+      }
+      if (k < 0 || k >= networks)
+        return fail("tensor '" + name + "' belongs to none of the " + std::to_string(networks) +
+                    " networks (an ensemble names them n0. to n" + std::to_string(networks - 1) + ".)");
+    }
   if (auto t = st->metadata.find("trained_on"); t != st->metadata.end()) m.trained_on = t->second;
   // The thumbnail and pooling shape the descriptor as much as the weights do.
   for (int v : {m.width, m.height, m.pool_rows, m.pool_cols, convs}) all.push_back(static_cast<float>(v));
