@@ -211,7 +211,6 @@ def main():
         sys.exit(f"train_image.py: {len(channels)} stride-2 convolutions leave {last[0]}x{last[1]} of a "
                  f"{a.thumbnail} thumbnail, less than the {a.pool} pooling grid (core/camera reads no such file)")
     torch.set_num_threads(2)
-    torch.manual_seed(a.seed)
     torch.use_deterministic_algorithms(True)
     t0 = time.time()
 
@@ -233,7 +232,12 @@ def main():
         val = (load_views(m, size), [load_views(q, size) for q in qs])
 
     x_all = torch.from_numpy(ims).float().permute(0, 3, 1, 2)
-    seeds = [int(v) for v in a.seeds.split(",")] if a.seeds else [a.seed]
+    try:
+        seeds = [int(v) for v in a.seeds.split(",")] if a.seeds else [a.seed]
+    except ValueError:
+        sys.exit(f"train_image.py: --seeds {a.seeds} is not a comma-separated list of integers")
+    if len(set(seeds)) != len(seeds) or not 1 <= len(seeds) <= 8:
+        sys.exit(f"train_image.py: --seeds needs 1 to 8 different seeds (core/camera reads at most 8 networks)")
 
     def train(seed):
         # Seeded here as a one-network run is (nothing before draws from these generators),
@@ -297,7 +301,7 @@ def main():
         with open(a.out, "rb") as f:
             digest = hashlib.sha256(f.read()).hexdigest()
         manifest = dict(meta, format="cairn-image-1: safetensors, conv<i>.weight [out, in, 3, 3], conv<i>.bias, "
-                        "fc.weight [256, in], fc.bias", sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
+                        "fc.weight [256, in], fc.bias" + (", each prefixed n<k>. per network" if len(nets) > 1 else ""), sha256=digest, epochs=a.epochs, batch=a.batch, lr=a.lr,
                         temperature=a.temperature, seed=seeds[0], roll_deg=a.roll_deg, zoom=a.zoom, channels=channels,
                         hard_from=a.hard_from, views=len(ims),
                         sessions=[os.path.basename(os.path.normpath(s)) for s in a.sessions])

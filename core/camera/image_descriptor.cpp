@@ -4,6 +4,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <set>
 #include <tuple>
 
 #include "camera/camera.h"
@@ -160,18 +161,20 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
     all.insert(all.end(), fbv->begin(), fbv->end());
     m.networks.push_back(std::move(net));
   }
-  if (networks > 1)
-    for (const auto& [name, info] : st->tensors) {
-      const size_t dot = name.find('.');
-      int k = -1;
-      if (name.size() > 1 && name[0] == 'n' && dot != std::string::npos) {
-        auto [p, ec] = std::from_chars(name.data() + 1, name.data() + dot, k);
-        if (ec != std::errc() || p != name.data() + dot) k = -1;
-      }
-      if (k < 0 || k >= networks)
-        return fail("tensor '" + name + "' belongs to none of the " + std::to_string(networks) +
-                    " networks (an ensemble names them n0. to n" + std::to_string(networks - 1) + ".)");
-    }
+  // Every tensor must be one the networks read: anything else is a file of
+  // another layout (or a network count that does not match its tensors).
+  std::set<std::string> used;
+  for (int k = 0; k < networks; ++k) {
+    const std::string prefix = networks > 1 ? "n" + std::to_string(k) + "." : "";
+    for (int i = 0; i < convs; ++i)
+      for (const char* part : {".weight", ".bias"}) used.insert(prefix + "conv" + std::to_string(i) + part);
+    used.insert(prefix + "fc.weight"), used.insert(prefix + "fc.bias");
+  }
+  for (const auto& [name, info] : st->tensors)
+    if (!used.count(name))
+      return fail("tensor '" + name + "' is not read by the file's " + std::to_string(networks) +
+                  (networks > 1 ? " networks (an ensemble names them n0. to n" + std::to_string(networks - 1) + ".)"
+                                : " network (metadata networks says how many it holds)"));
   if (auto t = st->metadata.find("trained_on"); t != st->metadata.end()) m.trained_on = t->second;
   // The thumbnail and pooling shape the descriptor as much as the weights do.
   for (int v : {m.width, m.height, m.pool_rows, m.pool_cols, convs}) all.push_back(static_cast<float>(v));

@@ -215,8 +215,10 @@ void GeluAvx2(float* data, long n) {
     y = _mm256_fmadd_ps(y, t, a2);
     y = _mm256_fmadd_ps(y, t, a1);
     y = _mm256_mul_ps(_mm256_mul_ps(y, t), Exp8(_mm256_mul_ps(_mm256_xor_ps(z, sign), z)));  // erfc(z)
-    const __m256 erf = _mm256_xor_ps(_mm256_sub_ps(one, y), _mm256_and_ps(sign, x));  // sign(x) erf(z)
-    return _mm256_mul_ps(_mm256_mul_ps(half, x), _mm256_add_ps(one, erf));
+    // 1 + erf(x / sqrt 2): erfc(z) itself for x < 0 (no cancellation), 2 - erfc(z) otherwise.
+    const __m256 negative = _mm256_cmp_ps(x, _mm256_setzero_ps(), _CMP_LT_OQ);
+    const __m256 one_plus_erf = _mm256_blendv_ps(_mm256_sub_ps(_mm256_add_ps(one, one), y), y, negative);
+    return _mm256_mul_ps(_mm256_mul_ps(half, x), one_plus_erf);
   };
   for (long i = 0; i < n8; i += 8) _mm256_storeu_ps(data + i, gelu(_mm256_loadu_ps(data + i)));
   if (n > n8) StoreTail(data + n8, static_cast<int>(n - n8), gelu(LoadTail(data + n8, static_cast<int>(n - n8), 0.f)));
@@ -241,7 +243,9 @@ float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay
   }
   return Sum8(sum);
 }
+bool GemmAvx2Built() { return true; }
 #else
+bool GemmAvx2Built() { return false; }
 void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int, const Epilogue&) {}
 void SoftmaxColsAvx2(float*, int, int, const float*, const float*) {}
 void GeluAvx2(float*, long) {}

@@ -4,8 +4,10 @@
 // time. No Eigen here on purpose.
 namespace cairn::nn {
 
-// True when this CPU runs GemmAvx2 (AVX2 and FMA, and a build for x86-64).
+// True when this CPU runs GemmAvx2 (AVX2 and FMA) and gemm.cpp was built for them.
 bool GemmAvx2Available();
+// Whether gemm.cpp was compiled with AVX2 + FMA (else its kernels are empty).
+bool GemmAvx2Built();
 
 // Applied to each finished element of C, in the kernel, where a separate
 // pass over C would read it back from memory: + bias[row], then max(., 0).
@@ -26,8 +28,8 @@ void GemmAvx2(int m, int n, int k, const float* x, int ldx, const float* b, int 
 // Only when GemmAvx2Available().
 void SoftmaxColsAvx2(float* data, int rows, int cols, const float* col_add = nullptr, const float* add = nullptr);
 
-// x Phi(x) (F.gelu's exact form) in place, erf to within 2e-7 (Abramowitz
-// and Stegun 7.1.26). Only when GemmAvx2Available().
+// x Phi(x) (F.gelu's exact form) in place, erf(x / sqrt 2) from Abramowitz
+// and Stegun 7.1.26 (1.5e-7) plus float rounding. Only when GemmAvx2Available().
 void GeluAvx2(float* data, long n);
 
 // out[t] = -((px[t] - ax)^2 + (py[t] - ay)^2) * inv2s2 for t < n; returns

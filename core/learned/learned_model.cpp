@@ -17,7 +17,7 @@ namespace cairn {
 namespace nn {
 bool GemmAvx2Available() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  static const bool has = GemmAvx2Built() && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return has;
 #else
   return false;  // gemm.cpp is built for AVX2 on x86-64 only

@@ -62,7 +62,7 @@ inline void LayerNormCols(const LayerNormLayer& ln, const ConstRef& x, Eigen::Ma
   }
 }
 
-// F.gelu's exact form: x * Phi(x) (on AVX2, erf to within 2e-7).
+// F.gelu's exact form: x * Phi(x) (on AVX2, erf from a polynomial within 1.5e-7).
 inline void Gelu(Eigen::MatrixXf* y) {
   float* p = y->data();
   if (y->size() > 0 && GemmAvx2Available()) return GeluAvx2(p, static_cast<long>(y->size()));

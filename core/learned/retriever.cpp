@@ -31,7 +31,8 @@ void RunBlock(const LearnedModel::Block& b, const Eigen::MatrixXf* ctx, const Ei
   nn::LayerNormCols(b.ln_x, *lat, &h);
   nn::Dense(b.q, h, &q);
   // The scale goes into Wk^T Q and bk^T Q before the products over the
-  // tokens (at the model's width, 64, it is 1/8: the same floats).
+  // tokens; where it is a power of two (width 4, 16, 64, ...; the committed
+  // model's is 1/8) that changes no float.
   const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(q.rows())));
   wk_t = b.k.w.transpose();
   nn::Product(wk_t, q, &kq);
