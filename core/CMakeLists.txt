@@ -77,7 +77,6 @@ add_library(cairn_place STATIC
   descriptors/keypoints.cpp
   descriptors/local_features.cpp
   index/descriptor_index.cpp
-  index/l2_avx2.cpp
   index/inverted_index.cpp
   rerank/spectral.cpp
   registration/umeyama.cpp
@@ -88,10 +87,6 @@ add_library(cairn_place STATIC
   localize/stream_check.cpp
   localize/camera_localizer.cpp
 )
-# The HNSW distance on AVX2 + FMA, called after the CPU check (l2_avx2.h).
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
-  set_source_files_properties(index/l2_avx2.cpp PROPERTIES COMPILE_OPTIONS "-mavx2;-mfma")
-endif()
 target_link_libraries(cairn_place PUBLIC cairn_base cairn_learned cairn_codec cairn_camera PRIVATE ${PCL_LIBRARIES})
 target_include_directories(cairn_place SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(cairn_place PRIVATE ${PCL_DEFINITIONS})

@@ -12,7 +12,6 @@
 #include "codec/packed_codec.h"
 #include "descriptors/scan_context.h"
 #include "index/descriptor_index.h"
-#include "index/l2_avx2.h"
 #include "learned/gemm.h"
 #include "index/inverted_index.h"
 #include "io/kitti.h"
@@ -319,8 +318,8 @@ TEST(DescriptorIndex, Avx2DistanceIsTheSquaredL2Distance) {
     for (size_t i = 0; i < dim; ++i) a[i] = g(rng), b[i] = g(rng);
     double ref = 0;
     for (size_t i = 0; i < dim; ++i) ref += (double(a[i]) - b[i]) * (double(a[i]) - b[i]);
-    EXPECT_NEAR(L2SqrAvx2(a.data(), b.data(), &dim), ref, 1e-5 * ref) << dim;
-    EXPECT_EQ(L2SqrAvx2(a.data(), a.data(), &dim), 0.f) << dim;
+    EXPECT_NEAR(nn::L2SqrAvx2(a.data(), b.data(), &dim), ref, 1e-5 * ref) << dim;
+    EXPECT_EQ(nn::L2SqrAvx2(a.data(), a.data(), &dim), 0.f) << dim;
   }
 }
 

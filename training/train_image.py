@@ -210,6 +210,12 @@ def main():
     if last[1] < pool[0] or last[0] < pool[1]:
         sys.exit(f"train_image.py: {len(channels)} stride-2 convolutions leave {last[0]}x{last[1]} of a "
                  f"{a.thumbnail} thumbnail, less than the {a.pool} pooling grid (core/camera reads no such file)")
+    try:
+        seeds = [int(v) for v in a.seeds.split(",")] if a.seeds else [a.seed]
+    except ValueError:
+        sys.exit(f"train_image.py: --seeds {a.seeds} is not a comma-separated list of integers")
+    if len(set(seeds)) != len(seeds) or not 1 <= len(seeds) <= 8:
+        sys.exit("train_image.py: --seeds needs 1 to 8 different seeds (core/camera reads at most 8 networks)")
     torch.set_num_threads(2)
     torch.use_deterministic_algorithms(True)
     t0 = time.time()
@@ -232,12 +238,6 @@ def main():
         val = (load_views(m, size), [load_views(q, size) for q in qs])
 
     x_all = torch.from_numpy(ims).float().permute(0, 3, 1, 2)
-    try:
-        seeds = [int(v) for v in a.seeds.split(",")] if a.seeds else [a.seed]
-    except ValueError:
-        sys.exit(f"train_image.py: --seeds {a.seeds} is not a comma-separated list of integers")
-    if len(set(seeds)) != len(seeds) or not 1 <= len(seeds) <= 8:
-        sys.exit(f"train_image.py: --seeds needs 1 to 8 different seeds (core/camera reads at most 8 networks)")
 
     def train(seed):
         # Seeded here as a one-network run is (nothing before draws from these generators),

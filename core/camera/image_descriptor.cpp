@@ -113,14 +113,19 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
   if (convs < 1 || convs > 8) return fail("convs must be 1..8");
   if (networks < 1 || networks > 8) return fail("networks must be 1..8");
   std::vector<float> all;
+  std::set<std::string> used;  // every tensor the networks read
+  auto find = [&](const std::string& name) {
+    used.insert(name);
+    return st->Find(name);
+  };
   for (int k = 0; k < networks; ++k) {
     const std::string prefix = networks > 1 ? "n" + std::to_string(k) + "." : "";
     ImageDescriptorModel::Network net;
     int channels = 3, h = m.height, w = m.width;
     for (int i = 0; i < convs; ++i) {
       const std::string name = prefix + "conv" + std::to_string(i);
-      const TensorInfo* wt = st->Find(name + ".weight");
-      const TensorInfo* bt = st->Find(name + ".bias");
+      const TensorInfo* wt = find(name + ".weight");
+      const TensorInfo* bt = find(name + ".bias");
       if (!wt || !bt) return fail(name + ".weight and " + name + ".bias are needed");
       if (wt->shape.size() != 4 || wt->shape[1] != channels || wt->shape[2] != 3 || wt->shape[3] != 3 ||
           wt->shape[0] < 1 || wt->shape[0] > 1024 || bt->shape != std::vector<int64_t>{wt->shape[0]})
@@ -143,8 +148,8 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
       net.convs.push_back(std::move(c));
     }
     if (h < m.pool_rows || w < m.pool_cols) return fail("the last feature map is smaller than the pooling grid");
-    const TensorInfo* fw = st->Find(prefix + "fc.weight");
-    const TensorInfo* fb = st->Find(prefix + "fc.bias");
+    const TensorInfo* fw = find(prefix + "fc.weight");
+    const TensorInfo* fb = find(prefix + "fc.bias");
     const int64_t in = static_cast<int64_t>(channels) * m.pool_rows * m.pool_cols;
     if (!fw || !fb || fw->shape.size() != 2 || fw->shape[1] != in || fw->shape[0] < 1 || fw->shape[0] > 4096 ||
         fb->shape != std::vector<int64_t>{fw->shape[0]})
@@ -161,15 +166,8 @@ Result<ImageDescriptorModel> LoadImageDescriptorModel(const std::string& path) {
     all.insert(all.end(), fbv->begin(), fbv->end());
     m.networks.push_back(std::move(net));
   }
-  // Every tensor must be one the networks read: anything else is a file of
-  // another layout (or a network count that does not match its tensors).
-  std::set<std::string> used;
-  for (int k = 0; k < networks; ++k) {
-    const std::string prefix = networks > 1 ? "n" + std::to_string(k) + "." : "";
-    for (int i = 0; i < convs; ++i)
-      for (const char* part : {".weight", ".bias"}) used.insert(prefix + "conv" + std::to_string(i) + part);
-    used.insert(prefix + "fc.weight"), used.insert(prefix + "fc.bias");
-  }
+  // Any other tensor means a file of another layout (or a network count
+  // that does not match its tensors).
   for (const auto& [name, info] : st->tensors)
     if (!used.count(name))
       return fail("tensor '" + name + "' is not read by the file's " + std::to_string(networks) +

@@ -9,7 +9,6 @@
 #include <shared_mutex>
 #include <unordered_map>
 
-#include "index/l2_avx2.h"
 #include "learned/gemm.h"
 
 namespace cairn {
@@ -23,7 +22,7 @@ class L2SpaceRuntime : public hnswlib::SpaceInterface<float> {
   explicit L2SpaceRuntime(int dim) : l2_(static_cast<size_t>(dim)), dim_(static_cast<size_t>(dim)) {}
   size_t get_data_size() override { return l2_.get_data_size(); }
   hnswlib::DISTFUNC<float> get_dist_func() override {
-    if (nn::GemmAvx2Available() && dim_ % 8 == 0 && dim_ > 0) return &L2SqrAvx2;
+    if (nn::GemmAvx2Available() && dim_ % 8 == 0 && dim_ > 0) return &nn::L2SqrAvx2;
     return l2_.get_dist_func();
   }
   void* get_dist_func_param() override { return &dim_; }

@@ -1,4 +1,5 @@
-// The float products over the tokens, with AVX2 + FMA where the CPU has
+// The learned networks' float kernels (products, softmax, GELU, anchor
+// bias) and the HNSW index's L2 distance, with AVX2 + FMA where the CPU has
 // them. This file alone is compiled with -mavx2 -mfma (core/CMakeLists.txt)
 // and includes no Eigen, so no inline function built for AVX2 can end up
 // in code that runs on a CPU without it; the caller checks the CPU first
@@ -243,6 +244,26 @@ float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay
   }
   return Sum8(sum);
 }
+float L2SqrAvx2(const void* av, const void* bv, const void* dim) {
+  const float* a = static_cast<const float*>(av);
+  const float* b = static_cast<const float*>(bv);
+  const size_t n = *static_cast<const size_t*>(dim);
+  // Two accumulators: the adds of one FMA chain would wait on each other.
+  __m256 s0 = _mm256_setzero_ps(), s1 = _mm256_setzero_ps();
+  size_t i = 0;
+  for (; i + 16 <= n; i += 16) {
+    const __m256 d0 = _mm256_sub_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(b + i));
+    const __m256 d1 = _mm256_sub_ps(_mm256_loadu_ps(a + i + 8), _mm256_loadu_ps(b + i + 8));
+    s0 = _mm256_fmadd_ps(d0, d0, s0);
+    s1 = _mm256_fmadd_ps(d1, d1, s1);
+  }
+  for (; i + 8 <= n; i += 8) {
+    const __m256 d = _mm256_sub_ps(_mm256_loadu_ps(a + i), _mm256_loadu_ps(b + i));
+    s0 = _mm256_fmadd_ps(d, d, s0);
+  }
+  return Sum8(_mm256_add_ps(s0, s1));
+}
+
 bool GemmAvx2Built() { return true; }
 #else
 bool GemmAvx2Built() { return false; }
@@ -250,6 +271,7 @@ void GemmAvx2(int, int, int, const float*, int, const float*, int, float*, int, 
 void SoftmaxColsAvx2(float*, int, int, const float*, const float*) {}
 void GeluAvx2(float*, long) {}
 float AnchorBiasAvx2(const float*, const float*, int, float, float, float, float*) { return 0.f; }
+float L2SqrAvx2(const void*, const void*, const void*) { return 0.f; }
 #endif
 
 }  // namespace cairn::nn

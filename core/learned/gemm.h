@@ -1,7 +1,7 @@
 #pragma once
-// A float matrix product for the Retriever's products over the tokens, and
-// the exponentials of its attention (gemm.cpp): AVX2 + FMA, chosen at run
-// time. No Eigen here on purpose.
+// The float kernels on AVX2 + FMA, chosen at run time (gemm.cpp, the one
+// file built for AVX2): the learned networks' matrix product, softmax, GELU
+// and anchor bias, and the HNSW index's L2 distance. No Eigen here on purpose.
 namespace cairn::nn {
 
 // True when this CPU runs GemmAvx2 (AVX2 and FMA) and gemm.cpp was built for them.
@@ -36,5 +36,11 @@ void GeluAvx2(float* data, long n);
 // the sum of exp(out[t]) (an anchored latent's bias and its mass). Only
 // when GemmAvx2Available().
 float AnchorBiasAvx2(const float* px, const float* py, int n, float ax, float ay, float inv2s2, float* out);
+
+// Squared L2 distance in hnswlib's DISTFUNC form (the HNSW index's distance:
+// hnswlib picks its SIMD at compile time, SSE on plain x86-64): a and b
+// point at *static_cast<const size_t*>(dim) floats, a multiple of 8. Only
+// when GemmAvx2Available().
+float L2SqrAvx2(const void* a, const void* b, const void* dim);
 
 }  // namespace cairn::nn

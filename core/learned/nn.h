@@ -27,17 +27,6 @@ inline void Dense(const LinearLayer& l, const ConstRef& x, Eigen::MatrixXf* y, b
   if (relu) y->array() = y->array().max(0.f);
 }
 
-// c = x b: the AVX2 kernel where the CPU has it (this build targets plain
-// x86-64, so Eigen's own product runs at SSE2), else Eigen's.
-inline void Product(const Eigen::MatrixXf& x, const Eigen::MatrixXf& b, Eigen::MatrixXf* c) {
-  c->resize(x.rows(), b.cols());
-  if (x.size() > 0 && b.size() > 0 && GemmAvx2Available())
-    GemmAvx2(static_cast<int>(x.rows()), static_cast<int>(b.cols()), static_cast<int>(x.cols()), x.data(),
-             static_cast<int>(x.rows()), b.data(), static_cast<int>(b.rows()), c->data(), static_cast<int>(c->rows()));
-  else
-    c->noalias() = x * b;
-}
-
 // C[m x n] = X[m x k] B[k x n] on raw column-major blocks with leading
 // dimensions (parts of a larger matrix): the AVX2 kernel, else Eigen's.
 inline void ProductBlock(int m, int n, int k, const float* x, int ldx, const float* b, int ldb, float* c, int ldc) {
@@ -46,6 +35,14 @@ inline void ProductBlock(int m, int n, int k, const float* x, int ldx, const flo
   using Block = Eigen::Map<const Eigen::MatrixXf, 0, Eigen::OuterStride<>>;
   Eigen::Map<Eigen::MatrixXf, 0, Eigen::OuterStride<>> out(c, m, n, Eigen::OuterStride<>(ldc));
   out.noalias() = Block(x, m, k, Eigen::OuterStride<>(ldx)) * Block(b, k, n, Eigen::OuterStride<>(ldb));
+}
+
+// c = x b: the AVX2 kernel where the CPU has it (this build targets plain
+// x86-64, so Eigen's own product runs at SSE2), else Eigen's.
+inline void Product(const Eigen::MatrixXf& x, const Eigen::MatrixXf& b, Eigen::MatrixXf* c) {
+  c->resize(x.rows(), b.cols());
+  ProductBlock(static_cast<int>(x.rows()), static_cast<int>(b.cols()), static_cast<int>(x.cols()), x.data(),
+               static_cast<int>(x.rows()), b.data(), static_cast<int>(b.rows()), c->data(), static_cast<int>(c->rows()));
 }
 
 inline void Relu(Eigen::MatrixXf* y) { y->array() = y->array().max(0.f); }
